@@ -39,7 +39,8 @@ import numpy as np
 from dynamics.quadruped import FOOT_RADIUS, LEGS, MODELS, HeightFn, QuadrupedModel
 from semcov.errors import SemcovError
 
-ORDER = ("RL", "FL", "RR", "FR")  # crawl sequence
+ORDER = ("RL", "FL", "RR", "FR")  # crawl sequence walking forwards
+ORDER_BACKWARDS = ("FL", "RL", "FR", "RR")  # its mirror image, front and hind swapped
 JOINTS = ("hip", "thigh", "calf")
 LOG_DT = 0.01  # s, reference knots and state log period
 
@@ -52,7 +53,8 @@ class WalkResult:
     ok: bool
     reason: str
     detail: str
-    max_tracking_error_m: float
+    max_tracking_error_m: float  # trunk xy from the gait's reference trunk position
+    max_path_deviation_m: float  # trunk xy from the planned path point at the same arc length
     max_tilt_rad: float
     max_torque_ratio: float
     min_height_m: float
@@ -63,6 +65,9 @@ class WalkResult:
     times: np.ndarray | None = None  # (N,) s, log times
     trunk_xyz: np.ndarray | None = None  # (N, 3) world m, simulated trunk positions
     reference_xy: np.ndarray | None = None  # (N, 2) world m, planned path points at the same arc length
+    tilt_rad: np.ndarray | None = None  # (N,) trunk tilt from the reference attitude
+    torque_ratio: np.ndarray | None = None  # (N, A) |torque demand| / effort limit per actuator
+    actuators: tuple[str, ...] = ()  # joint names of torque_ratio's columns
 
 
 class LegIK:
@@ -108,80 +113,157 @@ def _smooth(u: np.ndarray) -> np.ndarray:
 
 
 class _Path:
-    """Arc-length parametrised planar path (x, y, yaw)."""
+    """Planar path (x, y, yaw) parametrised by its progress s = integral of sqrt(ds^2 + (R dyaw)^2):
+    arc length with turning counted as the distance a foot `R` metres from the trunk centre moves,
+    so a stride bounds the feet's displacement on straight stretches and in turns alike (turns on
+    the spot included). Without a yaw column, the heading is the direction of travel."""
 
-    def __init__(self, path: np.ndarray):
+    def __init__(self, path: np.ndarray, turn_radius_m: float = 0.25):
         p = np.asarray(path, dtype=float)
         if p.ndim != 2 or p.shape[1] not in (2, 3) or len(p) < 2 or not np.isfinite(p).all():
             raise SemcovError(f"walk trajectory: expected a finite (K, 2|3) array of (x, y[, yaw]) with K >= 2, got shape {p.shape}")
-        seg = np.hypot(*np.diff(p[:, :2], axis=0).T)
-        keep = np.concatenate([[True], seg > 1e-6])
-        p = p[keep]
+        if p.shape[1] == 2:
+            seg = np.hypot(*np.diff(p[:, :2], axis=0).T)
+            p = p[np.concatenate([[True], seg > 1e-6])]
+            if len(p) < 2:
+                raise SemcovError("walk trajectory: all points coincide; nothing to walk")
+            d = np.gradient(p[:, :2], np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p[:, :2], axis=0).T))]), axis=0)
+            p = np.column_stack([p, np.arctan2(d[:, 1], d[:, 0])])
+        p[:, 2] = np.unwrap(p[:, 2])
+        step = np.hypot(np.hypot(*np.diff(p[:, :2], axis=0).T), turn_radius_m * np.diff(p[:, 2]))
+        p = p[np.concatenate([[True], step > 1e-6])]
         if len(p) < 2:
-            raise SemcovError("walk trajectory: all points coincide; nothing to walk")
-        self.s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p[:, :2], axis=0).T))])
-        self.xy = p[:, :2]
-        if p.shape[1] == 3:
-            self.yaw = np.unwrap(p[:, 2])
-        else:
-            d = np.gradient(self.xy, self.s, axis=0)
-            self.yaw = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+            raise SemcovError("walk trajectory: all poses coincide; nothing to walk")
+        self.s = np.concatenate([[0.0], np.cumsum(np.hypot(np.hypot(*np.diff(p[:, :2], axis=0).T),
+                                                           turn_radius_m * np.diff(p[:, 2])))])
+        self.xy, self.yaw = p[:, :2], p[:, 2]
         self.length = float(self.s[-1])
+        self.arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self.xy, axis=0).T))])  # m, at each s
 
     def pose(self, s) -> np.ndarray:
         s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
         return np.stack([np.interp(s, self.s, self.xy[:, 0]), np.interp(s, self.s, self.xy[:, 1]),
                          np.interp(s, self.s, self.yaw)], axis=-1)
 
+    def arc_length(self, s: float) -> float:
+        """Metres of translation walked by progress s."""
+        return float(np.interp(s, self.s, self.arc))
+
+
+@dataclass
+class Phase:
+    """One keyframe interval of the crawl. `kind` is "shift" (four feet down, the trunk moves
+    from arc length `s_from` to `s_to` and its sideways offset from `sway_from` to `sway_to`),
+    "swing" (leg `leg` moves from `feet_from[leg]` to `feet_to[leg]` over the apex height `apex`)
+    or "hold". `unload` is the leg whose load a shift hands over to the other three before it
+    swings, `load` the leg that landed just before and takes its share back (-1: none).
+    Metres, seconds, world frame."""
+
+    duration: float
+    kind: str
+    s_from: float
+    s_to: float
+    sway_from: np.ndarray
+    sway_to: np.ndarray
+    feet_from: np.ndarray
+    feet_to: np.ndarray
+    leg: int = -1
+    apex: float = 0.0
+    unload: int = -1
+    load: int = -1
+
 
 def plan_crawl(model: QuadrupedModel, path: _Path, height: HeightFn, s_end: float, stride_m: float,
-               shift_s: float, swing_s: float, sway: float, sway_forward: float = 0.0) -> tuple[list, int]:
-    """Keyframes of the crawl: a list of phases (duration s, kind, s_from, s_to, sway_from,
-    sway_to, feet_from (4, 3), feet_to (4, 3), swing leg index or -1, apex z). Returns (phases,
-    swings)."""
+               shift_s: float, swing_s: float, sway: float, margin_m: float = 0.04) -> tuple[list[Phase], int]:
+    """Phases of the crawl along `path` up to progress `s_end` (m, see `_Path`), ending squared up.
+    Returns (phases, number of swings)."""
     feet = model.footholds(path.pose(0.0), height)
     s_b, off = 0.0, np.zeros(2)
-    phases = []
+    phases: list[Phase] = []
     swings = 0
+    landed = -1
     clearance = model.motion.swing_clearance_m
 
     def step(leg: str, s_next: float, s_land: float):
-        nonlocal s_b, off, feet, swings
+        nonlocal s_b, off, feet, swings, landed
         i = LEGS.index(leg)
         others = [j for j in range(4) if j != i]
-        target = path.pose(s_next)[:2] + 0.0
-        cen = feet[others, :2].mean(axis=0)
         yaw = path.pose(s_next)[2]
         lateral = np.array([-math.sin(yaw), math.cos(yaw)])
-        ahead = np.array([lateral[1], -lateral[0]])
-        gap = cen - target
-        new_off = sway * float(gap @ lateral) * lateral + sway_forward * float(gap @ ahead) * ahead
-        phases.append((shift_s, "shift", s_b, s_next, off.copy(), new_off.copy(), feet.copy(), feet.copy(), -1, 0.0))
-        s_b, off = s_next, new_off
+        centre = path.pose(s_next)[:2]
+        new_off = sway * float((feet[others, :2].mean(axis=0) - centre) @ lateral) * lateral
+        new_off = _into_support(centre + new_off, feet[others, :2], margin_m) - centre
         land = _flat_foothold(model.footholds(path.pose(s_land), height)[i], path.pose(s_land)[2], height)
-        a = feet[i]
-        if np.linalg.norm(land - a) > 1e-3:
+        moves = np.linalg.norm(land - feet[i]) > 1e-3
+        phases.append(Phase(shift_s, "shift", s_b, s_next, off.copy(), new_off.copy(), feet.copy(), feet.copy(),
+                            unload=i if moves else -1, load=landed))
+        s_b, off, landed = s_next, new_off, -1
+        if moves:
+            a = feet[i]
             t = np.linspace(0, 1, 9)
             line = a[None, :2] + t[:, None] * (land[:2] - a[:2])[None]
             apex = float(height(line[:, 0], line[:, 1]).max()) + clearance + FOOT_RADIUS
             apex = max(apex, a[2] + 0.5 * clearance, land[2] + 0.5 * clearance)
             new = feet.copy()
             new[i] = land
-            phases.append((swing_s, "swing", s_b, s_b, off.copy(), off.copy(), feet.copy(), new, i, apex))
-            feet = new
+            phases.append(Phase(swing_s, "swing", s_b, s_b, off.copy(), off.copy(), feet.copy(), new, leg=i, apex=apex))
+            feet, landed = new, i
             swings += 1
 
     guard = 0
     while s_b < s_end - 1e-9 and guard < 10000:
-        for leg in ORDER:
+        a, b = path.pose(s_b), path.pose(min(s_b + stride_m, s_end))
+        backwards = float((b[:2] - a[:2]) @ np.array([math.cos(a[2]), math.sin(a[2])])) < -0.25 * stride_m
+        for leg in ORDER_BACKWARDS if backwards else ORDER:
             s_next = min(s_b + stride_m / 4, s_end)
             step(leg, s_next, min(s_next + stride_m / 2, s_end))
         guard += 1
     for leg in ORDER:  # square up at the end of the horizon
         step(leg, s_end, s_end)
-    phases.append((shift_s, "shift", s_b, s_b, off.copy(), np.zeros(2), feet.copy(), feet.copy(), -1, 0.0))
-    phases.append((shift_s, "hold", s_b, s_b, np.zeros(2), np.zeros(2), feet.copy(), feet.copy(), -1, 0.0))
+    phases.append(Phase(shift_s, "shift", s_b, s_b, off.copy(), np.zeros(2), feet.copy(), feet.copy(), load=landed))
+    phases.append(Phase(shift_s, "hold", s_b, s_b, np.zeros(2), np.zeros(2), feet.copy(), feet.copy()))
     return phases, swings
+
+
+def load_shares(ph: Phase, u: float) -> np.ndarray:
+    """(4,) share of the trunk's weight each leg (LEGS order) is asked to carry at phase fraction
+    u: 0 for the swing leg, ramping down over the second half of the shift before a swing and
+    back up over the first half of the shift after a landing (relative weights, 1 = full)."""
+    c = np.ones(4)
+    if ph.kind == "swing":
+        c[ph.leg] = 0.0
+    if ph.unload >= 0:
+        c[ph.unload] = 1.0 - _smooth((u - 0.5) / 0.5)
+    if ph.load >= 0:
+        c[ph.load] = _smooth(u / 0.5)
+    return c
+
+
+def _support_margin(p: np.ndarray, tri: np.ndarray) -> float:
+    """Signed distance (m) of point p from the nearest edge of triangle `tri` (3, 2); > 0 inside."""
+    out = math.inf
+    for i in range(3):
+        a, b, c = tri[i], tri[(i + 1) % 3], tri[(i + 2) % 3]
+        n = np.array([a[1] - b[1], b[0] - a[0]]) / max(float(np.linalg.norm(b - a)), 1e-9)
+        n = n if (c - a) @ n >= 0 else -n
+        out = min(out, float((p - a) @ n))
+    return out
+
+
+def _into_support(p: np.ndarray, tri: np.ndarray, margin_m: float) -> np.ndarray:
+    """p moved the least distance along the line to the triangle's incentre so that it lies at
+    least `margin_m` inside the support triangle `tri` (3, 2), or the incentre if none does."""
+    side = np.array([np.linalg.norm(tri[1] - tri[2]), np.linalg.norm(tri[2] - tri[0]), np.linalg.norm(tri[0] - tri[1])])
+    inc = side @ tri / side.sum()
+    if _support_margin(p, tri) >= margin_m:
+        return p
+    lo, hi = 0.0, 1.0  # the margin is concave along the segment: bisect its first crossing
+    if _support_margin(inc, tri) < margin_m:
+        return inc
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if _support_margin(p + mid * (inc - p), tri) >= margin_m else (mid, hi)
+    return p + hi * (inc - p)
 
 
 def _flat_foothold(p: np.ndarray, yaw: float, height: HeightFn, radius: float = 0.03) -> np.ndarray:
@@ -198,14 +280,14 @@ def _flat_foothold(p: np.ndarray, yaw: float, height: HeightFn, radius: float = 
     return p
 
 
-def _phase_at(phases: list, t: float):
-    """(phase, u in [0, 1), start time) of the crawl at time t (s); past the end, the last phase at u = 1."""
+def _phase_at(phases: list[Phase], t: float) -> tuple[Phase, float]:
+    """(phase, u in [0, 1)) of the crawl at time t (s); past the end, the last phase at u = 1."""
     t0 = 0.0
     for ph in phases:
-        if t < t0 + ph[0]:
-            return ph, (t - t0) / ph[0], t0
-        t0 += ph[0]
-    return phases[-1], 1.0, t0 - phases[-1][0]
+        if t < t0 + ph.duration:
+            return ph, (t - t0) / ph.duration
+        t0 += ph.duration
+    return phases[-1], 1.0
 
 
 def _swing_point(a: np.ndarray, b: np.ndarray, apex: float, u: float) -> np.ndarray:
@@ -258,12 +340,13 @@ def _terrain_boxes(height: HeightFn, lo: np.ndarray, hi: np.ndarray, res: float)
 
 def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightFn, dt: float = 2e-3, *,
                   horizon_m: float | None = None, stride_m: float = 0.16, shift_s: float = 0.4,
-                  swing_s: float = 0.35, sway: float = 0.8, sway_forward: float = 0.0, gains: tuple[float, float] = (400.0, 8.0),
-                  terrain_res: float = 0.05, max_error_m: float = 0.10, max_tilt_rad: float = 0.3,
+                  swing_s: float = 0.35, sway: float = 0.8, gains: tuple[float, float] = (400.0, 8.0),
+                  terrain_res: float = 0.05, max_error_m: float = 0.10, max_deviation_m: float = 0.15, max_tilt_rad: float = 0.3,
                   floor_m: float = 0.15, effort_scale: float = 1.0, trunk_mass_kg: float | None = None) -> WalkResult:
     """Walk the planned base path `trajectory` ((K, 2) world x, y or (K, 3) with yaw; metres,
     radians) over the ground `height(x, y)` in a discrete (`dt` s) Drake contact simulation with
-    the crawl gait of the module docstring, up to `horizon_m` of arc length (whole path if None).
+    the crawl gait of the module docstring, up to `horizon_m` of progress (arc length with turns
+    counted as the feet's travel, see `_Path`; whole path if None).
     Joint targets are recomputed every 10 ms from the reference trunk pose and the feet's
     *measured* touchdown points (so a foot that lands off its foothold does not make the trunk
     drift). `effort_scale` multiplies every actuator's effort limit and `trunk_mass_kg` replaces
@@ -273,7 +356,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
     from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
-    from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
+    from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex, PdControllerGains
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
 
@@ -285,8 +368,8 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
     wall0 = time.perf_counter()
     path = _Path(trajectory)
     s_end = path.length if horizon_m is None else min(path.length, float(horizon_m))
-    phases, swings = plan_crawl(model, path, height, s_end, stride_m, shift_s, swing_s, sway, sway_forward)
-    t_end = float(sum(ph[0] for ph in phases))
+    phases, swings = plan_crawl(model, path, height, s_end, stride_m, shift_s, swing_s, sway)
+    t_end = float(sum(ph.duration for ph in phases))
 
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, dt)
@@ -320,28 +403,56 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
     vpos = np.array([act.joint().velocity_start() for _, _, act in acts])
     limits = np.array([act.effort_limit() for _, _, act in acts])
     port = plant.get_desired_state_input_port(instance)
+    ff_port = plant.get_actuation_input_port(instance)
 
-    def reference(t: float, stance_feet: np.ndarray):
-        ph, u, _ = _phase_at(phases, t)
-        dur, kind, sa, sb, oa, ob, fa, fb, leg, apex = ph
+    def support_torques(shares: np.ndarray) -> np.ndarray:
+        """Feed-forward actuator torques (N m, actuator order) holding the robot up quasi-statically
+        at the simulated state: vertical foot forces balancing gravity on the floating base, split
+        by the weighted least-norm rule f = C A^T (A C A^T)^+ b with C = diag(shares), pulling
+        forces dropped; u = -(tau_g + sum_i f_i J_z,i) on the leg joints."""
+        tau_g = plant.CalcGravityGeneralizedForces(ctx)
+        jz = np.stack([plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, np.zeros(3),
+                                                               plant.world_frame(), plant.world_frame())[2]
+                       for f in feet_frames])  # (4, nv)
+        a = jz[:, :6].T
+        c = np.maximum(shares, 1e-3)
+        f = c * (a.T @ np.linalg.pinv((a * c) @ a.T) @ -tau_g[:6])
+        f = np.where(shares > 0, np.maximum(f, 0.0), 0.0)
+        return -(tau_g + f @ jz)[vpos]
+
+    def reference(t: float, stance_feet: np.ndarray, measured=None, down: bool = False):
+        ph, u = _phase_at(phases, t)
         w = _smooth(u)
-        pose = path.pose(sa + (sb - sa) * w)
+        pose = path.pose(ph.s_from + (ph.s_to - ph.s_from) * w)
         pose_b = pose.copy()
-        pose_b[:2] += oa + (ob - oa) * w
+        pose_b[:2] += ph.sway_from + (ph.sway_to - ph.sway_from) * w
         # trunk height, roll and pitch from the plane through the feet that carry it (the swing
         # foot's share moves from lift-off to landing), so the reference attitude never jumps
         support = stance_feet.copy()
         feet = stance_feet.copy()
-        if leg >= 0:
-            support[leg] = stance_feet[leg] + (fb[leg] - stance_feet[leg]) * w
-            feet[leg] = _swing_point(stance_feet[leg], fb[leg], apex, u)
+        swinging = ph.leg >= 0 and not down
+        if swinging:
+            support[ph.leg] = stance_feet[ph.leg] + (ph.feet_to[ph.leg] - stance_feet[ph.leg]) * w
+            feet[ph.leg] = _swing_point(stance_feet[ph.leg], ph.feet_to[ph.leg], ph.apex, u)
         rot, pos, _ = model.body_frame(pose_b, support)
         p_b = (feet - pos) @ rot
+        if measured is not None:
+            # the swing foot follows its world-frame path from where the trunk really is (a
+            # sagging or pitching trunk must not drag it over the ground or push it into it);
+            # a stance foot is placed from the reference trunk pose, so the stance legs carry the
+            # trunk to its reference. Between the two, the weight `c` ramps after lift-off and
+            # while a landed leg takes its load, so no joint target jumps.
+            c = np.zeros(4)
+            if ph.leg >= 0:
+                c[ph.leg] = 1.0 if down else _smooth(u / 0.3)
+            if ph.load >= 0:
+                c[ph.load] = 1.0 - _smooth(u / 0.5)
+            p_b += c[:, None] * ((feet - measured[1]) @ measured[0] - p_b)
         q = np.empty(len(acts))
         sol = {lg: ik.solve(lg, p_b[i])[0] for i, lg in enumerate(LEGS)}
         for a, (lg, j, _) in enumerate(acts):
             q[a] = sol[lg][j]
-        return q, rot, pos, pose, ph
+        return q, rot, pos, pose, load_shares(ph, u)
 
     stance = model.footholds(path.pose(0.0), height)
     q0, rot0, pos0, _, _ = reference(0.0, stance)
@@ -350,11 +461,25 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         act.joint().set_angle(ctx, float(q0[a]))
     q_prev, qd_prev = q0, np.zeros(len(acts))
     port.FixValue(ctx, np.concatenate([q0, np.zeros(len(acts))]))
+    u_ff = support_torques(np.ones(4))
+    ff_port.FixValue(ctx, u_ff)
     sim.Initialize()
     n = int(math.ceil(t_end / LOG_DT))
-    times, xyz, ref_xy, tilts, heights, ratios = [], [], [], [], [], []
-    current = None
+    times, xyz, ref_xy, gait_xy, tilts, heights, ratios = [], [], [], [], [], [], []
+    current, down = None, False
     reason = ""
+
+    def latch(leg: int, only_on_ground: bool = False) -> bool:
+        """Latch the foot of `leg` where the simulation has it (it is a stance foot from now on);
+        with `only_on_ground`, only if it touches the ground (within 3 mm). Returns whether it did."""
+        foot = plant.CalcPointsPositions(ctx, feet_frames[leg], np.zeros(3), plant.world_frame()).ravel()
+        if only_on_ground:
+            ring = FOOT_RADIUS * np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]])
+            ground_z = float(np.max(height(foot[0] + ring[:, 0], foot[1] + ring[:, 1])))
+            if foot[2] - FOOT_RADIUS - ground_z > 0.003:
+                return False
+        stance[leg] = foot
+        return True
     for k in range(1, n + 1):
         t = min(k * LOG_DT, t_end)
         sim.AdvanceTo(t)
@@ -362,29 +487,42 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         p = x_wb.translation()
         qv = plant.GetPositions(ctx)
         vv = plant.GetVelocities(ctx)
-        # PD demand during the interval just simulated (targets held constant over it)
-        ratios.append(np.abs(gains[0] * (q_prev - qv[qpos]) + gains[1] * (qd_prev - vv[vpos])) / limits)
-        ph, u, _ = _phase_at(phases, t)
-        if current is not None and ph is not current and current[8] >= 0:
-            # touchdown: latch the swing foot where it really is
-            i = current[8]
-            stance[i] = plant.CalcPointsPositions(ctx, feet_frames[i], np.zeros(3), plant.world_frame()).ravel()
+        # torque demand (feed-forward + PD) during the interval just simulated (inputs held over it)
+        ratios.append(np.abs(u_ff + gains[0] * (q_prev - qv[qpos]) + gains[1] * (qd_prev - vv[vpos])) / limits)
+        ph, u = _phase_at(phases, t)
+        if current is not None and ph is not current:
+            if current.leg >= 0 and not down and not latch(current.leg, only_on_ground=True):
+                stance[current.leg] = current.feet_to[current.leg]  # not down yet: it goes on to its foothold
+            down = False
+        elif ph.leg >= 0 and u > 0.5 and not down and latch(ph.leg, only_on_ground=True):
+            down = True  # touched down early: the foot stays where it landed
         current = ph
-        q_t, rot, pos, pose, _ = reference(t, stance)
+        measured = (x_wb.rotation().matrix(), p)
+        q_t, rot, pos, pose, shares = reference(t, stance, measured, down)
+        # reference joint velocity from the reference itself (same footholds), so a touchdown
+        # latch never turns into a velocity spike
+        ahead = stance
+        if current.leg >= 0 and not down and _phase_at(phases, t + LOG_DT)[0] is not current:
+            ahead = stance.copy()  # the swing ends within the step: its foot is down on its foothold
+            ahead[current.leg] = current.feet_to[current.leg]
+        qd_t = (reference(t + LOG_DT, ahead, measured, down)[0] - q_t) / LOG_DT
         times.append(t)
         xyz.append(p.copy())
         ref_xy.append(pose[:2])
+        gait_xy.append(pos[:2])
         tilts.append(float(np.arccos(np.clip(x_wb.rotation().matrix()[:, 2] @ rot[:, 2], -1, 1))))
         heights.append(float(p[2] - float(np.asarray(height(np.array([p[0]]), np.array([p[1]])), dtype=float).ravel()[0])))
-        qd_prev = (q_t - q_prev) / LOG_DT
-        port.FixValue(ctx, np.concatenate([q_t, qd_prev]))
-        q_prev = q_t
+        port.FixValue(ctx, np.concatenate([q_t, qd_t]))
+        u_ff = support_torques(shares)
+        ff_port.FixValue(ctx, u_ff)
+        q_prev, qd_prev = q_t, qd_t
         if heights[-1] < floor_m or tilts[-1] > max_tilt_rad:
             reason = "fall"
             break
-    times, xyz, ref_xy = np.array(times), np.array(xyz), np.array(ref_xy)
+    times, xyz, ref_xy, gait_xy = np.array(times), np.array(xyz), np.array(ref_xy), np.array(gait_xy)
     ratio = np.array(ratios).T  # (A, N)
-    err = np.hypot(*(xyz[:, :2] - ref_xy).T)
+    err = np.hypot(*(xyz[:, :2] - gait_xy).T)
+    dev = np.hypot(*(xyz[:, :2] - ref_xy).T)
     w = max(1, int(round(0.03 / LOG_DT)))
     mean_ratio = np.array([np.convolve(r, np.ones(w) / w, mode="valid") for r in ratio]) if ratio.shape[1] >= w else ratio
     worst_torque = float(mean_ratio.max())
@@ -400,6 +538,13 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         detail = f"{acts[a][2].joint().name()} needs {worst_torque:.2f} x its effort limit at t = {t_bad:.2f} s"
     elif max_err > max_error_m:
         reason = "tracking"
-        detail = f"trunk {max_err:.3f} m off the planned path (tolerance {max_error_m} m)"
-    return WalkResult(not reason, reason, detail, max_err, max_tilt, worst_torque, min_h, s_end, float(times[-1]),
-                      time.perf_counter() - wall0, swings, times, xyz, ref_xy)
+        detail = f"trunk {max_err:.3f} m off the gait's reference (tolerance {max_error_m} m)"
+    elif float(dev.max()) > max_deviation_m:
+        reason = "tracking"
+        detail = f"trunk {float(dev.max()):.3f} m off the planned path (tolerance {max_deviation_m} m)"
+    return WalkResult(ok=not reason, reason=reason, detail=detail, max_tracking_error_m=max_err,
+                      max_path_deviation_m=float(dev.max()), max_tilt_rad=max_tilt, max_torque_ratio=worst_torque,
+                      min_height_m=min_h, distance_m=path.arc_length(s_end), sim_time_s=float(times[-1]),
+                      wall_s=time.perf_counter() - wall0, swings=swings, times=times, trunk_xyz=xyz,
+                      reference_xy=ref_xy, tilt_rad=np.array(tilts), torque_ratio=ratio.T,
+                      actuators=tuple(act.joint().name() for _, _, act in acts))
