@@ -63,19 +63,24 @@ def fly_transition(grounder, verdict):
     return grounder.model.track(t, pos, spline(t, 1), spline(t, 2))
 
 
-def _row(robot: str, platform: str, step: int, a, b, result) -> dict:
-    if platform == "quadruped":
-        return {"robot": robot, "platform": platform, "step": step, "from": list(a), "to": list(b),
-                "ok": bool(result.ok), "reason": result.reason, "detail": result.detail,
-                "max_tracking_error_m": round(result.max_tracking_error_m, 4),
-                "max_path_deviation_m": round(result.max_path_deviation_m, 4),
-                "max_tilt_rad": round(result.max_tilt_rad, 4), "max_torque_ratio": round(result.max_torque_ratio, 3),
-                "distance_m": round(result.distance_m, 3), "sim_s": round(result.sim_time_s, 2),
-                "wall_s": round(result.wall_s, 2), "swings": result.swings}
-    return {"robot": robot, "platform": platform, "step": step, "from": list(a), "to": list(b),
-            "ok": bool(result.ok), "reason": result.reason, "detail": result.note,
-            "max_tracking_error_m": round(result.max_error_m, 4), "saturated_s": round(result.saturated_s, 3),
-            "peak_thrust_n": round(result.peak_thrust_n, 3)}
+def execute_transition(grounder, a, b, verdict) -> dict:
+    """Execute one accepted step a -> b in Drake: walk it (quadruped) or re-fly it (UAV).
+    Returns {"platform", "ok", "reason", "detail", "max_tracking_error_m", ...}: for a walk also
+    path deviation, tilt, torque ratio, distance, simulated and wall seconds and swings; for a
+    flight the rotor saturation time and peak thrust."""
+    if grounder.platform == "quadruped":
+        r = walk_transition(grounder, a, b, verdict)
+        return {"platform": "quadruped", "ok": bool(r.ok), "reason": r.reason, "detail": r.detail,
+                "max_tracking_error_m": round(r.max_tracking_error_m, 4),
+                "max_path_deviation_m": round(r.max_path_deviation_m, 4),
+                "max_tilt_rad": round(r.max_tilt_rad, 4), "max_torque_ratio": round(r.max_torque_ratio, 3),
+                "distance_m": round(r.distance_m, 3), "sim_s": round(r.sim_time_s, 2),
+                "wall_s": round(r.wall_s, 2), "swings": r.swings}
+    t0 = time.perf_counter()
+    r = fly_transition(grounder, verdict)
+    return {"platform": "uav", "ok": bool(r.ok), "reason": r.reason, "detail": r.note,
+            "max_tracking_error_m": round(r.max_error_m, 4), "saturated_s": round(r.saturated_s, 3),
+            "peak_thrust_n": round(r.peak_thrust_n, 3), "wall_s": round(time.perf_counter() - t0, 2)}
 
 
 def accepted_steps(grounding, robots: list[str] | None = None) -> list[tuple[int, int]]:
@@ -113,12 +118,7 @@ def _execute_one(job: tuple[int, int]) -> dict:
 def _execute(grounding, grounders, i: int, k: int) -> dict:
     rg = grounding.robots[i]
     a, b, v = rg.transitions[k]
-    g = grounders[i]
-    if rg.platform == "quadruped":
-        result = walk_transition(g, a, b, v)
-    else:
-        result = fly_transition(g, v)
-    return _row(rg.name, rg.platform, k, a, b, result)
+    return {"robot": rg.name, "step": k, "from": list(a), "to": list(b), **execute_transition(grounders[i], a, b, v)}
 
 
 def execute_world(world_path: str | Path, robots: list[str] | None = None, max_steps: int | None = None,

@@ -1,29 +1,38 @@
 """Drake contact simulation of the quadruped walking a planned base path with a crawl gait.
 
-The gait is statically stable: one leg swings at a time in the order RL, FL, RR, FR; before each
-swing, with all four feet down, the trunk advances a quarter stride along the planned path and
-shifts its centre of mass part of the way (`sway`) towards the centroid of the three feet that
-will carry it (sideways only, so the trunk does not rock fore and aft). Each swing foot leaves its
-foothold, rises to the swing apex (highest ground under its path plus the motion's swing
-clearance), moves across and lands on the next foothold: `QuadrupedModel.footholds` at the trunk
-pose half a stride ahead, moved along the heading by up to 6 cm to ground that is flat under the
-foot (no foot on a step edge). The trunk's height, roll and pitch follow the plane through the
-feet that carry it (`QuadrupedModel.body_frame`), the swing foot's share moving with the swing.
+Gait. Statically stable, one leg in the air at a time: RL, FL, RR, FR walking forwards, the mirror
+order (FL, RL, FR, RR) where the path runs backwards relative to the heading. The path is followed
+by progress (arc length with turning counted as the travel of a foot 0.25 m from the centre, so
+turns on the spot are strided like straight walking). Before each swing, with four feet down, the
+trunk advances a quarter stride and shifts sideways part of the way (`sway`) towards the centroid
+of the three feet that will carry it, and further if needed so that its centre lies 4 cm inside
+their support triangle (less deep, down to 2 cm, where that keeps it within 8 cm of the path).
+A swing foot rises to the swing apex (highest ground under its path plus the motion's swing
+clearance), crosses and lands on the next foothold: `QuadrupedModel.footholds` at the trunk pose
+half a stride ahead, moved by up to 6 cm to ground that is flat under the foot with room for the
+shank beside any obstacle. The trunk's height, roll and pitch follow the plane through the feet
+that carry it (`QuadrupedModel.body_frame`).
 
-Joint targets come from the leg's analytic inverse kinematics (hip abduction about x, hip and
-knee flexion about y; dimensions read from the plant's joint frames) of the foot targets in the
-trunk frame. They are recomputed every 10 ms in closed loop: a foot that touches down is latched
-where the simulation put it, so landing errors do not accumulate into drift. The plant's own PD
-actuators (kp 400 N m/rad, kd 8 N m s/rad), clamped at the effort limits, track them in a discrete
-MultibodyPlant (2 ms; Drake's default SAP solver, lagged contact approximation) with contact: a
-half-space at the lowest ground of the walked corridor and one box per rectangle of equal-height
-terrain cells above it (Coulomb friction 0.9).
-Speed: 0.16 m stride per 3 s gait cycle (~0.05 m/s); about 6-8x faster than real time here.
+Control, every 10 ms. Joint targets are the legs' analytic inverse kinematics (dimensions read
+from the plant's joint frames) of foot targets in the trunk frame: stance feet placed from the
+reference trunk pose (so the stance legs carry the trunk to its reference), the swing foot from
+the measured trunk pose (so a sagging or turning trunk does not drag it along the ground), with a
+smooth hand-over after lift-off and after landing, once the landed leg has taken its load.
+Reference joint velocities are differences of the reference itself. A foot that touches the
+ground in the second half of its swing is latched there (early touchdown); one that lands is
+latched where it is. Feed-forward torques hold the robot up: vertical foot forces balancing
+gravity on the floating base, shared by a weighted least-norm rule that unloads a leg before it
+lifts and loads it after landing, mapped through the foot Jacobians. The plant's PD actuators (kp
+400 N m/rad, kd 8 N m s/rad) add feedback; the sum is clamped at the URDF effort limits. Plant: a
+discrete MultibodyPlant (2 ms; Drake's SAP solver, lagged contact approximation) on a half-space
+at the lowest ground of the walked corridor and one box per rectangle of equal-height terrain
+cells above it (Coulomb friction 0.9). Speed: a 0.16 m stride per 3 s gait cycle (~0.05 m/s).
 
-Verdict: `tracking` if the trunk's horizontal position leaves the planned path point (same arc
-length) by more than `max_error_m`, `fall` if the trunk's height above the terrain drops below
-`floor_m` or its tilt from the reference attitude exceeds `max_tilt_rad`, `torque` if a joint's
-PD demand, averaged over 30 ms, exceeds its effort limit. Frames: world x east, y north, z up,
+Verdict: `fall` if the trunk's height above the terrain drops below `floor_m` or its tilt from the
+reference attitude exceeds `max_tilt_rad` (the simulation stops there); `torque` if a joint's
+torque demand (feed-forward + PD), averaged over 30 ms, exceeds its effort limit; `tracking` if
+the trunk leaves the gait's reference position by more than `max_error_m`, or the planned path
+point (same progress) by more than `max_deviation_m`. Frames: world x east, y north, z up,
 metres; the trunk frame is x forward, y left, z up.
 """
 
@@ -48,7 +57,8 @@ LOG_DT = 0.01  # s, reference knots and state log period
 @dataclass
 class WalkResult:
     """Outcome of a simulated walk. Errors in metres / radians, torque as |demand| / effort limit
-    (30 ms mean), `distance_m` the planned arc length walked, times in seconds."""
+    (30 ms mean), `distance_m` the planned arc length the gait had reached when the simulation
+    ended (the whole path unless it fell), times in seconds."""
 
     ok: bool
     reason: str
@@ -64,7 +74,8 @@ class WalkResult:
     swings: int
     times: np.ndarray | None = None  # (N,) s, log times
     trunk_xyz: np.ndarray | None = None  # (N, 3) world m, simulated trunk positions
-    reference_xy: np.ndarray | None = None  # (N, 2) world m, planned path points at the same arc length
+    reference_xy: np.ndarray | None = None  # (N, 2) world m, planned path points at the same progress
+    gait_xy: np.ndarray | None = None  # (N, 2) world m, the gait's reference trunk positions (path + sway)
     tilt_rad: np.ndarray | None = None  # (N,) trunk tilt from the reference attitude
     torque_ratio: np.ndarray | None = None  # (N, A) |torque demand| / effort limit per actuator
     actuators: tuple[str, ...] = ()  # joint names of torque_ratio's columns
@@ -174,7 +185,8 @@ class Phase:
 
 
 def plan_crawl(model: QuadrupedModel, path: _Path, height: HeightFn, s_end: float, stride_m: float,
-               shift_s: float, swing_s: float, sway: float, margin_m: float = 0.04) -> tuple[list[Phase], int]:
+               shift_s: float, swing_s: float, sway: float, margin_m: float = 0.04,
+               max_offset_m: float = 0.08) -> tuple[list[Phase], int]:
     """Phases of the crawl along `path` up to progress `s_end` (m, see `_Path`), ending squared up.
     Returns (phases, number of swings)."""
     feet = model.footholds(path.pose(0.0), height)
@@ -192,7 +204,13 @@ def plan_crawl(model: QuadrupedModel, path: _Path, height: HeightFn, s_end: floa
         lateral = np.array([-math.sin(yaw), math.cos(yaw)])
         centre = path.pose(s_next)[:2]
         new_off = sway * float((feet[others, :2].mean(axis=0) - centre) @ lateral) * lateral
-        new_off = _into_support(centre + new_off, feet[others, :2], margin_m) - centre
+        # the centre of mass goes margin_m inside the support triangle, or less deep (down to half
+        # of it) where that keeps the trunk within max_offset_m of the planned path
+        for m in (margin_m, 0.75 * margin_m, 0.5 * margin_m):
+            placed = _into_support(centre + new_off, feet[others, :2], m) - centre
+            if np.linalg.norm(placed) <= max_offset_m:
+                break
+        new_off = placed
         land = _flat_foothold(model.footholds(path.pose(s_land), height)[i], path.pose(s_land)[2], height)
         moves = np.linalg.norm(land - feet[i]) > 1e-3
         phases.append(Phase(shift_s, "shift", s_b, s_next, off.copy(), new_off.copy(), feet.copy(), feet.copy(),
@@ -266,18 +284,31 @@ def _into_support(p: np.ndarray, tri: np.ndarray, margin_m: float) -> np.ndarray
     return p + hi * (inc - p)
 
 
-def _flat_foothold(p: np.ndarray, yaw: float, height: HeightFn, radius: float = 0.03) -> np.ndarray:
-    """Move a foothold (foot centre, world m) along the heading by up to 6 cm to the nearest spot
-    whose ground within `radius` m is flat to 5 mm (a foot is not put on an edge)."""
-    ahead = np.array([math.cos(yaw), math.sin(yaw)])
+_OFFSETS = sorted(((dx, dy) for dx in np.arange(-0.06, 0.061, 0.01) for dy in np.arange(-0.06, 0.061, 0.01)),
+                  key=lambda o: (round(math.hypot(*o), 6), abs(o[1])))  # nearest first, along the heading first
+
+
+def _flat_foothold(p: np.ndarray, yaw: float, height: HeightFn, radius: float = 0.03, room: float = 0.07) -> np.ndarray:
+    """Move a foothold (foot centre, world m) by up to 6 cm (nearest first) to a spot whose ground
+    within `radius` m is flat to 5 mm (a foot is not put on an edge) and rises no more than 3 cm
+    within `room` m (the shank has room beside an obstacle); failing that, to the nearest flat
+    spot; failing that, it stays."""
+    c, s = math.cos(yaw), math.sin(yaw)
     ang = np.linspace(0, 2 * math.pi, 8, endpoint=False)
-    ring = np.concatenate([[[0.0, 0.0]], radius * np.column_stack([np.cos(ang), np.sin(ang)])])
-    for d in (0.0, 0.01, -0.01, 0.02, -0.02, 0.03, -0.03, 0.04, -0.04, 0.05, -0.05, 0.06, -0.06):
-        xy = p[:2] + d * ahead
-        h = np.asarray(height(xy[0] + ring[:, 0], xy[1] + ring[:, 1]), dtype=float)
-        if h.max() - h.min() < 0.005:
-            return np.array([xy[0], xy[1], float(h.max()) + FOOT_RADIUS])
-    return p
+    circle = np.column_stack([np.cos(ang), np.sin(ang)])
+    foot = np.concatenate([[[0.0, 0.0]], radius * circle])
+    near = room * circle
+    flat = None
+    for dx, dy in _OFFSETS:
+        xy = p[:2] + np.array([c * dx - s * dy, s * dx + c * dy])
+        h = np.asarray(height(xy[0] + foot[:, 0], xy[1] + foot[:, 1]), dtype=float)
+        if h.max() - h.min() >= 0.005:
+            continue
+        here = np.array([xy[0], xy[1], float(h.max()) + FOOT_RADIUS])
+        if float(np.max(height(xy[0] + near[:, 0], xy[1] + near[:, 1]))) <= h.max() + 0.03:
+            return here
+        flat = here if flat is None else flat
+    return p if flat is None else flat
 
 
 def _phase_at(phases: list[Phase], t: float) -> tuple[Phase, float]:
@@ -288,6 +319,12 @@ def _phase_at(phases: list[Phase], t: float) -> tuple[Phase, float]:
             return ph, (t - t0) / ph.duration
         t0 += ph.duration
     return phases[-1], 1.0
+
+
+def _progress(phases: list[Phase], t: float) -> float:
+    """The trunk reference's progress along the path (m, see `_Path`) at time t (s)."""
+    ph, u = _phase_at(phases, t)
+    return ph.s_from + (ph.s_to - ph.s_from) * float(_smooth(u))
 
 
 def _swing_point(a: np.ndarray, b: np.ndarray, apex: float, u: float) -> np.ndarray:
@@ -347,11 +384,9 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
     radians) over the ground `height(x, y)` in a discrete (`dt` s) Drake contact simulation with
     the crawl gait of the module docstring, up to `horizon_m` of progress (arc length with turns
     counted as the feet's travel, see `_Path`; whole path if None).
-    Joint targets are recomputed every 10 ms from the reference trunk pose and the feet's
-    *measured* touchdown points (so a foot that lands off its foothold does not make the trunk
-    drift). `effort_scale` multiplies every actuator's effort limit and `trunk_mass_kg` replaces
-    the trunk's mass (what-if checks). Stops early on a fall. Returns a `WalkResult`; ok when
-    tracking, tilt, height and torque stayed within the stated tolerances."""
+    `effort_scale` multiplies every actuator's effort limit and `trunk_mass_kg` replaces the
+    trunk's mass (what-if checks). Stops early on a fall. Returns a `WalkResult`; ok when
+    tracking, path deviation, tilt, height and torque stayed within the stated tolerances."""
     from pydrake.geometry import Box, HalfSpace
     from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.multibody.parsing import Parser
@@ -423,7 +458,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
     def reference(t: float, stance_feet: np.ndarray, measured=None, down: bool = False):
         ph, u = _phase_at(phases, t)
         w = _smooth(u)
-        pose = path.pose(ph.s_from + (ph.s_to - ph.s_from) * w)
+        pose = path.pose(_progress(phases, t))
         pose_b = pose.copy()
         pose_b[:2] += ph.sway_from + (ph.sway_to - ph.sway_from) * w
         # trunk height, roll and pitch from the plane through the feet that carry it (the swing
@@ -446,7 +481,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
             if ph.leg >= 0:
                 c[ph.leg] = 1.0 if down else _smooth(u / 0.3)
             if ph.load >= 0:
-                c[ph.load] = 1.0 - _smooth(u / 0.5)
+                c[ph.load] = 1.0 - _smooth((u - 0.5) / 0.5)  # once it carries its share of the load
             p_b += c[:, None] * ((feet - measured[1]) @ measured[0] - p_b)
         q = np.empty(len(acts))
         sol = {lg: ik.solve(lg, p_b[i])[0] for i, lg in enumerate(LEGS)}
@@ -480,6 +515,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
                 return False
         stance[leg] = foot
         return True
+
     for k in range(1, n + 1):
         t = min(k * LOG_DT, t_end)
         sim.AdvanceTo(t)
@@ -544,7 +580,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         detail = f"trunk {float(dev.max()):.3f} m off the planned path (tolerance {max_deviation_m} m)"
     return WalkResult(ok=not reason, reason=reason, detail=detail, max_tracking_error_m=max_err,
                       max_path_deviation_m=float(dev.max()), max_tilt_rad=max_tilt, max_torque_ratio=worst_torque,
-                      min_height_m=min_h, distance_m=path.arc_length(s_end), sim_time_s=float(times[-1]),
+                      min_height_m=min_h, distance_m=path.arc_length(_progress(phases, float(times[-1]))), sim_time_s=float(times[-1]),
                       wall_s=time.perf_counter() - wall0, swings=swings, times=times, trunk_xyz=xyz,
-                      reference_xy=ref_xy, tilt_rad=np.array(tilts), torque_ratio=ratio.T,
+                      reference_xy=ref_xy, gait_xy=gait_xy, tilt_rad=np.array(tilts), torque_ratio=ratio.T,
                       actuators=tuple(act.joint().name() for _, _, act in acts))

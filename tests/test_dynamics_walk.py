@@ -3,10 +3,8 @@
 import numpy as np
 import pytest
 
-from dynamics.feasibility import GroundingCache
 from dynamics.limits import QuadrupedMotion
 from dynamics.quadruped import LEGS, QuadrupedModel
-from dynamics.validation import CASES, judge, simulate_accepted
 from dynamics.walk import LegIK, simulate_walk
 from semcov.errors import SemcovError
 
@@ -62,17 +60,18 @@ def test_bad_input_is_a_semcov_error(model):
         simulate_walk(model, straight(), flat, dt=0.1)
 
 
-def test_every_accepted_quadruped_case_of_the_suite_walks_within_tolerance():
-    cache = GroundingCache()
-    walked = 0
-    for case in CASES:
-        if not case.ok or case.what[0] != "transition" or case.doc["robots"][0]["platform"] != "quadruped":
-            continue
-        v = judge(case, cache)
-        sim = simulate_accepted(case, v, cache)
-        w = sim["walk"]
-        assert sim["ok"] and w["ok"], (case.name, w)
-        assert w["max_tracking_error_m"] < 0.10 and w["max_tilt_rad"] < 0.3 and w["max_torque_ratio"] <= 1.0
-        assert w["window_m"][1] - w["window_m"][0] > 0.75
-        walked += 1
-    assert walked == 4  # steps 0.08 / 0.12 m, the 0.80 m gap and the 8.5 deg slope
+def test_walks_backwards_with_the_mirrored_crawl(model):
+    x = np.linspace(0.0, -0.5, 20)
+    path = np.column_stack([x, np.zeros_like(x), np.zeros_like(x)])  # heading east, moving west
+    r = simulate_walk(model, path, flat)
+    assert r.ok, r
+    assert abs(r.trunk_xyz[-1, 0] + 0.5) < 0.10 and r.max_tracking_error_m < 0.05
+
+
+def test_turns_on_the_spot(model):
+    yaw = np.linspace(0.0, np.pi / 2, 20)
+    path = np.column_stack([np.zeros_like(yaw), np.zeros_like(yaw), yaw])
+    r = simulate_walk(model, path, flat)
+    assert r.ok, r
+    assert r.swings >= 4 * 2  # a quarter turn is strided: at least two gait cycles
+    assert np.hypot(*r.trunk_xyz[-1, :2]) < 0.05 and r.distance_m < 1e-6

@@ -13,4 +13,5 @@ SUBCOMMANDS: dict[str, str] = {
     "closedloop": "semcov.bench.closedloop",
     "load": "semcov.sharing.load",
     "grounding": "semcov.bench.grounding",
+    "execution": "semcov.bench.execution",
 }

@@ -70,7 +70,7 @@ def main(args: argparse.Namespace) -> int:
         suite = run_suite()
         print(f"validation suite    {suite['cases']} cases: {suite['false_accepts']} false accepts, "
               f"{suite['false_rejects']} false rejects, {suite['wrong_reasons']} wrong reasons, "
-              f"{suite['simulation_failures']} accepted trajectories out of tolerance in Drake")
+              f"{suite['execution_failures']} of {suite['executed']} accepted trajectories out of tolerance when executed in Drake")
         doc["suite"] = {k: v for k, v in suite.items() if k != "rows"} | {"rows": [{k: r[k] for k in ("case", "truth", "verdict")} for r in suite["rows"]]}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "grounding.json").write_text(json.dumps(doc, indent=1, default=float))
