@@ -164,11 +164,12 @@ class QuadrupedGrounder:
         self._cs: dict[str, np.ndarray] = {}
 
     def _patch(self, a, b) -> LocalPatch:
-        # heights beyond +-(wall + 0.1 m) are walls or drops whatever their size: clipping them
-        # leaves every check unchanged and makes equal local situations hash equal
+        # obstacles (ground above or below the base surface) beyond +-(wall + 0.1 m) are walls or
+        # holes whatever their size: clipping them leaves every check unchanged and makes equal
+        # local situations hash equal. The base surface itself is not clipped: it carries slopes.
         p = extract_patch(self.scene, a, b, self.pad_m)
         lim = self.limits.wall_height_m + 0.1
-        return dataclasses.replace(p, ground=np.clip(p.ground, -lim, lim), base=np.clip(p.base, -lim, lim))
+        return dataclasses.replace(p, ground=p.base + np.clip(p.ground - p.base, -lim, lim))
 
     def _cspace(self, patch: LocalPatch, key: str) -> np.ndarray:
         got = self._cs.get(key)
@@ -190,7 +191,11 @@ class QuadrupedGrounder:
             obstacles = patch.ground - patch.base
             spread = float(obstacles.max() - obstacles.min())
             return "step_height", f"height changes up to {spread:.2f} m under the footprint; the robot steps {self.step_limit:.2f} m"
-        if joins(length=0.15, width=0.15):
+        # a point robot that only walks ground within the step limit of the base surface: if it
+        # gets through, there is a way the body is too wide (or too long) for
+        p, (nx, ny) = patch.pad, patch.box
+        low = np.abs(patch.ground - patch.base)[p : p + nx, p : p + ny] <= self.step_limit + 1e-6
+        if connected(low[None], start, goal):
             return "narrow_gap", f"the passage is narrower than the {lim.body_width_m:.2f} x {lim.body_length_m:.2f} m body"
         return "step_height", f"obstacles above {lim.wall_height_m:.2f} m block the way"
 

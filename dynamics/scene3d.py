@@ -206,8 +206,7 @@ def build_scene(
 
     xs, ys = (np.arange(w) + 0.5) * res, (h - np.arange(h) - 0.5) * res
     for k, box in enumerate(geo.boxes):
-        jm = np.abs(xs - box.center_m[0]) <= box.size_m[0] / 2
-        im = np.abs(ys - box.center_m[1]) <= box.size_m[1] / 2
+        jm, im = _inside(xs, box.center_m[0], box.size_m[0]), _inside(ys, box.center_m[1], box.size_m[1])
         if not jm.any() or not im.any():
             raise SemcovError(f"geometry.boxes[{k}]: box at {list(box.center_m)} m lies outside the {w * res} x {h * res} m map")
         win = np.ix_(im, jm)
@@ -216,6 +215,13 @@ def build_scene(
     top = np.maximum(top, base)  # water surfaces
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
     return Scene3D(f32(base), f32(ground), f32(top), labels.astype(np.int16), res, n, int(seed))
+
+
+def _inside(centres: np.ndarray, centre: float, size: float) -> np.ndarray:
+    """Samples whose centre lies in the half-open interval [centre - size/2, centre + size/2)
+    (metres): boxes that share an edge never both claim the samples on it."""
+    lo = centre - size / 2
+    return (centres >= lo - 1e-9) & (centres < lo + size - 1e-9)
 
 
 def _elevation(geo: GeometrySpec, rows: int, cols: int, n: int) -> np.ndarray:
@@ -277,7 +283,7 @@ def patch_scene(
         boxes = [
             box.model_copy(update={"center_m": (box.center_m[0] - x0, box.center_m[1] - y0)})
             for box in geo.boxes
-            if (np.abs(xs - box.center_m[0]) <= box.size_m[0] / 2).any() and (np.abs(ys - box.center_m[1]) <= box.size_m[1] / 2).any()
+            if _inside(xs, box.center_m[0], box.size_m[0]).any() and _inside(ys, box.center_m[1], box.size_m[1]).any()
         ]
         cell_seed = int(np.random.SeedSequence([base_seed % 2**63, r, c]).generate_state(1)[0])
         local_geo = geo.model_copy(update={"seed": cell_seed, "elevation_m": None, "boxes": boxes})

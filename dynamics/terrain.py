@@ -109,10 +109,11 @@ def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m:
 
 
 def _footprint_kernel(length: float, width: float, yaw: float, res: float) -> np.ndarray:
-    """Boolean (x-major) kernel of samples a length x width rectangle at heading `yaw` touches
-    (grown by half a sample diagonal, so the raster never under-covers the body)."""
-    grow = res * math.sqrt(0.5)
-    half = 0.5 * math.hypot(length, width) + grow
+    """Boolean (x-major) kernel of the height samples (points at sample centres, like the
+    obstacles they carry) that a length x width rectangle centred on a sample at heading `yaw`
+    covers."""
+    grow = 1e-9
+    half = 0.5 * math.hypot(length, width)
     k = int(math.ceil(half / res))
     xs = np.arange(-k, k + 1) * res
     xx, yy = np.meshgrid(xs, xs, indexing="ij")
@@ -127,7 +128,8 @@ def quadruped_cspace(
 ) -> np.ndarray:
     """(YAW_BINS, nx_in, ny_in) bool: body poses (heading bin, centre sample inside A u B) whose
     footprint fits the terrain: spread of the obstacle heights (ground above the base surface)
-    under it <= step_limit_m and mean base slope under it <= the slope limit. `length`, `width`, `slope_limit_deg` override the robot's (to explain
+    under it <= step_limit_m, no obstacle under it taller than the wall height, and mean base
+    slope under it <= the slope limit. `length`, `width`, `slope_limit_deg` override the robot's (to explain
     a refusal by relaxing one limit at a time)."""
     length = motion.body_length_m if length is None else length
     width = motion.body_width_m if width is None else width
@@ -142,7 +144,7 @@ def quadruped_cspace(
         kern = _footprint_kernel(length, width, k * math.pi / YAW_BINS, patch.res)
         hi = ndimage.maximum_filter(g, footprint=kern, mode="nearest")
         lo = ndimage.minimum_filter(g, footprint=kern, mode="nearest")
-        ok = (hi - lo) <= step_limit_m + 1e-6
+        ok = ((hi - lo) <= step_limit_m + 1e-6) & (hi <= motion.wall_height_m)  # never on top of a wall
         if slope_lim < 90:
             mean_grad = ndimage.correlate(grad, kern / kern.sum(), mode="nearest")
             ok &= np.degrees(np.arctan(mean_grad)) <= slope_lim + 1e-6
