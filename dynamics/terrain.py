@@ -109,11 +109,11 @@ def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m:
 
 
 def _footprint_kernel(length: float, width: float, yaw: float, res: float) -> np.ndarray:
-    """Boolean (x-major) kernel of the height samples (points at sample centres, like the
-    obstacles they carry) that a length x width rectangle centred on a sample at heading `yaw`
-    covers."""
-    grow = 1e-9
-    half = 0.5 * math.hypot(length, width)
+    """Boolean (x-major) kernel of samples a length x width rectangle at heading `yaw` touches
+    (grown by half a sample diagonal, so the raster never under-covers the body and keeps about
+    a sample of clearance around it for the legs)."""
+    grow = res * math.sqrt(0.5)
+    half = 0.5 * math.hypot(length, width) + grow
     k = int(math.ceil(half / res))
     xs = np.arange(-k, k + 1) * res
     xx, yy = np.meshgrid(xs, xs, indexing="ij")
