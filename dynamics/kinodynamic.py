@@ -14,7 +14,9 @@ south-west corner).
              the clearance surface, below the ceiling and within the segment's time budget.
 
 `plan_quadruped_segment` / `plan_uav_segment` return a time-parametrised trajectory or the reason
-it has none (`timeout`: the planner spent its budget). Which planner ran is recorded.
+it has none (`timeout`: the planner spent its budget). Which planner ran is recorded. A quadruped
+trajectory the planner found is then shortcut by forward curves inside the same C-space and
+retimed under the same limits (`dynamics.shortcut`), so it neither wiggles nor spins on the spot.
 
 Reproducibility: every solve takes a seed (callers derive it with `segment_seed` from the world
 seed, the platform and limits, the segment's local geometry key and the attempt number) and
@@ -25,6 +27,7 @@ propagation steps; the wall clock is only a safety net, reported as `stop="wall_
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import time
@@ -34,6 +37,7 @@ from typing import Callable
 import numpy as np
 
 from dynamics.limits import PlannerSettings, QuadrupedMotion, UAVMotion
+from dynamics.shortcut import retime, shortcut
 from dynamics.terrain import YAW_BINS, LocalPatch
 
 G = 9.81
@@ -308,8 +312,8 @@ def plan_quadruped_segment(
 ) -> Segment:
     """Kinodynamic segment A -> B of a quadruped over the patch's footprint C-space (YAW_BINS,
     nx_in, ny_in). Starts at rest at the local pose `start` = (x, y, yaw) (a valid pose near A's
-    centre); arrives within the goal tolerance of B's centre with |v| <= 0.2 m/s. Same `seed`, same
-    segment (see `_solve`)."""
+    centre); arrives within the goal tolerance of B's centre at rest, after `dynamics.shortcut`
+    has shortened the planner's trajectory. Same `seed`, same segment (see `_solve`)."""
     s = limits.planner
     nx, ny = patch.box
     res = patch.res
@@ -322,13 +326,19 @@ def plan_quadruped_segment(
         k = int(round((x[2] % math.pi) / (math.pi / YAW_BINS))) % YAW_BINS
         return bool(cspace[k, ix, iy])
 
+    def valid_poses(p: np.ndarray) -> np.ndarray:  # (M, 3) -> (M,) bool, as `valid` for each row
+        ix, iy = np.floor(p[:, 0] / res).astype(int), np.floor(p[:, 1] / res).astype(int)
+        inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+        k = np.rint((p[:, 2] % math.pi) / (math.pi / YAW_BINS)).astype(int) % YAW_BINS
+        return inside & cspace[k, np.clip(ix, 0, nx - 1), np.clip(iy, 0, ny - 1)]
+
     bx, by = patch.b_xy
 
     def goal_dist(x) -> float:
         return math.hypot(x[0] - bx, x[1] - by) + 0.5 * max(0.0, abs(x[3]) - 0.2)
 
     vmax = limits.max_speed_mps
-    return _solve(
+    seg = _solve(
         4,
         [(0.0, w), (0.0, h), (-math.pi, math.pi), (-0.5 * vmax, vmax)],
         [(-limits.max_accel_mps2, limits.max_accel_mps2), (-limits.max_yaw_rate_rps, limits.max_yaw_rate_rps)],
@@ -340,6 +350,13 @@ def plan_quadruped_segment(
         lambda rng: [bx + rng.uniform(-0.1, 0.1), by + rng.uniform(-0.1, 0.1), rng.uniform(-math.pi, math.pi), 0.0],
         seed,
     )
+    if seg.status != "exact" or len(seg.states) < 3:
+        return seg
+    # the RRT's random controls make the trajectory wiggle and spin: shortcut it by forward
+    # curves of radius half the body length inside the same C-space, retimed under the same limits
+    poses = shortcut(seg.states[:, :3], valid_poses, seed, radius_m=0.5 * limits.body_length_m)
+    times, states, controls = retime(poses, limits)
+    return dataclasses.replace(seg, times=times, states=states, controls=controls)
 
 
 # ---- UAV -----------------------------------------------------------------------------------------

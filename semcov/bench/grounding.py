@@ -1,5 +1,6 @@
 """Motion-grounding speed: cold (empty cache) versus warm (cached) grounding of a world's plan,
-what dominates the cold run, and the validation suite's false accepts / rejects.
+what dominates the cold run, the shape of the quadruped's trajectories (medians of length, turn
+and duration per step), and the validation suite's false accepts / rejects.
 
     python -m semcov.bench grounding [--world worlds/default.yaml] [--repeats 5] [--out out/bench]
 
@@ -20,6 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from dynamics.feasibility import GroundingCache, ground_world
 from dynamics.validation import run_suite
 from semcov.api import plan
@@ -31,6 +34,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=5, help="warm rechecks (default 5)")
     parser.add_argument("--no-suite", action="store_true", help="skip the validation suite")
     parser.add_argument("--out", type=Path, default=Path("out/bench"), help="directory for grounding.json")
+
+
+def trajectory_shape(grounding) -> dict:
+    """Per quadruped robot, medians over its path steps with a trajectory: length walked (m),
+    total turn (rad, summed |yaw change|) and duration (s)."""
+    out = {}
+    for rg in grounding.robots:
+        if rg.platform != "quadruped":
+            continue
+        rows = []
+        for _, _, v in rg.transitions:
+            if v.trajectory is None or "yaw" not in v.trajectory:
+                continue
+            xy, yaw = np.asarray(v.trajectory["xyz"])[:, :2], np.unwrap(np.asarray(v.trajectory["yaw"]))
+            rows.append((np.hypot(*np.diff(xy, axis=0).T).sum(), np.abs(np.diff(yaw)).sum(), v.trajectory["t"][-1]))
+        if rows:
+            med = np.median(np.array(rows), axis=0)
+            out[rg.name] = {"steps": len(rows), "length_m": float(med[0]), "turn_rad": float(med[1]), "duration_s": float(med[2])}
+    return out
 
 
 def main(args: argparse.Namespace) -> int:
@@ -63,9 +85,13 @@ def main(args: argparse.Namespace) -> int:
           f"{again.stats['cache_misses']} misses")
     print(f"recheck from disk   {t_disk:8.3f} s   ({from_disk.stats['cache_misses']} misses; models rebuilt)")
     print(f"speed-up cold/warm  {t_cold / statistics.median(warm):8.1f} x")
+    shape = trajectory_shape(cold)
+    for name, m in shape.items():
+        print(f"{name:<12} {m['steps']} steps with a trajectory: median {m['length_m']:.2f} m walked, "
+              f"{m['turn_rad']:.2f} rad turned, {m['duration_s']:.1f} s")
     doc = {"machine": machine, "world": str(args.world), "cold_s": t_cold, "warm_s": warm, "disk_s": t_disk,
            "cold_stats": s, "warm_misses": again.stats["cache_misses"], "rounds": cold.rounds,
-           "removed_cells": len(cold.removed_cells())}
+           "removed_cells": len(cold.removed_cells()), "quadruped_trajectories": shape}
     if not args.no_suite:
         suite = run_suite()
         print(f"validation suite    {suite['cases']} cases: {suite['false_accepts']} false accepts, "
