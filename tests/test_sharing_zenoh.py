@@ -4,6 +4,7 @@ import json
 import socket
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -19,18 +20,18 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_server_and_two_agents_over_loopback_with_faults(tmp_path):
-    ep = f"tcp/127.0.0.1:{_free_port()}"
-    common = ["--endpoint", ep, "--speedup", "60", "--max-wall-s", "60", "--key", "t"]
-    procs = []
+def _node(module: str, world: str, *args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", f"semcov.sharing.{module}", world, *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _run_nodes(start) -> list[str]:
+    """Start processes with `start(procs)` (it appends them), wait for all, kill leftovers;
+    returns their output after asserting that every one exited 0."""
+    procs: list[subprocess.Popen] = []
     try:
-        procs.append(subprocess.Popen([sys.executable, "-m", "semcov.sharing.server", FAULTY, *common, "--out", str(tmp_path / "s.json"), "--idle-s", "4"],
-                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
-        for name in ("spot", "hawk"):
-            procs.append(subprocess.Popen([sys.executable, "-m", "semcov.sharing.agent", FAULTY, "--robot", name, *common,
-                                           "--out", str(tmp_path / f"{name}.json"), "--wire-log", str(tmp_path / f"{name}.csv")],
-                                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True))
-        for p in procs[1:] + procs[:1]:
+        start(procs)
+        for p in procs:
             p.wait(timeout=90)
     finally:
         for p in procs:
@@ -39,6 +40,20 @@ def test_server_and_two_agents_over_loopback_with_faults(tmp_path):
                 p.wait()
     logs = [p.stdout.read() for p in procs]
     assert all(p.returncode == 0 for p in procs), logs
+    return logs
+
+
+def test_server_and_two_agents_over_loopback_with_faults(tmp_path):
+    ep = f"tcp/127.0.0.1:{_free_port()}"
+    common = ["--endpoint", ep, "--speedup", "60", "--max-wall-s", "60", "--key", "t"]
+
+    def start(procs):
+        procs.append(_node("server", FAULTY, *common, "--out", str(tmp_path / "s.json"), "--idle-s", "4"))
+        for name in ("spot", "hawk"):
+            procs.append(_node("agent", FAULTY, "--robot", name, *common, "--out", str(tmp_path / f"{name}.json"),
+                               "--wire-log", str(tmp_path / f"{name}.csv")))
+
+    logs = _run_nodes(start)
     s = json.loads((tmp_path / "s.json").read_text())
     agents = [json.loads((tmp_path / f"{n}.json").read_text()) for n in ("spot", "hawk")]
     brief = [{k: v for k, v in d.items() if k != "map"} for d in (s, *agents)]
@@ -71,3 +86,18 @@ def test_closed_loop_over_zenoh_matches_in_process_bus():
     timing = {"replan_ms_median", "replan_ms_max", "replan_ms_total"}
     assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
     assert b["converged"] and b["messages_on_wire"] > 0
+
+
+def test_agents_started_before_their_server_wait_for_it(tmp_path):
+    ep = f"tcp/127.0.0.1:{_free_port()}"
+    common = ["--endpoint", ep, "--speedup", "60", "--max-wall-s", "60", "--key", "late"]
+
+    def start(procs):
+        for name in ("spot", "hawk"):
+            procs.append(_node("agent", WORLD, "--robot", name, *common, "--out", str(tmp_path / f"{name}.json")))
+        time.sleep(2.0)  # the server comes up after its agents
+        procs.append(_node("server", WORLD, *common, "--out", str(tmp_path / "s.json"), "--idle-s", "4"))
+
+    _run_nodes(start)
+    s = json.loads((tmp_path / "s.json").read_text())
+    assert s["accepted"] > 0 and all(json.loads((tmp_path / f"{n}.json").read_text())["map"] == s["map"] for n in ("spot", "hawk"))

@@ -18,6 +18,7 @@ from __future__ import annotations
 import heapq
 import json
 import threading
+import time
 from collections import deque
 
 from semcov.errors import SemcovError
@@ -52,9 +53,11 @@ class ZenohTransport:
         endpoint: locator the server listens on and agents connect to.
         faults: FaultPlan applied to what this node sends.
         robots: robot names (the server sends per-robot messages to them).
+        connect_wait_s: how long an agent keeps trying to reach a server that is not up yet (s).
     """
 
-    def __init__(self, node: str, key: str, endpoint: str, faults: FaultPlan | None = None, robots=()):
+    def __init__(self, node: str, key: str, endpoint: str, faults: FaultPlan | None = None, robots=(),
+                 connect_wait_s: float = 15.0):
         import zenoh
 
         self.node, self.key = node, key
@@ -66,12 +69,18 @@ class ZenohTransport:
         self.done: set[str] = set()
         self._lock = threading.Lock()
         server = node == SERVER
-        try:
-            self.session = zenoh.open(
-                zenoh_config("router" if server else "client", listen=[endpoint] if server else None, connect=None if server else [endpoint])
-            )
-        except Exception as e:  # zenoh raises its own ZError
-            raise SemcovError(f"sharing: cannot open a Zenoh session on {endpoint}: {e}") from None
+        cfg = lambda: zenoh_config("router" if server else "client", listen=[endpoint] if server else None,  # noqa: E731
+                                   connect=None if server else [endpoint])
+        # an agent may start before its server listens: it retries for up to connect_wait_s
+        give_up = time.monotonic() + (0.0 if server else connect_wait_s)
+        while True:
+            try:
+                self.session = zenoh.open(cfg())
+                break
+            except Exception as e:  # zenoh raises its own ZError
+                if time.monotonic() >= give_up:
+                    raise SemcovError(f"sharing: cannot open a Zenoh session on {endpoint}: {e}") from None
+                time.sleep(0.2)
         self._subs = []
         if server:
             self._subs.append(self.session.declare_subscriber(f"semcov/{key}/up/*", self._on_message))
@@ -147,8 +156,6 @@ class ZenohBus:
     """
 
     def __init__(self, names: list[str], key: str, endpoint: str, faults: FaultPlan | None = None, timeout_s: float = 5.0):
-        import time
-
         import zenoh
 
         self.key, self.timeout_s = key, timeout_s
