@@ -9,7 +9,7 @@ import dynamics.kinodynamic as kd
 from dynamics.limits import QuadrupedMotion
 from dynamics.scene3d import build_scene
 from dynamics.shortcut import DubinsPieces, retime, shortcut
-from dynamics.terrain import extract_patch, quadruped_cspace
+from dynamics.terrain import YAW_BINS, extract_patch, quadruped_cspace
 from semcov.grid import SemanticGrid
 
 LIM = QuadrupedMotion()
@@ -97,7 +97,7 @@ def test_planned_quadruped_segments_are_shortcut_inside_the_cspace():
     assert seg.status == "exact"
     _assert_within_limits(seg.times, seg.states)
     res = patch.res
-    k = np.rint((seg.states[:, 2] % math.pi) / (math.pi / 8)).astype(int) % 8
+    k = np.rint((seg.states[:, 2] % math.pi) / (math.pi / YAW_BINS)).astype(int) % YAW_BINS
     assert cs[k, (seg.states[:, 0] / res).astype(int), (seg.states[:, 1] / res).astype(int)].all()
     # on open ground the shortcut walks nearly straight: 2 m apart, little turning
     assert _total_turn(seg.states) < 1.0

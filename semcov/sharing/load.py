@@ -122,11 +122,9 @@ def worker(argv: list[str]) -> int:
     a = p.parse_args(argv)
     import threading
 
-    import zenoh
-
     from semcov.sharing import wire
     from semcov.sharing.sync import Codec, RobotEndpoint
-    from semcov.sharing.zenoh_transport import zenoh_config
+    from semcov.sharing.zenoh_transport import open_session
 
     codec = Codec((SIZE, SIZE))
     base = np.full((SIZE, SIZE), 6, dtype=np.int16)
@@ -151,7 +149,7 @@ def worker(argv: list[str]) -> int:
         return cb
 
     for i in ids:
-        sess = zenoh.open(zenoh_config("client", connect=[a.endpoint]))
+        sess = open_session("client", connect=[a.endpoint], wait_s=15.0)
         sessions.append(sess)
         subs.append(sess.declare_subscriber(f"semcov/load/to/r{i}", on_ack(i)))
         pubs[i] = sess.declare_publisher(f"semcov/load/up/r{i}")

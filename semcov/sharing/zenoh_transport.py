@@ -44,6 +44,21 @@ def zenoh_config(mode: str, listen: list[str] | None = None, connect: list[str] 
     return cfg
 
 
+def open_session(mode: str, listen: list[str] | None = None, connect: list[str] | None = None, wait_s: float = 0.0):
+    """Open a Zenoh session (`zenoh_config`); a client whose endpoint does not answer yet retries
+    every 0.2 s for up to `wait_s` seconds, then raises Zenoh's error."""
+    import zenoh
+
+    give_up = time.monotonic() + wait_s
+    while True:
+        try:
+            return zenoh.open(zenoh_config(mode, listen=listen, connect=connect))
+        except Exception:  # zenoh raises its own ZError
+            if time.monotonic() >= give_up:
+                raise
+            time.sleep(0.2)
+
+
 class ZenohTransport:
     """One node's view of the Zenoh bus, with the same send/deliver/log surface as InProcessBus.
 
@@ -58,8 +73,6 @@ class ZenohTransport:
 
     def __init__(self, node: str, key: str, endpoint: str, faults: FaultPlan | None = None, robots=(),
                  connect_wait_s: float = 15.0):
-        import zenoh
-
         self.node, self.key = node, key
         self.gate = FaultGate(faults)
         self.log: list[WireRecord] = []
@@ -69,18 +82,13 @@ class ZenohTransport:
         self.done: set[str] = set()
         self._lock = threading.Lock()
         server = node == SERVER
-        cfg = lambda: zenoh_config("router" if server else "client", listen=[endpoint] if server else None,  # noqa: E731
-                                   connect=None if server else [endpoint])
-        # an agent may start before its server listens: it retries for up to connect_wait_s
-        give_up = time.monotonic() + (0.0 if server else connect_wait_s)
-        while True:
-            try:
-                self.session = zenoh.open(cfg())
-                break
-            except Exception as e:  # zenoh raises its own ZError
-                if time.monotonic() >= give_up:
-                    raise SemcovError(f"sharing: cannot open a Zenoh session on {endpoint}: {e}") from None
-                time.sleep(0.2)
+        try:
+            if server:
+                self.session = open_session("router", listen=[endpoint])
+            else:  # an agent may start before its server listens
+                self.session = open_session("client", connect=[endpoint], wait_s=connect_wait_s)
+        except Exception as e:  # zenoh raises its own ZError
+            raise SemcovError(f"sharing: cannot open a Zenoh session on {endpoint}: {e}") from None
         self._subs = []
         if server:
             self._subs.append(self.session.declare_subscriber(f"semcov/{key}/up/*", self._on_message))
