@@ -162,15 +162,269 @@ def astar_path(allowed, start_r, start_c, goal_r, goal_c):
     return path
 
 
+# ---------------------------------------------------------------------------------------------
+# Pending-target index for the greedy walk: a count pyramid (quadtree of 2x2 blocks).
+#
+# Level 0 holds one count (0 or 1) per cell; level k holds the number of pending targets in each
+# 2^k x 2^k block of cells (row-major, ceil(R / 2^k) x ceil(C / 2^k) blocks); the top level is a
+# single block covering the grid. All levels live in one flat int32 array `counts`, level k starting
+# at `offsets[k]` with `level_cols[k]` blocks per row. Removing a target touches one block per
+# level; a nearest-target query prunes every block that is empty or whose lower bound on the
+# (distance, index) key cannot beat the best target found so far.
+# ---------------------------------------------------------------------------------------------
+
+_RING_RADIUS = 4  # Manhattan radius (cells) scanned ring by ring before the pyramid search
+
+
 @njit(cache=True)
-def _discard(pending, where, n_pending, cell):
-    """Remove `cell` from the unordered list `pending` (swap with the last entry)."""
-    pos = where[cell]
-    last = pending[n_pending - 1]
-    pending[pos] = last
-    where[last] = pos
-    where[cell] = -1
-    return n_pending - 1
+def _pyramid_build(targets_flat, n_rows, n_cols):
+    """Count pyramid of the True cells of `targets_flat` (row-major (R*C,) bool).
+
+    Returns (counts, offsets, level_rows, level_cols): see the block comment above; the number of
+    levels is len(offsets).
+    """
+    n_levels = 1
+    lr = n_rows
+    lc = n_cols
+    while lr > 1 or lc > 1:
+        lr = (lr + 1) // 2
+        lc = (lc + 1) // 2
+        n_levels += 1
+    offsets = np.empty(n_levels, dtype=np.int64)
+    level_rows = np.empty(n_levels, dtype=np.int64)
+    level_cols = np.empty(n_levels, dtype=np.int64)
+    total = 0
+    lr = n_rows
+    lc = n_cols
+    for k in range(n_levels):
+        offsets[k] = total
+        level_rows[k] = lr
+        level_cols[k] = lc
+        total += lr * lc
+        lr = (lr + 1) // 2
+        lc = (lc + 1) // 2
+    counts = np.zeros(total, dtype=np.int32)
+    for i in range(n_rows * n_cols):
+        if targets_flat[i]:
+            counts[i] = 1
+    for k in range(1, n_levels):
+        below = offsets[k - 1]
+        below_rows = level_rows[k - 1]
+        below_cols = level_cols[k - 1]
+        here = offsets[k]
+        here_cols = level_cols[k]
+        for br in range(below_rows):
+            row_here = here + (br >> 1) * here_cols
+            row_below = below + br * below_cols
+            for bc in range(below_cols):
+                counts[row_here + (bc >> 1)] += counts[row_below + bc]
+    return counts, offsets, level_rows, level_cols
+
+
+@njit(cache=True)
+def _pyramid_remove(counts, offsets, level_cols, n_cols, cell):
+    """Remove pending target `cell` (flat index) from every level of the pyramid."""
+    r = cell // n_cols
+    c = cell % n_cols
+    for k in range(offsets.shape[0]):
+        counts[offsets[k] + (r >> k) * level_cols[k] + (c >> k)] -= 1
+
+
+@njit(cache=True)
+def _block_key(k, br, bc, cr, cc, n_rows, n_cols, n):
+    """Lower bound of (Manhattan distance from (cr, cc)) * n + (row-major index) over the cells of
+    block (br, bc) of level k; exact for a single cell (k = 0)."""
+    r0 = br << k
+    c0 = bc << k
+    r1 = min(n_rows, (br + 1) << k) - 1
+    c1 = min(n_cols, (bc + 1) << k) - 1
+    d = 0
+    if cr < r0:
+        d += r0 - cr
+    elif cr > r1:
+        d += cr - r1
+    if cc < c0:
+        d += c0 - cc
+    elif cc > c1:
+        d += cc - c1
+    return d * n + r0 * n_cols + c0
+
+
+@njit(cache=True)
+def _nearest_pending(counts, offsets, level_rows, level_cols, n_rows, n_cols, cr, cc, stack_node, stack_key):
+    """The pending target nearest to (cr, cc) in Manhattan distance, ties to the smallest row-major
+    index; -1 if none is pending.
+
+    Scans the rings of Manhattan radius 0.._RING_RADIUS cells directly (each ring in row-major
+    order, so the first hit is the answer), then searches the pyramid depth first, closest block
+    first, pruning blocks whose key lower bound (see `_block_key`) is not below the best found.
+    `stack_node`, `stack_key` are workspaces of at least 4 * len(offsets) + 4 entries.
+    """
+    n = n_rows * n_cols
+    top = offsets.shape[0] - 1
+    if counts[offsets[top]] == 0:
+        return -1
+    for d in range(_RING_RADIUS + 1):
+        for dr in range(-d, d + 1):
+            r = cr + dr
+            if r < 0 or r >= n_rows:
+                continue
+            w = d - abs(dr)
+            c = cc - w
+            if c >= 0 and counts[r * n_cols + c] != 0:
+                return r * n_cols + c
+            c = cc + w
+            if w > 0 and c < n_cols and counts[r * n_cols + c] != 0:
+                return r * n_cols + c
+    best_key = np.int64(-1)  # -1: none found yet
+    sp = 0
+    stack_node[0] = top * n  # node = level * n + block index within the level
+    stack_key[0] = 0
+    sp = 1
+    child_node = np.empty(4, dtype=np.int64)
+    child_key = np.empty(4, dtype=np.int64)
+    while sp > 0:
+        sp -= 1
+        key = stack_key[sp]
+        if best_key >= 0 and key >= best_key:
+            continue
+        node = stack_node[sp]
+        k = node // n
+        if k == 0:
+            best_key = key
+            continue
+        b = node % n
+        br = b // level_cols[k]
+        bc = b % level_cols[k]
+        kk = k - 1
+        rows_below = level_rows[kk]
+        cols_below = level_cols[kk]
+        m = 0
+        for a in range(2):
+            rr = 2 * br + a
+            if rr >= rows_below:
+                break
+            for e in range(2):
+                c2 = 2 * bc + e
+                if c2 >= cols_below:
+                    break
+                if counts[offsets[kk] + rr * cols_below + c2] == 0:
+                    continue
+                ck = _block_key(kk, rr, c2, cr, cc, n_rows, n_cols, n)
+                if best_key >= 0 and ck >= best_key:
+                    continue
+                # insert keeping child_key descending, so the closest child is pushed last
+                j = m
+                while j > 0 and child_key[j - 1] < ck:
+                    child_key[j] = child_key[j - 1]
+                    child_node[j] = child_node[j - 1]
+                    j -= 1
+                child_key[j] = ck
+                child_node[j] = kk * n + rr * cols_below + c2
+                m += 1
+        for j in range(m):
+            stack_node[sp] = child_node[j]
+            stack_key[sp] = child_key[j]
+            sp += 1
+    return best_key % n
+
+
+@njit(cache=True)
+def _descend(allowed, src, dst, out):
+    """The path `_astar` returns from `src` to `dst` when it never has to leave the shortest
+    (Manhattan) distance, found in O(distance) steps; -1 where that does not hold.
+
+    While every popped cell has an allowed neighbour one step closer to `dst`, A* with priority
+    (f, h, index) pops exactly the chain that takes, at each cell, the lowest-index allowed such
+    neighbour (its h is strictly below every other open entry with the minimal f), and stops at
+    `dst` with parents along that chain. Lowest index among the closer neighbours: up, left, right,
+    down. If some cell of the chain has no allowed closer neighbour the result is not known here and
+    -1 is returned (the caller runs `_astar`). Output as `_astar`: dst, ..., first step.
+    """
+    n_cols = allowed.shape[1]
+    r = src // n_cols
+    c = src % n_cols
+    tr = dst // n_cols
+    tc = dst % n_cols
+    steps = abs(tr - r) + abs(tc - c)
+    for i in range(steps):
+        if tr < r and allowed[r - 1, c]:
+            r -= 1
+        elif tc < c and allowed[r, c - 1]:
+            c -= 1
+        elif tc > c and allowed[r, c + 1]:
+            c += 1
+        elif tr > r and allowed[r + 1, c]:
+            r += 1
+        else:
+            return -1
+        out[steps - 1 - i] = r * n_cols + c
+    return steps
+
+
+@njit(cache=True)
+def _label_component(allowed, seed, label, comp, queue):
+    """Write `label` into `comp` for every allowed cell 4-connected to allowed cell `seed` through
+    allowed cells (flat indices); `queue` is a workspace of R*C entries."""
+    n_rows, n_cols = allowed.shape
+    comp[seed] = label
+    queue[0] = seed
+    head = 0
+    tail = 1
+    while head < tail:
+        idx = queue[head]
+        head += 1
+        r = idx // n_cols
+        c = idx % n_cols
+        for k in range(4):
+            rr = r + _DR[k]
+            cc = c + _DC[k]
+            if 0 <= rr < n_rows and 0 <= cc < n_cols and allowed[rr, cc]:
+                nb = rr * n_cols + cc
+                if comp[nb] == 0:
+                    comp[nb] = label
+                    queue[tail] = nb
+                    tail += 1
+
+
+@njit(cache=True)
+def _label_around(allowed, cur, comp, queue, next_label):
+    """Label the component(s) A* can enter from `cur`: its own if allowed, else those of its allowed
+    neighbours. Returns the next unused label."""
+    n_rows, n_cols = allowed.shape
+    r = cur // n_cols
+    c = cur % n_cols
+    if allowed[r, c]:
+        if comp[cur] == 0:
+            _label_component(allowed, cur, next_label, comp, queue)
+            next_label += 1
+        return next_label
+    for k in range(4):
+        rr = r + _DR[k]
+        cc = c + _DC[k]
+        if 0 <= rr < n_rows and 0 <= cc < n_cols and allowed[rr, cc] and comp[rr * n_cols + cc] == 0:
+            _label_component(allowed, rr * n_cols + cc, next_label, comp, queue)
+            next_label += 1
+    return next_label
+
+
+@njit(cache=True)
+def _reachable(allowed, cur, dst, comp):
+    """Whether `_astar` from `cur` reaches `dst`, given `comp` labels everything around `cur`
+    (see `_label_around`): `dst` allowed and in a component A* can enter from `cur`."""
+    n_rows, n_cols = allowed.shape
+    if not allowed[dst // n_cols, dst % n_cols] or comp[dst] == 0:
+        return False
+    r = cur // n_cols
+    c = cur % n_cols
+    if allowed[r, c]:
+        return comp[cur] == comp[dst]
+    for k in range(4):
+        rr = r + _DR[k]
+        cc = c + _DC[k]
+        if 0 <= rr < n_rows and 0 <= cc < n_cols and allowed[rr, cc] and comp[rr * n_cols + cc] == comp[dst]:
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -179,60 +433,75 @@ def greedy_coverage(allowed, targets, start_r, start_c):
 
     From the start, repeatedly pick the uncovered target nearest in Manhattan distance (ties: the
     smallest row-major index, i.e. the topmost, then leftmost cell), route to it with A* through
-    `allowed` cells, and mark every uncovered target passed on the way as covered.
+    `allowed` cells (`_astar`: priority (f, h, index)), and mark every uncovered target passed on
+    the way as covered.
+
+    The walk is the one this rule defines; how it is computed (in time close to linear in R*C):
+    - nearest target: `_nearest_pending` over a count pyramid of the uncovered targets (rings of
+      radius <= 4 cells first, then a pruned quadtree search), instead of a scan of all targets;
+    - route: `_descend` when A* would never leave the Manhattan distance (O(distance), same cells
+      as A*), else `_astar` with stamped workspaces (cost = cells it explores);
+    - unreachable targets: after the first A* failure the components around the walk are labelled
+      once (`_label_around`), and later targets outside them are skipped without an A* flood.
 
     Args:
         allowed: (R, C) bool cells the robot may occupy.
         targets: (R, C) bool cells to cover (the robot's assigned region).
+        start_r, start_c: start cell (row, col).
     Returns:
-        (path, unreachable): path is a flat-index array starting at the start cell, each step
-        4-connected; unreachable is a flat-index array of targets A* could not reach (skipped).
+        (path, unreachable): path is a flat-index int64 array starting at the start cell, each step
+        4-connected; unreachable is a flat-index int64 array of targets A* could not reach
+        (skipped), in the order the walk met them.
     """
     n_rows, n_cols = allowed.shape
     n = n_rows * n_cols
     flat_targets = targets.ravel()
-    covered = np.zeros(n, dtype=np.bool_)
-    pending = np.empty(n, dtype=np.int64)  # unordered list of uncovered targets
-    where = np.full(n, -1, dtype=np.int64)  # position of a target in `pending`
-    n_pending = 0
-    for i in range(n):
-        if flat_targets[i]:
-            pending[n_pending] = i
-            where[i] = n_pending
-            n_pending += 1
+    counts, offsets, level_rows, level_cols = _pyramid_build(flat_targets, n_rows, n_cols)
+    top = offsets.shape[0] - 1
+    stack_node = np.empty(4 * offsets.shape[0] + 4, dtype=np.int64)
+    stack_key = np.empty(4 * offsets.shape[0] + 4, dtype=np.int64)
+    n_targets = counts[offsets[top]]
     stamp = np.zeros(n, dtype=np.int64)
     g = np.zeros(n, dtype=np.int64)
     parent = np.zeros(n, dtype=np.int64)
     heap = np.empty(4 * n + 1, dtype=np.int64)
     seg = np.empty(n, dtype=np.int64)
-    path = np.empty(max(16, 2 * n_pending + 1), dtype=np.int64)
-    unreachable = np.empty(n, dtype=np.int64)
+    path = np.empty(max(16, 2 * n_targets + 1), dtype=np.int64)
+    unreachable = np.empty(max(1, n_targets), dtype=np.int64)
     n_unreachable = 0
+    comp = np.zeros(0, dtype=np.int32)  # component labels, allocated at the first A* failure
+    queue = np.zeros(0, dtype=np.int64)
+    labelled = False
+    next_label = 1
     cur = start_r * n_cols + start_c
     path[0] = cur
     length = 1
     call_id = 0
 
-    if where[cur] >= 0:  # cover the start cell
-        n_pending = _discard(pending, where, n_pending, cur)
+    if counts[cur] != 0:  # cover the start cell
+        _pyramid_remove(counts, offsets, level_cols, n_cols, cur)
 
-    while n_pending > 0:
-        cr = cur // n_cols
-        cc = cur % n_cols
-        best = -1
-        best_d = n_rows + n_cols + 1
-        for j in range(n_pending):
-            t = pending[j]
-            d = abs(t // n_cols - cr) + abs(t % n_cols - cc)
-            if d < best_d or (d == best_d and t < best):
-                best_d = d
-                best = t
-        call_id += 1
-        count = _astar(allowed, cur, best, stamp, call_id, g, parent, heap, seg)
+    while True:
+        best = _nearest_pending(counts, offsets, level_rows, level_cols, n_rows, n_cols,
+                                cur // n_cols, cur % n_cols, stack_node, stack_key)
+        if best < 0:
+            break
+        if labelled and not _reachable(allowed, cur, best, comp):
+            count = 0
+        else:
+            count = _descend(allowed, cur, best, seg)
+            if count < 0:
+                call_id += 1
+                count = _astar(allowed, cur, best, stamp, call_id, g, parent, heap, seg)
         if count == 0:
             unreachable[n_unreachable] = best
             n_unreachable += 1
-            n_pending = _discard(pending, where, n_pending, best)
+            _pyramid_remove(counts, offsets, level_cols, n_cols, best)
+            if not labelled:
+                comp = np.zeros(n, dtype=np.int32)
+                queue = np.empty(n, dtype=np.int64)
+                labelled = True
+            next_label = _label_around(allowed, cur, comp, queue, next_label)
             continue
         if length + count > path.shape[0]:
             grown = np.empty(2 * (length + count), dtype=np.int64)
@@ -242,7 +511,7 @@ def greedy_coverage(allowed, targets, start_r, start_c):
             cell = seg[count - 1 - i]
             path[length] = cell
             length += 1
-            if where[cell] >= 0:
-                n_pending = _discard(pending, where, n_pending, cell)
+            if counts[cell] != 0:
+                _pyramid_remove(counts, offsets, level_cols, n_cols, cell)
         cur = best
     return path[:length].copy(), unreachable[:n_unreachable].copy()
