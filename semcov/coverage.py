@@ -11,6 +11,9 @@ from semcov.gridsearch import greedy_coverage
 def coverage_path(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """Order the cells of `region` into one 4-connected walk from `start` through `allowed` cells.
 
+    Runs in time close to linear in the number of grid cells (about 2 s for a 2000x2000 grid on one
+    core of the 2-core development machine; see BENCHMARKS.md, growth table).
+
     Args:
         allowed: (R, C) bool cells the robot may occupy.
         region: (R, C) bool cells to cover (cells outside `allowed` are ignored).
