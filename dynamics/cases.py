@@ -189,18 +189,21 @@ def schedule_budget_s(horizontal_m: float, climb_m: float) -> float:
 # 0.7 m past the start. Budget: 3 * 2 / 2 + 6 / 4 = 4.5 s.
 THRUST_DZ_M = 6.0
 THRUST_BUDGET_S = schedule_budget_s(2.0, THRUST_DZ_M)
-THRUST_IN_N = 2.70  # per-rotor thrust of the inside case
+THRUST_IN_N = 3.0  # per-rotor thrust of the inside case
 THRUST_OUT_N = 1.985  # per-rotor thrust of the outside case (hover takes 1.901 N)
 
 
-def thrust_inside_time_s(t_max: float = THRUST_IN_N) -> float:
-    """A trajectory that exists (an upper bound on the least time): climb the 6 m first, from hover
-    to hover at full thrust up, braking at g/2 (rotors at half hover thrust), the climb rate capped
-    at 4 m/s; then fly the 2 m level from rest to rest at the 20 deg tilt limit (3.57 m/s^2,
-    needing 1.06 x hover thrust), capped at the 2 m/s cruise speed."""
-    climb = time_rest_to_rest(THRUST_DZ_M, uav_climb_accel(t_max), G / 2, 4.0)
-    level = time_rest_to_rest(2.0, G * math.tan(math.radians(20)), G * math.tan(math.radians(20)), 2.0)
-    return climb + level
+def thrust_inside_time_s(t_max: float = THRUST_IN_N, headroom: float = 0.15) -> float:
+    """A trajectory that exists (an upper bound on the least time) and leaves `headroom` of the
+    rotors' full thrust free at both ends for the closed loop: climb the 6 m first, from hover to
+    hover, accelerating at (1 - headroom) of full thrust and braking at `headroom` of it, the climb
+    rate capped at 4 m/s; then fly the 2 m level from rest to rest at the 20 deg tilt limit
+    (3.57 m/s^2, needing 1.06 x hover thrust), capped at the 2 m/s cruise speed."""
+    full = 4 * t_max / UAV_MASS_KG  # m/s^2 of all four rotors at full thrust
+    climb = time_rest_to_rest(THRUST_DZ_M, (1 - headroom) * full - G, G - headroom * full, 4.0)
+    tilt = G * math.tan(math.radians(20))
+    assert (1 - headroom) * full >= G / math.cos(math.radians(20))  # the level leg's thrust fits too
+    return climb + time_rest_to_rest(2.0, tilt, tilt, 2.0)
 
 
 def thrust_outside_time_s(t_max: float = THRUST_OUT_N) -> float:
@@ -386,9 +389,9 @@ _LIMITS: tuple[tuple[str, Case, tuple | None, tuple[float, float]], ...] = (
     ("uav segment", Case("wall 21 m across the segment needs 23 m (115 % of 20 m): refused", _row([6, 6], UAV, _wall_across(21.0), 6.0), T01, False, "ceiling"),
      E, (23.0, 20.0)),  # no way round (full width), the segment needs 23 m > 20 m; the cells are fine
     # UAV thrust: climb 6 m (12 -> 18 m) within 4.5 s, the building's clearance starting 0.7 m out
-    ("uav thrust", Case("climb 6 m in the 4.5 s budget on 2.70 N rotors (a trajectory in 88 % of it) flown",
+    ("uav thrust", Case("climb 6 m in the 4.5 s budget on 3.0 N rotors (a trajectory with 15 % thrust to spare in 87 % of it) flown",
                         _row([6, 6, 1], _THRUST(THRUST_IN_N), _building(16.0)), T01, True),
-     E, (thrust_inside_time_s(), THRUST_BUDGET_S)),  # a constructive climb-then-fly trajectory fits the budget
+     E, (thrust_inside_time_s(), THRUST_BUDGET_S)),  # a climb-then-fly trajectory within 15-85 % of full thrust takes 3.92 s of 4.5 s
     ("uav thrust", Case("climb 6 m in the 4.5 s budget on 1.985 N rotors (117 % of it just to gain the height) refused",
                         _row([6, 6, 1], _THRUST(THRUST_OUT_N), _building(16.0)), E, False, "thrust"),
      None, (thrust_outside_time_s(), THRUST_BUDGET_S)),  # even gaining 6 m at full thrust takes 5.25 s > 4.5 s

@@ -100,7 +100,7 @@ def test_trunk_top_follows_the_model():
 
 
 def test_thrust_pair_kinematics():
-    # inside: a climb-then-fly trajectory exists within 90 % of the schedule; outside: the climb
+    # inside: a climb-then-fly trajectory with thrust to spare exists within 90 % of the schedule; outside: the climb
     # alone, at full thrust and never stopping, overruns it by more than 10 %
     assert K.thrust_inside_time_s() <= 0.90 * K.THRUST_BUDGET_S
     assert K.thrust_outside_time_s() >= 1.10 * K.THRUST_BUDGET_S
