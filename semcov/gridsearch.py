@@ -461,10 +461,12 @@ def greedy_coverage(allowed, targets, start_r, start_c):
     stack_node = np.empty(4 * offsets.shape[0] + 4, dtype=np.int64)
     stack_key = np.empty(4 * offsets.shape[0] + 4, dtype=np.int64)
     n_targets = counts[offsets[top]]
-    stamp = np.zeros(n, dtype=np.int64)
-    g = np.zeros(n, dtype=np.int64)
-    parent = np.zeros(n, dtype=np.int64)
-    heap = np.empty(4 * n + 1, dtype=np.int64)
+    # A* workspaces, allocated at the first route `_descend` cannot give (g, parent are only read
+    # where stamp == call_id, so they need no clearing)
+    stamp = np.zeros(0, dtype=np.int64)
+    g = np.zeros(0, dtype=np.int64)
+    parent = np.zeros(0, dtype=np.int64)
+    heap = np.zeros(0, dtype=np.int64)
     seg = np.empty(n, dtype=np.int64)
     path = np.empty(max(16, 2 * n_targets + 1), dtype=np.int64)
     unreachable = np.empty(max(1, n_targets), dtype=np.int64)
@@ -491,6 +493,11 @@ def greedy_coverage(allowed, targets, start_r, start_c):
         else:
             count = _descend(allowed, cur, best, seg)
             if count < 0:
+                if call_id == 0:
+                    stamp = np.zeros(n, dtype=np.int64)
+                    g = np.empty(n, dtype=np.int64)
+                    parent = np.empty(n, dtype=np.int64)
+                    heap = np.empty(4 * n + 1, dtype=np.int64)
                 call_id += 1
                 count = _astar(allowed, cur, best, stamp, call_id, g, parent, heap, seg)
         if count == 0:
