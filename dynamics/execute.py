@@ -8,19 +8,14 @@ recorded positions alone (velocities and accelerations re-derived by cubic splin
 flight does not reuse what the planner knew). Rows report per step whether the robot stayed
 within tolerance and by how much.
 
-    python -m dynamics.execute world.yaml [--robot NAME] [--max-steps N] [--workers 2] [--out DIR]
-
-Exit status 0 when every executed step stayed within tolerance, 1 when one did not, 2 on bad
-input. Frames: world x east, y north, z up, metres; times in seconds.
+`execute_grounding` runs a grounding's accepted steps; the command line that grounds a world file
+first is `python -m semcov.execute world.yaml` (planning lives above this package). Frames: world
+x east, y north, z up, metres; times in seconds.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import os
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -28,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from semcov.errors import SemcovError
+
 
 
 def walk_transition(grounder, a, b, verdict, **walk_kw):
@@ -84,8 +80,8 @@ def execute_transition(grounder, a, b, verdict) -> dict:
 
 
 def accepted_steps(grounding, robots: list[str] | None = None) -> list[tuple[int, int]]:
-    """(robot index, step index) of every final-path step with an accepted trajectory (planner
-    time-outs and refusals have none to execute), optionally only for the named robots."""
+    """(robot index, step index) of every final-path step with an accepted trajectory (undecided
+    and refused steps have none to execute), optionally only for the named robots."""
     names = [rg.name for rg in grounding.robots]
     unknown = sorted(set(robots or ()) - set(names))
     if unknown:
@@ -95,7 +91,7 @@ def accepted_steps(grounding, robots: list[str] | None = None) -> list[tuple[int
         if robots and rg.name not in robots:
             continue
         for k, (_, _, v) in enumerate(rg.transitions):
-            if v.ok and not v.reason and v.trajectory is not None:
+            if v.ok and v.trajectory is not None:
                 out.append((i, k))
     return out
 
@@ -103,12 +99,10 @@ def accepted_steps(grounding, robots: list[str] | None = None) -> list[tuple[int
 _WORKER: dict = {}  # per worker process: the grounding and its grounders
 
 
-def _init_worker(world_path: str, grounding) -> None:
+def _init_worker(team, seed: int, grounding) -> None:
     from dynamics.feasibility import GroundingCache, grounders_for
-    from semcov.world import load_world
 
-    world = load_world(world_path)
-    _WORKER["state"] = grounding, grounders_for(world.team, grounding.scene, GroundingCache(), seed=world.seed)
+    _WORKER["state"] = grounding, grounders_for(team, grounding.scene, GroundingCache(), seed=seed)
 
 
 def _execute_one(job: tuple[int, int]) -> dict:
@@ -121,37 +115,26 @@ def _execute(grounding, grounders, i: int, k: int) -> dict:
     return {"robot": rg.name, "step": k, "from": list(a), "to": list(b), **execute_transition(grounders[i], a, b, v)}
 
 
-def execute_world(world_path: str | Path, robots: list[str] | None = None, max_steps: int | None = None,
-                  workers: int = 1, sample_seed: int = 0, progress=None) -> dict:
-    """Ground the world at `world_path` (as `python -m semcov.run` does, with its verdict cache)
-    and execute its accepted path steps in Drake: all of them, or `max_steps` drawn evenly along
-    each robot's path (every robot keeps its share; `sample_seed` only breaks ties). `progress`
-    is called with (done, total, row) after each step. Returns {"world", "steps", "executed",
-    "failures", "by_reason", "wall_s", "rows"}."""
-    from dynamics.feasibility import GroundingCache, default_cache_path, ground_world, grounders_for
-    from semcov.world import load_world
+def execute_grounding(grounding, team, seed: int = 0, robots: list[str] | None = None, max_steps: int | None = None,
+                      workers: int = 1, sample_seed: int = 0, progress=None, cache=None) -> dict:
+    """Execute the accepted path steps of `grounding` (of `team`, grounded with world seed `seed`)
+    in Drake: all of them, or `max_steps` drawn evenly along each robot's path (every robot keeps
+    its share; `sample_seed` only breaks ties). `progress` is called with (done, total, row) after
+    each step. Returns {"steps", "executed", "failures", "by_reason", "wall_s", "rows"}."""
+    from dynamics.feasibility import GroundingCache, grounders_for
 
     t0 = time.perf_counter()
-    world = load_world(str(world_path))
-    cache_path = default_cache_path()
-    try:
-        cache = GroundingCache.load(cache_path) if cache_path is not None and cache_path.exists() else None
-    except Exception:  # noqa: BLE001 - a damaged cache only costs time
-        cache = None
-    grounding = ground_world(world, cache=cache)
-    if grounding is None:
-        raise SemcovError("this world's planner is not grounded (only the proposed planner is); nothing to execute")
     steps = accepted_steps(grounding, robots)
     chosen = _spread(steps, max_steps, sample_seed)
     rows: list[dict] = []
     if workers > 1 and len(chosen) > 1:
-        with ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(str(world_path), grounding)) as pool:
+        with ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(tuple(team), seed, grounding)) as pool:
             for row in pool.map(_execute_one, chosen):
                 rows.append(row)
                 if progress:
                     progress(len(rows), len(chosen), row)
     else:
-        grounders = grounders_for(world.team, grounding.scene, cache or GroundingCache(), seed=world.seed)
+        grounders = grounders_for(team, grounding.scene, cache or GroundingCache(), seed=seed)
         for i, k in chosen:
             rows.append(_execute(grounding, grounders, i, k))
             if progress:
@@ -160,7 +143,7 @@ def execute_world(world_path: str | Path, robots: list[str] | None = None, max_s
     by_reason: dict[str, int] = {}
     for r in failures:
         by_reason[r["reason"]] = by_reason.get(r["reason"], 0) + 1
-    return {"world": str(world_path), "steps": len(steps), "executed": len(rows), "failures": len(failures),
+    return {"steps": len(steps), "executed": len(rows), "failures": len(failures),
             "by_reason": by_reason, "wall_s": round(time.perf_counter() - t0, 2), "rows": rows}
 
 
@@ -182,48 +165,3 @@ def _spread(steps: list[tuple[int, int]], max_steps: int | None, seed: int) -> l
             j = int(lo) + int(rng.integers(0, max(1, int(math.ceil(hi)) - int(lo))))
             out.append(mine[min(j, len(mine) - 1)])
     return sorted(set(out))[:max_steps]
-
-
-def _print_row(done: int, total: int, row: dict) -> None:
-    mark = "ok " if row["ok"] else "FAIL"
-    extra = (f"err {row['max_tracking_error_m']:.3f} m tilt {row['max_tilt_rad']:.3f} rad torque {row['max_torque_ratio']:.2f}"
-             if row["platform"] == "quadruped" else
-             f"err {row['max_tracking_error_m']:.3f} m peak thrust {row['peak_thrust_n']:.2f} N")
-    why = f"  {row['reason']}: {row['detail']}" if not row["ok"] else ""
-    print(f"[{done:>4}/{total}] {mark} {row['robot']:<10} step {row['step']:>4} {tuple(row['from'])}->{tuple(row['to'])}  {extra}{why}",
-          flush=True)
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m dynamics.execute", description=__doc__.split("\n\n")[0])
-    parser.add_argument("world", help="world YAML file")
-    parser.add_argument("--robot", action="append", help="only this robot (repeatable)")
-    parser.add_argument("--max-steps", type=int, default=None, help="execute at most N steps, spread along each path")
-    parser.add_argument("--workers", type=int, default=1, help="parallel worker processes (default 1)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the step sampling (default 0)")
-    parser.add_argument("--out", default=None, help="write execution.json into this directory")
-    args = parser.parse_args(argv)
-    try:
-        if args.max_steps is not None and args.max_steps < 0:
-            raise SemcovError(f"--max-steps: expected a non-negative integer, got {args.max_steps}")
-        if args.workers < 1:
-            raise SemcovError(f"--workers: expected a positive integer, got {args.workers}")
-        if not Path(args.world).is_file():
-            raise SemcovError(f"world file not found: {args.world}")
-        report = execute_world(args.world, args.robot, args.max_steps, args.workers, args.seed, _print_row)
-    except SemcovError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    print(f"executed {report['executed']} of {report['steps']} accepted steps in {report['wall_s']:.1f} s: "
-          f"{report['failures']} left the tolerance {report['by_reason'] or ''}")
-    if args.out:
-        out = Path(args.out)
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = out / f".execution.json.{os.getpid()}"
-        tmp.write_text(json.dumps(report, indent=1))
-        os.replace(tmp, out / "execution.json")
-    return 0 if report["failures"] == 0 else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,23 +1,28 @@
-"""Per-robot cell and transition verdicts, cached by local geometry, fed back into the decomposition.
+"""Motion-grounding verdicts of cells, 4-neighbour edges and path steps, per robot, cached by local geometry.
 
-For every robot (quadruped or UAV; other platforms are not grounded):
+A verdict is one of
+  accept     the robot can stand / hover there, or make the step;
+  refuse     it cannot: a REASONS key, the measured value, the limit it breaks and the world place;
+  undecided  the question could not be settled (an OMPL search ran out of its budget): never
+             counted as reachable unless the world opts in (`grounding: {undecided: admit}`).
 
-  cells        every cell its capability set admits gets a verdict: can the robot stand / hover at
-               the cell's waypoint (quadruped: some footprint pose within the goal tolerance of the
-               centre fits the terrain; UAV: the clearance altitude there is under the ceiling);
-  edges        every pair of 4-adjacent such cells gets a geometric / analytic verdict: quadruped —
-               the footprint C-space of the two cells connects them; UAV — the climb the coverage
-               schedule demands is possible at full rotor thrust (a necessary condition);
-  transitions  every consecutive pair of the coverage path gets the full verdict: an OMPL
-               kinodynamic segment, then the Drake check (quadruped: footholds, leg clearance,
-               swing, torques; UAV: closed-loop tracking with thrust limits).
+For every robot with a motion model (quadruped or UAV):
 
-Cells the capability set admits but the robot cannot stand on, or cannot reach from its start over
-feasible edges, become inadmissible for it and `plan_capability_aware(..., admitted=...)` reruns, so
-another capable robot can take them. A path step over an infeasible edge is replaced by the
-shortest detour over feasible edges; transitions found infeasible by the full check are fed back the
-same way, until nothing changes. A planner time-out is its own reason, `planner_timeout`, and never
-counts as infeasible.
+  cells        every cell its capability set admits: can the robot stand / hover at the cell's
+               waypoint (quadruped: some footprint pose within the goal tolerance of the centre
+               touches no hazard, `dynamics.terrain`; UAV: the altitude the geometry needs there
+               is under the ceiling);
+  edges        a pair of 4-adjacent such cells: quadruped: the footprint C-space of the two cells
+               connects them; UAV: the altitude the way needs stays under the ceiling and the climb
+               the coverage schedule demands is possible at full rotor thrust;
+  transitions  a step of a coverage path: an OMPL kinodynamic segment from one of several start
+               poses, then the Drake check (quadruped: footholds, leg clearance, swing, torques;
+               UAV: closed-loop tracking with thrust limits).
+
+`GroundingSession` judges a plan: it holds the scene, the cache and one grounder per robot for a
+whole run (mission replans included), gives the cells each robot can dynamically reach from its
+start (`admitted`) and the verdicts of a plan's steps (`judge_paths`). It plans nothing: the
+pipeline (`semcov.pipeline`) re-decomposes with the admitted cells until nothing changes.
 
 Every verdict is cached under (platform, limits signature, hash of the local height patch), so a
 recheck of an unchanged plan, or any repeated local situation, costs a dictionary lookup.
@@ -31,39 +36,43 @@ import math
 import os
 import pickle
 import time
-from collections import Counter, deque
+from collections import Counter, OrderedDict, deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from scipy import ndimage
 
 from dynamics import kinodynamic as kd
-from dynamics.limits import GeometrySpec, QuadrupedMotion, UAVMotion, geometry_spec, motion_limits
-from dynamics.scene3d import Scene3D, build_scene
-from dynamics.terrain import HEADING, YAW_BINS, LocalPatch, connected, disc_mask, extract_patch, quadruped_cspace
+from dynamics.limits import GeometrySpec, QuadrupedMotion, UAVMotion, geometry_spec, grounding_spec, motion_limits
+from dynamics.scene3d import Scene3D, build_scene, patch_scene
+from dynamics.terrain import (
+    FINE_RES_M, HEADING, YAW_BINS, Blocker, FootprintLimits, LocalPatch, connected, disc_mask, explain_blocked,
+    extract_patch, quadruped_cspace, support_maps,
+)
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid
 from semcov.plan import Plan
-from semcov.planners import plan_capability_aware
 from semcov.team import Robot, admitted_masks
 
 REASONS = {
-    "step_height": "a height change under the footprint exceeds the step height the robot climbs",
+    "step_height": "a face of the terrain on the way is higher than the step the robot climbs",
     "narrow_gap": "the free passage is narrower than the robot's body",
     "slope": "the ground is steeper than the robot's slope limit",
+    "overhead": "something hangs lower over the way than the robot's trunk stands",
     "foothold": "a foot cannot reach its foothold within the joint limits",
     "leg_collision": "a leg would cut into the ground or debris",
     "swing": "a swinging foot cannot clear the ground under its path",
     "torque": "the stance needs more joint torque than the effort limits",
-    "clearance": "the geometry plus clearance rises above the UAV's ceiling",
+    "ceiling": "the geometry plus clearance needs an altitude above the UAV's ceiling",
     "thrust": "the segment needs more rotor thrust than the rotors give",
     "tracking": "the closed-loop flight leaves the trajectory by more than the tolerance",
     "unreachable": "every way there from the robot's start is refused",
-    "planner_timeout": "OMPL found no trajectory within its time budget (not counted as infeasible)",
+    "planner_timeout": "undecided: OMPL found no trajectory within its budget (not counted as reachable)",
+    "undecided": "undecided: the only ways there are steps whose search ran out of budget",
 }
-NOT_INFEASIBLE = {"", "planner_timeout"}
+STATUSES = ("accept", "refuse", "undecided")
 
 
 @dataclass
@@ -71,27 +80,75 @@ class Verdict:
     """One cell, edge or transition verdict.
 
     Attributes:
-        ok: reachable (a planner time-out is ok=True with reason "planner_timeout").
-        reason: "" when reachable, else a key of REASONS.
+        status: "accept", "refuse" or "undecided".
+        reason: "" when accepted, else a key of REASONS.
         detail: a sentence with the numbers behind the reason.
-        planner: OMPL planner that ran (transitions), solve_s its solve time.
+        value, limit: the measured quantity and the limit it breaks (metres; degrees for a slope;
+            a ratio for torque), when the check measures one.
+        place: world (x east, y north) metres of the hazard, when known.
+        planner, solve_s: OMPL planner that ran (transitions) and its solve time.
         trajectory: for transitions: {"t": (K,), "xyz": (K, 3) relative to the start waypoint,
-            metres} (None otherwise or when no trajectory was found).
+            metres[, "yaw": (K,)]} (None otherwise or when no trajectory was found).
         check: the Drake check's numbers (torque ratio, tracking error, saturation time).
     """
 
-    ok: bool
+    status: str
     reason: str = ""
     detail: str = ""
+    value: float | None = None
+    limit: float | None = None
+    place: tuple[float, float] | None = None
     planner: str | None = None
     solve_s: float = 0.0
     trajectory: dict | None = None
     check: dict = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise ValueError(f"Verdict.status must be one of {STATUSES}, got {self.status!r}")
+
+    @classmethod
+    def accept(cls, **kw) -> "Verdict":
+        """An accepting verdict."""
+        return cls("accept", **kw)
+
+    @classmethod
+    def refuse(cls, reason: str, detail: str = "", **kw) -> "Verdict":
+        """A refusal for `reason` (a REASONS key)."""
+        return cls("refuse", reason, detail, **kw)
+
+    @classmethod
+    def undecided_because(cls, reason: str, detail: str = "", **kw) -> "Verdict":
+        """A verdict that could not be settled."""
+        return cls("undecided", reason, detail, **kw)
+
+    @property
+    def ok(self) -> bool:
+        """Accepted."""
+        return self.status == "accept"
+
     @property
     def infeasible(self) -> bool:
-        """Refused for a dynamic reason (a time-out is not)."""
-        return not self.ok and self.reason not in NOT_INFEASIBLE
+        """Refused (an undecided verdict is not)."""
+        return self.status == "refuse"
+
+    @property
+    def undecided(self) -> bool:
+        """Not settled either way."""
+        return self.status == "undecided"
+
+    def to_json(self) -> dict:
+        """status, reason, detail, value, limit, place (only the fields that are set)."""
+        out: dict[str, Any] = {"status": self.status, "reason": self.reason}
+        if self.detail:
+            out["detail"] = self.detail
+        for name in ("value", "limit"):
+            x = getattr(self, name)
+            if x is not None and math.isfinite(x):
+                out[name] = round(float(x), 4)
+        if self.place is not None:
+            out["place_m"] = [round(float(c), 3) for c in self.place]
+        return out
 
 
 class GroundingCache:
@@ -109,6 +166,7 @@ class GroundingCache:
         self.segments: dict[tuple, Any] = {}  # quadruped OMPL segments by footprint C-space
 
     def lookup(self, key: tuple) -> Verdict | None:
+        """The cached verdict under `key`, or None (counted as a hit or a miss)."""
         v = self.verdicts.get(key)
         if v is None:
             self.misses += 1
@@ -117,6 +175,7 @@ class GroundingCache:
         return v
 
     def store(self, key: tuple, verdict: Verdict) -> Verdict:
+        """Cache `verdict` under `key` and return it."""
         self.verdicts[key] = verdict
         return verdict
 
@@ -128,17 +187,33 @@ class GroundingCache:
         return self.models[key]
 
     def save(self, path: str | Path) -> None:
-        """Pickle the verdicts to `path`."""
-        Path(path).write_bytes(pickle.dumps(self.verdicts, protocol=pickle.HIGHEST_PROTOCOL))
+        """Pickle the verdicts to `path` atomically (a temporary file, then a rename)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}")
+        tmp.write_bytes(pickle.dumps(self.verdicts, protocol=pickle.HIGHEST_PROTOCOL))
+        os.replace(tmp, path)
 
     @classmethod
     def load(cls, path: str | Path) -> "GroundingCache":
-        """A cache holding the verdicts pickled at `path` (empty if there is none)."""
+        """A cache holding the verdicts pickled at `path` (empty if there is none or it is damaged:
+        it is only a cache)."""
         cache = cls()
         p = Path(path)
         if p.exists():
-            cache.verdicts = pickle.loads(p.read_bytes())
+            try:
+                cache.verdicts = pickle.loads(p.read_bytes())
+            except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, TypeError, ValueError):
+                cache.verdicts = {}
         return cache
+
+
+def _where(patch: LocalPatch, local: tuple[float, float] | None) -> tuple[float, float] | None:
+    return None if local is None else tuple(float(v) for v in patch.to_world(np.asarray(local)))
+
+
+def _at(place: tuple[float, float] | None) -> str:
+    return "" if place is None else f" at ({place[0]:.2f}, {place[1]:.2f}) m"
 
 
 # ---- quadruped ------------------------------------------------------------------------------------
@@ -147,7 +222,9 @@ class QuadrupedGrounder:
 
     platform = "quadruped"
     symmetric_edges = True  # footprint C-space connectivity does not depend on the direction
-    ATTEMPTS = 3  # OMPL trajectories tried before a Drake refusal stands (each is a random tree)
+    ATTEMPTS = 2  # OMPL trajectories tried from each start pose (each is a random tree)
+    START_POSES = 4  # distinct start poses (position, heading) tried before a Drake refusal stands
+    CLIP_M = 3.0  # obstacles beyond +-3 m of the base ground are clipped: no robot climbs there
 
     def __init__(self, scene: Scene3D, limits: QuadrupedMotion, cache: GroundingCache, seed: int = 0):
         from dynamics.quadruped import QuadrupedModel
@@ -158,135 +235,163 @@ class QuadrupedGrounder:
         model_limit = cache.model("quadruped-step", limits, lambda: self.model.step_limit())
         self.model_step_limit = float(model_limit)
         self.step_limit = min(limits.max_step_height_m, self.model_step_limit)
+        self.body_top_m = float(self.model.body_top_m)
+        self.footprint = FootprintLimits(limits.body_length_m, limits.body_width_m, self.step_limit, limits.max_slope_deg,
+                                         self.body_top_m)
         self.pad_m = 0.5 * math.hypot(limits.body_length_m, limits.body_width_m) + scene.res_m
         self.tol = limits.planner.goal_tolerance_m
-        self.sig = (self.platform, limits.signature(), round(self.step_limit, 4))
+        self.sig = (self.platform, limits.signature(), round(self.step_limit, 4), round(self.body_top_m, 4))
         self._cs: dict[str, np.ndarray] = {}
 
     def _patch(self, a, b) -> LocalPatch:
-        # obstacles (ground above or below the base surface) beyond +-(wall + 0.1 m) are walls or
-        # holes whatever their size: clipping them leaves every check unchanged and makes equal
-        # local situations hash equal. The base surface itself is not clipped: it carries slopes.
-        p = extract_patch(self.scene, a, b, self.pad_m)
-        lim = self.limits.wall_height_m + 0.1
-        return dataclasses.replace(p, ground=p.base + np.clip(p.ground - p.base, -lim, lim))
+        # obstacles far above or below the base ground are walls or holes whatever their size:
+        # clipping them leaves every check unchanged and makes equal local situations hash equal.
+        # The base surface itself is not clipped: it carries slopes.
+        p = extract_patch(self.scene, a, b, self.pad_m, FINE_RES_M)
+        lim = self.CLIP_M
+        over = None if p.overhead is None else np.minimum(p.overhead, p.base + 2 * lim)
+        return dataclasses.replace(p, ground=p.base + np.clip(p.ground - p.base, -lim, lim), overhead=over)
+
+    def _key(self, patch: LocalPatch) -> str:
+        return patch.key(fields=("ground", "base", "overhead"))
+
+    def _maps(self, patch: LocalPatch):
+        return support_maps(patch, self.step_limit, self.limits.wall_height_m)
 
     def _cspace(self, patch: LocalPatch, key: str) -> np.ndarray:
         got = self._cs.get(key)
         if got is None:
             t0 = time.perf_counter()
-            got = self._cs[key] = quadruped_cspace(patch, self.limits, self.step_limit)
+            got = self._cs[key] = quadruped_cspace(patch, self._maps(patch), self.footprint)
             self.cache.seconds["geometry"] += time.perf_counter() - t0
         return got
 
-    def _explain(self, patch: LocalPatch, start: np.ndarray, goal: np.ndarray) -> tuple[str, str]:
+    def _refusal(self, patch: LocalPatch, start: np.ndarray, goal: np.ndarray) -> Verdict:
+        t0 = time.perf_counter()
+        b: Blocker = explain_blocked(patch, self._maps(patch), self.footprint, start, goal)
+        self.cache.seconds["geometry"] += time.perf_counter() - t0
+        place = _where(patch, b.place)
+        at = _at(place)
         lim = self.limits
-
-        def joins(**kw) -> bool:
-            return connected(quadruped_cspace(patch, lim, kw.pop("step", self.step_limit), **kw), start, goal)
-
-        if joins(slope_limit_deg=90.0):
-            return "slope", f"the ground under the footprint is steeper than {lim.max_slope_deg:g} deg"
-        if joins(step=lim.wall_height_m):
-            obstacles = patch.ground - patch.base
-            spread = float(obstacles.max() - obstacles.min())
-            return "step_height", f"height changes up to {spread:.2f} m under the footprint; the robot steps {self.step_limit:.2f} m"
-        # a point robot that only walks ground within the step limit of the base surface: if it
-        # gets through, there is a way the body is too wide (or too long) for
-        p, (nx, ny) = patch.pad, patch.box
-        low = np.abs(patch.ground - patch.base)[p : p + nx, p : p + ny] <= self.step_limit + 1e-6
-        if connected(low[None], start, goal):
-            return "narrow_gap", f"the passage is narrower than the {lim.body_width_m:.2f} x {lim.body_length_m:.2f} m body"
-        return "step_height", f"obstacles above {lim.wall_height_m:.2f} m block the way"
+        if b.reason == "slope":
+            detail = f"the ground is {b.value:.1f} deg steep{at}; the robot walks {b.limit:g} deg"
+        elif b.reason == "overhead":
+            detail = f"{b.value:.2f} m of headroom{at}; the trunk stands {b.limit:.2f} m tall"
+        elif b.reason == "narrow_gap":
+            detail = f"the passage{at} lets a body {b.value:.2f} m wide through; this one is {b.limit:.2f} m wide"
+        else:
+            wall = f" (a wall: taller than {lim.wall_height_m:g} m)" if b.value > lim.wall_height_m else ""
+            detail = f"a {b.value:.2f} m face to climb{at}{wall}; the robot steps {b.limit:.2f} m"
+        return Verdict.refuse(b.reason, detail, value=b.value, limit=b.limit, place=place)
 
     def cell(self, rc: tuple[int, int]) -> Verdict:
         """Can the robot stand within the goal tolerance of the cell's centre?"""
         patch = self._patch(rc, rc)
-        key = (*self.sig, "cell", patch.key())
+        pkey = self._key(patch)
+        key = (*self.sig, "cell", pkey)
         hit = self.cache.lookup(key)
         if hit is not None:
             return hit
         here = disc_mask(patch, patch.a_xy, self.tol)
-        cs = self._cspace(patch, key[-1])
+        cs = self._cspace(patch, pkey)
         if (cs & here[None]).any():
-            return self.cache.store(key, Verdict(True))
-        reason, detail = self._explain(patch, here, here)
-        return self.cache.store(key, Verdict(False, reason, detail))
+            return self.cache.store(key, Verdict.accept())
+        return self.cache.store(key, self._refusal(patch, here, here))
 
     def edge(self, a, b) -> Verdict:
         """Do the two cells' footprint poses connect (geometric, exact on the C-space raster)?"""
         patch = self._patch(a, b)
-        key = (*self.sig, "edge", patch.key())
+        pkey = self._key(patch)
+        key = (*self.sig, "edge", pkey)
         hit = self.cache.lookup(key)
         if hit is not None:
             return hit
         start, goal = disc_mask(patch, patch.a_xy, self.tol), disc_mask(patch, patch.b_xy, self.tol)
-        cs = self._cspace(patch, key[-1])
+        cs = self._cspace(patch, pkey)
         if connected(cs, start, goal):
-            return self.cache.store(key, Verdict(True))
-        reason, detail = self._explain(patch, start, goal)
-        return self.cache.store(key, Verdict(False, reason, detail))
+            return self.cache.store(key, Verdict.accept())
+        return self.cache.store(key, self._refusal(patch, start, goal))
 
     def transition(self, a, b) -> Verdict:
-        """Full verdict of the path step a -> b: geometry, OMPL segment, Drake pose checks."""
+        """Full verdict of the path step a -> b: geometry, then OMPL segments from up to
+        START_POSES start poses (ATTEMPTS each) and the Drake pose checks of each; the first that
+        passes is accepted. No OMPL solution at all is undecided (planner_timeout); solutions that
+        all fail the Drake check are refused for the last failure's reason."""
         geo = self.edge(a, b)
         if not geo.ok:
             return geo
         patch = self._patch(a, b)
-        pkey = patch.key()
+        pkey = self._key(patch)
         key = (*self.sig, "transition", pkey, "seed", self.seed)
         hit = self.cache.lookup(key)
         if hit is not None:
             return hit
         cs = self._cspace(patch, pkey)
-        start = _start_pose(cs, patch, HEADING[patch.direction], self.tol)
-        if start is None:  # the edge check passed, so this cannot happen; keep the guard honest
-            return self.cache.store(key, Verdict(False, "step_height", "no footprint pose fits at the start waypoint"))
+        starts = _start_poses(cs, patch, HEADING[patch.direction], self.tol, self.START_POSES)
         # the OMPL problem depends on the footprint C-space only (not on the heights behind it),
         # so segments are shared between patches with equal C-spaces; the Drake check is not
         cs_key = hashlib.sha1(np.packbits(cs).tobytes()).hexdigest()
-        for attempt in range(self.ATTEMPTS):
-            seg_key = (*self.sig, "segment", patch.direction, cs.shape, cs_key, start, attempt, "seed", self.seed)
-            seg = self.cache.segments.get(seg_key)
-            if seg is None:
+        failed, seg, check, traj, tried = None, None, None, None, 0
+        for start in starts:
+            for attempt in range(self.ATTEMPTS):
+                seg_key = (*self.sig, "segment", patch.direction, cs.shape, cs_key, start, attempt, "seed", self.seed)
+                seg = self.cache.segments.get(seg_key)
+                if seg is None:
+                    t0 = time.perf_counter()
+                    seg = self.cache.segments[seg_key] = kd.plan_quadruped_segment(
+                        patch, cs, self.limits, start, seed=kd.segment_seed(*seg_key))
+                    self.cache.seconds["ompl"] += time.perf_counter() - t0
+                if seg.status != "exact":
+                    continue
+                tried += 1
+                poses = _subsample_poses(seg.states[:, :3], 0.2, 0.3)
                 t0 = time.perf_counter()
-                seg = self.cache.segments[seg_key] = kd.plan_quadruped_segment(
-                    patch, cs, self.limits, start, seed=kd.segment_seed(*seg_key))
-                self.cache.seconds["ompl"] += time.perf_counter() - t0
-            if seg.status != "exact":
-                return self.cache.store(key, Verdict(
-                    True, "planner_timeout", seg.describe_timeout(self.limits.planner),
-                    seg.planner, seg.solve_s))
-            poses = _subsample_poses(seg.states[:, :3], 0.2, 0.3)
-            t0 = time.perf_counter()
-            check = self.model.check_poses(poses, lambda x, y: patch.height_at("ground", x, y))
-            self.cache.seconds["drake"] += time.perf_counter() - t0
-            traj = _relative_trajectory(seg.times, np.column_stack([seg.states[:, :2], np.zeros(len(seg.states))]), patch,
-                                        seg.states[:, 2])
-            if check.ok:
-                return self.cache.store(key, Verdict(True, "", "", seg.planner, seg.solve_s, traj, {
-                    "torque_ratio": check.torque_ratio, "poses": len(poses), "duration_s": float(seg.times[-1]),
-                    "attempts": attempt + 1}))
-        return self.cache.store(key, Verdict(False, check.reason, check.detail + f" (on each of {self.ATTEMPTS} OMPL trajectories)",
-                                             seg.planner, seg.solve_s, traj,
-                                             {"torque_ratio": check.torque_ratio, "poses": check.poses, "attempts": self.ATTEMPTS}))
+                check = self.model.check_poses(poses, lambda x, y: patch.height_at("ground", x, y))
+                self.cache.seconds["drake"] += time.perf_counter() - t0
+                traj = _relative_trajectory(seg.times, np.column_stack([seg.states[:, :2], np.zeros(len(seg.states))]), patch,
+                                            seg.states[:, 2])
+                if check.ok:
+                    return self.cache.store(key, Verdict.accept(
+                        planner=seg.planner, solve_s=seg.solve_s, trajectory=traj,
+                        check={"torque_ratio": check.torque_ratio, "poses": len(poses), "duration_s": float(seg.times[-1]),
+                               "attempts": tried, "start_poses": len(starts)}))
+                failed = check
+                break  # a Drake refusal on this start: try the next start pose
+        if failed is None:
+            detail = seg.describe_timeout(self.limits.planner) if seg is not None else "no start pose fits"
+            return self.cache.store(key, Verdict.undecided_because(
+                "planner_timeout", f"{detail} (from each of {len(starts)} start poses)",
+                planner=None if seg is None else seg.planner, solve_s=0.0 if seg is None else seg.solve_s))
+        value, limit = (failed.torque_ratio, 1.0) if failed.reason == "torque" else (None, None)
+        return self.cache.store(key, Verdict.refuse(
+            failed.reason, failed.detail + f" (on the trajectories from each of {len(starts)} start poses)",
+            value=value, limit=limit, planner=seg.planner, solve_s=seg.solve_s, trajectory=traj,
+            check={"torque_ratio": failed.torque_ratio, "poses": failed.poses, "attempts": tried, "start_poses": len(starts)}))
 
 
-def _start_pose(cs: np.ndarray, patch: LocalPatch, heading: float, tol: float) -> tuple[float, float, float] | None:
-    """A valid start pose (x, y, yaw) within `tol` of A's centre: nearest to the centre, then
-    closest to the heading of travel; None if the C-space has none there."""
+def _start_poses(cs: np.ndarray, patch: LocalPatch, heading: float, tol: float, count: int) -> list[tuple[float, float, float]]:
+    """Up to `count` valid start poses (x, y, yaw) within `tol` of A's centre: the one nearest the
+    centre and closest to the heading of travel first, then others at least 0.15 m or two heading
+    bins away from every pose taken (a kerb beside the first does not refuse the step)."""
     disc = disc_mask(patch, patch.a_xy, tol)
     k, ix, iy = np.nonzero(cs & disc[None])
     if len(k) == 0:
-        return None
+        return []
     x, y = (ix + 0.5) * patch.res, (iy + 0.5) * patch.res
     yaw = k * math.pi / YAW_BINS
     dev = np.abs((yaw - heading + math.pi / 2) % math.pi - math.pi / 2)
-    best = int(np.argmin(np.hypot(x - patch.a_xy[0], y - patch.a_xy[1]) + 0.05 * dev))
-    y0 = float(yaw[best])
-    # keep the bin's axis, face the way of travel
-    y0 = y0 if math.cos(y0 - heading) >= 0 else y0 - math.pi
-    return float(x[best]), float(y[best]), y0
+    order = np.argsort(np.hypot(x - patch.a_xy[0], y - patch.a_xy[1]) + 0.05 * dev, kind="stable")
+    taken: list[tuple[float, float, float, int]] = []
+    for i in order:
+        far = all(math.hypot(x[i] - tx, y[i] - ty) >= 0.15 or min(abs(k[i] - tk), YAW_BINS - abs(k[i] - tk)) >= 2
+                  for tx, ty, _, tk in taken)
+        if far:
+            y0 = float(yaw[i])
+            y0 = y0 if math.cos(y0 - heading) >= 0 else y0 - math.pi  # keep the bin's axis, face the way of travel
+            taken.append((float(x[i]), float(y[i]), y0, int(k[i])))
+            if len(taken) == count:
+                break
+    return [(tx, ty, tyaw) for tx, ty, tyaw, _ in taken]
 
 
 def _subsample_poses(states: np.ndarray, step_m: float, step_rad: float) -> np.ndarray:
@@ -353,12 +458,17 @@ class UAVGrounder:
         return (*self.sig, kind, patch.key(self.Z_QUANTUM, ("top",)), round(za - patch.z0, 2), round(zb - patch.z0, 2))
 
     def cell(self, rc: tuple[int, int]) -> Verdict:
-        """Is the cell's waypoint altitude under the ceiling?"""
+        """Is the altitude the cell's waypoint needs (geometry within radius + clearance of the
+        goal-tolerance disc, plus the clearance) under the ceiling?"""
         z = self.waypoint_altitude(rc)
-        if z > self.limits.ceiling_m + 1e-9:
-            return Verdict(False, "clearance", f"needs {z:.2f} m to clear the geometry by {self.limits.clearance_m:g} m; "
-                                               f"the UAV flies at most {self.limits.ceiling_m:g} m")
-        return Verdict(True)
+        lim = self.limits
+        if z > lim.ceiling_m + 1e-9:
+            n, res, rows = self.scene.per_cell, self.scene.res_m, self.scene.grid_shape[0]
+            place = ((rc[1] + 0.5) * n * res, (rows - rc[0] - 0.5) * n * res)
+            return Verdict.refuse("ceiling", f"hovering at the cell{_at(place)} needs {z:.2f} m to clear the geometry by "
+                                             f"{lim.clearance_m:g} m; the UAV's ceiling is {lim.ceiling_m:g} m",
+                                  value=z, limit=lim.ceiling_m, place=place)
+        return Verdict.accept()
 
     def edge(self, a, b) -> Verdict:
         """Necessary condition of the coverage schedule: the climb (and descent) between the
@@ -379,6 +489,18 @@ class UAVGrounder:
         stations = (np.arange(len(zmin)) + 0.5) * patch.res
         sign = 1.0 if patch.b_xy[along] > patch.a_xy[along] else -1.0
         s = (stations - patch.a_xy[along]) * sign  # distance travelled towards B
+        # every way from A to B crosses each station between them, each at least at its lowest
+        # admissible altitude: the highest of those is what the way needs at the least
+        between = (s >= 0) & (s <= d)
+        if between.any():
+            k = int(np.argmax(np.where(between, zmin, -np.inf)))
+            if zmin[k] > lim.ceiling_m + 1e-9:
+                local = [patch.a_xy[0], patch.a_xy[1]]
+                local[along] = float(stations[k])
+                place = _where(patch, tuple(local))
+                return self.cache.store(key, Verdict.refuse(
+                    "ceiling", f"the way{_at(place)} needs {zmin[k]:.2f} m to clear the geometry by {lim.clearance_m:g} m; "
+                               f"the UAV's ceiling is {lim.ceiling_m:g} m", value=float(zmin[k]), limit=lim.ceiling_m, place=place))
         need, worst = 0.0, None
         for si, zl in zip(s, zmin):
             if si < 0 or si > d:
@@ -393,11 +515,11 @@ class UAVGrounder:
         if t_goal > need:
             need, worst = t_goal, (d, zb)
         if need > budget + 1e-9:
-            return self.cache.store(key, Verdict(
-                False, "thrust",
+            return self.cache.store(key, Verdict.refuse(
+                "thrust",
                 f"climbing {worst[1] - za:.1f} m within {worst[0]:.1f} m takes at least {need:.2f} s at full thrust "
-                f"({lim.max_accel_up_mps2:.1f} m/s^2 up); the schedule gives {budget:.2f} s"))
-        return self.cache.store(key, Verdict(True))
+                f"({lim.max_accel_up_mps2:.1f} m/s^2 up); the schedule gives {budget:.2f} s", value=need, limit=budget))
+        return self.cache.store(key, Verdict.accept())
 
     def transition(self, a, b) -> Verdict:
         """Full verdict of the path step a -> b: necessary condition, OMPL segment, Drake flight."""
@@ -415,9 +537,8 @@ class UAVGrounder:
         seg = kd.plan_uav_segment(patch, zl, za - patch.z0, zb - patch.z0, self.limits, seed=kd.segment_seed(*key))
         self.cache.seconds["ompl"] += time.perf_counter() - t0
         if seg.status != "exact":
-            return self.cache.store(key, Verdict(
-                True, "planner_timeout", seg.describe_timeout(self.limits.planner),
-                seg.planner, seg.solve_s))
+            return self.cache.store(key, Verdict.undecided_because(
+                "planner_timeout", seg.describe_timeout(self.limits.planner), planner=seg.planner, solve_s=seg.solve_s))
         acc = kd.uav_accelerations(seg.states, seg.controls, self.limits)
         acc = np.vstack([acc, acc[-1:]]) if len(acc) else np.zeros((len(seg.states), 3))
         t0 = time.perf_counter()
@@ -426,153 +547,24 @@ class UAVGrounder:
         traj = _relative_trajectory(seg.times, seg.states[:, :3], patch)
         info = {"max_error_m": res.max_error_m, "saturated_s": res.saturated_s, "peak_thrust_n": res.peak_thrust_n,
                 "duration_s": float(seg.times[-1])}
+        common = {"planner": seg.planner, "solve_s": seg.solve_s, "trajectory": traj, "check": info}
         if not res.ok:
-            detail = (f"rotor commands outside [0, {self.limits.max_thrust_per_rotor_n:g}] N for {res.saturated_s:.2f} s"
-                      if res.reason == "thrust" else f"tracking error {res.max_error_m:.2f} m > {self.limits.tracking_tolerance_m:g} m")
-            return self.cache.store(key, Verdict(False, res.reason, detail, seg.planner, seg.solve_s, traj, info))
-        return self.cache.store(key, Verdict(True, "", "", seg.planner, seg.solve_s, traj, info))
+            lim = self.limits
+            if res.reason == "thrust":
+                detail = f"rotor commands outside [0, {lim.max_thrust_per_rotor_n:g}] N for {res.saturated_s:.2f} s"
+                value, limit = res.saturated_s, lim.saturation_tolerance_s
+            else:
+                detail = f"tracking error {res.max_error_m:.2f} m > {lim.tracking_tolerance_m:g} m"
+                value, limit = res.max_error_m, lim.tracking_tolerance_m
+            return self.cache.store(key, Verdict.refuse(res.reason, detail, value=value, limit=limit, **common))
+        return self.cache.store(key, Verdict.accept(**common))
 
 
-# ---- the grounding loop ---------------------------------------------------------------------------
-@dataclass
-class RobotGrounding:
-    """Verdicts for one robot.
-
-    Attributes:
-        cells: {(r, c): Verdict} for every cell its capability set admits.
-        removed: {(r, c): Verdict} admitted cells made inadmissible (with the reason).
-        transitions: [(a, b, Verdict)] along its final path.
-        step_limit_m: for a quadruped, the step height in force (min of world and model limits).
-    """
-
-    name: str
-    platform: str
-    cells: dict = field(default_factory=dict)
-    removed: dict = field(default_factory=dict)
-    transitions: list = field(default_factory=list)
-    step_limit_m: float | None = None
-    model_step_limit_m: float | None = None
-
-
-@dataclass
-class Grounding:
-    """Result of `ground`: the final plan, the dynamically admitted cells and every verdict."""
-
-    plan: Plan
-    admitted: np.ndarray
-    robots: list[RobotGrounding]
-    rounds: int
-    stats: dict
-    scene: Scene3D | None = None
-
-    def save_figure(self, path) -> Path:
-        """Write the per-robot verdict maps as a PNG (dynamics.viz.save_dynamics_figure)."""
-        from dynamics.viz import save_dynamics_figure
-
-        return save_dynamics_figure(self, None, path)
-
-    def world_trajectory(self, robot: int, step: int) -> np.ndarray | None:
-        """(K, 3) world x, y, z (metres) of the trajectory of transition `step` of `robot`'s
-        final path (z: height above ground for a quadruped's body path, altitude for a UAV);
-        None when that transition has no trajectory."""
-        a, _, v = self.robots[robot].transitions[step]
-        if v.trajectory is None:
-            return None
-        n, res = self.scene.per_cell, self.scene.res_m
-        rows = self.scene.grid_shape[0]
-        centre = np.array([(a[1] + 0.5) * n * res, (rows - a[0] - 0.5) * n * res])
-        z0 = float(self.scene.base[a[0] * n + n // 2, a[1] * n + n // 2])
-        xyz = v.trajectory["xyz"].copy()
-        xyz[:, :2] += centre
-        xyz[:, 2] += z0
-        return xyz
-
-    def removed_cells(self) -> list[dict]:
-        """Each admitted-but-unreachable cell: robot, cell, reason, detail, new owner (or None)."""
-        owner = self.plan.assignment()
-        names = [r.name for r in self.robots]
-        out = []
-        for rg in self.robots:
-            for (r, c), v in sorted(rg.removed.items()):
-                o = int(owner[r, c])
-                out.append({"robot": rg.name, "cell": [r, c], "reason": v.reason, "detail": v.detail,
-                            "now_covered_by": names[o] if o >= 0 else None})
-        return out
-
-    def verdict_map(self, robot: int) -> np.ndarray:
-        """(R, C) object array: reason per admitted cell ("" ok, a REASONS key when refused), None
-        where the capability set does not admit the cell."""
-        rg = self.robots[robot]
-        shape = self.admitted.shape[1:]
-        out = np.full(shape, None, dtype=object)
-        for (r, c), v in rg.cells.items():
-            out[r, c] = "" if v.ok else v.reason
-        for (r, c), v in rg.removed.items():
-            out[r, c] = v.reason
-        return out
-
-    def summary(self) -> str:
-        """Plain-text lines: per robot the refused cells by reason and the transitions checked."""
-        s = self.stats
-        lines = [f"dynamics: grounded in {s['total_s']:.1f} s over {self.rounds} round(s); cache {s['cache_hits']} hits, "
-                 f"{s['cache_misses']} misses; planners {s['planners'] or 'none'}"]
-        for rg in self.robots:
-            refused = Counter(v.reason for v in rg.removed.values())
-            trans = Counter(v.reason or "ok" for _, _, v in rg.transitions)
-            extra = f", step limit {rg.step_limit_m:.2f} m (model {rg.model_step_limit_m:.2f} m)" if rg.step_limit_m is not None else ""
-            lines.append(f"  {rg.name:<12} {rg.platform:<10} refused {sum(refused.values())} of {len(rg.cells)} admitted cells "
-                         f"{dict(refused) or ''}; transitions {dict(trans)}{extra}")
-        moved = sum(1 for c in self.removed_cells() if c["now_covered_by"])
-        lines.append(f"  {moved} refused cells were taken over by another robot")
-        return "\n".join(lines)
-
-    def _trajectory_json(self, robot: int, step: int, every_s: float = 0.2) -> dict:
-        """{"trajectory": {"t": s, "xyz": world metres, ["yaw": rad]}} sampled every `every_s`
-        (and at the end), or {} when the step has no trajectory."""
-        if self.scene is None:
-            return {}
-        xyz = self.world_trajectory(robot, step)
-        if xyz is None:
-            return {}
-        v = self.robots[robot].transitions[step][2]
-        t = v.trajectory["t"]
-        keep = np.unique(np.append(np.searchsorted(t, np.arange(0.0, t[-1], every_s)), len(t) - 1))
-        out = {"t": np.round(t[keep], 3).tolist(), "xyz": np.round(xyz[keep], 3).tolist()}
-        if "yaw" in v.trajectory:
-            out["yaw"] = np.round(v.trajectory["yaw"][keep], 3).tolist()
-        return {"trajectory": out}
-
-    def to_json(self) -> dict:
-        """The `dynamics` section of plan.json: rounds, refused cells (robot, cell, reason,
-        detail, new owner), per robot the verdict counts and every path step's verdict with its
-        planner, Drake-check numbers and time-parametrised trajectory in world metres (x east,
-        y north, z up; the quadruped's z is the ground plane under it, its heading in `yaw`)."""
-        robots = []
-        for i_robot, rg in enumerate(self.robots):
-            trans = []
-            for step, (a, b, v) in enumerate(rg.transitions):
-                trans.append({"from": list(a), "to": list(b), "ok": v.ok, "reason": v.reason, "planner": v.planner,
-                              **({"detail": v.detail} if v.detail else {}),
-                              **({name: round(float(x), 4) for name, x in v.check.items()}),
-                              **self._trajectory_json(i_robot, step)})
-            counts = Counter(v.reason or "ok" for _, _, v in rg.transitions)
-            robots.append({
-                "name": rg.name, "platform": rg.platform,
-                "cells_checked": len(rg.cells),
-                "cells_refused": {k: int(n) for k, n in Counter(v.reason for v in rg.removed.values()).items()},
-                "transition_reasons": dict(counts),
-                "step_limit_m": rg.step_limit_m, "model_step_limit_m": rg.model_step_limit_m,
-                # per cell: "ok", a refusal reason, or null where the capability set does not admit it
-                "cell_verdicts": [[None if v is None else (v or "ok") for v in row] for row in self.verdict_map(i_robot)],
-                "transitions": trans,
-            })
-        return {"rounds": self.rounds, "removed_cells": self.removed_cells(), "robots": robots,
-                "reasons": REASONS, "stats": self.stats}
-
-
+# ---- one grounding per run ------------------------------------------------------------------------
 def grounders_for(team: Sequence[Robot], scene: Scene3D, cache: GroundingCache, seed: int = 0) -> list:
-    """One grounder per robot (None for platform "other"); motion limits validated here. `seed`
-    (the world seed) enters every OMPL segment's seed, so equal seeds give equal trajectories."""
+    """One grounder per robot (None for platform "other" without motion limits); motion limits
+    validated here. `seed` (the world seed) enters every OMPL segment's seed, so equal seeds give
+    equal trajectories."""
     out = []
     for i, robot in enumerate(team):
         lim = motion_limits(robot.platform, dict(robot.motion), f"robots[{i}].motion")
@@ -585,27 +577,18 @@ def grounders_for(team: Sequence[Robot], scene: Scene3D, cache: GroundingCache, 
     return out
 
 
-def check_motion(team: Sequence[Robot], geometry: dict | None = None) -> None:
-    """Validate every robot's motion limits and the geometry section; SemcovError names the field."""
-    for i, robot in enumerate(team):
-        motion_limits(robot.platform, dict(robot.motion), f"robots[{i}].motion")
-    geometry_spec(geometry)
+def neighbours(cell: tuple[int, int], shape: tuple[int, int]) -> list[tuple[int, int]]:
+    """The 4-neighbours of `cell` (row, col) on a grid of `shape`, in the order east, south, west, north."""
+    r, c = cell
+    return [(r + dr, c + dc) for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0)) if 0 <= r + dr < shape[0] and 0 <= c + dc < shape[1]]
 
 
-def _neighbours(r: int, c: int, shape) -> list[tuple[int, int]]:
-    out = []
-    for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0)):
-        rr, cc = r + dr, c + dc
-        if 0 <= rr < shape[0] and 0 <= cc < shape[1]:
-            out.append((rr, cc))
-    return out
-
-
-def _bfs(ok_cells: np.ndarray, edge_ok, start, goal=None):
-    """BFS over cells with feasible edges; returns the reached mask, or the path to `goal`."""
-    shape = ok_cells.shape
-    seen = np.zeros(shape, dtype=bool)
-    prev = {}
+def bfs_cells(ok_cells: np.ndarray, edge_ok: Callable[[tuple, tuple], bool], start: tuple[int, int], goal: tuple[int, int] | None = None):
+    """Breadth-first search over `ok_cells` (R, C) through 4-neighbour steps with edge_ok(u, v):
+    the reached (R, C) mask, or with `goal` the shortest cell path start..goal (None if there is
+    none). Neighbours are expanded east, south, west, north."""
+    seen = np.zeros(ok_cells.shape, dtype=bool)
+    prev: dict = {}
     if not ok_cells[start]:
         return seen if goal is None else None
     seen[start] = True
@@ -617,7 +600,7 @@ def _bfs(ok_cells: np.ndarray, edge_ok, start, goal=None):
             while path[-1] != start:
                 path.append(prev[path[-1]])
             return path[::-1]
-        for v in _neighbours(*u, shape):
+        for v in neighbours(u, ok_cells.shape):
             if ok_cells[v] and not seen[v] and edge_ok(u, v):
                 seen[v] = True
                 prev[v] = u
@@ -625,156 +608,338 @@ def _bfs(ok_cells: np.ndarray, edge_ok, start, goal=None):
     return seen if goal is None else None
 
 
-def ground(
-    grid: SemanticGrid,
-    team: Sequence[Robot],
-    *,
-    scene: Scene3D | None = None,
-    geometry: GeometrySpec | dict | None = None,
-    taxonomy=None,
-    seed: int = 0,
-    cache: GroundingCache | None = None,
-    max_rounds: int = 6,
-) -> Grounding:
-    """Ground the proposed planner's plan in the robots' dynamics (see the module docstring).
+@dataclass
+class RobotGrounding:
+    """Verdicts for one robot.
+
+    Attributes:
+        cells: {(r, c): Verdict} for every cell its capability set admits.
+        removed: {(r, c): Verdict} cells its class set admits and lets it reach, that grounding
+            took away: refused (the cell's own reason, or "unreachable") or undecided.
+        transitions: [(a, b, Verdict)] along its final path.
+        step_limit_m: for a quadruped, the step height in force (min of world and model limits).
+        grounded: False for a robot without a motion model (platform "other").
+    """
+
+    name: str
+    platform: str
+    cells: dict = field(default_factory=dict)
+    removed: dict = field(default_factory=dict)
+    transitions: list = field(default_factory=list)
+    step_limit_m: float | None = None
+    model_step_limit_m: float | None = None
+    grounded: bool = True
+
+
+class GroundingSession:
+    """The grounding of one team on one grid for a whole run: scene, cache and grounders.
+
+    `admitted()` gives the cells each robot can dynamically reach from its start; `judge_paths`
+    judges a plan's steps (and remembers refused or undecided steps, so the next `admitted()` and
+    `usable()` account for them); `report` gives the `Grounding` of a final plan. Mission replans
+    judge corrected maps through `grounders_on(classes)` with the same cache. It plans nothing.
 
     Args:
         grid, team: the map and the robots (motion limits from `Robot.motion`).
-        scene: the 3D world; built from `geometry` and `seed` when None.
         geometry: per-class geometry parameters (a GeometrySpec or the world's raw mapping).
         taxonomy: class table (names select the geometry of class ids).
         seed: seed of the scene and of OMPL's sampler.
         cache: verdict cache to reuse (a fresh one when None).
-        max_rounds: most decomposition reruns.
+        scene: the 3D world; built from `geometry` and `seed` when None.
+        undecided: "exclude" (undecided ways are not taken) or "admit" (the optimistic opt-in).
     """
-    t0 = time.perf_counter()
-    cache = cache or GroundingCache()
-    hits0, misses0, sec0 = cache.hits, cache.misses, Counter(cache.seconds)
-    if scene is None:
-        geo = geometry if isinstance(geometry, GeometrySpec) else geometry_spec(geometry)
-        scene = build_scene(grid, geo, seed=seed, taxonomy=taxonomy)
-    if scene.grid_shape != grid.shape:
-        raise SemcovError(f"geometry: scene is {scene.grid_shape} cells, the grid {grid.shape}")
-    grounders = grounders_for(team, scene, cache, seed)
-    t_models = time.perf_counter() - t0
-    base = admitted_masks(grid, team)
-    shape = grid.shape
-    results = [RobotGrounding(r.name, r.platform) for r in team]
-    cell_ok = base.copy()
-    edge_verdict: list[dict] = [dict() for _ in team]
 
-    def edge(i, u, v) -> Verdict:
-        k = (u, v) if u <= v else (v, u)
-        got = edge_verdict[i].get(k)
+    MAX_SCENES = 32  # patched scenes of corrected maps kept
+
+    def __init__(self, grid: SemanticGrid, team: Sequence[Robot], *, geometry: GeometrySpec | dict | None = None,
+                 taxonomy=None, seed: int = 0, cache: GroundingCache | None = None, scene: Scene3D | None = None,
+                 undecided: str = "exclude"):
+        t0 = time.perf_counter()
+        if undecided not in ("exclude", "admit"):
+            raise SemcovError(f"grounding.undecided: expected 'exclude' or 'admit', got {undecided!r}")
+        self.grid, self.team, self.taxonomy, self.seed = grid, tuple(team), taxonomy, int(seed)
+        self.geometry = geometry if isinstance(geometry, GeometrySpec) else geometry_spec(geometry)
+        self.optimistic = undecided == "admit"
+        self.cache = cache if cache is not None else GroundingCache()
+        self._counts0 = (self.cache.hits, self.cache.misses, Counter(self.cache.seconds))
+        self.scene = scene if scene is not None else build_scene(grid, self.geometry, seed=seed, taxonomy=taxonomy)
+        if self.scene.grid_shape != grid.shape:
+            raise SemcovError(f"geometry: scene is {self.scene.grid_shape} cells, the grid {grid.shape}")
+        self.grounders = grounders_for(self.team, self.scene, self.cache, self.seed)
+        self.base = admitted_masks(grid, self.team)
+        self._edges: list[dict] = [dict() for _ in self.team]
+        self._cells: list[dict] = [dict() for _ in self.team]
+        self._patched: OrderedDict = OrderedDict()
+        self.seconds: Counter = Counter({"models": time.perf_counter() - t0})
+
+    @classmethod
+    def for_world(cls, world, cache: GroundingCache | None = None) -> "GroundingSession":
+        """The session of a loaded world: its grid, team, geometry, taxonomy, seed and `grounding:`."""
+        spec = grounding_spec(getattr(world, "grounding", None))
+        return cls(world.grid, world.team, geometry=world.geometry, taxonomy=world.taxonomy, seed=world.seed, cache=cache,
+                   undecided=spec.undecided)
+
+    # -- verdicts ------------------------------------------------------------------------------
+    def cell(self, i: int, rc: tuple[int, int]) -> Verdict:
+        """Robot i's verdict of standing / hovering at cell rc (memoised)."""
+        got = self._cells[i].get(rc)
         if got is None:
-            g = grounders[i]
-            got = g.edge(*k)
-            if not got.infeasible and not g.symmetric_edges:
-                got = g.edge(k[1], k[0])
-            edge_verdict[i][k] = got
+            got = self._cells[i][rc] = self.grounders[i].cell(rc)
         return got
 
-    # cells
-    for i, g in enumerate(grounders):
-        if g is None:
-            continue
-        if isinstance(g, QuadrupedGrounder):
-            results[i].step_limit_m, results[i].model_step_limit_m = g.step_limit, g.model_step_limit
-        for r, c in np.argwhere(base[i]):
-            v = g.cell((int(r), int(c)))
-            results[i].cells[(int(r), int(c))] = v
-            if v.infeasible:
-                cell_ok[i, r, c] = False
-    t_cells = time.perf_counter() - t0 - t_models
+    def edge(self, i: int, u: tuple[int, int], v: tuple[int, int]) -> Verdict:
+        """Robot i's verdict of the 4-neighbour pair u, v: a refused or undecided transition
+        judged along a path overrides the geometric verdict; a UAV is judged both ways."""
+        k = (u, v) if u <= v else (v, u)
+        got = self._edges[i].get(k)
+        if got is None:
+            g = self.grounders[i]
+            got = g.edge(*k)
+            if got.ok and not g.symmetric_edges:
+                got = g.edge(k[1], k[0])
+            self._edges[i][k] = got
+        return got
 
-    admitted = base.copy()
-    plan = None
-    rounds = 0
-    t_edges = t_trans = 0.0
-    while rounds < max_rounds:
-        rounds += 1
-        te = time.perf_counter()
-        new_admitted = base.copy()
-        for i, g in enumerate(grounders):
+    def usable(self, i: int, u: tuple[int, int], v: tuple[int, int]) -> bool:
+        """Whether robot i may take the step u -> v: accepted, or undecided in an optimistic world."""
+        e = self.edge(i, u, v)
+        return e.ok or (e.undecided and self.optimistic)
+
+    def _reach(self, i: int, optimistic: bool) -> np.ndarray:
+        ok = self.base[i].copy()
+        for r, c in np.argwhere(ok):
+            if not self.cell(i, (int(r), int(c))).ok:
+                ok[r, c] = False
+        start = tuple(self.team[i].start)
+        ok[start] = True  # the robot stands there
+
+        def step(u, v):
+            e = self.edge(i, u, v)
+            return e.ok or (e.undecided and optimistic)
+
+        return bfs_cells(ok, step, start)
+
+    def admitted(self) -> np.ndarray:
+        """(N, R, C) bool: per robot, the cells its capability set admits that it can stand on and
+        reach from its start over usable steps (robots without a motion model: their class set)."""
+        out = self.base.copy()
+        for i, g in enumerate(self.grounders):
+            if g is not None:
+                t0 = time.perf_counter()
+                out[i] = self.base[i] & self._reach(i, self.optimistic)
+                self.seconds["edges"] += time.perf_counter() - t0
+        return out
+
+    def judge_paths(self, paths: Sequence[np.ndarray]) -> tuple[list[list], bool]:
+        """Full transition verdicts along each robot's path ([(a, b, Verdict)] per robot) and
+        whether any step was newly refused or left undecided (those then count as the edge's
+        verdict)."""
+        t0 = time.perf_counter()
+        out, changed = [], False
+        for i, g in enumerate(self.grounders):
+            steps = []
+            if g is not None:
+                path = [tuple(map(int, p)) for p in np.asarray(paths[i]).reshape(-1, 2)]
+                for u, v in zip(path[:-1], path[1:]):
+                    verdict = g.transition(u, v)
+                    if not verdict.ok:
+                        k = (u, v) if u <= v else (v, u)
+                        if self._edges[i].get(k) is not verdict:
+                            changed = changed or self.usable(i, u, v) != (verdict.undecided and self.optimistic)
+                            self._edges[i][k] = verdict
+                    steps.append((u, v, verdict))
+            out.append(steps)
+        self.seconds["transitions"] += time.perf_counter() - t0
+        return out, changed
+
+    # -- corrected maps (closed loop) ------------------------------------------------------------
+    def grounders_on(self, classes: np.ndarray) -> list:
+        """The grounders judging the map `classes` (R, C): the session's own where it equals the
+        perceived grid, else grounders on the scene patched for the changed cells
+        (`dynamics.scene3d.patch_scene`, seeded by cell), memoised by the set of changes."""
+        classes = np.asarray(classes)
+        diff = np.argwhere(classes != self.grid.classes)
+        if len(diff) == 0:
+            return self.grounders
+        key = frozenset((int(r), int(c), int(classes[r, c])) for r, c in diff)
+        got = self._patched.get(key)
+        if got is None:
+            patched = patch_scene(self.scene, classes, diff, self.geometry, self.seed, self.taxonomy)
+            got = self._patched[key] = grounders_for(self.team, patched, self.cache, self.seed)
+            while len(self._patched) > self.MAX_SCENES:
+                self._patched.popitem(last=False)
+        self._patched.move_to_end(key)
+        return got
+
+    # -- the report ------------------------------------------------------------------------------
+    def _why_removed(self, i: int, cell: tuple[int, int], own: Verdict, reached: np.ndarray, hopeful: np.ndarray) -> Verdict:
+        """Why robot i lost `cell`: its own refusal; else the refused step into it from a reached
+        neighbour (with that step's numbers); else undecided when only undecided steps lead
+        there; else unreachable (cut off behind other refused cells)."""
+        if not own.ok:
+            return own
+        if hopeful[cell] and not self.optimistic:
+            return Verdict.undecided_because("undecided", "reachable only over steps whose search ran out of budget")
+        for n in neighbours(cell, self.grid.shape):
+            k = (cell, n) if cell <= n else (n, cell)
+            e = self._edges[i].get(k)
+            if reached[n] and e is not None and e.infeasible:
+                return dataclasses.replace(e, detail=f"the step from {list(n)}: {e.detail}", trajectory=None)
+        return Verdict.refuse("unreachable", "cut off from the start behind cells refused for their own reasons")
+
+    def report(self, plan: Plan, transitions: list[list], rounds: int, admitted: np.ndarray, stats: dict | None = None) -> "Grounding":
+        """The Grounding of the final `plan` (its steps judged in `transitions`) over `admitted`."""
+        shape = self.grid.shape
+        results = []
+        for i, (robot, g) in enumerate(zip(self.team, self.grounders)):
+            rg = RobotGrounding(robot.name, robot.platform, grounded=g is not None)
+            results.append(rg)
             if g is None:
                 continue
-            ok_i = cell_ok[i].copy()
-            ok_i[team[i].start] = True
-            reach = _bfs(ok_i, lambda u, v, i=i: not edge(i, u, v).infeasible, tuple(team[i].start))
-            new_admitted[i] = base[i] & reach
-        t_edges += time.perf_counter() - te
-        if plan is None or (new_admitted != admitted).any():
-            admitted = new_admitted
-            plan = plan_capability_aware(grid, team, admitted=admitted)
-        tt = time.perf_counter()
-        changed = False
-        for i, g in enumerate(grounders):
-            if g is None:
+            if isinstance(g, QuadrupedGrounder):
+                rg.step_limit_m, rg.model_step_limit_m = g.step_limit, g.model_step_limit
+            rg.cells = {(int(r), int(c)): self.cell(i, (int(r), int(c))) for r, c in np.argwhere(self.base[i])}
+            rg.transitions = transitions[i]
+            by_class = bfs_cells(self.base[i], lambda u, v: True, tuple(robot.start))
+            hopeful = self._reach(i, True)
+            for r, c in np.argwhere(by_class & ~admitted[i]):
+                cell = (int(r), int(c))
+                rg.removed[cell] = self._why_removed(i, cell, rg.cells[cell], admitted[i], hopeful)
+        planners = Counter(v.planner for rg in results for _, _, v in rg.transitions if v.planner)
+        plan.info = {**plan.info, "grounded": True}
+        full = {
+            **(stats or {}), "cache_hits": self.cache.hits - self._counts0[0], "cache_misses": self.cache.misses - self._counts0[1],
+            "planners": dict(planners),
+            "scene_seed": self.scene.seed, "undecided_policy": "admit" if self.optimistic else "exclude",
+            "refused_steps_left": sum(v.infeasible for rg in results for _, _, v in rg.transitions),
+            "undecided_steps_left": sum(v.undecided for rg in results for _, _, v in rg.transitions),
+            **{f"{k}_s": v for k, v in self.seconds.items()},
+            **{f"{k}_s": v - self._counts0[2].get(k, 0.0) for k, v in self.cache.seconds.items()},
+        }
+        return Grounding(plan, admitted, results, rounds, full, self.scene)
+
+
+@dataclass
+class Grounding:
+    """What grounding found for a final plan: the plan, the dynamically admitted cells and every verdict."""
+
+    plan: Plan
+    admitted: np.ndarray
+    robots: list[RobotGrounding]
+    rounds: int
+    stats: dict
+    scene: Scene3D | None = None
+
+    def save_figure(self, path, grid=None) -> Path:
+        """Write the per-robot verdict maps as a PNG (dynamics.viz.save_dynamics_figure)."""
+        from dynamics.viz import save_dynamics_figure
+
+        return save_dynamics_figure(self, grid, path)
+
+    def world_trajectory(self, robot: int, step: int) -> np.ndarray | None:
+        """(K, 3) world x, y, z (metres) of the trajectory of transition `step` of `robot`'s
+        final path (z: height above ground for a quadruped's body path, altitude for a UAV);
+        None when that transition has no trajectory."""
+        a, _, v = self.robots[robot].transitions[step]
+        if v.trajectory is None or self.scene is None:
+            return None
+        n, res = self.scene.per_cell, self.scene.res_m
+        rows = self.scene.grid_shape[0]
+        centre = np.array([(a[1] + 0.5) * n * res, (rows - a[0] - 0.5) * n * res])
+        z0 = float(self.scene.base[a[0] * n + n // 2, a[1] * n + n // 2])
+        xyz = v.trajectory["xyz"].copy()
+        xyz[:, :2] += centre
+        xyz[:, 2] += z0
+        return xyz
+
+    def removed_cells(self) -> list[dict]:
+        """Each cell grounding took from a robot: robot, cell, status, reason, detail, measured
+        value and limit where known, and its owner now (or None)."""
+        owner = self.plan.assignment()
+        names = [r.name for r in self.robots]
+        out = []
+        for rg in self.robots:
+            for (r, c), v in sorted(rg.removed.items()):
+                o = int(owner[r, c])
+                out.append({"robot": rg.name, "cell": [r, c], **v.to_json(), "now_covered_by": names[o] if o >= 0 else None})
+        return out
+
+    def verdict_map(self, robot: int) -> np.ndarray:
+        """(R, C) object array: per admitted cell "" (reachable), a REASONS key (refused) or
+        "undecided"; None where the capability set does not admit the cell."""
+        rg = self.robots[robot]
+        out = np.full(self.admitted.shape[1:], None, dtype=object)
+        for (r, c), v in rg.cells.items():
+            out[r, c] = "" if v.ok else ("undecided" if v.undecided else v.reason)
+        for (r, c), v in rg.removed.items():
+            out[r, c] = "undecided" if v.undecided else v.reason
+        return out
+
+    def summary(self) -> str:
+        """Plain-text lines: per robot the refused and undecided cells by reason and the steps checked."""
+        s = self.stats
+        lines = [f"dynamics: grounded in {s.get('total_s', 0.0):.1f} s over {self.rounds} round(s); cache {s['cache_hits']} hits, "
+                 f"{s['cache_misses']} misses; planners {s['planners'] or 'none'}; undecided steps {s['undecided_policy']}d"]
+        for rg in self.robots:
+            if not rg.grounded:
+                lines.append(f"  {rg.name:<12} {rg.platform:<10} not grounded: platform {rg.platform!r} has no motion model")
                 continue
-            path = [tuple(map(int, p)) for p in plan.paths[i]]
-            repaired = [path[0]] if path else []
-            for u, v in zip(path[:-1], path[1:]):
-                if edge(i, u, v).infeasible:
-                    detour = _bfs(admitted[i], lambda a, b, i=i: not edge(i, a, b).infeasible, u, v)
-                    repaired.extend(detour[1:] if detour else [v])
-                else:
-                    repaired.append(v)
+            refused = Counter(v.reason for v in rg.removed.values() if v.infeasible)
+            undecided = sum(v.undecided for v in rg.removed.values())
+            trans = Counter(v.reason or "ok" for _, _, v in rg.transitions)
+            extra = f", step limit {rg.step_limit_m:.2f} m (model {rg.model_step_limit_m:.2f} m)" if rg.step_limit_m is not None else ""
+            lines.append(f"  {rg.name:<12} {rg.platform:<10} refused {sum(refused.values())} of {len(rg.cells)} admitted cells "
+                         f"{dict(refused) or ''}, undecided {undecided}; steps {dict(trans)}{extra}")
+        moved = sum(1 for c in self.removed_cells() if c["now_covered_by"])
+        lines.append(f"  {moved} refused or undecided cells were taken over by another robot")
+        return "\n".join(lines)
+
+    def _trajectory_json(self, robot: int, step: int, every_s: float = 0.2) -> dict:
+        """{"trajectory": {"t": s, "xyz": world metres, ["yaw": rad]}} sampled every `every_s`
+        (and at the end), or {} when the step has no trajectory."""
+        xyz = self.world_trajectory(robot, step)
+        if xyz is None:
+            return {}
+        v = self.robots[robot].transitions[step][2]
+        t = v.trajectory["t"]
+        keep = np.unique(np.append(np.searchsorted(t, np.arange(0.0, t[-1], every_s)), len(t) - 1))
+        out = {"t": np.round(t[keep], 3).tolist(), "xyz": np.round(xyz[keep], 3).tolist()}
+        if "yaw" in v.trajectory:
+            out["yaw"] = np.round(v.trajectory["yaw"][keep], 3).tolist()
+        return {"trajectory": out}
+
+    def to_json(self) -> dict:
+        """The `dynamics` section of plan.json: rounds, removed cells (robot, cell, status, reason,
+        detail, value, limit, place, new owner), per robot the verdict counts and every path
+        step's verdict with its planner, Drake-check numbers and time-parametrised trajectory in
+        world metres (x east, y north, z up; the quadruped's z is the ground plane under it, its
+        heading in `yaw`)."""
+        robots = []
+        for i_robot, rg in enumerate(self.robots):
             trans = []
-            for u, v in zip(repaired[:-1], repaired[1:]):
-                verdict = g.transition(u, v)
-                if verdict.infeasible:
-                    k = (u, v) if u <= v else (v, u)
-                    edge_verdict[i][k] = verdict
-                    changed = True
-                trans.append((u, v, verdict))
-            plan.paths[i] = np.array(repaired, dtype=np.int64).reshape(-1, 2)
-            results[i].transitions = trans
-        t_trans += time.perf_counter() - tt
-        if not changed:
-            break
-
-    # reasons of the cells that became inadmissible (cells the capability set alone already cuts
-    # off from the start are not the dynamics' doing and are left out)
-    for i, g in enumerate(grounders):
-        if g is None:
-            continue
-        by_class = _bfs(base[i], lambda u, v: True, tuple(team[i].start))
-        for r, c in np.argwhere(by_class & ~admitted[i]):
-            cell = (int(r), int(c))
-            own = results[i].cells.get(cell)
-            if own is not None and own.infeasible:
-                results[i].removed[cell] = own
-                continue
-            reasons = [edge_verdict[i][k] for k in ((cell, n) if cell <= n else (n, cell) for n in _neighbours(*cell, shape))
-                       if k in edge_verdict[i] and edge_verdict[i][k].infeasible]
-            if reasons:
-                top = Counter(v.reason for v in reasons).most_common(1)[0][0]
-                pick = next(v for v in reasons if v.reason == top)
-                results[i].removed[cell] = Verdict(False, top, pick.detail)
-            else:
-                results[i].removed[cell] = Verdict(False, "unreachable", "")
-        cut = Counter(v.reason for v in results[i].removed.values() if v.reason != "unreachable")
-        why = ", ".join(f"{k} ({n})" for k, n in cut.most_common()) or "refused steps"
-        for cell, v in results[i].removed.items():
-            if v.reason == "unreachable":
-                v.detail = f"cut off from the start behind cells refused for {why}"
-    planners = Counter(v.planner for rg in results for _, _, v in rg.transitions if v.planner)
-    plan.info = {**plan.info, "grounded": True}
-    stats = {
-        "total_s": time.perf_counter() - t0, "models_s": t_models, "cells_s": t_cells, "edges_s": t_edges,
-        "transitions_s": t_trans, "cache_hits": cache.hits - hits0, "cache_misses": cache.misses - misses0,
-        "planners": dict(planners), "scene_seed": scene.seed,
-        # > 0 only if max_rounds ran out before the feedback settled
-        "infeasible_steps_left": sum(v.infeasible for rg in results for _, _, v in rg.transitions),
-        **{f"{k}_s": v - sec0.get(k, 0.0) for k, v in cache.seconds.items()},
-    }
-    return Grounding(plan, admitted, results, rounds, stats, scene)
+            for step, (a, b, v) in enumerate(rg.transitions):
+                trans.append({"from": list(a), "to": list(b), **v.to_json(), "planner": v.planner,
+                              **({name: round(float(x), 4) for name, x in v.check.items()}),
+                              **self._trajectory_json(i_robot, step)})
+            robots.append({
+                "name": rg.name, "platform": rg.platform, "grounded": rg.grounded,
+                "cells_checked": len(rg.cells),
+                "cells_refused": dict(Counter(v.reason for v in rg.removed.values() if v.infeasible)),
+                "cells_undecided": int(sum(v.undecided for v in rg.removed.values())),
+                "transition_reasons": dict(Counter(v.reason or "ok" for _, _, v in rg.transitions)),
+                "step_limit_m": rg.step_limit_m, "model_step_limit_m": rg.model_step_limit_m,
+                # per cell: "ok", a refusal reason, "undecided", or null where the class set does not admit it
+                "cell_verdicts": [[None if v is None else (v or "ok") for v in row] for row in self.verdict_map(i_robot)],
+                "transitions": trans,
+            })
+        return {"rounds": self.rounds, "removed_cells": self.removed_cells(), "robots": robots,
+                "reasons": REASONS, "stats": self.stats}
 
 
 def default_cache_path() -> Path | None:
-    """Where `ground_world` keeps verdicts between runs: $SEMCOV_GROUNDING_CACHE (a file; "off"
-    disables), else $XDG_CACHE_HOME/semcov (or ~/.cache/semcov). The file name carries a hash of
-    the dynamics sources and model files, so changed code never reads old verdicts."""
+    """Where a run keeps verdicts between runs: $SEMCOV_GROUNDING_CACHE (a file; "off" disables),
+    else $XDG_CACHE_HOME/semcov (or ~/.cache/semcov). The file name carries a hash of the
+    dynamics sources and model files, so changed code never reads old verdicts."""
     env = os.environ.get("SEMCOV_GROUNDING_CACHE")
     if env is not None:
         return None if env.strip().lower() in ("", "off", "0", "no") else Path(env)
@@ -785,34 +950,3 @@ def default_cache_path() -> Path | None:
         h.update(f.read_bytes())
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "semcov"
     return root / f"grounding-{h.hexdigest()[:12]}.pkl"
-
-
-def ground_world(world, plan: Plan | None = None, cache: GroundingCache | None = None) -> Grounding | None:
-    """Ground a loaded world's plan (what `python -m semcov.run` does by default).
-
-    Only the proposed planner takes the `admitted=` override that re-decomposition needs; for any
-    other planner this returns None (its plan is left as it is). Geometry comes from the world's
-    `geometry:` section, the scene seed from the world's seed. Without a `cache`, verdicts are
-    read from and written back to `default_cache_path()` (atomically), so rerunning an unchanged
-    world is nearly free.
-    """
-    if plan is not None and plan.planner != "proposed":
-        return None
-    path = default_cache_path() if cache is None else None
-    if cache is None:
-        try:
-            cache = GroundingCache.load(path) if path is not None else GroundingCache()
-        except Exception:  # noqa: BLE001 - a damaged cache file is only a cache: start afresh
-            cache = GroundingCache()
-    result = ground(world.grid, world.team, geometry=getattr(world, "geometry", None), taxonomy=world.taxonomy,
-                    seed=world.seed, cache=cache)
-    if path is not None and result.stats["cache_misses"]:
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(f".{path.name}.{os.getpid()}")
-            cache.save(tmp)
-            os.replace(tmp, path)
-        except OSError:
-            pass  # an unwritable cache directory costs speed, not correctness
-    result.stats["cache_file"] = str(path) if path is not None else None
-    return result

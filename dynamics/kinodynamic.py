@@ -110,7 +110,7 @@ def available_planners() -> list[str]:
 # machine, so an unloaded machine spends roughly the configured time). The wall clock is only a
 # safety net at WALL_SAFETY_FACTOR times the budget; hitting it is reported (stop="wall_clock").
 PROPAGATIONS_PER_SECOND = 60000
-WALL_SAFETY_FACTOR = 4.0
+WALL_SAFETY_FACTOR = 30.0  # only against hangs: a loaded machine must not turn a solvable segment undecided
 
 
 def segment_seed(*key) -> int:

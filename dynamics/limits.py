@@ -33,7 +33,7 @@ class PlannerSettings(_Strict):
 
     planner: "auto" picks the first available of RRT, KPIECE1, EST; or name one of them.
     time_budget_s: search budget of one OMPL solve, counted in propagation steps (a fixed number per second
-        of budget, so the result does not depend on machine load), with a wall-clock safety net at 4x;
+        of budget, so the result does not depend on machine load), with a wall-clock safety net at 30x;
         running out of either is reported as planner_timeout.
     goal_tolerance_m: distance from the goal waypoint (metres) at which a segment counts as arrived.
     propagation_step_s: integration step of the reduced-order dynamics.
@@ -52,10 +52,13 @@ class QuadrupedMotion(_Strict):
 
     max_speed_mps, max_accel_mps2, max_yaw_rate_rps: reduced-order (unicycle) limits.
     body_length_m, body_width_m: footprint rectangle that must fit the terrain (x forward, y left).
-    max_step_height_m: largest height difference under the footprint the robot will step over.
-    max_slope_deg: steepest ground slope it walks.
-    wall_height_m: obstacles taller than this (above ground) are walls, never stepped onto; used to
-        tell a narrow gap from a high step.
+    max_step_height_m: highest vertical face of the support surface (the height difference between
+        two adjacent support samples: a kerb, a riser, the edge of a debris piece) the robot steps
+        over; a flight of lower risers is climbable whatever its total height.
+    max_slope_deg: steepest local gradient of the base ground anywhere under the footprint (not a
+        mean over it).
+    wall_height_m: faces taller than this are walls (reported as such when explaining a refusal);
+        must exceed the step height.
     swing_clearance_m: how far a swinging foot clears the highest ground under its swing.
     model: URDF of the Drake model, relative to dynamics/models/.
     """
@@ -197,16 +200,24 @@ class TreeSpec(_Strict):
 
 
 class BoxObstacle(_Strict):
-    """An extra axis-aligned box (metres, x east / y north of the grid's bottom-left corner)."""
+    """An extra axis-aligned box (metres, x east / y north of the grid's bottom-left corner).
+
+    height_m is the height of its top above the base ground; bottom_m that of its underside: 0 (the
+    default) stands on the ground, more makes an overhang a ground robot may pass under if its
+    trunk fits (a canopy, a beam, a slab resting on rubble).
+    """
 
     center_m: tuple[float, float]
     size_m: tuple[float, float]
     height_m: float = Field(gt=0)
+    bottom_m: float = Field(default=0.0, ge=0)
 
     @model_validator(mode="after")
     def _positive(self) -> "BoxObstacle":
         if min(self.size_m) <= 0:
             raise ValueError(f"size_m must be positive, got {list(self.size_m)}")
+        if self.bottom_m >= self.height_m:
+            raise ValueError(f"bottom_m ({self.bottom_m}) must be below height_m ({self.height_m})")
         return self
 
 
@@ -247,13 +258,40 @@ def _where(err: ValidationError, prefix: str) -> str:
     return "; ".join(lines)
 
 
-def motion_limits(platform: str, motion: dict[str, Any], where: str = "motion") -> QuadrupedMotion | UAVMotion | None:
-    """Validate a robot's `motion` mapping for its platform; None for platform "other".
+class GroundingSpec(_Strict):
+    """How the grounding stage treats what it could not decide (the world file's `grounding:`).
 
-    Raises SemcovError naming the offending field, e.g. `robots[0].motion.max_step_height_m`.
+    undecided: "exclude" (default) keeps a cell whose only ways in ran out of planning budget out of
+        the robot's admitted cells, so it is never counted as covered; "admit" is the optimistic
+        opt-in that lets such cells stay (they are still reported as undecided).
+    """
+
+    undecided: Literal["exclude", "admit"] = "exclude"
+
+
+def grounding_spec(doc: dict[str, Any] | None, where: str = "grounding") -> GroundingSpec:
+    """Validate a world's `grounding` mapping (None gives the defaults); SemcovError names the field."""
+    try:
+        return GroundingSpec.model_validate(dict(doc or {}))
+    except ValidationError as e:
+        raise SemcovError(_where(e, where)) from None
+
+
+def motion_limits(platform: str, motion: dict[str, Any], where: str = "motion") -> QuadrupedMotion | UAVMotion | None:
+    """Validate a robot's `motion` mapping for its platform; None for platform "other" without one.
+
+    Raises SemcovError naming the offending field, e.g. `robots[0].motion.max_step_height_m`; a
+    `motion` mapping on a robot whose platform is "other" (or omitted) is an error naming the
+    platform field, since no model could apply those limits.
     """
     schema = {"quadruped": QuadrupedMotion, "uav": UAVMotion}.get(platform)
     if schema is None:
+        if motion:
+            owner = where.rsplit(".", 1)[0] if "." in where else "robot"
+            raise SemcovError(
+                f"{owner}.platform: motion limits are given ({', '.join(sorted(motion))}) but the platform is "
+                f"{platform!r}, which has no motion model; expected platform: quadruped or uav"
+            )
         return None
     try:
         return schema.model_validate(dict(motion or {}))
@@ -269,9 +307,10 @@ def geometry_spec(doc: dict[str, Any] | None, where: str = "geometry") -> Geomet
         raise SemcovError(_where(e, where)) from None
 
 
-def validate_world_dynamics(team, geometry: dict[str, Any] | None) -> None:
-    """Check every robot's `motion` against its platform's schema and the world's `geometry`
-    section; SemcovError names the field (e.g. `robots[1].motion.max_thrust_per_rotor_n`)."""
+def validate_world_dynamics(team, geometry: dict[str, Any] | None, grounding: dict[str, Any] | None = None) -> None:
+    """Check every robot's `motion` against its platform's schema and the world's `geometry` and
+    `grounding` sections; SemcovError names the field (e.g. `robots[1].motion.max_thrust_per_rotor_n`)."""
     for i, robot in enumerate(team):
         motion_limits(robot.platform, dict(robot.motion), f"robots[{i}].motion")
     geometry_spec(geometry)
+    grounding_spec(grounding)

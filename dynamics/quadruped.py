@@ -97,6 +97,10 @@ class QuadrupedModel:
         )
         self.stand_height = float(-self.nominal_feet[:, 2].mean()) + FOOT_RADIUS
         inspector = scene_graph.model_inspector()
+        half_z = [inspector.GetShape(g).height() / 2 + abs(inspector.GetPoseInFrame(g).translation()[2])
+                  for g in plant.GetCollisionGeometriesForBody(self.trunk) if type(inspector.GetShape(g)).__name__ == "Box"]
+        # trunk top above the ground the feet stand on, in the nominal stance (m)
+        self.body_top_m = self.stand_height + (max(half_z) if half_z else 0.0)
         self._cylinders: dict[str, list] = {}
         for leg in LEGS:
             cyl = []

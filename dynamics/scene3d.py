@@ -5,12 +5,18 @@ Frames: x east, y north, z up, metres, origin at the grid's bottom-left corner (
 cell edge; sample (i, j) (row i from the top, as the grid) has its centre at
 x = (j + 0.5) res, y = (H - i - 0.5) res.
 
-Three fields are built:
-  base   ground elevation without obstacles (from `geometry.elevation_m`, else 0): slopes;
-  ground the surface a legged robot meets: base plus debris, rubble, buildings, vehicles, tree
-         trunks (canopies overhang and are left out), water and pools sunk by their depth;
-  top    the highest surface anything occupies (canopies included): what a UAV must clear.
-Unknown cells (-1) are flat ground: no robot is ever admitted to them.
+Four fields are built:
+  base     ground elevation without obstacles (from `geometry.elevation_m`, else 0): slopes;
+  ground   the surface a legged robot meets: base plus debris, rubble, buildings, vehicles, tree
+           trunks and boxes standing on the ground (overhangs are left out), water and pools sunk
+           by their depth;
+  overhead the lowest underside of anything hanging above the ground (tree canopies, boxes with
+           `bottom_m` > 0), +inf where nothing does: what a ground robot's trunk must pass under;
+  top      the highest surface anything occupies (canopies and overhangs included): what a UAV
+           must clear.
+The world's boxes are also kept as exact primitives (`Scene3D.boxes`), with the ground their raster
+leaves out (`class_ground`), so that the quadruped's footprint checks can redraw them at any
+spacing. Unknown cells (-1) are flat ground: no robot is ever admitted to them.
 """
 
 from __future__ import annotations
@@ -51,6 +57,11 @@ class Scene3D:
         res_m: sample spacing in metres.
         per_cell: samples per cell edge (cell_size_m = per_cell * res_m).
         seed: the seed the random geometry was drawn with.
+        overhead: (H, W) float32 world height (m) of the lowest hanging underside, +inf where none.
+        boxes: the world's boxes, each (x0, x1, y0, y1, bottom, top): world metres, bottom and top
+            above the base ground.
+        class_ground, class_overhead: (H, W) float32 ground and overhead without the boxes (the
+            class geometry alone).
     """
 
     base: np.ndarray
@@ -60,6 +71,10 @@ class Scene3D:
     res_m: float
     per_cell: int
     seed: int
+    overhead: np.ndarray | None = None
+    boxes: tuple = ()
+    class_ground: np.ndarray | None = None
+    class_overhead: np.ndarray | None = None
 
     @property
     def cell_size_m(self) -> float:
@@ -153,6 +168,7 @@ def build_scene(
     base = _elevation(geo, rows, cols, n)
     ground = base.copy()
     top = base.copy()
+    overhead = np.full_like(base, np.inf)
     names = {c.id: c.name for c in (taxonomy.classes if taxonomy else DEFAULT_CLASSES)}
     kind_of = {cid: _KIND.get(name, "flat") for cid, name in names.items()}
 
@@ -201,27 +217,40 @@ def build_scene(
                 trunk = (ii - ci) ** 2 + (jj - cj) ** 2 <= rad**2
                 win = (slice(r * n, (r + 1) * n), slice(c * n, (c + 1) * n))
                 g = ground[win]
-                g[trunk] = base[win][trunk] + min(t.canopy_base_m, canopy)
+                bottom = min(t.canopy_base_m, canopy)
+                g[trunk] = base[win][trunk] + bottom
                 top[win] = base[win] + canopy
+                overhead[win] = np.where(trunk, np.inf, base[win] + bottom)
 
+    class_ground, class_overhead = ground.copy(), overhead.copy()
+    boxes = []
     xs, ys = (np.arange(w) + 0.5) * res, (h - np.arange(h) - 0.5) * res
     for k, box in enumerate(geo.boxes):
-        jm, im = _inside(xs, box.center_m[0], box.size_m[0]), _inside(ys, box.center_m[1], box.size_m[1])
+        jm, im = _overlaps(xs, res, box.center_m[0], box.size_m[0]), _overlaps(ys, res, box.center_m[1], box.size_m[1])
         if not jm.any() or not im.any():
             raise SemcovError(f"geometry.boxes[{k}]: box at {list(box.center_m)} m lies outside the {w * res} x {h * res} m map")
         win = np.ix_(im, jm)
-        ground[win] = np.maximum(ground[win], base[win] + box.height_m)
+        if box.bottom_m > 0:  # an overhang: something to pass under, and to fly over
+            overhead[win] = np.minimum(overhead[win], base[win] + box.bottom_m)
+            top[win] = np.maximum(top[win], base[win] + box.height_m)
+        else:
+            ground[win] = np.maximum(ground[win], base[win] + box.height_m)
+        (cx, cy), (sx, sy) = box.center_m, box.size_m
+        boxes.append((cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2, float(box.bottom_m), float(box.height_m)))
     top = np.maximum(top, ground)
     top = np.maximum(top, base)  # water surfaces
     f32 = lambda a: np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
-    return Scene3D(f32(base), f32(ground), f32(top), labels.astype(np.int16), res, n, int(seed))
+    return Scene3D(f32(base), f32(ground), f32(top), labels.astype(np.int16), res, n, int(seed), f32(overhead), tuple(boxes),
+                   f32(class_ground), f32(class_overhead))
 
 
-def _inside(centres: np.ndarray, centre: float, size: float) -> np.ndarray:
-    """Samples whose centre lies in the half-open interval [centre - size/2, centre + size/2)
-    (metres): boxes that share an edge never both claim the samples on it."""
-    lo = centre - size / 2
-    return (centres >= lo - 1e-9) & (centres < lo + size - 1e-9)
+def _overlaps(centres: np.ndarray, res: float, centre: float, size: float) -> np.ndarray:
+    """Samples (centres, spacing `res`, metres) whose extent overlaps the open interval
+    (centre - size/2, centre + size/2) by more than a micrometre: a box thinner than a sample
+    still claims the sample it lies in, and boxes that share an edge never both claim the
+    samples beside it."""
+    lo, hi = centre - size / 2, centre + size / 2
+    return (centres + res / 2 > lo + 1e-6) & (centres - res / 2 < hi - 1e-6)
 
 
 def _elevation(geo: GeometrySpec, rows: int, cols: int, n: int) -> np.ndarray:
@@ -270,7 +299,9 @@ def patch_scene(
     if classes.shape != (rows, cols):
         raise SemcovError(f"patch_scene: classes are {classes.shape} cells, the scene {(rows, cols)}")
     n, res, size = scene.per_cell, scene.res_m, scene.cell_size_m
-    fields = {"base": scene.base.copy(), "ground": scene.ground.copy(), "top": scene.top.copy(), "labels": scene.labels.copy()}
+    fields = {"base": scene.base.copy(), "ground": scene.ground.copy(), "top": scene.top.copy(), "labels": scene.labels.copy(),
+              "overhead": _overhead(scene).copy(), "class_ground": _class_ground(scene).copy(),
+              "class_overhead": _class_overhead(scene).copy()}
     for r, c in (tuple(map(int, rc)) for rc in cells):
         if not (0 <= r < rows and 0 <= c < cols):
             raise SemcovError(f"patch_scene: cell {[r, c]} lies outside the {rows} x {cols} grid")
@@ -283,7 +314,7 @@ def patch_scene(
         boxes = [
             box.model_copy(update={"center_m": (box.center_m[0] - x0, box.center_m[1] - y0)})
             for box in geo.boxes
-            if _inside(xs, box.center_m[0], box.size_m[0]).any() and _inside(ys, box.center_m[1], box.size_m[1]).any()
+            if _overlaps(xs, res, box.center_m[0], box.size_m[0]).any() and _overlaps(ys, res, box.center_m[1], box.size_m[1]).any()
         ]
         cell_seed = int(np.random.SeedSequence([base_seed % 2**63, r, c]).generate_state(1)[0])
         local_geo = geo.model_copy(update={"seed": cell_seed, "elevation_m": None, "boxes": boxes})
@@ -294,5 +325,24 @@ def patch_scene(
         dst = scene.cell_window(r, c)
         fields["ground"][dst] = fields["base"][dst] + (local.ground[src] - local.base[src])
         fields["top"][dst] = fields["base"][dst] + (local.top[src] - local.base[src])
+        fields["overhead"][dst] = fields["base"][dst] + (local.overhead[src] - local.base[src])
+        fields["class_ground"][dst] = fields["base"][dst] + (local.class_ground[src] - local.base[src])
+        fields["class_overhead"][dst] = fields["base"][dst] + (local.class_overhead[src] - local.base[src])
         fields["labels"][dst] = cid
-    return Scene3D(fields["base"], fields["ground"], fields["top"], fields["labels"], res, n, scene.seed)
+    return Scene3D(fields["base"], fields["ground"], fields["top"], fields["labels"], res, n, scene.seed,
+                   fields["overhead"], scene.boxes, fields["class_ground"], fields["class_overhead"])
+
+
+def _overhead(scene: Scene3D) -> np.ndarray:
+    """The scene's overhead field (+inf everywhere for a scene built without one)."""
+    return scene.overhead if scene.overhead is not None else np.full_like(scene.ground, np.inf)
+
+
+def _class_ground(scene: Scene3D) -> np.ndarray:
+    """The scene's ground without boxes (its ground when it has no boxes)."""
+    return scene.class_ground if scene.class_ground is not None else scene.ground
+
+
+def _class_overhead(scene: Scene3D) -> np.ndarray:
+    """The scene's overhead without boxes (its overhead when it has no boxes)."""
+    return scene.class_overhead if scene.class_overhead is not None else _overhead(scene)

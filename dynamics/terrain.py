@@ -5,6 +5,23 @@ re-indexed x-major (`ground[ix, iy]`, x east, y north) in a local frame whose or
 south-west corner of the A u B box; the window is padded so that a footprint whose centre stays
 inside A u B sees the real geometry around it. Heights are relative to the base elevation at A's
 centre, so equal local geometry anywhere on the map gives an equal `key`.
+
+Where the world's boxes reach into the window, the patch is redrawn at a finer spacing (at most
+`FINE_RES_M`) from the exact box primitives, so that widths and clearances do not depend on the
+height-field spacing the world chose.
+
+The quadruped's footprint C-space (`quadruped_cspace`) holds, per heading bin and centre sample,
+whether a `length x width` rectangle there touches no hazard sample (`SupportMaps`):
+  step      a vertical face of the support surface higher than the step limit (its upper sample),
+            wherever the surfaces are: risers each within the limit are climbable at any height;
+  slope     a sample where the base ground is steeper than the slope limit (the steepest local
+            gradient, not a mean over the footprint);
+  overhead  a sample where anything hangs lower above the ground than the trunk's top;
+  wall top  a sample higher than the wall height above the base ground that no chain of faces
+            within the step limit joins, inside the patch, to ground below the wall height (the
+            top of a wall or a building: a pose there is not a place the robot can stand).
+"Touches" is exact for the samples' squares (a separating-axis test of the rotated rectangle
+against each square), so a 0.30 m body passes a 0.30 m opening whatever the spacing.
 """
 
 from __future__ import annotations
@@ -14,13 +31,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, signal
 
-from dynamics.limits import QuadrupedMotion
-from dynamics.scene3d import Scene3D
+from dynamics.scene3d import Scene3D, _class_ground, _class_overhead, _overhead
 
 YAW_BINS = 8
 """Heading bins of the quadruped C-space over [0, pi) (the footprint is symmetric under a half turn)."""
+
+FINE_RES_M = 0.02
+"""Largest sample spacing of a patch that exact boxes reach into (metres)."""
 
 DIRECTIONS = {(0, 1): "east", (0, -1): "west", (-1, 0): "north", (1, 0): "south", (0, 0): "here"}
 HEADING = {"east": 0.0, "west": math.pi, "north": math.pi / 2, "south": -math.pi / 2, "here": 0.0}
@@ -32,6 +51,8 @@ class LocalPatch:
 
     Attributes:
         ground, base, top: (nx, ny) float32 heights in metres, relative to `z0`.
+        overhead: (nx, ny) float32 height of the lowest hanging underside, relative to `z0`
+            (+inf where nothing hangs).
         res: sample spacing (m).
         pad: padding samples on every side of the A u B box.
         a_xy, b_xy: local (x, y) of the centres of A and B, metres.
@@ -51,12 +72,16 @@ class LocalPatch:
     origin_m: tuple[float, float]
     z0: float
     direction: str
+    overhead: np.ndarray | None = None
 
     def key(self, quantum_m: float = 0.01, fields: tuple[str, ...] = ("ground", "base")) -> str:
         """Hash of the patch geometry quantised to `quantum_m` (plus direction and shape)."""
         h = hashlib.sha1(f"{self.direction}|{self.res}|{self.pad}|{self.box}".encode())
         for name in fields:
-            q = np.round(getattr(self, name) / quantum_m).astype(np.int32)
+            arr = getattr(self, name)
+            if arr is None:
+                continue
+            q = np.round(np.minimum(arr, 1e4) / quantum_m).astype(np.int32)
             h.update(name.encode())
             h.update(q.tobytes())
         return h.hexdigest()
@@ -75,9 +100,13 @@ class LocalPatch:
         return arr[ix, iy]
 
 
-def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m: float) -> LocalPatch:
+def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m: float,
+                  fine_res_m: float | None = None) -> LocalPatch:
     """The padded patch around 4-adjacent cells a -> b (row, col), or around one cell when a == b;
-    outside the map the edge samples are replicated."""
+    outside the map the edge samples are replicated. With `fine_res_m`, a window that one of the
+    scene's boxes reaches into is resampled to the largest spacing res / k <= fine_res_m (base
+    bilinear, class geometry by nearest sample) and the boxes are drawn there exactly (samples
+    whose centre lies inside a box; a box thinner than a sample takes the sample at its centre)."""
     dr, dc = b[0] - a[0], b[1] - a[1]
     if (dr, dc) not in DIRECTIONS:
         raise ValueError(f"cells {a} and {b} are not 4-adjacent")
@@ -91,70 +120,184 @@ def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m:
     # base elevation at A's centre sample
     ar, ac = a[0] * n + n // 2, a[1] * n + n // 2
     z0 = float(scene.base[ar, ac])
+    origin = ((c0 * n) * res, (h - r1 * n) * res)
+    nx_in, ny_in = (c1 - c0) * n, (r1 - r0) * n
 
     def take(f: np.ndarray) -> np.ndarray:
         win = f[np.ix_(rows, cols)][::-1, :].T  # x-major, y growing north
         return np.ascontiguousarray(win - z0, dtype=np.float32)
 
-    nx_in, ny_in = (c1 - c0) * n, (r1 - r0) * n
-    origin = ((c0 * n) * res, (h - r1 * n) * res)
-
     def centre(cell: tuple[int, int]) -> tuple[float, float]:
         return ((cell[1] - c0 + 0.5) * n * res, (r1 - cell[0] - 0.5) * n * res)
 
-    return LocalPatch(
-        take(scene.ground), take(scene.base), take(scene.top), res, pad, centre(a), centre(b),
-        (nx_in, ny_in), origin, z0, DIRECTIONS[(dr, dc)],
-    )
+    a_xy, b_xy = centre(a), centre(b)
+    lo = (origin[0] - pad * res, origin[1] - pad * res)
+    hi = (origin[0] + (nx_in + pad) * res, origin[1] + (ny_in + pad) * res)
+    boxes = [bx for bx in scene.boxes if bx[0] < hi[0] and bx[1] > lo[0] and bx[2] < hi[1] and bx[3] > lo[1]]
+    k = 1 if fine_res_m is None or not boxes else max(1, int(math.ceil(res / fine_res_m - 1e-9)))
+    if k == 1:
+        fields = [take(scene.ground), take(scene.base), take(scene.top), take(_overhead(scene))]
+    else:
+        base = take(scene.base)
+        u = (np.arange(base.shape[0] * k) + 0.5) / k - 0.5
+        v = (np.arange(base.shape[1] * k) + 0.5) / k - 0.5
+        uu, vv = np.meshgrid(u, v, indexing="ij")
+        base_f = ndimage.map_coordinates(base.astype(np.float64), [uu, vv], order=1, mode="nearest")
+        up = lambda f: np.repeat(np.repeat(f, k, axis=0), k, axis=1).astype(np.float64)  # noqa: E731
+        ground = base_f + up(take(_class_ground(scene)) - base)
+        overhead = base_f + up(take(_class_overhead(scene)) - base)
+        top = base_f + up(take(scene.top) - base)
+        r = res / k
+        # sample centres, held inside the map as the coarse window replicates its edge samples
+        xs = np.clip(lo[0] + (np.arange(ground.shape[0]) + 0.5) * r, r / 2, w * res - r / 2)
+        ys = np.clip(lo[1] + (np.arange(ground.shape[1]) + 0.5) * r, r / 2, h * res - r / 2)
+        for x0, x1, y0, y1, bottom, height in boxes:
+            win = np.ix_(_centres_in(xs, x0, x1, r), _centres_in(ys, y0, y1, r))
+            if bottom > 0:
+                overhead[win] = np.minimum(overhead[win], base_f[win] + bottom)
+            else:
+                ground[win] = np.maximum(ground[win], base_f[win] + height)
+            top[win] = np.maximum(top[win], base_f[win] + height)
+        fields = [np.ascontiguousarray(f, dtype=np.float32) for f in (ground, base_f, top, overhead)]
+        res, pad, nx_in, ny_in = r, pad * k, nx_in * k, ny_in * k
+    ground, base, top, overhead = fields
+    return LocalPatch(ground, base, top, res, pad, a_xy, b_xy, (nx_in, ny_in), origin, z0, DIRECTIONS[(dr, dc)], overhead)
 
 
-def _footprint_kernel(length: float, width: float, yaw: float, res: float) -> np.ndarray:
-    """Boolean (x-major) kernel of samples a length x width rectangle at heading `yaw` touches
-    (grown by half a sample diagonal, so the raster never under-covers the body and keeps about
-    a sample of clearance around it for the legs)."""
-    grow = res * math.sqrt(0.5)
-    half = 0.5 * math.hypot(length, width) + grow
+def _centres_in(centres: np.ndarray, lo: float, hi: float, res: float) -> np.ndarray:
+    """Samples whose centre lies in [lo, hi) (metres); the sample holding the interval's middle
+    when it is thinner than a sample."""
+    m = (centres >= lo - 1e-9) & (centres < hi - 1e-9)
+    if not m.any():
+        mid = 0.5 * (lo + hi)
+        i = int(np.argmin(np.abs(centres - mid)))
+        if abs(centres[i] - mid) <= res / 2 + 1e-9:
+            m[i] = True
+    return m
+
+
+@dataclass(frozen=True)
+class FootprintLimits:
+    """What a body pose must satisfy: a `length_m x width_m` rectangle (metres, x forward) touches
+    no face higher than `step_m`, no base ground steeper than `slope_deg`, and nothing hangs
+    lower than `body_top_m` above the ground under it."""
+
+    length_m: float
+    width_m: float
+    step_m: float
+    slope_deg: float
+    body_top_m: float
+
+    @classmethod
+    def of(cls, motion, step_m: float, body_top_m: float) -> "FootprintLimits":
+        """The footprint limits of a `QuadrupedMotion` with the step limit and trunk top in force (m)."""
+        return cls(motion.body_length_m, motion.body_width_m, step_m, motion.max_slope_deg, body_top_m)
+
+    def relaxed(self, **kw) -> "FootprintLimits":
+        """A copy with some limits replaced."""
+        return FootprintLimits(**{**self.__dict__, **kw})
+
+
+@dataclass(frozen=True)
+class SupportMaps:
+    """Per-sample hazard values of a patch, (nx, ny) x-major like the patch's fields.
+
+    Attributes:
+        face: height (m) of the highest vertical face whose upper edge is this sample (0 if none):
+            the rise of this sample's support over its lowest 4-neighbour.
+        slope_deg: steepest gradient of the base ground at the sample (degrees).
+        clearance: free height (m) between the ground and the lowest hanging underside (+inf if
+            nothing hangs over the sample).
+        wall_top: samples on top of a wall (see the module docstring).
+    """
+
+    face: np.ndarray
+    slope_deg: np.ndarray
+    clearance: np.ndarray
+    wall_top: np.ndarray
+
+
+def support_maps(patch: LocalPatch, step_m: float, wall_m: float) -> SupportMaps:
+    """The hazard values of a patch (see SupportMaps) for a robot stepping `step_m` with walls
+    from `wall_m` (metres). Faces are measured on the obstacles above the base ground, so a smooth
+    slope is a slope and not a stair of faces; slopes on the base."""
+    o = (patch.ground - patch.base).astype(np.float64)
+    face = np.zeros_like(o)
+    face[1:, :] = np.maximum(face[1:, :], o[1:, :] - o[:-1, :])
+    face[:-1, :] = np.maximum(face[:-1, :], o[:-1, :] - o[1:, :])
+    face[:, 1:] = np.maximum(face[:, 1:], o[:, 1:] - o[:, :-1])
+    face[:, :-1] = np.maximum(face[:, :-1], o[:, :-1] - o[:, 1:])
+    gx, gy = np.gradient(patch.base.astype(np.float64), patch.res)
+    slope = np.degrees(np.arctan(np.hypot(gx, gy)))
+    over = patch.overhead if patch.overhead is not None else np.full_like(patch.ground, np.inf)
+    clearance = over.astype(np.float64) - patch.ground.astype(np.float64)
+    return SupportMaps(face, slope, clearance, _wall_tops(o, step_m, wall_m))
+
+
+def _wall_tops(o: np.ndarray, step_m: float, wall_m: float) -> np.ndarray:
+    """(nx, ny) bool: samples with o > wall_m not joined to any sample with o <= wall_m by a chain
+    of 4-neighbour steps of at most step_m (o: heights above the base ground, metres)."""
+    high = o > wall_m + 1e-6
+    if not high.any():
+        return high
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    idx = np.arange(o.size).reshape(o.shape)
+    pairs = []
+    for a, b, da, db in ((idx[1:, :], idx[:-1, :], o[1:, :], o[:-1, :]), (idx[:, 1:], idx[:, :-1], o[:, 1:], o[:, :-1])):
+        keep = np.abs(da - db) <= step_m + 1e-6
+        pairs.append((a[keep], b[keep]))
+    rows = np.concatenate([p[0] for p in pairs])
+    cols = np.concatenate([p[1] for p in pairs])
+    graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(o.size, o.size))
+    _, label = connected_components(graph, directed=False)
+    label = label.reshape(o.shape)
+    grounded = np.zeros(label.max() + 1, dtype=bool)
+    grounded[np.unique(label[~high])] = True
+    return high & ~grounded[label]
+
+
+def footprint_kernel(length: float, width: float, yaw: float, res: float) -> np.ndarray:
+    """Boolean (x-major) kernel: the sample offsets whose squares (side `res`) a `length x width`
+    rectangle centred on a sample centre at heading `yaw` overlaps (open sets: touching is not
+    overlapping), by the separating-axis test of rectangle and square."""
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    half = 0.5 * math.hypot(length, width) + res
     k = int(math.ceil(half / res))
     xs = np.arange(-k, k + 1) * res
     xx, yy = np.meshgrid(xs, xs, indexing="ij")
-    c, s = math.cos(yaw), math.sin(yaw)
-    u, v = c * xx + s * yy, -s * xx + c * yy
-    return (np.abs(u) <= length / 2 + grow) & (np.abs(v) <= width / 2 + grow)
+    h, eps = res / 2, 1e-9
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    u, v = cy * xx + sy * yy, -sy * xx + cy * yy
+    return (
+        (np.abs(xx) < h + length / 2 * c + width / 2 * s - eps)
+        & (np.abs(yy) < h + length / 2 * s + width / 2 * c - eps)
+        & (np.abs(u) < length / 2 + h * (c + s) - eps)
+        & (np.abs(v) < width / 2 + h * (c + s) - eps)
+    )
 
 
-def quadruped_cspace(
-    patch: LocalPatch, motion: QuadrupedMotion, step_limit_m: float, *, length: float | None = None,
-    width: float | None = None, slope_limit_deg: float | None = None,
-) -> np.ndarray:
-    """(YAW_BINS, nx_in, ny_in) bool: body poses (heading bin, centre sample inside A u B) whose
-    footprint fits the terrain: spread of the obstacle heights (ground above the base surface)
-    under it <= step_limit_m, no obstacle under it taller than the wall height, and mean base
-    slope under it <= the slope limit. `length`, `width`, `slope_limit_deg` override the robot's (to explain
-    a refusal by relaxing one limit at a time)."""
-    length = motion.body_length_m if length is None else length
-    width = motion.body_width_m if width is None else width
-    slope_lim = motion.max_slope_deg if slope_limit_deg is None else slope_limit_deg
-    # obstacles are measured from the base surface, so a plain slope is a slope, not a step
-    g = patch.ground.astype(np.float64) - patch.base.astype(np.float64)
-    gy, gx = np.gradient(patch.base.astype(np.float64), patch.res)
-    grad = np.hypot(gx, gy)
+def hazards(maps: SupportMaps, lim: FootprintLimits) -> np.ndarray:
+    """(nx, ny) bool: samples no footprint under these limits may touch."""
+    return ((maps.face > lim.step_m + 1e-6) | (maps.slope_deg > lim.slope_deg + 1e-6) | (maps.clearance < lim.body_top_m - 1e-6)
+            | maps.wall_top)
+
+
+def quadruped_cspace(patch: LocalPatch, maps: SupportMaps, lim: FootprintLimits) -> np.ndarray:
+    """(YAW_BINS, nx_in, ny_in) bool: body poses (heading bin k at yaw k pi / YAW_BINS, centre
+    sample inside A u B) whose footprint touches no hazard sample (see the module docstring)."""
+    bad = hazards(maps, lim)
     p, (nx, ny) = patch.pad, patch.box
-    out = np.zeros((YAW_BINS, nx, ny), dtype=bool)
+    out = np.ones((YAW_BINS, nx, ny), dtype=bool)
+    if not bad.any():
+        return out
+    src = bad.astype(np.float32)
     for k in range(YAW_BINS):
-        kern = _footprint_kernel(length, width, k * math.pi / YAW_BINS, patch.res)
-        hi = ndimage.maximum_filter(g, footprint=kern, mode="nearest")
-        lo = ndimage.minimum_filter(g, footprint=kern, mode="nearest")
-        ok = ((hi - lo) <= step_limit_m + 1e-6) & (hi <= motion.wall_height_m)  # never on top of a wall
-        if slope_lim < 90:
-            mean_grad = ndimage.correlate(grad, kern / kern.sum(), mode="nearest")
-            ok &= np.degrees(np.arctan(mean_grad)) <= slope_lim + 1e-6
-        out[k] = ok[p : p + nx, p : p + ny]
+        kern = footprint_kernel(lim.length_m, lim.width_m, k * math.pi / YAW_BINS, patch.res).astype(np.float32)
+        hit = signal.fftconvolve(src, kern, mode="same") > 0.5
+        out[k] = ~hit[p : p + nx, p : p + ny]
     return out
-
-
-def yaw_bin(yaw: float) -> int:
-    """C-space heading bin of a yaw angle (radians)."""
-    return int(round((yaw % math.pi) / (math.pi / YAW_BINS))) % YAW_BINS
 
 
 def disc_mask(patch: LocalPatch, xy: tuple[float, float], radius: float) -> np.ndarray:
@@ -192,3 +335,68 @@ def connected(valid: np.ndarray, start: np.ndarray, goal: np.ndarray) -> bool:
     s = set(roots[labels[:, start][labels[:, start] > 0]].tolist())
     g = set(roots[labels[:, goal][labels[:, goal] > 0]].tolist())
     return bool(s & g)
+
+
+@dataclass(frozen=True)
+class Blocker:
+    """Why no footprint pose joins the start and goal discs: a REASONS key, the measured value
+    (metres, or degrees for a slope), the limit it breaks, and the local (x, y) of the hazard
+    nearest the way from A to B."""
+
+    reason: str
+    value: float
+    limit: float
+    place: tuple[float, float] | None
+
+
+def explain_blocked(patch: LocalPatch, maps: SupportMaps, lim: FootprintLimits, start: np.ndarray, goal: np.ndarray) -> Blocker:
+    """Relax one limit at a time, in the order slope, overhead, body width, step height; the
+    first whose relaxation joins start and goal is the reason, and the measured value is the
+    least relaxation that does (the slope to climb, the clearance there is, the passage width,
+    the face to climb). A passage between faces above the step limit that a thin body gets
+    through but the robot's does not is a narrow gap. Without any single cause the reason is the
+    highest face on the way ("step_height")."""
+
+    def joins(l: FootprintLimits) -> bool:
+        return connected(quadruped_cspace(patch, maps, l), start, goal)
+
+    def least(values: np.ndarray, make) -> float | None:
+        """Smallest of the sorted `values` with joins(make(value)), by bisection (None if none)."""
+        if len(values) == 0 or not joins(make(values[-1])):
+            return None
+        lo, hi = -1, len(values) - 1
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if joins(make(values[mid])):
+                hi = mid
+            else:
+                lo = mid
+        return float(values[hi])
+
+    def place(mask: np.ndarray) -> tuple[float, float] | None:
+        p, (nx, ny) = patch.pad, patch.box
+        ix, iy = np.nonzero(mask[p : p + nx, p : p + ny])
+        if len(ix) == 0:
+            return None
+        x, y = (ix + 0.5) * patch.res, (iy + 0.5) * patch.res
+        mx, my = 0.5 * (patch.a_xy[0] + patch.b_xy[0]), 0.5 * (patch.a_xy[1] + patch.b_xy[1])
+        i = int(np.argmin(np.hypot(x - mx, y - my)))
+        return float(x[i]), float(y[i])
+
+    slopes = np.unique(np.round(maps.slope_deg[maps.slope_deg > lim.slope_deg + 1e-6], 1))
+    got = least(np.append(slopes, 90.0), lambda v: lim.relaxed(slope_deg=v))
+    if got is not None:
+        return Blocker("slope", min(got, float(maps.slope_deg.max())), lim.slope_deg, place(maps.slope_deg > lim.slope_deg + 1e-6))
+    low = np.unique(np.round(maps.clearance[maps.clearance < lim.body_top_m - 1e-6], 3))[::-1]
+    got = least(np.append(low, 0.0), lambda v: lim.relaxed(body_top_m=v))
+    if got is not None:
+        return Blocker("overhead", got, lim.body_top_m, place(maps.clearance < lim.body_top_m - 1e-6))
+    thin = min(lim.width_m, patch.res) * 0.5
+    if joins(lim.relaxed(width_m=thin)):
+        widths = np.linspace(thin, lim.width_m, 65)[:-1][::-1]  # widest first
+        got = least(widths, lambda v: lim.relaxed(width_m=v))
+        return Blocker("narrow_gap", got if got is not None else thin, lim.width_m, place(maps.face > lim.step_m + 1e-6))
+    faces = np.unique(np.round(maps.face[maps.face > lim.step_m + 1e-6], 3))
+    got = least(np.append(faces, math.inf), lambda v: lim.relaxed(step_m=v))
+    value = got if got is not None and math.isfinite(got) else float(maps.face.max())
+    return Blocker("step_height", value, lim.step_m, place(maps.face > lim.step_m + 1e-6))

@@ -75,8 +75,8 @@ CASES: tuple[Case, ...] = (
     Case("gap 0.80 m passed", _row([6, 6, 6], QUAD, _gap(0.80)), ("transition", (0, 0), (0, 1)), True),
     Case("slope 45 deg refused", _row([6, 6, 6], QUAD, {"elevation_m": [[0.0, 0.0, 2.0]]}), ("edge", (0, 1), (0, 2)), False, "slope"),
     Case("slope 8.5 deg walked", _row([6, 6, 6], QUAD, {"elevation_m": [[0.0, 0.3, 0.6]]}), ("transition", (0, 1), (0, 2)), True),
-    Case("building 25 m above the UAV's 20 m altitude blocks its cell", _row([6, 1, 6], UAV, _building(25.0)), ("cell", (0, 1)), False, "clearance"),
-    Case("building 19 m, within the 2 m clearance of the 20 m altitude, blocks its cell", _row([6, 1, 6], UAV, _building(19.0)), ("cell", (0, 1)), False, "clearance"),
+    Case("building 25 m above the UAV's 20 m altitude blocks its cell", _row([6, 1, 6], UAV, _building(25.0)), ("cell", (0, 1)), False, "ceiling"),
+    Case("building 19 m, within the 2 m clearance of the 20 m altitude, blocks its cell", _row([6, 1, 6], UAV, _building(19.0)), ("cell", (0, 1)), False, "ceiling"),
     Case("building 16 m below the 20 m altitude is overflown", _row([6, 1, 6], UAV, _building(16.0)), ("transition", (0, 0), (0, 1)), True),
     Case("building 6 m below the flight altitude", _row([6, 1, 6], UAV, _building(6.0)), ("transition", (0, 0), (0, 1)), True),
     Case("building 25 m overflown where the world allows a 30 m ceiling",
@@ -110,7 +110,7 @@ def simulate_accepted(case: Case, verdict: Verdict, cache: GroundingCache | None
     not accepted. Results are memoised on `cache`, so the tests and the suite execute each once."""
     from dynamics.execute import execute_transition
 
-    if not verdict.ok or verdict.reason or verdict.trajectory is None or case.what[0] != "transition":
+    if not verdict.ok or verdict.trajectory is None or case.what[0] != "transition":
         return None
     cache = cache or GroundingCache()
     memo = cache.__dict__.setdefault("executions", {})
@@ -126,25 +126,26 @@ def simulate_accepted(case: Case, verdict: Verdict, cache: GroundingCache | None
 def run_suite(cases: tuple[Case, ...] = CASES, cache: GroundingCache | None = None, simulate: bool = True) -> dict[str, Any]:
     """Judge every case; counts of false accepts / false rejects / wrong reasons, how many
     accepted trajectories were executed in Drake (`executed`) and how many of those left the
-    tolerance (`execution_failures`), and per case rows."""
+    tolerance (`execution_failures`), and per case rows. An undecided verdict is neither an
+    accept nor a refusal: counted apart (`undecided`) and never as passing."""
     cache = cache or GroundingCache()
-    rows, fa, fr, wrong, executed, failures = [], 0, 0, 0, 0, 0
+    rows, fa, fr, wrong, undecided, executed, failures = [], 0, 0, 0, 0, 0, 0
     for case in cases:
         t0 = time.perf_counter()
         v = judge(case, cache)
         dt = time.perf_counter() - t0
-        accepted = v.ok and v.reason != "planner_timeout"
-        if accepted and not case.ok:
+        if v.ok and not case.ok:
             fa += 1
-        if not v.ok and case.ok:
+        if v.infeasible and case.ok:
             fr += 1
-        if not case.ok and not v.ok and v.reason != case.reason:
+        undecided += v.undecided
+        if not case.ok and v.infeasible and v.reason != case.reason:
             wrong += 1
         run = simulate_accepted(case, v, cache) if simulate else None
         if run is not None:
             executed += 1
             failures += not run["ok"]
-        rows.append({"case": case.name, "truth": "ok" if case.ok else case.reason, "verdict": "ok" if v.ok and not v.reason else v.reason,
-                     "detail": v.detail, "seconds": dt, "check": v.check, "execution": run})
-    return {"cases": len(cases), "false_accepts": fa, "false_rejects": fr, "wrong_reasons": wrong,
+        rows.append({"case": case.name, "truth": "ok" if case.ok else case.reason, "verdict": "ok" if v.ok else v.reason,
+                     "status": v.status, "value": v.value, "limit": v.limit, "detail": v.detail, "seconds": dt, "check": v.check, "execution": run})
+    return {"cases": len(cases), "false_accepts": fa, "false_rejects": fr, "wrong_reasons": wrong, "undecided": undecided,
             "executed": executed, "execution_failures": failures, "rows": rows}

@@ -1,8 +1,10 @@
 """python -m semcov.run world.yaml [--out DIR] [--planner NAME] [--seed N] [--no-figures] [--no-dynamics]
 
-Loads the world, plans coverage, evaluates it and writes plan.json plus PNG figures into the output
-directory (default: the world's output.dir, else out/<world file stem>). Errors a user can cause
-print one message and exit with status 2; the output directory is then left untouched.
+Loads the world, plans coverage, grounds it in the robots' dynamics (semcov.pipeline), evaluates it
+and writes plan.json plus PNG figures into the output directory (default: the world's output.dir,
+else out/<world file stem>). Exit statuses: 0 success; 2 bad input (the message names the field);
+3 the planner cannot plan this instance; 1 anything else. On failure the output directory is left
+untouched.
 """
 
 from __future__ import annotations
@@ -11,10 +13,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from dynamics.feasibility import ground_world
-from semcov.api import evaluate, plan
+from semcov.api import evaluate
 from semcov.errors import SemcovError
 from semcov.mission.report import closed_loop_section, mission_lines
+from semcov.pipeline import plan_world
+from semcov.plan import PlannerFailure
 from semcov.report import plan_document, staged_directory, write_json
 from semcov.viz import save_figures
 from semcov.world import load_world
@@ -69,10 +72,8 @@ def main(argv: list[str] | None = None) -> int:
         world = load_world(args.world, seed=args.seed)
         figures = figures and world.figures
         out = args.out or world.output_dir or Path("out") / args.world.stem
-        result = plan(world, planner=args.planner)
-        grounding = None if args.no_dynamics else ground_world(world, result)
-        if grounding is not None:
-            result = grounding.plan  # re-decomposed without the dynamically unreachable cells
+        planned = plan_world(world, planner=args.planner, dynamics=not args.no_dynamics)
+        result, grounding = planned.plan, planned.grounding  # re-decomposed without dynamically unreachable cells
         metrics = evaluate(world, result)
         with staged_directory(out) as stage:
             extra = {}
@@ -80,22 +81,25 @@ def main(argv: list[str] | None = None) -> int:
                 extra["perception"] = world.perception
             if grounding is not None:
                 extra["dynamics"] = grounding.to_json()
-            mission = closed_loop_section(world, result, stage, figures, admitted=grounding.admitted if grounding else None)
+            mission = closed_loop_section(world, result, stage, figures, session=planned.session, dynamics=not args.no_dynamics)
             extra.update(mission or {})
             write_json(stage / "plan.json", plan_document(world, result, metrics, extra=extra))
             if figures:
                 save_figures(world.grid, world.taxonomy, result, world.team, stage)
                 if grounding is not None:
-                    grounding.save_figure(stage / "dynamics.png")
+                    grounding.save_figure(stage / "dynamics.png", world.grid)
                     grounding.scene.export_glb(stage / "scene.glb", taxonomy=world.taxonomy)
+    except PlannerFailure as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 3
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(summary_table(world, result, metrics))
     if grounding is not None:
         print(grounding.summary())
-    elif not args.no_dynamics:
-        print(f"dynamics: not grounded (only the proposed planner takes grounding feedback; planner {result.planner})")
+    else:
+        print(f"dynamics: not grounded ({planned.note})")
     if world.perception:
         print(perception_line(world.perception))
     if mission:

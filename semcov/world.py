@@ -108,6 +108,7 @@ class WorldSpec(_Strict):
     sharing: SharingSpec = SharingSpec()
     faults: FaultsSpec | None = None
     geometry: dict[str, Any] | None = None  # per-class 3D geometry, validated by dynamics.limits.GeometrySpec
+    grounding: dict[str, Any] | None = None  # treatment of undecided verdicts, dynamics.limits.GroundingSpec
 
 
 @dataclass(frozen=True)
@@ -149,6 +150,7 @@ class World:
     faults: FaultsSpec | None = None
     perception: dict[str, Any] | None = None  # map.image: segmenter, timing, truth agreement
     geometry: dict[str, Any] | None = None  # the world's `geometry:` section (dynamics.limits.GeometrySpec)
+    grounding: dict[str, Any] | None = None  # the world's `grounding:` section (dynamics.limits.GroundingSpec)
 
 
 def _format_validation(err: ValidationError, source: str) -> str:
@@ -214,7 +216,7 @@ def world_from_dict(doc: dict[str, Any], base_dir: Path = Path("."), source: Pat
         check_team(grid, team)
         from dynamics.limits import validate_world_dynamics  # robots[i].motion and geometry
 
-        validate_world_dynamics(team, spec.geometry)
+        validate_world_dynamics(team, spec.geometry, spec.grounding)
         check_mission(spec.truth, spec.faults, grid.shape, taxonomy.ids, [r.name for r in team])
     except SemcovError as e:
         raise SemcovError(f"{label}: {e}") from None
@@ -237,6 +239,7 @@ def world_from_dict(doc: dict[str, Any], base_dir: Path = Path("."), source: Pat
         faults=spec.faults,
         perception=perception,
         geometry=dict(spec.geometry) if spec.geometry is not None else None,
+        grounding=dict(spec.grounding) if spec.grounding is not None else None,
     )
 
 

@@ -13,7 +13,7 @@ from dynamics import kinodynamic as kd
 from dynamics.feasibility import GroundingCache, grounders_for
 from dynamics.limits import PlannerSettings, QuadrupedMotion, geometry_spec
 from dynamics.scene3d import build_scene
-from dynamics.terrain import extract_patch, quadruped_cspace
+from dynamics.terrain import FootprintLimits, extract_patch, quadruped_cspace, support_maps
 from semcov.grid import SemanticGrid
 from semcov.world import world_from_dict
 
@@ -79,7 +79,7 @@ def _segment(seed: int, settings: PlannerSettings | None = None) -> kd.Segment:
     grid = SemanticGrid(np.full((1, 2), 6), cell_size_m=2.0)
     patch = extract_patch(build_scene(grid, seed=0), (0, 0), (0, 1), 0.5)
     lim = QuadrupedMotion(planner=settings or PlannerSettings())
-    cs = quadruped_cspace(patch, lim, 0.15)
+    cs = quadruped_cspace(patch, support_maps(patch, 0.15, lim.wall_height_m), FootprintLimits.of(lim, 0.15, 0.342))
     start = (1.0, 1.0, 0.0)
     return kd.plan_quadruped_segment(patch, cs, lim, start, seed=seed)
 

@@ -1,20 +1,20 @@
-"""Grounding feedback: refused cells go to another capable robot, time-outs are their own reason,
-verdicts are cached, and bad motion limits are reported by field."""
+"""Grounding feedback: refused cells go to another capable robot, a search out of budget is undecided
+and never counted as reachable, verdicts are cached, and bad motion limits are reported by field."""
 
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from dynamics.feasibility import GroundingCache, ground, grounders_for
+from dynamics.feasibility import GroundingCache, grounders_for
 from dynamics.limits import geometry_spec
 from dynamics.scene3d import build_scene
 from semcov.errors import SemcovError
+from semcov.pipeline import plan_world
 from semcov.world import world_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,7 +34,7 @@ PLATFORM = {
 
 def _ground(doc, cache=None):
     w = world_from_dict(doc)
-    return w, ground(w.grid, w.team, geometry=w.geometry, taxonomy=w.taxonomy, seed=w.seed, cache=cache)
+    return w, plan_world(w, cache=cache if cache is not None else GroundingCache()).grounding
 
 
 def test_refused_cells_go_to_another_capable_robot():
@@ -46,7 +46,7 @@ def test_refused_cells_go_to_another_capable_robot():
     owner = g.plan.assignment()
     assert owner[0, 2] == owner[0, 3] == 1
     assert not g.admitted[0, 0, 2] and g.admitted[1, 0, 2]
-    assert g.stats["infeasible_steps_left"] == 0
+    assert g.stats["refused_steps_left"] == 0 and g.stats["undecided_steps_left"] == 0
     # without grounding the quadruped would have been given a slab cell
     from semcov.planners import plan_capability_aware
 
@@ -54,32 +54,38 @@ def test_refused_cells_go_to_another_capable_robot():
     # every step of the final paths is a checked, feasible transition
     for rg, path in zip(g.robots, g.plan.paths):
         assert len(rg.transitions) == len(path) - 1
-        assert all(not v.infeasible for _, _, v in rg.transitions)
+        assert all(v.ok for _, _, v in rg.transitions)
 
 
-def test_planner_timeout_is_its_own_reason_and_not_infeasible():
+def test_a_search_out_of_budget_is_undecided_and_never_covered():
     doc = json.loads(json.dumps(PLATFORM))
     doc["robots"] = [doc["robots"][1]]
     doc["robots"][0]["motion"] = {"planner": {"time_budget_s": 1e-4}}
     w, g = _ground(doc)
-    reasons = {v.reason for _, _, v in g.robots[0].transitions}
-    assert reasons == {"planner_timeout"}
-    assert all(v.ok and not v.infeasible for _, _, v in g.robots[0].transitions)
+    # every first step runs out of budget: undecided, not refused, and the cells behind it are
+    # not admitted, so the UAV is left its start cell and nothing is counted as covered
+    assert {(v.status, v.reason) for _, _, v in g.robots[0].transitions} <= {("undecided", "planner_timeout")}
+    removed = g.removed_cells()
+    assert len(removed) == 7 and {(c["status"], c["reason"]) for c in removed} == {("undecided", "undecided")}
+    assert g.admitted[0].sum() == 1 and g.admitted[0][1, 0]
+    from semcov.api import evaluate
+
+    assert evaluate(w, g.plan).coverage_pct < 20.0
+    # the optimistic opt-in keeps the cells (still reported as undecided steps)
+    doc["grounding"] = {"undecided": "admit"}
+    w, g = _ground(doc)
     assert g.removed_cells() == [] and g.admitted[0].all()
-    assert g.plan.assignment().min() == 0  # the UAV keeps every cell
+    assert g.plan.assignment().min() == 0
+    assert all(v.undecided for _, _, v in g.robots[0].transitions)
 
 
-def test_cached_recheck_is_much_cheaper():
+def test_cached_recheck_judges_nothing_again():
     cache = GroundingCache()
-    t0 = time.perf_counter()
     _, cold = _ground(PLATFORM, cache)
-    t_cold = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    misses = cache.misses
     _, warm = _ground(PLATFORM, cache)
-    t_warm = time.perf_counter() - t0
-    assert warm.stats["cache_misses"] == 0 and warm.stats["cache_hits"] > 0
+    assert cache.misses == misses and cache.hits > 0
     assert cold.stats["cache_misses"] > 0
-    assert t_warm < 0.5 * t_cold, (t_cold, t_warm)
     assert [c["cell"] for c in warm.removed_cells()] == [c["cell"] for c in cold.removed_cells()]
     for a, b in zip(cold.plan.paths, warm.plan.paths):
         assert np.array_equal(a, b)
@@ -131,13 +137,13 @@ def test_cli_records_verdicts_and_no_dynamics_skips(tmp_path):
     assert dog["cells_refused"] == {"step_height": 2}
     assert dog["cell_verdicts"][0] == ["ok", "ok", "step_height", "step_height"]
     assert dog["cell_verdicts"][1] == ["ok"] * 4
-    assert all(t["ok"] for t in dog["transitions"]) and dog["transitions"][0]["planner"] in ("RRT", "KPIECE1", "EST")
+    assert all(t["status"] == "accept" for t in dog["transitions"]) and dog["transitions"][0]["planner"] in ("RRT", "KPIECE1", "EST")
     assert doc["assignment"][0][2] == 1
     # an accepted UAV segment from plan.json, re-executed in Drake from its recorded trajectory
     from dynamics.limits import UAVMotion
     from dynamics.uav import UAVModel
 
-    step = next(t for t in dyn["robots"][1]["transitions"] if t["ok"] and "trajectory" in t)
+    step = next(t for t in dyn["robots"][1]["transitions"] if t["status"] == "accept" and "trajectory" in t)
     tr = step["trajectory"]
     t, xyz = np.array(tr["t"]), np.array(tr["xyz"])
     assert t[0] == 0 and np.all(np.diff(t) > 0) and xyz.shape == (len(t), 3)
@@ -155,10 +161,24 @@ def test_cli_records_verdicts_and_no_dynamics_skips(tmp_path):
     assert "dynamics" not in doc and doc["assignment"][0][2] == 0
 
 
-def test_other_platforms_are_not_grounded():
+def test_other_platforms_are_not_grounded_and_say_so():
     doc = json.loads(json.dumps(PLATFORM))
     doc["robots"][1]["platform"] = "other"
     w = world_from_dict(doc)
     scene = build_scene(w.grid, geometry_spec(w.geometry), seed=1)
     gs = grounders_for(w.team, scene, GroundingCache())
     assert gs[1] is None and gs[0] is not None
+    _, g = _ground(doc)
+    assert not g.robots[1].grounded and "hawk" in g.summary() and "not grounded" in g.summary()
+
+
+@pytest.mark.parametrize("platform", [None, "other"])
+def test_motion_limits_without_a_motion_model_are_an_error_naming_the_platform(platform):
+    doc = json.loads(json.dumps(PLATFORM))
+    robot = doc["robots"][0]
+    robot.pop("platform")
+    if platform:
+        robot["platform"] = platform
+    robot["motion"] = {"max_step_height_m": -0.1}
+    with pytest.raises(SemcovError, match=r"robots\[0\]\.platform: motion limits are given"):
+        world_from_dict(doc)

@@ -5,7 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from dynamics.feasibility import GroundingCache, ground_world, grounders_for
+from dynamics.feasibility import GroundingCache, grounders_for
+from semcov.pipeline import plan_world
 from semcov.world import load_world
 
 WORLDS = Path(__file__).parent / "worlds"
@@ -13,7 +14,7 @@ WORLDS = Path(__file__).parent / "worlds"
 
 def grounded(name: str):
     world = load_world(WORLDS / f"{name}.yaml")
-    g = ground_world(world, cache=GroundingCache())
+    g = plan_world(world, cache=GroundingCache()).grounding
     removed = {(c["robot"], tuple(c["cell"])): (c["reason"], c["now_covered_by"]) for c in g.removed_cells()}
     return g, removed
 
@@ -52,4 +53,4 @@ def test_buildings_against_the_uav_altitude(cell, ok):
     g, removed = grounded("towers")
     assert (("bird", cell) not in removed) == ok
     if not ok:
-        assert removed[("bird", cell)][0] == "clearance"
+        assert removed[("bird", cell)][0] == "ceiling"

@@ -113,9 +113,9 @@ def test_ompl_segments_respect_the_limits():
     patch = extract_patch(scene, (0, 0), (0, 1), 0.5)
     assert set(kd.available_planners()) >= {"RRT"}
     lim = QuadrupedMotion()
-    from dynamics.terrain import quadruped_cspace
+    from dynamics.terrain import FootprintLimits, quadruped_cspace, support_maps
 
-    cs = quadruped_cspace(patch, lim, 0.15)
+    cs = quadruped_cspace(patch, support_maps(patch, 0.15, lim.wall_height_m), FootprintLimits.of(lim, 0.15, 0.342))
     seg = kd.plan_quadruped_segment(patch, cs, lim, (1.0, 1.0, 0.0))
     assert seg.status == "exact" and seg.planner == "RRT"
     assert np.abs(seg.states[:, 3]).max() <= lim.max_speed_mps + 1e-9

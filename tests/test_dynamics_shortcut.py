@@ -9,7 +9,7 @@ import dynamics.kinodynamic as kd
 from dynamics.limits import QuadrupedMotion
 from dynamics.scene3d import build_scene
 from dynamics.shortcut import DubinsPieces, retime, shortcut
-from dynamics.terrain import YAW_BINS, extract_patch, quadruped_cspace
+from dynamics.terrain import YAW_BINS, FootprintLimits, extract_patch, quadruped_cspace, support_maps
 from semcov.grid import SemanticGrid
 
 LIM = QuadrupedMotion()
@@ -92,7 +92,7 @@ def test_retime_respects_the_limits_and_gives_short_pieces_a_finite_duration():
 def test_planned_quadruped_segments_are_shortcut_inside_the_cspace():
     grid = SemanticGrid(np.full((1, 2), 6), cell_size_m=2.0)
     patch = extract_patch(build_scene(grid, seed=0), (0, 0), (0, 1), 0.5)
-    cs = quadruped_cspace(patch, LIM, 0.15)
+    cs = quadruped_cspace(patch, support_maps(patch, 0.15, LIM.wall_height_m), FootprintLimits.of(LIM, 0.15, 0.342))
     seg = kd.plan_quadruped_segment(patch, cs, LIM, (1.0, 1.0, 0.0), seed=4)
     assert seg.status == "exact"
     _assert_within_limits(seg.times, seg.states)

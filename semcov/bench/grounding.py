@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dynamics.feasibility import GroundingCache, ground_world
+from dynamics.feasibility import GroundingCache
 from dynamics.validation import run_suite
-from semcov.api import plan
+from semcov.pipeline import plan_world
 from semcov.world import load_world
 
 
@@ -57,22 +57,21 @@ def trajectory_shape(grounding) -> dict:
 
 def main(args: argparse.Namespace) -> int:
     world = load_world(args.world)
-    base = plan(world)
     cache = GroundingCache()
     t0 = time.perf_counter()
-    cold = ground_world(world, base, cache)
+    cold = plan_world(world, cache=cache).grounding
     t_cold = time.perf_counter() - t0
     warm = []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        again = ground_world(world, plan(world), cache)
+        again = plan_world(world, cache=cache).grounding
         warm.append(time.perf_counter() - t0)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "verdicts.pkl"
         cache.save(path)
         disk = GroundingCache.load(path)
         t0 = time.perf_counter()
-        from_disk = ground_world(world, plan(world), disk)
+        from_disk = plan_world(world, cache=disk).grounding
         t_disk = time.perf_counter() - t0
     s = cold.stats
     machine = f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}"

@@ -102,30 +102,24 @@ class MissionResult:
         return dict(self.figures)
 
 
-def world_path_check(world):
-    """(check, note) for replanned paths in `world` (see `semcov.mission.replan.dynamics_path_check`)."""
-    return dynamics_path_check(world.grid, world.team, world.taxonomy, getattr(world, "geometry", None), world.seed)
+def world_path_check(world, session=None):
+    """(check, note) for replanned paths in `world` (see `semcov.mission.replan.dynamics_path_check`),
+    judged by `session` (the run's `dynamics.feasibility.GroundingSession`; a new one for the world
+    when None)."""
+    from dynamics.feasibility import GroundingSession
+
+    return dynamics_path_check(session if session is not None else GroundingSession.for_world(world))
 
 
-def run_world_mission(
-    world, plan: Plan, faults: FaultPlan | None = None, path_check=None, admitted: np.ndarray | None = None, **overrides
-) -> MissionResult:
-    """Run the closed loop of a loaded world (its truth, sharing and faults sections); `admitted`
-    optionally gives the (N, R, C) cells motion grounding of the initial plan admitted; with
-    `sharing.transport: zenoh` every message goes through Zenoh sessions on `sharing.endpoint`."""
+def run_world_mission(world, plan: Plan, faults: FaultPlan | None = None, path_check=None, session=None, **overrides) -> MissionResult:
+    """Run the closed loop of a loaded world (its truth, sharing and faults sections); `session`
+    is the run's grounding session (the one that grounded `plan`), whose verdicts, cache and
+    refused steps every replan reuses; with `sharing.transport: zenoh` every message goes through
+    Zenoh sessions on `sharing.endpoint`."""
     truth = build_truth(world.truth, world.grid, [r.capabilities for r in world.team], world.seed, world.taxonomy.profiles)
     config = MissionConfig.from_world(world, **overrides)
     if path_check is None and config.use_dynamics:
-        path_check = world_path_check(world)
-    if admitted is not None and path_check is not None and path_check[0] is not None:
-        # cells the grounding of the initial plan already refused (e.g. `Grounding.admitted`)
-        from semcov.team import admitted_masks
-
-        check, note = path_check
-        refused = admitted_masks(world.grid, world.team) & ~np.asarray(admitted, dtype=bool)
-        base_ok = getattr(check, "cell_ok", None)
-        check.cell_ok = lambda: (base_ok() if base_ok else np.ones(refused.shape, bool)) & ~refused
-        path_check = (check, note + " + grounding of the initial plan")
+        path_check = world_path_check(world, session)
     if faults is None:
         faults = fault_plan_from_spec(world.faults)
     if world.sharing.transport != "zenoh":

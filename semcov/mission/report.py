@@ -7,15 +7,17 @@ from pathlib import Path
 from typing import Any
 
 
-def closed_loop_section(world, plan, out_dir: Path | None, figures: bool = True, admitted=None) -> dict[str, Any] | None:
+def closed_loop_section(world, plan, out_dir: Path | None, figures: bool = True, session=None,
+                        dynamics: bool = True) -> dict[str, Any] | None:
     """Run the closed loop of `world` (if it has a truth) on `plan`; returns {"mission": summary},
     writes wire_log.csv into `out_dir` and timeline.png when `figures`. None if the world has no truth.
-    `admitted`: optional (N, R, C) cells the motion grounding of `plan` admitted (Grounding.admitted)."""
+    `session`: the grounding session that grounded `plan` (`semcov.pipeline.PlannedWorld.session`);
+    `dynamics` False runs the replans with capability constraints only."""
     if world.truth is None:
         return None
     from semcov.mission.loop import run_world_mission
 
-    result = run_world_mission(world, plan, admitted=admitted)
+    result = run_world_mission(world, plan, session=session, use_dynamics=dynamics)
     if figures and out_dir is not None:
         from semcov.mission.timeline import plot_timeline
 

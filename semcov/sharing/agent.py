@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from semcov.api import plan as make_plan
 from semcov.errors import SemcovError
 from semcov.mission.loop import MissionConfig, fault_plan_from_spec, world_path_check
 from semcov.mission.robot import MissionRobot, capability_lut
 from semcov.mission.truth import build_truth
+from semcov.pipeline import plan_world
 from semcov.sharing.sync import Codec, RobotEndpoint
 from semcov.sharing.transport import bytes_by_kind
 from semcov.sharing.zenoh_transport import SERVER, ZenohTransport
@@ -51,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
             raise SemcovError(f"--robot: {args.robot!r} is not in the world's team {names}")
         i = names.index(args.robot)
         cfg = MissionConfig.from_world(world)
-        plan = make_plan(world)
+        planned = plan_world(world)  # the plan `python -m semcov.run` makes, grounding included
+        plan = planned.plan
         truth = build_truth(world.truth, world.grid, [r.capabilities for r in world.team], world.seed, world.taxonomy.profiles)
         codec = Codec(world.grid.shape, world.taxonomy.num_classes, None, cfg.encoding)
         faults = None if args.no_faults else fault_plan_from_spec(world.faults)
@@ -66,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     ep = RobotEndpoint(i, world.grid.classes, codec, cfg.rto_s, cfg.gap_timeout_s, cfg.resync_interval_s)
     path = np.asarray(plan.paths[i], dtype=np.int64).reshape(-1, 2)
     mr = MissionRobot(i, team[i], ep, path[1:].copy(), owner0.copy(), lut, tuple(team[i].start),
-                      np.zeros(world.grid.shape, bool), np.zeros(world.grid.shape, bool), path_check=world_path_check(world)[0])
+                      np.zeros(world.grid.shape, bool), np.zeros(world.grid.shape, bool), path_check=world_path_check(world, planned.session)[0])
     mr.visited[team[i].start] = True
     last_event = max([e.t_s for e in truth.events], default=0.0)
     dt = 1.0 / cfg.f_hz

@@ -1,0 +1,119 @@
+"""The one place that composes the stages: plan -> ground -> re-decompose until stable.
+
+`plan_world(world)` is what `python -m semcov.run`, the Zenoh agents, the notebooks and the
+benchmarks call, so one world gives one plan everywhere (the map source, segmentation included,
+is resolved when the world is loaded). Motion grounding (`dynamics.feasibility.GroundingSession`)
+judges; this module re-decomposes: cells a robot cannot dynamically reach become inadmissible for
+it and the planner runs again, a path step over a refused or undecided edge is replaced by the
+shortest detour over usable steps, until no new step is refused. The session is returned with the
+plan, so that the closed-loop mission judges its replans with the same scene, cache and grounders.
+"""
+
+from __future__ import annotations
+
+import inspect
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from dynamics.feasibility import Grounding, GroundingCache, GroundingSession, bfs_cells, default_cache_path
+from semcov.api import plan as make_plan
+from semcov.plan import Plan
+from semcov.planners import get_planner
+
+
+@dataclass
+class PlannedWorld:
+    """A world's plan and its grounding.
+
+    Attributes:
+        plan: the final plan (re-decomposed after grounding where grounding ran).
+        grounding: the verdicts of the final plan, or None when grounding did not run.
+        session: the grounding session (scene, cache, grounders) for later stages, or None.
+        note: why grounding did not run ("" when it did).
+    """
+
+    plan: Plan
+    grounding: Grounding | None
+    session: GroundingSession | None
+    note: str = ""
+
+
+def takes_grounding_feedback(planner: str) -> bool:
+    """Whether the named planner accepts an `admitted=` override (needed to re-decompose)."""
+    return "admitted" in inspect.signature(get_planner(planner)).parameters
+
+
+def repair_paths(session: GroundingSession, plan: Plan, admitted: np.ndarray) -> None:
+    """Replace, in place, every step of `plan.paths` the session does not let its robot take by the
+    shortest detour over admitted cells and usable steps (kept as it is when there is none)."""
+    for i, g in enumerate(session.grounders):
+        if g is None:
+            continue
+        path = [tuple(map(int, p)) for p in np.asarray(plan.paths[i]).reshape(-1, 2)]
+        repaired = path[:1]
+        for u, v in zip(path[:-1], path[1:]):
+            if session.usable(i, u, v):
+                repaired.append(v)
+                continue
+            ok = admitted[i].copy()
+            ok[u] = True
+            detour = bfs_cells(ok, lambda a, b, i=i: session.usable(i, a, b), u, v)
+            repaired.extend(detour[1:] if detour else [v])
+        plan.paths[i] = np.array(repaired, dtype=np.int64).reshape(-1, 2)
+
+
+def ground_plan(world, plan: Plan, session: GroundingSession, max_rounds: int = 6) -> Grounding:
+    """Ground `plan` and re-decompose until no step is newly refused (at most `max_rounds` plans).
+
+    Each round: the cells each robot can dynamically reach (`session.admitted()`) replace the
+    class-admitted ones and the world's planner runs again if they changed; steps over unusable
+    edges are detoured; every step is judged in full (OMPL + Drake). A refused or undecided step
+    makes its edge unusable for the next round."""
+    t0 = time.perf_counter()
+    admitted, rounds, transitions = None, 0, []
+    while rounds < max_rounds:
+        rounds += 1
+        new = session.admitted()
+        if admitted is None or (new != admitted).any():
+            if admitted is not None or (new != session.base).any():
+                plan = make_plan(world, planner=plan.planner, admitted=new)
+            admitted = new
+        repair_paths(session, plan, admitted)
+        transitions, changed = session.judge_paths(plan.paths)
+        if not changed:
+            break
+    return session.report(plan, transitions, rounds, admitted, {"total_s": time.perf_counter() - t0})
+
+
+def plan_world(world, planner: str | None = None, *, dynamics: bool = True, cache: GroundingCache | None = None,
+               max_rounds: int = 6) -> PlannedWorld:
+    """Plan the world's coverage and ground it in the robots' dynamics (see the module docstring).
+
+    Args:
+        world: a loaded world (`semcov.world.load_world`).
+        planner: planner name (default: the world's).
+        dynamics: False skips motion grounding.
+        cache: verdict cache; None reads and writes `dynamics.feasibility.default_cache_path()`,
+            so rerunning an unchanged world is nearly free.
+        max_rounds: most re-decompositions.
+    """
+    plan = make_plan(world, planner=planner)
+    if not dynamics:
+        return PlannedWorld(plan, None, None, "motion grounding switched off")
+    if not takes_grounding_feedback(plan.planner):
+        return PlannedWorld(plan, None, None, f"planner {plan.planner!r} takes no grounding feedback (only 'proposed' does)")
+    path = default_cache_path() if cache is None else None
+    if cache is None:
+        cache = GroundingCache.load(path) if path is not None else GroundingCache()
+    misses = cache.misses
+    session = GroundingSession.for_world(world, cache)
+    grounding = ground_plan(world, plan, session, max_rounds)
+    if path is not None and cache.misses > misses:
+        try:
+            cache.save(path)
+        except OSError:
+            pass  # an unwritable cache directory costs speed, not correctness
+    grounding.stats["cache_file"] = str(path) if path is not None else None
+    return PlannedWorld(grounding.plan, grounding, session)
