@@ -11,8 +11,8 @@ from semcov.gridsearch import greedy_coverage
 def coverage_path(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
     """Order the cells of `region` into one 4-connected walk from `start` through `allowed` cells.
 
-    Runs in time close to linear in the number of grid cells (about 2 s for a 2000x2000 grid on one
-    core of the 2-core development machine; see BENCHMARKS.md, growth table).
+    Runs in time close to linear in the number of grid cells: a few seconds for a whole 2000x2000
+    grid on the 2-core development machine (BENCHMARKS.md, "Coverage ordering at scale").
 
     Args:
         allowed: (R, C) bool cells the robot may occupy.
