@@ -308,12 +308,12 @@ BASIC_CASES: tuple[Case, ...] = (
     Case("nominal level segment", _row([6, 6, 6], UAV), ("transition", (0, 0), (0, 1)), True),
     Case("step 0.22 m refused by the model-derived limit (world allows 0.30 m)",
          _row([6, 6, 6], {**QUAD, "motion": {"max_step_height_m": 0.30}}, _step(0.22)), ("edge", (0, 0), (0, 1)), False, "step_height"),
-    # NOTE (kept as it was): this truth describes the planner at thrust_margin 0, not the kinematics:
-    # climbing 4 m in the 4 s budget with a_up = 3.6 m/s^2 takes 1.76 s hover to hover + 1.56 s level,
-    # so a trajectory within the rotors' thrust exists (see the report of issue 10, item 5)
-    Case("climb over a 14 m building planned at full thrust saturates the rotors in flight",
+    # climbing 4 m in the 4 s budget with a_up = 3.6 m/s^2 takes 1.76 s hover to hover + 1.56 s
+    # level, so a trajectory within the rotors' thrust exists (this case once asserted a refusal:
+    # that described one planned trajectory, not the physics)
+    Case("climb over a 14 m building on 2.6 N rotors is flown within their thrust",
          _row([6, 6, 1], {**UAV, "motion": {"max_thrust_per_rotor_n": 2.6, "thrust_margin": 0.0, **LOW}}, _building(14.0)),
-         ("transition", (0, 0), (0, 1)), False, "thrust"),
+         ("transition", (0, 0), (0, 1)), True),
     Case("aggressive climb over a 16 m building on weak rotors",
          _row([6, 6, 1], {**UAV, "motion": {"max_thrust_per_rotor_n": 2.0, "thrust_margin": 0.0, **LOW}}, _building(16.0)),
          ("edge", (0, 0), (0, 1)), False, "thrust"),

@@ -242,6 +242,7 @@ class QuadrupedGrounder:
         self.tol = limits.planner.goal_tolerance_m
         self.sig = (self.platform, limits.signature(), round(self.step_limit, 4), round(self.body_top_m, 4))
         self._cs: dict[str, np.ndarray] = {}
+        self._clearance: dict[tuple, Any] = {}
 
     def _patch(self, a, b) -> LocalPatch:
         # obstacles far above or below the base ground are walls or holes whatever their size:
@@ -313,10 +314,11 @@ class QuadrupedGrounder:
         return self.cache.store(key, self._refusal(patch, start, goal))
 
     def transition(self, a, b) -> Verdict:
-        """Full verdict of the path step a -> b: geometry, then OMPL segments from up to
-        START_POSES start poses (ATTEMPTS each) and the Drake pose checks of each; the first that
-        passes is accepted. No OMPL solution at all is undecided (planner_timeout); solutions that
-        all fail the Drake check are refused for the last failure's reason."""
+        """Full verdict of the path step a -> b: geometry, then from each of up to START_POSES
+        start poses the straight walk and ATTEMPTS OMPL segments, each checked in Drake (pose
+        checks, then the exact body clearance to the world's boxes); the first that passes is
+        accepted. No trajectory at all is undecided (planner_timeout); trajectories that all
+        fail the Drake checks are refused for the last failure's reason."""
         geo = self.edge(a, b)
         if not geo.ok:
             return geo
@@ -333,15 +335,18 @@ class QuadrupedGrounder:
         cs_key = hashlib.sha1(np.packbits(cs).tobytes()).hexdigest()
         failed, seg, check, traj, tried = None, None, None, None, 0
         for start in starts:
-            for attempt in range(self.ATTEMPTS):
+            for attempt in ("direct", *range(self.ATTEMPTS)):
                 seg_key = (*self.sig, "segment", patch.direction, cs.shape, cs_key, start, attempt, "seed", self.seed)
                 seg = self.cache.segments.get(seg_key)
                 if seg is None:
                     t0 = time.perf_counter()
-                    seg = self.cache.segments[seg_key] = kd.plan_quadruped_segment(
-                        patch, cs, self.limits, start, seed=kd.segment_seed(*seg_key))
+                    if attempt == "direct":  # the straight walk at the heading of travel, then random trees
+                        seg = kd.direct_quadruped_segment(patch, cs, self.limits, start)
+                    else:
+                        seg = kd.plan_quadruped_segment(patch, cs, self.limits, start, seed=kd.segment_seed(*seg_key))
+                    self.cache.segments[seg_key] = seg
                     self.cache.seconds["ompl"] += time.perf_counter() - t0
-                if seg.status != "exact":
+                if seg is None or seg.status != "exact":
                     continue
                 tried += 1
                 poses = _subsample_poses(seg.states[:, :3], 0.2, 0.3)
@@ -350,13 +355,22 @@ class QuadrupedGrounder:
                 self.cache.seconds["drake"] += time.perf_counter() - t0
                 traj = _relative_trajectory(seg.times, np.column_stack([seg.states[:, :2], np.zeros(len(seg.states))]), patch,
                                             seg.states[:, 2])
+                clear = self._box_clearance(patch, seg.states[:, :3]) if check.ok else None
+                if clear is not None and clear.min_distance_m < -1e-3:
+                    reason = "overhead" if clear.overhang else "narrow_gap"
+                    check = dataclasses.replace(check, ok=False, reason=reason, detail=(
+                        f"the body would cut {-clear.min_distance_m:.3f} m into a box of the world at state {clear.at_state} "
+                        "(exact signed distance, Drake SceneGraph)"))
                 if check.ok:
-                    return self.cache.store(key, Verdict.accept(
-                        planner=seg.planner, solve_s=seg.solve_s, trajectory=traj,
-                        check={"torque_ratio": check.torque_ratio, "poses": len(poses), "duration_s": float(seg.times[-1]),
-                               "attempts": tried, "start_poses": len(starts)}))
+                    numbers = {"torque_ratio": check.torque_ratio, "poses": len(poses), "duration_s": float(seg.times[-1]),
+                               "attempts": tried, "start_poses": len(starts)}
+                    if clear is not None and math.isfinite(clear.min_distance_m):
+                        numbers["box_clearance_m"] = clear.min_distance_m
+                    return self.cache.store(key, Verdict.accept(planner=seg.planner, solve_s=seg.solve_s, trajectory=traj,
+                                                                check=numbers))
                 failed = check
-                break  # a Drake refusal on this start: try the next start pose
+                if attempt != "direct":
+                    break  # a Drake refusal of a searched trajectory: try the next start pose
         if failed is None:
             detail = seg.describe_timeout(self.limits.planner) if seg is not None else "no start pose fits"
             return self.cache.store(key, Verdict.undecided_because(
@@ -367,6 +381,37 @@ class QuadrupedGrounder:
             failed.reason, failed.detail + f" (on the trajectories from each of {len(starts)} start poses)",
             value=value, limit=limit, planner=seg.planner, solve_s=seg.solve_s, trajectory=traj,
             check={"torque_ratio": failed.torque_ratio, "poses": failed.poses, "attempts": tried, "start_poses": len(starts)}))
+
+
+    def _box_clearance(self, patch: LocalPatch, states: np.ndarray):
+        """Exact clearance (dynamics.clearance) of the body along local (x, y, yaw) states to the
+        world's boxes reaching into the patch; None when there are none to keep clear of."""
+        lo = np.asarray(patch.origin_m) - patch.pad * patch.res
+        hi = lo + np.asarray(patch.ground.shape) * patch.res
+        boxes = tuple(b for b in self.scene.boxes if b[0] < hi[0] and b[1] > lo[0] and b[2] < hi[1] and b[3] > lo[1])
+        if not boxes:
+            return None
+        from dynamics.clearance import BoxClearance
+
+        key = ("box-clearance", boxes)
+        model = self._clearance.get(key)
+        if model is None:
+            n, res = self.scene.per_cell, self.scene.res_m
+            h, w = self.scene.base.shape
+
+            def base_z(x: float, y: float) -> float:
+                return float(self.scene.base[min(max(int(h - y / res), 0), h - 1), min(max(int(x / res), 0), w - 1)])
+
+            model = self._clearance[key] = BoxClearance(boxes, base_z, self.limits.body_length_m, self.limits.body_width_m,
+                                                        self.body_top_m, self.step_limit)
+        if model.empty:
+            return None
+        xy = patch.to_world(states[:, :2])
+        support = patch.height_at("ground", states[:, 0], states[:, 1]) + patch.z0
+        t0 = time.perf_counter()
+        out = model.along(np.column_stack([xy, states[:, 2]]), support)
+        self.cache.seconds["drake"] += time.perf_counter() - t0
+        return out
 
 
 def _start_poses(cs: np.ndarray, patch: LocalPatch, heading: float, tol: float, count: int) -> list[tuple[float, float, float]]:
@@ -522,7 +567,10 @@ class UAVGrounder:
         return self.cache.store(key, Verdict.accept())
 
     def transition(self, a, b) -> Verdict:
-        """Full verdict of the path step a -> b: necessary condition, OMPL segment, Drake flight."""
+        """Full verdict of the path step a -> b: necessary conditions (ceiling, thrust), the direct
+        flight or an OMPL segment, then the Drake closed-loop flight. A flight that leaves the
+        tolerance is refused only after replanning with 15 % and 30 % of the rotors' thrust kept
+        free (where the rotors still hover with that margin); no trajectory is undecided."""
         geo = self.edge(a, b)
         if not geo.ok:
             return geo
@@ -533,23 +581,34 @@ class UAVGrounder:
         if hit is not None:
             return hit
         zl = patch.top.astype(np.float64)
-        t0 = time.perf_counter()
-        seg = kd.plan_uav_segment(patch, zl, za - patch.z0, zb - patch.z0, self.limits, seed=kd.segment_seed(*key))
-        self.cache.seconds["ompl"] += time.perf_counter() - t0
-        if seg.status != "exact":
-            return self.cache.store(key, Verdict.undecided_because(
-                "planner_timeout", seg.describe_timeout(self.limits.planner), planner=seg.planner, solve_s=seg.solve_s))
-        acc = kd.uav_accelerations(seg.states, seg.controls, self.limits)
-        acc = np.vstack([acc, acc[-1:]]) if len(acc) else np.zeros((len(seg.states), 3))
-        t0 = time.perf_counter()
-        res = self.model.track(seg.times, seg.states[:, :3], seg.states[:, 3:6], acc)
-        self.cache.seconds["drake"] += time.perf_counter() - t0
-        traj = _relative_trajectory(seg.times, seg.states[:, :3], patch)
-        info = {"max_error_m": res.max_error_m, "saturated_s": res.saturated_s, "peak_thrust_n": res.peak_thrust_n,
-                "duration_s": float(seg.times[-1])}
+        lim = self.limits
+        margins = [m for m in (lim.thrust_margin, 0.15, 0.3) if m >= lim.thrust_margin and lim.max_thrust_per_rotor_n * (1 - m) > lim.hover_thrust_n]
+        flown = None  # (segment, tracking result, trajectory, numbers) of the last flight
+        for k, margin in enumerate(dict.fromkeys(margins)):
+            # a refusal of the flown trajectory stands only after planning with more thrust kept free
+            plan_lim = lim if margin == lim.thrust_margin else lim.model_copy(update={"thrust_margin": margin})
+            t0 = time.perf_counter()
+            seg = kd.plan_uav_segment(patch, zl, za - patch.z0, zb - patch.z0, plan_lim, seed=kd.segment_seed(*key, k))
+            self.cache.seconds["ompl"] += time.perf_counter() - t0
+            if seg.status != "exact":
+                if k == 0:
+                    return self.cache.store(key, Verdict.undecided_because(
+                        "planner_timeout", seg.describe_timeout(lim.planner), planner=seg.planner, solve_s=seg.solve_s))
+                break
+            acc = kd.uav_accelerations(seg.states, seg.controls, plan_lim)
+            acc = np.vstack([acc, acc[-1:]]) if len(acc) else np.zeros((len(seg.states), 3))
+            t0 = time.perf_counter()
+            res = self.model.track(seg.times, seg.states[:, :3], seg.states[:, 3:6], acc)
+            self.cache.seconds["drake"] += time.perf_counter() - t0
+            traj = _relative_trajectory(seg.times, seg.states[:, :3], patch)
+            info = {"max_error_m": res.max_error_m, "saturated_s": res.saturated_s, "peak_thrust_n": res.peak_thrust_n,
+                    "duration_s": float(seg.times[-1]), "planned_thrust_margin": margin}
+            flown = seg, res, traj, info
+            if res.ok:
+                break
+        seg, res, traj, info = flown
         common = {"planner": seg.planner, "solve_s": seg.solve_s, "trajectory": traj, "check": info}
         if not res.ok:
-            lim = self.limits
             if res.reason == "thrust":
                 detail = f"rotor commands outside [0, {lim.max_thrust_per_rotor_n:g}] N for {res.saturated_s:.2f} s"
                 value, limit = res.saturated_s, lim.saturation_tolerance_s
@@ -813,6 +872,8 @@ class GroundingSession:
             "scene_seed": self.scene.seed, "undecided_policy": "admit" if self.optimistic else "exclude",
             "refused_steps_left": sum(v.infeasible for rg in results for _, _, v in rg.transitions),
             "undecided_steps_left": sum(v.undecided for rg in results for _, _, v in rg.transitions),
+            # settled: no step of the final paths is refused, nor undecided where undecided steps are excluded
+            "converged": not any(v.infeasible or (v.undecided and not self.optimistic) for rg in results for _, _, v in rg.transitions),
             **{f"{k}_s": v for k, v in self.seconds.items()},
             **{f"{k}_s": v - self._counts0[2].get(k, 0.0) for k, v in self.cache.seconds.items()},
         }
@@ -892,6 +953,9 @@ class Grounding:
                          f"{dict(refused) or ''}, undecided {undecided}; steps {dict(trans)}{extra}")
         moved = sum(1 for c in self.removed_cells() if c["now_covered_by"])
         lines.append(f"  {moved} refused or undecided cells were taken over by another robot")
+        if not s.get("converged", True):
+            lines.append(f"  NOT SETTLED after {self.rounds} rounds: {s['refused_steps_left']} refused and "
+                         f"{s['undecided_steps_left']} undecided steps remain on the final paths")
         return "\n".join(lines)
 
     def _trajectory_json(self, robot: int, step: int, every_s: float = 0.2) -> dict:

@@ -359,6 +359,31 @@ def plan_quadruped_segment(
     return dataclasses.replace(seg, times=times, states=states, controls=controls)
 
 
+def direct_quadruped_segment(patch: LocalPatch, cspace: np.ndarray, limits: QuadrupedMotion,
+                             start: tuple[float, float, float]) -> Segment | None:
+    """The straight walk A -> B, tried before any search: from the local start pose's position
+    along the direction A -> B at exactly that heading, for the distance between the cell centres
+    (so it ends as far from B's centre as it started from A's), retimed under the unicycle limits.
+    An "exact" Segment (planner "direct") if every pose on it, sampled every half C-space sample,
+    is valid, else None."""
+    (ax, ay), (bx, by) = patch.a_xy, patch.b_xy
+    d = math.hypot(bx - ax, by - ay)
+    if d == 0:
+        return None
+    heading = math.atan2(by - ay, bx - ax)
+    nx, ny = patch.box
+    res = patch.res
+    s = np.linspace(0.0, d, max(2, int(math.ceil(2 * d / res)) + 1))
+    x, y = start[0] + s * math.cos(heading), start[1] + s * math.sin(heading)
+    ix, iy = np.floor(x / res).astype(int), np.floor(y / res).astype(int)
+    k = int(np.rint((heading % math.pi) / (math.pi / YAW_BINS))) % YAW_BINS
+    inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)
+    if not inside.all() or not cspace[k, ix, iy].all():
+        return None
+    times, states, controls = retime(np.column_stack([x, y, np.full(len(s), heading)]), limits)
+    return Segment("exact", "direct", times, states, controls, 0.0, 0, 0, "solved")
+
+
 # ---- UAV -----------------------------------------------------------------------------------------
 def uav_ode(limits: UAVMotion) -> Callable:
     """Point mass in velocity-setpoint mode: the control is a velocity setpoint u (m/s), the
@@ -460,6 +485,9 @@ def plan_uav_segment(
         v = rng.uniform(-0.5, 0.5, 3) * v_arrive
         return [bx + rng.uniform(-r, r), by + rng.uniform(-r, r), z_b + rng.uniform(-r, r), *v, rng.uniform(0.3 * budget, budget)]
 
+    direct = _direct_uav_segment(patch, z_a, z_b, limits, valid, goal_dist, budget)
+    if direct is not None:
+        return direct
     return _solve(
         7,
         [(0.0, w), (0.0, h), (z_lo, z_hi), (-v_span, v_span), (-v_span, v_span), (-vz_span, vz_span), (0.0, budget)],
@@ -472,3 +500,34 @@ def plan_uav_segment(
         goal_sample,
         seed,
     )
+
+
+def _direct_uav_segment(patch: LocalPatch, z_a: float, z_b: float, limits: UAVMotion, valid: Callable, goal_dist: Callable,
+                        budget: float) -> Segment | None:
+    """The direct flight A -> B, tried before any search: velocity setpoints pointing at (B, z_b)
+    (proportional, 1 / s, capped at the cruise speed and the climb rate), propagated by the same
+    reduced-order model in propagation steps; an "exact" Segment (planner "direct") if every
+    state is valid and it arrives within the goal tolerance inside the time budget, else None."""
+    s = limits.planner
+    ode = uav_ode(limits)
+    dt = s.propagation_step_s
+    bx, by = patch.b_xy
+    x = np.array([patch.a_xy[0], patch.a_xy[1], z_a, 0.0, 0.0, 0.0, 0.0])
+    xs, us, ts = [x], [], [0.0]
+    cruise, climb = limits.cruise_speed_mps, limits.max_climb_rate_mps
+    while x[6] <= budget:
+        if goal_dist(x) <= s.goal_tolerance_m:
+            return Segment("exact", "direct", np.array(ts), np.array(xs), np.array(us), 0.0, 0, len(us), "solved")
+        e = np.array([bx - x[0], by - x[1], z_b - x[2]])
+        u = e.copy()
+        sp = math.hypot(u[0], u[1])
+        if sp > cruise:
+            u[:2] *= cruise / sp
+        u[2] = min(max(u[2], -climb), climb)
+        x = np.asarray(ode(x, u, dt), dtype=float)
+        if not valid(x):
+            return None
+        xs.append(x)
+        us.append(u)
+        ts.append(ts[-1] + dt)
+    return None

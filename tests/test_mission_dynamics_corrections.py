@@ -4,6 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dynamics.feasibility import GroundingSession
 from dynamics.limits import geometry_spec, motion_limits
 from dynamics.scene3d import build_scene, patch_scene
 from semcov.grid import SemanticGrid
@@ -26,8 +27,7 @@ def _world(row, geometry=None):
 
 
 def _check(world):
-    check, note = dynamics_path_check(world.grid, world.team, world.taxonomy, world.geometry, world.seed)
-    assert check is not None, note
+    check, _ = dynamics_path_check(GroundingSession.for_world(world))
     return check
 
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from semcov.api import plan as make_plan
 from semcov.mission.loop import run_world_mission, world_path_check
+from semcov.pipeline import plan_world
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.world import load_world
 
@@ -28,10 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/bench"))
 
 
-def sweep(world, plan, losses, delays, until_s, seeds):
-    """Run the closed loop for every (loss, delay, seed); returns one dict per run."""
+def sweep(world, plan, losses, delays, until_s, seeds, session=None):
+    """Run the closed loop for every (loss, delay, seed); returns one dict per run. `session`: the
+    grounding session of `plan` (`semcov.pipeline.PlannedWorld.session`), judging every replan."""
     rows = []
-    check = world_path_check(world)  # built once: its verdict memo carries over between runs
+    check = world_path_check(world, session)  # built once: its verdict memo carries over between runs
     for loss in losses:
         for delay in delays:
             for seed in range(seeds):
@@ -61,8 +62,8 @@ def sweep(world, plan, losses, delays, until_s, seeds):
 
 def main(args: argparse.Namespace) -> int:
     world = load_world(args.world)
-    plan = make_plan(world)
-    rows = sweep(world, plan, args.loss, args.delay, args.until_s, args.seeds)
+    planned = plan_world(world)
+    rows = sweep(world, planned.plan, args.loss, args.delay, args.until_s, args.seeds, planned.session)
     print(f"world {world.name}: faults until {args.until_s:g} s, {args.seeds} seeds per cell")
     print(f"{'loss':>6}{'delay s':>9}{'mean incons.':>14}{'max':>6}{'coverage %':>12}{'retx':>6}{'resync':>8}{'converged':>11}{'viol.':>7}")
     for loss in args.loss:
@@ -97,8 +98,8 @@ def plot_sweep(rows, losses, delays, until_s, path: Path) -> None:
     axes[0].set_title(f"delay {max(delays):g} s; faults stop at {until_s:g} s")
     axes[0].legend(fontsize=7)
     for delay in delays:
-        m = [np.mean([r["mean_inconsistency_cells"] for r in rows if r["loss"] == l and r["delay_s"] == delay]) for l in losses]
-        c = [np.mean([r["coverage_achieved_pct"] for r in rows if r["loss"] == l and r["delay_s"] == delay]) for l in losses]
+        m = [np.mean([r["mean_inconsistency_cells"] for r in rows if r["loss"] == loss and r["delay_s"] == delay]) for loss in losses]
+        c = [np.mean([r["coverage_achieved_pct"] for r in rows if r["loss"] == loss and r["delay_s"] == delay]) for loss in losses]
         axes[1].plot(losses, m, marker="o", label=f"delay {delay:g} s")
         axes[2].plot(losses, c, marker="o", label=f"delay {delay:g} s")
     axes[1].set_xlabel("loss probability")
