@@ -1,12 +1,15 @@
 # Two entry points for a fresh machine with Python 3.11:
 #   make demo   set up .venv and plan the default world into out/default
 #   make test   set up .venv and run the whole test suite
+# and for development:
+#   make test-fast  the tests not marked slow, drake or notebook (pyproject.toml, tests/conftest.py)
+#   make lint       ruff and mypy as configured in pyproject.toml (CI runs it after make test)
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench setup clean
+.PHONY: demo test test-fast lint bench setup clean
 
 setup: $(STAMP)
 
@@ -22,11 +25,18 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow and not drake and not notebook"
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+
 bench: $(STAMP)
 	$(BIN)/python -m semcov.bench core
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out .mypy_cache .ruff_cache
 
 # Opt-in: prove the ultralytics YOLO segmenter adapter in its own virtualenv (several GB: ultralytics
 # pulls torch 2.14.1 + torchvision 0.29.1). Runs offline: one short epoch on rendered data, then

@@ -7,7 +7,7 @@
     semcov.plot_paths(world.grid, world.taxonomy, plan, world.team)
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # the one version source: pyproject.toml reads it (tool.setuptools.dynamic)
 
 from semcov.api import evaluate, plan  # noqa: E402
 from semcov.errors import SemcovError  # noqa: E402

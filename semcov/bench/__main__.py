@@ -1,4 +1,8 @@
-"""python -m semcov.bench NAME [options]: dispatch to a registered benchmark."""
+"""python -m semcov.bench NAME [options]: dispatch to a registered benchmark.
+
+Exit statuses as for the `semcov` command (semcov/cli.py): 0 success, 2 bad input (SemcovError),
+3 a planner cannot plan an instance the benchmark needs (PlannerFailure), 1 anything else.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +12,7 @@ import sys
 
 from semcov.bench import SUBCOMMANDS
 from semcov.errors import SemcovError
+from semcov.plan import PlannerFailure
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -21,6 +26,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(modules[args.name].main(args) or 0)
+    except PlannerFailure as e:  # before SemcovError: it is one
+        print(f"error: {e}", file=sys.stderr)
+        return 3
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -7,6 +7,9 @@
   segment   segment an image file into a label mask PNG
   speed     median inference time of the shipped U-Net on a rendered 1920 x 1080 frame
   convert   map a RescueNet / FloodNet / satellite label mask onto the 10-class taxonomy
+
+Exit statuses as for the `semcov` command (semcov/cli.py): 0 success, 2 bad input (SemcovError),
+1 anything else. No perception command plans, so none exits 3.
 """
 
 from __future__ import annotations
@@ -54,7 +57,9 @@ def evaluate_model(model, seeds, size: int = 384, device: str = "cpu", progress:
         elapsed += time.perf_counter() - t0
         c = confusion(mask, pred)
         cm = c if cm is None else cm + c
-    return metrics_from_confusion(cm), elapsed / max(len(seeds), 1)
+    if cm is None:
+        raise SemcovError("evaluate: no held-out images (--images must be at least 1)")
+    return metrics_from_confusion(cm), elapsed / len(seeds)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -73,7 +78,7 @@ def _train(args: argparse.Namespace) -> int:
     cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr, seed=args.seed,
                       threads=args.threads, max_seconds=60 * args.max_minutes)
     print(f"rendered {len(images)} images {args.size}x{args.size} in {render_s:.0f} s; training {cfg.steps} steps")
-    model, losses, summary = train_model(images, masks, cfg, report=lambda s, l: print(f"step {s:5d}  loss {l:.4f}", flush=True))
+    model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True))
     print(f"trained {summary['steps_run']} steps in {summary['seconds']:.0f} s")
     test_seeds = range(TEST_SEED0, TEST_SEED0 + args.eval_images)
     metrics, per_image = evaluate_model(model, test_seeds, args.eval_size, progress=True)
