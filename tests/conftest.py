@@ -1,10 +1,15 @@
-"""Shared test helpers: reference implementations written independently of the compiled kernels."""
+"""Shared test helpers: reference implementations written independently of the compiled kernels,
+and the automatic pytest markers (slow, drake, notebook; registered in pyproject.toml)."""
 
 from __future__ import annotations
 
+import ast
+import functools
 from collections import deque
+from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import strategies as st
 
 from semcov.grid import SemanticGrid
@@ -63,7 +68,7 @@ def reference_coverage(allowed: np.ndarray, region: np.ndarray, start: tuple[int
     path, cur = [start], start
     while todo:
         target = min(todo, key=lambda t: (abs(t[0] - cur[0]) + abs(t[1] - cur[1]), t))
-        h = lambda c: abs(c[0] - target[0]) + abs(c[1] - target[1])  # noqa: E731
+        h = lambda c, target=target: abs(c[0] - target[0]) + abs(c[1] - target[1])  # noqa: E731
         g, parent, heap = {cur: 0}, {cur: None}, [(h(cur), h(cur), cur[0] * n_cols + cur[1])]
         while heap:
             f, hh, idx = heapq.heappop(heap)
@@ -89,3 +94,59 @@ def reference_coverage(allowed: np.ndarray, region: np.ndarray, start: tuple[int
             todo.discard(cell)
         cur = target
     return path
+
+
+# --- markers ------------------------------------------------------------------------------------
+# drake:    the test file imports pydrake or the dynamics package (anywhere in the file, function
+#           bodies included), or is one of the tests/test_dynamics_*.py files.
+# notebook: tests/test_notebooks.py (executes every notebook).
+# slow:     the tests below, by file or file::function (every parametrisation), picked from
+#           `pytest --durations=0` (seconds on the 2-core machine, shared, in brackets); a test that
+#           grounds a plan through the CLI (Drake via a subprocess) is listed here too.
+# `make test` runs all of them; `make test-fast` deselects the three markers.
+DRAKE_MODULES = frozenset({"pydrake", "dynamics"})
+NOTEBOOK_FILES = frozenset({"test_notebooks.py"})
+SLOW: frozenset[str] = frozenset({
+    "test_bench_table2.py::test_local_and_ray_give_identical_results",  # starts a Ray cluster [232 s]
+    "test_mission_bench.py::test_faults_bench_small",  # grounded plan + fault sweep [120 s]
+    "test_mission_bench.py::test_closedloop_bench_small",  # [17 s]
+    "test_mission_closedloop.py::test_default_truth_world_closed_loop",  # grounds the replans (Drake) [102 s]
+    "test_mission_closedloop.py::test_run_cli_reports_closed_loop",  # [37 s]
+    "test_cli.py::test_example_world_end_to_end",  # every example world, grounded (Drake) [32-95 s each]
+    "test_cli.py::test_failed_run_leaves_previous_output_untouched",  # two CLI runs [20 s]
+})
+
+
+@functools.cache
+def _imported_roots(path: Path) -> frozenset[str]:
+    """Top-level names of every module the file imports (statically, at any depth)."""
+    try:
+        tree = ast.parse(path.read_text(), filename=str(path))
+    except (OSError, SyntaxError):
+        return frozenset()
+    roots: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            roots.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            roots.add(node.module.split(".")[0])
+    return frozenset(roots)
+
+
+def markers_for(path: Path, function: str) -> set[str]:
+    """The automatic markers of test `function` (without its parametrisation) in file `path`."""
+    marks = set()
+    if path.name.startswith("test_dynamics_") or _imported_roots(path) & DRAKE_MODULES:
+        marks.add("drake")
+    if path.name in NOTEBOOK_FILES:
+        marks.add("notebook")
+    if path.name in SLOW or f"{path.name}::{function}" in SLOW:
+        marks.add("slow")
+    return marks
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        function = getattr(item, "originalname", None) or item.name.split("[")[0]
+        for mark in sorted(markers_for(Path(str(item.path)), function)):
+            item.add_marker(getattr(pytest.mark, mark))

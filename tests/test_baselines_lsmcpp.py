@@ -149,7 +149,6 @@ def test_half_mode_never_worse_than_mfc_covers_every_subvertex_and_walks_are_val
         assert not (subs & ~full).any()
         plan, tours = half_cell_plan(cfg.grid, subs, starts)
         assert max(len(t) - 1 for t in tours) == info["best_makespan"]
-        w = subs.shape[2]
         visited = np.zeros(full.size, dtype=bool)
         for i, robot in enumerate(team):
             assert subs[i][2 * robot.start[0] + 1, 2 * robot.start[1] + 1]

@@ -10,7 +10,7 @@ import pytest
 from semcov.api import plan
 from semcov.errors import SemcovError
 from semcov.mission.loop import run_world_mission
-from semcov.mission.replan import regional_route, splice_route
+from semcov.mission.replan import splice_route
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.world import load_world, world_from_dict
 
@@ -52,8 +52,11 @@ def test_splice_reroutes_around_a_blocked_cell():
     assert (steps == 1).all()
 
 
-def test_local_replan_200x200_is_fast():
-    import time
+def test_local_replan_200x200_is_local():
+    """On a 200 x 200 map a blocked cell in the middle of a long route is repaired locally: the
+    rest of the route is kept as it was, only a short detour through admitted cells replaces each
+    pass of the blocked cell, and the repair is deterministic. (Its speed is measured by
+    `python -m semcov.bench closedloop`, not asserted here.)"""
     from semcov.bench.core import random_team
     from semcov.planners import plan_capability_aware
     from semcov.scenes import generate_grid
@@ -62,16 +65,34 @@ def test_local_replan_200x200_is_fast():
     team = random_team(grid, 8, 1)
     p = plan_capability_aware(grid, team)
     allowed = grid.admitted(team[0].capabilities)
+    start = tuple(int(v) for v in p.paths[0][0])
     route = p.paths[0][1:]
+    assert len(route) > 100, "a long route, so that locality means something"
+    k = len(route) // 2
+    bad = tuple(int(v) for v in route[k])
     blocked = allowed.copy()
-    blocked[tuple(route[len(route) // 2])] = False
-    splice_route(blocked, tuple(p.paths[0][0]), route)
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        splice_route(blocked, tuple(p.paths[0][0]), route)
-        times.append(time.perf_counter() - t0)
-    assert np.median(times) < 0.05
+    blocked[bad] = False
+    new = splice_route(blocked, start, route)
+    assert new is not None
+    assert np.array_equal(new, splice_route(blocked, start, route))
+    cells = [tuple(int(v) for v in c) for c in new]
+    assert bad not in cells and all(blocked[c] for c in cells)
+    steps = np.abs(np.diff(np.vstack([start, new]), axis=0)).sum(axis=1)
+    assert (steps == 1).all(), "still a 4-connected walk"
+    # the walk may pass the blocked cell more than once: the route between those passes is kept
+    # verbatim and in order, and each pass is replaced by a short detour (the seeded instance
+    # passes it twice and needs 19 and 19 cells)
+    visits = [i for i, c in enumerate(map(tuple, route.tolist())) if c == bad]
+    bounds = [-1, *visits, len(route)]
+    kept = [route[a + 1:b] for a, b in zip(bounds[:-1], bounds[1:])]
+    pos, detours = len(kept[0]), []
+    assert np.array_equal(new[:pos], kept[0])
+    for piece in kept[1:]:
+        d = next((d for d in range(61) if np.array_equal(new[pos + d: pos + d + len(piece)], piece)), None)
+        assert d is not None, f"the route after a pass of the blocked cell is not resumed within 60 cells of {pos}"
+        detours.append(d)
+        pos += d + len(piece)
+    assert pos == len(new) and len(detours) == len(visits) and all(0 < d <= 60 for d in detours)
 
 
 def test_truth_cell_off_grid_is_a_precise_error():

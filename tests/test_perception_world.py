@@ -1,17 +1,15 @@
 """map.image world source: segmentation into a grid, truth agreement, errors, the CLI."""
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from semcov.errors import SemcovError
 from semcov.grid import grid_from_mask
 from semcov.perception.render import render_scene
-from semcov.perception.segmenters import read_label_mask, write_label_mask
+from semcov.perception.segmenters import write_label_mask
 from semcov.run import main as run_main
 from semcov.world import load_world, world_from_dict
 

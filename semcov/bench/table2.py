@@ -68,10 +68,10 @@ def load_records(path: Path, meta: dict) -> dict[int, dict]:
     for k, line in enumerate(lines[1:], start=2):
         try:
             rec = json.loads(line)
-        except json.JSONDecodeError:
+        except json.JSONDecodeError as e:
             if k == len(lines):  # a line cut off by an interruption: recompute that configuration
                 continue
-            raise SemcovError(f"--out: {path} line {k} is not valid JSON")
+            raise SemcovError(f"--out: {path} line {k} is not valid JSON") from e
         records[int(rec["config"])] = rec
     return records
 
@@ -130,7 +130,7 @@ def summarise(records: dict[int, dict], planners: list[str]) -> dict:
     for p in planners:
         rows = [next(r for r in records[k]["rows"] if r["planner"] == p) for k in common]
         runtimes = [r["runtime_s"] for k in records for r in records[k]["rows"] if r["planner"] == p and r["ok"]]
-        col = lambda key: np.array([r[key] for r in rows], dtype=float)  # noqa: E731
+        col = lambda key, rows=rows: np.array([r[key] for r in rows], dtype=float)  # noqa: E731
         table[p] = {
             "coverage_pct": float(col("coverage_pct").mean()) if rows else float("nan"),
             "strict_coverage_pct": float(col("strict_coverage_pct").mean()) if rows else float("nan"),
