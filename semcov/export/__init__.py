@@ -1,0 +1,13 @@
+"""Exports of a semcov run for robotics tooling.
+
+`python -m semcov.export mcap RUN_DIR [--out mission.mcap]` writes the run in RUN_DIR (the output
+directory of `python -m semcov.run`: plan.json and, for closed-loop runs, wire_log.csv) as ROS 2
+messages (CDR) in an MCAP file that Foxglove, `ros2 bag` (Jazzy, MCAP storage) and any MCAP reader
+with a ROS 2 decoder open. Topics, frames, units and time base: `semcov.export.ros2`; the message
+definitions: `semcov/export/msg/SOURCES.md`; a Foxglove layout: `docs/foxglove/semcov_mission.json`.
+"""
+
+from semcov.export.mcap_io import export_run, write_mcap
+from semcov.export.ros2 import Record, run_records
+
+__all__ = ["Record", "export_run", "run_records", "write_mcap"]

@@ -1,0 +1,427 @@
+"""A semcov run as ROS 2 messages (plain dicts shaped like the ROS 2 Jazzy message types).
+
+Frames and units. Every message is in frame `map`: x east, y north, z up, metres, origin at the
+grid's south-west corner, as in plan.json's `dynamics` section. Grid cells are (row, col) with row 0
+at the NORTH edge (plan.json, `semcov.grid`); a `nav_msgs/OccupancyGrid` lists its rows from the
+SOUTH edge (`data[0]` is the cell at the map origin, row index grows with y). So semcov cell
+(r, c) of an R-row grid is OccupancyGrid cell (x=c, y=R-1-r), `data[(R-1-r)*C + c]`.
+`info.origin` is the identity pose at (0, 0, 0); `info.resolution` is `cell_size_m`.
+
+Cell values. The semantic grid carries the class id in `data` (int8): ids 0..127 as they are,
+ids 128..254 as their two's complement (read `data` as uint8 to get the id back), unknown (-1) as
+-1, i.e. 255 as uint8, the "unlabelled" value of `vision_msgs/VisionClass` for uint8 ids and the
+class byte of the wire format. A robot's region grid holds 100 on its cells, 0 on the other known
+cells and -1 on unknown cells.
+
+Time. Stamps are mission time since the start of the run, seconds since the ROS epoch (a file opens
+at 1970-01-01 00:00:00 in Foxglove), nanosecond integers in the MCAP log times. A robot's grounded
+trajectory runs on its own clock: the grounded steps of plan.json's `dynamics.robots[i]
+.transitions` one after another from t = 0, each step starting where the previous one ended (its
+last `trajectory.t`). Closed-loop records (corrections, the server's map, replans) are stamped with
+the closed-loop simulator's time (`mission`, `wire_log.csv`), which moves at the world's
+`sharing.speed_cells_per_s` and is not the grounded clock.
+
+Topics (R = a robot's name made a ROS name by `ros_name`):
+    /semcov/map                  nav_msgs/msg/OccupancyGrid     latched, the perceived semantic grid
+    /semcov/class_table          vision_msgs/msg/LabelInfo      latched, class id -> class name
+    /semcov/map_cells            visualization_msgs/msg/MarkerArray  latched, one CUBE_LIST per class
+                                                                in the class colour
+    /semcov/R/region             nav_msgs/msg/OccupancyGrid     latched, the robot's region
+    /semcov/R/coverage_path      nav_msgs/msg/Path              latched, cell centres of its path, z 0
+    /semcov/R/trajectory         nav_msgs/msg/Path              latched, the grounded trajectory
+    /semcov/R/pose               geometry_msgs/msg/PoseStamped  one per trajectory sample
+    /tf                          tf2_msgs/msg/TFMessage         map -> R/base_link, one per sample
+    /semcov/refused_cells        visualization_msgs/msg/MarkerArray  latched, a CUBE and a
+                                                                TEXT_VIEW_FACING marker per refused
+                                                                or undecided cell
+    /semcov/server/map           nav_msgs/msg/OccupancyGrid     closed loop: at t=0 and after each
+                                                                accepted correction that changed it
+    /semcov/server/map_updates   map_msgs/msg/OccupancyGridUpdate  closed loop: each such correction
+    /semcov/R/replan             nav_msgs/msg/Path              closed loop: one per replan
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+
+from semcov.errors import SemcovError
+from semcov.taxonomy import DEFAULT_CLASSES, TerrainClass
+
+FRAME = "map"
+NS_PER_S = 1_000_000_000
+REGION_ON, REGION_OFF, UNKNOWN_VALUE = 100, 0, -1
+REFUSED_RGBA = (0.85, 0.10, 0.10, 0.75)
+UNDECIDED_RGBA = (1.00, 0.65, 0.00, 0.75)
+
+# Marker.type and Marker.action constants (visualization_msgs/msg/Marker)
+CUBE, CUBE_LIST, TEXT_VIEW_FACING, ADD = 1, 6, 9, 0
+
+
+@dataclass(frozen=True)
+class Record:
+    """One message to write.
+
+    Attributes:
+        topic: ROS topic name.
+        datatype: ROS 2 type, `pkg/msg/Type`.
+        t_ns: log and publish time, mission nanoseconds.
+        message: the message as nested dicts and lists (field names of the .msg definition).
+        latched: published with durability transient_local (a late subscriber gets the last one).
+    """
+
+    topic: str
+    datatype: str
+    t_ns: int
+    message: dict[str, Any]
+    latched: bool = False
+
+
+# ---- small builders -----------------------------------------------------------------------------
+def to_ns(t_s: float) -> int:
+    """Seconds -> integer nanoseconds (rounded to the nearest)."""
+    if not math.isfinite(t_s) or t_s < 0:
+        raise SemcovError(f"export: mission time {t_s!r} s is not a finite non-negative number")
+    return int(round(t_s * NS_PER_S))
+
+
+def stamp(t_ns: int) -> dict[str, int]:
+    """builtin_interfaces/Time of a mission time in nanoseconds."""
+    return {"sec": t_ns // NS_PER_S, "nanosec": t_ns % NS_PER_S}
+
+
+def header(t_ns: int, frame: str = FRAME) -> dict[str, Any]:
+    """std_msgs/Header."""
+    return {"stamp": stamp(t_ns), "frame_id": frame}
+
+
+def yaw_quaternion(yaw: float) -> dict[str, float]:
+    """geometry_msgs/Quaternion of a rotation by `yaw` rad about +z (counter-clockwise from east)."""
+    return {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2.0), "w": math.cos(yaw / 2.0)}
+
+
+def pose(x: float, y: float, z: float, yaw: float = 0.0) -> dict[str, Any]:
+    """geometry_msgs/Pose at (x, y, z) m with heading `yaw` rad."""
+    return {"position": {"x": float(x), "y": float(y), "z": float(z)}, "orientation": yaw_quaternion(yaw)}
+
+
+def cell_center(row: int, col: int, n_rows: int, cell_m: float) -> tuple[float, float]:
+    """(x east, y north) in metres of the centre of semcov cell (row, col), row 0 at the north."""
+    return (col + 0.5) * cell_m, (n_rows - row - 0.5) * cell_m
+
+
+def ros_name(name: str) -> str:
+    """A robot name made a valid ROS name token: characters other than [A-Za-z0-9_] become `_`,
+    repeated underscores collapse, a leading digit gets the prefix `r`."""
+    token = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9_]", "_", name)).strip("_")
+    if not token:
+        token = "robot"
+    if token[0].isdigit():
+        token = "r" + token
+    return token
+
+
+def grid_data(values: np.ndarray) -> list[int]:
+    """OccupancyGrid `data` (int8 list) of an (R, C) array of cell values in semcov order (row 0
+    north): rows flipped so that the south row comes first, values above 127 as two's complement."""
+    values = np.asarray(values, dtype=np.int64)
+    if values.min(initial=0) < -1 or values.max(initial=0) > 254:
+        raise SemcovError("export: grid values must lie in -1..254")
+    return (np.flipud(values) & 0xFF).astype(np.uint8).view(np.int8).reshape(-1).tolist()  # 200 -> -56
+
+
+def occupancy_grid(values: np.ndarray, cell_m: float, t_ns: int) -> dict[str, Any]:
+    """nav_msgs/OccupancyGrid of `values` (R, C), semcov row order, `cell_m` metres per cell."""
+    n_rows, n_cols = values.shape
+    return {
+        "header": header(t_ns),
+        "info": {
+            "map_load_time": stamp(t_ns),
+            "resolution": float(cell_m),
+            "width": int(n_cols),
+            "height": int(n_rows),
+            "origin": pose(0.0, 0.0, 0.0),
+        },
+        "data": grid_data(values),
+    }
+
+
+def grid_update(values: np.ndarray, cells: np.ndarray, t_ns: int) -> dict[str, Any]:
+    """map_msgs/OccupancyGridUpdate: the bounding box of the changed `cells` (row-major semcov
+    indices), in OccupancyGrid cell coordinates (x = column, y = rows from the south), and the
+    values of the whole box after the change (`values`, semcov order), south row first."""
+    n_rows, n_cols = values.shape
+    rows, cols = np.divmod(np.asarray(cells, dtype=np.int64), n_cols)
+    r0, r1, c0, c1 = int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max())
+    return {
+        "header": header(t_ns),
+        "x": c0,
+        "y": n_rows - 1 - r1,
+        "width": c1 - c0 + 1,
+        "height": r1 - r0 + 1,
+        "data": grid_data(values[r0 : r1 + 1, c0 : c1 + 1]),
+    }
+
+
+def pose_stamped(t_ns: int, x: float, y: float, z: float, yaw: float) -> dict[str, Any]:
+    """geometry_msgs/PoseStamped in frame map."""
+    return {"header": header(t_ns), "pose": pose(x, y, z, yaw)}
+
+
+def cells_path(cells: Iterable[Iterable[int]], n_rows: int, cell_m: float, t_ns: int) -> dict[str, Any]:
+    """nav_msgs/Path through the centres of `cells` (row, col) at z 0, each pose heading to the next
+    cell (the last keeps the previous heading); every pose stamped `t_ns`."""
+    pts = [cell_center(int(r), int(c), n_rows, cell_m) for r, c in cells]
+    poses, yaw = [], 0.0
+    for i, (x, y) in enumerate(pts):
+        if i + 1 < len(pts):
+            nx, ny = pts[i + 1]
+            if (nx, ny) != (x, y):
+                yaw = math.atan2(ny - y, nx - x)
+        poses.append(pose_stamped(t_ns, x, y, 0.0, yaw))
+    return {"header": header(t_ns), "poses": poses}
+
+
+def color(rgba: tuple[float, float, float, float]) -> dict[str, float]:
+    """std_msgs/ColorRGBA, components 0..1."""
+    r, g, b, a = rgba
+    return {"r": float(r), "g": float(g), "b": float(b), "a": float(a)}
+
+
+def marker(t_ns: int, ns: str, mid: int, mtype: int, at: dict[str, Any], scale: tuple[float, float, float],
+           rgba: tuple[float, float, float, float], text: str = "", points: list[dict[str, float]] | None = None) -> dict[str, Any]:
+    """visualization_msgs/Marker (action ADD, lives forever), every field given."""
+    return {
+        "header": header(t_ns),
+        "ns": ns,
+        "id": int(mid),
+        "type": int(mtype),
+        "action": ADD,
+        "pose": at,
+        "scale": {"x": float(scale[0]), "y": float(scale[1]), "z": float(scale[2])},
+        "color": color(rgba),
+        "lifetime": {"sec": 0, "nanosec": 0},
+        "frame_locked": False,
+        "points": points or [],
+        "colors": [],
+        "texture_resource": "",
+        "texture": {"header": header(t_ns, ""), "format": "", "data": b""},
+        "uv_coordinates": [],
+        "text": text,
+        "mesh_resource": "",
+        "mesh_file": {"filename": "", "data": b""},
+        "mesh_use_embedded_materials": False,
+    }
+
+
+# ---- reading a run directory --------------------------------------------------------------------
+def class_table(doc: dict[str, Any]) -> tuple[TerrainClass, ...]:
+    """The class table of the run's world (its `classes:` section, else the default 10 classes)."""
+    spec = (doc.get("world") or {}).get("spec") or {}
+    if spec.get("classes"):
+        return tuple(
+            TerrainClass(int(c["id"]), str(c["name"]), str(c.get("description", "")), tuple(c.get("color", (128, 128, 128))))
+            for c in spec["classes"]
+        )
+    return DEFAULT_CLASSES
+
+
+def read_wire_log(path: Path) -> list[dict[str, Any]]:
+    """Rows of a run's wire_log.csv: t_s (s), src, dst, type, nbytes, copies, data (bytes)."""
+    rows = []
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            rows.append({"t_s": float(row["t_s"]), "src": row["src"], "dst": row["dst"], "type": row["type"],
+                         "nbytes": int(row["nbytes"]), "copies": int(row["copies"]), "data": bytes.fromhex(row["hex"])})
+    return rows
+
+
+def load_run(run_dir: Path) -> tuple[dict[str, Any], list[dict[str, Any]] | None]:
+    """(plan.json document, wire-log rows or None) of a `python -m semcov.run` output directory."""
+    run_dir = Path(run_dir)
+    plan = run_dir / "plan.json"
+    if not plan.is_file():
+        raise SemcovError(f"export: {run_dir} has no plan.json (expected the output directory of python -m semcov.run)")
+    try:
+        doc = json.loads(plan.read_text())
+    except (OSError, ValueError) as e:
+        raise SemcovError(f"export: cannot read {plan}: {e}") from None
+    for key in ("grid", "robots", "assignment"):
+        if key not in doc:
+            raise SemcovError(f"export: {plan} has no {key!r} section")
+    wire = run_dir / "wire_log.csv"
+    return doc, (read_wire_log(wire) if wire.is_file() else None)
+
+
+def server_relays(rows: list[dict[str, Any]], shape: tuple[int, int], classes: Iterable[int], num_classes: int) -> list[tuple[float, int, np.ndarray, np.ndarray]]:
+    """The server's accepted map changes from a wire log: (t_s, server seq unwrapped, cells
+    row-major, classes), once each, in order. The server relays each accepted correction that
+    changed its map to every robot as a DELTA from sender 255; a relay lost on the wire still
+    happened at the server, so every logged copy counts, and copies to several robots count once."""
+    from semcov.sharing import wire
+
+    out: list[tuple[float, int, np.ndarray, np.ndarray]] = []
+    last = 0
+    seen: set[int] = set()
+    ids = list(classes)
+    for row in rows:
+        if row["src"] != "server" or row["type"] not in ("DELTA", "DELTA_WIDE", "DELTA_COMPACT"):
+            continue
+        msg = wire.decode(row["data"], shape, ids, num_classes)
+        if msg.sender != wire.SERVER_ID:
+            continue
+        seq = last + wire.seq_diff(msg.seq, last & 0xFFFF)
+        if seq in seen:
+            continue
+        seen.add(seq)
+        last = max(last, seq)
+        out.append((row["t_s"], seq, msg.cells.copy(), msg.classes.astype(np.int64)))
+    out.sort(key=lambda r: r[1])
+    return out
+
+
+# ---- the records of a run -----------------------------------------------------------------------
+def run_records(doc: dict[str, Any], wire_rows: list[dict[str, Any]] | None = None) -> list[Record]:
+    """Every message of a run (plan.json document and, for closed-loop runs, its wire-log rows),
+    sorted by time (stable: latched messages first at t = 0)."""
+    grid = np.asarray(doc["grid"]["classes"], dtype=np.int64)
+    n_rows, n_cols = grid.shape
+    cell_m = float(doc["grid"]["cell_size_m"])
+    assignment = np.asarray(doc["assignment"], dtype=np.int64)
+    robots = doc["robots"]
+    names = [ros_name(r["name"]) for r in robots]
+    if len(set(names)) != len(names):
+        raise SemcovError(f"export: robot names {[r['name'] for r in robots]} collide as ROS names {names}")
+    ns_of = {r["name"]: n for r, n in zip(robots, names)}
+    table = class_table(doc)
+    recs: list[Record] = []
+    add = recs.append
+
+    add(Record("/semcov/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(grid, cell_m, 0), latched=True))
+    add(Record("/semcov/class_table", "vision_msgs/msg/LabelInfo", 0, {
+        "header": header(0),
+        "class_map": [{"class_id": c.id, "class_name": c.name} for c in table] + [{"class_id": 255, "class_name": "unknown"}],
+        "threshold": 0.0,
+    }, latched=True))
+    cubes = []
+    for c in table:
+        rr, cc = np.nonzero(grid == c.id)
+        if rr.size == 0:
+            continue
+        pts = [{"x": x, "y": y, "z": 0.0} for x, y in (cell_center(int(r), int(k), n_rows, cell_m) for r, k in zip(rr, cc))]
+        cubes.append(marker(0, f"class/{c.name}", c.id, CUBE_LIST, pose(0, 0, 0), (cell_m, cell_m, 0.05),
+                            tuple(v / 255.0 for v in c.color) + (1.0,), points=pts))  # type: ignore[arg-type]
+    add(Record("/semcov/map_cells", "visualization_msgs/msg/MarkerArray", 0, {"markers": cubes}, latched=True))
+
+    known = grid >= 0
+    for i, (r, ns) in enumerate(zip(robots, names)):
+        region = np.where(assignment == i, REGION_ON, np.where(known, REGION_OFF, UNKNOWN_VALUE))
+        add(Record(f"/semcov/{ns}/region", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(region, cell_m, 0), latched=True))
+        add(Record(f"/semcov/{ns}/coverage_path", "nav_msgs/msg/Path", 0, cells_path(r["path"], n_rows, cell_m, 0), latched=True))
+
+    dyn = doc.get("dynamics") or {}
+    for rd in dyn.get("robots", []):
+        ns = ns_of.get(rd["name"], ros_name(rd["name"]))
+        samples = trajectory_samples(rd.get("transitions", []))
+        poses = []
+        for t_s, (x, y, z), yaw in samples:
+            t_ns = to_ns(t_s)
+            ps = pose_stamped(t_ns, x, y, z, yaw)
+            poses.append(ps)
+            add(Record(f"/semcov/{ns}/pose", "geometry_msgs/msg/PoseStamped", t_ns, ps))
+            add(Record("/tf", "tf2_msgs/msg/TFMessage", t_ns, {"transforms": [{
+                "header": header(t_ns),
+                "child_frame_id": f"{ns}/base_link",
+                "transform": {"translation": {"x": float(x), "y": float(y), "z": float(z)}, "rotation": yaw_quaternion(yaw)},
+            }]}))
+        if poses:
+            add(Record(f"/semcov/{ns}/trajectory", "nav_msgs/msg/Path", 0, {"header": header(0), "poses": poses}, latched=True))
+
+    if "removed_cells" in dyn:
+        reasons = dyn.get("reasons", {})
+        markers = []
+        order = {r["name"]: i for i, r in enumerate(robots)}
+        for k, cell in enumerate(dyn["removed_cells"]):
+            r, c = (int(v) for v in cell["cell"])
+            x, y = cell_center(r, c, n_rows, cell_m)
+            ns = ns_of.get(cell["robot"], ros_name(cell["robot"]))
+            status, reason = cell["status"], cell["reason"]
+            rgba = UNDECIDED_RGBA if status == "undecided" else REFUSED_RGBA
+            z = 0.1 + 0.2 * order.get(cell["robot"], 0)  # one layer per robot: several may refuse one cell
+            detail = cell.get("detail") or reasons.get(reason, "")
+            text = f"{cell['robot']} {status}: {reason}" + (f"\n{detail}" if detail else "")
+            markers.append(marker(0, f"{ns}/{status}", 2 * k, CUBE, pose(x, y, z), (0.9 * cell_m, 0.9 * cell_m, 0.1), rgba))
+            markers.append(marker(0, f"{ns}/{status}/reason", 2 * k + 1, TEXT_VIEW_FACING, pose(x, y, z + 0.5),
+                                  (0.0, 0.0, 0.3 * cell_m), (1.0, 1.0, 1.0, 1.0), text=text))
+        add(Record("/semcov/refused_cells", "visualization_msgs/msg/MarkerArray", 0, {"markers": markers}, latched=True))
+
+    mission = doc.get("mission")
+    if mission is not None:
+        server = grid.copy()
+        add(Record("/semcov/server/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(server, cell_m, 0), latched=True))
+        if wire_rows is not None:
+            ids = [c.id for c in table]
+            for t_s, _seq, cells, cls in server_relays(wire_rows, (n_rows, n_cols), ids, max(ids) + 1):
+                t_ns = to_ns(t_s)
+                server.reshape(-1)[cells] = cls
+                add(Record("/semcov/server/map_updates", "map_msgs/msg/OccupancyGridUpdate", t_ns, grid_update(server, cells, t_ns)))
+                add(Record("/semcov/server/map", "nav_msgs/msg/OccupancyGrid", t_ns, occupancy_grid(server, cell_m, t_ns), latched=True))
+        for rp in mission.get("replan_log", []):
+            t_ns = to_ns(float(rp["t_s"]))
+            ns = ns_of.get(rp["robot"], ros_name(rp["robot"]))
+            add(Record(f"/semcov/{ns}/replan", "nav_msgs/msg/Path", t_ns, cells_path(rp.get("route", []), n_rows, cell_m, t_ns)))
+
+    order_of = {id(r): i for i, r in enumerate(recs)}
+    recs.sort(key=lambda r: (r.t_ns, order_of[id(r)]))
+    return recs
+
+
+def trajectory_samples(transitions: list[dict[str, Any]]) -> list[tuple[float, tuple[float, float, float], float]]:
+    """(t s, (x, y, z) m, yaw rad) of a robot's grounded steps played one after another from t = 0.
+
+    Each step's `trajectory.t` starts at 0; it is shifted to start where the previous step ended
+    (that step's last t). A sample at or before the previous sample's time (the shared endpoint of
+    two steps) is dropped, so times strictly increase. Steps without a trajectory (refused) add
+    no samples and no time. Without a recorded `yaw` (UAV steps record none) the heading is that
+    of the horizontal motion towards the next sample (atan2(dy, dx), rad from east), kept while
+    the robot does not move horizontally (0 before its first horizontal move)."""
+    raw: list[tuple[float, tuple[float, float, float], float | None]] = []
+    offset = 0.0
+    last = -math.inf
+    for tr in transitions:
+        traj = tr.get("trajectory")
+        if not traj or not traj.get("t"):
+            continue
+        yaws = traj.get("yaw") or [None] * len(traj["t"])
+        for t, xyz, yaw in zip(traj["t"], traj["xyz"], yaws):
+            tt = offset + float(t)
+            if tt <= last + 1e-9:
+                continue
+            raw.append((tt, (float(xyz[0]), float(xyz[1]), float(xyz[2])), None if yaw is None else float(yaw)))
+            last = tt
+        offset += float(traj["t"][-1])
+    return [(t, xyz, yaw if yaw is not None else h) for (t, xyz, yaw), h in zip(raw, _travel_headings([p for _, p, _ in raw]))]
+
+
+def _travel_headings(points: list[tuple[float, float, float]], eps_m: float = 1e-6) -> list[float]:
+    """Heading (rad from east, counter-clockwise) of the horizontal move from each point to the
+    next; a point with no horizontal move after it keeps the previous heading (the first ones:
+    the first heading found, 0 if the robot never moves horizontally)."""
+    heads: list[float | None] = []
+    for (x0, y0, _), (x1, y1, _) in zip(points, points[1:]):
+        dx, dy = x1 - x0, y1 - y0
+        heads.append(math.atan2(dy, dx) if math.hypot(dx, dy) > eps_m else None)
+    heads.append(None)
+    first = next((h for h in heads if h is not None), 0.0)
+    out, cur = [], first
+    for h in heads:
+        cur = cur if h is None else h
+        out.append(cur)
+    return out
