@@ -1,13 +1,21 @@
 """Motion grounding: which capability-admitted cells can a robot's dynamics really reach?
 
-    limits        motion limits, model parameters, planner settings and 3D geometry (pydantic)
-    scene3d       seeded height fields from the semantic grid; trimesh surface; GLB export
-    terrain       local patches around a grid step; the quadruped's footprint C-space
-    kinodynamic   OMPL control-space segments (quadruped unicycle, UAV velocity-setpoint model)
+It judges; it never plans. Given a grid, a team and a plan it returns verdicts (accept, refuse with
+reason / measured value / limit / place, or undecided) and the cells each robot can dynamically
+reach; `semcov.pipeline` re-decomposes with them.
+
+    limits        motion limits, model parameters, planner settings, 3D geometry, grounding options (pydantic)
+    scene3d       seeded height fields from the semantic grid (ground, overhead, top); exact boxes; GLB export
+    terrain       local patches around a grid step; hazards (faces, slopes, overhead, wall tops); footprint C-space
+    kinodynamic   the straight walk / direct flight, else OMPL control-space segments (quadruped unicycle, UAV)
+    shortcut      Dubins shortcuts and retiming of quadruped trajectories
     quadruped     Drake MultibodyPlant checks: IK footholds, leg clearance, swing, torques; stance sims
+    clearance     Drake SceneGraph signed distance of the body box to the world's boxes
     uav           Drake QuadrotorPlant closed-loop tracking with rotor-thrust limits
-    feasibility   cell / edge / step verdicts, cache, feedback into the decomposition (`ground`)
-    validation    constructed worlds with known truth (false accepts / rejects)
+    walk          crawl-gait contact simulation of a quadruped trajectory
+    feasibility   Verdict, cell / edge / step grounders, the cache, GroundingSession and its report
+    execute       walk / re-fly a grounding's accepted steps
+    cases         validation worlds with truths from physics; validation: judging and running them
     viz           verdict maps
 
 Frames: x east, y north, z up, metres, origin at the grid's bottom-left corner. Heavy imports

@@ -2,11 +2,12 @@
 
 The footprint C-space (`dynamics.terrain`) is a raster of poses; a trajectory planned over it is
 checked here against the exact box primitives of the world file (`Scene3D.boxes`): the body is a
-`length x width` box from 1 cm above the support under its centre to its trunk top, every box the
-robot cannot step over (a box standing on the ground taller than the step limit, or any overhang)
-is an anchored box of its true size, and the signed distance between them (Drake's
+`length x width` box from the step limit above the support under its centre (anything lower is
+stepped over or onto, which the legs' own checks judge) up to its trunk top, every world box is an
+anchored box of its true size, and the signed distance between them (Drake's
 `QueryObject.ComputeSignedDistancePairwiseClosestPoints`, negative when they overlap) is taken at
-every state of the trajectory. Frames: world x east, y north, z up, metres.
+every state of the trajectory: a wall beside the body or an overhang above it is found exactly,
+whatever the height-field spacing. Frames: world x east, y north, z up, metres.
 """
 
 from __future__ import annotations
@@ -15,9 +16,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-LIFT_M = 0.01  # the body box starts this far above the support under its centre
-
 
 @dataclass(frozen=True)
 class ClearanceResult:
@@ -36,7 +34,7 @@ class BoxClearance:
         boxes: (x0, x1, y0, y1, bottom, top) world metres, bottom and top above the base ground.
         base_z: callable (x, y) -> base ground height (m) under a box centre.
         length_m, width_m, body_top_m: the body box (plan size, top above the support).
-        step_m: boxes standing on the ground no taller than this are stepped onto, not avoided.
+        step_m: the body box starts this high above the support (what the robot steps over).
     """
 
     def __init__(self, boxes, base_z, length_m: float, width_m: float, body_top_m: float, step_m: float):
@@ -58,9 +56,11 @@ class BoxClearance:
             gid = plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform([cx, cy, z0 + 0.5 * (bottom + top)]),
                                                   Box(x1 - x0, y1 - y0, top - bottom), f"box{i}", friction)
             self.kinds[gid] = bottom > 0
-        height = body_top_m - LIFT_M
+        if body_top_m <= step_m:
+            raise ValueError(f"the trunk top ({body_top_m} m) must stand above the step limit ({step_m} m)")
+        height = body_top_m - step_m
         self.body = plant.AddRigidBody("footprint", SpatialInertia(1.0, np.zeros(3), UnitInertia(0.1, 0.1, 0.1)))
-        plant.RegisterCollisionGeometry(self.body, RigidTransform([0.0, 0.0, LIFT_M + 0.5 * height]),
+        plant.RegisterCollisionGeometry(self.body, RigidTransform([0.0, 0.0, step_m + 0.5 * height]),
                                         Box(length_m, width_m, height), "footprint", friction)
         plant.Finalize()
         self.plant, self.scene_graph = plant, scene_graph

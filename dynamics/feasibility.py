@@ -476,11 +476,12 @@ class UAVGrounder:
         self.seed = int(seed)  # world seed: part of every OMPL segment's seed and transition key
         self.model = cache.model("uav", limits, lambda: UAVModel(limits))
         self.tol = limits.planner.goal_tolerance_m
-        r = int(math.ceil((limits.radius_m + limits.clearance_m) / scene.res_m))
-        # minimum flight altitude: geometry within radius + clearance horizontally, plus clearance
-        zreq = ndimage.maximum_filter(scene.top, size=2 * r + 1, mode="nearest") + limits.clearance_m
+        self.reach_m = limits.radius_m + limits.clearance_m
+        # lowest altitude per sample: the top of every sample whose square comes within the reach
+        # (radius + clearance, horizontally) of the sample's centre, plus the clearance
+        zreq = ndimage.maximum_filter(scene.top, footprint=_reach_kernel(self.reach_m, scene.res_m), mode="nearest")
         floor = limits.flight_altitude_m - 1.0
-        self.zreq = np.maximum(zreq, floor).astype(np.float32)
+        self.zreq = np.maximum(zreq + limits.clearance_m, floor).astype(np.float32)
         self.zscene = dataclasses.replace(scene, top=self.zreq)
         self.sig = (self.platform, limits.signature())
 
@@ -489,22 +490,27 @@ class UAVGrounder:
 
     def waypoint_altitude(self, rc: tuple[int, int]) -> float:
         """World altitude (m) of the cell's waypoint: the flight altitude, or higher where the
-        geometry within the goal tolerance of the centre needs it (rounded up to 0.25 m)."""
+        geometry within reach (radius + clearance) of the cell's centre point needs it (its top
+        plus the clearance; a sample counts when its square comes within reach), rounded up to
+        0.25 m."""
         n, res = self.scene.per_cell, self.scene.res_m
-        k = max(1, int(math.ceil(self.tol / res)))
-        c = n // 2
-        r0, c0 = rc[0] * n + c, rc[1] * n + c
-        h, w = self.zreq.shape
-        win = self.zreq[max(r0 - k, 0) : min(r0 + k + 1, h), max(c0 - k, 0) : min(c0 + k + 1, w)]
-        z = max(self.limits.flight_altitude_m, float(win.max()))
+        h, w = self.scene.top.shape
+        k = int(math.ceil(self.reach_m / res)) + 1
+        r0, c0 = rc[0] * n + n / 2, rc[1] * n + n / 2  # the centre point in sample units (row down, col right)
+        rows = np.arange(max(int(r0) - k, 0), min(int(r0) + k + 1, h))
+        cols = np.arange(max(int(c0) - k, 0), min(int(c0) + k + 1, w))
+        dr = np.maximum(np.abs(rows + 0.5 - r0) - 0.5, 0.0) * res
+        dc = np.maximum(np.abs(cols + 0.5 - c0) - 0.5, 0.0) * res
+        near = dr[:, None] ** 2 + dc[None, :] ** 2 <= self.reach_m**2 + 1e-9
+        top = self.scene.top[np.ix_(rows, cols)]
+        z = max(self.limits.flight_altitude_m, float(top[near].max()) + self.limits.clearance_m if near.any() else 0.0)
         return math.ceil(z / self.Z_QUANTUM - 1e-9) * self.Z_QUANTUM
 
     def _key(self, kind: str, patch: LocalPatch, za: float, zb: float) -> tuple:
         return (*self.sig, kind, patch.key(self.Z_QUANTUM, ("top",)), round(za - patch.z0, 2), round(zb - patch.z0, 2))
 
     def cell(self, rc: tuple[int, int]) -> Verdict:
-        """Is the altitude the cell's waypoint needs (geometry within radius + clearance of the
-        goal-tolerance disc, plus the clearance) under the ceiling?"""
+        """Is the altitude the cell's waypoint needs (`waypoint_altitude`) under the ceiling?"""
         z = self.waypoint_altitude(rc)
         lim = self.limits
         if z > lim.ceiling_m + 1e-9:
@@ -620,6 +626,15 @@ class UAVGrounder:
 
 
 # ---- one grounding per run ------------------------------------------------------------------------
+def _reach_kernel(reach_m: float, res: float) -> np.ndarray:
+    """(2k+1, 2k+1) bool: sample offsets whose square (side `res`) comes within `reach_m` metres
+    of the centre sample's centre (Euclidean point-to-square distance)."""
+    k = int(math.ceil(reach_m / res))
+    off = np.arange(-k, k + 1)
+    d = np.maximum(np.abs(off) - 0.5, 0.0) * res
+    return d[:, None] ** 2 + d[None, :] ** 2 <= reach_m**2 + 1e-9
+
+
 def grounders_for(team: Sequence[Robot], scene: Scene3D, cache: GroundingCache, seed: int = 0) -> list:
     """One grounder per robot (None for platform "other" without motion limits); motion limits
     validated here. `seed` (the world seed) enters every OMPL segment's seed, so equal seeds give

@@ -77,3 +77,19 @@ def run_suite(cases: tuple[Case, ...] = ALL_CASES, cache: GroundingCache | None 
                      "status": v.status, "value": v.value, "limit": v.limit, "detail": v.detail, "seconds": dt, "check": v.check, "execution": run})
     return {"cases": len(cases), "false_accepts": fa, "false_rejects": fr, "wrong_reasons": wrong, "undecided": undecided,
             "executed": executed, "execution_failures": failures, "rows": rows}
+
+
+def suite_table(report: dict[str, Any]) -> str:
+    """The rows of a `run_suite` report as a markdown table: case, truth, status, verdict, measured
+    value against its limit, and for executed steps whether the Drake execution stayed within
+    tolerance."""
+
+    def num(x) -> str:
+        return "" if x is None else f"{x:.3g}"
+
+    lines = ["| case | truth | status | verdict | measured | limit | executed in Drake |", "|---|---|---|---|---:|---:|---|"]
+    for r in report["rows"]:
+        run = r["execution"]
+        ran = "" if run is None else ("within tolerance" if run["ok"] else f"FAILED: {run['reason']}")
+        lines.append(f"| {r['case']} | {r['truth']} | {r['status']} | {r['verdict']} | {num(r['value'])} | {num(r['limit'])} | {ran} |")
+    return "\n".join(lines)

@@ -182,3 +182,20 @@ def test_motion_limits_without_a_motion_model_are_an_error_naming_the_platform(p
     robot["motion"] = {"max_step_height_m": -0.1}
     with pytest.raises(SemcovError, match=r"robots\[0\]\.platform: motion limits are given"):
         world_from_dict(doc)
+
+
+@pytest.mark.parametrize("resolution", [0.1, 0.05])
+def test_a_wall_thinner_than_a_sample_on_a_cell_boundary_is_a_wall(resolution):
+    # a 5 cm wide, 1 m tall wall across the whole row, centred on the boundary x = 2 m between
+    # cells (0, 0) and (0, 1): no robot steps over it, at either spacing
+    doc = {"name": "thin", "seed": 0, "cell_size_m": 2.0, "map": {"inline": [[6, 6]]},
+           "robots": [{"name": "dog", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"}],
+           "geometry": {"resolution_m": resolution, "boxes": [{"center_m": [2.0, 1.0], "size_m": [0.05, 2.0], "height_m": 1.0}]}}
+    w = world_from_dict(doc)
+    scene = build_scene(w.grid, geometry_spec(w.geometry), seed=0)
+    assert scene.ground.max() == pytest.approx(1.0)
+    dog = grounders_for(w.team, scene, GroundingCache())[0]
+    edge = dog.edge((0, 0), (0, 1))
+    assert edge.status == "refuse" and edge.reason == "step_height" and edge.value == pytest.approx(1.0, abs=0.01)
+    assert edge.place is not None and abs(edge.place[0] - 2.0) < 0.05
+    assert dog.cell((0, 0)).ok and dog.cell((0, 1)).ok

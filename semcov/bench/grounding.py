@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from dynamics.feasibility import GroundingCache
-from dynamics.validation import run_suite
+from dynamics.validation import run_suite, suite_table
 from semcov.pipeline import plan_world
 from semcov.world import load_world
 
@@ -96,7 +96,12 @@ def main(args: argparse.Namespace) -> int:
         print(f"validation suite    {suite['cases']} cases: {suite['false_accepts']} false accepts, "
               f"{suite['false_rejects']} false rejects, {suite['wrong_reasons']} wrong reasons, "
               f"{suite['execution_failures']} of {suite['executed']} accepted trajectories out of tolerance when executed in Drake")
-        doc["suite"] = {k: v for k, v in suite.items() if k != "rows"} | {"rows": [{k: r[k] for k in ("case", "truth", "verdict")} for r in suite["rows"]]}
+        print(f"                    {suite['undecided']} undecided")
+        doc["suite"] = {k: v for k, v in suite.items() if k != "rows"} | {
+            "rows": [{k: r[k] for k in ("case", "truth", "status", "verdict", "value", "limit")} for r in suite["rows"]]}
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "validation.md").write_text(suite_table(suite) + "\n")
+        print(f"wrote {args.out / 'validation.md'}")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "grounding.json").write_text(json.dumps(doc, indent=1, default=float))
     print(f"wrote {args.out / 'grounding.json'}")
