@@ -43,7 +43,7 @@ def test_compact_is_smaller_and_roundtrips():
     "data, shape, where",
     [
         (b"\x11\x00", (20, 20), "byte 2: truncated header"),
-        (b"\x12\x00\x00\x00\x00\x01\x02", (20, 20), "byte 0: unsupported version 2"),
+        (b"\x13\x00\x00\x00\x00\x01\x02", (20, 20), "byte 0: unsupported version 3"),
         (b"\x71\x00\x00\x00", (20, 20), "byte 0: unknown message type 7"),
         (b"\x11\x00\x00\x01\x00\x01", (20, 20), "byte 4: truncated record"),
         (b"\x11\x00\x00\x01", (20, 20), "byte 4: DELTA without records"),

@@ -6,7 +6,8 @@
       cells: [{cell: [4, 7], class: 4}]
       events: [{t: 30.0, cells: [[5, 5], [5, 6]], class: 7, label: road blocked},
                {t: 60.0, region: [0, 0, 3, 3], class: 6, label: flood recedes}]
-    sharing: {transport: inproc, encoding: delta, f_hz: 10, speed_cells_per_s: 1.0, sensor_radius: 1}
+    sharing: {transport: inproc, encoding: delta, f_hz: 10, speed_cells_per_s: 1.0, sensor_radius: 1,
+              auth: {key_file: keys.json}}     # per-robot keys for the authenticated v2 protocol
     faults:  {default: {loss: 0.1, delay_s: 0.3}, links: {"spot->server": {loss: 0.5}}, until_s: 60, seed: 0}
 
 Validation against the grid (cells on the grid, classes in the table) is done by `check_mission`.
@@ -61,7 +62,36 @@ class TruthSpec(_Strict):
     events: list[EventSpec] = Field(default_factory=list)
 
 
+class KeysSpec(_Strict):
+    """Inline keys (hex): for demo worlds only; real deployments use `key_file`."""
+
+    format: str = "semcov-keys/1"
+    server: str
+    robots: dict[str, str] = Field(default_factory=dict)
+
+
+class AuthSpec(_Strict):
+    """Where the server and agents find their HMAC keys (`semcov.sharing.auth`): a key file
+    (relative to the world file) or, for demo worlds, inline `keys`."""
+
+    key_file: str | None = None
+    keys: KeysSpec | None = None
+
+    @model_validator(mode="after")
+    def _one_of(self) -> "AuthSpec":
+        if (self.key_file is None) == (self.keys is None):
+            raise ValueError("expected exactly one of key_file, keys")
+        return self
+
+
 class SharingSpec(_Strict):
+    """Closed-loop sharing settings (seconds, Hz, cells, bytes).
+
+    hold_bytes: bytes of early (out-of-order) deltas the server holds per robot, and a robot holds
+    of early relays; resync_min_interval_s: the server answers at most one RESYNC per robot in this
+    many seconds; auth: keys of the authenticated v2 protocol (server and agent processes).
+    """
+
     transport: Literal["inproc", "zenoh"] = "inproc"
     encoding: Literal["delta", "compact"] = "delta"
     f_hz: float = Field(default=10.0, gt=0, le=1000)
@@ -71,6 +101,9 @@ class SharingSpec(_Strict):
     rto_s: float = Field(default=1.0, gt=0)
     max_time_s: float | None = Field(default=None, gt=0)
     endpoint: str = "tcp/127.0.0.1:7447"
+    hold_bytes: int = Field(default=1 << 20, ge=1024)
+    resync_min_interval_s: float = Field(default=1.0, ge=0)
+    auth: AuthSpec | None = None
 
 
 class LinkFaultSpec(_Strict):

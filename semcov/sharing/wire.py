@@ -1,24 +1,30 @@
-"""Wire codec for semantic state sharing (byte-by-byte spec: docs/wire_format.md).
+"""Wire codec for semantic state sharing (byte-by-byte spec: docs/wire_format.md, version 2).
 
-Every message starts with the same 4-byte header:
+Two header versions are decoded (all integers big-endian):
 
-    byte 0      (type << 4) | version        version is 1
-    byte 1      sender id                    0..254 robots, 255 the edge map server
-    bytes 2-3   sequence number              uint16, big-endian, wraps modulo 65536
+    version 1 (4 bytes)                         version 2 (8 bytes + 16-byte tag at the end)
+    byte 0      (type << 4) | 1                 byte 0      (type << 4) | 2
+    byte 1      sender id                       byte 1      sender id
+    bytes 2-3   sequence number (uint16)        bytes 2-3   sequence number (uint16)
+                                                bytes 4-7   sender's epoch (uint32, >= 1)
+                                                last 16     HMAC-SHA-256-128 tag (`semcov.sharing.auth`)
 
-followed by a type-specific body (all integers big-endian):
+Bodies (the same in both versions unless noted):
 
     DELTA (1)          n >= 1 records of (uint16 cell index, uint8 class)    grids <= 65,536 cells
     DELTA_WIDE (2)     n >= 1 records of (uint32 cell index, uint8 class)    grids <= 2**32 cells
     SNAPSHOT (3)       uint16 rows, uint16 cols, rows*cols class bytes (row-major)
     RESYNC (4)         empty; seq = the last in-order server sequence number the sender holds
-    ACK (5)            n >= 0 records of (uint8 robot id, uint16 highest in-order accepted seq);
-                       seq = the server's latest sequence number (an ACK with no record is a heartbeat)
+    ACK (5)            v1: n >= 0 records of (uint8 robot, uint16 seq)
+                       v2: n >= 0 records of (uint8 robot, uint32 robot epoch, uint16 seq, uint8 flags)
     DELTA_COMPACT (6)  n >= 1 bit-packed records of (cell index, class), see `encode_compact`
+    DONE (7, v2 only)  empty; seq = the robot's last correction number in its epoch
 
 A cell index is row * cols + col (row-major, row 0 at the top). A class byte is a class id 0..254;
 255 means unknown (-1). Decoding never raises anything but SemcovError, whose message names the
-offending byte offset and what was expected.
+offending byte offset and what was expected. Length limits are checked before anything is
+allocated, and every body is validated in chunks of `CHUNK` records, so decoding a message costs at
+most about twice its size in memory (the returned arrays included) plus a fixed working set.
 """
 
 from __future__ import annotations
@@ -30,12 +36,19 @@ import numpy as np
 
 from semcov.errors import SemcovError
 
-VERSION = 1
+VERSION = 1  # the version `encode_*` writes unless told otherwise (the in-process loop's)
+VERSIONS = (1, 2)
 SERVER_ID = 255
 UNKNOWN_BYTE = 255
-HEADER_BYTES = 4
+HEADER_BYTES = 4  # version 1
+HEADER_V2 = 8
+TAG_BYTES = 16  # version 2 trailer
+ACK_RECORD = {1: 3, 2: 8}
+ACK_DONE = 0x01  # v2 ACK record flag: the robot announced DONE and all its corrections are accepted
+MAX_ROBOTS = 255  # robot ids 0..254
+CHUNK = 4096  # records validated per step (bounds the decoder's working set)
 
-DELTA, DELTA_WIDE, SNAPSHOT, RESYNC, ACK, DELTA_COMPACT = 1, 2, 3, 4, 5, 6
+DELTA, DELTA_WIDE, SNAPSHOT, RESYNC, ACK, DELTA_COMPACT, DONE = 1, 2, 3, 4, 5, 6, 7
 TYPE_NAMES = {
     DELTA: "DELTA",
     DELTA_WIDE: "DELTA_WIDE",
@@ -43,9 +56,22 @@ TYPE_NAMES = {
     RESYNC: "RESYNC",
     ACK: "ACK",
     DELTA_COMPACT: "DELTA_COMPACT",
+    DONE: "DONE",
 }
+TYPES_BY_VERSION = {1: (DELTA, DELTA_WIDE, SNAPSHOT, RESYNC, ACK, DELTA_COMPACT), 2: tuple(TYPE_NAMES)}
 DELTA_TYPES = (DELTA, DELTA_WIDE, DELTA_COMPACT)
 NARROW_LIMIT = 1 << 16  # cells addressable by the 2-byte index
+WIDE_LIMIT = 1 << 32
+
+
+def header_bytes(version: int) -> int:
+    """Header length in bytes: 4 (v1) or 8 (v2)."""
+    return HEADER_V2 if version == 2 else HEADER_BYTES
+
+
+def trailer_bytes(version: int) -> int:
+    """Bytes after the body: 0 (v1) or the 16-byte tag (v2)."""
+    return TAG_BYTES if version == 2 else 0
 
 
 @dataclass(frozen=True)
@@ -53,12 +79,18 @@ class Message:
     """One decoded message.
 
     Attributes:
-        kind: message type (DELTA, DELTA_WIDE, SNAPSHOT, RESYNC, ACK, DELTA_COMPACT).
+        kind: message type (DELTA ... DONE).
         sender: sender id (SERVER_ID for the edge server).
         seq: sequence number 0..65535 (meaning depends on the type, see the module docstring).
-        cells: (n,) int64 row-major cell indices (deltas), empty otherwise.
-        classes: (n,) int16 class ids, -1 for unknown (deltas); for a snapshot the (rows, cols) map.
+        cells: (n,) row-major cell indices (deltas; uint16 on grids of <= 65,536 cells, else
+            uint32), empty otherwise.
+        classes: (n,) class ids, -1 for unknown (deltas; int8 when every id of the class table is
+            <= 126, else int16); for a snapshot the (rows, cols) map.
         acks: for ACK, tuple of (robot id, seq) pairs.
+        version: header version (1 or 2).
+        epoch: v2 sender epoch (0 for v1).
+        ack_epochs, ack_flags: for a v2 ACK, each record's robot epoch and flags (empty for v1).
+        tag: v2 authentication tag (16 bytes; b"" for v1); checked by `semcov.sharing.auth`.
     """
 
     kind: int
@@ -67,6 +99,11 @@ class Message:
     cells: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     classes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int16))
     acks: tuple[tuple[int, int], ...] = ()
+    version: int = 1
+    epoch: int = 0
+    ack_epochs: tuple[int, ...] = ()
+    ack_flags: tuple[int, ...] = ()
+    tag: bytes = b""
 
     @property
     def type_name(self) -> str:
@@ -75,19 +112,91 @@ class Message:
 
 
 # ---------------------------------------------------------------------------------------------
+# argument checks shared by encoders and the decoder
+
+
+def _int(value, what: str) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise SemcovError(f"wire: {what} must be an integer, got {type(value).__name__} {value!r}")
+    return int(value)
+
+
+def check_shape(shape) -> tuple[int, int]:
+    """(rows, cols) as ints, each >= 1 and rows*cols <= 2**32; SemcovError otherwise."""
+    try:
+        rows, cols = shape
+    except (TypeError, ValueError):
+        raise SemcovError(f"wire: shape must be (rows, cols), got {shape!r}") from None
+    rows, cols = _int(rows, "shape rows"), _int(cols, "shape cols")
+    if rows < 1 or cols < 1 or rows * cols > WIDE_LIMIT:
+        raise SemcovError(f"wire: shape {rows}x{cols} invalid; expected rows, cols >= 1 and rows*cols <= 2**32")
+    return rows, cols
+
+
+def check_num_classes(num_classes) -> int:
+    """Class-table size K (ids 0..K-1) as an int in 1..255; SemcovError otherwise."""
+    k = _int(num_classes, "num_classes")
+    if not 1 <= k <= 255:
+        raise SemcovError(f"wire: num_classes {k} out of range; expected 1..255 (class byte 255 means unknown)")
+    return k
+
+
+def class_table(classes: Iterable[int] | None, num_classes: int) -> np.ndarray:
+    """(256,) bool lookup of accepted class bytes: the ids of `classes` (default 0..num_classes-1)
+    plus 255 (unknown). Every id must lie in 0..num_classes-1."""
+    k = check_num_classes(num_classes)
+    valid = np.zeros(256, dtype=bool)
+    if classes is None:
+        valid[:k] = True
+    else:
+        try:
+            ids = [_int(c, "class id") for c in classes]
+        except TypeError:
+            raise SemcovError(f"wire: classes must be an iterable of class ids, got {type(classes).__name__}") from None
+        for c in ids:
+            if not 0 <= c < k:
+                raise SemcovError(f"wire: class id {c} outside 0..{k - 1} (num_classes {k})")
+        valid[ids] = True
+    valid[UNKNOWN_BYTE] = True
+    return valid
+
+
+def _check_version(version) -> int:
+    v = _int(version, "version")
+    if v not in VERSIONS:
+        raise SemcovError(f"wire: version {v} unsupported; expected one of {list(VERSIONS)}")
+    return v
+
+
+# ---------------------------------------------------------------------------------------------
 # encoding
 
 
-def _array(values) -> np.ndarray:
-    return values if isinstance(values, np.ndarray) else np.asarray(list(values), dtype=np.int64)
+def _array(values, what: str) -> np.ndarray:
+    try:
+        arr = values if isinstance(values, np.ndarray) else np.asarray(list(values))
+    except TypeError:
+        raise SemcovError(f"wire: {what} must be a sequence of integers, got {type(values).__name__}") from None
+    if arr.size and not np.issubdtype(arr.dtype, np.integer):
+        raise SemcovError(f"wire: {what} must be integers, got dtype {arr.dtype}")
+    return arr.astype(np.int64).ravel()
 
 
-def _header(kind: int, sender: int, seq: int) -> bytes:
+def _header(kind: int, sender, seq, version: int = VERSION, epoch=0) -> bytes:
+    sender, seq, version = _int(sender, "sender id"), _int(seq, "sequence number"), _check_version(version)
     if not 0 <= sender <= 255:
         raise SemcovError(f"wire: sender id {sender} out of range; expected 0..255")
     if not 0 <= seq <= 0xFFFF:
         raise SemcovError(f"wire: sequence number {seq} out of range; expected 0..65535")
-    return bytes(((kind << 4) | VERSION, sender)) + int(seq).to_bytes(2, "big")
+    if kind not in TYPES_BY_VERSION[version]:
+        raise SemcovError(f"wire: message type {TYPE_NAMES.get(kind, kind)} does not exist in version {version}")
+    head = bytes(((kind << 4) | version, sender)) + seq.to_bytes(2, "big")
+    if version == 2:
+        epoch = _int(epoch, "epoch")
+        if not 1 <= epoch <= 0xFFFFFFFF:
+            raise SemcovError(f"wire: epoch {epoch} out of range; expected 1..4294967295")
+        head += epoch.to_bytes(4, "big")
+    return head
 
 
 def _class_bytes(classes: np.ndarray) -> np.ndarray:
@@ -97,9 +206,11 @@ def _class_bytes(classes: np.ndarray) -> np.ndarray:
     return np.where(classes < 0, UNKNOWN_BYTE, classes).astype(np.uint8)
 
 
-def _check_cells(cells: np.ndarray, classes: np.ndarray, n_cells: int, limit: int) -> tuple[np.ndarray, np.ndarray]:
-    cells = np.asarray(cells, dtype=np.int64).ravel()
-    classes = np.asarray(classes, dtype=np.int64).ravel()
+def _check_cells(cells, classes, n_cells, limit: int) -> tuple[np.ndarray, np.ndarray]:
+    cells, classes = _array(cells, "cells"), _array(classes, "classes")
+    n_cells = _int(n_cells, "n_cells")
+    if n_cells < 1:
+        raise SemcovError(f"wire: n_cells must be >= 1, got {n_cells}")
     if cells.size == 0 or cells.size != classes.size:
         raise SemcovError(f"wire: a delta needs >= 1 cell and one class per cell, got {cells.size} cells, {classes.size} classes")
     if n_cells > limit:
@@ -111,77 +222,128 @@ def _check_cells(cells: np.ndarray, classes: np.ndarray, n_cells: int, limit: in
     return cells, classes
 
 
-def encode_delta(sender: int, seq: int, cells: Iterable[int], classes: Iterable[int], n_cells: int) -> bytes:
+def encode_delta(sender: int, seq: int, cells: Iterable[int], classes: Iterable[int], n_cells: int,
+                 *, version: int = VERSION, epoch: int = 0) -> bytes:
     """DELTA (2-byte index) if the grid has <= 65,536 cells, else DELTA_WIDE (4-byte index).
 
     Args:
-        sender, seq: header fields.
+        sender, seq: header fields (seq 0..65535).
         cells: row-major cell indices; classes: their new class ids (-1 unknown).
         n_cells: rows * cols of the grid (decides the index width).
+        version, epoch: header version; v2 writes the sender's epoch (1..2**32-1). A v2 message is
+            complete only once `semcov.sharing.auth.seal` appends its tag.
     """
-    wide = n_cells > NARROW_LIMIT
-    cells, classes = _check_cells(_array(cells), _array(classes), n_cells, 1 << 32)
-    if wide:
-        rec = np.zeros(cells.size, dtype=[("i", ">u4"), ("c", "u1")])
-    else:
-        rec = np.zeros(cells.size, dtype=[("i", ">u2"), ("c", "u1")])
+    cells, classes = _check_cells(cells, classes, n_cells, WIDE_LIMIT)
+    wide = int(n_cells) > NARROW_LIMIT
+    rec = np.zeros(cells.size, dtype=[("i", ">u4" if wide else ">u2"), ("c", "u1")])
     rec["i"] = cells
     rec["c"] = _class_bytes(classes)
-    return _header(DELTA_WIDE if wide else DELTA, sender, seq) + rec.tobytes()
+    return _header(DELTA_WIDE if wide else DELTA, sender, seq, version, epoch) + rec.tobytes()
 
 
-def encode_snapshot(sender: int, seq: int, classes: np.ndarray) -> bytes:
+def encode_snapshot(sender: int, seq: int, classes: np.ndarray, *, version: int = VERSION, epoch: int = 0) -> bytes:
     """SNAPSHOT of a whole (rows, cols) class map; seq is the last server sequence number it includes."""
     classes = np.asarray(classes)
     if classes.ndim != 2 or not (1 <= classes.shape[0] <= 0xFFFF and 1 <= classes.shape[1] <= 0xFFFF):
         raise SemcovError(f"wire: snapshot needs a 2-D map of 1..65535 rows and cols, got shape {classes.shape}")
+    if classes.size and not np.issubdtype(classes.dtype, np.integer):
+        raise SemcovError(f"wire: snapshot classes must be integers, got dtype {classes.dtype}")
     dims = int(classes.shape[0]).to_bytes(2, "big") + int(classes.shape[1]).to_bytes(2, "big")
-    return _header(SNAPSHOT, sender, seq) + dims + _class_bytes(classes).tobytes()
+    return _header(SNAPSHOT, sender, seq, version, epoch) + dims + _class_bytes(classes).tobytes()
 
 
-def snapshot_size(shape: tuple[int, int]) -> int:
-    """Bytes of a SNAPSHOT of a (rows, cols) map: 4 header + 4 dimensions + rows*cols."""
-    return HEADER_BYTES + 4 + int(shape[0]) * int(shape[1])
+def snapshot_size(shape: tuple[int, int], version: int = 1) -> int:
+    """Bytes of a SNAPSHOT of a (rows, cols) map: header + 4 dimension bytes + rows*cols (+ tag)."""
+    return header_bytes(version) + 4 + int(shape[0]) * int(shape[1]) + trailer_bytes(version)
 
 
-def encode_resync(sender: int, last_seq: int) -> bytes:
+def encode_resync(sender: int, last_seq: int, *, version: int = VERSION, epoch: int = 0) -> bytes:
     """RESYNC request: the sender asks for a snapshot; last_seq is its last in-order server seq."""
-    return _header(RESYNC, sender, last_seq)
+    return _header(RESYNC, sender, last_seq, version, epoch)
 
 
-def encode_ack(seq: int, acks: Iterable[tuple[int, int]], sender: int = SERVER_ID) -> bytes:
+def encode_done(sender: int, last_seq: int, *, epoch: int) -> bytes:
+    """DONE (v2): robot `sender` finished its route; last_seq is its last correction number in
+    `epoch` (0 if it sent none)."""
+    return _header(DONE, sender, last_seq, 2, epoch)
+
+
+def encode_ack(seq: int, acks: Iterable[tuple], sender: int = SERVER_ID, *, version: int = VERSION, epoch: int = 0) -> bytes:
     """ACK / heartbeat from the server: seq is its latest sequence number; acks are
-    (robot id, highest in-order accepted seq) pairs."""
+    (robot id, highest in-order accepted seq) pairs (v1) or (robot id, seq, robot epoch, flags)
+    records (v2; epoch 0..2**32-1, flags 0..1)."""
+    version = _check_version(version)
     body = bytearray()
-    for robot, acked in acks:
-        if not (0 <= robot <= 255 and 0 <= acked <= 0xFFFF):
-            raise SemcovError(f"wire: ack record ({robot}, {acked}) out of range; expected (0..255, 0..65535)")
-        body += bytes((robot,)) + int(acked).to_bytes(2, "big")
-    return _header(ACK, sender, seq) + bytes(body)
+    for rec in acks:
+        if version == 1:
+            robot, acked = (_int(x, "ack field") for x in rec)
+            r_epoch = flags = 0
+        else:
+            robot, acked, r_epoch, flags = (_int(x, "ack field") for x in rec)
+        if not (0 <= robot <= 254 and 0 <= acked <= 0xFFFF and 0 <= r_epoch <= 0xFFFFFFFF and flags in (0, ACK_DONE)):
+            raise SemcovError(f"wire: ack record {tuple(rec)} out of range; expected robot 0..254, seq 0..65535, epoch 0..2**32-1, flags 0..1")
+        if version == 1:
+            body += bytes((robot,)) + acked.to_bytes(2, "big")
+        else:
+            body += bytes((robot,)) + r_epoch.to_bytes(4, "big") + acked.to_bytes(2, "big") + bytes((flags,))
+    return _header(ACK, sender, seq, version, epoch) + bytes(body)
 
 
 def compact_widths(n_cells: int, num_classes: int) -> tuple[int, int, int]:
     """Bit widths (index bits, class bits, record bits) of DELTA_COMPACT for a grid of n_cells and a
     class table of ids 0..num_classes-1 (plus unknown). Records are at least 8 bits wide, so the
     record count is implied by the body length."""
-    if n_cells < 1 or num_classes < 1:
-        raise SemcovError(f"wire: compact encoding needs n_cells >= 1 and num_classes >= 1, got {n_cells}, {num_classes}")
-    ib = max(1, int(n_cells - 1).bit_length())
-    cb = max(1, int(num_classes).bit_length())  # values 0..num_classes, the last one meaning unknown
+    n_cells, num_classes = _int(n_cells, "n_cells"), _int(num_classes, "num_classes")
+    if not 1 <= n_cells <= WIDE_LIMIT or not 1 <= num_classes <= 255:
+        raise SemcovError(f"wire: compact encoding needs 1 <= n_cells <= 2**32 and 1 <= num_classes <= 255, got {n_cells}, {num_classes}")
+    ib = max(1, (n_cells - 1).bit_length())
+    cb = max(1, num_classes.bit_length())  # values 0..num_classes, the last one meaning unknown
     return ib, cb, max(8, ib + cb)
 
 
-def encode_compact(sender: int, seq: int, cells: Iterable[int], classes: Iterable[int], n_cells: int, num_classes: int) -> bytes:
+def encode_compact(sender: int, seq: int, cells: Iterable[int], classes: Iterable[int], n_cells: int, num_classes: int,
+                   *, version: int = VERSION, epoch: int = 0) -> bytes:
     """DELTA_COMPACT: records bit-packed MSB first, each `ib` index bits then `cb` class bits (class
-    value num_classes = unknown), zero-padded to a whole byte. On a 20x20 grid with 10 classes a
-    record takes 13 bits instead of 24."""
-    cells, classes = _check_cells(_array(cells), _array(classes), n_cells, 1 << 32)
-    if classes.max() >= num_classes:
-        raise SemcovError(f"wire: class id {int(classes.max())} not below num_classes {num_classes}")
+    value num_classes = unknown) then zero bits up to the record width, the bit string zero-padded
+    to a whole byte. On a 20x20 grid with 10 classes a record takes 13 bits instead of 24."""
+    cells, classes = _check_cells(cells, classes, n_cells, WIDE_LIMIT)
     ib, cb, wb = compact_widths(n_cells, num_classes)
+    if classes.max() >= num_classes or classes.min() < -1:
+        raise SemcovError(f"wire: class ids must lie in -1..{num_classes - 1} (num_classes {num_classes})")
     values = (cells << (wb - ib)) | (np.where(classes < 0, num_classes, classes) << (wb - ib - cb))
     bits = ((values[:, None] >> np.arange(wb - 1, -1, -1)) & 1).astype(np.uint8).ravel()
-    return _header(DELTA_COMPACT, sender, seq) + np.packbits(bits).tobytes()
+    return _header(DELTA_COMPACT, sender, seq, version, epoch) + np.packbits(bits).tobytes()
+
+
+# ---------------------------------------------------------------------------------------------
+# length limits
+
+
+def max_message_bytes(kind: int, shape: tuple[int, int], num_classes: int = 10, version: int = 1) -> int:
+    """Length in bytes of the longest valid message of type `kind` on a (rows, cols) grid with
+    num_classes classes: a delta naming every cell once, a full snapshot, an ACK with a record for
+    each of the 255 robot ids (header and v2 tag included)."""
+    rows, cols = check_shape(shape)
+    n = rows * cols
+    h, t = header_bytes(version), trailer_bytes(version)
+    if kind == DELTA:
+        return h + 3 * min(n, NARROW_LIMIT) + t
+    if kind == DELTA_WIDE:
+        return h + 5 * n + t
+    if kind == DELTA_COMPACT:
+        return h + (n * compact_widths(n, num_classes)[2] + 7) // 8 + t
+    if kind == SNAPSHOT:
+        return h + 4 + n + t
+    if kind == ACK:
+        return h + ACK_RECORD[version] * MAX_ROBOTS + t
+    if kind in (RESYNC, DONE):
+        return h + t
+    raise SemcovError(f"wire: unknown message type {kind}")
+
+
+def max_any_message_bytes(shape: tuple[int, int], num_classes: int = 10, version: int = 1) -> int:
+    """The longest valid message of any type of `version` on the grid (what a transport may carry)."""
+    return max(max_message_bytes(k, shape, num_classes, version) for k in TYPES_BY_VERSION[version])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -197,134 +359,278 @@ def decode(
     shape: tuple[int, int] | None = None,
     classes: Iterable[int] | None = None,
     num_classes: int = 10,
+    version: int | None = None,
 ) -> Message:
-    """Decode one message, validating every field.
+    """Decode one message, validating every field in the order docs/wire_format.md lists.
 
     Args:
-        data: the message bytes.
-        shape: (rows, cols) of the receiver's grid; cell indices must lie below rows*cols and a
-            snapshot must have this shape. None skips those checks (index width limits still apply).
+        data: the message bytes (bytes, bytearray or memoryview; not copied).
+        shape: (rows, cols) of the receiver's grid; cell indices must lie below rows*cols, a
+            snapshot must have this shape and no message may be longer than the longest valid one
+            of its type on this grid. None skips those checks (index width limits still apply).
         classes: class ids accepted (default 0..num_classes-1); unknown (255) is always accepted.
-        num_classes: class-table size, needed by DELTA_COMPACT (and the default for `classes`).
+        num_classes: class-table size K (1..255), needed by DELTA_COMPACT.
+        version: the only header version this receiver accepts (None: 1 or 2).
     Raises:
-        SemcovError naming the byte offset for truncated input, bad type or version, index out of
-        range, repeated cell, unknown class, trailing bytes or non-zero padding.
+        SemcovError naming the byte offset for truncated input, bad type or version, a message
+        longer than allowed, index out of range, repeated cell, unknown class, trailing bytes or
+        non-zero padding; SemcovError for invalid arguments.
     """
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise SemcovError(f"wire: expected bytes, got {type(data).__name__}")
-    data = bytes(data)
-    if len(data) < HEADER_BYTES:
-        raise _fail(len(data), f"truncated header: message has {len(data)} bytes, a header needs 4")
-    kind, version = data[0] >> 4, data[0] & 0x0F
-    if kind not in TYPE_NAMES:
-        raise _fail(0, f"unknown message type {kind}; expected one of {sorted(TYPE_NAMES)}")
-    if version != VERSION:
-        raise _fail(0, f"unsupported version {version}; expected {VERSION}")
-    sender, seq = data[1], int.from_bytes(data[2:4], "big")
-    body = data[HEADER_BYTES:]
-    n_cells = None if shape is None else int(shape[0]) * int(shape[1])
-    valid = np.zeros(256, dtype=bool)
-    valid[list(range(num_classes)) if classes is None else [int(c) for c in classes if 0 <= int(c) <= 254]] = True
-    valid[UNKNOWN_BYTE] = True
+    view = memoryview(data).cast("B") if isinstance(data, memoryview) else memoryview(data)
+    grid = None if shape is None else check_shape(shape)
+    valid = class_table(classes, num_classes)
+    accept = None if version is None else _check_version(version)
+    size = len(view)
+    if size < 1:
+        raise _fail(0, "empty message; a header needs at least 4 bytes")
+    kind, ver = view[0] >> 4, view[0] & 0x0F
+    if ver not in VERSIONS:
+        raise _fail(0, f"unsupported version {ver}; expected 1 or 2")
+    if kind not in TYPES_BY_VERSION[ver]:
+        raise _fail(0, f"unknown message type {kind} for version {ver}; expected one of {list(TYPES_BY_VERSION[ver])}")
+    if accept is not None and ver != accept:
+        raise _fail(0, f"version {ver} not accepted by this receiver; expected {accept}")
+    h, t = header_bytes(ver), trailer_bytes(ver)
+    if grid is not None and kind not in (RESYNC, DONE):  # those have a fixed length, checked below
+        limit = max_message_bytes(kind, grid, num_classes, ver)
+        if size > limit:
+            raise _fail(limit, f"{TYPE_NAMES[kind]} of {size} bytes is longer than the longest valid one ({limit} bytes) on a {grid[0]}x{grid[1]} grid")
+    if size < h + t:
+        what = "header" if size < h else "tag"
+        raise _fail(size, f"truncated {what}: message has {size} bytes, a version {ver} header{' and tag' if t else ''} need {h + t}")
+    sender, seq = view[1], int.from_bytes(view[2:4], "big")
+    epoch = 0
+    if ver == 2:
+        epoch = int.from_bytes(view[4:8], "big")
+        if epoch == 0:
+            raise _fail(4, "epoch 0; expected 1..4294967295")
+    if kind in (SNAPSHOT, ACK) and sender != SERVER_ID:
+        raise _fail(1, f"{TYPE_NAMES[kind]} from sender {sender}; only the server (255) sends it")
+    if kind in (RESYNC, DONE) and sender == SERVER_ID:
+        raise _fail(1, f"{TYPE_NAMES[kind]} from sender 255; only robots (0..254) send it")
+    body = view[h : size - t]
+    tag = bytes(view[size - t :]) if t else b""
+    n_cells = None if grid is None else grid[0] * grid[1]
+    cls_dtype = np.int8 if not valid[127:255].any() else np.int16
+    common = dict(version=ver, epoch=epoch, tag=tag)
 
     if kind in (DELTA, DELTA_WIDE):
         width = 2 if kind == DELTA else 4
         rec_len = width + 1
-        if not body:
-            raise _fail(HEADER_BYTES, f"{TYPE_NAMES[kind]} without records; expected at least one {rec_len}-byte record")
+        if len(body) == 0:
+            raise _fail(h, f"{TYPE_NAMES[kind]} without records; expected at least one {rec_len}-byte record")
         if len(body) % rec_len:
-            cut = HEADER_BYTES + (len(body) // rec_len) * rec_len
+            cut = h + (len(body) // rec_len) * rec_len
             raise _fail(cut, f"truncated record: {len(body) % rec_len} of {rec_len} bytes")
         rec = np.frombuffer(body, dtype=[("i", f">u{width}"), ("c", "u1")])
-        cells = rec["i"].astype(np.int64)
-        cls = rec["c"]
-        limit = NARROW_LIMIT if kind == DELTA else 1 << 32
-        _check_records(cells, cls, n_cells if n_cells is not None else limit, valid, lambda k: HEADER_BYTES + k * rec_len, width)
-        return Message(kind, sender, seq, cells, _classes_of(cls))
+        limit = n_cells if n_cells is not None else (NARROW_LIMIT if kind == DELTA else WIDE_LIMIT)
+        out_dtype = np.uint16 if limit <= NARROW_LIMIT else np.uint32
+        n = rec.size
+        cells = np.empty(n, dtype=out_dtype)
+        cls = np.empty(n, dtype=cls_dtype)
+        for a in range(0, n, CHUNK):
+            c = rec["i"][a : a + CHUNK]
+            k = rec["c"][a : a + CHUNK]
+            bad_i, bad_c = c >= limit, ~valid[k]
+            _first_bad(a, (bad_i, bad_c), lambda j, f: h + j * rec_len + (0 if f == 0 else width),
+                       lambda j, f, i=c, kk=k, a=a: (f"record {j}: cell index {int(i[j - a])} out of range; expected 0..{limit - 1}" if f == 0
+                                                     else f"record {j}: unknown class {int(kk[j - a])}; expected one of {_valid_list(valid)}"))
+            cells[a : a + CHUNK] = c
+            cls[a : a + CHUNK] = _class_values(k, cls_dtype)
+        _check_repeats(cells, limit, size, lambda j: h + j * rec_len)
+        return Message(kind, sender, seq, cells, cls, **common)
 
     if kind == DELTA_COMPACT:
         if n_cells is None:
             raise SemcovError("wire: DELTA_COMPACT can only be decoded with the receiver's grid shape")
-        ib, cb, wb = compact_widths(n_cells, num_classes)
-        if not body:
-            raise _fail(HEADER_BYTES, "DELTA_COMPACT without records; expected at least one record")
+        k_classes = check_num_classes(num_classes)
+        ib, cb, wb = compact_widths(n_cells, k_classes)
+        if len(body) == 0:
+            raise _fail(h, "DELTA_COMPACT without records; expected at least one record")
         n = (8 * len(body)) // wb
-        if n == 0 or len(body) != (n * wb + 7) // 8:
-            raise _fail(HEADER_BYTES + len(body) - 1, f"body of {len(body)} bytes is not a whole number of {wb}-bit records")
-        bits = np.unpackbits(np.frombuffer(body, dtype=np.uint8))
-        if bits[n * wb :].any():
-            raise _fail(HEADER_BYTES + (n * wb) // 8, "non-zero padding bits after the last record")
-        weights = (1 << np.arange(wb - 1, -1, -1)).astype(np.int64)
-        values = bits[: n * wb].reshape(n, wb).astype(np.int64) @ weights
-        cells = values >> (wb - ib)
-        raw = (values >> (wb - ib - cb)) & ((1 << cb) - 1)
-        if (raw > num_classes).any():
-            k = int(np.argmax(raw > num_classes))
-            raise _fail(HEADER_BYTES + (k * wb + ib) // 8, f"record {k}: class value {int(raw[k])} above {num_classes} (unknown)")
-        cls = np.where(raw == num_classes, UNKNOWN_BYTE, raw).astype(np.uint8)
-        _check_records(cells, cls, n_cells, valid, lambda k: HEADER_BYTES + (k * wb) // 8, None)
-        return Message(kind, sender, seq, cells, _classes_of(cls))
+        if len(body) != (n * wb + 7) // 8:
+            raise _fail(h + len(body) - 1, f"body of {len(body)} bytes is not a whole number of {wb}-bit records")
+        raw = np.frombuffer(body, dtype=np.uint8)
+        out_dtype = np.uint16 if n_cells <= NARROW_LIMIT else np.uint32
+        cells = np.empty(n, dtype=out_dtype)
+        cls = np.empty(n, dtype=cls_dtype)
+        pb = wb - ib - cb
+        lanes = np.arange(8, dtype=np.uint64)
+        for a in range(0, n, CHUNK):
+            b = min(n, a + CHUNK)
+            values = _bit_fields(raw, np.arange(a, b, dtype=np.uint64) * np.uint64(wb), wb, lanes)
+            idx = values >> np.uint64(wb - ib)
+            cval = (values >> np.uint64(pb)) & np.uint64((1 << cb) - 1)
+            pad = values & np.uint64((1 << pb) - 1)
+            cbyte = np.where(cval == k_classes, UNKNOWN_BYTE, np.minimum(cval, 254)).astype(np.uint8)
+            bad_i = idx >= np.uint64(n_cells)
+            bad_c = (cval > k_classes) | ~valid[cbyte]
+            bad_p = pad != 0
+            def where(j, f):
+                return h + (j * wb + (0, ib, ib + cb)[f]) // 8
+
+            def what(j, f, idx=idx, cval=cval, a=a):
+                if f == 0:
+                    return f"record {j}: cell index {int(idx[j - a])} out of range; expected 0..{n_cells - 1}"
+                if f == 1:
+                    v = int(cval[j - a])
+                    if v > k_classes:
+                        return f"record {j}: class value {v} above {k_classes} (unknown)"
+                    return f"record {j}: unknown class {v}; expected one of {_valid_list(valid)}"
+                return f"record {j}: non-zero padding bits after the class field (the low {pb} bits of the record)"
+
+            _first_bad(a, (bad_i, bad_c, bad_p), where, what)
+            cells[a:b] = idx
+            cls[a:b] = _class_values(cbyte, cls_dtype)
+        tail_bits = len(body) * 8 - n * wb
+        if tail_bits and int(raw[-1]) & ((1 << tail_bits) - 1):
+            raise _fail(h + (n * wb) // 8, "non-zero padding bits after the last record")
+        _check_repeats(cells, n_cells, size, lambda j: h + (j * wb) // 8)
+        return Message(kind, sender, seq, cells, cls, **common)
 
     if kind == SNAPSHOT:
         if len(body) < 4:
-            raise _fail(len(data), "truncated snapshot: needs 2-byte rows and 2-byte cols after the header")
+            raise _fail(size - t, "truncated snapshot: needs 2-byte rows and 2-byte cols after the header")
         rows, cols = int.from_bytes(body[0:2], "big"), int.from_bytes(body[2:4], "big")
         if rows == 0:
-            raise _fail(4, "snapshot rows is 0; expected >= 1")
+            raise _fail(h, "snapshot rows is 0; expected >= 1")
         if cols == 0:
-            raise _fail(6, "snapshot cols is 0; expected >= 1")
-        if shape is not None and (rows, cols) != (int(shape[0]), int(shape[1])):
-            raise _fail(4, f"snapshot of {rows}x{cols} cells; the receiver's grid is {shape[0]}x{shape[1]}")
+            raise _fail(h + 2, "snapshot cols is 0; expected >= 1")
+        if grid is not None and (rows, cols) != grid:
+            raise _fail(h, f"snapshot of {rows}x{cols} cells; the receiver's grid is {grid[0]}x{grid[1]}")
         payload = body[4:]
         if len(payload) != rows * cols:
-            at = HEADER_BYTES + 4 + min(len(payload), rows * cols)
+            at = h + 4 + min(len(payload), rows * cols)
             what = "truncated" if len(payload) < rows * cols else "trailing bytes in"
             raise _fail(at, f"{what} snapshot: {len(payload)} class bytes, expected {rows}x{cols} = {rows * cols}")
-        cls = np.frombuffer(payload, dtype=np.uint8)
-        bad = ~valid[cls]
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise _fail(HEADER_BYTES + 4 + k, f"unknown class {int(cls[k])} for cell {k}; expected one of {_valid_list(valid)}")
-        return Message(kind, sender, seq, classes=_classes_of(cls).reshape(rows, cols))
+        raw = np.frombuffer(payload, dtype=np.uint8)
+        out = np.empty(raw.size, dtype=cls_dtype)
+        for a in range(0, raw.size, 16 * CHUNK):
+            k = raw[a : a + 16 * CHUNK]
+            bad = ~valid[k]
+            if bad.any():
+                j = a + int(np.argmax(bad))
+                raise _fail(h + 4 + j, f"unknown class {int(raw[j])} for cell {j}; expected one of {_valid_list(valid)}")
+            out[a : a + 16 * CHUNK] = _class_values(k, cls_dtype)
+        return Message(kind, sender, seq, classes=out.reshape(rows, cols), **common)
 
-    if kind == RESYNC:
-        if body:
-            raise _fail(HEADER_BYTES, f"RESYNC has no body; got {len(body)} trailing bytes")
-        return Message(kind, sender, seq)
+    if kind in (RESYNC, DONE):
+        if len(body):
+            raise _fail(h, f"{TYPE_NAMES[kind]} has no body; got {len(body)} trailing bytes")
+        return Message(kind, sender, seq, **common)
 
     # ACK
-    if len(body) % 3:
-        raise _fail(HEADER_BYTES + (len(body) // 3) * 3, f"truncated ack record: {len(body) % 3} of 3 bytes")
-    acks = tuple((body[k], int.from_bytes(body[k + 1 : k + 3], "big")) for k in range(0, len(body), 3))
-    robots = [a[0] for a in acks]
-    if len(set(robots)) != len(robots):
-        k = next(i for i, r in enumerate(robots) if robots.index(r) != i)
-        raise _fail(HEADER_BYTES + 3 * k, f"robot id {robots[k]} acknowledged twice")
-    return Message(kind, sender, seq, acks=acks)
+    rl = ACK_RECORD[ver]
+    if len(body) % rl:
+        raise _fail(h + (len(body) // rl) * rl, f"truncated ack record: {len(body) % rl} of {rl} bytes")
+    if len(body) // rl > MAX_ROBOTS:
+        raise _fail(h + MAX_ROBOTS * rl, f"ack with {len(body) // rl} records; at most {MAX_ROBOTS} robots")
+    acks, epochs, flags, seen = [], [], [], set()
+    for j in range(len(body) // rl):
+        o = j * rl
+        robot = body[o]
+        if robot == SERVER_ID:
+            raise _fail(h + o, f"ack record {j}: robot id 255 is the server; expected 0..254")
+        if robot in seen:
+            raise _fail(h + o, f"robot id {robot} acknowledged twice")
+        seen.add(robot)
+        if ver == 1:
+            acks.append((robot, int.from_bytes(body[o + 1 : o + 3], "big")))
+        else:
+            fl = body[o + 7]
+            if fl & ~ACK_DONE:
+                raise _fail(h + o + 7, f"ack record {j}: flags {fl:#04x} has unknown bits; only bit 0 (done) is defined")
+            acks.append((robot, int.from_bytes(body[o + 5 : o + 7], "big")))
+            epochs.append(int.from_bytes(body[o + 1 : o + 5], "big"))
+            flags.append(fl)
+    return Message(kind, sender, seq, acks=tuple(acks), ack_epochs=tuple(epochs), ack_flags=tuple(flags), **common)
 
 
-def _check_records(cells, cls, n_cells, valid, offset_of, width) -> None:
-    out = cells >= n_cells
-    if out.any():
-        k = int(np.argmax(out))
-        raise _fail(offset_of(k), f"record {k}: cell index {int(cells[k])} out of range; expected 0..{n_cells - 1}")
-    bad = ~valid[cls]
-    if bad.any():
-        k = int(np.argmax(bad))
-        at = offset_of(k) + (width if width is not None else 0)
-        raise _fail(at, f"record {k}: unknown class {int(cls[k])}; expected one of {_valid_list(valid)}")
-    if cells.size > 1:
-        repeat = np.ones(cells.size, dtype=bool)
-        repeat[np.unique(cells, return_index=True)[1]] = False
-        if repeat.any():
-            k = int(np.argmax(repeat))
-            raise _fail(offset_of(k), f"record {k}: cell index {int(cells[k])} repeated; a delta names each cell once")
+def _bit_fields(raw: np.ndarray, offsets: np.ndarray, wb: int, lanes: np.ndarray) -> np.ndarray:
+    """uint64 values of the wb-bit fields (wb <= 40) starting at bit `offsets` of `raw` (MSB first)."""
+    start = offsets >> np.uint64(3)
+    shift = offsets & np.uint64(7)
+    pos = start[:, None] + lanes[None, :]
+    last = np.uint64(raw.size - 1)
+    got = raw[np.minimum(pos, last).astype(np.int64)].astype(np.uint64)
+    got[pos > last] = 0
+    window = np.zeros(offsets.size, dtype=np.uint64)
+    for j in range(8):
+        window = (window << np.uint64(8)) | got[:, j]
+    return (window >> (np.uint64(64 - wb) - shift)) & np.uint64((1 << wb) - 1)
 
 
-def _classes_of(cls: np.ndarray) -> np.ndarray:
-    out = cls.astype(np.int16)
-    out[cls == UNKNOWN_BYTE] = -1
+def _first_bad(a: int, masks, where, what) -> None:
+    """Raise for the first record (from index a) failing any of `masks` (one per field, in field
+    order); ties within a record go to the earlier field."""
+    firsts = [int(np.argmax(m)) if m.any() else None for m in masks]
+    hits = [(j, f) for f, j in enumerate(firsts) if j is not None]
+    if hits:
+        j, f = min(hits)
+        raise _fail(where(a + j, f), what(a + j, f))
+
+
+def _class_values(cbytes: np.ndarray, dtype) -> np.ndarray:
+    """Class bytes -> class ids (255 -> -1) in `dtype`."""
+    if dtype == np.int8:
+        return cbytes.view(np.int8)  # 255 reads as -1, ids <= 126 unchanged
+    out = cbytes.astype(np.int16)
+    out[cbytes == UNKNOWN_BYTE] = -1
     return out
+
+
+def _check_repeats(cells: np.ndarray, n_cells: int, budget: int, offset_of) -> None:
+    """Raise for the first record whose cell an earlier record of the same delta named."""
+    j = first_repeat(cells, n_cells, max(budget, 1 << 20))
+    if j is not None:
+        raise _fail(offset_of(j), f"record {j}: cell index {int(cells[j])} repeated; a delta names each cell once")
+
+
+def first_repeat(cells: np.ndarray, n_cells: int, budget: int = 1 << 20) -> int | None:
+    """Index of the first entry of `cells` equal to an earlier entry, or None. Works in chunks: a
+    bitmap of n_cells bytes when that fits in `budget` bytes, else one sorted copy of `cells`."""
+    n = cells.size
+    if n <= 1:
+        return None
+    if n <= CHUNK:
+        _, first = np.unique(cells, return_index=True)
+        if first.size == n:
+            return None
+        rep = np.ones(n, dtype=bool)
+        rep[first] = False
+        return int(np.argmax(rep))
+    if n_cells <= budget:
+        seen = np.zeros(n_cells, dtype=bool)
+        for a in range(0, n, CHUNK):
+            c = cells[a : a + CHUNK]
+            j = first_repeat(c, n_cells)
+            hit = seen[c]
+            cand = [x for x in (j, int(np.argmax(hit)) if hit.any() else None) if x is not None]
+            if cand:
+                return a + min(cand)
+            seen[c] = True
+        return None
+    s = np.sort(cells)
+    dup = []
+    for a in range(0, n - 1, CHUNK):
+        eq = s[a + 1 : a + 1 + CHUNK] == s[a : a + CHUNK][: len(s[a + 1 : a + 1 + CHUNK])]
+        if eq.any():
+            dup.append(np.unique(s[a + 1 : a + 1 + CHUNK][eq]))
+    if not dup:
+        return None
+    values = np.unique(np.concatenate(dup))
+    del s
+    seen_v: set[int] = set()
+    for a in range(0, n, CHUNK):
+        c = cells[a : a + CHUNK]
+        for k in np.flatnonzero(np.isin(c, values)).tolist():
+            v = int(c[k])
+            if v in seen_v:
+                return a + k
+            seen_v.add(v)
+    return None
 
 
 def _valid_list(valid: np.ndarray) -> str:

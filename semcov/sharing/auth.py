@@ -1,0 +1,260 @@
+"""Message authentication for wire format version 2: per-robot keys, HMAC-SHA-256-128 tags.
+
+Every v2 message ends with a 16-byte tag
+
+    tag = HMAC-SHA-256(key, b"semcov/2" 0x00 || key expression (UTF-8) || 0x00 || header || body)[:16]
+
+so it binds the sender id, sequence number and epoch (all in the header) and the Zenoh key
+expression the message travels on (a message cannot be replayed onto another robot's key). Keys:
+
+    robot -> server   semcov/K/up/<robot>    the robot's own key            (server and that robot hold it)
+    server -> robot   semcov/K/to/<robot>    the same per-robot key
+    server -> all     semcov/K/bcast         the server's broadcast key     (server and every robot hold it)
+
+A key file (JSON or YAML) holds {"format": "semcov-keys/1", "server": HEX, "robots": {NAME: HEX}};
+each key is 16..64 random bytes (32 by default). The server needs every robot's key; a robot needs
+its own and the server's. `python -m semcov.sharing.auth WORLD --out keys.json` writes fresh keys
+(`secrets.token_bytes`) for a world's team, `--only NAME` a file with one robot's share.
+
+Limit (documented in docs/wire_format.md): HMAC is symmetric, so a robot that holds the broadcast
+key could forge broadcast relays and heartbeats for the other robots; it cannot forge another robot's
+uplink, nor the server's messages to another robot, which use that robot's own key.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import hmac
+import json
+import os
+import secrets
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import yaml
+
+from semcov.errors import SemcovError
+
+TAG_BYTES = 16
+KEY_MIN, KEY_MAX, KEY_DEFAULT = 16, 64, 32  # bytes
+FORMAT = "semcov-keys/1"
+_DOMAIN = b"semcov/2\x00"
+
+
+def up_key(mission: str, robot: str) -> str:
+    """Key expression of robot -> server messages."""
+    return f"semcov/{mission}/up/{robot}"
+
+
+def to_key(mission: str, robot: str) -> str:
+    """Key expression of server -> one robot messages."""
+    return f"semcov/{mission}/to/{robot}"
+
+
+def bcast_key(mission: str) -> str:
+    """Key expression of server -> every robot messages."""
+    return f"semcov/{mission}/bcast"
+
+
+def tag(key: bytes, context: str, msg: bytes) -> bytes:
+    """The 16-byte tag of `msg` (header + body) sent on key expression `context`."""
+    mac = hmac.new(key, _DOMAIN, hashlib.sha256)
+    mac.update(context.encode("utf-8"))
+    mac.update(b"\x00")
+    mac.update(msg)
+    return mac.digest()[:TAG_BYTES]
+
+
+def seal(key: bytes, context: str, msg: bytes) -> bytes:
+    """`msg` followed by its tag."""
+    return bytes(msg) + tag(key, context, msg)
+
+
+def verify(key: bytes, context: str, data: bytes) -> None:
+    """Raise SemcovError unless the last 16 bytes of `data` are the tag of the rest on `context`."""
+    if len(data) < TAG_BYTES + 1:
+        raise SemcovError(f"auth: byte 0: message of {len(data)} bytes cannot hold a {TAG_BYTES}-byte tag")
+    view = memoryview(data)
+    want = tag(key, context, view[: len(data) - TAG_BYTES])
+    if not hmac.compare_digest(want, bytes(view[len(data) - TAG_BYTES :])):
+        raise SemcovError(f"auth: byte {len(data) - TAG_BYTES}: tag does not match the key of {context}")
+
+
+def _key(value, where: str) -> bytes:
+    if not isinstance(value, str):
+        raise SemcovError(f"{where}: expected a hex string of {KEY_MIN}..{KEY_MAX} bytes, got {type(value).__name__}")
+    try:
+        raw = bytes.fromhex(value)
+    except ValueError:
+        raise SemcovError(f"{where}: not a hex string") from None
+    if not KEY_MIN <= len(raw) <= KEY_MAX:
+        raise SemcovError(f"{where}: key of {len(raw)} bytes; expected {KEY_MIN}..{KEY_MAX} random bytes")
+    return raw
+
+
+@dataclass(frozen=True)
+class Keyring:
+    """Keys a node holds: the server's broadcast key and per-robot keys by robot name."""
+
+    server: bytes
+    robots: Mapping[str, bytes] = field(default_factory=dict)
+
+    @classmethod
+    def from_doc(cls, doc, where: str = "keys") -> "Keyring":
+        """From a parsed key document {"format", "server", "robots"}; SemcovError names the field."""
+        if not isinstance(doc, Mapping):
+            raise SemcovError(f"{where}: expected a mapping with server and robots keys")
+        extra = set(doc) - {"format", "server", "robots"}
+        if extra:
+            raise SemcovError(f"{where}: unknown field(s) {sorted(extra)}")
+        if doc.get("format", FORMAT) != FORMAT:
+            raise SemcovError(f"{where}.format: expected {FORMAT!r}, got {doc.get('format')!r}")
+        if "server" not in doc:
+            raise SemcovError(f"{where}.server: missing (the server's broadcast key)")
+        robots = doc.get("robots") or {}
+        if not isinstance(robots, Mapping):
+            raise SemcovError(f"{where}.robots: expected a mapping of robot name to hex key")
+        ring = cls(_key(doc["server"], f"{where}.server"), {str(k): _key(v, f"{where}.robots.{k}") for k, v in robots.items()})
+        everything = [ring.server, *ring.robots.values()]
+        if len(set(everything)) != len(everything):
+            raise SemcovError(f"{where}: every key must be distinct (a robot key equal to another key would let one impersonate the other)")
+        return ring
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Keyring":
+        """Read a key file (JSON or YAML)."""
+        path = Path(path)
+        try:
+            doc = yaml.safe_load(path.read_text())
+        except FileNotFoundError:
+            raise SemcovError(f"{path}: key file not found") from None
+        except (OSError, yaml.YAMLError) as e:
+            raise SemcovError(f"{path}: cannot read key file: {e}") from None
+        return cls.from_doc(doc, str(path))
+
+    def robot(self, name: str) -> bytes:
+        """Robot `name`'s key (SemcovError if this keyring lacks it)."""
+        if name not in self.robots:
+            raise SemcovError(f"keys.robots: no key for robot {name!r}")
+        return self.robots[name]
+
+    def require(self, names: Sequence[str]) -> None:
+        """SemcovError unless the keyring holds a key for every name."""
+        missing = [n for n in names if n not in self.robots]
+        if missing:
+            raise SemcovError(f"keys.robots: no key for robot(s) {missing}")
+
+
+def generate(names: Sequence[str], nbytes: int = KEY_DEFAULT) -> dict:
+    """A fresh key document for robots `names` (keys from `secrets.token_bytes`)."""
+    if not KEY_MIN <= nbytes <= KEY_MAX:
+        raise SemcovError(f"keys: key length {nbytes} bytes; expected {KEY_MIN}..{KEY_MAX}")
+    return {"format": FORMAT, "server": secrets.token_bytes(nbytes).hex(),
+            "robots": {str(n): secrets.token_bytes(nbytes).hex() for n in names}}
+
+
+def write_keys(doc: dict, path: str | Path) -> None:
+    """Write a key document readable by its owner only (mode 0600)."""
+    path = Path(path)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        json.dump(doc, f, indent=1)
+
+
+def keyring_for_world(world, key_file: str | Path | None = None) -> Keyring | None:
+    """The keyring a process uses: `key_file` if given, else the world's `sharing.auth.key_file`
+    (relative to the world file), else its inline `sharing.auth.keys` (demo worlds only), else None."""
+    if key_file is not None:
+        return Keyring.load(key_file)
+    auth = getattr(world.sharing, "auth", None)
+    if auth is None:
+        return None
+    if auth.key_file is not None:
+        base = world.source.parent if world.source is not None else Path(".")
+        return Keyring.load(base / auth.key_file)
+    if auth.keys is not None:
+        return Keyring.from_doc(auth.keys.model_dump(), "sharing.auth.keys")
+    return None
+
+
+class Security:
+    """Seals and checks the v2 messages of one mission (key prefix `mission`, team `names`).
+
+    Robots are addressed by their index in `names`; the key expression of each link is bound into
+    every tag (`up_key`, `to_key`, `bcast_key`).
+    """
+
+    def __init__(self, keyring: Keyring, mission: str, names: Sequence[str]):
+        self.keyring, self.mission, self.names = keyring, str(mission), list(names)
+
+    def _robot(self, robot: int) -> tuple[str, bytes]:
+        if not 0 <= robot < len(self.names):
+            raise SemcovError(f"auth: no robot with index {robot}")
+        name = self.names[robot]
+        return name, self.keyring.robot(name)
+
+    def seal_up(self, robot: int, msg: bytes) -> bytes:
+        """Seal a message of robot `robot` to the server."""
+        name, key = self._robot(robot)
+        return seal(key, up_key(self.mission, name), msg)
+
+    def verify_up(self, robot: int, data: bytes) -> None:
+        """Check a message that arrived on robot `robot`'s uplink key."""
+        name, key = self._robot(robot)
+        verify(key, up_key(self.mission, name), data)
+
+    def seal_down(self, robot: int | None, msg: bytes) -> bytes:
+        """Seal a server message to robot `robot` (None: the broadcast key)."""
+        if robot is None:
+            return seal(self.keyring.server, bcast_key(self.mission), msg)
+        name, key = self._robot(robot)
+        return seal(key, to_key(self.mission, name), msg)
+
+    def verify_down(self, robot: int, data: bytes, broadcast: bool | None = None) -> None:
+        """Check a server message received by robot `robot` on its own key (broadcast False), the
+        broadcast key (True) or either (None)."""
+        if broadcast is not True:
+            name, key = self._robot(robot)
+            try:
+                verify(key, to_key(self.mission, name), data)
+                return
+            except SemcovError:
+                if broadcast is False:
+                    raise
+        verify(self.keyring.server, bcast_key(self.mission), data)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m semcov.sharing.auth", description="Write fresh per-robot keys for a world's team.")
+    p.add_argument("world", type=Path)
+    p.add_argument("--out", type=Path, required=True, help="key file to write (mode 0600)")
+    p.add_argument("--from", dest="source", type=Path, help="split this existing key file instead of generating one")
+    p.add_argument("--only", help="write only the server key and this robot's key (the share to install on that robot)")
+    p.add_argument("--bytes", type=int, default=KEY_DEFAULT)
+    a = p.parse_args(argv)
+    try:
+        from semcov.world import load_world
+
+        names = [r.name for r in load_world(a.world).team]
+        doc = json.loads(json.dumps(generate(names, a.bytes))) if a.source is None else None
+        if a.source is not None:
+            ring = Keyring.load(a.source)
+            ring.require(names)
+            doc = {"format": FORMAT, "server": ring.server.hex(), "robots": {n: ring.robot(n).hex() for n in names}}
+        if a.only is not None:
+            if a.only not in names:
+                raise SemcovError(f"--only: {a.only!r} is not in the world's team {names}")
+            doc["robots"] = {a.only: doc["robots"][a.only]}
+        write_keys(doc, a.out)
+    except SemcovError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {a.out}: server key and {len(doc['robots'])} robot key(s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
