@@ -29,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, grid_from_mask
+from semcov.movingai import MovingAISource, load_movingai
 from semcov.scenes import SceneParams, generate_grid
 from semcov.perception.source import ImageSource, load_image_map
 from semcov.sharing.spec import FaultsSpec, SharingSpec, TruthSpec, check_mission
@@ -60,12 +61,13 @@ class MapSpec(_Strict):
     mask: MaskSource | None = None
     scene: SceneSource | None = None
     image: ImageSource | None = None
+    movingai: MovingAISource | None = None  # MovingAI .map file (semcov.movingai)
 
     @model_validator(mode="after")
     def _exactly_one(self) -> "MapSpec":
-        given = [k for k in ("inline", "npy", "mask", "scene", "image") if getattr(self, k) is not None]
+        given = [k for k in ("inline", "npy", "mask", "scene", "image", "movingai") if getattr(self, k) is not None]
         if len(given) != 1:
-            raise ValueError(f"expected exactly one of inline, npy, mask, scene, image; got {given or 'none'}")
+            raise ValueError(f"expected exactly one of inline, npy, mask, scene, image, movingai; got {given or 'none'}")
         return self
 
 
@@ -285,6 +287,8 @@ def _load_map(spec: WorldSpec, taxonomy: Taxonomy, base_dir: Path) -> tuple[Sema
             raise SemcovError(f"map.mask.path: expected a single-channel label image, got shape {mask.shape}")
         grid = grid_from_mask(mask.astype(np.int64), m.mask.rows, m.mask.cols, taxonomy.num_classes, spec.cell_size_m)
         classes, where = grid.classes, "map.mask"
+    elif m.movingai is not None:
+        classes, where = load_movingai(m.movingai, taxonomy, base_dir), "map.movingai"
     else:
         s = m.scene
         params = SceneParams.from_dict(s.params)
