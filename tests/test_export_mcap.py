@@ -143,7 +143,7 @@ def read_back(path: Path):
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         assert reader.get_header().profile == "ros2"
         for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=True):
-            assert channel.message_encoding == "cdr" and schema.encoding == "ros2msg"
+            assert schema is not None and channel.message_encoding == "cdr" and schema.encoding == "ros2msg"
             msgs[channel.topic].append((message.log_time, decoded))
             schemas[channel.topic] = schema
             chan_meta[channel.topic] = dict(channel.metadata)

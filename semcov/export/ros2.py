@@ -349,8 +349,8 @@ def run_records(doc: dict[str, Any], wire_rows: list[dict[str, Any]] | None = No
         markers = []
         order = {r["name"]: i for i, r in enumerate(robots)}
         for k, cell in enumerate(dyn["removed_cells"]):
-            r, c = (int(v) for v in cell["cell"])
-            x, y = cell_center(r, c, n_rows, cell_m)
+            row, col = (int(v) for v in cell["cell"])
+            x, y = cell_center(row, col, n_rows, cell_m)
             ns = ns_of.get(cell["robot"], ros_name(cell["robot"]))
             status, reason = cell["status"], cell["reason"]
             rgba = UNDECIDED_RGBA if status == "undecided" else REFUSED_RGBA
