@@ -57,26 +57,37 @@ def test_refused_cells_go_to_another_capable_robot():
         assert all(v.ok for _, _, v in rg.transitions)
 
 
+# two 6 m cells with a 25 m mast midway between their centres: each waypoint is 3 m from it (beyond
+# the UAV's 2.3 m reach, so 20 m will do), the straight flight passes it within reach, and the way
+# round it lies inside the two cells: a search finds it, given the budget
+MAST = {
+    "name": "mast", "seed": 2, "cell_size_m": 6.0, "map": {"inline": [[6, 6]]},
+    "robots": [{"name": "hawk", "platform": "uav", "start": [0, 0], "capabilities": "uav"}],
+    "geometry": {"boxes": [{"center_m": [6.0, 3.0], "size_m": [0.2, 0.2], "height_m": 25.0}]},
+}
+
+
 def test_a_search_out_of_budget_is_undecided_and_never_covered():
-    doc = json.loads(json.dumps(PLATFORM))
-    doc["robots"] = [doc["robots"][1]]
+    doc = json.loads(json.dumps(MAST))
     doc["robots"][0]["motion"] = {"planner": {"time_budget_s": 1e-4}}
     w, g = _ground(doc)
-    # every first step runs out of budget: undecided, not refused, and the cells behind it are
-    # not admitted, so the UAV is left its start cell and nothing is counted as covered
-    assert {(v.status, v.reason) for _, _, v in g.robots[0].transitions} <= {("undecided", "planner_timeout")}
-    removed = g.removed_cells()
-    assert len(removed) == 7 and {(c["status"], c["reason"]) for c in removed} == {("undecided", "undecided")}
-    assert g.admitted[0].sum() == 1 and g.admitted[0][1, 0]
+    # the step runs out of budget: undecided, not refused; the cell behind it is not admitted, so
+    # the UAV keeps its start cell and the other is not counted as covered
+    assert [(c["cell"], c["status"], c["reason"]) for c in g.removed_cells()] == [([0, 1], "undecided", "undecided")]
+    assert g.admitted[0].tolist() == [[True, False]] and g.robots[0].transitions == []
     from semcov.api import evaluate
 
-    assert evaluate(w, g.plan).coverage_pct < 20.0
-    # the optimistic opt-in keeps the cells (still reported as undecided steps)
+    assert evaluate(w, g.plan).coverage_pct == 50.0
+    # the optimistic opt-in keeps the cell (the step still reported as undecided)
     doc["grounding"] = {"undecided": "admit"}
     w, g = _ground(doc)
     assert g.removed_cells() == [] and g.admitted[0].all()
-    assert g.plan.assignment().min() == 0
-    assert all(v.undecided for _, _, v in g.robots[0].transitions)
+    assert [(v.status, v.reason) for _, _, v in g.robots[0].transitions] == [("undecided", "planner_timeout")]
+    assert evaluate(w, g.plan).coverage_pct == 100.0
+    # with its budget the search finds the way round the mast, and it is flown in Drake
+    w, g = _ground(MAST)
+    [(_, _, v)] = g.robots[0].transitions
+    assert v.status == "accept" and v.planner in ("RRT", "KPIECE1", "EST") and v.check["max_error_m"] < 0.35
 
 
 def test_cached_recheck_judges_nothing_again():
@@ -137,7 +148,7 @@ def test_cli_records_verdicts_and_no_dynamics_skips(tmp_path):
     assert dog["cells_refused"] == {"step_height": 2}
     assert dog["cell_verdicts"][0] == ["ok", "ok", "step_height", "step_height"]
     assert dog["cell_verdicts"][1] == ["ok"] * 4
-    assert all(t["status"] == "accept" for t in dog["transitions"]) and dog["transitions"][0]["planner"] in ("RRT", "KPIECE1", "EST")
+    assert all(t["status"] == "accept" for t in dog["transitions"]) and dog["transitions"][0]["planner"] in ("direct", "RRT", "KPIECE1", "EST")
     assert doc["assignment"][0][2] == 1
     # an accepted UAV segment from plan.json, re-executed in Drake from its recorded trajectory
     from dynamics.limits import UAVMotion
