@@ -101,8 +101,9 @@ def reference_coverage(allowed: np.ndarray, region: np.ndarray, start: tuple[int
 #           bodies included), or is one of the tests/test_dynamics_*.py files.
 # notebook: tests/test_notebooks.py (executes every notebook).
 # slow:     the tests below, by file or file::function (every parametrisation), picked from
-#           `pytest --durations=0` (seconds on the 2-core machine, shared, in brackets); a test that
-#           grounds a plan through the CLI (Drake via a subprocess) is listed here too.
+#           `pytest --durations=0` and `--durations=40` on the fast lane; the seconds in brackets
+#           are wall time on the 2-core machine while other work loaded it (load 3-5), about twice
+#           what it takes alone.
 # `make test` runs all of them; `make test-fast` deselects the three markers.
 DRAKE_MODULES = frozenset({"pydrake", "dynamics"})
 NOTEBOOK_FILES = frozenset({"test_notebooks.py"})
@@ -112,8 +113,14 @@ SLOW: frozenset[str] = frozenset({
     "test_mission_bench.py::test_closedloop_bench_small",  # [17 s]
     "test_mission_closedloop.py::test_default_truth_world_closed_loop",  # grounds the replans (Drake) [102 s]
     "test_mission_closedloop.py::test_run_cli_reports_closed_loop",  # [37 s]
-    "test_cli.py::test_example_world_end_to_end",  # every example world, grounded (Drake) [32-95 s each]
-    "test_cli.py::test_failed_run_leaves_previous_output_untouched",  # two CLI runs [20 s]
+    # every example world grounded (Drake) [32-95 s each]; the other tests start `python -m
+    # semcov.run` (3-4 s of imports each) [5-20 s each]
+    "test_cli.py",
+    "test_sharing_zenoh.py",  # server and agent processes over loopback Zenoh [7-95 s each]
+    "test_perception_model.py::test_short_training_run_lowers_the_loss",  # [49 s]
+    "test_baselines_lsmcpp.py::test_lsmcpp_never_worse_than_mfc_and_covers",  # [23 s]
+    "test_sharing_wire.py::test_fuzz_roundtrip_and_single_byte_mutations",  # [7.6 s]
+    "test_sharing_payload.py::test_cli_prints_table",  # a subprocess [6.8 s]
 })
 
 

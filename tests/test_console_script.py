@@ -61,14 +61,18 @@ def test_run_forwards_to_semcov_run(tmp_path, capsys):
     assert "--no-dynamics" in capsys.readouterr().out
 
 
-def test_run_exits_3_when_the_planner_cannot_plan(tmp_path):
+def test_run_exits_3_when_the_planner_cannot_plan(tmp_path, capsys):
     world = tmp_path / "split.yaml"
     world.write_text(DISCONNECTED)
     out = tmp_path / "o"
-    res = subprocess.run([sys.executable, "-m", "semcov.cli", "run", str(world), "--out", str(out), "--no-dynamics", "--no-figures"],
-                         capture_output=True, text=True, timeout=300)
-    assert res.returncode == 3, res.stderr
-    assert "darp" in res.stderr and "Traceback" not in res.stderr and not out.exists()
+    assert main(["run", str(world), "--out", str(out), "--no-dynamics", "--no-figures"]) == 3
+    err = capsys.readouterr().err
+    assert "darp: the known cells form 2 separate components" in err and "Traceback" not in err and not out.exists()
+
+
+def test_console_script_module_runs_as_a_program():
+    res = subprocess.run([sys.executable, "-m", "semcov.cli", "--version"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and res.stdout == f"semcov {semcov.__version__}\n"
 
 
 def test_bench_forwards_and_maps_planner_failure(tmp_path, monkeypatch, capsys):

@@ -10,6 +10,7 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from importlib.metadata import packages_distributions
 from pathlib import Path
 
 import pytest
@@ -20,7 +21,8 @@ import semcov
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("semcov", "dynamics")
-# import name -> distribution, where they differ
+# import name -> distribution where it differs, for modules not installed here (the rest are
+# looked up in the installed distributions' metadata)
 DISTRIBUTION = {"cv2": "opencv-python-headless", "yaml": "PyYAML", "pydrake": "drake", "zenoh": "eclipse-zenoh"}
 # imported only by optional tools, declared as extras
 EXTRA_IMPORTS = {"atheris": "fuzz", "ultralytics": "yolo"}
@@ -109,12 +111,12 @@ def test_wheel_declares_dependencies_the_lock_satisfies(wheel):
             extras.setdefault(extra, set()).add(_canon(r.name))
     assert {"test", "notebooks", "yolo"} <= set(extras)
     # every third-party module the code imports is declared, at run time or in its extra
-    for module in _third_party_imports():
-        dist = _canon(DISTRIBUTION.get(module, module))
-        if module in EXTRA_IMPORTS:
-            assert dist in extras[EXTRA_IMPORTS[module]], f"{module}: not in extra {EXTRA_IMPORTS[module]}"
-        else:
-            assert dist in runtime, f"{module} is imported but {dist} is not a declared dependency"
+    installed = packages_distributions()
+    for module in sorted(_third_party_imports()):
+        dists = {_canon(d) for d in installed.get(module, [DISTRIBUTION.get(module, module)])}
+        declared = extras[EXTRA_IMPORTS[module]] if module in EXTRA_IMPORTS else set(runtime)
+        where = f"extra {EXTRA_IMPORTS[module]}" if module in EXTRA_IMPORTS else "the runtime dependencies"
+        assert dists & declared, f"{module} is imported but none of {sorted(dists)} is in {where}"
     # the pinned lock satisfies every declared range; torch stays on the pinned release
     pins = _pins()
     for name, req in runtime.items():
