@@ -479,7 +479,7 @@ class UAVGrounder:
         self.reach_m = limits.radius_m + limits.clearance_m
         # lowest altitude per sample: the top of every sample whose square comes within the reach
         # (radius + clearance, horizontally) of the sample's centre, plus the clearance
-        zreq = ndimage.maximum_filter(scene.top, footprint=_reach_kernel(self.reach_m, scene.res_m), mode="nearest")
+        zreq = _max_over(scene.top, _reach_kernel(self.reach_m, scene.res_m))
         floor = limits.flight_altitude_m - 1.0
         self.zreq = np.maximum(zreq + limits.clearance_m, floor).astype(np.float32)
         self.zscene = dataclasses.replace(scene, top=self.zreq)
@@ -633,6 +633,24 @@ def _reach_kernel(reach_m: float, res: float) -> np.ndarray:
     off = np.arange(-k, k + 1)
     d = np.maximum(np.abs(off) - 0.5, 0.0) * res
     return d[:, None] ** 2 + d[None, :] ** 2 <= reach_m**2 + 1e-9
+
+
+def _max_over(field: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """`ndimage.maximum_filter(field, footprint=kernel, mode="nearest")` for a kernel whose rows
+    are centred runs (a disc): one running 1-D maximum per distinct run length, then a maximum
+    over the row shifts, so the cost grows with the kernel's radius, not its area."""
+    k = kernel.shape[0] // 2
+    rows = np.arange(field.shape[0])
+    out = np.full(field.shape, -np.inf, dtype=np.float64)
+    runs: dict[int, np.ndarray] = {}
+    for i in range(-k, k + 1):
+        width = int(kernel[i + k].sum())
+        if width == 0:
+            continue
+        if width not in runs:
+            runs[width] = ndimage.maximum_filter1d(field, size=width, axis=1, mode="nearest")
+        np.maximum(out, runs[width][np.clip(rows + i, 0, field.shape[0] - 1)], out=out)
+    return out
 
 
 def grounders_for(team: Sequence[Robot], scene: Scene3D, cache: GroundingCache, seed: int = 0) -> list:

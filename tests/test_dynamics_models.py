@@ -130,3 +130,15 @@ def test_stance_simulation_holds_the_robot_and_fails_with_weak_joints(quad):
     assert ok["ok"] and ok["drift_m"] < 0.03
     weak = simulate_stance(quad, np.array([0.0, 0.0, 0.3]), flat, gains=(5.0, 0.5))
     assert not weak["ok"] and weak["drift_m"] > 0.05
+
+
+@pytest.mark.parametrize("reach, res", [(2.3, 0.1), (0.45, 0.05), (0.05, 0.1)])
+def test_uav_reach_maximum_equals_the_plain_disc_filter(reach, res):
+    from scipy import ndimage
+
+    from dynamics.feasibility import _max_over, _reach_kernel
+
+    field = np.random.default_rng(1).random((60, 45)).astype(np.float32) * 20
+    kernel = _reach_kernel(reach, res)
+    assert kernel[kernel.shape[0] // 2].all()  # the centre row spans the whole kernel
+    assert np.array_equal(_max_over(field, kernel), ndimage.maximum_filter(field, footprint=kernel, mode="nearest"))
