@@ -86,10 +86,18 @@ def test_wheel_ships_weights_and_model_files(wheel):
         arcname = path.relative_to(ROOT).as_posix()
         assert arcname in names, f"{arcname} missing from the wheel"
         assert wheel.read(arcname) == path.read_bytes()
-    for package in PACKAGES:  # every module, and nothing from tests/ or worlds/
-        for path in (ROOT / package).rglob("*.py"):
-            assert path.relative_to(ROOT).as_posix() in names
+    for path in _package_files():  # every module and data file of the packages
+        assert path in names, f"{path} missing from the wheel"
     assert not any(n.startswith(("tests/", "worlds/", "notebooks/")) for n in names)
+
+
+def _package_files() -> list[str]:
+    """The packages' files as git tracks them (on disk, less caches, without a git checkout)."""
+    res = subprocess.run(["git", "ls-files", "--", *PACKAGES], cwd=ROOT, capture_output=True, text=True)
+    if res.returncode == 0 and res.stdout.strip():
+        return [f for f in res.stdout.splitlines() if (ROOT / f).is_file()]
+    return [p.relative_to(ROOT).as_posix() for package in PACKAGES for p in (ROOT / package).rglob("*")
+            if p.is_file() and "__pycache__" not in p.parts and p.suffix != ".pyc"]
 
 
 def test_wheel_version_and_console_script(wheel):
