@@ -28,17 +28,18 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from semcov.export.mcap_io import export_run
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         out, counts = export_run(args.run_dir, args.out)
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    seconds = time.perf_counter() - t0
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
     width = max(len(t) for t in counts)
     for topic in sorted(counts):
         print(f"{topic:<{width}}  {counts[topic]:>7}")
-    print(f"wrote {out}: {sum(counts.values())} messages on {len(counts)} topics, {out.stat().st_size} bytes, {seconds:.2f} s")
+    print(f"wrote {out}: {sum(counts.values())} messages on {len(counts)} topics, {out.stat().st_size} bytes, "
+          f"{seconds:.2f} s wall, {cpu:.2f} s CPU")
     return 0
 
 
