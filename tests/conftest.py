@@ -109,6 +109,8 @@ DRAKE_MODULES = frozenset({"pydrake", "dynamics"})
 NOTEBOOK_FILES = frozenset({"test_notebooks.py"})
 SLOW: frozenset[str] = frozenset({
     "test_bench_table2.py::test_local_and_ray_give_identical_results",  # starts a Ray cluster [232 s]
+    "test_bench_table2.py::test_sweep_resumes_without_recomputing",  # two sweeps [7 s]
+    "test_bench_table2.py::test_resume_refuses_other_settings",  # [2 s, but the fast lane is at 60 s]
     "test_mission_bench.py::test_faults_bench_small",  # grounded plan + fault sweep [120 s]
     "test_mission_bench.py::test_closedloop_bench_small",  # [17 s]
     "test_mission_closedloop.py::test_default_truth_world_closed_loop",  # grounds the replans (Drake) [102 s]

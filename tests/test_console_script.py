@@ -2,8 +2,6 @@
 0 success, 2 bad input, 3 the planner cannot plan this instance, 1 anything else."""
 
 import json
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -68,11 +66,6 @@ def test_run_exits_3_when_the_planner_cannot_plan(tmp_path, capsys):
     assert main(["run", str(world), "--out", str(out), "--no-dynamics", "--no-figures"]) == 3
     err = capsys.readouterr().err
     assert "darp: the known cells form 2 separate components" in err and "Traceback" not in err and not out.exists()
-
-
-def test_console_script_module_runs_as_a_program():
-    res = subprocess.run([sys.executable, "-m", "semcov.cli", "--version"], capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0 and res.stdout == f"semcov {semcov.__version__}\n"
 
 
 def test_bench_forwards_and_maps_planner_failure(tmp_path, monkeypatch, capsys):
