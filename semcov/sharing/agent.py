@@ -1,16 +1,23 @@
-"""python -m semcov.sharing.agent WORLD --robot NAME [--endpoint LOCATOR] [--key K] [--speedup X] [--out FILE]
+"""python -m semcov.sharing.agent WORLD --robot NAME [--keys FILE] [--state FILE] [--endpoint LOCATOR] [--key K] [--out FILE]
 
 One robot as a process: plans the world's initial coverage (the same deterministic plan every
-process computes), then executes its path in real time against the world's truth, sends a delta to
-the edge server over Zenoh whenever it observes a contradiction, integrates relayed deltas and
-replans locally. It exits once it and every other robot of the world are done and its map has
-settled on the server's, or after --max-wall-s; then writes FILE (JSON: final map, counters).
+process computes), then executes its path in real time against the world's truth, sends an
+authenticated delta (wire format v2) to the edge server over Zenoh whenever it observes a
+contradiction, integrates relayed deltas and replans locally. Each start takes a new robot epoch
+(one more than the one in its state file, or, without one, past what the server reports), so a
+restarted agent's corrections are never taken for duplicates of its previous life. It announces
+DONE when its route is finished and exits once the server's heartbeats flag every robot done and its
+map has settled on the server's, or after --max-wall-s; then writes FILE (JSON: final map, counters).
+
+Exit status: 0 converged; 2 bad arguments, world or keys; 3 not converged by --max-wall-s (the
+reason is printed); 4 the server lost corrections it had acknowledged (the evidence is printed).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -22,10 +29,46 @@ from semcov.mission.loop import MissionConfig, fault_plan_from_spec, world_path_
 from semcov.mission.robot import MissionRobot, capability_lut
 from semcov.mission.truth import build_truth
 from semcov.pipeline import plan_world
-from semcov.sharing.sync import Codec, RobotEndpoint
+from semcov.sharing.auth import Security, keyring_for_world
+from semcov.sharing.server import EXIT_OK, EXIT_STATE, EXIT_UNCONVERGED, EXIT_USAGE, NO_KEYS
+from semcov.sharing.sync import RobotEndpoint, world_codec
 from semcov.sharing.transport import bytes_by_kind
 from semcov.sharing.zenoh_transport import SERVER, ZenohTransport
 from semcov.world import load_world
+
+STATE_FORMAT = "semcov-agent-state/1"
+
+
+def next_epoch(path: Path, robot: str) -> int:
+    """Read the robot epoch in `path` (0 if absent), store one more and return it. The new value is
+    on disk (written to a temporary file, fsynced, renamed over the old one) before this returns,
+    so no two starts of the agent share an epoch."""
+    last = 0
+    if path.exists():
+        try:
+            doc = json.loads(path.read_text())
+            if doc.get("format") != STATE_FORMAT or doc.get("robot") != robot:
+                raise SemcovError(f"{path}: not the agent state of robot {robot!r}")
+            last = int(doc["epoch"])
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+            raise SemcovError(f"{path}: unreadable agent state ({e}); delete it to start at epoch 1") from None
+    epoch = last + 1
+    if epoch > 0xFFFFFFFF:
+        raise SemcovError(f"{path}: epoch space exhausted")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w") as f:
+        json.dump({"format": STATE_FORMAT, "robot": robot, "epoch": epoch}, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    try:
+        fd = os.open(path.parent, os.O_RDONLY)
+        os.fsync(fd)
+        os.close(fd)
+    except OSError:
+        pass
+    return epoch
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,6 +77,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", required=True, help="robot name in the world's team")
     p.add_argument("--endpoint", help="Zenoh locator of the server (default: the world's sharing.endpoint)")
     p.add_argument("--key", default="mission")
+    p.add_argument("--keys", type=Path, help="key file (default: the world's sharing.auth)")
+    p.add_argument("--state", type=Path, help="agent state file holding its last epoch (default: out/sharing/<key>-<robot>.json)")
+    p.add_argument("--no-state", action="store_true", help="keep no state file; learn the epoch from the server")
+    p.add_argument("--no-zenoh-auth", action="store_true", help="no Zenoh user/password (wire tags still checked)")
+    p.add_argument("--clock-origin", type=float, help="UNIX time of mission t = 0 (a restarted agent passes the first start's)")
     p.add_argument("--speedup", type=float, default=1.0, help="mission seconds per wall second")
     p.add_argument("--max-wall-s", type=float, default=600.0)
     p.add_argument("--no-faults", action="store_true")
@@ -50,21 +98,28 @@ def main(argv: list[str] | None = None) -> int:
         if args.robot not in names:
             raise SemcovError(f"--robot: {args.robot!r} is not in the world's team {names}")
         i = names.index(args.robot)
+        keyring = keyring_for_world(world, args.keys)
+        if keyring is None:
+            raise SemcovError(NO_KEYS)
+        keyring.robot(args.robot)
         cfg = MissionConfig.from_world(world)
         planned = plan_world(world)  # the plan `python -m semcov.run` makes, grounding included
         plan = planned.plan
         truth = build_truth(world.truth, world.grid, [r.capabilities for r in world.team], world.seed, world.taxonomy.profiles)
-        codec = Codec(world.grid.shape, world.taxonomy.num_classes, None, cfg.encoding)
+        codec = world_codec(world, version=2, encoding=cfg.encoding)
+        epoch = 1 if args.no_state else next_epoch(args.state or Path("out/sharing") / f"{args.key}-{args.robot}.json", args.robot)
         faults = None if args.no_faults else fault_plan_from_spec(world.faults)
-        bus = ZenohTransport(args.robot, args.key, args.endpoint or world.sharing.endpoint, faults)
+        bus = ZenohTransport(args.robot, args.key, args.endpoint or world.sharing.endpoint, faults,
+                             max_message_bytes=codec.max_bytes, keyring=keyring, zenoh_auth=not args.no_zenoh_auth)
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     team = world.team
     lut = capability_lut(team, world.taxonomy.num_classes)
     starts = np.array([r.start for r in team], dtype=np.int64)
     owner0 = plan.assignment().reshape(-1).astype(np.int64)
-    ep = RobotEndpoint(i, world.grid.classes, codec, cfg.rto_s, cfg.gap_timeout_s, cfg.resync_interval_s)
+    ep = RobotEndpoint(i, world.grid.classes, codec, cfg.rto_s, cfg.gap_timeout_s, cfg.resync_interval_s,
+                       security=Security(keyring, args.key, names), epoch=epoch, hold_bytes=world.sharing.hold_bytes)
     path = np.asarray(plan.paths[i], dtype=np.int64).reshape(-1, 2)
     mr = MissionRobot(i, team[i], ep, path[1:].copy(), owner0.copy(), lut, tuple(team[i].start),
                       np.zeros(world.grid.shape, bool), np.zeros(world.grid.shape, bool), path_check=world_path_check(world, planned.session)[0])
@@ -72,16 +127,21 @@ def main(argv: list[str] | None = None) -> int:
     last_event = max([e.t_s for e in truth.events], default=0.0)
     dt = 1.0 / cfg.f_hz
     move_dt = 1.0 / cfg.speed_cells_per_s
-    t0 = time.monotonic()
-    next_move, next_done, settled_since = move_dt, 0.0, None
+    origin = time.time() if args.clock_origin is None else args.clock_origin
+    t0 = time.monotonic() - max(0.0, time.time() - origin)  # mission t = 0 on this process's clock
+    started = time.monotonic()
+    next_move = (int(((time.monotonic() - t0) * args.speedup) / move_dt) + 1) * move_dt
+    next_done, settled_since = 0.0, None
     corrections = 0
+    converged = False
+    print(f"agent {args.robot}: epoch {epoch}, connected to {args.endpoint or world.sharing.endpoint}", flush=True)
     try:
         while True:
             wall = time.monotonic()
             now = (wall - t0) * args.speedup
             truth.advance(now)
-            for _, data in bus.deliver(now):
-                mr.integrate(ep.receive(data, now), owner0, starts, now, "relay")
+            for channel, data in bus.deliver(now):
+                mr.integrate(ep.receive(data, now, broadcast=channel == "bcast"), owner0, starts, now, "relay")
             for out in ep.due(now):
                 bus.send(args.robot, SERVER, out, now)
             seen = mr.observe(truth.classes, cfg.sensor_radius, now, owner0, starts)
@@ -93,25 +153,44 @@ def main(argv: list[str] | None = None) -> int:
                 next_move += move_dt
             if mr.route.size == 0 and now >= last_event:
                 if now >= next_done:
-                    bus.announce_done()
+                    bus.send(args.robot, SERVER, ep.done_message(), now)
                     next_done = now + cfg.heartbeat_s
-                quiet = ep.settled and set(names) <= bus.done and np.array_equal(ep.local, ep.view)
+                quiet = ep.settled and ep.team_finished(range(len(names))) and np.array_equal(ep.local, ep.view)
                 settled_since = (settled_since if settled_since is not None else now) if quiet else None
                 if settled_since is not None and now - settled_since >= 2.5 * cfg.heartbeat_s:
+                    converged = True
                     break
-            if wall - t0 >= args.max_wall_s:
+            if wall - started >= args.max_wall_s:
                 break
             time.sleep(max(0.0, dt / args.speedup - (time.monotonic() - wall)))
     finally:
         bus.close()
+    not_done = [n for k, n in enumerate(names) if not ep.team_done.get(k, False)]
+    if ep.state_lost:
+        code, reason = EXIT_STATE, "the server lost acknowledged state: " + "; ".join(ep.state_lost[:3])
+    elif converged:
+        code, reason = EXIT_OK, "converged: every robot done, local map equal to the server's"
+    else:
+        code = EXIT_UNCONVERGED
+        reason = (f"not converged after {args.max_wall_s:g} s wall: route left {len(mr.route)} cells, "
+                  f"{len(ep.pending)} corrections unacknowledged, robots not flagged done {not_done}, "
+                  f"server epoch {ep.server_epoch or 'never heard'}, rejected {dict(ep.stats.rejections)}")
     doc = {
         "robot": args.robot,
+        "exit_code": code,
+        "exit_reason": reason,
+        "epoch": ep.epoch,
+        "server_epoch": ep.server_epoch,
         "map": ep.local.tolist(),
         "view_equals_local": bool(np.array_equal(ep.local, ep.view)),
         "server_seq_seen": ep.down,
         "corrections": ep.stats.corrections,
+        "acked_through": ep.acked,
         "retransmissions": ep.stats.retransmissions,
         "resyncs": ep.stats.resyncs,
+        "rejected": ep.stats.rejected,
+        "rejections": dict(ep.stats.rejections),
+        "epoch_changes": ep.stats.epoch_changes,
         "replans": len(mr.replans),
         "violations": mr.violations,
         "cells_covered": int(mr.covered.sum()),
@@ -129,7 +208,8 @@ def main(argv: list[str] | None = None) -> int:
 
         write_wire_log(bus.log, args.wire_log)
     print(f"agent {args.robot}: {corrections} corrections, {len(mr.replans)} replans, {doc['bytes_sent']} bytes sent", flush=True)
-    return 0
+    print(f"agent {args.robot}: exit {code}: {reason}", file=sys.stderr if code else sys.stdout, flush=True)
+    return code
 
 
 if __name__ == "__main__":

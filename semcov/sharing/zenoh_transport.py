@@ -1,35 +1,87 @@
 """Zenoh pub/sub transport for multi-process runs (edge server + robot agents).
 
-Key expressions, for a mission key K:
+Key expressions, for a mission key K (`semcov.sharing.auth` binds them into every v2 tag):
 
-    semcov/K/up/<robot>      robot -> server wire messages
+    semcov/K/up/<robot>      robot -> server wire messages (DELTA*, RESYNC, DONE)
     semcov/K/to/<robot>      server -> one robot (snapshots, acks)
     semcov/K/bcast           server -> every robot (relayed deltas, heartbeats)
-    semcov/K/done/<robot>    control plane: a robot finished its route (not part of the wire format)
 
 Sessions are configured for loopback or explicit peers only: multicast and gossip scouting are
 disabled and the server listens on, and agents connect to, explicit endpoints (by default
-tcp/127.0.0.1:7447). Faults are injected on the sending side by a `FaultGate`; bytes are counted per
-message put (payload bytes; Zenoh's own framing is not included).
+tcp/127.0.0.1:7447). Zenoh's largest accepted message (`transport/link/rx/max_message_size`, 1 GiB
+by default) is lowered to the longest valid wire message for the grid plus 4 kB. With keys, the
+router also authenticates every client (Zenoh user/password: the robot's name and a password
+derived from its key, `zenoh_password`) and enforces an access-control list: a robot may publish
+only on its own `up` key and subscribe only to its own `to` key and `bcast`; clients without
+credentials are refused. Faults are injected on the sending side by a `FaultGate`; bytes are
+counted per message put (payload bytes; Zenoh's own framing is not included).
 """
 
 from __future__ import annotations
 
 import heapq
+import hmac
 import json
+import os
+import re
+import shutil
+import tempfile
 import threading
 import time
 from collections import deque
 
 from semcov.errors import SemcovError
+from semcov.sharing.auth import Keyring, bcast_key, to_key, up_key
 from semcov.sharing.faults import FaultGate, FaultPlan
 from semcov.sharing.transport import WireRecord, message_kind
 
 SERVER = "server"
+NAME_RE = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
+ZENOH_MARGIN = 4096  # bytes above the longest wire message that Zenoh still accepts
 
 
-def zenoh_config(mode: str, listen: list[str] | None = None, connect: list[str] | None = None):
-    """A Zenoh Config with scouting off and explicit endpoints (mode "router", "peer" or "client")."""
+def check_names(names) -> None:
+    """Robot names must be usable in key expressions and Zenoh user names: [A-Za-z0-9_.-]{1,64}."""
+    for n in names:
+        if not NAME_RE.match(str(n)) or n == SERVER:
+            raise SemcovError(f"robots: name {n!r} cannot be used over Zenoh; expected 1..64 of A-Z a-z 0-9 _ . - (and not 'server')")
+
+
+def zenoh_password(robot_key: bytes) -> str:
+    """The Zenoh user/password secret of a robot, derived from its wire key (hex, 32 chars)."""
+    return hmac.new(robot_key, b"semcov zenoh usrpwd", "sha256").hexdigest()[:32]
+
+
+def acl_config(mission: str, names) -> dict:
+    """Zenoh access control for the router: each robot (by user name) may put on its own up key,
+    subscribe to its own to key and bcast, and receive only those; everything else is denied."""
+    rules, subjects, policies = [], [], []
+    for n in names:
+        rules += [
+            {"id": f"up-{n}", "messages": ["put"], "flows": ["ingress"], "permission": "allow", "key_exprs": [up_key(mission, n)]},
+            {"id": f"sub-{n}", "messages": ["declare_subscriber"], "flows": ["ingress"], "permission": "allow",
+             "key_exprs": [to_key(mission, n), bcast_key(mission)]},
+            {"id": f"down-{n}", "messages": ["put"], "flows": ["egress"], "permission": "allow",
+             "key_exprs": [to_key(mission, n), bcast_key(mission)]},
+            # a publisher learns of the server's subscriber before it sends (write-side filtering)
+            {"id": f"match-{n}", "messages": ["declare_subscriber"], "flows": ["egress"], "permission": "allow",
+             "key_exprs": [up_key(mission, n)]},
+        ]
+        subjects.append({"id": f"robot-{n}", "usernames": [n]})
+        policies.append({"rules": [f"up-{n}", f"sub-{n}", f"down-{n}", f"match-{n}"], "subjects": [f"robot-{n}"]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
+
+
+def zenoh_config(mode: str, listen: list[str] | None = None, connect: list[str] | None = None,
+                 max_message_bytes: int | None = None, user: tuple[str, str] | None = None,
+                 dictionary_file: str | None = None, acl: dict | None = None):
+    """A Zenoh Config with scouting off and explicit endpoints (mode "router", "peer" or "client").
+
+    Args:
+        max_message_bytes: Zenoh's largest accepted (reassembled) message, bytes (None: Zenoh's 1 GiB).
+        user: (name, password) a client authenticates with; dictionary_file: the router's
+            "name:password" lines; acl: access-control section (`acl_config`).
+    """
     import zenoh
 
     for ep in (listen or []) + (connect or []):
@@ -41,18 +93,29 @@ def zenoh_config(mode: str, listen: list[str] | None = None, connect: list[str] 
     cfg.insert_json5("scouting/gossip/enabled", "false")
     cfg.insert_json5("listen/endpoints", json.dumps(listen or []))
     cfg.insert_json5("connect/endpoints", json.dumps(connect or []))
+    if mode == "client":  # reconnect quickly to a restarted server
+        cfg.insert_json5("connect/retry", json.dumps({"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}))
+    if max_message_bytes is not None:
+        cfg.insert_json5("transport/link/rx/max_message_size", json.dumps(int(max_message_bytes)))
+    if user is not None:
+        cfg.insert_json5("transport/auth/usrpwd/user", json.dumps(user[0]))
+        cfg.insert_json5("transport/auth/usrpwd/password", json.dumps(user[1]))
+    if dictionary_file is not None:
+        cfg.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(dictionary_file))
+    if acl is not None:
+        cfg.insert_json5("access_control", json.dumps(acl))
     return cfg
 
 
-def open_session(mode: str, listen: list[str] | None = None, connect: list[str] | None = None, wait_s: float = 0.0):
-    """Open a Zenoh session (`zenoh_config`); a client whose endpoint does not answer yet retries
-    every 0.2 s for up to `wait_s` seconds, then raises Zenoh's error."""
+def open_session(mode: str, listen: list[str] | None = None, connect: list[str] | None = None, wait_s: float = 0.0, **kw):
+    """Open a Zenoh session (`zenoh_config`, extra keywords passed on); a client whose endpoint
+    does not answer yet retries every 0.2 s for up to `wait_s` seconds, then raises Zenoh's error."""
     import zenoh
 
     give_up = time.monotonic() + wait_s
     while True:
         try:
-            return zenoh.open(zenoh_config(mode, listen=listen, connect=connect))
+            return zenoh.open(zenoh_config(mode, listen=listen, connect=connect, **kw))
         except Exception:  # zenoh raises its own ZError
             if time.monotonic() >= give_up:
                 raise
@@ -62,6 +125,10 @@ def open_session(mode: str, listen: list[str] | None = None, connect: list[str] 
 class ZenohTransport:
     """One node's view of the Zenoh bus, with the same send/deliver/log surface as InProcessBus.
 
+    `deliver` returns (channel, bytes) pairs: on the server the channel is the robot name of the
+    `up` key the message arrived on (the identity the wire tag is checked against); on a robot it
+    is "bcast" or "to".
+
     Args:
         node: "server" or a robot name.
         key: mission key K.
@@ -69,46 +136,80 @@ class ZenohTransport:
         faults: FaultPlan applied to what this node sends.
         robots: robot names (the server sends per-robot messages to them).
         connect_wait_s: how long an agent keeps trying to reach a server that is not up yet (s).
+        max_message_bytes: longest wire message accepted (bytes); longer ones are dropped by Zenoh
+            and, should one get through, by this transport.
+        keyring: with keys and `zenoh_auth`, Zenoh user/password authentication and the ACL.
+        inbox_bytes: received bytes buffered between `deliver` calls; beyond it messages are
+            dropped and counted in `inbox_dropped`.
     """
 
     def __init__(self, node: str, key: str, endpoint: str, faults: FaultPlan | None = None, robots=(),
-                 connect_wait_s: float = 15.0):
+                 connect_wait_s: float = 15.0, max_message_bytes: int | None = None, keyring: Keyring | None = None,
+                 zenoh_auth: bool = True, inbox_bytes: int = 64 << 20):
         self.node, self.key = node, key
         self.gate = FaultGate(faults)
         self.log: list[WireRecord] = []
         self._inbox: deque[tuple[str, bytes]] = deque()
+        self._inbox_size = 0
+        self.inbox_bytes = inbox_bytes
+        self.inbox_dropped = 0
+        self.oversize_dropped = 0
+        self.max_message_bytes = max_message_bytes
         self._outbox: list[tuple[float, int, str, bytes]] = []
         self._count = 0
-        self.done: set[str] = set()
         self._lock = threading.Lock()
+        self._tmp: str | None = None
         server = node == SERVER
+        robots = list(robots)
+        check_names(robots if server else [node])
+        zlimit = None if max_message_bytes is None else int(max_message_bytes) + ZENOH_MARGIN
+        kw: dict = {"max_message_bytes": zlimit}
+        if keyring is not None and zenoh_auth:
+            if server:
+                keyring.require(robots)
+                self._tmp = tempfile.mkdtemp(prefix="semcov-zenoh-")
+                path = os.path.join(self._tmp, "usrpwd.txt")
+                fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+                with os.fdopen(fd, "w") as f:
+                    f.writelines(f"{n}:{zenoh_password(keyring.robot(n))}\n" for n in robots)
+                kw.update(dictionary_file=path, acl=acl_config(key, robots))
+            else:
+                kw["user"] = (node, zenoh_password(keyring.robot(node)))
         try:
             if server:
-                self.session = open_session("router", listen=[endpoint])
+                self.session = open_session("router", listen=[endpoint], **kw)
             else:  # an agent may start before its server listens
-                self.session = open_session("client", connect=[endpoint], wait_s=connect_wait_s)
+                self.session = open_session("client", connect=[endpoint], wait_s=connect_wait_s, **kw)
         except Exception as e:  # zenoh raises its own ZError
+            self._cleanup()
             raise SemcovError(f"sharing: cannot open a Zenoh session on {endpoint}: {e}") from None
         self._subs = []
         if server:
-            self._subs.append(self.session.declare_subscriber(f"semcov/{key}/up/*", self._on_message))
+            for n in robots:  # one subscriber per robot: the ACL matches exact key expressions
+                self._subs.append(self.session.declare_subscriber(up_key(key, n), self._receiver(n)))
         else:
-            self._subs.append(self.session.declare_subscriber(f"semcov/{key}/to/{node}", self._on_message))
-            self._subs.append(self.session.declare_subscriber(f"semcov/{key}/bcast", self._on_message))
-        self._subs.append(self.session.declare_subscriber(f"semcov/{key}/done/*", self._on_done))
+            self._subs.append(self.session.declare_subscriber(to_key(key, node), self._receiver("to")))
+            self._subs.append(self.session.declare_subscriber(bcast_key(key), self._receiver("bcast")))
         self._pubs: dict[str, object] = {}
 
-    def _on_message(self, sample) -> None:
-        self._inbox.append((self.node, bytes(sample.payload.to_bytes())))
-
-    def _on_done(self, sample) -> None:
-        with self._lock:
-            self.done.add(str(sample.key_expr).rsplit("/", 1)[-1])
+    def _receiver(self, channel: str):
+        def cb(sample) -> None:
+            data = bytes(sample.payload.to_bytes())
+            if self.max_message_bytes is not None and len(data) > self.max_message_bytes:
+                self.oversize_dropped += 1
+                return
+            with self._lock:
+                if self._inbox_size + len(data) > self.inbox_bytes:
+                    self.inbox_dropped += 1
+                    return
+                self._inbox.append((channel, data))
+                self._inbox_size += len(data)
+        return cb
 
     def _key_for(self, dst: str | None) -> str:
         if self.node != SERVER:
-            return f"semcov/{self.key}/up/{self.node}"
-        return f"semcov/{self.key}/bcast" if dst is None else f"semcov/{self.key}/to/{dst}"
+            return up_key(self.key, self.node)
+        return bcast_key(self.key) if dst is None else to_key(self.key, dst)
 
     def send(self, src: str, dst: str | None, data: bytes, now: float) -> None:
         """Queue `data` for dst (None: every robot, one put on the broadcast key) at time `now`."""
@@ -129,21 +230,23 @@ class ZenohTransport:
             pub.put(data)
 
     def deliver(self, now: float) -> list[tuple[str, bytes]]:
-        """Messages received since the last call (and flush due outgoing ones)."""
+        """(channel, bytes) received since the last call (and flush due outgoing ones)."""
         self.pump(now)
-        out = []
-        while self._inbox:
-            out.append(self._inbox.popleft())
+        with self._lock:
+            out = list(self._inbox)
+            self._inbox.clear()
+            self._inbox_size = 0
         return out
-
-    def announce_done(self) -> None:
-        """Publish on the control-plane key that this robot finished its route."""
-        self.session.put(f"semcov/{self.key}/done/{self.node}", b"1")
 
     @property
     def in_flight(self) -> int:
         """Messages held back by injected delay."""
         return len(self._outbox)
+
+    def _cleanup(self) -> None:
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
 
     def close(self) -> None:
         """Close the Zenoh session."""
@@ -151,6 +254,7 @@ class ZenohTransport:
             self.session.close()
         except Exception:
             pass
+        self._cleanup()
 
 
 class ZenohBus:
