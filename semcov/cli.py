@@ -9,7 +9,7 @@
 Everything after the subcommand goes unchanged to that tool, so `semcov run --help` prints the
 planner's own options.
 
-Exit statuses (the same for every subcommand and for the `python -m` forms):
+Exit statuses (the same for every subcommand and for its `python -m` form):
 
     0  success
     2  bad input: a world file, argument or data file that is wrong; one message on stderr names the
@@ -18,8 +18,8 @@ Exit statuses (the same for every subcommand and for the `python -m` forms):
        the message gives the planner and why
     1  anything else (a bug or an environment problem; the traceback is printed)
 
-A tool may add its own meaning to 1: `python -m dynamics.execute` exits 1 when an executed step left
-its tolerance.
+Other tools document their own: `python -m dynamics.execute` exits 1 when an executed step left its
+tolerance; the sharing server and agents use 3 for a mission that ended before every robot was done.
 """
 
 from __future__ import annotations
