@@ -85,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speedup", type=float, default=1.0, help="mission seconds per wall second")
     p.add_argument("--max-wall-s", type=float, default=600.0)
     p.add_argument("--no-faults", action="store_true")
+    p.add_argument("--no-dynamics", action="store_true", help="plan and replan without motion grounding (faster start)")
     p.add_argument("--wire-log", type=Path, help="write every message this process sent (CSV, hex)")
     p.add_argument("--out", type=Path)
     return p
@@ -103,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             raise SemcovError(NO_KEYS)
         keyring.robot(args.robot)
         cfg = MissionConfig.from_world(world)
-        planned = plan_world(world)  # the plan `python -m semcov.run` makes, grounding included
+        planned = plan_world(world, dynamics=not args.no_dynamics)  # the plan `python -m semcov.run` makes
         plan = planned.plan
         truth = build_truth(world.truth, world.grid, [r.capabilities for r in world.team], world.seed, world.taxonomy.profiles)
         codec = world_codec(world, version=2, encoding=cfg.encoding)
@@ -122,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
                        security=Security(keyring, args.key, names), epoch=epoch, hold_bytes=world.sharing.hold_bytes)
     path = np.asarray(plan.paths[i], dtype=np.int64).reshape(-1, 2)
     mr = MissionRobot(i, team[i], ep, path[1:].copy(), owner0.copy(), lut, tuple(team[i].start),
-                      np.zeros(world.grid.shape, bool), np.zeros(world.grid.shape, bool), path_check=world_path_check(world, planned.session)[0])
+                      np.zeros(world.grid.shape, bool), np.zeros(world.grid.shape, bool),
+                      path_check=None if args.no_dynamics else world_path_check(world, planned.session)[0])
     mr.visited[team[i].start] = True
     last_event = max([e.t_s for e in truth.events], default=0.0)
     dt = 1.0 / cfg.f_hz

@@ -11,6 +11,8 @@ streaming sends one uncompressed frame (width * height * channels bytes) per obs
 
 The reference assumptions (`PaperAssumptions`) are the paper's: 1920x1080 RGB frames, f = 10 Hz,
 a 20x20 one-byte-per-cell full map with no header, b = 3 B, h = 4 B, n_bar = 1, q = 0.70.
+Beside them the table gives the symmetric comparison (the full map with a 4 B header of its own,
+as the delta has) and the authenticated wire format v2 (8 B header, 16 B tag per message).
 """
 
 from __future__ import annotations
@@ -94,11 +96,11 @@ def payload_table(a: PayloadAssumptions = PAPER) -> list[PolicyRate]:
     classes = np.zeros(n, dtype=np.int64)
     delta_msg = len(wire.encode_delta(0, 0, cells, classes, a.n_cells))
     compact_msg = len(wire.encode_compact(0, 0, cells, classes, a.n_cells, a.num_classes))
-    snapshot_msg = (
-        len(wire.encode_snapshot(0, 0, np.zeros((a.rows, a.cols), dtype=np.int16)))
-        if a.rows <= 0xFFFF and a.cols <= 0xFFFF
-        else a.n_cells + 8
-    )
+    snapshot_msg = wire.snapshot_size((a.rows, a.cols))
+    # the symmetric comparison: the full map with a header of its own, as the delta has one
+    full_h = a.n_cells + wire.HEADER_BYTES
+    # wire format v2 (authenticated): 8-byte header (epoch) and a 16-byte tag on every message
+    v2_extra = wire.HEADER_V2 - wire.HEADER_BYTES + wire.TAG_BYTES
     rows = [
         ("raw image streaming", frame, rate(a.f_hz, 1.0, 1, frame, 0)),
         ("periodic full map", full, rate(a.f_hz, 1.0, 1, full, 0)),
@@ -107,6 +109,10 @@ def payload_table(a: PayloadAssumptions = PAPER) -> list[PolicyRate]:
         ("  measured DELTA message", delta_msg, a.f_hz * a.q * delta_msg),
         ("  measured DELTA_COMPACT", compact_msg, a.f_hz * a.q * compact_msg),
         ("  measured SNAPSHOT (event)", snapshot_msg, a.f_hz * a.q * snapshot_msg),
+        ("symmetric: full map + 4 B header", full_h, rate(a.f_hz, a.q, 1, full_h, 0)),
+        ("  v2 DELTA (authenticated)", delta_msg + v2_extra, a.f_hz * a.q * (delta_msg + v2_extra)),
+        ("  v2 DELTA_COMPACT (auth.)", compact_msg + v2_extra, a.f_hz * a.q * (compact_msg + v2_extra)),
+        ("  v2 SNAPSHOT (auth., event)", snapshot_msg + v2_extra, a.f_hz * a.q * (snapshot_msg + v2_extra)),
     ]
     return [PolicyRate(name, float(m), float(r), float(r * a.robots)) for name, m, r in rows]
 
@@ -116,12 +122,16 @@ def reductions(table: list[PolicyRate]) -> dict[str, float]:
     by = {row.policy: row.rate_bps for row in table}
     delta = by["event-triggered delta"]
     if delta == 0:
-        return {k: float("inf") for k in ("raw", "periodic_full", "event_full")}
-    return {
+        return {k: float("inf") for k in ("raw", "periodic_full", "event_full", "event_full_symmetric", "event_snapshot_v2_vs_delta_v2")}
+    out = {
         "raw": by["raw image streaming"] / delta,
         "periodic_full": by["periodic full map"] / delta,
         "event_full": by["event-triggered full map"] / delta,
     }
+    if "symmetric: full map + 4 B header" in by:
+        out["event_full_symmetric"] = by["symmetric: full map + 4 B header"] / delta
+        out["event_snapshot_v2_vs_delta_v2"] = by["  v2 SNAPSHOT (auth., event)"] / by["  v2 DELTA (authenticated)"]
+    return out
 
 
 def human_bytes(x: float) -> str:
@@ -140,16 +150,21 @@ def format_table(a: PayloadAssumptions = PAPER) -> str:
         f"assumptions: grid {a.rows}x{a.cols} ({a.n_cells} cells), f = {a.f_hz:g} Hz, q = {a.q:g}, n_bar = {a.n_bar:g}, "
         f"b = {delta_record_bytes(a.n_cells)} B, h = {wire.HEADER_BYTES} B, image {a.image_width}x{a.image_height}x{a.image_channels}, "
         f"robots = {a.robots}",
-        f"{'policy':<30}{'per message':>14}{'per robot':>14}{'team':>14}",
+        f"{'policy':<34}{'per message':>14}{'per robot':>14}{'team':>14}",
     ]
     for row in table:
         lines.append(
-            f"{row.policy:<30}{human_bytes(row.message_bytes):>14}{human_bytes(row.rate_bps) + '/s':>14}"
+            f"{row.policy:<34}{human_bytes(row.message_bytes):>14}{human_bytes(row.rate_bps) + '/s':>14}"
             f"{human_bytes(row.team_rate_bps) + '/s':>14}"
         )
     lines.append(
         f"delta reduces payload {red['event_full']:.1f}x vs event-triggered full map, {red['periodic_full']:.1f}x vs "
         f"periodic full map, {red['raw']:.3g}x vs raw images"
+    )
+    lines.append(
+        f"symmetric (both with a 4 B header): {red['event_full_symmetric']:.1f}x vs event-triggered full map; "
+        f"authenticated v2 (+{wire.HEADER_V2 - wire.HEADER_BYTES + wire.TAG_BYTES} B per message): SNAPSHOT / DELTA "
+        f"{red['event_snapshot_v2_vs_delta_v2']:.1f}x"
     )
     return "\n".join(lines)
 

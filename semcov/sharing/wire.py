@@ -426,20 +426,20 @@ def decode(
             raise _fail(cut, f"truncated record: {len(body) % rec_len} of {rec_len} bytes")
         rec = np.frombuffer(body, dtype=[("i", f">u{width}"), ("c", "u1")])
         limit = n_cells if n_cells is not None else (NARROW_LIMIT if kind == DELTA else WIDE_LIMIT)
-        out_dtype = np.uint16 if limit <= NARROW_LIMIT else np.uint32
-        n = rec.size
-        cells = np.empty(n, dtype=out_dtype)
-        cls = np.empty(n, dtype=cls_dtype)
-        for a in range(0, n, CHUNK):
-            c = rec["i"][a : a + CHUNK]
-            k = rec["c"][a : a + CHUNK]
-            bad_i, bad_c = c >= limit, ~valid[k]
-            _first_bad(a, (bad_i, bad_c), lambda j, f: h + j * rec_len + (0 if f == 0 else width),
-                       lambda j, f, i=c, kk=k, a=a: (f"record {j}: cell index {int(i[j - a])} out of range; expected 0..{limit - 1}" if f == 0
-                                                     else f"record {j}: unknown class {int(kk[j - a])}; expected one of {_valid_list(valid)}"))
-            cells[a : a + CHUNK] = c
-            cls[a : a + CHUNK] = _class_values(k, cls_dtype)
-        _check_repeats(cells, limit, size, lambda j: h + j * rec_len)
+
+        def fields(a, b):
+            c, k = rec["i"][a:b], rec["c"][a:b]
+            return c, k, (c >= limit, ~valid[k])
+
+        def where(j, f):
+            return h + j * rec_len + (width if f == 1 else 0)
+
+        def what(j, f):
+            if f == 0:
+                return f"record {j}: cell index {int(rec['i'][j])} out of range; expected 0..{limit - 1}"
+            return f"record {j}: unknown class {int(rec['c'][j])}; expected one of {_valid_list(valid)}"
+
+        cells, cls = _records(rec.size, limit, size, cls_dtype, fields, where, what, CHUNK)
         return Message(kind, sender, seq, cells, cls, **common)
 
     if kind == DELTA_COMPACT:
@@ -453,41 +453,35 @@ def decode(
         if len(body) != (n * wb + 7) // 8:
             raise _fail(h + len(body) - 1, f"body of {len(body)} bytes is not a whole number of {wb}-bit records")
         raw = np.frombuffer(body, dtype=np.uint8)
-        out_dtype = np.uint16 if n_cells <= NARROW_LIMIT else np.uint32
-        cells = np.empty(n, dtype=out_dtype)
-        cls = np.empty(n, dtype=cls_dtype)
         pb = wb - ib - cb
         lanes = np.arange(8, dtype=np.uint64)
-        for a in range(0, n, CHUNK):
-            b = min(n, a + CHUNK)
+        got: dict = {}
+
+        def fields(a, b):
             values = _bit_fields(raw, np.arange(a, b, dtype=np.uint64) * np.uint64(wb), wb, lanes)
             idx = values >> np.uint64(wb - ib)
             cval = (values >> np.uint64(pb)) & np.uint64((1 << cb) - 1)
-            pad = values & np.uint64((1 << pb) - 1)
             cbyte = np.where(cval == k_classes, UNKNOWN_BYTE, np.minimum(cval, 254)).astype(np.uint8)
-            bad_i = idx >= np.uint64(n_cells)
-            bad_c = (cval > k_classes) | ~valid[cbyte]
-            bad_p = pad != 0
-            def where(j, f):
-                return h + (j * wb + (0, ib, ib + cb)[f]) // 8
+            got.update(a=a, idx=idx, cval=cval)
+            return idx, cbyte, (idx >= np.uint64(n_cells), (cval > k_classes) | ~valid[cbyte], (values & np.uint64((1 << pb) - 1)) != 0)
 
-            def what(j, f, idx=idx, cval=cval, a=a):
-                if f == 0:
-                    return f"record {j}: cell index {int(idx[j - a])} out of range; expected 0..{n_cells - 1}"
-                if f == 1:
-                    v = int(cval[j - a])
-                    if v > k_classes:
-                        return f"record {j}: class value {v} above {k_classes} (unknown)"
-                    return f"record {j}: unknown class {v}; expected one of {_valid_list(valid)}"
-                return f"record {j}: non-zero padding bits after the class field (the low {pb} bits of the record)"
+        def where(j, f):
+            return h + (j * wb + (0, ib, ib + cb)[f]) // 8
 
-            _first_bad(a, (bad_i, bad_c, bad_p), where, what)
-            cells[a:b] = idx
-            cls[a:b] = _class_values(cbyte, cls_dtype)
+        def what(j, f):
+            if f == 0:
+                return f"record {j}: cell index {int(got['idx'][j - got['a']])} out of range; expected 0..{n_cells - 1}"
+            if f == 1:
+                v = int(got["cval"][j - got["a"]])
+                if v > k_classes:
+                    return f"record {j}: class value {v} above {k_classes} (unknown)"
+                return f"record {j}: unknown class {v}; expected one of {_valid_list(valid)}"
+            return f"record {j}: non-zero padding bits after the class field (the low {pb} bits of the record)"
+
+        cells, cls = _records(n, n_cells, size, cls_dtype, fields, where, what, CHUNK // 4)
         tail_bits = len(body) * 8 - n * wb
         if tail_bits and int(raw[-1]) & ((1 << tail_bits) - 1):
             raise _fail(h + (n * wb) // 8, "non-zero padding bits after the last record")
-        _check_repeats(cells, n_cells, size, lambda j: h + (j * wb) // 8)
         return Message(kind, sender, seq, cells, cls, **common)
 
     if kind == SNAPSHOT:
@@ -562,14 +556,97 @@ def _bit_fields(raw: np.ndarray, offsets: np.ndarray, wb: int, lanes: np.ndarray
     return (window >> (np.uint64(64 - wb) - shift)) & np.uint64((1 << wb) - 1)
 
 
-def _first_bad(a: int, masks, where, what) -> None:
-    """Raise for the first record (from index a) failing any of `masks` (one per field, in field
-    order); ties within a record go to the earlier field."""
-    firsts = [int(np.argmax(m)) if m.any() else None for m in masks]
-    hits = [(j, f) for f, j in enumerate(firsts) if j is not None]
-    if hits:
-        j, f = min(hits)
-        raise _fail(where(a + j, f), what(a + j, f))
+def _records(n: int, limit: int, budget: int, cls_dtype, fields, where, what, chunk: int) -> tuple[np.ndarray, np.ndarray]:
+    """Validate and convert n delta records, `chunk` at a time, in record order.
+
+    fields(a, b) -> (cell indices, class bytes, masks): one boolean mask per field in field order
+    (index, class[, padding]) marking bad records a..b-1. The first failing record is reported:
+    its first bad field, or, if its fields are all valid, a cell named by an earlier record."""
+    cells = np.empty(n, dtype=np.uint16 if limit <= NARROW_LIMIT else np.uint32)
+    cls = np.empty(n, dtype=cls_dtype)
+    rep = _Repeats(n, limit, budget)
+    for a in range(0, n, chunk):
+        b = min(n, a + chunk)
+        c, k, masks = fields(a, b)
+        firsts = [(int(np.argmax(m)), f) for f, m in enumerate(masks) if m.any()]
+        bad = min(firsts) if firsts else None
+        end = b if bad is None else a + bad[0]
+        cells[a:end] = c[: end - a]
+        j = rep.check(a, cells[a:end], cells, bad is not None)
+        if j is not None:
+            raise _fail(where(j, 0), f"record {j}: cell index {int(cells[j])} repeated; a delta names each cell once")
+        if bad is not None:
+            raise _fail(where(a + bad[0], bad[1]), what(a + bad[0], bad[1]))
+        cls[a:b] = _class_values(k, cls_dtype)
+    j = rep.finish(cells)
+    if j is not None:
+        raise _fail(where(j, 0), f"record {j}: cell index {int(cells[j])} repeated; a delta names each cell once")
+    return cells, cls
+
+
+class _Repeats:
+    """Finds the first record whose cell an earlier record named, chunk by chunk: a packed bitmap
+    of the grid (n_cells / 8 bytes) when that is no larger than the message, else one sorted copy
+    of the cells once every record's fields are valid (or up to the first invalid one)."""
+
+    def __init__(self, n: int, n_cells: int, budget: int):
+        self.small = n <= CHUNK
+        self.bits = np.zeros((n_cells + 7) // 8, dtype=np.uint8) if not self.small and (n_cells + 7) // 8 <= budget else None
+
+    def check(self, a: int, chunk: np.ndarray, cells: np.ndarray, stopping: bool) -> int | None:
+        """First repeat among the records before a + len(chunk), absolute index (`stopping`: the
+        next record has an invalid field, so no later chunk follows)."""
+        if self.small:
+            return first_repeat(cells[: a + chunk.size])
+        if self.bits is None:
+            return first_repeat(cells[: a + chunk.size], sort=True) if stopping else None
+        c = chunk.astype(np.int64)
+        byte, bit = c >> 3, (np.uint8(1) << (c & 7).astype(np.uint8))
+        hit = (self.bits[byte] & bit) != 0
+        cand = [x for x in (first_repeat(chunk), int(np.argmax(hit)) if hit.any() else None) if x is not None]
+        np.bitwise_or.at(self.bits, byte, bit)
+        return a + min(cand) if cand else None
+
+    def finish(self, cells: np.ndarray) -> int | None:
+        """After the last chunk: the first repeat of the whole delta (sorted mode only)."""
+        if self.small or self.bits is not None:
+            return None
+        return first_repeat(cells, sort=True)
+
+
+def first_repeat(cells: np.ndarray, sort: bool = False) -> int | None:
+    """Index of the first entry of `cells` equal to an earlier entry, or None (sort=True: with one
+    sorted copy of `cells` and chunked scans instead of np.unique's index arrays)."""
+    n = cells.size
+    if n <= 1:
+        return None
+    if not sort:
+        _, first = np.unique(cells, return_index=True)
+        if first.size == n:
+            return None
+        rep = np.ones(n, dtype=bool)
+        rep[first] = False
+        return int(np.argmax(rep))
+    s = np.sort(cells)
+    dup = []
+    for a in range(0, n - 1, CHUNK):
+        hi, lo = s[a + 1 : a + 1 + CHUNK], s[a : a + CHUNK]
+        eq = hi == lo[: hi.size]
+        if eq.any():
+            dup.append(np.unique(hi[eq]))
+    del s
+    if not dup:
+        return None
+    values = np.unique(np.concatenate(dup))
+    seen: set[int] = set()
+    for a in range(0, n, CHUNK):
+        c = cells[a : a + CHUNK]
+        for k in np.flatnonzero(np.isin(c, values)).tolist():
+            v = int(c[k])
+            if v in seen:
+                return a + k
+            seen.add(v)
+    return None
 
 
 def _class_values(cbytes: np.ndarray, dtype) -> np.ndarray:
@@ -579,58 +656,6 @@ def _class_values(cbytes: np.ndarray, dtype) -> np.ndarray:
     out = cbytes.astype(np.int16)
     out[cbytes == UNKNOWN_BYTE] = -1
     return out
-
-
-def _check_repeats(cells: np.ndarray, n_cells: int, budget: int, offset_of) -> None:
-    """Raise for the first record whose cell an earlier record of the same delta named."""
-    j = first_repeat(cells, n_cells, max(budget, 1 << 20))
-    if j is not None:
-        raise _fail(offset_of(j), f"record {j}: cell index {int(cells[j])} repeated; a delta names each cell once")
-
-
-def first_repeat(cells: np.ndarray, n_cells: int, budget: int = 1 << 20) -> int | None:
-    """Index of the first entry of `cells` equal to an earlier entry, or None. Works in chunks: a
-    bitmap of n_cells bytes when that fits in `budget` bytes, else one sorted copy of `cells`."""
-    n = cells.size
-    if n <= 1:
-        return None
-    if n <= CHUNK:
-        _, first = np.unique(cells, return_index=True)
-        if first.size == n:
-            return None
-        rep = np.ones(n, dtype=bool)
-        rep[first] = False
-        return int(np.argmax(rep))
-    if n_cells <= budget:
-        seen = np.zeros(n_cells, dtype=bool)
-        for a in range(0, n, CHUNK):
-            c = cells[a : a + CHUNK]
-            j = first_repeat(c, n_cells)
-            hit = seen[c]
-            cand = [x for x in (j, int(np.argmax(hit)) if hit.any() else None) if x is not None]
-            if cand:
-                return a + min(cand)
-            seen[c] = True
-        return None
-    s = np.sort(cells)
-    dup = []
-    for a in range(0, n - 1, CHUNK):
-        eq = s[a + 1 : a + 1 + CHUNK] == s[a : a + CHUNK][: len(s[a + 1 : a + 1 + CHUNK])]
-        if eq.any():
-            dup.append(np.unique(s[a + 1 : a + 1 + CHUNK][eq]))
-    if not dup:
-        return None
-    values = np.unique(np.concatenate(dup))
-    del s
-    seen_v: set[int] = set()
-    for a in range(0, n, CHUNK):
-        c = cells[a : a + CHUNK]
-        for k in np.flatnonzero(np.isin(c, values)).tolist():
-            v = int(c[k])
-            if v in seen_v:
-                return a + k
-            seen_v.add(v)
-    return None
 
 
 def _valid_list(valid: np.ndarray) -> str:
