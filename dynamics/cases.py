@@ -24,9 +24,9 @@ Three sets:
 The physics and limits the truths come from (defaults of dynamics/limits.py and the model
 dynamics/models/quadruped.urdf):
 
-  quadruped  footprint 0.60 x 0.30 m; step limit min(world max_step_height_m 0.15, model-derived
-             0.18) m, where a step is the height difference between adjacent support surfaces
-             (vertical faces: box edges, risers; base elevation included), not a height above
+  quadruped  footprint 0.60 x 0.30 m; step limit min(world max_step_height_m 0.15, the model's
+             own 0.15 m: its quasi-static checks allow 0.18 m, its crawl walks 0.15 m) m, where a
+             step is the height difference between adjacent support surfaces (vertical faces: box edges, risers; base elevation included), not a height above
              the base ground, so a flight of risers below the step limit is climbable whatever
              its total height; slope limit 25 deg as the steepest local gradient under the feet;
              a passage between obstacles taller than the step limit must be at least the body
@@ -55,8 +55,8 @@ import numpy as np
 G = 9.81
 UAV_MASS_KG = 0.775  # UAVMotion default (Drake's QuadrotorPlant)
 TRUNK_TOP_M = 0.2848 + 0.114 / 2  # stand height of the model (QuadrupedModel.stand_height) + half the trunk box
-STEP_LIMIT_M = 0.15  # min(world max_step_height_m 0.15, model-derived 0.18)
-MODEL_STEP_LIMIT_M = 0.18  # QuadrupedModel.step_limit() of the default model
+STEP_LIMIT_M = 0.15  # min(world max_step_height_m 0.15, the model's own 0.15)
+MODEL_STEP_LIMIT_M = 0.15  # the model's step: min(quasi-static 0.18, walked by the crawl 0.15; models/quadruped.walked.json)
 WALL_HEIGHT_M = 0.40
 BODY_WIDTH_M = 0.30
 SLOPE_LIMIT_DEG = 25.0
@@ -306,7 +306,7 @@ BASIC_CASES: tuple[Case, ...] = (
     Case("building 25 m overflown where the world allows a 30 m ceiling",
          _row([6, 1, 6], {**UAV, "motion": {"max_altitude_m": 30.0}}, _building(25.0)), ("cell", (0, 1)), True),
     Case("nominal level segment", _row([6, 6, 6], UAV), ("transition", (0, 0), (0, 1)), True),
-    Case("step 0.22 m refused by the model-derived limit (world allows 0.30 m)",
+    Case("step 0.22 m refused by the model's own limit (world allows 0.30 m)",
          _row([6, 6, 6], {**QUAD, "motion": {"max_step_height_m": 0.30}}, _step(0.22)), ("edge", (0, 0), (0, 1)), False, "step_height"),
     # climbing 4 m in the 4 s budget with a_up = 3.6 m/s^2 takes 1.76 s hover to hover + 1.56 s
     # level, so a trajectory within the rotors' thrust exists (this case once asserted a refusal:
@@ -337,13 +337,15 @@ _LIMITS: tuple[tuple[str, Case, tuple | None, tuple[float, float]], ...] = (
      E, (0.13, STEP_LIMIT_M)),  # one face lower than the step limit: climbable
     ("step", Case("step 0.17 m (113 % of the 0.15 m step limit) refused", _row([6, 6, 6], QUAD, _step(0.17)), E, False, "step_height"),
      None, (0.17, STEP_LIMIT_M)),  # one face higher than the step limit, no way round it: refused
-    # model-derived step limit 0.18 m (the world allows 0.30 m)
-    ("model step", Case("step 0.16 m (89 % of the model's 0.18 m) climbed where the world allows 0.30 m",
-                        _row([6, 6, 6], _STEP30, _step(0.16)), T01, True),
-     E, (0.16, MODEL_STEP_LIMIT_M)),  # below min(0.30, 0.18): climbable
-    ("model step", Case("step 0.20 m (111 % of the model's 0.18 m) refused where the world allows 0.30 m",
-                        _row([6, 6, 6], _STEP30, _step(0.20)), E, False, "step_height"),
-     None, (0.20, MODEL_STEP_LIMIT_M)),  # above min(0.30, 0.18): the legs cannot climb it
+    # the model's own step limit 0.15 m (the world allows 0.30 m): the crawl's contact walk climbs
+    # 0.15 m from every start offset and fails on joint torque at 0.16-0.17 m (measured by
+    # `python -m semcov.bench walkable-step`, below the 0.18 m its quasi-static checks allow)
+    ("model step", Case("step 0.13 m (87 % of the model's 0.15 m) climbed where the world allows 0.30 m",
+                        _row([6, 6, 6], _STEP30, _step(0.13)), T01, True),
+     E, (0.13, MODEL_STEP_LIMIT_M)),  # below min(0.30, 0.15): climbable
+    ("model step", Case("step 0.17 m (113 % of the model's 0.15 m) refused where the world allows 0.30 m",
+                        _row([6, 6, 6], _STEP30, _step(0.17)), E, False, "step_height"),
+     None, (0.17, MODEL_STEP_LIMIT_M)),  # above min(0.30, 0.15): the legs cannot climb it
     # wall height 0.40 m: not a verdict boundary (heights count from the neighbouring support)
     ("wall", Case("single face 0.36 m (90 % of the 0.40 m wall height) refused as a step", _row([6, 6, 6], QUAD, _step(0.36)), E, False, "step_height"),
      None, (0.36, WALL_HEIGHT_M)),  # one face 0.36 m > step limit: refused, below or above the wall height alike

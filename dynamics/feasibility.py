@@ -232,8 +232,10 @@ class QuadrupedGrounder:
         self.scene, self.limits, self.cache = scene, limits, cache
         self.seed = int(seed)  # world seed: part of every OMPL segment's seed and transition key
         self.model = cache.model("quadruped", limits, lambda: QuadrupedModel(limits))
-        model_limit = cache.model("quadruped-step", limits, lambda: self.model.step_limit())
-        self.model_step_limit = float(model_limit)
+        # the model's step: what its quasi-static checks climb, and no more than its walk was measured to
+        static = float(cache.model("quadruped-step", limits, lambda: self.model.step_limit()))
+        walked = self.model.walked_step_limit_m
+        self.model_step_limit = static if walked is None else min(static, walked)
         self.step_limit = min(limits.max_step_height_m, self.model_step_limit)
         self.body_top_m = float(self.model.body_top_m)
         self.footprint = FootprintLimits(limits.body_length_m, limits.body_width_m, self.step_limit, limits.max_slope_deg,

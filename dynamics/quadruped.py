@@ -111,6 +111,7 @@ class QuadrupedModel:
                     if type(shape).__name__ == "Cylinder":
                         cyl.append((body, inspector.GetPoseInFrame(gid), shape.radius(), shape.length(), link))
             self._cylinders[leg] = cyl
+        self.walked_step_limit_m = walked_step_limit(motion.model)
         self._ik: dict[tuple, _LegSolution] = {}
         self._torque: dict[tuple, float] = {}
         self.ik_solves = 0
@@ -322,6 +323,20 @@ class QuadrupedModel:
         x = np.arange(-0.6, 0.6 + self.motion.body_length_m, 0.05)
         poses = np.column_stack([x, np.zeros_like(x), np.zeros_like(x)])
         return self.check_poses(poses, lambda px, py: np.where(np.asarray(px) >= 0.0, h, 0.0)).ok
+
+
+def walked_step_limit(model: str) -> float | None:
+    """The highest step (m) the crawl controller of `dynamics.walk` has been measured to walk onto
+    with this model file (`dynamics/models/<model stem>.walked.json`, written by
+    `python -m semcov.bench walkable-step --write`), or None where it was never measured. The
+    quasi-static checks let the default model climb 0.18 m; the contact walk falls short of it
+    (joint torque over the effort limits while stepping up), so grounding uses the lower."""
+    import json
+
+    path = MODELS / f"{Path(model).stem}.walked.json"
+    if not path.exists():
+        return None
+    return float(json.loads(path.read_text())["walked_step_limit_m"])
 
 
 def _urdf_effort(model: str, joint: str) -> float:

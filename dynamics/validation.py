@@ -11,8 +11,11 @@ rows as a markdown table.
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
+
+import numpy as np
 
 from dynamics.cases import ALL_CASES, Case
 from dynamics.feasibility import GroundingCache, Verdict, grounders_for
@@ -93,3 +96,73 @@ def suite_table(report: dict[str, Any]) -> str:
         ran = "" if run is None else ("within tolerance" if run["ok"] else f"FAILED: {run['reason']}")
         lines.append(f"| {r['case']} | {r['truth']} | {r['status']} | {r['verdict']} | {num(r['value'])} | {num(r['limit'])} | {ran} |")
     return "\n".join(lines)
+
+
+def walk_onto_step(height_m: float, model=None, offset_m: tuple[float, float] = (0.0, 0.0)) -> Any:
+    """Walk the default quadruped (or `model`, a QuadrupedModel) straight along a row of 2 m cells
+    from the first cell's centre to the second's (both shifted by `offset_m`, metres east and
+    north), onto a slab `height_m` metres high whose edge crosses the path at x = 2 m, in the
+    crawl's Drake contact simulation (`dynamics.walk`). No grounding check runs first: this
+    measures the walk itself. Returns the WalkResult."""
+    from dynamics.limits import QuadrupedMotion
+    from dynamics.quadruped import QuadrupedModel
+    from dynamics.terrain import FINE_RES_M, extract_patch
+    from dynamics.walk import simulate_walk
+
+    model = model or QuadrupedModel(QuadrupedMotion())
+    world = world_from_dict({"name": "step", "seed": 0, "cell_size_m": 2.0, "map": {"inline": [[6, 6, 6]]},
+                             "robots": [{"name": "dog", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"}],
+                             "geometry": {"boxes": [{"center_m": [4.0, 1.0], "size_m": [4.0, 2.0], "height_m": float(height_m)}]}})
+    scene = build_scene(world.grid, geometry_spec(world.geometry), seed=0, taxonomy=world.taxonomy)
+    # the patch the grounding judges this step on (redrawn at FINE_RES_M around the box), and the
+    # straight walk it tries first: from the C-space sample nearest A's centre
+    pad = 0.5 * math.hypot(model.motion.body_length_m, model.motion.body_width_m) + scene.res_m
+    patch = extract_patch(scene, (0, 0), (0, 1), pad, FINE_RES_M)
+    x0 = (math.floor(patch.a_xy[0] / patch.res) + 0.5) * patch.res + offset_m[0]
+    y0 = (math.floor(patch.a_xy[1] / patch.res) + 0.5) * patch.res + offset_m[1]
+    x = np.linspace(x0, x0 + (patch.b_xy[0] - patch.a_xy[0]), 101)
+    path = np.column_stack([x, np.full_like(x, y0), np.zeros_like(x)])
+    return simulate_walk(model, path, lambda px, py: patch.height_at("ground", px, py), terrain_res=float(patch.res))
+
+
+STEP_OFFSETS_M = ((0.0, 0.0), (-0.02, -0.02), (-0.06, -0.01), (-0.10, -0.01))
+"""Start offsets (m, east and north) of the walks onto a step: where the feet land relative to the
+edge decides, near the limit, whether the crawl makes it (0.16 m is walked from (0, 0) and not
+from (-0.02, -0.02)), so a step counts as walked only from every one of them."""
+
+
+def measure_walked_step_limit(lo_m: float = 0.10, hi_m: float = 0.20, res_m: float = 0.01, progress=None,
+                              offsets: tuple = STEP_OFFSETS_M) -> dict[str, Any]:
+    """The highest step on the grid lo_m, lo_m + res_m, ..., hi_m that `walk_onto_step` walks within
+    tolerance from every start offset in `offsets`, by bisection (walking is assumed to get no
+    easier as the step rises); `progress` is called with each (height, offset, WalkResult).
+    Returns {"walked_step_limit_m", "resolution_m", "walks": [(height, offset, ok, reason, torque
+    ratio)]}; the limit is None when even lo_m fails."""
+    from dynamics.limits import QuadrupedMotion
+    from dynamics.quadruped import QuadrupedModel
+
+    model = QuadrupedModel(QuadrupedMotion())
+    grid = np.round(np.arange(lo_m, hi_m + res_m / 2, res_m), 4)
+    walks = []
+
+    def ok(i: int) -> bool:
+        for off in offsets:
+            r = walk_onto_step(float(grid[i]), model, off)
+            walks.append((float(grid[i]), tuple(off), bool(r.ok), r.reason, float(r.max_torque_ratio)))
+            if progress:
+                progress(float(grid[i]), off, r)
+            if not r.ok:
+                return False
+        return True
+
+    if not ok(0):
+        return {"walked_step_limit_m": None, "resolution_m": res_m, "walks": walks}
+    a, b = 0, len(grid)  # grid[a] walks; grid[b] (if inside) does not
+    if ok(len(grid) - 1):
+        a = len(grid) - 1
+    else:
+        b = len(grid) - 1
+        while b - a > 1:
+            mid = (a + b) // 2
+            a, b = (mid, b) if ok(mid) else (a, mid)
+    return {"walked_step_limit_m": float(grid[a]), "resolution_m": res_m, "walks": sorted(walks)}

@@ -1,4 +1,4 @@
-"""python -m semcov.run world.yaml [--out DIR] [--planner NAME] [--seed N] [--no-figures] [--no-dynamics]
+"""python -m semcov.run world.yaml [--out DIR] [--planner NAME] [--seed N] [--no-figures] [--no-dynamics] [--mcap]
 
 Loads the world, plans coverage, grounds it in the robots' dynamics (semcov.pipeline), evaluates it
 and writes plan.json plus PNG figures into the output directory (default: the world's output.dir,
@@ -31,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, help="override the world's seed")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--no-dynamics", action="store_true", help="skip motion grounding (OMPL + Drake verdicts)")
+    parser.add_argument("--mcap", action="store_true", help="also write mission.mcap (ROS 2 messages for Foxglove and ros2 bag)")
     return parser
 
 
@@ -84,6 +85,10 @@ def main(argv: list[str] | None = None) -> int:
             mission = closed_loop_section(world, result, stage, figures, session=planned.session, dynamics=not args.no_dynamics)
             extra.update(mission or {})
             write_json(stage / "plan.json", plan_document(world, result, metrics, extra=extra))
+            if args.mcap:
+                from semcov.export.mcap_io import export_run
+
+                export_run(stage, stage / "mission.mcap")
             if figures:
                 save_figures(world.grid, world.taxonomy, result, world.team, stage)
                 if grounding is not None:

@@ -14,4 +14,5 @@ SUBCOMMANDS: dict[str, str] = {
     "load": "semcov.sharing.load",
     "grounding": "semcov.bench.grounding",
     "execution": "semcov.bench.execution",
+    "walkable-step": "semcov.bench.walkable",
 }
