@@ -26,9 +26,9 @@ dynamics/models/quadruped.urdf):
 
   quadruped  footprint 0.60 x 0.30 m; step limit min(world max_step_height_m 0.15, the model's
              own 0.15 m: its quasi-static checks allow 0.18 m, its crawl walks 0.15 m) m, where a
-             step is the height difference between adjacent support surfaces (vertical faces: box edges, risers; base elevation included), not a height above
-             the base ground, so a flight of risers below the step limit is climbable whatever
-             its total height; slope limit 25 deg as the steepest local gradient under the feet;
+             step is the height difference between adjacent support surfaces (vertical faces: box
+             edges, risers; base elevation included), not a height above the base ground, so a
+             flight of risers below the step limit is climbable whatever its total height; slope limit 25 deg as the steepest local gradient under the feet;
              a passage between obstacles taller than the step limit must be at least the body
              width 0.30 m wide; the trunk top stands 0.342 m above the support (stand height
              0.285 m + half the 0.114 m trunk box), and anything hanging lower blocks (`overhead`).

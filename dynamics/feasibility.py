@@ -398,7 +398,7 @@ class QuadrupedGrounder:
         key = ("box-clearance", boxes)
         model = self._clearance.get(key)
         if model is None:
-            n, res = self.scene.per_cell, self.scene.res_m
+            res = self.scene.res_m
             h, w = self.scene.base.shape
 
             def base_z(x: float, y: float) -> float:
@@ -883,7 +883,6 @@ class GroundingSession:
 
     def report(self, plan: Plan, transitions: list[list], rounds: int, admitted: np.ndarray, stats: dict | None = None) -> "Grounding":
         """The Grounding of the final `plan` (its steps judged in `transitions`) over `admitted`."""
-        shape = self.grid.shape
         results = []
         for i, (robot, g) in enumerate(zip(self.team, self.grounders)):
             rg = RobotGrounding(robot.name, robot.platform, grounded=g is not None)

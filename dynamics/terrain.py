@@ -357,8 +357,8 @@ def explain_blocked(patch: LocalPatch, maps: SupportMaps, lim: FootprintLimits, 
     through but the robot's does not is a narrow gap. Without any single cause the reason is the
     highest face on the way ("step_height")."""
 
-    def joins(l: FootprintLimits) -> bool:
-        return connected(quadruped_cspace(patch, maps, l), start, goal)
+    def joins(relaxed: FootprintLimits) -> bool:
+        return connected(quadruped_cspace(patch, maps, relaxed), start, goal)
 
     def least(values: np.ndarray, make) -> float | None:
         """Smallest of the sorted `values` with joins(make(value)), by bisection (None if none)."""
