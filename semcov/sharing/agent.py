@@ -40,9 +40,10 @@ STATE_FORMAT = "semcov-agent-state/1"
 
 
 def next_epoch(path: Path, robot: str) -> int:
-    """Read the robot epoch in `path` (0 if absent), store one more and return it. The new value is
-    on disk (written to a temporary file, fsynced, renamed over the old one) before this returns,
-    so no two starts of the agent share an epoch."""
+    """Read the robot epoch in `path` (0 if absent), store the next one and return it: one more,
+    and at least the current UNIX time in seconds. The new value is on disk (written to a temporary
+    file, fsynced, renamed over the old one) before this returns, so no two starts of the agent
+    share an epoch."""
     last = 0
     if path.exists():
         try:
@@ -52,7 +53,7 @@ def next_epoch(path: Path, robot: str) -> int:
             last = int(doc["epoch"])
         except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
             raise SemcovError(f"{path}: unreadable agent state ({e}); delete it to start at epoch 1") from None
-    epoch = last + 1
+    epoch = max(last + 1, int(time.time()))  # the clock floor survives a lost or restored state file
     if epoch > 0xFFFFFFFF:
         raise SemcovError(f"{path}: epoch space exhausted")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -79,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--key", default="mission")
     p.add_argument("--keys", type=Path, help="key file (default: the world's sharing.auth)")
     p.add_argument("--state", type=Path, help="agent state file holding its last epoch (default: out/sharing/<key>-<robot>.json)")
-    p.add_argument("--no-state", action="store_true", help="keep no state file; learn the epoch from the server")
+    p.add_argument("--no-state", action="store_true", help="keep no state file; ask the server for the epoch at start")
     p.add_argument("--no-zenoh-auth", action="store_true", help="no Zenoh user/password (wire tags still checked)")
     p.add_argument("--clock-origin", type=float, help="UNIX time of mission t = 0 (a restarted agent passes the first start's)")
     p.add_argument("--speedup", type=float, default=1.0, help="mission seconds per wall second")
@@ -108,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         plan = planned.plan
         truth = build_truth(world.truth, world.grid, [r.capabilities for r in world.team], world.seed, world.taxonomy.profiles)
         codec = world_codec(world, version=2, encoding=cfg.encoding)
-        epoch = 1 if args.no_state else next_epoch(args.state or Path("out/sharing") / f"{args.key}-{args.robot}.json", args.robot)
+        epoch = None if args.no_state else next_epoch(args.state or Path("out/sharing") / f"{args.key}-{args.robot}.json", args.robot)
         faults = None if args.no_faults else fault_plan_from_spec(world.faults)
         bus = ZenohTransport(args.robot, args.key, args.endpoint or world.sharing.endpoint, faults,
                              max_message_bytes=codec.max_bytes, keyring=keyring, zenoh_auth=not args.no_zenoh_auth)
@@ -136,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     next_done, settled_since = 0.0, None
     corrections = 0
     converged = False
-    print(f"agent {args.robot}: epoch {epoch}, connected to {args.endpoint or world.sharing.endpoint}", flush=True)
+    print(f"agent {args.robot}: epoch {epoch or 'from the server'}, connected to {args.endpoint or world.sharing.endpoint}", flush=True)
     try:
         while True:
             wall = time.monotonic()
@@ -148,14 +149,17 @@ def main(argv: list[str] | None = None) -> int:
                 bus.send(args.robot, SERVER, out, now)
             seen = mr.observe(truth.classes, cfg.sensor_radius, now, owner0, starts)
             if seen is not None:
-                bus.send(args.robot, SERVER, seen[0], now)
+                if seen[0]:
+                    bus.send(args.robot, SERVER, seen[0], now)
                 corrections += 1
             if now >= next_move:
                 mr.step(truth.classes)
                 next_move += move_dt
             if mr.route.size == 0 and now >= last_event:
                 if now >= next_done:
-                    bus.send(args.robot, SERVER, ep.done_message(), now)
+                    done = ep.done_message()
+                    if done:
+                        bus.send(args.robot, SERVER, done, now)
                     next_done = now + cfg.heartbeat_s
                 quiet = ep.settled and ep.team_finished(range(len(names))) and np.array_equal(ep.local, ep.view)
                 settled_since = (settled_since if settled_since is not None else now) if quiet else None
@@ -193,6 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         "rejected": ep.stats.rejected,
         "rejections": dict(ep.stats.rejections),
         "epoch_changes": ep.stats.epoch_changes,
+        "epoch_notes": ep.notes,
         "replans": len(mr.replans),
         "violations": mr.violations,
         "cells_covered": int(mr.covered.sum()),

@@ -89,7 +89,7 @@ def oracle_decode(data: bytes, shape: tuple[int, int], table: tuple[int, ...] | 
         raise OracleReject(size, "truncated header or tag")
     sender, seq = data[1], _be(data[2:4])
     epoch = _be(data[4:8]) if ver == 2 else 0
-    if ver == 2 and epoch == 0:
+    if ver == 2 and epoch == 0 and kind != 4:
         raise OracleReject(4, "epoch 0")
     if kind in (3, 5) and sender != 255:
         raise OracleReject(1, "sender")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import sqlite3
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -114,8 +115,12 @@ class ServerStore:
         self._exec("INSERT INTO meta (k, v) VALUES (?, ?) ON CONFLICT(k) DO UPDATE SET v = excluded.v", (k, str(v)))
 
     # ---- recovery -------------------------------------------------------------------------------
-    def recover(self, n_cells: int) -> RecoveredState:
-        """Load (or create) the mission state, take the next epoch and commit it."""
+    def recover(self, n_cells: int, epoch_floor: int | None = None) -> RecoveredState:
+        """Load (or create) the mission state, take the next epoch and commit it.
+
+        The new epoch is one more than the stored one and at least `epoch_floor` (default: the
+        current UNIX time in seconds), so a server whose state file was lost or restored from an
+        older copy still takes an epoch newer than any its robots saw."""
         self.begin()
         fmt = self._meta("format")
         if fmt is not None and fmt != FORMAT:
@@ -127,7 +132,11 @@ class ServerStore:
             self.commit()
             raise StateError(f"state {self.path}: belongs to another mission (world, class table, team or encoding differ); "
                              "pass --fresh to start a new mission in it, or another --state file")
-        epoch = int(self._meta("epoch") or 0) + 1  # epochs never repeat, even across missions
+        floor = int(time.time()) if epoch_floor is None else int(epoch_floor)
+        epoch = max(int(self._meta("epoch") or 0) + 1, floor)  # epochs never repeat, even across missions
+        if epoch > 0xFFFFFFFF:
+            self.commit()
+            raise StateError(f"state {self.path}: epoch space exhausted")
         if not resume:
             self._exec("DELETE FROM robots")
             self._exec("DELETE FROM log")

@@ -135,10 +135,12 @@ class MapServer:
         resync_min_interval_s: RESYNC answers per robot at most once in this many seconds (of the
             `now` passed to `handle`; without `now` no rate limit applies).
         epoch: server epoch when there is no store (v2).
+        epoch_floor: with a store, the least new epoch (default: UNIX seconds; see `ServerStore.recover`).
     """
 
     def __init__(self, classes: np.ndarray, codec: Codec, robots: Iterable[int], hold_limit: int = 4096,
-                 hold_bytes: int = 1 << 20, security=None, store=None, resync_min_interval_s: float = 1.0, epoch: int = 1):
+                 hold_bytes: int = 1 << 20, security=None, store=None, resync_min_interval_s: float = 1.0, epoch: int = 1,
+                 epoch_floor: int | None = None):
         self.map = np.array(classes, dtype=np.int16, copy=True)
         if self.map.shape != tuple(codec.shape):
             raise SemcovError(f"server: map shape {self.map.shape} differs from the codec's {codec.shape}")
@@ -162,7 +164,7 @@ class MapServer:
         self.epoch = epoch
         self.resumed = False
         if store is not None:
-            self._recover(store.recover(self.map.size))
+            self._recover(store.recover(self.map.size, epoch_floor))
 
     def _recover(self, state) -> None:
         flat = self.map.reshape(-1)
@@ -268,7 +270,7 @@ class MapServer:
             return self._reject("sender_mismatch")
         if msg.kind not in wire.DELTA_TYPES and msg.kind not in (wire.RESYNC, wire.DONE):
             return self._reject("not_for_server")
-        if self.v2:
+        if self.v2 and not (msg.kind == wire.RESYNC and msg.epoch == 0):  # epoch 0: "which is my epoch?"
             if msg.epoch < self.robot_epoch[robot]:
                 self._reject("stale_epoch")
                 return [(robot, self._ack(robot))]  # tells a restarted robot which epoch to pass
@@ -385,7 +387,9 @@ class RobotEndpoint:
         rto_s: first retransmission timeout (s); gap_timeout_s: a downlink gap older than this
             triggers RESYNC (s); resync_interval_s: at most one RESYNC per this many seconds.
         security: v2 keys; epoch: this incarnation's robot epoch (v2, >= 1; a restarted process
-            must use a larger one, e.g. from `AgentState`, or it learns one from the server).
+            must use a larger one, e.g. from the agent's state file); None: ask the server (a
+            RESYNC of epoch 0) and take the epoch after the one it records; corrections made
+            before the answer are sent once it arrives.
         hold_bytes: bytes of early relays held.
     """
 
@@ -405,13 +409,15 @@ class RobotEndpoint:
             raise SemcovError(f"robot id {robot_id} out of range; expected 0..254 (255 is the server)")
         if codec.version == 2 and security is None:
             raise SemcovError("robot: wire version 2 needs keys (sharing.auth or --keys)")
-        if not 1 <= int(epoch) <= 0xFFFFFFFF:
-            raise SemcovError(f"robot: epoch {epoch} out of range; expected 1..4294967295")
+        if epoch is None and codec.version != 2:
+            raise SemcovError("robot: learning the epoch from the server needs wire version 2")
+        if epoch is not None and not 1 <= int(epoch) <= 0xFFFFFFFF:
+            raise SemcovError(f"robot: epoch {epoch} out of range; expected 1..4294967295 (None: learn it from the server)")
         self.id = robot_id
         self.codec = codec
         self.v2 = codec.version == 2
         self.security = security
-        self.epoch = int(epoch)
+        self.epoch = 0 if epoch is None else int(epoch)  # 0: not known yet (asked with RESYNC)
         self.view = np.array(classes, dtype=np.int16, copy=True)
         self.local = self.view.copy()
         self.down = 0  # unwrapped server seq applied in order
@@ -434,6 +440,7 @@ class RobotEndpoint:
         self.need_snapshot = self.v2  # a new incarnation (or a new server epoch) asks for the map
         self.team_done: dict[int, bool] = {}  # from the latest heartbeat
         self.state_lost: list[str] = []  # evidence that the server lost accepted state
+        self.notes: list[str] = []  # epoch changes forced by what the server reported
 
     def _up(self, msg: bytes) -> bytes:
         return self.security.seal_up(self.id, msg) if self.v2 else msg
@@ -445,15 +452,18 @@ class RobotEndpoint:
 
     # ---- outgoing -----------------------------------------------------------------------------
     def _delta(self, seq: int, cells: np.ndarray, classes: np.ndarray) -> bytes:
+        if self.v2 and self.epoch == 0:
+            return b""  # no epoch yet: kept pending, sent once the server's answer gives one
         return self._up(self.codec.delta(self.id, seq, cells, classes, self.epoch))
 
     def correct(self, cells: np.ndarray, classes: np.ndarray, now: float) -> bytes:
-        """Record a local correction (cells now observed as `classes`) and return its DELTA."""
+        """Record a local correction (cells now observed as `classes`) and return its DELTA
+        (b"" while a v2 robot still waits for its epoch: `due` sends it later)."""
         cells = np.asarray(cells, dtype=np.int64)
         classes = np.asarray(classes, dtype=np.int16)
         seq = self.next_seq
         self.next_seq += 1
-        self.pending[seq] = _Pending(cells.copy(), classes.copy(), now, self.rto_s)
+        self.pending[seq] = _Pending(cells.copy(), classes.copy(), now if self.epoch or not self.v2 else -np.inf, self.rto_s)
         self.local.reshape(-1)[cells] = classes
         self.stats.corrections += 1
         self.stats.cells_corrected += int(cells.size)
@@ -463,6 +473,8 @@ class RobotEndpoint:
         """DONE (v2): this robot finished; carries its last correction number in this epoch."""
         if not self.v2:
             raise SemcovError("robot: DONE exists in wire version 2 only")
+        if self.epoch == 0:
+            return b""
         return self._up(wire.encode_done(self.id, (self.next_seq - 1) & 0xFFFF, epoch=self.epoch))
 
     def resync_message(self, now: float) -> bytes:
@@ -478,6 +490,8 @@ class RobotEndpoint:
         incarnation or server epoch)."""
         out = []
         for seq, p in self.pending.items():
+            if self.v2 and self.epoch == 0:
+                break
             if not p.acked and now - p.sent_at >= p.rto:
                 p.sent_at = now
                 p.rto = min(2.0 * p.rto, 8.0 * self.rto_s)
@@ -579,10 +593,20 @@ class RobotEndpoint:
                 continue
             if self.v2:
                 r_epoch = msg.ack_epochs[k]
+                if self.epoch == 0:  # the answer to our epoch-0 RESYNC: take the next epoch
+                    self._new_own_epoch(r_epoch + 1)
+                    continue
                 if r_epoch > self.epoch:  # the server knows a later incarnation of this robot
                     self._new_own_epoch(r_epoch + 1)
                     continue
                 if r_epoch < self.epoch:  # the server has not seen this incarnation yet
+                    continue
+                if unwrap(acked16, self.acked) > self.next_seq - 1:
+                    # more acknowledged than this incarnation ever sent: an earlier life used this
+                    # epoch too; none of our acknowledgements can be trusted, start a new epoch
+                    self.notes.append(f"epoch {self.epoch} was used before (server acknowledges {unwrap(acked16, self.acked)}, "
+                                      f"this incarnation sent {self.next_seq - 1}); moved to {self.epoch + 1}")
+                    self._new_own_epoch(self.epoch + 1, forget_acks=True)
                     continue
             acked = unwrap(acked16, self.acked)
             if self.v2 and msg.epoch > self.acked_server_epoch:
@@ -614,11 +638,16 @@ class RobotEndpoint:
             if not p.acked:
                 p.sent_at, p.rto = -np.inf, self.rto_s
 
-    def _new_own_epoch(self, epoch: int) -> None:
+    def _new_own_epoch(self, epoch: int, forget_acks: bool = False) -> None:
         """Move this robot to `epoch`: unacknowledged corrections are renumbered from 1 and sent at
-        the next `due`; acknowledged ones stay in the overlay until the view reaches their relay."""
+        the next `due`; acknowledged ones stay in the overlay until the view reaches their relay
+        (forget_acks: every correction counts as unacknowledged)."""
         if epoch > 0xFFFFFFFF:
             raise SemcovError("robot: epoch space exhausted")
+        if forget_acks:
+            for p in self.pending.values():
+                p.acked = False
+            self.barriers = []
         self.epoch = epoch
         self.stats.epoch_changes += 1
         heads = {}

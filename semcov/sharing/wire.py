@@ -193,8 +193,9 @@ def _header(kind: int, sender, seq, version: int = VERSION, epoch=0) -> bytes:
     head = bytes(((kind << 4) | version, sender)) + seq.to_bytes(2, "big")
     if version == 2:
         epoch = _int(epoch, "epoch")
-        if not 1 <= epoch <= 0xFFFFFFFF:
-            raise SemcovError(f"wire: epoch {epoch} out of range; expected 1..4294967295")
+        low = 0 if kind == RESYNC else 1  # a RESYNC of epoch 0 asks the server for the robot's epoch
+        if not low <= epoch <= 0xFFFFFFFF:
+            raise SemcovError(f"wire: epoch {epoch} out of range; expected {low}..4294967295")
         head += epoch.to_bytes(4, "big")
     return head
 
@@ -404,8 +405,8 @@ def decode(
     epoch = 0
     if ver == 2:
         epoch = int.from_bytes(view[4:8], "big")
-        if epoch == 0:
-            raise _fail(4, "epoch 0; expected 1..4294967295")
+        if epoch == 0 and kind != RESYNC:
+            raise _fail(4, "epoch 0; expected 1..4294967295 (0 only in RESYNC)")
     if kind in (SNAPSHOT, ACK) and sender != SERVER_ID:
         raise _fail(1, f"{TYPE_NAMES[kind]} from sender {sender}; only the server (255) sends it")
     if kind in (RESYNC, DONE) and sender == SERVER_ID:
