@@ -54,7 +54,7 @@ def plan_capability_aware(
 def _registry() -> dict[str, PlannerFn | str]:
     from semcov.baselines import BASELINES
 
-    return {"proposed": plan_capability_aware, **BASELINES}
+    return {"proposed": plan_capability_aware, "balanced": "semcov.planners_balanced:plan_balanced", **BASELINES}
 
 
 def planner_names() -> list[str]:

@@ -18,6 +18,7 @@ from semcov.gridsearch import bfs_distance
 from semcov.metrics import evaluate
 from semcov.plan import PlannerFailure
 from semcov.planners import make_plan
+from semcov.planners_balanced import lower_bound, mission_time_s, team_step_costs
 from semcov.team import admitted_masks
 
 
@@ -46,6 +47,8 @@ def evaluate_config(index: int, seed: int, planners: Sequence[str], params: dict
     record["scene_seed"] = cfg.scene_seed
     record["class_counts"] = np.bincount(cfg.grid.classes.ravel() + 1, minlength=11).tolist()  # unknown, 0..9
     record["starts"] = [list(r.start) for r in cfg.team]
+    costs = team_step_costs(cfg.grid, cfg.team)
+    record["lower_bound"] = lower_bound(cfg.grid, cfg.team, costs=costs)
     for name in planners:
         row: dict = {"planner": name, "ok": False, "reason": None}
         try:
@@ -62,6 +65,7 @@ def evaluate_config(index: int, seed: int, planners: Sequence[str], params: dict
             strict_coverage_pct=strict_coverage_pct(cfg.grid, cfg.team, plan.allocation),
             infeasible_allocation_pct=m.infeasible_allocation_pct,
             makespan=m.makespan,
+            mission_time_s=mission_time_s(cfg.grid, cfg.team, plan, costs),
             path_lengths=list(m.path_lengths),
             allocation_pairs=m.allocation_pairs,
             infeasible_pairs=m.infeasible_pairs,

@@ -1,11 +1,13 @@
-"""Table II: the proposed planner against DARP, modified boustrophedon, LS-MCPP and MFC.
+"""Table II: the proposed and balanced planners against DARP, modified boustrophedon, LS-MCPP and MFC.
 
 Runs every planner on seeded 20 x 20 configurations (`semcov.bench.configs`), stores each
 configuration's record in `results.jsonl` as it arrives (a rerun with the same --out resumes and
 skips finished configurations), then summarises the common set (configurations where every planner
 produced a plan): mean coverage as the paper defines it, strict coverage (also reachable by the
 robot through its own admitted cells), capability-infeasible allocation, makespan, and median
-runtime per planner, with the exclusions counted by planner and reason. Writes table2.md,
+runtime per planner, mean mission time in seconds and the mean ratios of mission time and makespan
+to a per-configuration lower bound (`semcov.planners_balanced`), with the exclusions counted by
+planner and reason. Writes table2.md,
 results.csv, results.json and table2.png into --out and prints the table beside the paper's.
 
     python -m semcov.bench table2 [--configs 900] [--seed 0] [--workers N]
@@ -29,8 +31,8 @@ from semcov.bench.configs import BENCH_SCENE, GRID_SIZE
 from semcov.bench.executors import run_jobs
 from semcov.errors import SemcovError
 
-PLANNERS = ("proposed", "darp", "boustrophedon", "lsmcpp", "mfc")
-LABELS = {"proposed": "Proposed (capability-aware)", "darp": "DARP", "boustrophedon": "Modified boustrophedon",
+PLANNERS = ("proposed", "balanced", "darp", "boustrophedon", "lsmcpp", "mfc")
+LABELS = {"proposed": "Proposed (capability-aware)", "balanced": "Balanced (capability-aware, mission time)", "darp": "DARP", "boustrophedon": "Modified boustrophedon",
           "lsmcpp": "LS-MCPP", "mfc": "MFC rooted-tree cover"}
 PAPER = {"proposed": (91.5, 0.0), "darp": (74.2, 21.0), "boustrophedon": (71.9, 22.6), "lsmcpp": (78.8, 21.5), "mfc": (79.1, 21.5)}
 RESULTS = "results.jsonl"
@@ -43,7 +45,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
     parser.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray instance)")
     parser.add_argument("--out", type=Path, default=Path("out/table2"), help="output directory (default out/table2)")
-    parser.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated planners (default: all five)")
+    parser.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated planners (default: all six)")
     parser.add_argument("--lsmcpp-iterations", type=int, default=2000, help="LS-MCPP iterations M (default 2000)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -137,6 +139,9 @@ def summarise(records: dict[int, dict], planners: list[str]) -> dict:
             "infeasible_allocation_pct": float(col("infeasible_allocation_pct").mean()) if rows else float("nan"),
             "max_infeasible_allocation_pct": float(col("infeasible_allocation_pct").max()) if rows else float("nan"),
             "makespan": float(col("makespan").mean()) if rows else float("nan"),
+            "mission_time_s": _mean_of(rows, "mission_time_s"),
+            "mission_time_over_bound": _mean_ratio(rows, [records[k].get("lower_bound") for k in common], "mission_time_s", "seconds"),
+            "makespan_over_bound": _mean_ratio(rows, [records[k].get("lower_bound") for k in common], "makespan", "steps"),
             "median_runtime_s": float(np.median(runtimes)) if runtimes else float("nan"),
             "paper_coverage_pct": PAPER.get(p, (None, None))[0],
             "paper_infeasible_allocation_pct": PAPER.get(p, (None, None))[1],
@@ -154,20 +159,34 @@ def summarise(records: dict[int, dict], planners: list[str]) -> dict:
     }
 
 
+def _mean_of(rows: list[dict], key: str) -> float:
+    """Mean of `key` over rows (nan if any row lacks it, e.g. records from before it was recorded)."""
+    vals = [r.get(key) for r in rows]
+    return float(np.mean(vals)) if vals and None not in vals else float("nan")
+
+
+def _mean_ratio(rows: list[dict], bounds: list[dict | None], key: str, bound_key: str) -> float:
+    """Mean over rows of row[key] / bound[bound_key] (nan if any is missing or a bound is 0)."""
+    vals = [r.get(key) / b[bound_key] if b and b.get(bound_key) and r.get(key) is not None else None for r, b in zip(rows, bounds)]
+    return float(np.mean(vals)) if vals and None not in vals else float("nan")
+
+
 def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | None) -> str:
     """Table II as Markdown, ours beside the paper's."""
     lines = [
         f"# Table II reproduction: {summary['common']} common configurations of {summary['attempted']} attempted",
         "",
-        "| Planner | Coverage % | Strict coverage % | Infeasible alloc. % | Paper coverage % | Paper infeasible % | Mean makespan (moves) | Median runtime (ms) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| Planner | Coverage % | Strict coverage % | Infeasible alloc. % | Paper coverage % | Paper infeasible % | Mean makespan (moves) | Median runtime (ms) | Mean mission time (s) | Mission time / bound | Makespan / bound |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for p in planners:
         t = summary["table"][p]
         pc, pi = t["paper_coverage_pct"], t["paper_infeasible_allocation_pct"]
         lines.append(
             f"| {LABELS.get(p, p)} | {t['coverage_pct']:.1f} | {t['strict_coverage_pct']:.1f} | {t['infeasible_allocation_pct']:.1f} | "
-            f"{'' if pc is None else f'{pc:.1f}'} | {'' if pi is None else f'{pi:.1f}'} | {t['makespan']:.1f} | {1e3 * t['median_runtime_s']:.2f} |"
+            f"{'' if pc is None else f'{pc:.1f}'} | {'' if pi is None else f'{pi:.1f}'} | {t['makespan']:.1f} | {1e3 * t['median_runtime_s']:.2f} | "
+            f"{t.get('mission_time_s', float('nan')):.1f} | {t.get('mission_time_over_bound', float('nan')):.2f} | "
+            f"{t.get('makespan_over_bound', float('nan')):.2f} |"
         )
     if "proposed" in summary["table"]:
         lines += ["", f"Proposed, largest infeasible allocation over the common set: "
@@ -186,6 +205,10 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
         lines.append(f"- generator: no admitted start cell x {summary['skipped_no_start_cell']}")
     lines += ["", "Coverage: known cells allocated to a robot whose capability set admits them (the paper's definition); "
               "strict: such cells the robot also reaches from its start through admitted cells.",
+              "Mission time: the longest robot's walk in seconds under the cost model of semcov.planners_balanced (moves at "
+              "each platform's default speed, quadruped 1.0 m/s, UAV 2.0 m/s, plus turn costs); bound: per configuration, "
+              "the larger of each robot's forced work (cells only it reaches) and the team's reachable cells over its "
+              "combined speed (semcov.planners_balanced.lower_bound, turns left out); ratios are means of per-configuration ratios.",
               f"Machine: {machine}." + (f" Wall time of this invocation: {wall_s:.1f} s "
                                          f"({summary.get('computed', 0)} configurations computed, the rest resumed)." if wall_s is not None else "")]
     return "\n".join(lines) + "\n"
@@ -194,7 +217,7 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
 def write_csv(path: Path, records: dict[int, dict]) -> None:
     """One row per (configuration, planner)."""
     keys = ["config", "scene_seed", "planner", "ok", "reason", "coverage_pct", "strict_coverage_pct",
-            "infeasible_allocation_pct", "makespan", "runtime_s"]
+            "infeasible_allocation_pct", "makespan", "mission_time_s", "runtime_s"]
     with path.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
@@ -218,8 +241,9 @@ def figure(path: Path, records: dict[int, dict], summary: dict, planners: list[s
     for off, key, label in ((-0.3, "coverage_pct", "coverage"), (-0.1, "strict_coverage_pct", "strict coverage"),
                             (0.1, "infeasible_allocation_pct", "infeasible alloc.")):
         ax.bar(x + off, [t[p][key] for p in planners], 0.2, label=label)
-    ax.scatter(x - 0.3, [t[p]["paper_coverage_pct"] for p in planners], marker="_", s=300, c="k", label="paper")
-    ax.scatter(x + 0.1, [t[p]["paper_infeasible_allocation_pct"] for p in planners], marker="_", s=300, c="k")
+    paper = lambda key: [np.nan if t[p][key] is None else t[p][key] for p in planners]  # noqa: E731
+    ax.scatter(x - 0.3, paper("paper_coverage_pct"), marker="_", s=300, c="k", label="paper")
+    ax.scatter(x + 0.1, paper("paper_infeasible_allocation_pct"), marker="_", s=300, c="k")
     ax.set_xticks(x, planners, rotation=20)
     ax.set_ylabel("%")
     ax.set_title(f"means over {summary['common']} common configurations")

@@ -1,0 +1,514 @@
+"""The `balanced` planner: capability-aware coverage that minimises mission time in seconds.
+
+Guarantees (the same as the proposed planner, `semcov.planners.plan_capability_aware`):
+- a cell is only ever allocated to a robot whose admitted set holds it and which reaches it from its
+  start through its own admitted cells (0 % capability-infeasible allocation);
+- every cell that some robot reaches that way is allocated to one robot, and covered by its walk;
+- each walk only occupies the robot's admitted cells (`admitted=` overrides them, as motion
+  grounding does when it re-decomposes, exactly as for the proposed planner).
+
+Cost model (all times in seconds; `step_costs`):
+- a move between 4-adjacent cells takes cell_size_m / v, with v the robot's nominal speed from its
+  world-file motion limits (`dynamics.limits.motion_limits(platform, motion)`): a quadruped's
+  max_speed_mps (default 1.0 m/s), a UAV's cruise_speed_mps (default 2.0 m/s); a robot of platform
+  "other" moves at 1.0 m/s;
+- a change of heading between two consecutive moves adds a turn cost: a quadruped turns in place at
+  max_yaw_rate_rps (default 1.5 rad/s), so pi/2 / yaw rate for a 90 degree turn (1.05 s) and pi / yaw
+  rate for a reversal (2.09 s); a UAV does not yaw but stops and accelerates again along the new
+  axis, which loses cruise / a seconds against flying on, with a = g tan(max_tilt_deg) its largest
+  horizontal acceleration (2.0 / (9.81 tan 20 deg) = 0.56 s with the defaults), for a 90 degree turn
+  and a reversal alike; a robot of platform "other" turns for free;
+- the first move has no turn cost (the robot may start facing any way); a robot's time is the sum
+  over its walk, and the mission time is the longest robot's time.
+The UAV's grounded coverage schedule allows segment_time_factor (default 3) times the cruise time
+per segment; the planner uses the nominal cruise speed, not that slack. Callers with measured
+per-step durations (e.g. from motion grounding) pass their own `StepCost` per robot.
+
+Method:
+1. Each robot's reach: BFS from its start through its admitted cells. A cell reached by exactly one
+   robot is fixed to it, as is each robot's start cell; the other reached cells are shared.
+2. Start from the proposed planner's partition (the geodesic Voronoi: least grid-step distance,
+   ties to the robot listed first), which is the additively weighted partition with zero offsets.
+3. Offset search: a shared cell goes to the reaching robot with the least d_i + b_i (d_i: grid-step
+   distance from robot i's start, b_i: its offset; ties to the robot listed first). Each round raises
+   the offset of the robot whose walk takes longest to each of its next breakpoints (the values at
+   which some of its shared cells change hands) and keeps the best partition if it lowers the
+   objective. Regions of such a partition stay connected to their robot's start along shortest
+   paths, so the coverage walks stay short.
+4. Boundary editing: the longest robot hands shared cells on the border of another robot's region
+   (most distant from its own start relative to the other robot's first) to that robot in chunks
+   sized by the time gap, halving the chunk until a transfer lowers the pair's longer time.
+5. Ordering: each robot's region is ordered by the project's coverage ordering
+   (`semcov.coverage.coverage_path`) on the grid and on its seven mirror images / transposes (which
+   change the ordering's tie-breaks); the fastest of the eight walks under the cost model is kept.
+Every partition is scored with real coverage walks under the cost model; the objective is the
+descending vector of robot times, compared lexicographically (the longest first). The proposed
+partition is a candidate throughout, so the mission time never exceeds the proposed planner's
+walks' (its ordering is the identity variant of step 5). Deterministic: `seed` is unused.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from typing import Sequence
+
+import numpy as np
+from numba import njit
+
+from semcov.coverage import coverage_path, flat_to_cells
+from semcov.grid import SemanticGrid
+from semcov.gridsearch import bfs_distance
+from semcov.plan import Plan
+from semcov.team import Robot, admitted_masks
+
+GRAVITY_MPS2 = 9.81
+OTHER_SPEED_MPS = 1.0
+_DR = np.array([-1, 1, 0, 0], dtype=np.int64)
+_DC = np.array([0, 0, -1, 1], dtype=np.int64)
+
+
+@njit(cache=True)
+def _lane_walk(allowed, targets, start_r, start_c):
+    """Flat-index walk covering `targets` in lanes along the rows (boustrophedon-like).
+
+    From the current cell, step to an adjacent uncovered target if there is one, preferring (in
+    this order) to go straight on along a row, to reverse the previous row's direction after a
+    shift (left/right), to keep the heading, then down before up; with none adjacent, move along a
+    BFS shortest path through `allowed` cells to the nearest uncovered target (BFS order up, down,
+    left, right), covering targets passed on the way. Targets the BFS cannot reach are dropped.
+    """
+    n_rows, n_cols = allowed.shape
+    n = n_rows * n_cols
+    pending = targets.ravel().copy()
+    ok = allowed.ravel()
+    remaining = 0
+    for i in range(n):
+        if pending[i] and not ok[i]:
+            pending[i] = False
+        if pending[i]:
+            remaining += 1
+    cur = start_r * n_cols + start_c
+    path = np.empty(max(16, 2 * remaining + 1), dtype=np.int64)
+    path[0] = cur
+    length = 1
+    if pending[cur]:
+        pending[cur] = False
+        remaining -= 1
+    stamp = np.zeros(n, dtype=np.int64)
+    parent = np.empty(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    seg = np.empty(n, dtype=np.int64)
+    call = 0
+    heading = -1
+    last_lane = 3
+    while remaining > 0:
+        r = cur // n_cols
+        c = cur % n_cols
+        best_k = -1
+        best_s = 99
+        for k in range(4):
+            rr = r + _DR[k]
+            cc = c + _DC[k]
+            if not (0 <= rr < n_rows and 0 <= cc < n_cols):
+                continue
+            nxt = rr * n_cols + cc
+            if not pending[nxt]:
+                continue
+            if heading >= 2:  # on a row lane
+                s = 0 if k == heading else (1 if k == 1 else (2 if k == 0 else 3))
+            else:  # just shifted (or at the start)
+                if k >= 2:
+                    s = 0 if k != last_lane else 1
+                else:
+                    s = 2 if k == heading else (3 if k == 1 else 4)
+            if s < best_s:
+                best_s = s
+                best_k = k
+        if best_k >= 0:
+            nxt = (r + _DR[best_k]) * n_cols + (c + _DC[best_k])
+            count = 1
+            seg[0] = nxt
+        else:  # BFS to the nearest pending target
+            call += 1
+            stamp[cur] = call
+            parent[cur] = -1
+            head = 0
+            tail = 1
+            queue[0] = cur
+            found = -1
+            while head < tail and found < 0:
+                idx = queue[head]
+                head += 1
+                ir = idx // n_cols
+                ic = idx % n_cols
+                for k in range(4):
+                    rr = ir + _DR[k]
+                    cc = ic + _DC[k]
+                    if 0 <= rr < n_rows and 0 <= cc < n_cols:
+                        nb = rr * n_cols + cc
+                        if ok[nb] and stamp[nb] != call:
+                            stamp[nb] = call
+                            parent[nb] = idx
+                            if pending[nb]:
+                                found = nb
+                                break
+                            queue[tail] = nb
+                            tail += 1
+            if found < 0:  # the rest is unreachable from here
+                break
+            count = 0
+            node = found
+            while node != cur:
+                seg[count] = node
+                count += 1
+                node = parent[node]
+            # seg holds the route reversed; flip it in place
+            for i in range(count // 2):
+                seg[i], seg[count - 1 - i] = seg[count - 1 - i], seg[i]
+        if length + count > path.shape[0]:
+            grown = np.empty(2 * (length + count), dtype=np.int64)
+            grown[:length] = path[:length]
+            path = grown
+        for i in range(count):
+            cell = seg[i]
+            d = cell - cur
+            if d == -n_cols:
+                heading = 0
+            elif d == n_cols:
+                heading = 1
+            elif d == -1:
+                heading = 2
+            else:
+                heading = 3
+            if heading >= 2:
+                last_lane = heading
+            cur = cell
+            path[length] = cell
+            length += 1
+            if pending[cell]:
+                pending[cell] = False
+                remaining -= 1
+    return path[:length]
+
+
+@dataclass(frozen=True)
+class StepCost:
+    """Time a robot spends per walk step (seconds): a move to a 4-adjacent cell, and the extra time
+    of a 90 degree heading change and of a reversal between two consecutive moves."""
+
+    move_s: float
+    turn90_s: float = 0.0
+    turn180_s: float = 0.0
+
+
+def step_cost(robot: Robot, cell_size_m: float = 1.0) -> StepCost:
+    """The cost model of the module docstring for one robot on cells of `cell_size_m` metres."""
+    from dynamics.limits import motion_limits
+
+    lim = motion_limits(robot.platform, dict(robot.motion))
+    if robot.platform == "quadruped" and lim is not None:
+        yaw = float(lim.max_yaw_rate_rps)
+        return StepCost(cell_size_m / float(lim.max_speed_mps), 0.5 * math.pi / yaw, math.pi / yaw)
+    if robot.platform == "uav" and lim is not None:
+        v = float(lim.cruise_speed_mps)
+        stop_go = v / (GRAVITY_MPS2 * math.tan(math.radians(float(lim.max_tilt_deg))))
+        return StepCost(cell_size_m / v, stop_go, stop_go)
+    return StepCost(cell_size_m / OTHER_SPEED_MPS)
+
+
+def team_step_costs(grid: SemanticGrid, team: Sequence[Robot]) -> list[StepCost]:
+    """`step_cost` of every robot on `grid`'s cell size."""
+    return [step_cost(r, float(grid.cell_size_m)) for r in team]
+
+
+def walk_counts(path: np.ndarray) -> tuple[int, int, int]:
+    """(moves, 90 degree turns, reversals) of a 4-connected walk given as (L, 2) cells."""
+    path = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+    if len(path) < 2:
+        return 0, 0, 0
+    d = np.diff(path, axis=0)
+    if len(d) < 2:
+        return len(d), 0, 0
+    dot = (d[1:] * d[:-1]).sum(axis=1)
+    return int(len(d)), int((dot == 0).sum()), int((dot < 0).sum())
+
+
+def walk_time_s(path: np.ndarray, cost: StepCost) -> float:
+    """Seconds a robot with `cost` takes to walk `path` ((L, 2) cells) under the cost model."""
+    moves, t90, t180 = walk_counts(path)
+    return moves * cost.move_s + t90 * cost.turn90_s + t180 * cost.turn180_s
+
+
+def mission_time_s(grid: SemanticGrid, team: Sequence[Robot], plan: Plan, costs: Sequence[StepCost] | None = None) -> float:
+    """Longest robot's walk time in seconds (any planner's plan; default costs: `team_step_costs`)."""
+    costs = team_step_costs(grid, team) if costs is None else costs
+    return max((walk_time_s(p, c) for p, c in zip(plan.paths, costs)), default=0.0)
+
+
+def reach_masks(team: Sequence[Robot], admitted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """((N, R, C) int32 grid-step distances, -1 unreachable; (N, R, C) bool reach) of each robot
+    from its start through its admitted cells."""
+    dist = np.stack([bfs_distance(np.ascontiguousarray(admitted[i], dtype=bool), *r.start) for i, r in enumerate(team)])
+    return dist, dist >= 0
+
+
+def lower_bound(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None = None,
+                costs: Sequence[StepCost] | None = None) -> dict:
+    """A lower bound on any plan's makespan (moves) and mission time (s) that covers every cell some
+    robot reaches, each robot staying in its admitted cells.
+
+    Robot i must visit its exclusive cells E_i (reached by no other robot) and its start, so it moves
+    at least |E_i + start| - 1 times; the team visits all U reached cells, robot i at most
+    moves_i + 1 distinct ones, so the moves sum to at least |U| - N. In seconds, with m_i robot i's
+    move time: max(max_i (|E_i + start| - 1) m_i, (|U| - N) / sum_i 1 / m_i); in moves the same with
+    every m_i = 1 (rounded up). Turns are left out, so the bound holds for any turn cost.
+    Returns {"steps", "seconds", "forced_steps" (per robot), "reachable_cells"}.
+    """
+    if admitted is None:
+        admitted = admitted_masks(grid, team)
+    costs = team_step_costs(grid, team) if costs is None else costs
+    _, reach = reach_masks(team, admitted)
+    n = len(team)
+    count = reach.sum(axis=0)
+    forced = []
+    for i, r in enumerate(team):
+        own = reach[i] & (count == 1)
+        own[r.start] = True
+        forced.append(int(own.sum()) - 1)
+    total = int((count > 0).sum())
+    team_moves = max(total - n, 0)
+    steps = max(max(forced), math.ceil(team_moves / n))
+    seconds = max(max(f * c.move_s for f, c in zip(forced, costs)), team_moves / sum(1.0 / c.move_s for c in costs))
+    return {"steps": int(steps), "seconds": float(seconds), "forced_steps": forced, "reachable_cells": total}
+
+
+# orderings: (kernel, transpose, flip rows, flip cols); the scorer uses the first SCORED of them
+ORDERINGS = tuple((k, t, fr, fc) for k in ("greedy", "lanes") for t in (False, True) for fr in (False, True) for fc in (False, True))
+ORDERINGS = (ORDERINGS[0], ORDERINGS[8], ORDERINGS[12]) + tuple(o for i, o in enumerate(ORDERINGS) if i not in (0, 8, 12))
+SCORED = 3
+
+
+def ordered_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], ordering: tuple) -> np.ndarray:
+    """(L, 2) walk covering `region` from `start` through `allowed` cells with one `ORDERINGS` entry:
+    the project's greedy coverage ordering ("greedy") or `_lane_walk` ("lanes"), run on the grid
+    transposed and/or mirrored as the entry says (which changes their tie-breaks), mapped back."""
+    kernel, transpose, flip_r, flip_c = ordering
+    a, g = allowed, region
+    r, c = int(start[0]), int(start[1])
+    if transpose:
+        a, g, r, c = a.T, g.T, c, r
+    rows, cols = a.shape
+    if flip_r:
+        a, g, r = a[::-1], g[::-1], rows - 1 - r
+    if flip_c:
+        a, g, c = a[:, ::-1], g[:, ::-1], cols - 1 - c
+    a, g = np.ascontiguousarray(a), np.ascontiguousarray(g & a)
+    if kernel == "greedy":
+        path, missed = coverage_path(a, g, (r, c))
+        assert len(missed) == 0, "balanced: a region cell the robot cannot reach"
+        path = path.copy()
+    else:
+        path = flat_to_cells(_lane_walk(a, g, r, c), cols)
+    if flip_c:
+        path[:, 1] = cols - 1 - path[:, 1]
+    if flip_r:
+        path[:, 0] = rows - 1 - path[:, 0]
+    if transpose:
+        path = path[:, ::-1]
+    return np.ascontiguousarray(path)
+
+
+def _covers(path: np.ndarray, region: np.ndarray) -> bool:
+    seen = np.zeros_like(region)
+    seen[path[:, 0], path[:, 1]] = True
+    return bool((region <= seen).all())
+
+
+def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
+              orderings: Sequence[tuple] = ORDERINGS) -> tuple[np.ndarray, float]:
+    """The fastest walk (and its seconds under `cost`) over `orderings` that covers all of `region`."""
+    best_path, best_t = None, math.inf
+    for ordering in orderings:
+        path = ordered_walk(allowed, region, start, ordering)
+        t = walk_time_s(path, cost)
+        if t < best_t - 1e-9 and _covers(path, region & allowed):
+            best_path, best_t = path, t
+    assert best_path is not None, "balanced: no ordering covers the region"
+    return best_path, best_t
+
+
+class _Scorer:
+    """Best walk times over the first SCORED orderings for candidate regions, cached per (robot, region)."""
+
+    def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost]):
+        self.admitted = [np.ascontiguousarray(a, dtype=bool) for a in admitted]
+        self.team = team
+        self.costs = costs
+        self.cache: dict[tuple[int, bytes], float] = {}
+        self.walks = 0
+
+    def time(self, i: int, region: np.ndarray) -> float:
+        key = (i, np.packbits(region).tobytes())
+        hit = self.cache.get(key)
+        if hit is None:
+            _, hit = best_walk(self.admitted[i], region, self.team[i].start, self.costs[i], ORDERINGS[:SCORED])
+            self.cache[key] = hit
+            self.walks += SCORED
+        return hit
+
+    def times(self, owner: np.ndarray) -> np.ndarray:
+        return np.array([self.time(i, owner == i) for i in range(len(self.team))])
+
+
+def _objective(times: np.ndarray) -> tuple[float, ...]:
+    return tuple(np.round(np.sort(times)[::-1], 9))
+
+
+def _offset_owner(dist: np.ndarray, reach: np.ndarray, offsets: np.ndarray, fixed_owner: np.ndarray) -> np.ndarray:
+    """(R, C) int16 owner: fixed cells keep theirs, shared cells go to argmin d_i + b_i (ties: lowest i)."""
+    key = np.where(reach, dist + offsets[:, None, None], np.inf)
+    owner = np.argmin(key, axis=0).astype(np.int16)
+    owner[~reach.any(axis=0)] = -1
+    return np.where(fixed_owner >= 0, fixed_owner, owner).astype(np.int16)
+
+
+def plan_balanced(
+    grid: SemanticGrid,
+    team: Sequence[Robot],
+    *,
+    seed: int = 0,
+    admitted: np.ndarray | None = None,
+    step_costs: Sequence[StepCost] | None = None,
+    max_rounds: int = 60,
+    breakpoints_per_round: int = 12,
+    max_edits: int = 200,
+) -> Plan:
+    """Capability-aware coverage plan minimising mission time (see the module docstring).
+
+    Args:
+        grid: the semantic map (its cell_size_m, metres, scales the move times).
+        team: robots; their `motion` limits give the speeds and turn costs.
+        seed: unused (the method is deterministic); accepted for a uniform planner signature.
+        admitted: optional (N, R, C) bool override of the cells each robot may occupy (as for the
+            proposed planner; motion grounding passes the dynamically reachable cells).
+        step_costs: optional per-robot `StepCost` (seconds) replacing the motion-limit model.
+        max_rounds: offset-search rounds at most (step 3).
+        breakpoints_per_round: offsets tried per round for the longest robot (step 3).
+        max_edits: accepted boundary transfers at most (step 4).
+    Returns:
+        Plan "balanced"; info holds the robot times (s), the mission time (s), the lower bound, the
+        proposed partition's mission time under the same ordering, and the walks scored.
+    """
+    del seed
+    t0 = time.perf_counter()
+    n = len(team)
+    if admitted is None:
+        admitted = admitted_masks(grid, team)
+    admitted = np.asarray(admitted, dtype=bool)
+    costs = list(team_step_costs(grid, team) if step_costs is None else step_costs)
+    dist, reach = reach_masks(team, admitted)
+    count = reach.sum(axis=0)
+    fixed_owner = np.full(grid.shape, -1, dtype=np.int16)
+    single = count == 1
+    fixed_owner[single] = np.argmax(reach, axis=0)[single]
+    for i in reversed(range(n)):  # a start cell is its own robot's (the first listed, if shared)
+        fixed_owner[team[i].start] = i
+    shared = (count > 1) & (fixed_owner < 0)
+    scorer = _Scorer(admitted, team, costs)
+
+    # step 2-3: offset search from the proposed partition (zero offsets)
+    offsets = np.zeros(n)
+    owner = _offset_owner(dist, reach, offsets, fixed_owner)
+    times = scorer.times(owner)
+    proposed_owner = owner.copy()
+    best = _objective(times)
+    distf = dist.astype(float)
+    for _ in range(max_rounds if shared.any() and n > 1 else 0):
+        m = int(np.argmax(times))
+        mine = shared & (owner == m)
+        if not mine.any():
+            break
+        # margin of each of m's shared cells to its next-best reaching robot
+        other = np.where(reach, distf + offsets[:, None, None], np.inf)
+        other[m] = np.inf
+        margin = other.min(axis=0) - (distf[m] + offsets[m])
+        levels = np.unique(margin[mine & np.isfinite(margin)])
+        if len(levels) == 0:
+            break
+        picks = levels[: breakpoints_per_round] if len(levels) <= breakpoints_per_round else \
+            levels[np.unique(np.linspace(0, len(levels) - 1, breakpoints_per_round).round().astype(int))]
+        cand = None
+        for lv in picks:
+            trial = offsets.copy()
+            trial[m] += lv + 0.5  # past the breakpoint, off any tie
+            o = _offset_owner(dist, reach, trial, fixed_owner)
+            t = scorer.times(o)
+            obj = _objective(t)
+            if obj < best and (cand is None or obj < cand[0]):
+                cand = (obj, trial, o, t)
+        if cand is None:
+            break
+        best, offsets, owner, times = cand
+
+    # step 4: boundary editing between the longest robot and a shorter neighbour
+    edits = 0
+    while edits < max_edits and n > 1 and shared.any():
+        m = int(np.argmax(times))
+        mine = shared & (owner == m)
+        moved = False
+        for j in np.argsort(times):
+            j = int(j)
+            if j == m or times[j] >= times[m]:
+                continue
+            nb = np.zeros_like(mine)
+            oj = owner == j
+            nb[1:] |= oj[:-1]
+            nb[:-1] |= oj[1:]
+            nb[:, 1:] |= oj[:, :-1]
+            nb[:, :-1] |= oj[:, 1:]
+            cand_cells = np.argwhere(mine & reach[j] & nb)
+            if len(cand_cells) == 0:
+                continue
+            score = dist[j][cand_cells[:, 0], cand_cells[:, 1]] - dist[m][cand_cells[:, 0], cand_cells[:, 1]]
+            cand_cells = cand_cells[np.lexsort((-dist[m][cand_cells[:, 0], cand_cells[:, 1]], score))]
+            gap = (times[m] - times[j]) / (costs[m].move_s + costs[j].move_s)
+            k = int(min(len(cand_cells), max(1, math.floor(gap))))
+            while k >= 1:
+                o = owner.copy()
+                sel = cand_cells[:k]
+                o[sel[:, 0], sel[:, 1]] = j
+                tm, tj = scorer.time(m, o == m), scorer.time(j, o == j)
+                if max(tm, tj) < times[m] - 1e-9:
+                    owner = o
+                    times = times.copy()
+                    times[m], times[j] = tm, tj
+                    moved = True
+                    break
+                k //= 2
+            if moved:
+                break
+        if not moved:
+            break
+        edits += 1
+
+    # step 5: ordering, fastest of the eight mirror/transpose variants per robot
+    allocation = owner[None, :, :] == np.arange(n)[:, None, None]
+    paths, final = [], []
+    for i, robot in enumerate(team):
+        path, t = best_walk(admitted[i], allocation[i], robot.start, costs[i])
+        paths.append(path)
+        final.append(t)
+    proposed_times = scorer.times(proposed_owner)
+    info = {
+        "robot_times_s": [float(t) for t in final],
+        "mission_time_s": float(max(final, default=0.0)),
+        "proposed_partition_mission_time_s": float(proposed_times.max()),
+        "lower_bound": lower_bound(grid, team, admitted, costs),
+        "offsets": [float(b) for b in offsets],
+        "boundary_edits": edits,
+        "walks_scored": scorer.walks,
+        "step_costs": [asdict(c) for c in costs],
+    }
+    return Plan("balanced", allocation, paths, time.perf_counter() - t0, info)
