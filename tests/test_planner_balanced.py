@@ -1,0 +1,209 @@
+"""The balanced planner: the proposed planner's guarantees, checked against a plain BFS, a mission
+time never above the proposed planner's, a lower bound it never beats, and a known optimum."""
+
+from collections import deque
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from semcov.bench import table2
+from semcov.grid import SemanticGrid
+from semcov.metrics import evaluate
+from semcov.planners import get_planner, make_plan, plan_capability_aware, planner_names
+from semcov.planners_balanced import (
+    StepCost,
+    lower_bound,
+    mission_time_s,
+    plan_balanced,
+    step_cost,
+    walk_counts,
+    walk_time_s,
+)
+from semcov.taxonomy import DEFAULT_PROFILES
+from semcov.team import Robot, admitted_masks
+
+GROUND, UAV = DEFAULT_PROFILES["ground"], DEFAULT_PROFILES["uav"]
+CLASSES = np.array([-1, 0, 1, 6, 6, 6, 7, 8, 8, 9], dtype=np.int16)  # ground-only 8, UAV-only 0/1/9
+
+
+def bfs_reach(allowed: np.ndarray, start: tuple[int, int]) -> np.ndarray:
+    """Cells reachable from `start` through `allowed` cells (4-connected), by a plain queue."""
+    seen = np.zeros_like(allowed, dtype=bool)
+    if not allowed[start]:
+        return seen
+    seen[start] = True
+    todo = deque([start])
+    while todo:
+        r, c = todo.popleft()
+        for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            if 0 <= rr < allowed.shape[0] and 0 <= cc < allowed.shape[1] and allowed[rr, cc] and not seen[rr, cc]:
+                seen[rr, cc] = True
+                todo.append((rr, cc))
+    return seen
+
+
+@st.composite
+def instances(draw):
+    """A random grid of 3..10 x 3..10 cells, 1..4 robots (ground/UAV, random speeds) started on
+    admitted cells, a random cell size, and optionally a random admitted override."""
+    rows, cols = draw(st.integers(3, 10)), draw(st.integers(3, 10))
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    classes = CLASSES[rng.integers(len(CLASSES), size=(rows, cols))]
+    grid = SemanticGrid(classes, cell_size_m=draw(st.sampled_from([0.5, 1.0, 2.0])))
+    team = []
+    for i in range(draw(st.integers(1, 4))):
+        uav = bool(rng.integers(2))
+        caps = UAV if uav else GROUND
+        cells = np.argwhere(grid.admitted(caps))
+        if len(cells) == 0:
+            continue
+        r, c = cells[rng.integers(len(cells))]
+        motion = {"cruise_speed_mps": float(rng.uniform(0.5, 4.0))} if uav else {"max_speed_mps": float(rng.uniform(0.3, 2.0))}
+        team.append(Robot(f"r{i}", "uav" if uav else "quadruped", (int(r), int(c)), caps, motion))
+    if not team:  # no admitted cell for anyone: open one corner for a UAV
+        classes = classes.copy()
+        classes[0, 0] = 6
+        grid = SemanticGrid(classes, cell_size_m=grid.cell_size_m)
+        team = [Robot("x", "uav", (0, 0), UAV)]
+    admitted = None
+    if draw(st.booleans()):
+        admitted = admitted_masks(grid, team) & (rng.random((len(team), rows, cols)) < 0.85)
+        for i, robot in enumerate(team):
+            admitted[i][robot.start] = True
+    return grid, team, admitted
+
+
+def check_guarantees(grid, team, plan, admitted):
+    """The proposed planner's guarantees, against an independent BFS of each robot's admitted cells."""
+    adm = admitted_masks(grid, team) if admitted is None else admitted
+    reach = np.stack([bfs_reach(adm[i], robot.start) for i, robot in enumerate(team)])
+    alloc = plan.allocation
+    assert alloc.shape == (len(team), *grid.shape)
+    assert not (alloc & ~reach).any(), "a cell allocated to a robot that cannot reach it"
+    assert (alloc.sum(axis=0) <= 1).all(), "a cell allocated twice"
+    assert (alloc.any(axis=0) == reach.any(axis=0)).all(), "a reachable cell left out"
+    assert evaluate(grid, team, plan).infeasible_allocation_pct == 0.0
+    for i, (robot, path) in enumerate(zip(team, plan.paths)):
+        path = np.asarray(path)
+        assert tuple(path[0]) == tuple(robot.start)
+        assert (np.abs(np.diff(path, axis=0)).sum(axis=1) == 1).all(), "a step that is not 4-connected"
+        assert adm[i][path[:, 0], path[:, 1]].all(), "a walk leaves its robot's admitted cells"
+        seen = np.zeros(grid.shape, dtype=bool)
+        seen[path[:, 0], path[:, 1]] = True
+        assert not (alloc[i] & ~seen).any(), "an allocated cell the walk misses"
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(instances())
+def test_guarantees_and_never_worse_than_proposed(inst):
+    grid, team, admitted = inst
+    plan = plan_balanced(grid, team, admitted=admitted)
+    check_guarantees(grid, team, plan, admitted)
+    proposed = plan_capability_aware(grid, team, admitted=admitted)
+    t_bal, t_prop = mission_time_s(grid, team, plan), mission_time_s(grid, team, proposed)
+    assert t_bal <= t_prop + 1e-9
+    assert math.isclose(t_bal, plan.info["mission_time_s"], abs_tol=1e-9)
+    bound = lower_bound(grid, team, admitted)
+    assert t_bal >= bound["seconds"] - 1e-9
+    assert max(len(p) - 1 for p in plan.paths) >= bound["steps"]
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 10_000))
+def test_deterministic(seed):
+    rng = np.random.default_rng(seed)
+    grid = SemanticGrid(CLASSES[rng.integers(len(CLASSES), size=(8, 8))])
+    team = []
+    for i, caps in enumerate((GROUND, UAV)):
+        cells = np.argwhere(grid.admitted(caps))
+        if len(cells):
+            r, c = cells[rng.integers(len(cells))]
+            team.append(Robot(f"r{i}", "quadruped" if caps is GROUND else "uav", (int(r), int(c)), caps))
+    if not team:
+        return
+    a, b = plan_balanced(grid, team, seed=1), plan_balanced(grid, team, seed=2)
+    assert (a.allocation == b.allocation).all()
+    assert all((p == q).all() for p, q in zip(a.paths, b.paths))
+
+
+def corridor():
+    """A 1 x 10 corridor of open land (class 6): a quadruped (1 m/s) at the west end, a UAV (2 m/s)
+    at the east end. Splitting after k cells costs max(k - 1, (9 - k) / 2) s with no turns; the
+    optimum is 3 s (k = 3 or 4); the geodesic Voronoi splits in the middle (k = 5): 4 s."""
+    grid = SemanticGrid(np.full((1, 10), 6, dtype=np.int16))
+    team = [Robot("ground", "quadruped", (0, 0), GROUND), Robot("uav", "uav", (0, 9), UAV)]
+    return grid, team
+
+
+def test_known_optimum_on_a_corridor():
+    grid, team = corridor()
+    proposed = plan_capability_aware(grid, team)
+    plan = plan_balanced(grid, team)
+    check_guarantees(grid, team, plan, None)
+    assert mission_time_s(grid, team, proposed) == pytest.approx(4.0)
+    assert mission_time_s(grid, team, plan) == pytest.approx(3.0)
+    bound = lower_bound(grid, team)
+    assert bound["forced_steps"] == [0, 0] and bound["reachable_cells"] == 10
+    assert bound["seconds"] == pytest.approx(8 / 3)  # (10 cells - 2 starts) / (1 + 2 cells per second)
+    assert bound["steps"] == 4
+
+
+def test_exclusive_cells_are_fixed_and_bound_the_time():
+    # a UAV-only strip (class 0) east of open land: the UAV must take the strip, the quadruped the rest
+    classes = np.full((3, 6), 6, dtype=np.int16)
+    classes[:, 4:] = 0
+    grid = SemanticGrid(classes)
+    team = [Robot("ground", "quadruped", (0, 0), GROUND), Robot("uav", "uav", (2, 5), UAV)]
+    plan = plan_balanced(grid, team)
+    check_guarantees(grid, team, plan, None)
+    assert plan.allocation[1][:, 4:].all()
+    bound = lower_bound(grid, team)
+    assert bound["forced_steps"] == [0, 5]
+    assert mission_time_s(grid, team, plan) >= bound["seconds"]
+
+
+def test_cost_model_from_motion_limits():
+    q = step_cost(Robot("q", "quadruped", (0, 0), GROUND))
+    assert q.move_s == pytest.approx(1.0) and q.turn90_s == pytest.approx(math.pi / 2 / 1.5)
+    assert q.turn180_s == pytest.approx(math.pi / 1.5)
+    u = step_cost(Robot("u", "uav", (0, 0), UAV), cell_size_m=3.0)
+    assert u.move_s == pytest.approx(1.5)
+    assert u.turn90_s == pytest.approx(2.0 / (9.81 * math.tan(math.radians(20.0))))
+    slow = step_cost(Robot("q", "quadruped", (0, 0), GROUND, {"max_speed_mps": 0.5, "max_yaw_rate_rps": 1.0}), 2.0)
+    assert slow.move_s == pytest.approx(4.0) and slow.turn90_s == pytest.approx(math.pi / 2)
+    assert step_cost(Robot("o", "other", (0, 0), GROUND)) == StepCost(1.0)
+    # an L then a reversal: 3 moves, one 90 degree turn, one reversal
+    path = np.array([[0, 0], [0, 1], [1, 1], [0, 1]])
+    assert walk_counts(path) == (3, 1, 1)
+    assert walk_time_s(path, StepCost(1.0, 0.25, 0.5)) == pytest.approx(3.75)
+
+
+def test_registered_and_accepts_admitted():
+    import inspect
+
+    assert "balanced" in planner_names() and "balanced" in table2.PLANNERS
+    assert "admitted" in inspect.signature(get_planner("balanced")).parameters
+    grid, team = corridor()
+    admitted = admitted_masks(grid, team)
+    admitted[:, 0, 7] = False  # grounding found cell (0, 7) unusable: the quadruped keeps 0..6 only
+    plan = make_plan(grid, team, "balanced", admitted=admitted)
+    assert plan.planner == "balanced"
+    check_guarantees(grid, team, plan, admitted)
+    assert not plan.allocation[:, 0, 7].any()
+
+
+def test_table2_shows_mission_time_and_bound():
+    rows = [{"planner": p, "ok": True, "reason": None, "coverage_pct": 90.0, "strict_coverage_pct": 90.0,
+             "infeasible_allocation_pct": 0.0, "makespan": m, "mission_time_s": s, "runtime_s": 0.01}
+            for p, m, s in (("proposed", 20, 12.0), ("balanced", 18, 9.0))]
+    records = {0: {"config": 0, "rows": rows, "class_counts": [1] * 11, "lower_bound": {"steps": 10, "seconds": 6.0}}}
+    s = table2.summarise(records, ["proposed", "balanced"])
+    assert s["table"]["balanced"]["mission_time_s"] == 9.0
+    assert s["table"]["balanced"]["mission_time_over_bound"] == pytest.approx(1.5)
+    assert s["table"]["proposed"]["makespan_over_bound"] == pytest.approx(2.0)
+    md = table2.markdown(s, ["proposed", "balanced"], "test machine", 1.0)
+    assert "Mean mission time (s)" in md and "Mean makespan (moves)" in md and "| 9.0 | 1.50 | 1.80 |" in md
