@@ -1,8 +1,11 @@
 """python -m semcov.perception {train, evaluate, render, segment, convert} ...
 
-  train     render a training set, train the U-Net on the CPU, evaluate it on held-out renders and
-            write the weights with a provenance JSON (command, seed, data, metrics)
-  evaluate  pixel precision / recall / micro-F1 / per-class IoU of weights on held-out renders
+  train     train the U-Net on rendered scenes, or with --data DIR --format F on a labelled folder
+            (optionally from --init WEIGHTS), and write the weights with a provenance JSON
+            (command, seed, data, metrics) to --out (default a new file under out/perception/;
+            the shipped weights only with --overwrite-shipped)
+  evaluate  pixel precision / recall / micro-F1 / per-class IoU of weights on held-out renders, or
+            with --data DIR --format F on a labelled folder
   render    write rendered images and their label masks (PNG) to a folder
   segment   segment an image file into a label mask PNG
   speed     median inference time of the shipped U-Net on a rendered 1920 x 1080 frame
@@ -62,49 +65,135 @@ def evaluate_model(model, seeds, size: int = 384, device: str = "cpu", progress:
     return metrics_from_confusion(cm), elapsed / len(seeds)
 
 
+def _out_path(args: argparse.Namespace) -> Path:
+    """The weights path to write: --out, or a new file under out/perception/; never the shipped file unasked."""
+    from semcov.perception.model import DEFAULT_WEIGHTS
+
+    out = args.out
+    if out is None:
+        tag = args.format if args.data is not None else "render"
+        out = Path("out") / "perception" / f"unet_{tag}_seed{args.seed}_{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}.pt"
+    if out.suffix != ".pt":
+        raise SemcovError(f"train --out: expected a .pt weights file, got {out}")
+    if out.resolve() == DEFAULT_WEIGHTS.resolve() and not args.overwrite_shipped:
+        raise SemcovError(f"train --out: {out} is the shipped weights file; choose another path "
+                          "(or pass --overwrite-shipped to replace it on purpose)")
+    return out
+
+
+def _load_labels_arg(path: Path | None):
+    from semcov.perception.convert import load_labels
+
+    return load_labels(path) if path is not None else None
+
+
+def score_folder(segmenter, folder: Path, fmt: str, labels: dict | None = None, progress: bool = False):
+    """Segment every labelled image of a dataset folder; returns (SegmentationMetrics, seconds per image, images).
+
+    The images are segmented at their own size (a segmenter with `gsd_m` resamples internally) and
+    scored against their masks (unlabelled truth pixels are not counted).
+    """
+    from semcov.perception.datasets import load_dataset
+    from semcov.perception.evaluate import confusion, metrics_from_confusion
+
+    images, masks, _ = load_dataset(folder, fmt, labels)
+    it = list(zip(images, masks))
+    if progress:
+        from tqdm import tqdm
+
+        it = tqdm(it, desc="evaluate", unit="img")
+    cm, elapsed = None, 0.0
+    for image, mask in it:
+        t0 = time.perf_counter()
+        pred = segmenter.segment(image)
+        elapsed += time.perf_counter() - t0
+        c = confusion(mask, pred)
+        cm = c if cm is None else cm + c
+    return metrics_from_confusion(cm), elapsed / len(images), len(images)
+
+
+def _command(args: argparse.Namespace) -> str:
+    argv = sys.argv[1:] if args.argv is None else args.argv
+    return "python -m semcov.perception " + " ".join(shlex.quote(a) for a in argv)
+
+
 def _train(args: argparse.Namespace) -> int:
     import torch
 
     from semcov.perception.data import TEST_SEED0, TRAIN_SEED0, SampleRanges, render_set
     from semcov.perception.evaluate import PAPER_METRICS, format_metrics
-    from semcov.perception.model import save_weights
+    from semcov.perception.model import load_weights, save_weights
     from semcov.perception.train import TrainConfig, train_model
 
+    out = _out_path(args)  # checked before any work
     torch.set_num_threads(args.threads)
+    init = load_weights(args.init) if args.init is not None else None
     t0 = time.perf_counter()
-    seeds = range(TRAIN_SEED0 + args.seed * 100_000, TRAIN_SEED0 + args.seed * 100_000 + args.images)
-    images, masks = render_set(seeds, args.size, progress=True)
-    render_s = time.perf_counter() - t0
-    cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr, seed=args.seed,
-                      threads=args.threads, max_seconds=60 * args.max_minutes)
-    print(f"rendered {len(images)} images {args.size}x{args.size} in {render_s:.0f} s; training {cfg.steps} steps")
-    model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True))
-    print(f"trained {summary['steps_run']} steps in {summary['seconds']:.0f} s")
-    test_seeds = range(TEST_SEED0, TEST_SEED0 + args.eval_images)
-    metrics, per_image = evaluate_model(model, test_seeds, args.eval_size, progress=True)
-    print(format_metrics(metrics))
-    provenance = {
-        "command": "python -m semcov.perception " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if args.argv is None
-        else "python -m semcov.perception " + " ".join(shlex.quote(a) for a in args.argv),
-        "seed": args.seed,
-        "data": {
+    if args.data is not None:
+        from semcov.perception.datasets import load_dataset
+
+        labels = _load_labels_arg(args.labels)
+        images, masks, pairs = load_dataset(args.data, args.format, labels, gsd_m=args.gsd, max_images=args.images if args.images_given else None)
+        labelled = sum(int((m >= 0).sum()) for m in masks)
+        total = sum(m.size for m in masks)
+        print(f"read {len(images)} labelled images from {args.data} ({args.format}); {labelled / max(total, 1):.1%} of pixels labelled, "
+              "the rest ignored in the loss")
+        data_doc: dict = {"folder": str(args.data), "format": args.format, "images": len(images),
+                          "labels": str(args.labels) if args.labels else None, "gsd_m": args.gsd,
+                          "labelled_pixel_share": labelled / max(total, 1)}
+        unlabelled = "ignore"
+    else:
+        seeds = range(TRAIN_SEED0 + args.seed * 100_000, TRAIN_SEED0 + args.seed * 100_000 + args.images)
+        images, masks = render_set(seeds, args.size, progress=True)
+        print(f"rendered {len(images)} images {args.size}x{args.size} in {time.perf_counter() - t0:.0f} s")
+        data_doc = {
             "generator": "semcov.perception.data.render_sample (semcov.scenes.generate_mask + semcov.perception.render)",
             "train_seeds": [seeds.start, seeds.stop],
             "train_size_px": args.size,
-            "test_seeds": [test_seeds.start, test_seeds.stop],
-            "test_size_px": args.eval_size,
             "sample_ranges": {k: list(v) for k, v in SampleRanges().__dict__.items()},
-        },
-        "train": {**cfg.__dict__, **summary, "final_loss_mean_100": float(np.mean(losses[-100:]))},
-        "metrics_heldout": metrics.as_dict(),
+        }
+        unlabelled = "no_terrain"
+    cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr, seed=args.seed,
+                      threads=args.threads, max_seconds=60 * args.max_minutes, unlabelled=unlabelled,
+                      device=args.device, augment=args.augment)
+    print(f"training {cfg.steps} steps" + (f" from {args.init}" if args.init else ""))
+    model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True),
+                                         init=init, progress=args.progress)
+    print(f"trained {summary['steps_run']} steps in {summary['seconds']:.0f} s")
+    if args.data is not None:
+        if args.eval_data is not None:
+            from semcov.perception.segmenters import UNetSegmenter
+
+            seg = UNetSegmenter.from_model(model, gsd_m=args.gsd)
+            metrics, per_image, n = score_folder(seg, args.eval_data, args.format, labels, progress=True)
+            what = f"{n} images of {args.eval_data}"
+            data_doc["eval_folder"] = str(args.eval_data)
+        else:
+            metrics, per_image, what = None, None, None
+    else:
+        test_seeds = range(TEST_SEED0, TEST_SEED0 + args.eval_images)
+        metrics, per_image = evaluate_model(model, test_seeds, args.eval_size, progress=True)
+        what = "held-out generated images"
+        data_doc.update({"test_seeds": [test_seeds.start, test_seeds.stop], "test_size_px": args.eval_size})
+    if metrics is not None:
+        print(format_metrics(metrics, what))
+    else:
+        print("no --eval-data given: not evaluated (score the weights with `evaluate --data DIR --format F --weights OUT`)")
+    provenance = {
+        "command": _command(args),
+        "seed": args.seed,
+        "init": str(args.init) if args.init else None,
+        "data": data_doc,
+        "train": {**cfg.__dict__, **summary, "final_loss_mean_100": float(np.mean(losses[-100:])) if losses else None},
+        "metrics_heldout": metrics.as_dict() if metrics is not None else None,
         "paper_metrics_real_data": PAPER_METRICS,
         "seconds_per_eval_image": per_image,
         "torch": torch.__version__,
         "machine": _machine(),
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    save_weights(model, args.out, provenance)
-    print(f"wrote {args.out} ({args.out.stat().st_size / 1e6:.2f} MB) and {args.out.with_suffix('.json')}")
+    save_weights(model, out, provenance)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB) and {out.with_suffix('.json')}")
     return 0
 
 
@@ -116,6 +205,17 @@ def _evaluate(args: argparse.Namespace) -> int:
     from semcov.perception.model import load_weights
 
     torch.set_num_threads(args.threads)
+    if args.data is not None:
+        from semcov.perception.segmenters import UNetSegmenter
+
+        seg = UNetSegmenter(args.weights, device=args.device, gsd_m=args.gsd)
+        metrics, per_image, n = score_folder(seg, args.data, args.format, _load_labels_arg(args.labels), progress=True)
+        print(format_metrics(metrics, f"{n} images of {args.data.name}"))
+        print(f"inference {per_image:.3f} s per image ({_machine()}, {args.threads} threads)")
+        if args.json:
+            args.json.write_text(json.dumps({"data": str(args.data), "format": args.format, "images": n,
+                                             "metrics": metrics.as_dict(), "seconds_per_image": per_image}, indent=1))
+        return 0
     model = load_weights(args.weights)
     seed0 = TEST_SEED0 if args.seed0 is None else args.seed0
     seeds = range(seed0, seed0 + args.images)
@@ -148,7 +248,9 @@ def _segment(args: argparse.Namespace) -> int:
     from semcov.perception.segmenters import get_segmenter, read_image
 
     image = read_image(args.image)
-    seg = get_segmenter(args.segmenter, weights=args.weights, device=args.device)
+    if args.gsd is not None and args.segmenter != "unet":
+        raise SemcovError("segment --gsd: only the unet segmenter resamples by ground sampling distance")
+    seg = get_segmenter(args.segmenter, weights=args.weights, device=args.device, gsd_m=args.gsd)
     t0 = time.perf_counter()
     mask = seg.segment(image)
     dt = time.perf_counter() - t0
@@ -187,18 +289,30 @@ def _speed(args: argparse.Namespace) -> int:
 def _convert(args: argparse.Namespace) -> int:
     from semcov.perception.convert import convert_file
 
-    n = convert_file(args.dataset, args.src, args.out, labels=args.labels)
-    print(f"converted {n} mask(s) from {args.dataset} into {args.out}")
+    from semcov.perception.convert import format_histogram
+
+    n, hist = convert_file(args.dataset, args.src, args.out, labels=args.labels)
+    print(f"converted {n} mask(s) from {args.dataset} into {args.out}; class histogram:")
+    print(format_histogram(hist))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from semcov.perception.model import DEFAULT_WEIGHTS
+    from semcov.perception.datasets import FORMATS
 
     p = argparse.ArgumentParser(prog="python -m semcov.perception", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
-    t = sub.add_parser("train", help="train the U-Net on rendered scenes")
-    t.add_argument("--images", type=int, default=320, help="training images to render (default 320)")
+    t = sub.add_parser("train", help="train the U-Net on rendered scenes or a labelled folder (--data)")
+    t.add_argument("--data", type=Path, default=None, help="labelled dataset folder (semcov.perception.datasets); default: render scenes")
+    t.add_argument("--format", choices=FORMATS, default="semcov", help="what the --data masks' values mean (default semcov: class ids, 255 unlabelled)")
+    t.add_argument("--labels", type=Path, default=None, help="labels JSON for --data masks: {source id: class id 0..9 or null}")
+    t.add_argument("--gsd", type=float, default=None, help="--data images' ground sampling distance in m/px (resampled to 0.25)")
+    t.add_argument("--eval-data", type=Path, default=None, help="with --data: a held-out labelled folder to score after training")
+    t.add_argument("--init", type=Path, default=None, help="start from these weights (fine-tuning); default a fresh model")
+    t.add_argument("--device", default="cpu", help="cpu | cuda | auto (CUDA trains with float16 mixed precision)")
+    t.add_argument("--augment", action="store_true", help="photometric augmentation: blur, JPEG, haze, colour, noise")
+    t.add_argument("--progress", action="store_true", help="show a progress bar")
+    t.add_argument("--images", type=int, default=None, help="training images to render (default 320); with --data: read at most this many")
     t.add_argument("--size", type=int, default=256, help="training image edge in pixels (default 256)")
     t.add_argument("--crop", type=int, default=128)
     t.add_argument("--batch", type=int, default=16)
@@ -209,13 +323,18 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-minutes", type=float, default=10.0, help="stop training after this long")
     t.add_argument("--eval-images", type=int, default=24)
     t.add_argument("--eval-size", type=int, default=384)
-    t.add_argument("--out", type=Path, default=DEFAULT_WEIGHTS)
-    e = sub.add_parser("evaluate", help="score weights on held-out renders")
+    t.add_argument("--out", type=Path, default=None, help="weights file to write (default a new out/perception/unet_*.pt)")
+    t.add_argument("--overwrite-shipped", action="store_true", help="allow --out to be the shipped weights file")
+    e = sub.add_parser("evaluate", help="score weights on held-out renders or a labelled folder (--data)")
     e.add_argument("--weights", type=Path, default=None)
+    e.add_argument("--data", type=Path, default=None, help="labelled dataset folder to score (default: held-out renders)")
+    e.add_argument("--format", choices=FORMATS, default="semcov", help="what the --data masks' values mean")
+    e.add_argument("--labels", type=Path, default=None, help="labels JSON for --data masks: {source id: class id 0..9 or null}")
     e.add_argument("--images", type=int, default=48)
     e.add_argument("--size", type=int, default=512)
     e.add_argument("--seed0", type=int, default=None, help="first held-out seed (default the test range)")
-    e.add_argument("--gsd", type=float, default=None, help="default-density scenes at this m/px (default: sampled settings)")
+    e.add_argument("--gsd", type=float, default=None,
+                   help="renders: default-density scenes at this m/px (default sampled settings); --data: the images' m/px")
     e.add_argument("--device", default="cpu")
     e.add_argument("--threads", type=int, default=2)
     e.add_argument("--json", type=Path, default=None)
@@ -231,6 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--segmenter", default="unet", help="unet | yolo")
     s.add_argument("--weights", type=Path, default=None)
     s.add_argument("--device", default="cpu")
+    s.add_argument("--gsd", type=float, default=None, help="unet: the image's ground sampling distance in m/px (resampled to 0.25)")
     v = sub.add_parser("speed", help="time inference on a 1920x1080 frame")
     v.add_argument("--width", type=int, default=1920)
     v.add_argument("--height", type=int, default=1080)
@@ -243,13 +363,18 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("dataset", help="rescuenet | floodnet | satellite")
     c.add_argument("src", type=Path, help="a label mask image or a folder of them")
     c.add_argument("out", type=Path, help="output file or folder (PNG: class id, 255 ignored)")
-    c.add_argument("--labels", type=Path, default=None, help="JSON {source label name or id: class id or null}")
+    c.add_argument("--labels", type=Path, default=None,
+                   help='labels JSON: {source id: class id 0..9 or null}, e.g. {"0": 6} (background as open land); '
+                        "or the long form with labels / names / palette sections (semcov.perception.convert)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     args.argv = argv
+    if args.cmd == "train":
+        args.images_given = args.images is not None
+        args.images = 320 if args.images is None else args.images
     try:
         return {"train": _train, "evaluate": _evaluate, "render": _render, "segment": _segment, "speed": _speed, "convert": _convert}[args.cmd](args)
     except SemcovError as e:

@@ -84,6 +84,16 @@ class UNetSegmenter:
         self.model = load_weights(weights, self.device)
         self.tile, self.threads, self.gsd_m = tile, threads, gsd_m
 
+    @classmethod
+    def from_model(cls, model, gsd_m: float | None = None, tile: int = 2048, threads: int | None = None) -> "UNetSegmenter":
+        """A segmenter around an in-memory UNet (e.g. one just trained), on the CPU."""
+        from semcov.perception.infer import resolve_device
+
+        seg = cls.__new__(cls)
+        seg.device, seg.model = resolve_device("cpu"), model.eval()
+        seg.tile, seg.threads, seg.gsd_m = tile, threads, gsd_m
+        return seg
+
     def segment(self, image: np.ndarray) -> np.ndarray:
         from semcov.perception.infer import predict_mask
 

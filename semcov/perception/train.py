@@ -1,4 +1,13 @@
-"""Training of the U-Net on rendered scenes (CPU by default, bounded in steps and minutes)."""
+"""Training of the U-Net on rendered scenes or a user's labelled folder (CPU by default, CUDA with
+mixed precision when asked; bounded in steps and minutes).
+
+Unlabelled pixels (mask -1) are handled by `TrainConfig.unlabelled`:
+- "no_terrain": taught as the model's extra "no terrain" output (rendered occlusions, which are
+  genuinely not terrain);
+- "ignore": left out of the loss (`ignore_index`), for datasets whose unlabelled pixels are a
+  background of real terrain (RescueNet's grass / sand / soil), so the model never learns to call
+  open land "no terrain".
+"""
 
 from __future__ import annotations
 
@@ -33,11 +42,36 @@ class TrainConfig:
     threads: int = 2
     max_seconds: float = 600.0
     log_every: int = 100
+    unlabelled: str = "no_terrain"  # "no_terrain" | "ignore" (module docstring)
+    device: str = "cpu"  # "cpu" | "cuda" | "auto"; CUDA runs with float16 autocast
+    augment: bool = False  # photometric augmentation (semcov.perception.augment) on every batch
 
 
-def class_weights(masks: np.ndarray, num_outputs: int) -> torch.Tensor:
-    """Inverse square-root frequency weights per output (rare classes count more), mean 1."""
-    counts = np.bincount(training_target(masks, num_outputs - 1).ravel(), minlength=num_outputs).astype(float)
+IGNORE = -100  # torch's cross-entropy ignore_index
+
+
+def targets_for(mask: np.ndarray, num_classes: int, unlabelled: str) -> np.ndarray:
+    """int64 training targets of a mask: class ids, and unlabelled as "no terrain" or IGNORE."""
+    if unlabelled == "no_terrain":
+        return training_target(mask, num_classes)
+    if unlabelled == "ignore":
+        m = np.asarray(mask).astype(np.int64)
+        return np.where((m >= 0) & (m < num_classes), m, IGNORE)
+    raise SemcovError(f"train.unlabelled: expected 'no_terrain' or 'ignore', got {unlabelled!r}")
+
+
+def class_weights(masks, num_outputs: int) -> torch.Tensor:
+    """Inverse square-root frequency weights per output (rare classes count more), mean 1.
+
+    `masks` are training targets (or raw masks, whose unlabelled pixels count as "no terrain");
+    IGNORE pixels are not counted.
+    """
+    counts = np.zeros(num_outputs)
+    for m in (masks if isinstance(masks, list) else [masks]):
+        t = np.asarray(m)
+        t = training_target(t, num_outputs - 1) if t.min(initial=0) > IGNORE else t
+        t = t[t >= 0]
+        counts += np.bincount(t.ravel(), minlength=num_outputs)[:num_outputs]
     w = 1.0 / np.sqrt(np.maximum(counts, 1.0) / max(counts.sum(), 1.0))
     w = np.minimum(w, 10 * np.median(w))
     return torch.tensor(w / w.mean(), dtype=torch.float32)
@@ -51,12 +85,22 @@ def _learning_rate(peak: float, progress: float) -> float:
     return peak * (0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * t)))
 
 
-def _batch(images: np.ndarray, targets: np.ndarray, rng: np.random.Generator, batch: int, crop: int):
-    n, h, w = targets.shape
-    idx = rng.integers(0, n, batch)
-    ys, xs = rng.integers(0, h - crop + 1, batch), rng.integers(0, w - crop + 1, batch)
-    xb = np.stack([images[i, y : y + crop, x : x + crop] for i, y, x in zip(idx, ys, xs)])
-    yb = np.stack([targets[i, y : y + crop, x : x + crop] for i, y, x in zip(idx, ys, xs)])
+def _batch(images, targets, rng: np.random.Generator, batch: int, crop: int, augment: bool = False):
+    """A random batch of crops: x (B, 3, crop, crop) float in [0, 1], y (B, crop, crop) int64."""
+    idx = rng.integers(0, len(targets), batch)
+    shapes = np.array([targets[i].shape for i in idx])
+    if (shapes == shapes[0]).all():  # the same draws as for a stacked set (reproduces earlier runs)
+        h, w = shapes[0]
+        ys, xs = rng.integers(0, h - crop + 1, batch), rng.integers(0, w - crop + 1, batch)
+    else:
+        ys = (rng.random(batch) * (shapes[:, 0] - crop + 1)).astype(int)
+        xs = (rng.random(batch) * (shapes[:, 1] - crop + 1)).astype(int)
+    xb = np.stack([images[i][y : y + crop, x : x + crop] for i, y, x in zip(idx, ys, xs)])
+    yb = np.stack([targets[i][y : y + crop, x : x + crop] for i, y, x in zip(idx, ys, xs)])
+    if augment:
+        from semcov.perception.augment import photometric
+
+        xb = np.stack([photometric(im, rng) for im in xb])
     k = int(rng.integers(4))  # one rotation / flip per batch keeps the arrays contiguous and fast
     xb, yb = np.rot90(xb, k, axes=(1, 2)), np.rot90(yb, k, axes=(1, 2))
     if rng.random() < 0.5:
@@ -67,49 +111,84 @@ def _batch(images: np.ndarray, targets: np.ndarray, rng: np.random.Generator, ba
 
 
 def train_model(
-    images: np.ndarray,
-    masks: np.ndarray,
+    images,
+    masks,
     config: TrainConfig = TrainConfig(),
     model_config: UNetConfig = UNetConfig(),
     report=None,
+    init: UNet | None = None,
+    progress: bool = False,
 ) -> tuple[UNet, list[float], dict]:
-    """Train a fresh UNet on (N, H, W, 3) uint8 images and (N, H, W) label masks.
+    """Train a UNet on RGB images and label masks (-1 unlabelled, see `TrainConfig.unlabelled`).
 
-    Returns (model in eval mode, per-step losses, summary dict with steps run and seconds).
-    `report(step, mean loss)` is called every `log_every` steps when given.
+    Args:
+        images: (N, H, W, 3) uint8 array, or a list of (H_i, W_i, 3) uint8 arrays of any sizes.
+        masks: (N, H, W) int array, or a list of (H_i, W_i) arrays matching the images.
+        config: optimisation settings; model_config: architecture of a fresh model.
+        report: `report(step, mean loss)` is called every `log_every` steps when given.
+        init: start from this model (fine-tuning; its architecture wins over `model_config`).
+        progress: show a tqdm progress bar.
+    Returns (model in eval mode on the CPU, per-step losses, summary dict with steps run and seconds).
     """
-    images, masks = np.asarray(images), np.asarray(masks)
-    if images.ndim != 4 or images.shape[:3] != masks.shape or images.shape[3] != 3:
-        raise SemcovError(f"train: expected images (N,H,W,3) and masks (N,H,W), got {images.shape} and {masks.shape}")
-    if min(masks.shape[1:]) < config.crop:
-        raise SemcovError(f"train: crop {config.crop} exceeds the image size {masks.shape[1:]}")
+    from semcov.perception.infer import resolve_device
+
+    if isinstance(images, np.ndarray) and isinstance(masks, np.ndarray):
+        if images.ndim != 4 or images.shape[:3] != masks.shape or images.shape[3] != 3:
+            raise SemcovError(f"train: expected images (N,H,W,3) and masks (N,H,W), got {images.shape} and {masks.shape}")
+    images, masks = list(images), list(masks)
+    if not images or len(images) != len(masks):
+        raise SemcovError(f"train: expected as many masks as images (at least one), got {len(images)} and {len(masks)}")
+    for i, (im, m) in enumerate(zip(images, masks)):
+        if im.ndim != 3 or im.shape[2] != 3 or im.shape[:2] != m.shape:
+            raise SemcovError(f"train: image {i} is {im.shape} but its mask is {m.shape}; expected (H, W, 3) and (H, W)")
+        if min(m.shape) < config.crop:
+            raise SemcovError(f"train: crop {config.crop} exceeds the image size {m.shape} of image {i}")
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     old_threads = torch.get_num_threads()
     torch.set_num_threads(config.threads)
-    model = UNet(model_config)
-    model.train()
-    targets = training_target(masks, model_config.num_classes)
-    weights = class_weights(masks, model_config.num_classes + 1)
+    dev = resolve_device(config.device)
+    model = UNet(model_config) if init is None else init
+    k = model.config.num_classes
+    model.to(dev).train()
+    targets = [targets_for(m, k, config.unlabelled) for m in masks]
+    weights = class_weights(targets, k + 1).to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    amp = dev.type == "cuda"
+    scaler = torch.amp.GradScaler("cuda", enabled=amp)
     losses: list[float] = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=config.steps, desc="train", unit="step")
     t0 = time.perf_counter()
     try:
         for step in range(config.steps):
-            progress = max(step / config.steps, (time.perf_counter() - t0) / max(config.max_seconds, 1e-9))
-            if progress >= 1.0:
+            progress_ = max(step / config.steps, (time.perf_counter() - t0) / max(config.max_seconds, 1e-9))
+            if progress_ >= 1.0:
                 break
             for group in opt.param_groups:
-                group["lr"] = _learning_rate(config.lr, progress)
-            x, y = _batch(images, targets, rng, config.batch, config.crop)
-            loss = F.cross_entropy(model(x), y, weight=weights)
+                group["lr"] = _learning_rate(config.lr, progress_)
+            x, y = _batch(images, targets, rng, config.batch, config.crop, config.augment)
+            x, y = x.to(dev), y.to(dev)
+            if (y == IGNORE).all():
+                continue  # a batch of unlabelled crops teaches nothing
+            with torch.autocast(dev.type, dtype=torch.float16, enabled=amp):
+                loss = F.cross_entropy(model(x), y, weight=weights, ignore_index=IGNORE)
             opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
+            scaler.scale(loss).backward()
+            scaler.step(opt)
+            scaler.update()
             losses.append(loss.item())
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{losses[-1]:.3f}")
             if report and (step + 1) % config.log_every == 0:
                 report(step + 1, float(np.mean(losses[-config.log_every :])))
     finally:
         torch.set_num_threads(old_threads)
-    model.eval()
+        if bar is not None:
+            bar.close()
+    model.to("cpu").eval()
     return model, losses, {"steps_run": len(losses), "seconds": time.perf_counter() - t0}
