@@ -97,3 +97,151 @@ def test_fuzz_roundtrip_and_single_byte_mutations(data):
 
 def test_seq_diff_wraps():
     assert wire.seq_diff(2, 65534) == 4 and wire.seq_diff(65534, 2) == -4 and wire.seq_diff(9, 9) == 0
+
+
+# ---- version 2 and the spec gaps of issue 12 -------------------------------------------------
+
+
+def test_v2_bytes_match_the_spec():
+    d = wire.encode_delta(0, 258, [5, 399], [4, -1], 400, version=2, epoch=7)
+    assert d == bytes.fromhex("12 00 01 02 00 00 00 07 00 05 04 01 8f ff".replace(" ", ""))
+    c = wire.encode_compact(0, 258, [5, 399], [4, -1], 400, 10, version=2, epoch=7)
+    assert c.hex(" ") == "62 00 01 02 00 00 00 07 02 a6 3e 80"
+    a = wire.encode_ack(12, [(0, 3, 7, 1)], version=2, epoch=2)
+    assert a.hex(" ") == "52 ff 00 0c 00 00 00 02 00 00 00 00 07 00 03 01"
+    assert wire.encode_done(0, 2, epoch=7).hex(" ") == "72 00 00 02 00 00 00 07"
+    tag = bytes(range(16))
+    m = wire.decode(d + tag, (20, 20))
+    assert (m.version, m.epoch, m.seq, m.tag, m.cells.tolist(), m.classes.tolist()) == (2, 7, 258, tag, [5, 399], [4, -1])
+    ack = wire.decode(a + tag)
+    assert ack.acks == ((0, 3),) and ack.ack_epochs == (7,) and ack.ack_flags == (1,)
+    assert wire.decode(wire.encode_done(0, 2, epoch=7) + tag).kind == wire.DONE
+    assert wire.decode(wire.encode_resync(3, 9, version=2, epoch=0) + tag).epoch == 0  # "which epoch is mine?"
+    with pytest.raises(SemcovError, match="byte 0: version 1 not accepted by this receiver; expected 2"):
+        wire.decode(wire.encode_delta(0, 1, [1], [1], 400), (20, 20), version=2)
+    with pytest.raises(SemcovError, match="byte 0: unknown message type 7 for version 1"):
+        wire.decode(b"\x71\x00\x00\x01")
+
+
+def test_compact_padding_inside_a_record_must_be_zero():
+    """Issue: when the record width exceeds index + class bits the padding was not checked."""
+    # 4x4 grid, 1 class: ib = 4, cb = 1, w = 8, so 3 padding bits per record
+    ok = wire.encode_compact(0, 1, [5, 9], [0, -1], 16, 1)
+    assert ok[4:] == bytes([0b01010000, 0b10011000])
+    wire.decode(ok, (4, 4), num_classes=1)
+    for body, at in ((bytes([0b01010001, 0b10011000]), 4), (bytes([0b01010000, 0b10011100]), 5)):
+        with pytest.raises(SemcovError, match=f"byte {at}: record {at - 4}: non-zero padding bits after the class field"):
+            wire.decode(ok[:4] + body, (4, 4), num_classes=1)
+
+
+def test_sparse_class_table_is_enforced():
+    """Issue: a world with classes {0, 1, 2, 200} let ids 3..199 through (codec got classes=None)."""
+    import yaml
+
+    from semcov.sharing.sync import world_codec
+    from semcov.world import world_from_dict
+
+    doc = yaml.safe_load(open("worlds/default_truth.yaml"))
+    doc["map"] = {"inline": [[0, 1], [2, 200]]}
+    doc["classes"] = [{"id": i, "name": f"c{i}"} for i in (0, 1, 2, 200)]
+    doc["profiles"] = {"g": [0, 1], "u": [0, 1, 2, 200]}
+    doc["robots"] = [{"name": "a", "start": [0, 0], "capabilities": "g"}, {"name": "b", "start": [0, 1], "capabilities": "u"}]
+    doc.pop("truth")
+    codec = world_codec(world_from_dict(doc))
+    assert codec.classes == frozenset({0, 1, 2, 200}) and codec.num_classes == 201
+    assert codec.decode(wire.encode_delta(0, 1, [3], [200], 4)).classes.tolist() == [200]
+    for k in (3, 150, 199):
+        with pytest.raises(SemcovError, match=f"byte 6: record 0: unknown class {k}"):
+            codec.decode(wire.encode_delta(0, 1, [3], [k], 4))
+        with pytest.raises(SemcovError, match=f"record 0: unknown class {k}"):
+            wire.decode(wire.encode_compact(0, 1, [3], [k], 4, 201), (2, 2), codec.classes, 201)
+
+
+@pytest.mark.parametrize(
+    "call, match",
+    [
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), num_classes=300), "num_classes 300 out of range"),
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), num_classes=0), "num_classes 0 out of range"),
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), classes=[300]), "class id 300 outside 0..9"),
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), classes=5), "classes must be an iterable"),
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (0, 5)), "shape 0x5 invalid"),
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (2.5, 5)), "shape rows must be an integer"),
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", "ab"), "shape rows must be an integer"),
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), version=3), "version 3 unsupported"),
+        (lambda: wire.decode("11000001"), "expected bytes, got str"),
+        (lambda: wire.encode_delta(0, 1, [1.5], [1], 400), "cells must be integers"),
+        (lambda: wire.encode_delta(0, 1, [1], [1], 0), "n_cells must be >= 1"),
+        (lambda: wire.encode_delta(300, 1, [1], [1], 400), "sender id 300 out of range"),
+        (lambda: wire.encode_delta(0, 1, [1], [1], 400, version=2, epoch=0), "epoch 0 out of range"),
+        (lambda: wire.encode_ack(1, [(255, 1)]), r"ack record \(255, 1\) out of range"),
+        (lambda: wire.encode_ack(1, [(1, 2, 3, 4)], version=2), "out of range"),
+        (lambda: wire.encode_compact(0, 1, [1], [3], 16, 300), "num_classes <= 255"),
+        (lambda: wire.compact_widths(16, 256), "num_classes <= 255"),
+        (lambda: wire.max_message_bytes(9, (2, 2)), "unknown message type 9"),
+        (lambda: wire.encode_done(0, 1, epoch=0), "epoch 0 out of range"),
+        (lambda: wire._header(wire.DONE, 0, 1, 1), "does not exist in version 1"),
+    ],
+)
+def test_invalid_arguments_raise_semcov_error(call, match):
+    """Issue: decode with more than 255 classes raised IndexError."""
+    with pytest.raises(SemcovError, match=match):
+        call()
+
+
+def _v2(kind, body=b"", sender=1, epoch=5):
+    return bytes([(kind << 4) | 2, sender, 0, 1]) + epoch.to_bytes(4, "big") + body + bytes(16)
+
+
+@pytest.mark.parametrize(
+    "data, shape, offset",
+    [  # one case per row of the spec's validation table, with the byte it names
+        (b"", (20, 20), 0),
+        (b"\x10\x00\x00\x01", (20, 20), 0),
+        (b"\x02\x00\x00\x01", (20, 20), 0),
+        (bytes([0x11, 0, 0, 1]) + bytes(3 * 400 + 1), (20, 20), 1204),
+        (b"\x12\x00\x00\x01\x00\x00\x00", (20, 20), 7),
+        (_v2(4)[:20], (20, 20), 20),
+        (_v2(1, b"\x00\x01\x02", epoch=0), (20, 20), 4),
+        (_v2(3, b"\x00\x01\x00\x01\x00", sender=3), (1, 1), 1),
+        (_v2(4, sender=255), (20, 20), 1),
+        (_v2(1), (20, 20), 8),
+        (_v2(1, b"\x00\x01\x02\x00"), (20, 20), 11),
+        (_v2(1, b"\x00\x01\x02\x01\x90\x02"), (20, 20), 11),
+        (_v2(1, b"\x00\x01\x02\x00\x02\x0a"), (20, 20), 13),
+        (_v2(1, b"\x00\x01\x02\x00\x01\x03"), (20, 20), 11),
+        (_v2(2, b"\x00\x00\x00\x01\x02\x00\x00\x00\x01\x03"), (20, 20), 13),
+        (_v2(6), (20, 20), 8),
+        (_v2(6, b"\x00\x00\x00"), (20, 20), 10),
+        (_v2(6, bytes([0b11001000, 0b00000000])), (20, 20), 8),
+        (_v2(6, bytes([0b00000010, 0b11111000])), (20, 20), 9),
+        (_v2(6, bytes([0b00000010, 0b00101000, 0b00010001, 0b00000000])), (20, 20), 9),
+        (_v2(6, bytes([0b00000010, 0b00100000, 0b00000001])), (20, 20), 10),
+        (_v2(6, bytes([0b01001001])), (2, 2), 8),
+        (_v2(3, b"\x00\x01", sender=255), (1, 1), 10),
+        (_v2(3, b"\x00\x00\x00\x01\x00", sender=255), (1, 1), 8),
+        (_v2(3, b"\x00\x01\x00\x00\x00", sender=255), (1, 1), 10),
+        (_v2(3, b"\x00\x02\x00\x01\x00\x00", sender=255), (1, 2), 8),
+        (_v2(3, b"\x00\x01\x00\x01", sender=255), (1, 1), 12),
+        (_v2(3, b"\x00\x01\x00\x02\x00\x0b", sender=255), (1, 2), 13),
+        (_v2(7, b"\x00"), (20, 20), 8),
+        (_v2(5, b"\x00\x00\x00\x00\x01\x00\x01", sender=255), (20, 20), 8),
+        (_v2(5, b"\xff\x00\x00\x00\x01\x00\x01\x00", sender=255), (20, 20), 8),
+        (_v2(5, b"\x02\x00\x00\x00\x01\x00\x01\x00" * 2, sender=255), (20, 20), 16),
+        (_v2(5, b"\x02\x00\x00\x00\x01\x00\x01\x02", sender=255), (20, 20), 15),
+    ],
+)
+def test_every_error_kind_names_its_byte(data, shape, offset):
+    from semcov.sharing.fuzz import OracleReject, oracle_decode
+
+    with pytest.raises(SemcovError, match=f"^wire: byte {offset}: "):
+        wire.decode(data, shape)
+    with pytest.raises(OracleReject) as e:  # the spec-level oracle names the same byte
+        oracle_decode(data, shape, None, 10)
+    assert e.value.offset == offset
+
+
+def test_structure_aware_fuzz_agrees_with_the_spec_oracle():
+    from semcov.sharing.fuzz import oracle_fuzz
+
+    counts = oracle_fuzz(3000, seed=12)
+    assert counts["inputs"] >= 3000 and counts["ok"] > 300 and counts["rejected"] > 1000
