@@ -38,13 +38,19 @@ Method:
 4. Boundary editing: the longest robot hands shared cells on the border of another robot's region
    (most distant from its own start relative to the other robot's first) to that robot in chunks
    sized by the time gap, halving the chunk until a transfer lowers the pair's longer time.
-5. Ordering: each robot's region is ordered by the project's coverage ordering
-   (`semcov.coverage.coverage_path`) on the grid and on its seven mirror images / transposes (which
-   change the ordering's tie-breaks); the fastest of the eight walks under the cost model is kept.
-Every partition is scored with real coverage walks under the cost model; the objective is the
-descending vector of robot times, compared lexicographically (the longest first). The proposed
-partition is a candidate throughout, so the mission time never exceeds the proposed planner's
-walks' (its ordering is the identity variant of step 5). Deterministic: `seed` is unused.
+5. Ordering: each robot's region is ordered by the fastest, under the cost model, of 24 walks: the
+   project's coverage ordering (`semcov.coverage.coverage_path`) and two row-lane orderings
+   (`_lane_walk`, with and without running on through up to 3 non-target cells), each on the grid
+   and its seven mirror images / transposes (which change their tie-breaks); the best one's first
+   visits are then reordered by 2-opt on grid-step distances (`_tour_walk`) if that is faster.
+6. Walk sharing and re-balancing: a shared cell of robot m that another robot's walk already passes
+   goes to that robot (its walk is unchanged) when m's walk over the rest is faster; then step 4
+   runs again on the walks; repeated until neither helps.
+Every partition is scored with real walks under the cost model (steps 3-4: the best of the first
+SCORED orderings); the objective is the descending vector of robot times, compared
+lexicographically (the longest first), and no step accepts a change that raises the longest time.
+The proposed partition is the starting point and the proposed ordering is among those tried, so the
+mission time never exceeds the proposed planner's. Deterministic: `seed` is unused.
 """
 
 from __future__ import annotations
@@ -70,7 +76,7 @@ _DC = np.array([0, 0, -1, 1], dtype=np.int64)
 
 
 @njit(cache=True)
-def _lane_walk(allowed, targets, start_r, start_c):
+def _lane_walk(allowed, targets, start_r, start_c, skip):
     """Flat-index walk covering `targets` in lanes along the rows (boustrophedon-like).
 
     From the current cell, step to an adjacent uncovered target if there is one, preferring (in
@@ -126,6 +132,19 @@ def _lane_walk(allowed, targets, start_r, start_c):
             if s < best_s:
                 best_s = s
                 best_k = k
+        if (best_k < 0 or best_s > 0) and heading >= 2 and skip > 0:
+            # look along the row through allowed non-target cells for a target within `skip` cells
+            for step in range(2, skip + 2):
+                rr = r + step * _DR[heading]
+                cc = c + step * _DC[heading]
+                if not (0 <= rr < n_rows and 0 <= cc < n_cols) or not ok[rr * n_cols + cc - _DC[heading]]:
+                    break
+                if not ok[rr * n_cols + cc]:
+                    break
+                if pending[rr * n_cols + cc]:
+                    best_k = heading
+                    best_s = -1
+                    break
         if best_k >= 0:
             nxt = (r + _DR[best_k]) * n_cols + (c + _DC[best_k])
             count = 1
@@ -284,10 +303,85 @@ def lower_bound(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray 
     return {"steps": int(steps), "seconds": float(seconds), "forced_steps": forced, "reachable_cells": total}
 
 
+@njit(cache=True)
+def _tour_walk(allowed, nodes, max_passes):
+    """Walk visiting the flat cells `nodes` (nodes[0]: the start, kept first), reordered by 2-opt on
+    BFS grid-step distances through `allowed` cells (an open path: segment reversals while one
+    lowers the summed distance, at most `max_passes` sweeps), joined by shortest paths that keep
+    their heading where a tie allows. Returns the flat-index walk; nodes must be mutually reachable."""
+    n_rows, n_cols = allowed.shape
+    n = n_rows * n_cols
+    k = nodes.shape[0]
+    dmap = np.empty((k, n), dtype=np.int32)
+    for a in range(k):
+        dmap[a] = bfs_distance(allowed, nodes[a] // n_cols, nodes[a] % n_cols).ravel()
+    d = np.empty((k, k), dtype=np.int64)
+    for a in range(k):
+        for b in range(k):
+            d[a, b] = dmap[a, nodes[b]]
+    order = np.arange(k)
+    for _ in range(max_passes):
+        improved = False
+        for i in range(1, k - 1):
+            for j in range(i + 1, k):
+                a, b = order[i - 1], order[i]
+                c = order[j]
+                delta = d[a, c] - d[a, b]
+                if j + 1 < k:
+                    e = order[j + 1]
+                    delta += d[b, e] - d[c, e]
+                if delta < 0:
+                    lo, hi = i, j
+                    while lo < hi:
+                        order[lo], order[hi] = order[hi], order[lo]
+                        lo += 1
+                        hi -= 1
+                    improved = True
+        if not improved:
+            break
+    total = 1
+    for i in range(1, k):
+        total += d[order[i - 1], order[i]]
+    walk = np.empty(total, dtype=np.int64)
+    walk[0] = nodes[order[0]]
+    length = 1
+    seg = np.empty(n, dtype=np.int64)
+    for i in range(1, k):
+        src = order[i - 1]
+        cur = nodes[order[i]]
+        steps = dmap[src, cur]
+        heading = -1
+        for s in range(steps):  # descend from the leg's end back to its start
+            seg[s] = cur
+            r = cur // n_cols
+            c = cur % n_cols
+            best = -1
+            for t in range(4):
+                q = heading if t == 0 else t - 1
+                if q < 0 or (t > 0 and q == heading):
+                    continue
+                rr = r + _DR[q]
+                cc = c + _DC[q]
+                if 0 <= rr < n_rows and 0 <= cc < n_cols and dmap[src, rr * n_cols + cc] == dmap[src, cur] - 1:
+                    best = q
+                    break
+            heading = best
+            cur = (r + _DR[best]) * n_cols + (c + _DC[best])
+        for s in range(steps):
+            walk[length] = seg[steps - 1 - s]
+            length += 1
+    return walk[:length]
+
+
 # orderings: (kernel, transpose, flip rows, flip cols); the scorer uses the first SCORED of them
-ORDERINGS = tuple((k, t, fr, fc) for k in ("greedy", "lanes") for t in (False, True) for fr in (False, True) for fc in (False, True))
-ORDERINGS = (ORDERINGS[0], ORDERINGS[8], ORDERINGS[12]) + tuple(o for i, o in enumerate(ORDERINGS) if i not in (0, 8, 12))
+SKIP = {"lanes": 0, "lanes-skip": 3}  # cells a lane may run on through non-target cells to reach a target
+_SYMMETRIES = tuple((t, fr, fc) for t in (False, True) for fr in (False, True) for fc in (False, True))
+_SCORED_FIRST = (("greedy", False, False, False), ("lanes-skip", False, False, False), ("lanes-skip", True, False, False))
+ORDERINGS = _SCORED_FIRST + tuple(
+    o for o in ((k, *sym) for k in ("greedy", "lanes", "lanes-skip") for sym in _SYMMETRIES) if o not in _SCORED_FIRST)
 SCORED = 3
+TOUR_MAX_ENTRIES = 20_000_000  # largest (region cells + 1) x grid cells `best_walk` reorders by 2-opt (4 bytes each)
+TOUR_PASSES = 50
 
 
 def ordered_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], ordering: tuple) -> np.ndarray:
@@ -310,7 +404,7 @@ def ordered_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int]
         assert len(missed) == 0, "balanced: a region cell the robot cannot reach"
         path = path.copy()
     else:
-        path = flat_to_cells(_lane_walk(a, g, r, c), cols)
+        path = flat_to_cells(_lane_walk(a, g, r, c, SKIP[kernel]), cols)
     if flip_c:
         path[:, 1] = cols - 1 - path[:, 1]
     if flip_r:
@@ -326,16 +420,41 @@ def _covers(path: np.ndarray, region: np.ndarray) -> bool:
     return bool((region <= seen).all())
 
 
+def first_visits(path: np.ndarray, region: np.ndarray, n_cols: int) -> np.ndarray:
+    """Flat indices of the walk's start and then of `region` cells in the order the walk first
+    reaches them."""
+    flat = path[:, 0] * n_cols + path[:, 1]
+    _, first = np.unique(flat, return_index=True)
+    first.sort()
+    cells = flat[first]
+    keep = region.ravel()[cells]
+    keep[0] = True
+    return np.ascontiguousarray(cells[keep])
+
+
 def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
-              orderings: Sequence[tuple] = ORDERINGS) -> tuple[np.ndarray, float]:
-    """The fastest walk (and its seconds under `cost`) over `orderings` that covers all of `region`."""
+              orderings: Sequence[tuple] = ORDERINGS, tour: bool = False) -> tuple[np.ndarray, float]:
+    """The fastest walk (and its seconds under `cost`) over `orderings` that covers all of `region`;
+    with `tour`, the best one's first visits are then reordered by `_tour_walk` (twice, each time
+    from the visits of the walk before) while that is faster, while (region cells + 1) x grid cells is
+    at most TOUR_MAX_ENTRIES (the distance maps' memory)."""
     best_path, best_t = None, math.inf
+    region = region & allowed
     for ordering in orderings:
         path = ordered_walk(allowed, region, start, ordering)
         t = walk_time_s(path, cost)
-        if t < best_t - 1e-9 and _covers(path, region & allowed):
+        if t < best_t - 1e-9 and _covers(path, region):
             best_path, best_t = path, t
     assert best_path is not None, "balanced: no ordering covers the region"
+    if tour and 2 < int(region.sum()) + 1 and (int(region.sum()) + 1) * region.size <= TOUR_MAX_ENTRIES:
+        a = np.ascontiguousarray(allowed)
+        for _ in range(2):
+            nodes = first_visits(best_path, region, allowed.shape[1])
+            path = flat_to_cells(_tour_walk(a, nodes, TOUR_PASSES), allowed.shape[1])
+            t = walk_time_s(path, cost)
+            if not (t < best_t - 1e-9 and _covers(path, region)):
+                break
+            best_path, best_t = path, t
     return best_path, best_t
 
 
@@ -372,6 +491,102 @@ def _offset_owner(dist: np.ndarray, reach: np.ndarray, offsets: np.ndarray, fixe
     owner = np.argmin(key, axis=0).astype(np.int16)
     owner[~reach.any(axis=0)] = -1
     return np.where(fixed_owner >= 0, fixed_owner, owner).astype(np.int16)
+
+
+def _boundary_edit(owner, times, shared, reach, dist, costs, time_of, max_edits):
+    """Step 4: hand shared cells of the longest robot m on the border of a shorter robot j's
+    region to j, the cells most distant from m relative to j first, in chunks sized by the time
+    gap and halved until max(new t_m, new t_j) < t_m. Returns (owner, times, accepted edits)."""
+    n = len(times)
+    edits = 0
+    while edits < max_edits and n > 1:
+        m = int(np.argmax(times))
+        mine = shared & (owner == m)
+        moved = False
+        for j in np.argsort(times):
+            j = int(j)
+            if j == m or times[j] >= times[m]:
+                continue
+            oj = owner == j
+            nb = np.zeros_like(mine)
+            nb[1:] |= oj[:-1]
+            nb[:-1] |= oj[1:]
+            nb[:, 1:] |= oj[:, :-1]
+            nb[:, :-1] |= oj[:, 1:]
+            cells = np.argwhere(mine & reach[j] & nb)
+            if len(cells) == 0:
+                continue
+            dm, dj = dist[m][cells[:, 0], cells[:, 1]], dist[j][cells[:, 0], cells[:, 1]]
+            cells = cells[np.lexsort((-dm, dj - dm))]
+            gap = (times[m] - times[j]) / (costs[m].move_s + costs[j].move_s)
+            k = int(min(len(cells), max(1, math.floor(gap))))
+            while k >= 1:
+                o = owner.copy()
+                o[cells[:k, 0], cells[:k, 1]] = j
+                tm, tj = time_of(m, o == m), time_of(j, o == j)
+                if max(tm, tj) < times[m] - 1e-9:
+                    owner, times = o, times.copy()
+                    times[m], times[j] = tm, tj
+                    moved = True
+                    break
+                k //= 2
+            if moved:
+                break
+        if not moved:
+            break
+        edits += 1
+    return owner, times, edits
+
+
+class _Walks:
+    """The robots' current walks and times; `trial` scores a region with the SCORED orderings and
+    remembers the walk, `commit` adopts the remembered walks of a new partition."""
+
+    def __init__(self, admitted, team, costs, owner):
+        self.admitted, self.team, self.costs = admitted, team, costs
+        found = [best_walk(admitted[i], owner == i, r.start, costs[i], tour=True) for i, r in enumerate(team)]
+        self.paths = [p for p, _ in found]
+        self.times = np.array([t for _, t in found])
+        self.owner = owner.copy()
+        self.tried: dict[tuple[int, bytes], tuple[np.ndarray, float]] = {}
+
+    def trial(self, i: int, region: np.ndarray) -> float:
+        key = (i, np.packbits(region).tobytes())
+        if key not in self.tried:
+            self.tried[key] = best_walk(self.admitted[i], region, self.team[i].start, self.costs[i], ORDERINGS[:SCORED])
+        return self.tried[key][1]
+
+    def commit(self, owner: np.ndarray, times: np.ndarray) -> None:
+        for i in range(len(self.team)):
+            region = owner == i
+            if (region != (self.owner == i)).any():
+                path, t = self.tried[(i, np.packbits(region).tobytes())]
+                self.paths[i], self.times[i] = path, t
+        assert np.allclose(self.times, times)
+        self.owner = owner.copy()
+        self.tried.clear()
+
+    def share(self, owner: np.ndarray, shared: np.ndarray) -> int:
+        """Step 6: a shared cell of robot m that another robot's walk already passes goes to the
+        fastest such robot (whose walk stays as it is), if m's walk over the rest is faster.
+        Edits `owner` in place; returns the number of robots whose time fell."""
+        gained = 0
+        for m in np.argsort(-self.times):
+            m = int(m)
+            passed = np.full(owner.shape, -1, dtype=np.int16)
+            for j in np.argsort(-self.times):  # written slowest first: the fastest passer wins
+                if int(j) != m:
+                    passed[self.paths[j][:, 0], self.paths[j][:, 1]] = j
+            give = (owner == m) & (passed >= 0) & shared
+            if not give.any():
+                continue
+            path, t = best_walk(self.admitted[m], (owner == m) & ~give, self.team[m].start, self.costs[m], tour=True)
+            if t < self.times[m] - 1e-9:
+                owner[give] = passed[give]
+                self.paths[m], self.times[m] = path, t
+                gained += 1
+        self.owner = owner.copy()
+        return gained
 
 
 def plan_balanced(
@@ -453,53 +668,22 @@ def plan_balanced(
         best, offsets, owner, times = cand
 
     # step 4: boundary editing between the longest robot and a shorter neighbour
-    edits = 0
-    while edits < max_edits and n > 1 and shared.any():
-        m = int(np.argmax(times))
-        mine = shared & (owner == m)
-        moved = False
-        for j in np.argsort(times):
-            j = int(j)
-            if j == m or times[j] >= times[m]:
-                continue
-            nb = np.zeros_like(mine)
-            oj = owner == j
-            nb[1:] |= oj[:-1]
-            nb[:-1] |= oj[1:]
-            nb[:, 1:] |= oj[:, :-1]
-            nb[:, :-1] |= oj[:, 1:]
-            cand_cells = np.argwhere(mine & reach[j] & nb)
-            if len(cand_cells) == 0:
-                continue
-            score = dist[j][cand_cells[:, 0], cand_cells[:, 1]] - dist[m][cand_cells[:, 0], cand_cells[:, 1]]
-            cand_cells = cand_cells[np.lexsort((-dist[m][cand_cells[:, 0], cand_cells[:, 1]], score))]
-            gap = (times[m] - times[j]) / (costs[m].move_s + costs[j].move_s)
-            k = int(min(len(cand_cells), max(1, math.floor(gap))))
-            while k >= 1:
-                o = owner.copy()
-                sel = cand_cells[:k]
-                o[sel[:, 0], sel[:, 1]] = j
-                tm, tj = scorer.time(m, o == m), scorer.time(j, o == j)
-                if max(tm, tj) < times[m] - 1e-9:
-                    owner = o
-                    times = times.copy()
-                    times[m], times[j] = tm, tj
-                    moved = True
-                    break
-                k //= 2
-            if moved:
-                break
-        if not moved:
-            break
-        edits += 1
+    owner, times, edits = _boundary_edit(owner, times, shared, reach, dist, costs, scorer.time, max_edits)
 
-    # step 5: ordering, fastest of the eight mirror/transpose variants per robot
+    # step 5: ordering, the fastest of all ORDERINGS per robot
+    walks = _Walks(admitted, team, costs, owner)
+    # step 6: walk sharing, then boundary editing on the walks, until neither helps
+    shares = 0
+    for _ in range(max_rounds if n > 1 and shared.any() else 0):
+        gained = walks.share(owner, shared)
+        shares += gained
+        owner, new_times, more = _boundary_edit(owner, walks.times.copy(), shared, reach, dist, costs, walks.trial, max_edits)
+        edits += more
+        walks.commit(owner, new_times)
+        if not gained and not more:
+            break
+    paths, final = walks.paths, walks.times
     allocation = owner[None, :, :] == np.arange(n)[:, None, None]
-    paths, final = [], []
-    for i, robot in enumerate(team):
-        path, t = best_walk(admitted[i], allocation[i], robot.start, costs[i])
-        paths.append(path)
-        final.append(t)
     proposed_times = scorer.times(proposed_owner)
     info = {
         "robot_times_s": [float(t) for t in final],
@@ -508,6 +692,7 @@ def plan_balanced(
         "lower_bound": lower_bound(grid, team, admitted, costs),
         "offsets": [float(b) for b in offsets],
         "boundary_edits": edits,
+        "walk_shares": shares,
         "walks_scored": scorer.walks,
         "step_costs": [asdict(c) for c in costs],
     }
