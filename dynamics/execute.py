@@ -48,14 +48,9 @@ def fly_transition(grounder, verdict):
     """Re-fly the accepted UAV step's recorded trajectory (times, positions) closed-loop in
     Drake, with velocities and accelerations from a cubic spline through the positions.
     Returns the `dynamics.uav.TrackingResult`."""
-    from scipy.interpolate import CubicSpline
+    from dynamics.uav import refly
 
-    t = np.asarray(verdict.trajectory["t"], dtype=float)
-    pos = np.asarray(verdict.trajectory["xyz"], dtype=float)
-    keep = np.concatenate([[True], np.diff(t) > 1e-6])
-    t, pos = t[keep], pos[keep]
-    spline = CubicSpline(t, pos)  # not-a-knot: a segment may start and end at cruise speed
-    return grounder.model.track(t, pos, spline(t, 1), spline(t, 2))
+    return refly(grounder.model, verdict.trajectory["t"], verdict.trajectory["xyz"])
 
 
 def execute_transition(grounder, a, b, verdict) -> dict:

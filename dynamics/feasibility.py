@@ -47,6 +47,7 @@ from scipy import ndimage
 from dynamics import kinodynamic as kd
 from dynamics.limits import GeometrySpec, QuadrupedMotion, UAVMotion, geometry_spec, grounding_spec, motion_limits
 from dynamics.scene3d import Scene3D, build_scene, patch_scene
+from dynamics.uav import refly
 from dynamics.terrain import (
     FINE_RES_M, HEADING, YAW_BINS, Blocker, FootprintLimits, LocalPatch, connected, disc_mask, explain_blocked,
     extract_patch, quadruped_cspace, support_maps,
@@ -577,8 +578,9 @@ class UAVGrounder:
     def transition(self, a, b) -> Verdict:
         """Full verdict of the path step a -> b: necessary conditions (ceiling, thrust), the direct
         flight or an OMPL segment, then the Drake closed-loop flight. A flight that leaves the
-        tolerance is refused only after replanning with 15 % and 30 % of the rotors' thrust kept
-        free (where the rotors still hover with that margin); no trajectory is undecided."""
+        tolerance (flown with the planned accelerations, then again from its positions alone) is
+        refused only after replanning with 15 % and 30 % of the rotors' thrust kept free (where
+        the rotors still hover with that margin); no trajectory is undecided."""
         geo = self.edge(a, b)
         if not geo.ok:
             return geo
@@ -607,6 +609,8 @@ class UAVGrounder:
             acc = np.vstack([acc, acc[-1:]]) if len(acc) else np.zeros((len(seg.states), 3))
             t0 = time.perf_counter()
             res = self.model.track(seg.times, seg.states[:, :3], seg.states[:, 3:6], acc)
+            if res.ok:  # and flown again from its positions alone, as `dynamics.execute` re-flies it
+                res = refly(self.model, seg.times, seg.states[:, :3])
             self.cache.seconds["drake"] += time.perf_counter() - t0
             traj = _relative_trajectory(seg.times, seg.states[:, :3], patch)
             info = {"max_error_m": res.max_error_m, "saturated_s": res.saturated_s, "peak_thrust_n": res.peak_thrust_n,

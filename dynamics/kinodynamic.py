@@ -505,29 +505,45 @@ def plan_uav_segment(
 def _direct_uav_segment(patch: LocalPatch, z_a: float, z_b: float, limits: UAVMotion, valid: Callable, goal_dist: Callable,
                         budget: float) -> Segment | None:
     """The direct flight A -> B, tried before any search: velocity setpoints pointing at (B, z_b)
-    (proportional, 1 / s, capped at the cruise speed and the climb rate), propagated by the same
-    reduced-order model in propagation steps; an "exact" Segment (planner "direct") if every
-    state is valid and it arrives within the goal tolerance inside the time budget, else None."""
+    (proportional at DIRECT_GAIN_PER_S, capped at the cruise speed and the climb rate), propagated
+    by the same reduced-order model in propagation steps; if that leaves the valid states, the
+    same flight phased (climb to z_b first, then cross; or cross first, then descend). An "exact"
+    Segment (planner "direct") if every state is valid and it arrives within the goal tolerance
+    inside the time budget, else None."""
     s = limits.planner
     ode = uav_ode(limits)
     dt = s.propagation_step_s
     bx, by = patch.b_xy
-    x = np.array([patch.a_xy[0], patch.a_xy[1], z_a, 0.0, 0.0, 0.0, 0.0])
-    xs, us, ts = [x], [], [0.0]
     cruise, climb = limits.cruise_speed_mps, limits.max_climb_rate_mps
-    while x[6] <= budget:
-        if goal_dist(x) <= s.goal_tolerance_m:
-            return Segment("exact", "direct", np.array(ts), np.array(xs), np.array(us), 0.0, 0, len(us), "solved")
-        e = np.array([bx - x[0], by - x[1], z_b - x[2]])
-        u = e.copy()
-        sp = math.hypot(u[0], u[1])
-        if sp > cruise:
-            u[:2] *= cruise / sp
-        u[2] = min(max(u[2], -climb), climb)
-        x = np.asarray(ode(x, u, dt), dtype=float)
-        if not valid(x):
-            return None
-        xs.append(x)
-        us.append(u)
-        ts.append(ts[-1] + dt)
-    return None
+
+    def fly(phased: bool) -> Segment | None:
+        x = np.array([patch.a_xy[0], patch.a_xy[1], z_a, 0.0, 0.0, 0.0, 0.0])
+        xs, us, ts = [x], [], [0.0]
+        while x[6] <= budget:
+            if goal_dist(x) <= s.goal_tolerance_m:
+                return Segment("exact", "direct", np.array(ts), np.array(xs), np.array(us), 0.0, 0, len(us), "solved")
+            e = np.array([bx - x[0], by - x[1], z_b - x[2]])
+            if phased and z_b > z_a and e[2] > 0.25:
+                e[:2] = 0.0  # climb first
+            elif phased and z_b < z_a and math.hypot(e[0], e[1]) > s.goal_tolerance_m / 2:
+                e[2] = 0.0  # cross first, then descend
+            u = DIRECT_GAIN_PER_S * e
+            sp = math.hypot(u[0], u[1])
+            if sp > cruise:
+                u[:2] *= cruise / sp
+            u[2] = min(max(u[2], -climb), climb)
+            x = np.asarray(ode(x, u, dt), dtype=float)
+            if not valid(x):
+                return None
+            xs.append(x)
+            us.append(u)
+            ts.append(ts[-1] + dt)
+        return None
+
+    return fly(False) or (fly(True) if abs(z_b - z_a) > 0.25 else None)
+
+
+DIRECT_GAIN_PER_S = 1.5
+"""Position gain of the direct flight's velocity setpoints (1/s): with the autopilot's 1.5 / s
+velocity loop it reaches a 2 m neighbour well inside the coverage schedule without overshooting
+the goal tolerance."""

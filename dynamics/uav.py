@@ -178,3 +178,18 @@ def descent_time_lower_bound(dz: float, limits: UAVMotion) -> float:
     if dz <= v * v / (2 * G):
         return math.sqrt(2 * dz / G)
     return v / G + (dz - v * v / (2 * G)) / v
+
+
+def refly(model: "UAVModel", times: np.ndarray, positions: np.ndarray):
+    """Fly recorded positions (K, 3) (world or local metres) at `times` (K,) s closed-loop with
+    `model`, from the positions alone: velocities and accelerations from a not-a-knot cubic spline
+    through them (a segment may start and end at cruise speed), so the flight does not reuse what
+    the planner knew. Returns the TrackingResult."""
+    from scipy.interpolate import CubicSpline
+
+    t = np.asarray(times, dtype=float)
+    pos = np.asarray(positions, dtype=float)
+    keep = np.concatenate([[True], np.diff(t) > 1e-6])
+    t, pos = t[keep], pos[keep]
+    spline = CubicSpline(t, pos)
+    return model.track(t, pos, spline(t, 1), spline(t, 2))
