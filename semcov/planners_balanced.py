@@ -461,12 +461,13 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
 class _Scorer:
     """Best walk times over the first SCORED orderings for candidate regions, cached per (robot, region)."""
 
-    def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost]):
+    def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost], budget: list[int]):
         self.admitted = [np.ascontiguousarray(a, dtype=bool) for a in admitted]
         self.team = team
         self.costs = costs
         self.cache: dict[tuple[int, bytes], float] = {}
         self.walks = 0
+        self.budget = budget  # [grid cells still to walk over]; shared with `_Walks`
 
     def time(self, i: int, region: np.ndarray) -> float:
         key = (i, np.packbits(region).tobytes())
@@ -475,6 +476,7 @@ class _Scorer:
             _, hit = best_walk(self.admitted[i], region, self.team[i].start, self.costs[i], ORDERINGS[:SCORED])
             self.cache[key] = hit
             self.walks += SCORED
+            self.budget[0] -= SCORED * region.size
         return hit
 
     def times(self, owner: np.ndarray) -> np.ndarray:
@@ -493,13 +495,13 @@ def _offset_owner(dist: np.ndarray, reach: np.ndarray, offsets: np.ndarray, fixe
     return np.where(fixed_owner >= 0, fixed_owner, owner).astype(np.int16)
 
 
-def _boundary_edit(owner, times, shared, reach, dist, costs, time_of, max_edits):
+def _boundary_edit(owner, times, shared, reach, dist, costs, time_of, max_edits, budget):
     """Step 4: hand shared cells of the longest robot m on the border of a shorter robot j's
     region to j, the cells most distant from m relative to j first, in chunks sized by the time
     gap and halved until max(new t_m, new t_j) < t_m. Returns (owner, times, accepted edits)."""
     n = len(times)
     edits = 0
-    while edits < max_edits and n > 1:
+    while edits < max_edits and n > 1 and budget[0] > 0:
         m = int(np.argmax(times))
         mine = shared & (owner == m)
         moved = False
@@ -542,8 +544,8 @@ class _Walks:
     """The robots' current walks and times; `trial` scores a region with the SCORED orderings and
     remembers the walk, `commit` adopts the remembered walks of a new partition."""
 
-    def __init__(self, admitted, team, costs, owner):
-        self.admitted, self.team, self.costs = admitted, team, costs
+    def __init__(self, admitted, team, costs, owner, budget):
+        self.admitted, self.team, self.costs, self.budget = admitted, team, costs, budget
         found = [best_walk(admitted[i], owner == i, r.start, costs[i], tour=True) for i, r in enumerate(team)]
         self.paths = [p for p, _ in found]
         self.times = np.array([t for _, t in found])
@@ -554,6 +556,7 @@ class _Walks:
         key = (i, np.packbits(region).tobytes())
         if key not in self.tried:
             self.tried[key] = best_walk(self.admitted[i], region, self.team[i].start, self.costs[i], ORDERINGS[:SCORED])
+            self.budget[0] -= SCORED * region.size
         return self.tried[key][1]
 
     def commit(self, owner: np.ndarray, times: np.ndarray) -> None:
@@ -599,6 +602,7 @@ def plan_balanced(
     max_rounds: int = 60,
     breakpoints_per_round: int = 12,
     max_edits: int = 200,
+    walk_budget_cells: int = 20_000_000,
 ) -> Plan:
     """Capability-aware coverage plan minimising mission time (see the module docstring).
 
@@ -611,7 +615,10 @@ def plan_balanced(
         step_costs: optional per-robot `StepCost` (seconds) replacing the motion-limit model.
         max_rounds: offset-search rounds at most (step 3).
         breakpoints_per_round: offsets tried per round for the longest robot (step 3).
-        max_edits: accepted boundary transfers at most (step 4).
+        max_edits: accepted boundary transfers at most (step 4, and per round of step 6).
+        walk_budget_cells: search effort: steps 3, 4 and 6 stop trying partitions once the walks
+            they scored add up to this many grid cells (a deterministic budget; it binds from about
+            200 x 200 cells up, below that the other limits end the search first).
     Returns:
         Plan "balanced"; info holds the robot times (s), the mission time (s), the lower bound, the
         proposed partition's mission time under the same ordering, and the walks scored.
@@ -631,7 +638,8 @@ def plan_balanced(
     for i in reversed(range(n)):  # a start cell is its own robot's (the first listed, if shared)
         fixed_owner[team[i].start] = i
     shared = (count > 1) & (fixed_owner < 0)
-    scorer = _Scorer(admitted, team, costs)
+    budget = [int(walk_budget_cells)]
+    scorer = _Scorer(admitted, team, costs, budget)
 
     # step 2-3: offset search from the proposed partition (zero offsets)
     offsets = np.zeros(n)
@@ -641,6 +649,8 @@ def plan_balanced(
     best = _objective(times)
     distf = dist.astype(float)
     for _ in range(max_rounds if shared.any() and n > 1 else 0):
+        if budget[0] <= 0:
+            break
         m = int(np.argmax(times))
         mine = shared & (owner == m)
         if not mine.any():
@@ -668,19 +678,19 @@ def plan_balanced(
         best, offsets, owner, times = cand
 
     # step 4: boundary editing between the longest robot and a shorter neighbour
-    owner, times, edits = _boundary_edit(owner, times, shared, reach, dist, costs, scorer.time, max_edits)
+    owner, times, edits = _boundary_edit(owner, times, shared, reach, dist, costs, scorer.time, max_edits, budget)
 
     # step 5: ordering, the fastest of all ORDERINGS per robot
-    walks = _Walks(admitted, team, costs, owner)
+    walks = _Walks(admitted, team, costs, owner, budget)
     # step 6: walk sharing, then boundary editing on the walks, until neither helps
     shares = 0
     for _ in range(max_rounds if n > 1 and shared.any() else 0):
         gained = walks.share(owner, shared)
         shares += gained
-        owner, new_times, more = _boundary_edit(owner, walks.times.copy(), shared, reach, dist, costs, walks.trial, max_edits)
+        owner, new_times, more = _boundary_edit(owner, walks.times.copy(), shared, reach, dist, costs, walks.trial, max_edits, budget)
         edits += more
         walks.commit(owner, new_times)
-        if not gained and not more:
+        if (not gained and not more) or budget[0] <= 0:
             break
     paths, final = walks.paths, walks.times
     allocation = owner[None, :, :] == np.arange(n)[:, None, None]
