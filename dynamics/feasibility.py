@@ -285,7 +285,10 @@ class QuadrupedGrounder:
             detail = f"the passage{at} lets a body {b.value:.2f} m wide through; this one is {b.limit:.2f} m wide"
         else:
             wall = f" (a wall: taller than {lim.wall_height_m:g} m)" if b.value > lim.wall_height_m else ""
-            detail = f"a {b.value:.2f} m face to climb{at}{wall}; the robot steps {b.limit:.2f} m"
+            # obstacles are clipped at CLIP_M above the base ground: a face reaching the clip is taller
+            top = None if b.place is None else float(patch.height_at("ground", *b.place) - patch.height_at("base", *b.place))
+            at_least = "at least " if top is not None and top >= self.CLIP_M - 1e-3 else ""
+            detail = f"a face of {at_least}{b.value:.2f} m to climb{at}{wall}; the robot steps {b.limit:.2f} m"
         return Verdict.refuse(b.reason, detail, value=b.value, limit=b.limit, place=place)
 
     def cell(self, rc: tuple[int, int]) -> Verdict:
