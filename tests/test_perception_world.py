@@ -89,6 +89,8 @@ def test_shipped_aerial_world_runs_end_to_end(tmp_path, capsys):
     doc = json.loads((out / "plan.json").read_text())
     assert doc["perception"]["segmentation_s"] > 0
     assert doc["metrics"]["infeasible_allocation_pct"] == 0.0
+    ground = doc["perception"]["truth"]["admission_by_profile"]["ground"]  # judged against the truth grid
+    assert ground["forbidden_cells"] > 0 and 0 <= ground["unsafe_admitted_share"] < 0.5
 
 
 def test_truth_mask_must_match_image(scene_files):

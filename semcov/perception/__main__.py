@@ -208,7 +208,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.data is not None:
         from semcov.perception.segmenters import UNetSegmenter
 
-        seg = UNetSegmenter(args.weights, device=args.device, gsd_m=args.gsd)
+        seg = UNetSegmenter(args.weights, device=args.device, gsd_m=args.gsd, min_confidence=args.min_confidence)
         metrics, per_image, n = score_folder(seg, args.data, args.format, _load_labels_arg(args.labels), progress=True)
         print(format_metrics(metrics, f"{n} images of {args.data.name}"))
         print(f"inference {per_image:.3f} s per image ({_machine()}, {args.threads} threads)")
@@ -250,7 +250,9 @@ def _segment(args: argparse.Namespace) -> int:
     image = read_image(args.image)
     if args.gsd is not None and args.segmenter != "unet":
         raise SemcovError("segment --gsd: only the unet segmenter resamples by ground sampling distance")
-    seg = get_segmenter(args.segmenter, weights=args.weights, device=args.device, gsd_m=args.gsd)
+    if args.min_confidence is not None and args.segmenter != "unet":
+        raise SemcovError("segment --min-confidence: only the unet segmenter reports a confidence")
+    seg = get_segmenter(args.segmenter, weights=args.weights, device=args.device, gsd_m=args.gsd, min_confidence=args.min_confidence)
     t0 = time.perf_counter()
     mask = seg.segment(image)
     dt = time.perf_counter() - t0
@@ -283,6 +285,26 @@ def _speed(args: argparse.Namespace) -> int:
     print(f"{args.width}x{args.height} on {args.device} ({args.threads} threads, {_machine()}): median {med:.3f} s, "
           f"min {min(times):.3f} s, max {max(times):.3f} s over {args.repeats} runs; target < 2 s: {'yes' if med < 2 else 'NO'}")
     print(f"micro-F1 on this frame: {segmentation_metrics(mask, pred).micro_f1:.3f}")
+    return 0
+
+
+def _confidence(args: argparse.Namespace) -> int:
+    import torch
+
+    from semcov.perception.confidence import format_table, measure
+    from semcov.perception.model import load_weights
+
+    torch.set_num_threads(args.threads)
+    model = load_weights(args.weights)
+    seeds = range(args.seed0, args.seed0 + args.images)
+    doc = {}
+    for degraded in (False, True):
+        r = measure(model, seeds, args.size, degraded=degraded)
+        title = f"{args.images} held-out renders {args.size}px" + (" blurred 0.7 px + JPEG 60" if degraded else " (clean)")
+        print(format_table(r, title))
+        doc["degraded" if degraded else "clean"] = r
+    if args.json:
+        args.json.write_text(json.dumps(doc, indent=1))
     return 0
 
 
@@ -330,6 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--data", type=Path, default=None, help="labelled dataset folder to score (default: held-out renders)")
     e.add_argument("--format", choices=FORMATS, default="semcov", help="what the --data masks' values mean")
     e.add_argument("--labels", type=Path, default=None, help="labels JSON for --data masks: {source id: class id 0..9 or null}")
+    e.add_argument("--min-confidence", type=float, default=0.0,
+                   help="--data: pixels below this softmax probability count as unlabelled (misses); default 0 (argmax)")
     e.add_argument("--images", type=int, default=48)
     e.add_argument("--size", type=int, default=512)
     e.add_argument("--seed0", type=int, default=None, help="first held-out seed (default the test range)")
@@ -351,6 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--weights", type=Path, default=None)
     s.add_argument("--device", default="cpu")
     s.add_argument("--gsd", type=float, default=None, help="unet: the image's ground sampling distance in m/px (resampled to 0.25)")
+    s.add_argument("--min-confidence", type=float, default=None,
+                   help="unet: pixels with top softmax probability below this are unlabelled (255); default 0.6, 0 = argmax")
     v = sub.add_parser("speed", help="time inference on a 1920x1080 frame")
     v.add_argument("--width", type=int, default=1920)
     v.add_argument("--height", type=int, default=1080)
@@ -359,6 +385,13 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--weights", type=Path, default=None)
     v.add_argument("--device", default="cpu")
     v.add_argument("--threads", type=int, default=2)
+    k = sub.add_parser("confidence", help="measure the confidence threshold on held-out renders (unknown share vs unsafe pixels)")
+    k.add_argument("--weights", type=Path, default=None)
+    k.add_argument("--images", type=int, default=12)
+    k.add_argument("--size", type=int, default=384)
+    k.add_argument("--seed0", type=int, default=1_000_500, help="first held-out seed (default inside the test range)")
+    k.add_argument("--threads", type=int, default=2)
+    k.add_argument("--json", type=Path, default=None)
     c = sub.add_parser("convert", help="map a source dataset's label masks onto the taxonomy")
     c.add_argument("dataset", help="rescuenet | floodnet | satellite")
     c.add_argument("src", type=Path, help="a label mask image or a folder of them")
@@ -376,7 +409,8 @@ def main(argv: list[str] | None = None) -> int:
         args.images_given = args.images is not None
         args.images = 320 if args.images is None else args.images
     try:
-        return {"train": _train, "evaluate": _evaluate, "render": _render, "segment": _segment, "speed": _speed, "convert": _convert}[args.cmd](args)
+        return {"train": _train, "evaluate": _evaluate, "render": _render, "segment": _segment, "speed": _speed, "convert": _convert,
+                "confidence": _confidence}[args.cmd](args)
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

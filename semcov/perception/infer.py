@@ -18,6 +18,17 @@ from semcov.errors import SemcovError
 from semcov.perception.model import UNet
 
 
+DEFAULT_MIN_CONFIDENCE = 0.6
+"""Default softmax-confidence threshold of the U-Net segmenter (`UNetSegmenter`, `segment`, world
+files): pixels below it become unknown. Chosen from `python -m semcov.perception confidence
+--images 12 --size 384` on held-out renders (docs/engineering/issue-14.md): on renders blurred 0.7 px
+and JPEG-compressed, 0.6 cuts the ground robot's unsafe cells from 1.52 % to 1.07 % of known cells
+while keeping 91.4 % of its truly reachable cells (94.1 % at 0); on clean renders it turns 4.8 % of
+pixels unknown, 2.4 % of them correct ones. 0.7 cuts unsafe cells further (0.83 %) but keeps only
+88.9 % of the reachable cells. `predict_mask` itself defaults to 0 (plain argmax), as the pixel
+metrics of `evaluate` do."""
+
+
 def resolve_device(device: str | torch.device = "cpu") -> torch.device:
     """'cpu', 'cuda[:n]' or 'auto' (a GPU when torch sees one, else the CPU)."""
     if str(device) == "auto":
@@ -61,7 +72,9 @@ def predict_mask(
     overlap: int = 64,
     device: str | torch.device = "cpu",
     num_threads: int | None = None,
-) -> np.ndarray:
+    min_confidence: float = 0.0,
+    return_confidence: bool = False,
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Segment an RGB image.
 
     Args:
@@ -71,9 +84,16 @@ def predict_mask(
         overlap: context pixels trimmed from each inner tile edge.
         device: 'cpu', 'cuda' or 'auto'.
         num_threads: CPU threads for torch during the call (default: leave torch's setting).
+        min_confidence: pixels whose top softmax probability (over the K classes and "no terrain",
+            0..1) is below this become unlabelled (-1); 0 keeps every argmax. See
+            `DEFAULT_MIN_CONFIDENCE` for the measured default segmenters use.
+        return_confidence: also return the (H, W) float32 top softmax probability.
     Returns:
-        (H, W) int16 class ids; -1 where the model sees no terrain (occlusion / background).
+        (H, W) int16 class ids; -1 where the model sees no terrain (occlusion / background) or is
+        less confident than `min_confidence`; with `return_confidence`, (labels, confidence).
     """
+    if not 0.0 <= min_confidence <= 1.0:
+        raise SemcovError(f"segmenter.min_confidence: expected a softmax probability in 0..1, got {min_confidence}")
     x = image_tensor(image)
     _, h, w = x.shape
     if h < 8 or w < 8:
@@ -95,15 +115,20 @@ def predict_mask(
             mode = "reflect" if pad_h < h and pad_w < w else "replicate"
             x = F.pad(x[None], (0, pad_w, 0, pad_h), mode=mode)[0]
         out = torch.empty((h, w), dtype=torch.int16)
+        conf = torch.empty((h, w), dtype=torch.float32)
         no_terrain = model.config.num_classes
         for r0, r1, k0, k1 in rows:
             for c0, c1, q0, q1 in cols:
                 logits = model(x[None, :, r0:r1, c0:c1].to(dev))[0]
-                labels = logits.argmax(0).to("cpu", torch.int16)
+                p, labels = torch.softmax(logits.float(), 0).max(0)
+                labels, p = labels.to("cpu", torch.int16), p.to("cpu")
                 k1c, q1c = min(k1, h), min(q1, w)
                 if k1c > k0 and q1c > q0:
                     out[k0:k1c, q0:q1c] = labels[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
+                    conf[k0:k1c, q0:q1c] = p[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
         out[out == no_terrain] = -1
-        return out.numpy()
+        if min_confidence > 0:
+            out[conf < min_confidence] = -1
+        return (out.numpy(), conf.numpy()) if return_confidence else out.numpy()
     finally:
         torch.set_num_threads(old_threads)

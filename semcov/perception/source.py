@@ -11,7 +11,21 @@
         truth: assets/block_truth.png   # optional truth label PNG: report cell-level agreement
         device: cpu                     # cpu | cuda | auto
         gsd_m: null                     # unet: image metres/pixel; resampled to the model's 0.25
+        min_confidence: null            # unet: softmax probability below which a pixel is unknown
+                                        # (null: WORLD_DEFAULT_MIN_CONFIDENCE, for now 0 = argmax;
+                                        #  0.6 recommended, semcov.perception.infer.DEFAULT_MIN_CONFIDENCE)
         class_map: null                 # yolo: {model class index: taxonomy class id}
+
+With the unet segmenter and a threshold above 0, a cell keeps its dominant class only if that class
+covers at least as many pixels as the cell's unknown pixels (`confident_grid`); otherwise the cell is
+unknown and no robot is assigned it.
+
+With a truth mask, the info dict (`World.perception`, printed by `semcov.run` and written into
+plan.json) holds under "truth" the cell agreement, pixel metrics and, per robot of the world
+(`truth_admission_figures`, called once the team is known), the cells the truth forbids the robot
+that the predicted grid admits ("unsafe admissions"), and the truly reachable cells the predicted
+grid still admits. The figures that need the plan (infeasible allocation against the truth, unsafe
+cells actually assigned) are `plan_truth_figures(world, plan)`.
 
 The schema is importable without torch; the model is loaded only when a world uses it.
 """
@@ -29,6 +43,17 @@ from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, grid_from_mask
 
 
+WORLD_DEFAULT_MIN_CONFIDENCE = 0.0
+"""Confidence threshold of a world's unet segmenter when `map.image.min_confidence` is not given.
+
+Kept at 0 (plain argmax, the earlier behaviour) for now, unlike the segmenter's and the `segment`
+command's 0.6: at 0.6 the shipped worlds/aerial_block.yaml stops loading, because its quadruped's
+start cell [19, 0] is in truth an intact building (375 of 650 pixels) that the argmax calls clear
+road; with the threshold the cell becomes unknown and the start is refused. Once that world's
+start moves to a truly clear cell (e.g. [18, 0]), this default should become 0.6.
+"""
+
+
 class ImageSource(BaseModel):
     """`map.image`: see the module docstring."""
 
@@ -43,6 +68,7 @@ class ImageSource(BaseModel):
     truth: str | None = None
     device: str = "cpu"
     gsd_m: float | None = Field(default=None, gt=0)
+    min_confidence: float | None = Field(default=None, ge=0, le=1)
     class_map: dict[int, int] | None = None
 
     @model_validator(mode="after")
@@ -57,7 +83,28 @@ class ImageSource(BaseModel):
             raise ValueError("class_map is only used with segmenter 'yolo'")
         if self.gsd_m is not None and self.segmenter != "unet":
             raise ValueError("gsd_m is only used with segmenter 'unet'")
+        if self.min_confidence is not None and self.segmenter != "unet":
+            raise ValueError("min_confidence is only used with segmenter 'unet'")
         return self
+
+
+def confident_grid(mask: np.ndarray, rows: int, cols: int, num_classes: int, cell_size_m: float) -> SemanticGrid:
+    """`grid_from_mask`, then cells without a confident dominant class made unknown.
+
+    A cell keeps its dominant class only if that class covers at least as many of the cell's pixels
+    as its unlabelled pixels (-1: below the segmenter's confidence threshold, or "no terrain");
+    otherwise it is unknown, which no robot is assigned.
+    """
+    grid = grid_from_mask(mask, rows, cols, num_classes, cell_size_m)
+    counts = grid.pixel_counts
+    h, w = mask.shape
+    per_row = np.bincount(np.arange(h) * rows // h, minlength=rows)
+    per_col = np.bincount(np.arange(w) * cols // w, minlength=cols)
+    pixels = per_row[:, None] * per_col[None, :]
+    unlabelled = pixels - counts.sum(axis=2)
+    classes = grid.classes.copy()
+    classes[counts.max(axis=2) < unlabelled] = -1
+    return SemanticGrid(classes, cell_size_m=cell_size_m, pixel_counts=counts)
 
 
 def cell_agreement(pred: SemanticGrid, truth: SemanticGrid) -> dict:
@@ -71,6 +118,78 @@ def cell_agreement(pred: SemanticGrid, truth: SemanticGrid) -> dict:
         "known_truth_cells": int(known.sum()),
         "agreement_known": float(same[known].mean()) if known.any() else float("nan"),
         "agreement_all": float(same.mean()),
+    }
+
+
+class PerceptionInfo(dict):
+    """The info dict of a map.image source (plain JSON items); `truth_grid` carries the truth grid,
+    when there is one, for `plan_truth_figures` (attributes are not written into plan.json)."""
+
+    truth_grid: SemanticGrid | None = None
+
+
+def truth_admission_figures(pred: SemanticGrid, truth: SemanticGrid, capabilities: dict[str, frozenset[int]]) -> dict:
+    """Per capability set, the predicted grid's admissions judged against the truth grid.
+
+    For each name -> class-id set: `forbidden_cells` (known truth cells outside the set),
+    `unsafe_admitted_cells` (of those, cells the predicted grid admits: a robot with this set could be
+    assigned terrain it may not enter), `unsafe_admitted_share` (unsafe / forbidden, 0..1),
+    `unsafe_admitted_share_of_cells` (unsafe / all cells), `reachable_cells` (truth cells inside
+    the set), `reachable_admitted_share` (of those, still admitted by the prediction, 0..1).
+    """
+    out = {}
+    for name, ids in capabilities.items():
+        ta, pa = truth.admitted(ids), pred.admitted(ids)
+        forbidden = truth.known & ~ta
+        unsafe = int((pa & forbidden).sum())
+        out[name] = {
+            "forbidden_cells": int(forbidden.sum()),
+            "unsafe_admitted_cells": unsafe,
+            "unsafe_admitted_share": unsafe / int(forbidden.sum()) if forbidden.any() else 0.0,
+            "unsafe_admitted_share_of_cells": unsafe / ta.size,
+            "reachable_cells": int(ta.sum()),
+            "reachable_admitted_share": float((ta & pa).sum() / ta.sum()) if ta.any() else float("nan"),
+        }
+    return out
+
+
+def plan_truth_figures(world, plan, truth_grid: SemanticGrid | None = None) -> dict:
+    """A plan's figures against the truth grid, beside `semcov.metrics` on the predicted grid.
+
+    Args:
+        world: the `semcov.world.World` (its team; its perception info's truth grid unless given).
+        plan: the `semcov.plan.Plan` made on the predicted grid.
+        truth_grid: the truth grid (default `world.perception.truth_grid`).
+    Returns {} without a truth grid; else `infeasible_allocation_truth_pct` (allocation pairs whose
+    true class is outside the robot's set, or unknown in truth, over all pairs, 0..100),
+    `unsafe_assigned_cells` (cells assigned to a robot the truth forbids there), per robot
+    `{name: {forbidden_cells, unsafe_assigned_cells, unsafe_assigned_share}}` (share of the cells the
+    robot may not enter by the truth that the plan assigned to it, 0..1), and
+    `coverage_truth_reachable_pct` (truly reachable cells assigned to a robot the truth admits there,
+    over truly reachable cells, 0..100).
+    """
+    truth = truth_grid if truth_grid is not None else getattr(world.perception, "truth_grid", None)
+    if truth is None:
+        return {}
+    alloc = np.asarray(plan.allocation, bool)
+    if alloc.shape[1:] != truth.shape:
+        raise SemcovError(f"truth figures: plan grid {alloc.shape[1:]} and truth grid {truth.shape} differ")
+    admitted = np.stack([truth.admitted(r.capabilities) for r in world.team])
+    pairs = int(alloc.sum())
+    bad = alloc & ~admitted
+    reachable = admitted.any(axis=0)
+    per_robot = {}
+    for i, r in enumerate(world.team):
+        forbidden = truth.known & ~admitted[i]
+        n = int((alloc[i] & forbidden).sum())
+        per_robot[r.name] = {"forbidden_cells": int(forbidden.sum()), "unsafe_assigned_cells": n,
+                             "unsafe_assigned_share": n / int(forbidden.sum()) if forbidden.any() else 0.0}
+    return {
+        "infeasible_allocation_truth_pct": 100.0 * int(bad.sum()) / pairs if pairs else 0.0,
+        "infeasible_pairs_truth": int(bad.sum()),
+        "unsafe_assigned_cells": int((bad & truth.known[None]).any(axis=0).sum()),
+        "robots": per_robot,
+        "coverage_truth_reachable_pct": 100.0 * int((alloc & admitted).any(axis=0).sum()) / int(reachable.sum()) if reachable.any() else 0.0,
     }
 
 
@@ -97,12 +216,22 @@ def load_image_map(
         options["class_map"] = dict(source.class_map)
     if source.gsd_m is not None:
         options["gsd_m"] = source.gsd_m
+    if source.segmenter == "unet":
+        options["min_confidence"] = WORLD_DEFAULT_MIN_CONFIDENCE if source.min_confidence is None else source.min_confidence
     segmenter = get_segmenter(source.segmenter, **options)
     t0 = time.perf_counter()
     mask = segmenter.segment(image)
     seconds = time.perf_counter() - t0
-    grid = grid_from_mask(mask, source.rows, source.cols, num_classes, cell_size_m)
-    info: dict = {"segmenter": source.segmenter, "image_px": [w, h], "segmentation_s": seconds}
+    threshold = float(getattr(segmenter, "min_confidence", 0.0))
+    if threshold > 0:
+        grid = confident_grid(mask, source.rows, source.cols, num_classes, cell_size_m)
+    else:
+        grid = grid_from_mask(mask, source.rows, source.cols, num_classes, cell_size_m)
+    info = PerceptionInfo(segmenter=source.segmenter, image_px=[w, h], segmentation_s=seconds)
+    if source.segmenter == "unet":
+        info["min_confidence"] = threshold
+        info["unknown_pixel_share"] = float((mask < 0).mean())
+        info["unknown_cells"] = int((~grid.known).sum())
     if source.truth is not None:
         from semcov.perception.evaluate import segmentation_metrics
 
@@ -111,10 +240,15 @@ def load_image_map(
             raise SemcovError(f"map.image.truth: truth mask is {truth.shape[1]}x{truth.shape[0]}, image is {w}x{h}; expected the same size")
         truth_grid = grid_from_mask(truth, source.rows, source.cols, num_classes, cell_size_m)
         m = segmentation_metrics(truth, mask, num_classes)
+        from semcov.taxonomy import DEFAULT_PROFILES
+
+        profiles = {k: v for k, v in DEFAULT_PROFILES.items() if max(v) < num_classes}
+        info.truth_grid = truth_grid
         info["truth"] = {
             **cell_agreement(grid, truth_grid),
             "pixel_precision": m.precision,
             "pixel_recall": m.recall,
             "pixel_micro_f1": m.micro_f1,
+            "admission_by_profile": truth_admission_figures(grid, truth_grid, profiles),
         }
     return grid, mask, info
