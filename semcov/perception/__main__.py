@@ -35,12 +35,16 @@ def _machine() -> str:
     return f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}"
 
 
-def evaluate_model(model, seeds, size: int = 384, device: str = "cpu", progress: bool = False, gsd_m: float | None = None):
+def evaluate_model(model, seeds, size: int = 384, device: str = "cpu", progress: bool = False, gsd_m: float | None = None,
+                   water_style: str = "muddy", warp_m: float = 0.0, degrade: bool = False):
     """Render the held-out samples `seeds`, segment each, and return (SegmentationMetrics, seconds per image).
 
     With `gsd_m` the scenes use the scene generator's default densities rendered at that ground
     sampling distance (metres per pixel) instead of the sampled training-style settings.
+    `water_style`, `warp_m` (metres) and `degrade` (blur 0.7 px + JPEG 60) render styles the
+    training renders never had (`render.render_scene`, `confidence.degrade`).
     """
+    from semcov.perception.confidence import degrade as camera
     from semcov.perception.data import render_sample
     from semcov.perception.render import render_scene
     from semcov.perception.evaluate import confusion, metrics_from_confusion
@@ -54,7 +58,12 @@ def evaluate_model(model, seeds, size: int = 384, device: str = "cpu", progress:
         it = tqdm(seeds, desc="evaluate", unit="img")
     cm, elapsed = None, 0.0
     for s in it:
-        image, mask = render_sample(s, size) if gsd_m is None else render_scene(size, size, seed=s, gsd_m=gsd_m)
+        if gsd_m is None:
+            image, mask = render_sample(s, size, water_style=water_style, warp_m=warp_m)
+        else:
+            image, mask = render_scene(size, size, seed=s, gsd_m=gsd_m, water_style=water_style, warp_m=warp_m)
+        if degrade:
+            image = camera(image, s)
         t0 = time.perf_counter()
         pred = predict_mask(model, image, device=device)
         elapsed += time.perf_counter() - t0
@@ -144,12 +153,14 @@ def _train(args: argparse.Namespace) -> int:
         unlabelled = "ignore"
     else:
         seeds = range(TRAIN_SEED0 + args.seed * 100_000, TRAIN_SEED0 + args.seed * 100_000 + args.images)
-        images, masks = render_set(seeds, args.size, progress=True)
+        images, masks = render_set(seeds, args.size, progress=True, clean_water_share=args.clean_water, warp_max_m=args.warp_max)
         print(f"rendered {len(images)} images {args.size}x{args.size} in {time.perf_counter() - t0:.0f} s")
         data_doc = {
             "generator": "semcov.perception.data.render_sample (semcov.scenes.generate_mask + semcov.perception.render)",
             "train_seeds": [seeds.start, seeds.stop],
             "train_size_px": args.size,
+            "clean_water_share": args.clean_water,
+            "warp_max_m": args.warp_max,
             "sample_ranges": {k: list(v) for k, v in SampleRanges().__dict__.items()},
         }
         unlabelled = "no_terrain"
@@ -219,8 +230,11 @@ def _evaluate(args: argparse.Namespace) -> int:
     model = load_weights(args.weights)
     seed0 = TEST_SEED0 if args.seed0 is None else args.seed0
     seeds = range(seed0, seed0 + args.images)
-    metrics, per_image = evaluate_model(model, seeds, args.size, device=args.device, progress=True, gsd_m=args.gsd)
+    metrics, per_image = evaluate_model(model, seeds, args.size, device=args.device, progress=True, gsd_m=args.gsd,
+                                        water_style=args.water, warp_m=args.warp, degrade=args.degrade)
     what = f"{args.images} renders {args.size}px" + (f" @{args.gsd} m/px" if args.gsd else "")
+    what += (f", {args.water} water" if args.water != "muddy" else "") + (f", warp {args.warp} m" if args.warp else "")
+    what += ", blur+JPEG" if args.degrade else ""
     print(format_metrics(metrics, what))
     print(f"inference {per_image:.3f} s per {args.size}x{args.size} image ({_machine()}, {args.threads} threads)")
     if args.json:
@@ -334,6 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--device", default="cpu", help="cpu | cuda | auto (CUDA trains with float16 mixed precision)")
     t.add_argument("--augment", action="store_true", help="photometric augmentation: blur, JPEG, haze, colour, noise")
     t.add_argument("--progress", action="store_true", help="show a progress bar")
+    t.add_argument("--clean-water", type=float, default=0.0, help="renders: share of samples with clean blue-green water (default 0)")
+    t.add_argument("--warp-max", type=float, default=0.0, help="renders: bend layouts by up to this many metres (curved roads; default 0)")
     t.add_argument("--images", type=int, default=None, help="training images to render (default 320); with --data: read at most this many")
     t.add_argument("--size", type=int, default=256, help="training image edge in pixels (default 256)")
     t.add_argument("--crop", type=int, default=128)
@@ -359,6 +375,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed0", type=int, default=None, help="first held-out seed (default the test range)")
     e.add_argument("--gsd", type=float, default=None,
                    help="renders: default-density scenes at this m/px (default sampled settings); --data: the images' m/px")
+    e.add_argument("--water", choices=("muddy", "clean"), default="muddy", help="renders: water style (clean is out of training style)")
+    e.add_argument("--warp", type=float, default=0.0, help="renders: bend the layout by this many metres (curved roads)")
+    e.add_argument("--degrade", action="store_true", help="renders: blur 0.7 px and JPEG quality 60")
     e.add_argument("--device", default="cpu")
     e.add_argument("--threads", type=int, default=2)
     e.add_argument("--json", type=Path, default=None)

@@ -39,11 +39,12 @@ def photometric(image: np.ndarray, rng: np.random.Generator, strength: float = 1
     return np.ascontiguousarray(out)
 
 
-def rotate(image: np.ndarray, mask: np.ndarray, angle_deg: float) -> tuple[np.ndarray, np.ndarray]:
-    """Rotate an image (bilinear, reflected border) and its mask (nearest; new border pixels -1) by `angle_deg`."""
+def rotate(image: np.ndarray, mask: np.ndarray, angle_deg: float, border_label: int = -1) -> tuple[np.ndarray, np.ndarray]:
+    """Rotate an image (bilinear, reflected border) and its int16 mask (nearest; pixels from outside the
+    crop get `border_label`, which training ignores) by `angle_deg` degrees about the centre."""
     h, w = mask.shape
     m = cv2.getRotationMatrix2D((w / 2, h / 2), angle_deg, 1.0)
     im = cv2.warpAffine(image, m, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
     lab = cv2.warpAffine(mask.astype(np.int16), m, (w, h), flags=cv2.INTER_NEAREST,
-                         borderMode=cv2.BORDER_CONSTANT, borderValue=-1)
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=border_label)
     return im, lab

@@ -45,21 +45,41 @@ def sample_settings(seed: int, ranges: SampleRanges = SampleRanges()) -> tuple[f
     return gsd, cell, SceneParams(damage_weights=damage, **draw)
 
 
-def render_sample(seed: int, size: int | tuple[int, int] = 256, ranges: SampleRanges = SampleRanges()) -> tuple[np.ndarray, np.ndarray]:
-    """One rendered sample: (image (H, W, 3) uint8 RGB, mask (H, W) int16, -1 unlabelled)."""
+def render_sample(seed: int, size: int | tuple[int, int] = 256, ranges: SampleRanges = SampleRanges(),
+                  water_style: str = "muddy", warp_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """One rendered sample: (image (H, W, 3) uint8 RGB, mask (H, W) int16, -1 unlabelled).
+
+    `water_style` and `warp_m` (metres) select the out-of-training styles of `render.render_scene`.
+    """
     h, w = (size, size) if isinstance(size, int) else size
     gsd, cell, params = sample_settings(seed, ranges)
-    return render_scene(h, w, seed=seed, gsd_m=gsd, cell_m=cell, params=params)
+    return render_scene(h, w, seed=seed, gsd_m=gsd, cell_m=cell, params=params, water_style=water_style, warp_m=warp_m)
 
 
-def render_set(seeds, size: int | tuple[int, int] = 256, progress: bool = False) -> tuple[np.ndarray, np.ndarray]:
-    """Stack samples: images (N, H, W, 3) uint8 and masks (N, H, W) int16."""
+def sample_style(seed: int, clean_water_share: float = 0.0, warp_max_m: float = 0.0) -> tuple[str, float]:
+    """(water_style, warp_m) drawn for sample `seed`: clean water with probability `clean_water_share`,
+    a warp uniform in [0, warp_max_m] metres."""
+    rng = np.random.default_rng([seed, 0x57E])
+    water = "clean" if rng.random() < clean_water_share else "muddy"
+    return water, float(rng.uniform(0, warp_max_m)) if warp_max_m > 0 else 0.0
+
+
+def render_set(seeds, size: int | tuple[int, int] = 256, progress: bool = False,
+               clean_water_share: float = 0.0, warp_max_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Stack samples: images (N, H, W, 3) uint8 and masks (N, H, W) int16.
+
+    With `clean_water_share` / `warp_max_m` each sample draws its style by `sample_style`; both 0
+    (the default) reproduce the shipped weights' training set.
+    """
     seeds = list(seeds)
     if progress:
         from tqdm import tqdm
 
         seeds = tqdm(seeds, desc="render", unit="img")
-    pairs = [render_sample(s, size) for s in seeds]
+    pairs = []
+    for s in seeds:
+        water, warp = sample_style(s, clean_water_share, warp_max_m)
+        pairs.append(render_sample(s, size, water_style=water, warp_m=warp))
     return np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
 
 

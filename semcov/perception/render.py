@@ -10,7 +10,10 @@ so one scene renders consistently at any resolution. The label of every pixel is
 shadows and noise change the appearance, never the class.
 
 `render_scene(height, width, seed=, gsd_m=)` draws a scene with `semcov.scenes.generate_mask` at a
-layout scale of `cell_m` metres per scene cell and renders it. Everything is seeded and vectorised
+layout scale of `cell_m` metres per scene cell and renders it. Two style options widen the look
+beyond the training renders (issue 14): `water_style="clean"` paints water blue-green and bright
+with glints instead of muddy olive, and `warp_m > 0` bends the whole layout with a smooth
+displacement field (roads curve, footprints become irregular; labels warp with the image). Everything is seeded and vectorised
 (numpy / OpenCV); no per-pixel Python loops.
 """
 
@@ -69,6 +72,8 @@ def render_aerial(
     gsd_m: float = 0.25,
     shadows: bool = True,
     sensor_noise: bool = True,
+    water_style: str = "muddy",
+    road_mask: np.ndarray | None = None,
 ) -> np.ndarray:
     """Render a top-down RGB image of a label mask.
 
@@ -79,9 +84,16 @@ def render_aerial(
         gsd_m: ground sampling distance in metres per pixel (> 0).
         shadows: cast building / tree / vehicle shadows away from a random sun azimuth.
         sensor_noise: add illumination jitter, slight blur and Gaussian sensor noise.
+        water_style: "muddy" (olive flood water, the default and the training style) or "clean"
+            (blue-green, brighter, with sun glints).
+        road_mask: optional (H, W) bool, where class-6 pixels are paved road rather than land
+            (default: detected as full-length bands free of buildings / trees, which only works for
+            straight grids).
     Returns:
         (H, W, 3) uint8 RGB image.
     """
+    if water_style not in ("muddy", "clean"):
+        raise SemcovError(f"render.water_style: expected 'muddy' or 'clean', got {water_style!r}")
     mask = np.asarray(mask)
     if mask.ndim != 2 or mask.size == 0 or not np.issubdtype(mask.dtype, np.integer):
         raise SemcovError(f"render: expected a non-empty 2-D integer label mask, got shape {mask.shape} dtype {mask.dtype}")
@@ -97,7 +109,12 @@ def render_aerial(
 
     # --- class 6: roads (full-length bands free of buildings / trees) vs. grass, sand and soil
     solid = np.isin(m, (*BUILDINGS, TREE, POOL))
-    road_like = ~solid.any(axis=1)[:, None] | ~solid.any(axis=0)[None, :]
+    if road_mask is not None:
+        road_like = np.asarray(road_mask, bool)
+        if road_like.shape != m.shape:
+            raise SemcovError(f"render.road_mask: shape {road_like.shape} differs from the mask's {m.shape}")
+    else:
+        road_like = ~solid.any(axis=1)[:, None] | ~solid.any(axis=0)[None, :]
     road_like = road_like & np.isin(m, (CLEAR, BLOCKED, VEHICLE, WATER))
     land_field = smooth_noise(rng, h, w, 6.0 * px)
     grass = np.array((95, 135, 65), np.float32) + rng.uniform(-15, 15, 3)
@@ -125,7 +142,14 @@ def render_aerial(
     if water.any():
         muddy = np.array((105, 95, 70), np.float32) + rng.uniform(-18, 18, 3)
         ripple = 4 * smooth_noise(rng, h, w, 0.5 * px) + 8 * smooth_noise(rng, h, w, 5 * px)
-        img[water] = (muddy + ripple[..., None] + 2 * grain)[water]
+        if water_style == "clean":
+            tone = np.array((45, 115, 135), np.float32) + rng.uniform(-20, 20, 3)
+            depth = np.minimum(cv2.distanceTransform(water.astype(np.uint8), cv2.DIST_L2, 3) / (4.0 * px), 1.0)[..., None]
+            body = tone * (1.15 - 0.3 * depth) + ripple[..., None]
+            glint = np.clip(smooth_noise(rng, h, w, 0.3 * px) - 2.0, 0, None)[..., None] * 60
+            img[water] = (body + glint + 2 * grain)[water]
+        else:
+            img[water] = (muddy + ripple[..., None] + 2 * grain)[water]
     pool = m == POOL
     if pool.any():
         blue = np.array((55, 170, 215), np.float32) + rng.uniform(-20, 20, 3)
@@ -247,6 +271,8 @@ def render_scene(
     gsd_m: float = 0.25,
     cell_m: float = 4.0,
     params: SceneParams = SceneParams(),
+    water_style: str = "muddy",
+    warp_m: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Draw a seeded scene and render it.
 
@@ -257,6 +283,9 @@ def render_scene(
         cell_m: metres per scene-generator cell; the scene's lengths (road width, building lot
             pitch, vehicle size) are given in these cells, so 4 m makes a car about 2 m x 4 m.
         params: scene content densities (`semcov.scenes.SceneParams`).
+        water_style: "muddy" or "clean" water (`render_aerial`).
+        warp_m: amplitude in metres of a smooth displacement field (correlation length 25 m) that
+            bends the layout before rendering; 0 keeps the straight grid. 4-8 m gives curved roads.
     Returns:
         (image (H, W, 3) uint8 RGB, mask (H, W) int16 labels, -1 unlabelled).
     """
@@ -267,4 +296,16 @@ def render_scene(
     mask = generate_mask(rows, cols, seed=seed, pixels_per_cell=ppc, params=params)[:height, :width]
     if mask.shape != (height, width):
         mask = cv2.resize(mask, (width, height), interpolation=cv2.INTER_NEAREST)
-    return render_aerial(mask, seed=seed + 7919, gsd_m=gsd_m), mask
+    road = None
+    if warp_m > 0:
+        solid = np.isin(mask, (*BUILDINGS, TREE, POOL))
+        road = (~solid.any(axis=1)[:, None] | ~solid.any(axis=0)[None, :]).astype(np.uint8)
+        rng = np.random.default_rng([seed, 0xC0B])
+        px = 1.0 / gsd_m
+        dx = smooth_noise(rng, height, width, 25.0 * px) * (warp_m * px)
+        dy = smooth_noise(rng, height, width, 25.0 * px) * (warp_m * px)
+        yy, xx = np.mgrid[0:height, 0:width].astype(np.float32)
+        mx, my = (xx + dx).astype(np.float32), (yy + dy).astype(np.float32)
+        mask = cv2.remap(mask.astype(np.int16), mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT_101)
+        road = cv2.remap(road, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT_101) > 0
+    return render_aerial(mask, seed=seed + 7919, gsd_m=gsd_m, water_style=water_style, road_mask=road), mask

@@ -98,9 +98,13 @@ def _batch(images, targets, rng: np.random.Generator, batch: int, crop: int, aug
     xb = np.stack([images[i][y : y + crop, x : x + crop] for i, y, x in zip(idx, ys, xs)])
     yb = np.stack([targets[i][y : y + crop, x : x + crop] for i, y, x in zip(idx, ys, xs)])
     if augment:
-        from semcov.perception.augment import photometric
+        from semcov.perception.augment import photometric, rotate
 
         xb = np.stack([photometric(im, rng) for im in xb])
+        for j in range(batch):  # arbitrary-angle rotation of some crops; new border pixels are ignored
+            if rng.random() < 0.3:
+                im, lab = rotate(xb[j], yb[j].astype(np.int16), float(rng.uniform(0, 360)), border_label=IGNORE)
+                xb[j], yb[j] = im, lab
     k = int(rng.integers(4))  # one rotation / flip per batch keeps the arrays contiguous and fast
     xb, yb = np.rot90(xb, k, axes=(1, 2)), np.rot90(yb, k, axes=(1, 2))
     if rng.random() < 0.5:
