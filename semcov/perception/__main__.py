@@ -1,4 +1,4 @@
-"""python -m semcov.perception {train, evaluate, render, segment, convert} ...
+"""python -m semcov.perception {train, evaluate, render, segment, speed, confidence, convert} ...
 
   train     train the U-Net on rendered scenes, or with --data DIR --format F on a labelled folder
             (optionally from --init WEIGHTS), and write the weights with a provenance JSON
@@ -7,9 +7,13 @@
   evaluate  pixel precision / recall / micro-F1 / per-class IoU of weights on held-out renders, or
             with --data DIR --format F on a labelled folder
   render    write rendered images and their label masks (PNG) to a folder
-  segment   segment an image file into a label mask PNG
+  segment   segment an image file into a label mask PNG (--gsd m/px; --min-confidence, default 0.6:
+            less confident pixels are unlabelled, 255)
   speed     median inference time of the shipped U-Net on a rendered 1920 x 1080 frame
-  convert   map a RescueNet / FloodNet / satellite label mask onto the 10-class taxonomy
+  confidence  per softmax-confidence threshold: unknown share, unsafe pixels and cells, ECE, on
+            clean and camera-degraded held-out renders (how DEFAULT_MIN_CONFIDENCE was chosen)
+  convert   map a RescueNet / FloodNet / satellite label mask onto the 10-class taxonomy and print
+            the class histogram (--labels: {source id: class id or null})
 
 Exit statuses as for the `semcov` command (semcov/cli.py): 0 success, 2 bad input (SemcovError),
 1 anything else. No perception command plans, so none exits 3.

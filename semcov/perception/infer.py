@@ -115,17 +115,23 @@ def predict_mask(
             mode = "reflect" if pad_h < h and pad_w < w else "replicate"
             x = F.pad(x[None], (0, pad_w, 0, pad_h), mode=mode)[0]
         out = torch.empty((h, w), dtype=torch.int16)
-        conf = torch.empty((h, w), dtype=torch.float32)
+        want_conf = min_confidence > 0 or return_confidence
+        conf = torch.empty((h, w) if want_conf else (0, 0), dtype=torch.float32)
         no_terrain = model.config.num_classes
         for r0, r1, k0, k1 in rows:
             for c0, c1, q0, q1 in cols:
                 logits = model(x[None, :, r0:r1, c0:c1].to(dev))[0]
-                p, labels = torch.softmax(logits.float(), 0).max(0)
-                labels, p = labels.to("cpu", torch.int16), p.to("cpu")
+                if want_conf:  # top softmax probability = exp(max logit - logsumexp)
+                    top, labels = logits.float().max(0)
+                    p = torch.exp(top - torch.logsumexp(logits.float(), 0)).to("cpu")
+                else:
+                    labels, p = logits.argmax(0), None
+                labels = labels.to("cpu", torch.int16)
                 k1c, q1c = min(k1, h), min(q1, w)
                 if k1c > k0 and q1c > q0:
                     out[k0:k1c, q0:q1c] = labels[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
-                    conf[k0:k1c, q0:q1c] = p[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
+                    if p is not None:
+                        conf[k0:k1c, q0:q1c] = p[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
         out[out == no_terrain] = -1
         if min_confidence > 0:
             out[conf < min_confidence] = -1
