@@ -312,9 +312,29 @@ def _tour_walk(allowed, nodes, max_passes):
     n_rows, n_cols = allowed.shape
     n = n_rows * n_cols
     k = nodes.shape[0]
-    dmap = np.empty((k, n), dtype=np.int32)
-    for a in range(k):
-        dmap[a] = bfs_distance(allowed, nodes[a] // n_cols, nodes[a] % n_cols).ravel()
+    ok = allowed.ravel()
+    dmap = np.full((k, n), -1, dtype=np.int32)
+    queue = np.empty(n, dtype=np.int64)
+    for a in range(k):  # BFS from each node, into its row of dmap
+        row = dmap[a]
+        row[nodes[a]] = 0
+        queue[0] = nodes[a]
+        head = 0
+        tail = 1
+        while head < tail:
+            idx = queue[head]
+            head += 1
+            ir = idx // n_cols
+            ic = idx % n_cols
+            for t in range(4):
+                rr = ir + _DR[t]
+                cc = ic + _DC[t]
+                if 0 <= rr < n_rows and 0 <= cc < n_cols:
+                    nb = rr * n_cols + cc
+                    if ok[nb] and row[nb] < 0:
+                        row[nb] = row[idx] + 1
+                        queue[tail] = nb
+                        tail += 1
     d = np.empty((k, k), dtype=np.int64)
     for a in range(k):
         for b in range(k):
