@@ -65,7 +65,7 @@ from numba import njit
 
 from semcov.coverage import coverage_path, flat_to_cells
 from semcov.grid import SemanticGrid
-from semcov.gridsearch import bfs_distance
+from semcov.gridsearch import bfs_distance, greedy_coverage
 from semcov.plan import Plan
 from semcov.team import Robot, admitted_masks
 
@@ -452,20 +452,70 @@ def first_visits(path: np.ndarray, region: np.ndarray, n_cols: int) -> np.ndarra
     return np.ascontiguousarray(cells[keep])
 
 
+@njit(cache=True)
+def _flat_score(flat, targets, n_cols, move_s, turn90_s, turn180_s):
+    """(seconds under the cost model, whether every target is visited) of a flat-index walk."""
+    seen = np.zeros(targets.shape[0], dtype=np.bool_)
+    seen[flat[0]] = True
+    t = 0.0
+    prev = 0
+    for i in range(1, flat.shape[0]):
+        step = flat[i] - flat[i - 1]
+        seen[flat[i]] = True
+        t += move_s
+        if i >= 2:
+            if step == -prev:
+                t += turn180_s
+            elif step != prev:
+                t += turn90_s
+        prev = step
+    for i in range(targets.shape[0]):
+        if targets[i] and not seen[i]:
+            return t, False
+    return t, True
+
+
+def _frame(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], transpose: bool, flip_r: bool, flip_c: bool):
+    """`allowed`, `region` (contiguous) and `start` transposed and/or mirrored."""
+    a, g = allowed, region
+    r, c = int(start[0]), int(start[1])
+    if transpose:
+        a, g, r, c = a.T, g.T, c, r
+    rows, cols = a.shape
+    if flip_r:
+        a, g, r = a[::-1], g[::-1], rows - 1 - r
+    if flip_c:
+        a, g, c = a[:, ::-1], g[:, ::-1], cols - 1 - c
+    return np.ascontiguousarray(a), np.ascontiguousarray(g & a), r, c
+
+
 def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
               orderings: Sequence[tuple] = ORDERINGS, tour: bool = False) -> tuple[np.ndarray, float]:
     """The fastest walk (and its seconds under `cost`) over `orderings` that covers all of `region`;
     with `tour`, the best one's first visits are then reordered by `_tour_walk` (twice, each time
     from the visits of the walk before) while that is faster, while (region cells + 1) x grid cells is
-    at most TOUR_MAX_ENTRIES (the distance maps' memory)."""
-    best_path, best_t = None, math.inf
+    at most TOUR_MAX_ENTRIES (the distance maps' memory). Times and coverage are scored in each
+    ordering's own frame (moves and turns do not change under mirroring or transposing); only the
+    best walk is mapped back (`ordered_walk` gives any one of them)."""
+    best_order, best_t = None, math.inf
     region = region & allowed
+    frames: dict[tuple, tuple] = {}
     for ordering in orderings:
-        path = ordered_walk(allowed, region, start, ordering)
-        t = walk_time_s(path, cost)
-        if t < best_t - 1e-9 and _covers(path, region):
-            best_path, best_t = path, t
-    assert best_path is not None, "balanced: no ordering covers the region"
+        kernel, sym = ordering[0], ordering[1:]
+        if sym not in frames:
+            frames[sym] = _frame(allowed, region, start, *sym)
+        a, g, r, c = frames[sym]
+        if kernel == "greedy":
+            flat, missed = greedy_coverage(a, g, r, c)
+            if len(missed):
+                continue
+        else:
+            flat = _lane_walk(a, g, r, c, SKIP[kernel])
+        t, covers = _flat_score(flat, g.ravel(), a.shape[1], cost.move_s, cost.turn90_s, cost.turn180_s)
+        if covers and t < best_t - 1e-9:
+            best_order, best_t = ordering, t
+    assert best_order is not None, "balanced: no ordering covers the region"
+    best_path = ordered_walk(allowed, region, start, best_order)
     if tour and 2 < int(region.sum()) + 1 and (int(region.sum()) + 1) * region.size <= TOUR_MAX_ENTRIES:
         a = np.ascontiguousarray(allowed)
         for _ in range(2):
