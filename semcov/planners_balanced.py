@@ -41,8 +41,10 @@ Method:
 5. Ordering: each robot's region is ordered by the fastest, under the cost model, of 24 walks: the
    project's coverage ordering (`semcov.coverage.coverage_path`) and two row-lane orderings
    (`_lane_walk`, with and without running on through up to 3 non-target cells), each on the grid
-   and its seven mirror images / transposes (which change their tie-breaks); the best one's first
-   visits are then reordered by 2-opt on grid-step distances (`_tour_walk`) if that is faster.
+   and its seven mirror images / transposes (which change their tie-breaks), and a run-by-run walk
+   (`_segment_walk`: each maximal run of region cells along a row, or a column, walked end to end,
+   the runs ordered and oriented by 2-opt on grid-step distances between run ends); the best one's
+   first visits are then reordered by 2-opt on grid-step distances (`_tour_walk`) if that is faster.
 6. Walk sharing and re-balancing: a shared cell of robot m that another robot's walk already passes
    goes to that robot (its walk is unchanged) when m's walk over the rest is faster; then step 4
    runs again on the walks; repeated until neither helps.
@@ -376,7 +378,7 @@ def _tour_walk(allowed, nodes, max_passes):
             r = cur // n_cols
             c = cur % n_cols
             best = -1
-            for t in range(4):
+            for t in range(5):
                 q = heading if t == 0 else t - 1
                 if q < 0 or (t > 0 and q == heading):
                     continue
@@ -389,6 +391,145 @@ def _tour_walk(allowed, nodes, max_passes):
             cur = (r + _DR[best]) * n_cols + (c + _DC[best])
         for s in range(steps):
             walk[length] = seg[steps - 1 - s]
+            length += 1
+    return walk[:length]
+
+
+@njit(cache=True)
+def _segment_walk(allowed, targets, start_r, start_c, max_passes):
+    """Flat-index walk covering `targets` run by run: each maximal run of targets along a row is
+    walked end to end in one go (no turns inside), the runs ordered and oriented by nearest-run
+    construction and then 2-opt (reversing a block of runs also turns each round), on BFS
+    grid-step distances through `allowed` cells between run ends; joined by shortest paths that
+    keep their heading where a tie allows. Runs must be reachable from the start."""
+    n_rows, n_cols = allowed.shape
+    n = n_rows * n_cols
+    ok = allowed.ravel()
+    tg = targets.ravel()
+    m = 0
+    for i in range(n):
+        if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
+            m += 1
+    ends = np.empty((m + 1, 2), dtype=np.int64)
+    ends[0, 0] = ends[0, 1] = start_r * n_cols + start_c
+    s = 1
+    for i in range(n):
+        if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
+            j = i
+            while (j + 1) % n_cols != 0 and tg[j + 1] and ok[j + 1]:
+                j += 1
+            ends[s, 0] = i
+            ends[s, 1] = j
+            s += 1
+    k = m + 1
+    # distance maps from every run end (row 2 s + e)
+    dmap = np.full((2 * k, n), -1, dtype=np.int32)
+    queue = np.empty(n, dtype=np.int64)
+    for q in range(2 * k):
+        row = dmap[q]
+        src = ends[q // 2, q % 2]
+        row[src] = 0
+        queue[0] = src
+        head = 0
+        tail = 1
+        while head < tail:
+            idx = queue[head]
+            head += 1
+            ir = idx // n_cols
+            ic = idx % n_cols
+            for t in range(4):
+                rr = ir + _DR[t]
+                cc = ic + _DC[t]
+                if 0 <= rr < n_rows and 0 <= cc < n_cols:
+                    nb = rr * n_cols + cc
+                    if ok[nb] and row[nb] < 0:
+                        row[nb] = row[idx] + 1
+                        queue[tail] = nb
+                        tail += 1
+    # nearest-run construction: order[p] = run, orient[run] = end entered
+    order = np.empty(k, dtype=np.int64)
+    orient = np.zeros(k, dtype=np.int64)
+    used = np.zeros(k, dtype=np.bool_)
+    order[0] = 0
+    used[0] = True
+    cur = ends[0, 0]
+    for p in range(1, k):
+        best, best_d, best_e = -1, 1 << 60, 0
+        for r in range(1, k):
+            if used[r]:
+                continue
+            for e in range(2):
+                dd = dmap[2 * r + e, cur]
+                if 0 <= dd < best_d:
+                    best, best_d, best_e = r, dd, e
+        if best < 0:
+            return np.empty(0, dtype=np.int64)
+        order[p] = best
+        orient[best] = best_e
+        used[best] = True
+        cur = ends[best, 1 - best_e]
+    # 2-opt over blocks of runs (a block of one only turns that run round)
+    for _ in range(max_passes):
+        improved = False
+        for i in range(1, k):
+            for j in range(i, k):
+                a = order[i - 1]
+                b = order[i]
+                c = order[j]
+                exit_a = ends[a, 1 - orient[a]] if i - 1 > 0 else ends[0, 0]
+                delta = dmap[2 * c + 1 - orient[c], exit_a] - dmap[2 * b + orient[b], exit_a]
+                if j + 1 < k:
+                    e = order[j + 1]
+                    entry_e = 2 * e + orient[e]
+                    delta += dmap[entry_e, ends[b, orient[b]]] - dmap[entry_e, ends[c, 1 - orient[c]]]
+                if delta < 0:
+                    for p in range(i, j + 1):
+                        orient[order[p]] = 1 - orient[order[p]]
+                    lo, hi = i, j
+                    while lo < hi:
+                        order[lo], order[hi] = order[hi], order[lo]
+                        lo += 1
+                        hi -= 1
+                    improved = True
+        if not improved:
+            break
+    # the walk
+    total = 1
+    cur = ends[0, 0]
+    for p in range(1, k):
+        r = order[p]
+        total += dmap[2 * r + orient[r], cur] + (ends[r, 1] - ends[r, 0])
+        cur = ends[r, 1 - orient[r]]
+    walk = np.empty(total, dtype=np.int64)
+    walk[0] = ends[0, 0]
+    length = 1
+    cur = ends[0, 0]
+    heading = -1
+    for p in range(1, k):
+        r = order[p]
+        goal = 2 * r + orient[r]
+        while dmap[goal, cur] > 0:  # descend towards the run's entry, keeping the heading if possible
+            cr = cur // n_cols
+            cc = cur % n_cols
+            nxt = -1
+            for t in range(5):
+                q = heading if t == 0 else t - 1
+                if q < 0 or (t > 0 and q == heading):
+                    continue
+                rr = cr + _DR[q]
+                c2 = cc + _DC[q]
+                if 0 <= rr < n_rows and 0 <= c2 < n_cols and dmap[goal, rr * n_cols + c2] == dmap[goal, cur] - 1:
+                    nxt = rr * n_cols + c2
+                    heading = q
+                    break
+            cur = nxt
+            walk[length] = cur
+            length += 1
+        step = 1 if orient[r] == 0 else -1
+        heading = 3 if step == 1 else 2
+        while cur != ends[r, 1 - orient[r]]:
+            cur += step
+            walk[length] = cur
             length += 1
     return walk[:length]
 
@@ -492,7 +633,8 @@ def _frame(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], tran
 def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
               orderings: Sequence[tuple] = ORDERINGS, tour: bool = False) -> tuple[np.ndarray, float]:
     """The fastest walk (and its seconds under `cost`) over `orderings` that covers all of `region`;
-    with `tour`, the best one's first visits are then reordered by `_tour_walk` (twice, each time
+    with `tour`, the run-by-run walks (`_segment_walk`, row runs and column runs) compete too, and
+    the best one's first visits are then reordered by `_tour_walk` (twice, each time
     from the visits of the walk before) while that is faster, while (region cells + 1) x grid cells is
     at most TOUR_MAX_ENTRIES (the distance maps' memory). Times and coverage are scored in each
     ordering's own frame (moves and turns do not change under mirroring or transposing); only the
@@ -516,6 +658,16 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
             best_order, best_t = ordering, t
     assert best_order is not None, "balanced: no ordering covers the region"
     best_path = ordered_walk(allowed, region, start, best_order)
+    if tour and (int(region.sum()) + 1) * 2 * region.size <= TOUR_MAX_ENTRIES:
+        for transpose in (False, True):
+            a, g, r, c = _frame(allowed, region, start, transpose, False, False)
+            flat = _segment_walk(a, g, r, c, TOUR_PASSES)
+            if len(flat) == 0:
+                continue
+            t, covers = _flat_score(flat, g.ravel(), a.shape[1], cost.move_s, cost.turn90_s, cost.turn180_s)
+            if covers and t < best_t - 1e-9:
+                path = flat_to_cells(flat, a.shape[1])
+                best_path, best_t = (np.ascontiguousarray(path[:, ::-1]) if transpose else path), t
     if tour and 2 < int(region.sum()) + 1 and (int(region.sum()) + 1) * region.size <= TOUR_MAX_ENTRIES:
         a = np.ascontiguousarray(allowed)
         for _ in range(2):
