@@ -30,11 +30,11 @@ def scene(seed: int, size: int = 64) -> tuple[np.ndarray, np.ndarray]:
     """A tiny labelled scene: RGB image and taxonomy mask (-1 for the background / open land)."""
     rng = np.random.default_rng(seed)
     mask = np.full((size, size), -1, np.int16)
-    for cls in (0, 1, 6, 8):
+    for label in (0, 1, 6, 8):
         for _ in range(2):
             y, x = rng.integers(0, size - 16, 2)
             h, w = rng.integers(8, 24, 2)
-            mask[y : y + h, x : x + w] = cls
+            mask[y : y + h, x : x + w] = label
     image = np.zeros((size, size, 3), np.uint8)
     for cls, colour in COLOURS.items():
         image[mask == (-1 if cls is None else cls)] = colour

@@ -83,3 +83,16 @@ def test_evaluate_on_out_of_style_renders(capsys):
     assert perception_main(["evaluate", "--images", "1", "--size", "64", "--threads", "1", "--water", "clean",
                             "--warp", "4", "--degrade"]) == 0
     assert "clean water, warp 4.0 m, blur+JPEG" in capsys.readouterr().out
+
+
+def test_render_training_command_with_style_options(tmp_path, capsys):
+    out = tmp_path / "w.pt"
+    assert perception_main(["train", "--images", "2", "--size", "64", "--crop", "64", "--batch", "2", "--steps", "2",
+                            "--threads", "1", "--eval-images", "1", "--eval-size", "64", "--clean-water", "0.5",
+                            "--warp-max", "3", "--augment", "--out", str(out)]) == 0
+    import json
+
+    prov = json.loads(out.with_suffix(".json").read_text())
+    assert prov["data"]["clean_water_share"] == 0.5 and prov["data"]["warp_max_m"] == 3.0
+    assert prov["train"]["unlabelled"] == "no_terrain" and prov["train"]["augment"] is True
+    assert "held-out generated images" in capsys.readouterr().out

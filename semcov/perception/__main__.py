@@ -122,6 +122,8 @@ def score_folder(segmenter, folder: Path, fmt: str, labels: dict | None = None, 
         elapsed += time.perf_counter() - t0
         c = confusion(mask, pred)
         cm = c if cm is None else cm + c
+    if cm is None:
+        raise SemcovError(f"evaluate --data: no labelled images in {folder}")
     return metrics_from_confusion(cm), elapsed / len(images), len(images)
 
 
@@ -157,7 +159,8 @@ def _train(args: argparse.Namespace) -> int:
         unlabelled = "ignore"
     else:
         seeds = range(TRAIN_SEED0 + args.seed * 100_000, TRAIN_SEED0 + args.seed * 100_000 + args.images)
-        images, masks = render_set(seeds, args.size, progress=True, clean_water_share=args.clean_water, warp_max_m=args.warp_max)
+        stacked = render_set(seeds, args.size, progress=True, clean_water_share=args.clean_water, warp_max_m=args.warp_max)
+        images, masks = list(stacked[0]), list(stacked[1])
         print(f"rendered {len(images)} images {args.size}x{args.size} in {time.perf_counter() - t0:.0f} s")
         data_doc = {
             "generator": "semcov.perception.data.render_sample (semcov.scenes.generate_mask + semcov.perception.render)",
@@ -191,7 +194,7 @@ def _train(args: argparse.Namespace) -> int:
         what = "held-out generated images"
         data_doc.update({"test_seeds": [test_seeds.start, test_seeds.stop], "test_size_px": args.eval_size})
     if metrics is not None:
-        print(format_metrics(metrics, what))
+        print(format_metrics(metrics, what or ""))
     else:
         print("no --eval-data given: not evaluated (score the weights with `evaluate --data DIR --format F --weights OUT`)")
     provenance = {

@@ -250,7 +250,8 @@ def convert_file(dataset: str, src: Path, out: Path, labels: Path | None = None)
         files, targets = [src], [out]
     else:
         raise SemcovError(f"convert: {src} not found")
-    raws, source_hist = [], {}
+    raws: list[np.ndarray] = []
+    source_hist: dict[int, int] = {}
     for f in files:
         raw = read_raw_mask(f)
         if raw.ndim == 2:
