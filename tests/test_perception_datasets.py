@@ -167,6 +167,7 @@ def test_train_evaluate_segment_end_to_end_on_a_rescuenet_folder(tmp_path, capsy
                             "--threads", "1", "--json", str(report)]) == 0
     doc = json.loads(report.read_text())
     assert doc["images"] == 2 and set(doc["metrics"]["iou"]) >= {"water", "clear_road"}
+    assert set(doc["unsafe_admissions"]) == {"ground", "uav"} and doc["min_confidence"] == 0.0
     assert perception_main(["segment", str(tmp_path / "val" / "train-org-img" / "0000.png"), str(tmp_path / "p.png"),
                             "--weights", str(w2), "--gsd", "0.125"]) == 0
     assert read_label_mask(tmp_path / "p.png").shape == (64, 64)

@@ -51,3 +51,13 @@ def test_properties(truth, pred):
     assert cm.sum() == (truth >= 0).sum()
     again = metrics_from_confusion(cm)
     assert (again.precision, again.recall, again.micro_f1) == (m.precision, m.recall, m.micro_f1)
+
+
+def test_unsafe_admissions_per_profile():
+    from semcov.perception.evaluate import confusion, unsafe_admissions
+
+    truth = np.array([1, 1, 1, 1, 6, 6, 0, 0])  # ground may not enter 1 and 0
+    pred = np.array([6, 1, -1, 7, 6, 6, 0, 8])  # two buildings and one water pixel predicted enterable
+    u = unsafe_admissions(confusion(truth, pred))
+    assert u["ground"] == pytest.approx(3 / 6)
+    assert u["uav"] == 0.0  # uav may enter everything except trees; no tree in the truth

@@ -101,7 +101,9 @@ def _load_labels_arg(path: Path | None):
 
 
 def score_folder(segmenter, folder: Path, fmt: str, labels: dict | None = None, progress: bool = False):
-    """Segment every labelled image of a dataset folder; returns (SegmentationMetrics, seconds per image, images).
+    """Segment every labelled image of a dataset folder.
+
+    Returns (SegmentationMetrics, seconds per image, number of images, (K, K + 1) confusion matrix).
 
     The images are segmented at their own size (a segmenter with `gsd_m` resamples internally) and
     scored against their masks (unlabelled truth pixels are not counted).
@@ -124,7 +126,7 @@ def score_folder(segmenter, folder: Path, fmt: str, labels: dict | None = None, 
         cm = c if cm is None else cm + c
     if cm is None:
         raise SemcovError(f"evaluate --data: no labelled images in {folder}")
-    return metrics_from_confusion(cm), elapsed / len(images), len(images)
+    return metrics_from_confusion(cm), elapsed / len(images), len(images), cm
 
 
 def _command(args: argparse.Namespace) -> str:
@@ -183,7 +185,7 @@ def _train(args: argparse.Namespace) -> int:
             from semcov.perception.segmenters import UNetSegmenter
 
             seg = UNetSegmenter.from_model(model, gsd_m=args.gsd)
-            metrics, per_image, n = score_folder(seg, args.eval_data, args.format, labels, progress=True)
+            metrics, per_image, n, _ = score_folder(seg, args.eval_data, args.format, labels, progress=True)
             what = f"{n} images of {args.eval_data}"
             data_doc["eval_folder"] = str(args.eval_data)
         else:
@@ -219,7 +221,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     import torch
 
     from semcov.perception.data import TEST_SEED0
-    from semcov.perception.evaluate import format_metrics
+    from semcov.perception.evaluate import format_metrics, unsafe_admissions
     from semcov.perception.model import load_weights
 
     torch.set_num_threads(args.threads)
@@ -227,12 +229,16 @@ def _evaluate(args: argparse.Namespace) -> int:
         from semcov.perception.segmenters import UNetSegmenter
 
         seg = UNetSegmenter(args.weights, device=args.device, gsd_m=args.gsd, min_confidence=args.min_confidence)
-        metrics, per_image, n = score_folder(seg, args.data, args.format, _load_labels_arg(args.labels), progress=True)
+        metrics, per_image, n, cm = score_folder(seg, args.data, args.format, _load_labels_arg(args.labels), progress=True)
+        unsafe = unsafe_admissions(cm)
         print(format_metrics(metrics, f"{n} images of {args.data.name}"))
+        print("unsafe admissions (pixels a profile may not enter, predicted enterable): "
+              + ", ".join(f"{k} {v:.1%}" for k, v in unsafe.items()))
         print(f"inference {per_image:.3f} s per image ({_machine()}, {args.threads} threads)")
         if args.json:
             args.json.write_text(json.dumps({"data": str(args.data), "format": args.format, "images": n,
-                                             "metrics": metrics.as_dict(), "seconds_per_image": per_image}, indent=1))
+                                             "min_confidence": seg.min_confidence, "metrics": metrics.as_dict(),
+                                             "unsafe_admissions": unsafe, "seconds_per_image": per_image}, indent=1))
         return 0
     model = load_weights(args.weights)
     seed0 = TEST_SEED0 if args.seed0 is None else args.seed0

@@ -97,3 +97,21 @@ def format_metrics(m: SegmentationMetrics, title: str = "held-out generated imag
     weak = m.weak_classes()
     lines.append(f"weak classes (IoU < 0.6): {', '.join(weak) if weak else 'none'}")
     return "\n".join(lines)
+
+
+def unsafe_admissions(cm: np.ndarray, profiles: dict[str, frozenset[int]] | None = None) -> dict[str, float]:
+    """Per capability profile, the share (0..1) of labelled pixels the profile may not enter (true
+    class outside the set) that were predicted as a class inside it: terrain a robot would be sent
+    onto wrongly. `cm` is a (K, K + 1) matrix from `confusion`; unlabelled predictions are never
+    admissions. Default profiles: `semcov.taxonomy.DEFAULT_PROFILES`."""
+    from semcov.taxonomy import DEFAULT_PROFILES
+
+    k = cm.shape[0]
+    out = {}
+    for name, ids in (profiles or DEFAULT_PROFILES).items():
+        inside = np.zeros(k, bool)
+        inside[[i for i in ids if 0 <= i < k]] = True
+        forbidden = cm[~inside]
+        total = forbidden.sum()
+        out[name] = float(forbidden[:, :k][:, inside].sum() / total) if total else 0.0
+    return out
