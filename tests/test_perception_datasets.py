@@ -190,3 +190,11 @@ def test_convert_mask_refuses_the_prerelease_and_takes_a_flat_table():
         convert_mask(src, "rescuenet")
     assert convert_mask(src, "rescuenet", {"0": None, "1": 7, "11": 6}).tolist() == [[-1, 7, 6]]
     assert convert_mask(np.array([[0, 1, 200]], np.uint8), "rescuenet").tolist() == [[-1, 0, -1]]
+
+
+def test_a_dataset_root_with_splits_asks_for_one_split(tmp_path):
+    write_dataset(tmp_path / "train", "floodnet", n=1)
+    write_dataset(tmp_path / "val", "floodnet", n=1, seed0=9)
+    with pytest.raises(SemcovError, match="point --data at one of them"):
+        find_pairs(tmp_path)
+    assert len(find_pairs(tmp_path / "val")) == 1

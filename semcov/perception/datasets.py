@@ -8,7 +8,8 @@ file stem. Two layouts are read:
 - split: an image folder (`images`, `img`, `imgs`, `image` or any `*-org-img`) beside a mask folder
   (`masks`, `mask`, `labels`, `label`, `annotations`, `gt` or any `*-label-img`), with the mask named
   like the image or with one of the suffixes above (RescueNet / FloodNet: `x.jpg`, `x_lab.png`).
-  `DIR/train`, `DIR/val`, `DIR/test` subfolders of that layout are read when `DIR` itself has none.
+  A dataset root holding `train/`, `val/`, `test/` is refused with a hint: point at one split, so
+  training and held-out images are never mixed.
 
 Formats (`--format`) say what the mask values mean:
 
@@ -95,10 +96,11 @@ def find_pairs(folder: str | Path) -> list[Pair]:
         if images and masks:
             pairs = _pair(images, masks, folder)
         else:
+            splits = [sub for sub in ("train", "val", "test") if (folder / sub).is_dir()]
+            if splits:  # never mix training and held-out images silently
+                raise SemcovError(f"data: {folder} holds the splits {splits}; point --data at one of them "
+                                  f"(e.g. {folder / splits[0]})")
             pairs = []
-            for sub in ("train", "val", "test"):
-                if (folder / sub).is_dir() and (s := _split_dirs(folder / sub)) is not None:
-                    pairs += _pair(_files(s[0]), _files(s[1]), s[1])
     if not pairs:
         raise SemcovError(f"data: no image/mask pairs in {folder} (expected x.jpg + x_mask.png, or images/ + masks/ folders)")
     return pairs
