@@ -858,7 +858,8 @@ def plan_balanced(
     single = count == 1
     fixed_owner[single] = np.argmax(reach, axis=0)[single]
     for i in reversed(range(n)):  # a start cell is its own robot's (the first listed, if shared)
-        fixed_owner[team[i].start] = i
+        if reach[i][team[i].start]:  # (not where `admitted` excludes it)
+            fixed_owner[team[i].start] = i
     shared = (count > 1) & (fixed_owner < 0)
     budget = [int(walk_budget_cells)]
     scorer = _Scorer(admitted, team, costs, budget)

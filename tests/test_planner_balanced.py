@@ -207,3 +207,12 @@ def test_table2_shows_mission_time_and_bound():
     assert s["table"]["proposed"]["makespan_over_bound"] == pytest.approx(2.0)
     md = table2.markdown(s, ["proposed", "balanced"], "test machine", 1.0)
     assert "Mean mission time (s)" in md and "Mean makespan (moves)" in md and "| 9.0 | 1.50 | 1.80 |" in md
+
+
+def test_start_excluded_by_admitted_is_not_allocated():
+    grid, team = corridor()
+    admitted = admitted_masks(grid, team)
+    admitted[0, 0, 0] = False  # grounding excluded the quadruped's own start cell
+    plan = plan_balanced(grid, team, admitted=admitted)
+    assert not plan.allocation[0].any()
+    assert plan.allocation[1].all()  # the UAV reaches and takes the whole corridor
