@@ -217,8 +217,37 @@ def _at(place: tuple[float, float] | None) -> str:
     return "" if place is None else f" at ({place[0]:.2f}, {place[1]:.2f}) m"
 
 
+class _Grounder:
+    """What both grounders share: `cell(rc)`, `edge(a, b)` and `transition(a, b)` (cells (row,
+    col)) judged once each on this grounder's fixed scene (then looked up), by `_cell`, `_edge`
+    and `_transition`; across scenes and runs the GroundingCache shares verdicts by geometry."""
+
+    _judged: dict
+
+    def cell(self, rc: tuple[int, int]) -> Verdict:
+        """The verdict of standing / hovering at cell rc."""
+        rc = tuple(rc)
+        return self._memo(("cell", rc), lambda: self._cell(rc))
+
+    def edge(self, a, b) -> Verdict:
+        """The geometric / analytic verdict of the 4-neighbour step a -> b."""
+        a, b = tuple(a), tuple(b)
+        return self._memo(("edge", a, b), lambda: self._edge(a, b))
+
+    def transition(self, a, b) -> Verdict:
+        """The full verdict (trajectory and Drake checks) of the path step a -> b."""
+        a, b = tuple(a), tuple(b)
+        return self._memo(("transition", a, b), lambda: self._transition(a, b))
+
+    def _memo(self, key: tuple, judge: Callable[[], Verdict]) -> Verdict:
+        got = self._judged.get(key)
+        if got is None:
+            got = self._judged[key] = judge()
+        return got
+
+
 # ---- quadruped ------------------------------------------------------------------------------------
-class QuadrupedGrounder:
+class QuadrupedGrounder(_Grounder):
     """Verdicts of one quadruped's limits on one scene."""
 
     platform = "quadruped"
@@ -246,6 +275,7 @@ class QuadrupedGrounder:
         self.sig = (self.platform, limits.signature(), round(self.step_limit, 4), round(self.body_top_m, 4))
         self._cs: dict[str, np.ndarray] = {}
         self._clearance: dict[tuple, Any] = {}
+        self._judged = {}
 
     def _patch(self, a, b) -> LocalPatch:
         # obstacles far above or below the base ground are walls or holes whatever their size:
@@ -291,7 +321,7 @@ class QuadrupedGrounder:
             detail = f"a face of {at_least}{b.value:.2f} m to climb{at}{wall}; the robot steps {b.limit:.2f} m"
         return Verdict.refuse(b.reason, detail, value=b.value, limit=b.limit, place=place)
 
-    def cell(self, rc: tuple[int, int]) -> Verdict:
+    def _cell(self, rc: tuple[int, int]) -> Verdict:
         """Can the robot stand within the goal tolerance of the cell's centre?"""
         patch = self._patch(rc, rc)
         pkey = self._key(patch)
@@ -305,7 +335,7 @@ class QuadrupedGrounder:
             return self.cache.store(key, Verdict.accept())
         return self.cache.store(key, self._refusal(patch, here, here))
 
-    def edge(self, a, b) -> Verdict:
+    def _edge(self, a, b) -> Verdict:
         """Do the two cells' footprint poses connect (geometric, exact on the C-space raster)?"""
         patch = self._patch(a, b)
         pkey = self._key(patch)
@@ -319,7 +349,7 @@ class QuadrupedGrounder:
             return self.cache.store(key, Verdict.accept())
         return self.cache.store(key, self._refusal(patch, start, goal))
 
-    def transition(self, a, b) -> Verdict:
+    def _transition(self, a, b) -> Verdict:
         """Full verdict of the path step a -> b: geometry, then from each of up to START_POSES
         start poses the straight walk and ATTEMPTS OMPL segments, each checked in Drake (pose
         checks, then the exact body clearance to the world's boxes); the first that passes is
@@ -468,7 +498,7 @@ def _relative_trajectory(times: np.ndarray, xyz: np.ndarray, patch: LocalPatch, 
 
 
 # ---- UAV ------------------------------------------------------------------------------------------
-class UAVGrounder:
+class UAVGrounder(_Grounder):
     """Verdicts of one UAV's limits on one scene."""
 
     platform = "uav"
@@ -490,6 +520,8 @@ class UAVGrounder:
         self.zreq = np.maximum(zreq + limits.clearance_m, floor).astype(np.float32)
         self.zscene = dataclasses.replace(scene, top=self.zreq)
         self.sig = (self.platform, limits.signature())
+        self._altitude: dict[tuple[int, int], float] = {}
+        self._judged = {}
 
     def _patch(self, a, b) -> LocalPatch:
         return extract_patch(self.zscene, a, b, 0.0)
@@ -499,6 +531,9 @@ class UAVGrounder:
         geometry within reach (radius + clearance) of the cell's centre point needs it (its top
         plus the clearance; a sample counts when its square comes within reach), rounded up to
         0.25 m."""
+        got = self._altitude.get(rc)
+        if got is not None:
+            return got
         n, res = self.scene.per_cell, self.scene.res_m
         h, w = self.scene.top.shape
         k = int(math.ceil(self.reach_m / res)) + 1
@@ -510,12 +545,13 @@ class UAVGrounder:
         near = dr[:, None] ** 2 + dc[None, :] ** 2 <= self.reach_m**2 + 1e-9
         top = self.scene.top[np.ix_(rows, cols)]
         z = max(self.limits.flight_altitude_m, float(top[near].max()) + self.limits.clearance_m if near.any() else 0.0)
-        return math.ceil(z / self.Z_QUANTUM - 1e-9) * self.Z_QUANTUM
+        got = self._altitude[rc] = math.ceil(z / self.Z_QUANTUM - 1e-9) * self.Z_QUANTUM
+        return got
 
     def _key(self, kind: str, patch: LocalPatch, za: float, zb: float) -> tuple:
         return (*self.sig, kind, patch.key(self.Z_QUANTUM, ("top",)), round(za - patch.z0, 2), round(zb - patch.z0, 2))
 
-    def cell(self, rc: tuple[int, int]) -> Verdict:
+    def _cell(self, rc: tuple[int, int]) -> Verdict:
         """Is the altitude the cell's waypoint needs (`waypoint_altitude`) under the ceiling?"""
         z = self.waypoint_altitude(rc)
         lim = self.limits
@@ -527,7 +563,7 @@ class UAVGrounder:
                                   value=z, limit=lim.ceiling_m, place=place)
         return Verdict.accept()
 
-    def edge(self, a, b) -> Verdict:
+    def _edge(self, a, b) -> Verdict:
         """Necessary condition of the coverage schedule: the climb (and descent) between the
         waypoints fits the time budget at full rotor thrust."""
         patch = self._patch(a, b)
@@ -578,7 +614,7 @@ class UAVGrounder:
                 f"({lim.max_accel_up_mps2:.1f} m/s^2 up); the schedule gives {budget:.2f} s", value=need, limit=budget))
         return self.cache.store(key, Verdict.accept())
 
-    def transition(self, a, b) -> Verdict:
+    def _transition(self, a, b) -> Verdict:
         """Full verdict of the path step a -> b: necessary conditions (ceiling, thrust), the direct
         flight or an OMPL segment, then the Drake closed-loop flight. A flight that leaves the
         tolerance (flown with the planned accelerations, then again from its positions alone) is
@@ -770,6 +806,7 @@ class GroundingSession:
         self.base = admitted_masks(grid, self.team)
         self._edges: list[dict] = [dict() for _ in self.team]
         self._cells: list[dict] = [dict() for _ in self.team]
+        self._steps: list[dict] = [dict() for _ in self.team]
         self._patched: OrderedDict = OrderedDict()
         self.seconds: Counter = Counter({"models": time.perf_counter() - t0})
 
@@ -842,7 +879,9 @@ class GroundingSession:
             if g is not None:
                 path = [tuple(map(int, p)) for p in np.asarray(paths[i]).reshape(-1, 2)]
                 for u, v in zip(path[:-1], path[1:]):
-                    verdict = g.transition(u, v)
+                    verdict = self._steps[i].get((u, v))
+                    if verdict is None:
+                        verdict = self._steps[i][(u, v)] = g.transition(u, v)
                     if not verdict.ok:
                         k = (u, v) if u <= v else (v, u)
                         if self._edges[i].get(k) is not verdict:
