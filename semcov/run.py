@@ -63,6 +63,9 @@ def perception_line(info: dict) -> str:
             f"; vs truth: cell agreement {100 * truth['agreement_known']:.1f} % of {truth['known_truth_cells']} known cells, "
             f"pixel micro-F1 {truth['pixel_micro_f1']:.3f}"
         )
+        if "infeasible_allocation_truth_pct" in truth:
+            line += (f"; against the truth: infeasible allocation {truth['infeasible_allocation_truth_pct']:.1f} %, "
+                     f"{truth['unsafe_assigned_cells']} cells assigned to a robot that may not enter them")
     return line
 
 
@@ -76,6 +79,10 @@ def main(argv: list[str] | None = None) -> int:
         planned = plan_world(world, planner=args.planner, dynamics=not args.no_dynamics)
         result, grounding = planned.plan, planned.grounding  # re-decomposed without dynamically unreachable cells
         metrics = evaluate(world, result)
+        if world.perception and world.perception.get("truth"):  # the plan judged on the truth grid too
+            from semcov.perception.source import plan_truth_figures
+
+            world.perception["truth"].update(plan_truth_figures(world, result))
         with staged_directory(out) as stage:
             extra = {}
             if world.perception:
