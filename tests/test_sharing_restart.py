@@ -189,3 +189,56 @@ def test_agent_state_file(tmp_path):
     p.write_text("{not json")
     with pytest.raises(SemcovError, match="unreadable agent state"):
         next_epoch(p, "spot")
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+_EVENT = st.tuples(st.floats(1.0, 28.0), st.sampled_from(["server", "server mid-batch", "robot state", "robot no state", "robot reused"]),
+                   st.integers(0, 2), st.floats(0.1, 3.0))
+
+
+@settings(max_examples=int(__import__("os").environ.get("SEMCOV_SCHEDULES", "10")), deadline=None)
+@given(st.lists(_EVENT, min_size=1, max_size=4), st.floats(0.0, 0.4), st.integers(0, 10_000))
+def test_any_schedule_of_kills_converges_with_every_acknowledged_correction(tmp_path_factory, events, loss, seed):
+    """Any schedule of server and robot kills (each followed by a restart after a pause), under
+    loss and delay until t = 35 s: every robot converges on the server's map, every correction
+    acknowledged at any time is in the final log, and every correction of the live incarnations
+    is accepted exactly once."""
+    path = tmp_path_factory.mktemp("sched") / "s.sqlite"
+    net = SecureNet((8, 8), 3, path, seed=seed, faults=FaultPlan(LinkFaults(loss=loss, delay_s=0.2, jitter_s=0.3, duplicate=0.1),
+                                                                   until_s=35.0, seed=seed))
+    plan = {}
+    for at, what, robot, pause in events:
+        at, back = round(at, 1), round(at + pause, 1)
+        while at in plan or back in plan or back == at:
+            at, back = round(at + 0.1, 1), round(back + 0.2, 1)
+        if what.startswith("server"):
+            plan[at] = lambda n, mid=what.endswith("batch"): n.server is not None and n.kill_server(mid_batch=mid)
+            plan[back] = lambda n: n.server is None and n.start_server()
+        else:
+            epoch = {"robot state": "next", "robot no state": None, "robot reused": "same"}[what]
+            plan[at] = lambda n, r=robot: n.kill_robot(r)
+
+            def back_up(n, r=robot, e=epoch):
+                if n.robots[r] is None:
+                    last = max((s[1] for s in n.sent if s[0] == r), default=1)
+                    n.start_robot(r, epoch={"next": last + 1, "same": last, None: None}[e])
+            plan[back] = back_up
+    acked = set()
+    for t in net.ticks(0.0, 120.0):
+        if t < 30.0:
+            net.random_corrections(t, 0.1)
+        if t in plan:
+            plan.pop(t)(net)
+        acked |= net.acknowledged()
+    if net.server is None:
+        net.start_server()
+    for i, ep in enumerate(net.robots):
+        if ep is None:
+            net.start_robot(i, None)
+    for _ in net.ticks(120.0, 160.0):
+        pass
+    assert net.converged()
+    assert acked <= net.accepted_keys()
+    assert net.every_correction_accepted()
+    net.close()

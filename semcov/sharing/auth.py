@@ -24,13 +24,13 @@ uplink, nor the server's messages to another robot, which use that robot's own k
 from __future__ import annotations
 
 import argparse
-import hashlib
 import hmac
 import json
 import os
 import secrets
 import sys
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -59,13 +59,15 @@ def bcast_key(mission: str) -> str:
     return f"semcov/{mission}/bcast"
 
 
+@lru_cache(maxsize=1024)
+def _prefix(context: str) -> bytes:
+    return _DOMAIN + context.encode("utf-8") + b"\x00"
+
+
 def tag(key: bytes, context: str, msg: bytes) -> bytes:
-    """The 16-byte tag of `msg` (header + body) sent on key expression `context`."""
-    mac = hmac.new(key, _DOMAIN, hashlib.sha256)
-    mac.update(context.encode("utf-8"))
-    mac.update(b"\x00")
-    mac.update(msg)
-    return mac.digest()[:TAG_BYTES]
+    """The 16-byte tag of `msg` (header + body) sent on key expression `context`:
+    HMAC-SHA-256(key, "semcov/2" 0x00 || context || 0x00 || msg), first 16 bytes."""
+    return hmac.digest(key, _prefix(context) + bytes(msg), "sha256")[:TAG_BYTES]
 
 
 def seal(key: bytes, context: str, msg: bytes) -> bytes:

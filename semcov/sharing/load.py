@@ -2,12 +2,14 @@
 over Zenoh on loopback for D seconds (default 100 x 10 Hz x 60 s on a 256x256 grid).
 
 Agents run as Zenoh client sessions, one per robot, spread over --procs worker processes; each
-sends one-cell DELTA messages through its own `RobotEndpoint` (sequence numbers, retransmission on
-timeout) and times every delta from its first send to the server's acknowledgement. Reported: deltas
-sent, accepted by the server, lost (sent but never accepted), and latency percentiles (delta ->
-server accept -> ack back; one-way is about half). Writes load.json into --out.
+sends one-cell DELTA messages through its own `RobotEndpoint` (wire format v2: authenticated with
+its own key, sequence numbers, retransmission on timeout; Zenoh user/password and ACL on) and times
+every delta from its first send to the server's acknowledgement, which the server sends only after
+committing the delta to its SQLite state (--durability full: fsync per commit). Reported: deltas
+sent, accepted by the server, lost (sent but never accepted), latency percentiles (delta -> server
+accept + commit -> ack back; one-way is about half), and bytes per delta. Writes load.json into --out.
 
-    python -m semcov.bench load [--robots 100] [--rate 10] [--duration 60] [--procs 4]
+    python -m semcov.bench load [--robots 100] [--rate 10] [--duration 60] [--procs 4] [--durability full|normal]
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import argparse
 import json
 import os
 import platform
+import signal
 import socket
 import subprocess
 import sys
@@ -59,6 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rate", type=float, default=10.0, help="deltas per second per robot")
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of sending")
     parser.add_argument("--procs", type=int, default=4, help="worker processes hosting the agents")
+    parser.add_argument("--durability", choices=["full", "normal"], default="full", help="server state commits (see the server)")
     parser.add_argument("--out", type=Path, default=Path("out/bench"))
 
 
@@ -67,11 +71,16 @@ def main(args: argparse.Namespace) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="semcov-load-"))
     world = tmp / "load.yaml"
     write_world(world, args.robots)
+    from semcov.sharing.auth import generate, write_keys
+
+    keys = tmp / "keys.json"
+    write_keys(generate([f"r{i}" for i in range(args.robots)]), keys)
     ep = f"tcp/127.0.0.1:{_free_port()}"
     py = sys.executable
     procs = []
     try:
         server = subprocess.Popen([py, "-m", "semcov.sharing.server", str(world), "--endpoint", ep, "--key", "load", "--idle-s", "3",
+                                   "--keys", str(keys), "--state", str(tmp / "state.sqlite"), "--durability", args.durability,
                                    "--max-wall-s", str(args.duration + 120), "--out", str(tmp / "server.json")])
         procs.append(server)
         time.sleep(2.0)
@@ -80,11 +89,15 @@ def main(args: argparse.Namespace) -> int:
         for k, chunk in enumerate(chunks):
             procs.append(subprocess.Popen([py, "-m", "semcov.sharing.load", "--worker", str(world), "--endpoint", ep,
                                            "--first", str(chunk[0]), "--count", str(len(chunk)), "--rate", str(args.rate),
-                                           "--duration", str(args.duration), "--start-at", str(start_at),
+                                           "--duration", str(args.duration), "--start-at", str(start_at), "--keys", str(keys),
                                            "--out", str(tmp / f"w{k}.json")]))
         for p in procs[1:]:
             p.wait(timeout=args.duration + 180)
-        server.wait(timeout=120)
+        try:
+            server.wait(timeout=60)
+        except subprocess.TimeoutExpired:  # not every robot done: stop it, it still writes its counters
+            server.send_signal(signal.SIGTERM)
+            server.wait(timeout=60)
     finally:
         for p in procs:
             if p.poll() is None:
@@ -100,8 +113,10 @@ def main(args: argparse.Namespace) -> int:
         "deltas_sent": int(sum(sent.values())), "server_accepted": s["accepted"], "lost": int(lost),
         "retransmissions": int(sum(w["retransmissions"] for w in workers)),
         "latency_ms": {q: float(1e3 * np.percentile(lat, p)) for q, p in (("median", 50), ("p95", 95), ("p99", 99), ("max", 100))},
-        "acked": int(lat.size), "server_duplicates": s["duplicates"],
-        "machine": f"{platform.machine()}, {os.cpu_count()} cores",
+        "acked": int(lat.size), "server_duplicates": s["duplicates"], "server_rejections": s["rejections"],
+        "bytes_per_delta": workers[0]["bytes_per_delta"], "wire_version": 2, "authenticated": True,
+        "server_durability": args.durability, "server_exit_code": server.returncode,
+        "machine": f"{platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end",
     }
     print(json.dumps(doc, indent=1))
     (args.out / "load.json").write_text(json.dumps(doc, indent=1))
@@ -118,18 +133,25 @@ def worker(argv: list[str]) -> int:
     p.add_argument("--rate", type=float, required=True)
     p.add_argument("--duration", type=float, required=True)
     p.add_argument("--start-at", type=float, required=True)
+    p.add_argument("--keys", type=Path, required=True)
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     import threading
 
     from semcov.sharing import wire
-    from semcov.sharing.sync import Codec, RobotEndpoint
-    from semcov.sharing.zenoh_transport import open_session
+    from semcov.sharing.auth import Keyring, Security, to_key, up_key
+    from semcov.sharing.sync import RobotEndpoint, world_codec
+    from semcov.sharing.zenoh_transport import ZENOH_MARGIN, open_session, zenoh_password
+    from semcov.world import load_world
 
-    codec = Codec((SIZE, SIZE))
+    world = load_world(a.world)
+    names = [r.name for r in world.team]
+    ring = Keyring.load(a.keys)
+    sec = Security(ring, "load", names)
+    codec = world_codec(world, version=2)
     base = np.full((SIZE, SIZE), 6, dtype=np.int16)
     ids = list(range(a.first, a.first + a.count))
-    eps = {i: RobotEndpoint(i, base, codec, rto_s=2.0) for i in ids}
+    eps = {i: RobotEndpoint(i, base, codec, rto_s=2.0, security=sec, epoch=1) for i in ids}
     sent_at: dict[int, dict[int, float]] = {i: {} for i in ids}
     latency: list[float] = []
     lock = threading.Lock()
@@ -142,17 +164,18 @@ def worker(argv: list[str]) -> int:
             if not data or data[0] >> 4 != wire.ACK:
                 return
             with lock:
-                eps[i].receive(data, now)
+                eps[i].receive(data, now, broadcast=False)
                 acked = eps[i].acked
                 for s in [s for s in sent_at[i] if s <= acked]:
                     latency.append(now - sent_at[i].pop(s))
         return cb
 
     for i in ids:
-        sess = open_session("client", connect=[a.endpoint], wait_s=15.0)
+        sess = open_session("client", connect=[a.endpoint], wait_s=15.0, user=(names[i], zenoh_password(ring.robot(names[i]))),
+                            max_message_bytes=codec.max_bytes + ZENOH_MARGIN)
         sessions.append(sess)
-        subs.append(sess.declare_subscriber(f"semcov/load/to/r{i}", on_ack(i)))
-        pubs[i] = sess.declare_publisher(f"semcov/load/up/r{i}")
+        subs.append(sess.declare_subscriber(to_key("load", names[i]), on_ack(i)))
+        pubs[i] = sess.declare_publisher(up_key("load", names[i]))
     rng = np.random.default_rng(a.first)
     period = 1.0 / a.rate
     while time.time() < a.start_at:
@@ -186,14 +209,16 @@ def worker(argv: list[str]) -> int:
                 if m[0] >> 4 != wire.RESYNC:
                     pubs[i].put(m)
         time.sleep(0.05)
-    for i, sess in zip(ids, sessions):
-        sess.put(f"semcov/load/done/r{i}", b"1")
+    for i in ids:
+        with lock:
+            pubs[i].put(eps[i].done_message())
     time.sleep(0.5)
     doc = {
         "sent": {f"r{i}": eps[i].next_seq - 1 for i in ids},
         "unacked": {f"r{i}": len(sent_at[i]) for i in ids},
         "retransmissions": sum(eps[i].stats.retransmissions for i in ids),
         "latency_s": latency,
+        "bytes_per_delta": len(eps[ids[0]].codec.delta(ids[0], 1, np.array([0]), np.array([1]), 1)) + wire.TAG_BYTES,
     }
     a.out.write_text(json.dumps(doc))
     for sess in sessions:

@@ -107,6 +107,7 @@ class SecureNet:
         rto, gap, rs = self.timing
         self.robots[i] = RobotEndpoint(i, self.base, self.codec, rto, gap, rs, security=self.security, epoch=epoch,
                                        hold_bytes=self.hold_bytes)
+        self.robots[i].history = {}
         self._queue = [m for m in self._queue if m[4] != ("down", i)]
         return self.robots[i]
 
@@ -208,17 +209,23 @@ class SecureNet:
 
     def every_correction_accepted(self) -> bool:
         """The log names no correction twice, and every correction of each live robot's current
-        incarnation (1 .. its last number) is in it."""
-        keys = [(e[1], e[5], e[2]) for e in self.server.log]
-        have = set(keys)
+        incarnation (1 .. its last number) is in it with the content the robot sent."""
+        log = {(e[1], e[5], e[2]): e for e in self.server.log}
+        if len(log) != len(self.server.log):
+            return False
         for i, ep in enumerate(self.robots):
             if ep is None:
                 continue
             if self.server.robot_epoch[i] != ep.epoch and ep.next_seq > 1:
                 return False
-            if any((i, ep.epoch, s) not in have for s in range(1, ep.next_seq)):
-                return False
-        return len(keys) == len(have)
+            for s in range(1, ep.next_seq):
+                e = log.get((i, ep.epoch, s))
+                if e is None:
+                    return False
+                cells, classes = ep.history[(ep.epoch, s)]
+                if not (np.array_equal(e[3], cells) and np.array_equal(e[4], classes)):
+                    return False
+        return True
 
     def close(self) -> None:
         """Close the server's state file."""

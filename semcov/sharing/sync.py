@@ -160,6 +160,7 @@ class MapServer:
         self.resync_min_interval_s = resync_min_interval_s
         self.last_snapshot = {r: -np.inf for r in self.expected}
         self.log: list[tuple[int, int, int, np.ndarray, np.ndarray, int]] = []
+        self._index: dict[tuple[int, int, int], int] = {}  # (robot, robot epoch, seq) -> position in log
         self.stats = ServerStats()
         self.epoch = epoch
         self.resumed = False
@@ -171,6 +172,7 @@ class MapServer:
         for entry in state.log:
             flat[entry[3]] = entry[4]
         self.log = list(state.log)
+        self._index = {(e[1], e[5], e[2]): k for k, e in enumerate(self.log)}
         self.seq = state.seq
         self.epoch = state.epoch
         self.resumed = state.resumed
@@ -292,6 +294,12 @@ class MapServer:
         out: list[tuple[int | None, bytes]] = []
         seq = unwrap(msg.seq, self.expected[robot])
         if seq < self.expected[robot]:
+            if self.v2 and self._reused(robot, seq, msg):
+                # the same (epoch, seq) with other content: a second life reused this epoch; fence
+                # it off, so that the robot moves past it and resends (docs/wire_format.md "Epochs")
+                self._reject("epoch_reused")
+                self._new_robot_epoch(robot, self.robot_epoch[robot] + 1)
+                return [(robot, self._ack(robot))]
             self.stats.duplicates += 1
             return [(robot, self._ack(robot))]
         if seq > self.expected[robot]:
@@ -316,6 +324,13 @@ class MapServer:
         out.append((robot, self._ack(robot)))
         return out
 
+    def _reused(self, robot: int, seq: int, msg: wire.Message) -> bool:
+        k = self._index.get((robot, self.robot_epoch[robot], seq))
+        if k is None:
+            return False
+        entry = self.log[k]
+        return not (np.array_equal(entry[3], msg.cells.astype(np.int64)) and np.array_equal(entry[4], msg.classes.astype(np.int16)))
+
     def _new_robot_epoch(self, robot: int, epoch: int) -> None:
         """A new incarnation of `robot`: its numbering restarts at 1; early deltas and DONE of the
         old one are dropped (its accepted corrections stay in the map and the log)."""
@@ -337,6 +352,7 @@ class MapServer:
         cells = msg.cells.astype(np.int64)
         changed = flat[cells] != msg.classes
         entry = (self.seq + (1 if changed.any() else 0), robot, seq, cells, msg.classes.astype(np.int16), self.robot_epoch[robot])
+        self._index[(robot, entry[5], seq)] = len(self.log)
         self.log.append(entry)
         if changed.any():
             cells, classes = cells[changed], msg.classes[changed]
@@ -441,6 +457,7 @@ class RobotEndpoint:
         self.team_done: dict[int, bool] = {}  # from the latest heartbeat
         self.state_lost: list[str] = []  # evidence that the server lost accepted state
         self.notes: list[str] = []  # epoch changes forced by what the server reported
+        self.history: dict | None = None  # set to {} to record (epoch, seq) -> (cells, classes) of every delta sent (checks)
 
     def _up(self, msg: bytes) -> bytes:
         return self.security.seal_up(self.id, msg) if self.v2 else msg
@@ -454,6 +471,8 @@ class RobotEndpoint:
     def _delta(self, seq: int, cells: np.ndarray, classes: np.ndarray) -> bytes:
         if self.v2 and self.epoch == 0:
             return b""  # no epoch yet: kept pending, sent once the server's answer gives one
+        if self.history is not None:
+            self.history[(self.epoch, seq)] = (cells, classes)
         return self._up(self.codec.delta(self.id, seq, cells, classes, self.epoch))
 
     def correct(self, cells: np.ndarray, classes: np.ndarray, now: float) -> bytes:
@@ -596,8 +615,8 @@ class RobotEndpoint:
                 if self.epoch == 0:  # the answer to our epoch-0 RESYNC: take the next epoch
                     self._new_own_epoch(r_epoch + 1)
                     continue
-                if r_epoch > self.epoch:  # the server knows a later incarnation of this robot
-                    self._new_own_epoch(r_epoch + 1)
+                if r_epoch > self.epoch:  # a later incarnation, or an epoch the server fenced off
+                    self._new_own_epoch(r_epoch + 1, forget_acks=True)
                     continue
                 if r_epoch < self.epoch:  # the server has not seen this incarnation yet
                     continue

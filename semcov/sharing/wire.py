@@ -30,6 +30,7 @@ most about twice its size in memory (the returned arrays included) plus a fixed 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Iterable
 
 import numpy as np
@@ -143,7 +144,23 @@ def check_num_classes(num_classes) -> int:
 
 def class_table(classes: Iterable[int] | None, num_classes: int) -> np.ndarray:
     """(256,) bool lookup of accepted class bytes: the ids of `classes` (default 0..num_classes-1)
-    plus 255 (unknown). Every id must lie in 0..num_classes-1."""
+    plus 255 (unknown). Every id must lie in 0..num_classes-1. Read-only (cached per table)."""
+    if classes is None or isinstance(classes, (frozenset, tuple)):
+        try:
+            return _class_table_cached(classes, num_classes)
+        except TypeError:
+            pass
+    return _class_table(classes, num_classes)
+
+
+@lru_cache(maxsize=64)
+def _class_table_cached(classes, num_classes) -> np.ndarray:
+    table = _class_table(classes, num_classes)
+    table.flags.writeable = False
+    return table
+
+
+def _class_table(classes, num_classes) -> np.ndarray:
     k = check_num_classes(num_classes)
     valid = np.zeros(256, dtype=bool)
     if classes is None:
@@ -325,6 +342,11 @@ def max_message_bytes(kind: int, shape: tuple[int, int], num_classes: int = 10, 
     num_classes classes: a delta naming every cell once, a full snapshot, an ACK with a record for
     each of the 255 robot ids (header and v2 tag included)."""
     rows, cols = check_shape(shape)
+    return _max_bytes(kind, rows, cols, check_num_classes(num_classes), _check_version(version))
+
+
+@lru_cache(maxsize=256)
+def _max_bytes(kind: int, rows: int, cols: int, num_classes: int, version: int) -> int:
     n = rows * cols
     h, t = header_bytes(version), trailer_bytes(version)
     if kind == DELTA:
@@ -380,7 +402,9 @@ def decode(
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise SemcovError(f"wire: expected bytes, got {type(data).__name__}")
     view = memoryview(data).cast("B") if isinstance(data, memoryview) else memoryview(data)
-    grid = None if shape is None else check_shape(shape)
+    grid = None if shape is None else (shape if type(shape) is tuple and len(shape) == 2 and type(shape[0]) is int
+                                       and type(shape[1]) is int and shape[0] >= 1 and shape[1] >= 1
+                                       and shape[0] * shape[1] <= WIDE_LIMIT else check_shape(shape))
     valid = class_table(classes, num_classes)
     accept = None if version is None else _check_version(version)
     size = len(view)
@@ -395,7 +419,7 @@ def decode(
         raise _fail(0, f"version {ver} not accepted by this receiver; expected {accept}")
     h, t = header_bytes(ver), trailer_bytes(ver)
     if grid is not None and kind not in (RESYNC, DONE):  # those have a fixed length, checked below
-        limit = max_message_bytes(kind, grid, num_classes, ver)
+        limit = _max_bytes(kind, grid[0], grid[1], check_num_classes(num_classes), ver)
         if size > limit:
             raise _fail(limit, f"{TYPE_NAMES[kind]} of {size} bytes is longer than the longest valid one ({limit} bytes) on a {grid[0]}x{grid[1]} grid")
     if size < h + t:
