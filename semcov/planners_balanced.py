@@ -26,7 +26,8 @@ per-step durations (e.g. from motion grounding) pass their own `StepCost` per ro
 
 Method:
 1. Each robot's reach: BFS from its start through its admitted cells. A cell reached by exactly one
-   robot is fixed to it, as is each robot's start cell; the other reached cells are shared.
+   robot is fixed to it, as is each robot's start cell (unless `admitted=` excludes it); the other
+   reached cells are shared.
 2. Start from the proposed planner's partition (the geodesic Voronoi: least grid-step distance,
    ties to the robot listed first), which is the additively weighted partition with zero offsets.
 3. Offset search: a shared cell goes to the reaching robot with the least d_i + b_i (d_i: grid-step
@@ -52,7 +53,8 @@ Every partition is scored with real walks under the cost model (steps 3-4: the b
 SCORED orderings); the objective is the descending vector of robot times, compared
 lexicographically (the longest first), and no step accepts a change that raises the longest time.
 The proposed partition is the starting point and the proposed ordering is among those tried, so the
-mission time never exceeds the proposed planner's. Deterministic: `seed` is unused.
+mission time never exceeds the proposed planner's. Deterministic: `seed` is unused, and the search
+effort is bounded by a count of grid cells walked (`walk_budget_cells`), not by the clock.
 """
 
 from __future__ import annotations
