@@ -245,3 +245,15 @@ def test_structure_aware_fuzz_agrees_with_the_spec_oracle():
 
     counts = oracle_fuzz(3000, seed=12)
     assert counts["inputs"] >= 3000 and counts["ok"] > 300 and counts["rejected"] > 1000
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.data())
+def test_relay_encoder_writes_the_same_bytes(data):
+    n = data.draw(st.sampled_from([1, 400, 65536, 90000]))
+    k = data.draw(st.integers(1, min(n, 30)))
+    cells = data.draw(st.lists(st.integers(0, n - 1), min_size=k, max_size=k, unique=True))
+    classes = data.draw(st.lists(st.integers(-1, 254), min_size=k, max_size=k))
+    v = data.draw(st.sampled_from([1, 2]))
+    kw = {"version": v, "epoch": 5 if v == 2 else 0}
+    assert wire.encode_validated_delta(255, 9, np.array(cells), np.array(classes), n, **kw) == wire.encode_delta(255, 9, cells, classes, n, **kw)

@@ -92,6 +92,13 @@ class Codec:
             return wire.encode_compact(sender, seq & 0xFFFF, cells, classes, self.n_cells, self.num_classes, **kw)
         return wire.encode_delta(sender, seq & 0xFFFF, cells, classes, self.n_cells, **kw)
 
+    def relay(self, seq: int, cells: np.ndarray, classes: np.ndarray, epoch: int = 0) -> bytes:
+        """A server relay of records taken from an accepted (decoded, hence valid) delta."""
+        if self.encoding == "compact":
+            return wire.encode_compact(wire.SERVER_ID, seq & 0xFFFF, cells, classes, self.n_cells, self.num_classes,
+                                       version=self.version, epoch=epoch)
+        return wire.encode_validated_delta(wire.SERVER_ID, seq & 0xFFFF, cells, classes, self.n_cells, version=self.version, epoch=epoch)
+
     def decode(self, data: bytes) -> wire.Message:
         """Decode and validate against the grid, the class table and the version."""
         return wire.decode(data, self.shape, self.classes, self.num_classes, self.version)
@@ -359,7 +366,7 @@ class MapServer:
             flat[cells] = classes
             self.stats.cells_changed += int(changed.sum())
             self.seq += 1
-            out.append((None, self._down(None, self.codec.delta(wire.SERVER_ID, self.seq, cells, classes, self.epoch))))
+            out.append((None, self._down(None, self.codec.relay(self.seq, cells, classes, self.epoch))))
         if self.store is not None:
             self.store.record_accept(entry[0], robot, entry[5], seq, entry[3], entry[4])
 

@@ -259,6 +259,18 @@ def encode_delta(sender: int, seq: int, cells: Iterable[int], classes: Iterable[
     return _header(DELTA_WIDE if wide else DELTA, sender, seq, version, epoch) + rec.tobytes()
 
 
+def encode_validated_delta(sender: int, seq: int, cells: np.ndarray, classes: np.ndarray, n_cells: int,
+                           *, version: int = VERSION, epoch: int = 0) -> bytes:
+    """`encode_delta` for records that are already known to be valid (non-empty, distinct cells
+    below n_cells, classes -1..254: e.g. taken from a decoded message), without checking them
+    again; the server's relays use it."""
+    wide = int(n_cells) > NARROW_LIMIT
+    rec = np.empty(len(cells), dtype=[("i", ">u4" if wide else ">u2"), ("c", "u1")])
+    rec["i"] = cells
+    rec["c"] = np.asarray(classes).astype(np.int16) & 0xFF  # -1 -> 255
+    return _header(DELTA_WIDE if wide else DELTA, sender, seq, version, epoch) + rec.tobytes()
+
+
 def encode_snapshot(sender: int, seq: int, classes: np.ndarray, *, version: int = VERSION, epoch: int = 0) -> bytes:
     """SNAPSHOT of a whole (rows, cols) class map; seq is the last server sequence number it includes."""
     classes = np.asarray(classes)
