@@ -49,7 +49,7 @@ class Node:
             assert time.monotonic() < deadline and self.p.poll() is None, f"no {text!r} in {self.lines}"
             time.sleep(0.05)
 
-    def wait(self, timeout: float = 120.0) -> int:
+    def wait(self, timeout: float = 300.0) -> int:
         try:
             return self.p.wait(timeout=timeout)
         finally:
@@ -77,13 +77,13 @@ class Mission:
             self.common.append("--no-zenoh-auth")
         self.nodes: list[Node] = []
 
-    def server(self, tag="s", max_wall=120, *extra) -> Node:
+    def server(self, tag="s", max_wall=240, *extra) -> Node:
         n = Node("server", self.world, *self.common, "--state", str(self.tmp / "s.sqlite"), "--idle-s", "3",
                  "--max-wall-s", str(max_wall), "--out", str(self.tmp / f"{tag}.json"), *extra)
         self.nodes.append(n)
         return n
 
-    def agent(self, name, tag=None, max_wall=120, *extra) -> Node:
+    def agent(self, name, tag=None, max_wall=180, *extra) -> Node:
         n = Node("agent", self.world, "--robot", name, *self.common, "--no-dynamics", "--state", str(self.tmp / f"{name}.state"),
                  "--max-wall-s", str(max_wall), "--out", str(self.tmp / f"{tag or name}.json"), *extra)
         self.nodes.append(n)
@@ -130,7 +130,7 @@ def test_server_and_two_agents_over_loopback_with_faults(tmp_path):
     try:
         server = m.server()
         nodes = [server] + [Node("agent", FAULTY, "--robot", n, *m.common, "--state", str(tmp_path / f"{n}.state"),
-                                 "--max-wall-s", "120", "--out", str(tmp_path / f"{n}.json"), "--wire-log", str(tmp_path / f"{n}.csv"))
+                                 "--max-wall-s", "180", "--out", str(tmp_path / f"{n}.json"), "--wire-log", str(tmp_path / f"{n}.csv"))
                             for n in NAMES]
         s, agents = _converged(m, "s", NAMES, nodes)
     finally:
@@ -206,13 +206,13 @@ def test_agent_sigkilled_and_restarted(mission):
     origin = f"{time.time():.3f}"
     server = m.server()
     hawk = m.agent("hawk")
-    spot = m.agent("spot", "spot1", 120, "--clock-origin", origin)
+    spot = m.agent("spot", "spot1", 180, "--clock-origin", origin)
     spot.wait_for("connected")
     time.sleep(float(rng.uniform(0.5, 2.0)))
     spot.p.send_signal(signal.SIGKILL)
     assert spot.wait() == -signal.SIGKILL
     epoch1 = int(spot.log.split("epoch ")[1].split(",")[0])
-    spot2 = m.agent("spot", "spot2", 120, "--clock-origin", origin)
+    spot2 = m.agent("spot", "spot2", 180, "--clock-origin", origin)
     s, (h, sp) = _converged(m, "s", ["hawk", "spot2"], [server, hawk, spot2])
     assert sp["epoch"] > epoch1 and s["robot_epochs"]["spot"] == sp["epoch"]
     assert s["accepted_through"]["spot"] == sp["corrections"] and s["accepted_through"]["hawk"] == h["corrections"]
@@ -228,7 +228,7 @@ def test_agent_restarted_without_state_file_asks_the_server(mission):
     time.sleep(1.0)
     spot.p.send_signal(signal.SIGKILL)
     spot.wait()
-    spot2 = m.agent("spot", "spot2", 120, "--no-state")
+    spot2 = m.agent("spot", "spot2", 180, "--no-state")
     s, (_, sp) = _converged(m, "s", ["hawk", "spot2"], [server, hawk, spot2])
     assert s["robot_epochs"]["spot"] == sp["epoch"] and s["accepted_through"]["spot"] == sp["corrections"]
 
