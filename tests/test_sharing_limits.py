@@ -70,7 +70,7 @@ def test_decoder_peak_memory_at_most_twice_the_message(shape):
         m = wire.decode(msg, shape)
         assert m.cells.size == n or m.classes.size == n
         del m
-        assert _peak(lambda: wire.decode(msg, shape)) <= 2 * len(msg) + WORKING_SET, wire.TYPE_NAMES[msg[0] >> 4]
+        assert _peak(lambda msg=msg: wire.decode(msg, shape)) <= 2 * len(msg) + WORKING_SET, wire.TYPE_NAMES[msg[0] >> 4]
 
 
 def test_server_rejects_oversize_before_decoding(monkeypatch):

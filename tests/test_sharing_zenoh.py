@@ -314,7 +314,7 @@ def test_zenoh_authentication_and_access_control(mission):
     server = m.server()
     agents = [m.agent(n) for n in NAMES]
     agents[0].wait_for("connected")
-    with pytest.raises(Exception):
+    with pytest.raises(Exception, match="Unable to connect"):  # zenoh's ZError: credentials refused
         open_session("client", connect=[m.ep], wait_s=1.0)
     insider = open_session("client", connect=[m.ep], user=("hawk", zenoh_password(m.ring.robot("hawk"))))
     e = 0xFFFFFF00
