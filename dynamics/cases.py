@@ -67,8 +67,10 @@ UAV_CLEARANCE_M = 2.0
 @dataclass(frozen=True)
 class Case:
     """One validation case: world document, what to judge (a cell, an edge or a transition a -> b;
-    cells (row, col)) and the truth: ok (accept) or refused for `reason`. `walk`: an accepted
-    quadruped transition on non-flat terrain is walked whole in Drake by the validation suite."""
+    cells (row, col)) and the truth: ok (accept) or refused for `reason`. `walk`: whether the
+    validation suite walks an accepted quadruped transition whole in Drake; False only where the
+    feet walk flat, open ground, so the walk would test nothing the flat-ground walk tests of
+    tests/test_dynamics_walk.py do not (an overhang is not in the walk's terrain either)."""
 
     name: str
     doc: dict
@@ -296,7 +298,7 @@ BASIC_CASES: tuple[Case, ...] = (
     Case("step 0.30 m refused", _row([6, 6, 6], QUAD, _step(0.30)), ("edge", (0, 0), (0, 1)), False, "step_height"),
     Case("step 0.17 m refused by the world limit 0.15 m", _row([6, 6, 6], QUAD, _step(0.17)), ("edge", (0, 0), (0, 1)), False, "step_height"),
     Case("gap 0.25 m refused", _row([6, 6, 6], QUAD, _gap(0.25)), ("cell", (0, 1)), False, "narrow_gap"),
-    Case("gap 0.80 m passed", _row([6, 6, 6], QUAD, _gap(0.80)), ("transition", (0, 0), (0, 1)), True),
+    Case("gap 0.80 m passed", _row([6, 6, 6], QUAD, _gap(0.80)), ("transition", (0, 0), (0, 1)), True, walk=False),
     Case("slope 45 deg refused", _row([6, 6, 6], QUAD, {"elevation_m": [[0.0, 0.0, 2.0]]}), ("edge", (0, 1), (0, 2)), False, "slope"),
     Case("slope 8.5 deg walked", _row([6, 6, 6], QUAD, {"elevation_m": [[0.0, 0.3, 0.6]]}), ("transition", (0, 1), (0, 2)), True),
     Case("building 25 m above the UAV's 20 m altitude blocks its cell", _row([6, 1, 6], UAV, _building(25.0)), ("cell", (0, 1)), False, "ceiling"),
@@ -366,7 +368,8 @@ _LIMITS: tuple[tuple[str, Case, tuple | None, tuple[float, float]], ...] = (
     ("slope", Case("slope 28 deg (112 % of 25 deg) refused", _row([6, 6, 6], QUAD, {"elevation_m": [[0.0, 0.0, _SLOPE_OUT]]}), E12, False, "slope"),
      None, (28.0, SLOPE_LIMIT_DEG)),  # 28 deg over the whole 2 m between the waypoints: refused
     # overhead: trunk top 0.342 m under an overhang across cell 1 (value: trunk top, limit: underside)
-    ("overhead", Case("overhang underside 0.39 m (trunk top 88 % of it) passed under", _row([6, 6, 6], QUAD, _overhang(0.39)), T01, True),
+    ("overhead", Case("overhang underside 0.39 m (trunk top 88 % of it) passed under", _row([6, 6, 6], QUAD, _overhang(0.39)), T01, True,
+                      walk=False),
      E, (TRUNK_TOP_M, 0.39)),  # 0.342 m trunk top clears the 0.39 m underside by 5 cm
     ("overhead", Case("overhang underside 0.30 m (trunk top 114 % of it) refused", _row([6, 6, 6], QUAD, _overhang(0.30)), C1, False, "overhead"),
      None, (TRUNK_TOP_M, 0.30)),  # every pose near cell 1's centre has its trunk under the 0.30 m underside
@@ -431,7 +434,7 @@ COMPOSITE_CASES: tuple[Case, ...] = (
     # the piece on cell 1's centre is 0.1725 m (1.15 x): the waypoint is on it and no support lies beside its faces
     Case("debris at 1.15 x the step limit refused", _row([6, 6, 6], QUAD, _debris(0.1725)), E, False, "step_height"),
     # an overhang 0.30 m underside over y in [1.4, 2.0] of cell 1: the body (y in [0.85, 1.15]) passes 0.25 m beside it
-    Case("overhang beside the path passed", _row([6, 6, 6], QUAD, _overhang(0.30, (3.0, 1.7), (1.0, 0.6), 1.2)), T01, True),
+    Case("overhang beside the path passed", _row([6, 6, 6], QUAD, _overhang(0.30, (3.0, 1.7), (1.0, 0.6), 1.2)), T01, True, walk=False),
     # the same overhang lowered to a 0.20 m underside and widened over the whole of cell 1: no pose fits under it
     Case("overhang 0.20 m over the whole cell refused", _row([6, 6, 6], QUAD, _overhang(0.20, (3.0, 1.0), (2.0, 2.0), 1.2)), C1, False, "overhead"),
     # tree canopy base 0.40 m over the whole tree cell: the 0.342 m trunk top clears it; the 0.3 m trunk leaves room

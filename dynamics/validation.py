@@ -37,11 +37,14 @@ def simulate_accepted(case: Case, verdict: Verdict, cache: GroundingCache | None
     """Execute an accepted transition's trajectory in Drake (`dynamics.execute.execute_transition`):
     a quadruped walks the whole OMPL trajectory with the crawl gait on a contact model of the
     local terrain; a UAV re-flies its recorded positions closed-loop. Returns the execution row
-    (ok within tolerance, reason, errors), or None for cases that judge no transition or were
-    not accepted. Results are memoised on `cache`, so the tests and the suite execute each once."""
+    (ok within tolerance, reason, errors), or None for cases that judge no transition, were not
+    accepted, or are quadruped steps on flat open ground (`Case.walk` False). Results are
+    memoised on `cache`, so the tests and the suite execute each once."""
     from dynamics.execute import execute_transition
 
     if not verdict.ok or verdict.trajectory is None or case.what[0] != "transition":
+        return None
+    if not case.walk and case.doc["robots"][0]["platform"] == "quadruped":
         return None
     cache = cache or GroundingCache()
     memo = cache.__dict__.setdefault("executions", {})

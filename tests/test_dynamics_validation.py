@@ -33,6 +33,9 @@ def test_accepted_step_was_checked_in_drake_and_executes_within_tolerance(case):
     assert np.hypot(*xyz[0, :2]) < 0.35
     assert abs(np.hypot(*xyz[-1, :2]) - size) < 0.36
     run = simulate_accepted(case, v, CACHE)
+    if not case.walk:  # a quadruped step on flat open ground (see dynamics.cases.Case)
+        assert run is None and case.doc["robots"][0]["platform"] == "quadruped"
+        return
     assert run is not None and run["ok"], run
     if run["platform"] == "quadruped":  # every pose passed the checks, and the whole trajectory was walked
         assert 0 < v.check["torque_ratio"] < 1 and v.check["poses"] >= 2
@@ -48,4 +51,4 @@ def test_suite_counts_the_accepted_steps_and_their_executions():
     report = run_suite(ACCEPTED_STEPS, cache=CACHE)
     assert report["cases"] == len(ACCEPTED_STEPS)
     assert (report["false_accepts"], report["false_rejects"], report["wrong_reasons"], report["undecided"]) == (0, 0, 0, 0)
-    assert report["executed"] == len(ACCEPTED_STEPS) and report["execution_failures"] == 0
+    assert report["executed"] == sum(c.walk for c in ACCEPTED_STEPS) and report["execution_failures"] == 0

@@ -79,15 +79,15 @@ def test_turns_on_the_spot(model):
 
 def test_the_shipped_walked_step_limit_holds_and_the_next_step_fails(model):
     """The step limit grounding takes from dynamics/models/quadruped.walked.json is what the crawl
-    walks: a step at it is walked within tolerance from the first two start offsets, one 1 cm
-    higher is not walked from the second (where the feet meet its edge badly)."""
+    walks: from the start offset where the feet meet the edge worst, a step at it is walked
+    within tolerance and one 1 cm higher is not (the other offsets are walked by
+    `python -m semcov.bench walkable-step`)."""
     from dynamics.quadruped import walked_step_limit
     from dynamics.validation import STEP_OFFSETS_M, walk_onto_step
 
     limit = walked_step_limit("quadruped.urdf")
     assert limit is not None and 0.10 <= limit <= 0.18
-    for off in STEP_OFFSETS_M[:2]:
-        at = walk_onto_step(limit, model, off)
-        assert at.ok, (off, at.reason, at.detail)
+    at = walk_onto_step(limit, model, STEP_OFFSETS_M[1])
+    assert at.ok, (at.reason, at.detail)
     above = walk_onto_step(limit + 0.01, model, STEP_OFFSETS_M[1])
     assert not above.ok and above.reason in ("torque", "fall", "tracking"), (above.reason, above.detail)
