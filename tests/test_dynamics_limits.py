@@ -8,7 +8,6 @@ derived from the code under test. Fixed seeds, no wall-clock assertions."""
 from __future__ import annotations
 
 import copy
-import inspect
 import itertools
 import json
 import math
@@ -21,16 +20,10 @@ from hypothesis import strategies as st
 
 from dynamics import cases as K
 from dynamics.cases import Case, at_spacing, rotated, scaled_obstacles
+from dynamics.feasibility import GroundingCache
 from dynamics.validation import judge
 
-try:  # share the Drake models between cases (verdicts are keyed by geometry)
-    from dynamics.feasibility import GroundingCache
-
-    CACHE = GroundingCache()
-except ImportError:  # pragma: no cover - the grounding API without a cache object
-    CACHE = None
-
-_TAKES_CACHE = "cache" in inspect.signature(judge).parameters
+CACHE = GroundingCache()  # shares the Drake models between cases (verdicts are keyed by geometry)
 _MEMO: dict[str, object] = {}
 
 
@@ -38,7 +31,7 @@ def verdict(case: Case):
     """judge(case), memoised on the world document and the question (so each is judged once)."""
     key = json.dumps([case.doc, case.what], sort_keys=True, default=list)
     if key not in _MEMO:
-        _MEMO[key] = judge(case, CACHE) if _TAKES_CACHE and CACHE is not None else judge(case)
+        _MEMO[key] = judge(case, CACHE)
     return _MEMO[key]
 
 
