@@ -115,8 +115,8 @@ def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m:
     r0, c0 = min(a[0], b[0]), min(a[1], b[1])
     r1, c1 = max(a[0], b[0]) + 1, max(a[1], b[1]) + 1
     h, w = scene.ground.shape
-    top, bottom, left, right = r0 * n - pad, r1 * n + pad, c0 * n - pad, c1 * n + pad
-    edge = ((max(0, -top), max(0, bottom - h)), (max(0, -left), max(0, right - w)))  # samples replicated beyond the map
+    row_lo, row_hi, col_lo, col_hi = r0 * n - pad, r1 * n + pad, c0 * n - pad, c1 * n + pad
+    edge = ((max(0, -row_lo), max(0, row_hi - h)), (max(0, -col_lo), max(0, col_hi - w)))  # samples replicated beyond the map
     # base elevation at A's centre sample
     ar, ac = a[0] * n + n // 2, a[1] * n + n // 2
     z0 = float(scene.base[ar, ac])
@@ -124,7 +124,7 @@ def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m:
     nx_in, ny_in = (c1 - c0) * n, (r1 - r0) * n
 
     def take(f: np.ndarray) -> np.ndarray:
-        win = f[max(top, 0) : min(bottom, h), max(left, 0) : min(right, w)]
+        win = f[max(row_lo, 0) : min(row_hi, h), max(col_lo, 0) : min(col_hi, w)]
         if edge != ((0, 0), (0, 0)):
             win = np.pad(win, edge, mode="edge")
         return np.ascontiguousarray(win[::-1, :].T - np.float32(z0), dtype=np.float32)  # x-major, y growing north

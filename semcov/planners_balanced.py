@@ -228,13 +228,13 @@ class StepCost:
 
 def step_cost(robot: Robot, cell_size_m: float = 1.0) -> StepCost:
     """The cost model of the module docstring for one robot on cells of `cell_size_m` metres."""
-    from dynamics.limits import motion_limits
+    from dynamics.limits import QuadrupedMotion, UAVMotion, motion_limits
 
     lim = motion_limits(robot.platform, dict(robot.motion))
-    if robot.platform == "quadruped" and lim is not None:
+    if isinstance(lim, QuadrupedMotion):
         yaw = float(lim.max_yaw_rate_rps)
         return StepCost(cell_size_m / float(lim.max_speed_mps), 0.5 * math.pi / yaw, math.pi / yaw)
-    if robot.platform == "uav" and lim is not None:
+    if isinstance(lim, UAVMotion):
         v = float(lim.cruise_speed_mps)
         stop_go = v / (GRAVITY_MPS2 * math.tan(math.radians(float(lim.max_tilt_deg))))
         return StepCost(cell_size_m / v, stop_go, stop_go)
