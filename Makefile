@@ -22,8 +22,9 @@ $(STAMP): requirements.txt pyproject.toml
 demo: $(STAMP)
 	$(BIN)/python -m semcov.run worlds/default.yaml --out out/default
 
+# whole test files per worker, two workers: the module-level caches of a file stay in one process
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow and not drake and not notebook"
