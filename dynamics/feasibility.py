@@ -45,7 +45,7 @@ import numpy as np
 from scipy import ndimage
 
 from dynamics import kinodynamic as kd
-from dynamics.limits import GeometrySpec, QuadrupedMotion, UAVMotion, geometry_spec, grounding_spec, motion_limits
+from semcov.config.motion import GeometrySpec, QuadrupedMotion, UAVMotion, motion_of
 from dynamics.scene3d import Scene3D, build_scene, patch_scene
 from dynamics.uav import refly
 from dynamics.terrain import (
@@ -54,7 +54,7 @@ from dynamics.terrain import (
 )
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid
-from semcov.plan import Plan
+from semcov.plans import Plan
 from semcov.team import Robot, admitted_masks
 
 REASONS = {
@@ -699,12 +699,12 @@ def _max_over(field: np.ndarray, kernel: np.ndarray) -> np.ndarray:
 
 
 def grounders_for(team: Sequence[Robot], scene: Scene3D, cache: GroundingCache, seed: int = 0) -> list:
-    """One grounder per robot (None for platform "other" without motion limits); motion limits
-    validated here. `seed` (the world seed) enters every OMPL segment's seed, so equal seeds give
+    """One grounder per robot (None for platform "other", which has no motion model), with the
+    robot's motion limits (`semcov.config.motion.motion_of`). `seed` (the world seed) enters every OMPL segment's seed, so equal seeds give
     equal trajectories."""
     out = []
-    for i, robot in enumerate(team):
-        lim = motion_limits(robot.platform, dict(robot.motion), f"robots[{i}].motion")
+    for robot in team:
+        lim = motion_of(robot)
         if lim is None:
             out.append(None)
         elif isinstance(lim, QuadrupedMotion):
@@ -778,7 +778,7 @@ class GroundingSession:
 
     Args:
         grid, team: the map and the robots (motion limits from `Robot.motion`).
-        geometry: per-class geometry parameters (a GeometrySpec or the world's raw mapping).
+        geometry: per-class geometry parameters (the defaults when None).
         taxonomy: class table (names select the geometry of class ids).
         seed: seed of the scene and of OMPL's sampler.
         cache: verdict cache to reuse (a fresh one when None).
@@ -788,14 +788,14 @@ class GroundingSession:
 
     MAX_SCENES = 32  # patched scenes of corrected maps kept
 
-    def __init__(self, grid: SemanticGrid, team: Sequence[Robot], *, geometry: GeometrySpec | dict | None = None,
+    def __init__(self, grid: SemanticGrid, team: Sequence[Robot], *, geometry: GeometrySpec | None = None,
                  taxonomy=None, seed: int = 0, cache: GroundingCache | None = None, scene: Scene3D | None = None,
                  undecided: str = "exclude"):
         t0 = time.perf_counter()
         if undecided not in ("exclude", "admit"):
             raise SemcovError(f"grounding.undecided: expected 'exclude' or 'admit', got {undecided!r}")
         self.grid, self.team, self.taxonomy, self.seed = grid, tuple(team), taxonomy, int(seed)
-        self.geometry = geometry if isinstance(geometry, GeometrySpec) else geometry_spec(geometry)
+        self.geometry = geometry if geometry is not None else GeometrySpec()
         self.optimistic = undecided == "admit"
         self.cache = cache if cache is not None else GroundingCache()
         self._counts0 = (self.cache.hits, self.cache.misses, Counter(self.cache.seconds))
@@ -813,9 +813,8 @@ class GroundingSession:
     @classmethod
     def for_world(cls, world, cache: GroundingCache | None = None) -> "GroundingSession":
         """The session of a loaded world: its grid, team, geometry, taxonomy, seed and `grounding:`."""
-        spec = grounding_spec(getattr(world, "grounding", None))
         return cls(world.grid, world.team, geometry=world.geometry, taxonomy=world.taxonomy, seed=world.seed, cache=cache,
-                   undecided=spec.undecided)
+                   undecided=world.grounding.undecided)
 
     # -- verdicts ------------------------------------------------------------------------------
     def cell(self, i: int, rc: tuple[int, int]) -> Verdict:

@@ -36,7 +36,7 @@ from typing import Callable
 
 import numpy as np
 
-from dynamics.limits import PlannerSettings, QuadrupedMotion, UAVMotion
+from semcov.config.motion import PlannerSettings, QuadrupedMotion, UAVMotion
 from dynamics.shortcut import retime, shortcut
 from dynamics.terrain import YAW_BINS, LocalPatch
 

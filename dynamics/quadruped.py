@@ -34,7 +34,7 @@ from typing import Callable
 
 import numpy as np
 
-from dynamics.limits import QuadrupedMotion
+from semcov.config.motion import QuadrupedMotion
 
 LEGS = ("FL", "FR", "RL", "RR")
 MODELS = Path(__file__).parent / "models"

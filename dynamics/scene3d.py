@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from dynamics.limits import GeometrySpec, HeightDist
+from semcov.config.motion import GeometrySpec, HeightDist
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid
 from semcov.taxonomy import DEFAULT_CLASSES, Taxonomy

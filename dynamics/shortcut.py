@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from dynamics.limits import QuadrupedMotion
+from semcov.config.motion import QuadrupedMotion
 
 STEP_M = 0.02  # pose spacing along a piece (m)
 TURN_COST_M_PER_RAD = 0.25  # what a radian turned costs against a metre walked

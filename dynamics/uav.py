@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dynamics.limits import UAVMotion
+from semcov.config.motion import UAVMotion
 
 G = 9.81
 

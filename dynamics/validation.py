@@ -19,7 +19,6 @@ import numpy as np
 
 from dynamics.cases import ALL_CASES, Case
 from dynamics.feasibility import GroundingCache, Verdict, grounders_for
-from dynamics.limits import geometry_spec
 from dynamics.scene3d import build_scene
 from semcov.world import world_from_dict
 
@@ -27,7 +26,7 @@ from semcov.world import world_from_dict
 def judge(case: Case, cache: GroundingCache | None = None) -> Verdict:
     """The verdict the grounding code gives the case's cell or transition."""
     world = world_from_dict(case.doc)
-    scene = build_scene(world.grid, geometry_spec(world.geometry), seed=world.seed, taxonomy=world.taxonomy)
+    scene = build_scene(world.grid, world.geometry, seed=world.seed, taxonomy=world.taxonomy)
     g = grounders_for(world.team, scene, cache or GroundingCache())[0]
     kind, *args = case.what
     return getattr(g, kind)(*[tuple(a) for a in args])
@@ -51,7 +50,7 @@ def simulate_accepted(case: Case, verdict: Verdict, cache: GroundingCache | None
     key = (case.name, verdict.trajectory["xyz"].tobytes())
     if key not in memo:
         world = world_from_dict(case.doc)
-        scene = build_scene(world.grid, geometry_spec(world.geometry), seed=world.seed, taxonomy=world.taxonomy)
+        scene = build_scene(world.grid, world.geometry, seed=world.seed, taxonomy=world.taxonomy)
         g = grounders_for(world.team, scene, cache)[0]
         memo[key] = execute_transition(g, *(tuple(x) for x in case.what[1:]), verdict)
     return memo[key]
@@ -107,7 +106,7 @@ def walk_onto_step(height_m: float, model=None, offset_m: tuple[float, float] = 
     north), onto a slab `height_m` metres high whose edge crosses the path at x = 2 m, in the
     crawl's Drake contact simulation (`dynamics.walk`). No grounding check runs first: this
     measures the walk itself. Returns the WalkResult."""
-    from dynamics.limits import QuadrupedMotion
+    from semcov.config.motion import QuadrupedMotion
     from dynamics.quadruped import QuadrupedModel
     from dynamics.terrain import FINE_RES_M, extract_patch
     from dynamics.walk import simulate_walk
@@ -116,7 +115,7 @@ def walk_onto_step(height_m: float, model=None, offset_m: tuple[float, float] = 
     world = world_from_dict({"name": "step", "seed": 0, "cell_size_m": 2.0, "map": {"inline": [[6, 6, 6]]},
                              "robots": [{"name": "dog", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"}],
                              "geometry": {"boxes": [{"center_m": [4.0, 1.0], "size_m": [4.0, 2.0], "height_m": float(height_m)}]}})
-    scene = build_scene(world.grid, geometry_spec(world.geometry), seed=0, taxonomy=world.taxonomy)
+    scene = build_scene(world.grid, world.geometry, seed=0, taxonomy=world.taxonomy)
     # the patch the grounding judges this step on (redrawn at FINE_RES_M around the box), and the
     # straight walk it tries first: from the C-space sample nearest A's centre
     pad = 0.5 * math.hypot(model.motion.body_length_m, model.motion.body_width_m) + scene.res_m
@@ -141,7 +140,7 @@ def measure_walked_step_limit(lo_m: float = 0.10, hi_m: float = 0.20, res_m: flo
     easier as the step rises); `progress` is called with each (height, offset, WalkResult).
     Returns {"walked_step_limit_m", "resolution_m", "walks": [(height, offset, ok, reason, torque
     ratio)]}; the limit is None when even lo_m fails."""
-    from dynamics.limits import QuadrupedMotion
+    from semcov.config.motion import QuadrupedMotion
     from dynamics.quadruped import QuadrupedModel
 
     model = QuadrupedModel(QuadrupedMotion())

@@ -5,24 +5,43 @@
     plan = semcov.plan(world)                    # planner="proposed" by default
     print(semcov.evaluate(world, plan))
     semcov.plot_paths(world.grid, world.taxonomy, plan, world.team)
+
+The names below are loaded on first use, so that importing one module of the package (say
+`semcov.errors`) does not import every layer of it.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __version__ = "0.2.0"  # the one version source: pyproject.toml reads it (tool.setuptools.dynamic)
 
-from semcov.api import evaluate, plan  # noqa: E402
-from semcov.errors import SemcovError  # noqa: E402
-from semcov.planners import planner_names  # noqa: E402
-from semcov.viz import plot_partition, plot_paths, plot_semantic  # noqa: E402
-from semcov.world import World, load_world  # noqa: E402
+_PUBLIC = {
+    "SemcovError": "semcov.errors",
+    "World": "semcov.world",
+    "evaluate": "semcov.api",
+    "load_world": "semcov.api",
+    "plan": "semcov.api",
+    "plan_world": "semcov.api",
+    "planner_names": "semcov.planners",
+    "plot_partition": "semcov.viz",
+    "plot_paths": "semcov.viz",
+    "plot_semantic": "semcov.viz",
+}
+__all__ = ["SemcovError", "World", "evaluate", "load_world", "plan", "plan_world", "planner_names", "plot_partition",
+           "plot_paths", "plot_semantic"]
 
-__all__ = [
-    "SemcovError",
-    "World",
-    "evaluate",
-    "load_world",
-    "plan",
-    "planner_names",
-    "plot_partition",
-    "plot_paths",
-    "plot_semantic",
-]
+
+def __getattr__(name: str) -> Any:
+    """Load a public name from its module on first use (PEP 562)."""
+    module = _PUBLIC.get(name)
+    if module is None:
+        raise AttributeError(f"module 'semcov' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_PUBLIC])

@@ -1,19 +1,20 @@
-"""The small public API shared by the CLI and the notebooks."""
+"""The small public API shared by the CLI and the notebooks (re-exported by `semcov`)."""
 
 from __future__ import annotations
 
 from semcov.metrics import Metrics, evaluate as _evaluate
-from semcov.plan import Plan
-from semcov.planners import make_plan
+from semcov.pipeline import load_world, plan_coverage, plan_world
+from semcov.plans import Plan
 from semcov.world import World
+
+__all__ = ["evaluate", "load_world", "plan", "plan_world"]
 
 
 def plan(world: World, planner: str | None = None, seed: int | None = None, **params) -> Plan:
     """Plan coverage for the world's team on its grid with the named planner (default: the
-    world's planner, with the world's parameters updated by `params`)."""
-    name = planner or world.planner
-    merged = {**(world.planner_params if name == world.planner else {}), **params}
-    return make_plan(world.grid, world.team, name, seed=world.seed if seed is None else seed, **merged)
+    world's planner, with the world's parameters updated by `params`); no motion grounding
+    (`plan_world` grounds)."""
+    return plan_coverage(world, planner, seed, **params)
 
 
 def evaluate(world: World, plan: Plan) -> Metrics:

@@ -59,7 +59,7 @@ def exit_status(call: Callable[[], int | None]) -> int:
     code (argparse: 0 for --help, 2 for a usage error), any other exception -> 1 with its traceback.
     """
     from semcov.errors import SemcovError
-    from semcov.plan import PlannerFailure
+    from semcov.plans import PlannerFailure
 
     try:
         return int(call() or EXIT_OK)

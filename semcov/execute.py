@@ -19,8 +19,8 @@ from pathlib import Path
 from dynamics.execute import execute_grounding
 from semcov.errors import SemcovError
 from semcov.pipeline import plan_world
-from semcov.plan import PlannerFailure
-from semcov.world import load_world
+from semcov.plans import PlannerFailure
+from semcov.pipeline import load_world
 
 
 def execute_world(world_path: str | Path, robots: list[str] | None = None, max_steps: int | None = None,

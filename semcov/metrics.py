@@ -17,7 +17,7 @@ from typing import Sequence
 import numpy as np
 
 from semcov.grid import SemanticGrid
-from semcov.plan import Plan
+from semcov.plans import Plan
 from semcov.team import Robot, admitted_masks
 
 

@@ -42,7 +42,6 @@ from pathlib import Path
 from typing import Mapping
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
 
 from semcov.errors import SemcovError
 from semcov.taxonomy import UNKNOWN, Taxonomy
@@ -51,16 +50,6 @@ DEFAULT_SYMBOLS: dict[str, int] = {".": 6, "G": 6, "S": 6, "@": 1, "O": UNKNOWN,
 """MovingAI symbol -> class id of the default taxonomy (see the module docstring)."""
 
 HEADER_KEYS = ("type", "height", "width")
-
-
-class MovingAISource(BaseModel):
-    """`map.movingai` of a world file: the `.map` file (relative to the world file) and symbol
-    overrides (symbol -> class id, class name or "unknown"), applied over DEFAULT_SYMBOLS."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    path: str
-    classes: dict[str, int | str] = {}
 
 
 def parse_map(text: str, where: str = "map") -> np.ndarray:
@@ -163,11 +152,10 @@ def classes_of(symbols: np.ndarray, table: Mapping[str, int], where: str = "map.
     return out
 
 
-def load_movingai(source: MovingAISource, taxonomy: Taxonomy, base_dir: Path) -> np.ndarray:
-    """Class ids (H, W) of the world's `map.movingai` source; the path is relative to `base_dir`
-    (the world file's directory)."""
-    table = symbol_table(source.classes, taxonomy)
-    file = Path(base_dir) / source.path
+def load_movingai(file: Path, overrides: Mapping[str, int | str], taxonomy: Taxonomy) -> np.ndarray:
+    """Class ids (H, W) of the `.map` file `file`, its symbols mapped by DEFAULT_SYMBOLS with
+    `overrides` (symbol -> class id, class name or "unknown") applied over it."""
+    table = symbol_table(overrides, taxonomy)
     try:
         symbols = read_map(file)
     except SemcovError as e:

@@ -1,8 +1,9 @@
-"""The one place that composes the stages: plan -> ground -> re-decompose until stable.
+"""The one place that composes the stages: read the world -> segment -> plan -> ground ->
+re-decompose until stable.
 
-`plan_world(world)` is what `python -m semcov.run`, the Zenoh agents, the notebooks and the
-benchmarks call, so one world gives one plan everywhere (the map source, segmentation included,
-is resolved when the world is loaded). Motion grounding (`dynamics.feasibility.GroundingSession`)
+`load_world(path)` reads a world and resolves its map source, segmenting an aerial image
+(`semcov.perception.source`); `plan_world(world)` is what `python -m semcov.run`, the Zenoh agents,
+the notebooks and the benchmarks call, so one world gives one plan everywhere. Motion grounding (`dynamics.feasibility.GroundingSession`)
 judges; this module re-decomposes: cells a robot cannot dynamically reach become inadmissible for
 it and the planner runs again, a path step over a refused or undecided edge is replaced by the
 shortest detour over usable steps, until no new step is refused. The session is returned with the
@@ -11,16 +12,42 @@ plan, so that the closed-loop mission judges its replans with the same scene, ca
 
 from __future__ import annotations
 
-import inspect
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from pathlib import Path
+
 from dynamics.feasibility import Grounding, GroundingCache, GroundingSession, bfs_cells, default_cache_path
-from semcov.api import plan as make_plan
-from semcov.plan import Plan
-from semcov.planners import get_planner
+from semcov.plans import Plan
+from semcov.planners import get_planner, make_plan
+from semcov.world import World, build_world, load_map, read_world
+
+
+def load_world(path: str | Path, seed: int | None = None) -> World:
+    """Read, validate and build the world in `path` (YAML), segmenting its aerial image if its map
+    is one (`map.image`); `seed` overrides the world's seed. SemcovError names the file and field."""
+    wd = read_world(path, seed)
+    image = wd.spec.map.image
+    if image is None:
+        return build_world(wd, *load_map(wd))
+    from semcov.errors import SemcovError
+    from semcov.perception.source import load_image_map
+
+    try:
+        grid, mask, perception = load_image_map(image, wd.base_dir, wd.taxonomy.num_classes, wd.spec.cell_size_m)
+    except SemcovError as e:
+        raise SemcovError(f"{wd.label}: {e}") from None
+    return build_world(wd, grid, mask, perception)
+
+
+def plan_coverage(world: World, planner: str | None = None, seed: int | None = None, **params) -> Plan:
+    """Plan coverage for the world's team on its grid with the named planner (default: the
+    world's planner, with the world's parameters updated by `params`); no motion grounding."""
+    name = planner or world.planner
+    merged = {**(world.planner_params if name == world.planner else {}), **params}
+    return make_plan(world.grid, world.team, name, seed=world.seed if seed is None else seed, **merged)
 
 
 @dataclass
@@ -42,7 +69,7 @@ class PlannedWorld:
 
 def takes_grounding_feedback(planner: str) -> bool:
     """Whether the named planner accepts an `admitted=` override (needed to re-decompose)."""
-    return "admitted" in inspect.signature(get_planner(planner)).parameters
+    return get_planner(planner).takes_admitted
 
 
 def repair_paths(session: GroundingSession, plan: Plan, admitted: np.ndarray) -> None:
@@ -78,7 +105,7 @@ def ground_plan(world, plan: Plan, session: GroundingSession, max_rounds: int = 
         new = session.admitted()
         if admitted is None or (new != admitted).any():
             if admitted is not None or (new != session.base).any():
-                plan = make_plan(world, planner=plan.planner, admitted=new)
+                plan = plan_coverage(world, planner=plan.planner, admitted=new)
             admitted = new
         repair_paths(session, plan, admitted)
         transitions, changed = session.judge_paths(plan.paths)
@@ -92,18 +119,18 @@ def plan_world(world, planner: str | None = None, *, dynamics: bool = True, cach
     """Plan the world's coverage and ground it in the robots' dynamics (see the module docstring).
 
     Args:
-        world: a loaded world (`semcov.world.load_world`).
+        world: a loaded world (`load_world`).
         planner: planner name (default: the world's).
         dynamics: False skips motion grounding.
         cache: verdict cache; None reads and writes `dynamics.feasibility.default_cache_path()`,
             so rerunning an unchanged world is nearly free.
         max_rounds: most re-decompositions.
     """
-    plan = make_plan(world, planner=planner)
+    plan = plan_coverage(world, planner=planner)
     if not dynamics:
         return PlannedWorld(plan, None, None, "motion grounding switched off")
     if not takes_grounding_feedback(plan.planner):
-        return PlannedWorld(plan, None, None, f"planner {plan.planner!r} takes no grounding feedback (only 'proposed' does)")
+        return PlannedWorld(plan, None, None, f"planner {plan.planner!r} takes no grounding feedback (only 'proposed' and 'balanced' do)")
     path = default_cache_path() if cache is None else None
     if cache is None:
         cache = GroundingCache.load(path) if path is not None else GroundingCache()

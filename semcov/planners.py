@@ -1,27 +1,40 @@
-"""Planner registry: every planner maps (grid, team) to a Plan with the same signature.
+"""Planner interface and registry: every planner maps (grid, team) to a Plan with one signature.
 
     planner(grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0, **params) -> Plan
 
-The proposed capability-aware planner lives here; the capability-blind baselines register
-themselves in `semcov.baselines.BASELINES` under the names used by `--planner`.
+`PLANNERS` holds one `RegisteredPlanner` per `--planner` name: the proposed capability-aware
+planner (here), the `balanced` planner (`semcov.planners_balanced`) and the capability-blind
+baselines (`semcov.baselines`), each behind the `Planner` protocol.
 """
 
 from __future__ import annotations
 
-import importlib
 import time
-from typing import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 
+from semcov.baselines.boustrophedon import plan_boustrophedon
+from semcov.baselines.darp import plan_darp
+from semcov.baselines.lsmcpp import plan_lsmcpp
+from semcov.baselines.mfc import plan_mfc
 from semcov.coverage import coverage_path
 from semcov.decompose import geodesic_voronoi
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid
-from semcov.plan import Plan
+from semcov.plans import Plan
+from semcov.planners_balanced import plan_balanced
 from semcov.team import Robot, admitted_masks, check_team
 
-PlannerFn = Callable[..., Plan]
+
+
+class Planner(Protocol):
+    """A coverage planner. `seed` seeds any randomness; `params` are the planner's own options
+    (the world's `planner.params`). Planners that take grounding feedback also accept
+    `admitted=`: an (N, R, C) bool override of the cells each robot may occupy."""
+
+    def __call__(self, grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0, **params: Any) -> Plan: ...
 
 
 def plan_capability_aware(
@@ -51,27 +64,46 @@ def plan_capability_aware(
     return Plan("proposed", allocation, paths, time.perf_counter() - t0)
 
 
-def _registry() -> dict[str, PlannerFn | str]:
-    from semcov.baselines import BASELINES
+@dataclass(frozen=True)
+class RegisteredPlanner:
+    """One entry of `PLANNERS`.
 
-    return {"proposed": plan_capability_aware, "balanced": "semcov.planners_balanced:plan_balanced", **BASELINES}
+    Attributes:
+        name: the `--planner` name, also `Plan.planner` of its plans.
+        plan: the planner.
+        capability_aware: whether it honours each robot's capability set (the baselines do not).
+        takes_admitted: whether it accepts `admitted=` (motion grounding re-decomposes with it).
+    """
+
+    name: str
+    plan: Planner
+    capability_aware: bool
+    takes_admitted: bool
+
+
+PLANNERS: dict[str, RegisteredPlanner] = {
+    p.name: p
+    for p in (
+        RegisteredPlanner("proposed", plan_capability_aware, capability_aware=True, takes_admitted=True),
+        RegisteredPlanner("balanced", plan_balanced, capability_aware=True, takes_admitted=True),
+        RegisteredPlanner("darp", plan_darp, capability_aware=False, takes_admitted=False),
+        RegisteredPlanner("boustrophedon", plan_boustrophedon, capability_aware=False, takes_admitted=False),
+        RegisteredPlanner("mfc", plan_mfc, capability_aware=False, takes_admitted=False),
+        RegisteredPlanner("lsmcpp", plan_lsmcpp, capability_aware=False, takes_admitted=False),
+    )
+}
 
 
 def planner_names() -> list[str]:
     """Names accepted by `make_plan` and `--planner`."""
-    return list(_registry())
+    return list(PLANNERS)
 
 
-def get_planner(name: str) -> PlannerFn:
-    """The planner function registered under `name` (baselines are imported on first use)."""
-    registry = _registry()
-    if name not in registry:
-        raise SemcovError(f"planner: unknown planner {name!r}; expected one of {list(registry)}")
-    entry = registry[name]
-    if isinstance(entry, str):
-        module, _, attr = entry.partition(":")
-        entry = getattr(importlib.import_module(module), attr)
-    return entry
+def get_planner(name: str) -> RegisteredPlanner:
+    """The planner registered under `name`; SemcovError naming the choices otherwise."""
+    if name not in PLANNERS:
+        raise SemcovError(f"planner: unknown planner {name!r}; expected one of {list(PLANNERS)}")
+    return PLANNERS[name]
 
 
 def make_plan(
@@ -79,8 +111,8 @@ def make_plan(
 ) -> Plan:
     """Check the team against the grid, then run the named planner. Runtime is measured here."""
     check_team(grid, team)
-    fn = get_planner(planner)
+    entry = get_planner(planner)
     t0 = time.perf_counter()
-    result = fn(grid, team, seed=seed, **params)
+    result = entry.plan(grid, team, seed=seed, **params)
     result.runtime_s = time.perf_counter() - t0
     return result

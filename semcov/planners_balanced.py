@@ -9,7 +9,7 @@ Guarantees (the same as the proposed planner, `semcov.planners.plan_capability_a
 
 Cost model (all times in seconds; `step_costs`):
 - a move between 4-adjacent cells takes cell_size_m / v, with v the robot's nominal speed from its
-  world-file motion limits (`dynamics.limits.motion_limits(platform, motion)`): a quadruped's
+  world-file motion limits (`semcov.config.motion.motion_of(robot)`): a quadruped's
   max_speed_mps (default 1.0 m/s), a UAV's cruise_speed_mps (default 2.0 m/s); a robot of platform
   "other" moves at 1.0 m/s;
 - a change of heading between two consecutive moves adds a turn cost: a quadruped turns in place at
@@ -70,7 +70,7 @@ from numba import njit
 from semcov.coverage import coverage_path, flat_to_cells
 from semcov.grid import SemanticGrid
 from semcov.gridsearch import bfs_distance, greedy_coverage
-from semcov.plan import Plan
+from semcov.plans import Plan
 from semcov.team import Robot, admitted_masks
 
 GRAVITY_MPS2 = 9.81
@@ -228,9 +228,9 @@ class StepCost:
 
 def step_cost(robot: Robot, cell_size_m: float = 1.0) -> StepCost:
     """The cost model of the module docstring for one robot on cells of `cell_size_m` metres."""
-    from dynamics.limits import QuadrupedMotion, UAVMotion, motion_limits
+    from semcov.config.motion import QuadrupedMotion, UAVMotion, motion_of
 
-    lim = motion_limits(robot.platform, dict(robot.motion))
+    lim = motion_of(robot)
     if isinstance(lim, QuadrupedMotion):
         yaw = float(lim.max_yaw_rate_rps)
         return StepCost(cell_size_m / float(lim.max_speed_mps), 0.5 * math.pi / yaw, math.pi / yaw)

@@ -14,7 +14,7 @@ import numpy as np
 from semcov import __version__
 from semcov.errors import SemcovError
 from semcov.metrics import Metrics
-from semcov.plan import Plan
+from semcov.plans import Plan
 from semcov.world import World
 
 

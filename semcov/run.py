@@ -17,10 +17,10 @@ from semcov.api import evaluate
 from semcov.errors import SemcovError
 from semcov.mission.report import closed_loop_section, mission_lines
 from semcov.pipeline import plan_world
-from semcov.plan import PlannerFailure
+from semcov.plans import PlannerFailure
 from semcov.report import plan_document, staged_directory, write_json
 from semcov.viz import save_figures
-from semcov.world import load_world
+from semcov.pipeline import load_world
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -22,14 +22,16 @@ class Robot:
         platform: "quadruped", "uav" or "other" (selects the motion model used for grounding).
         start: start cell (row, col).
         capabilities: class ids the robot may occupy, traverse and be assigned.
-        motion: platform motion limits and model parameters from the world file (SI units).
+        motion: the platform's motion limits and model parameters (SI units): a validated
+            `semcov.config.motion.QuadrupedMotion` / `UAVMotion` from the world file, or None for
+            the platform's defaults (`semcov.config.motion.motion_of`).
     """
 
     name: str
     platform: str
     start: tuple[int, int]
     capabilities: frozenset[int]
-    motion: Mapping[str, Any] = field(default_factory=dict)
+    motion: Any = None
 
 
 def check_team(grid: SemanticGrid, team: Sequence[Robot]) -> None:

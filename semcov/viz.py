@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
 from semcov.grid import SemanticGrid  # noqa: E402
-from semcov.plan import Plan  # noqa: E402
+from semcov.plans import Plan  # noqa: E402
 from semcov.taxonomy import Taxonomy  # noqa: E402
 from semcov.team import Robot  # noqa: E402
 

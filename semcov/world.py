@@ -1,8 +1,14 @@
-"""world.yaml: schema, loading and validation.
+"""world.yaml: schema, reading and validation (the root of the configuration layer).
 
 A world names a map source, an optional class table and capability profiles, the team, the planner
 and output options. Relative paths inside it are relative to the world file. Every error a user can
-make raises SemcovError naming the field and what was expected.
+make raises SemcovError naming the field and what was expected. Each section is validated once, here,
+into the typed objects a `World` carries (`semcov.config.*`).
+
+Reading a world runs nothing: `read_world` validates the document, `load_map` reads the map sources
+that are data (inline, npy, mask, scene, movingai) and `build_world` checks the team and the mission
+against the grid. A `map.image` source needs a segmenter, so it is resolved one layer up, by
+`semcov.pipeline.load_world` (which is also `semcov.load_world`); `load_world` here refuses it.
 
     name: flooded block
     seed: 0
@@ -25,50 +31,22 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from semcov.config.maps import MapSpec
+from semcov.config.mission import FaultsSpec, SharingSpec, TruthSpec, check_mission
+from semcov.config.motion import GeometrySpec, GroundingSpec, motion_limits
+from semcov.config.validation import field_errors
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, grid_from_mask
-from semcov.movingai import MovingAISource, load_movingai
+from semcov.movingai import load_movingai
 from semcov.scenes import SceneParams, generate_grid
-from semcov.perception.source import ImageSource, load_image_map
-from semcov.sharing.spec import FaultsSpec, SharingSpec, TruthSpec, check_mission
 from semcov.taxonomy import DEFAULT_CLASSES, DEFAULT_PROFILES, TerrainClass, Taxonomy
 from semcov.team import PLATFORMS, Robot, check_team
 
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class MaskSource(_Strict):
-    path: str
-    rows: int = Field(gt=0)
-    cols: int = Field(gt=0)
-
-
-class SceneSource(_Strict):
-    rows: int = Field(ge=2)
-    cols: int = Field(ge=2)
-    seed: int | None = None
-    pixels_per_cell: int = Field(default=8, ge=1)
-    params: dict[str, Any] = Field(default_factory=dict)
-
-
-class MapSpec(_Strict):
-    inline: list[list[int]] | None = None
-    npy: str | None = None
-    mask: MaskSource | None = None
-    scene: SceneSource | None = None
-    image: ImageSource | None = None
-    movingai: MovingAISource | None = None  # MovingAI .map file (semcov.movingai)
-
-    @model_validator(mode="after")
-    def _exactly_one(self) -> "MapSpec":
-        given = [k for k in ("inline", "npy", "mask", "scene", "image", "movingai") if getattr(self, k) is not None]
-        if len(given) != 1:
-            raise ValueError(f"expected exactly one of inline, npy, mask, scene, image, movingai; got {given or 'none'}")
-        return self
 
 
 class ClassSpec(_Strict):
@@ -109,8 +87,8 @@ class WorldSpec(_Strict):
     truth: TruthSpec | None = None
     sharing: SharingSpec = SharingSpec()
     faults: FaultsSpec | None = None
-    geometry: dict[str, Any] | None = None  # per-class 3D geometry, validated by dynamics.limits.GeometrySpec
-    grounding: dict[str, Any] | None = None  # treatment of undecided verdicts, dynamics.limits.GroundingSpec
+    geometry: GeometrySpec = GeometrySpec()  # per-class 3D geometry of the grounding stage
+    grounding: GroundingSpec = GroundingSpec()  # treatment of undecided verdicts
 
 
 @dataclass(frozen=True)
@@ -129,10 +107,12 @@ class World:
         mask: the pixel label mask the grid was aggregated from, if any.
         output_dir: where `semcov.run` writes by default, or None.
         figures: whether `semcov.run` draws figures.
-        truth, sharing, faults: closed-loop mission sections (`semcov.sharing.spec`); truth None
+        truth, sharing, faults: closed-loop mission sections (`semcov.config.mission`); truth None
             means the perceived map is the true world and no closed loop runs.
         perception: for a map.image source, the segmenter, image size, segmentation seconds and,
             with a truth mask, cell-level agreement (`semcov.perception.source`); else None.
+        geometry, grounding: the world's `geometry:` and `grounding:` sections (`semcov.config.motion`).
+        Each robot's `motion:` is validated into `Robot.motion` (QuadrupedMotion, UAVMotion or None).
     """
 
     name: str
@@ -151,27 +131,36 @@ class World:
     sharing: SharingSpec = field(default_factory=SharingSpec)
     faults: FaultsSpec | None = None
     perception: dict[str, Any] | None = None  # map.image: segmenter, timing, truth agreement
-    geometry: dict[str, Any] | None = None  # the world's `geometry:` section (dynamics.limits.GeometrySpec)
-    grounding: dict[str, Any] | None = None  # the world's `grounding:` section (dynamics.limits.GroundingSpec)
+    geometry: GeometrySpec = field(default_factory=GeometrySpec)
+    grounding: GroundingSpec = field(default_factory=GroundingSpec)
 
 
-def _format_validation(err: ValidationError, source: str) -> str:
-    lines = []
-    for e in err.errors():
-        loc = ""
-        for part in e["loc"]:
-            loc += f"[{part}]" if isinstance(part, int) else (f".{part}" if loc else str(part))
-        msg = e["msg"]
-        if e["type"] == "extra_forbidden":
-            msg = "unknown field"
-        got = e.get("input")
-        detail = f" (got {got!r})" if e["type"] != "missing" and not isinstance(got, dict) and got is not None else ""
-        lines.append(f"{source}: {loc or 'world'}: {msg}{detail}")
-    return "\n".join(lines)
+@dataclass(frozen=True)
+class WorldDocument:
+    """A world document that passed schema validation, before its map is read.
+
+    Attributes:
+        spec: the validated document.
+        doc: the raw document (as parsed), for provenance in plan.json.
+        taxonomy: its class table and profiles.
+        base_dir: the directory relative paths are resolved against.
+        source: the world file, or None for a world built in code.
+    """
+
+    spec: WorldSpec
+    doc: dict[str, Any]
+    taxonomy: Taxonomy
+    base_dir: Path
+    source: Path | None
+
+    @property
+    def label(self) -> str:
+        """How error messages name this world: its file, or "world"."""
+        return str(self.source) if self.source else "world"
 
 
-def load_world(path: str | Path, seed: int | None = None) -> World:
-    """Read, validate and build the world in `path` (YAML); `seed` overrides the world's seed."""
+def read_world(path: str | Path, seed: int | None = None) -> WorldDocument:
+    """Read and validate the world file `path` (YAML); `seed` overrides the world's seed."""
     path = Path(path)
     try:
         text = path.read_text()
@@ -187,62 +176,91 @@ def load_world(path: str | Path, seed: int | None = None) -> World:
         raise SemcovError(f"{path}: expected a mapping of world fields at the top level, got {type(doc).__name__}")
     if seed is not None:
         doc = {**doc, "seed": seed}
-    return world_from_dict(doc, base_dir=path.parent, source=path)
+    return parse_world(doc, base_dir=path.parent, source=path)
 
 
-def world_from_dict(doc: dict[str, Any], base_dir: Path = Path("."), source: Path | None = None) -> World:
-    """Validate a world document (as parsed from YAML) and build the World; paths relative to base_dir."""
+def parse_world(doc: dict[str, Any], base_dir: Path = Path("."), source: Path | None = None) -> WorldDocument:
+    """Validate a world document (as parsed from YAML); relative paths are relative to `base_dir`."""
     label = str(source) if source else "world"
     try:
         spec = WorldSpec.model_validate(doc)
     except ValidationError as e:
-        raise SemcovError(_format_validation(e, label)) from None
-
+        raise SemcovError("\n".join(f"{label}: {line}" for line in field_errors(e))) from None
     try:
         taxonomy = _taxonomy(spec)
-        perception = None
-        if spec.map.image is not None:  # aerial image + segmenter (semcov.perception.source)
-            grid, mask, perception = load_image_map(spec.map.image, base_dir, taxonomy.num_classes, spec.cell_size_m)
-        else:
-            grid, mask = _load_map(spec, taxonomy, base_dir)
+    except SemcovError as e:
+        raise SemcovError(f"{label}: {e}") from None
+    return WorldDocument(spec, doc, taxonomy, Path(base_dir), source)
+
+
+def build_world(wd: WorldDocument, grid: SemanticGrid, mask: np.ndarray | None = None,
+                perception: dict[str, Any] | None = None) -> World:
+    """The World of a validated document and its map: builds the team (each robot's `motion`
+    validated for its platform) and checks the team, the mission sections and the geometry against
+    the grid (the geometry's shape is checked when its scene is built). SemcovError names the
+    world file and the field."""
+    spec = wd.spec
+    try:
         team = tuple(
             Robot(
                 name=r.name,
                 platform=r.platform,
                 start=(int(r.start[0]), int(r.start[1])),
-                capabilities=taxonomy.capability(r.capabilities, f"robots[{i}].capabilities"),
-                motion=dict(r.motion),
+                capabilities=wd.taxonomy.capability(r.capabilities, f"robots[{i}].capabilities"),
+                motion=motion_limits(r.platform, r.motion, f"robots[{i}].motion"),
             )
             for i, r in enumerate(spec.robots)
         )
         check_team(grid, team)
-        from dynamics.limits import validate_world_dynamics  # robots[i].motion and geometry
-
-        validate_world_dynamics(team, spec.geometry, spec.grounding)
-        check_mission(spec.truth, spec.faults, grid.shape, taxonomy.ids, [r.name for r in team])
+        check_mission(spec.truth, spec.faults, grid.shape, wd.taxonomy.ids, [r.name for r in team])
     except SemcovError as e:
-        raise SemcovError(f"{label}: {e}") from None
+        raise SemcovError(f"{wd.label}: {e}") from None
     out = spec.output.dir
     return World(
         name=spec.name,
         grid=grid,
-        taxonomy=taxonomy,
+        taxonomy=wd.taxonomy,
         team=team,
         planner=spec.planner.name,
         planner_params=dict(spec.planner.params),
         seed=spec.seed,
-        source=source,
-        spec=doc,
+        source=wd.source,
+        spec=wd.doc,
         mask=mask,
-        output_dir=(base_dir / out) if out else None,
+        output_dir=(wd.base_dir / out) if out else None,
         figures=spec.output.figures,
         truth=spec.truth,
         sharing=spec.sharing,
         faults=spec.faults,
         perception=perception,
-        geometry=dict(spec.geometry) if spec.geometry is not None else None,
-        grounding=dict(spec.grounding) if spec.grounding is not None else None,
+        geometry=spec.geometry,
+        grounding=spec.grounding,
     )
+
+
+def load_world(path: str | Path, seed: int | None = None) -> World:
+    """Read, validate and build the world in `path` (YAML); `seed` overrides the world's seed.
+
+    A world whose map is an aerial image needs a segmenter: load it with `semcov.load_world`
+    (`semcov.pipeline.load_world`), which resolves the image and otherwise does the same."""
+    wd = read_world(path, seed)
+    return build_world(wd, *load_map(wd))
+
+
+def world_from_dict(doc: dict[str, Any], base_dir: Path = Path("."), source: Path | None = None) -> World:
+    """Validate a world document (as parsed from YAML) and build the World; paths relative to
+    base_dir. As `load_world`, it does not segment images."""
+    wd = parse_world(doc, base_dir, source)
+    return build_world(wd, *load_map(wd))
+
+
+def load_map(wd: WorldDocument) -> tuple[SemanticGrid, np.ndarray | None]:
+    """The grid (and the pixel label mask it was aggregated from, if any) of a world whose map
+    source is data; SemcovError for `map.image`, which the pipeline resolves."""
+    try:
+        return _load_map(wd.spec, wd.taxonomy, wd.base_dir)
+    except SemcovError as e:
+        raise SemcovError(f"{wd.label}: {e}") from None
 
 
 def _taxonomy(spec: WorldSpec) -> Taxonomy:
@@ -288,7 +306,14 @@ def _load_map(spec: WorldSpec, taxonomy: Taxonomy, base_dir: Path) -> tuple[Sema
         grid = grid_from_mask(mask.astype(np.int64), m.mask.rows, m.mask.cols, taxonomy.num_classes, spec.cell_size_m)
         classes, where = grid.classes, "map.mask"
     elif m.movingai is not None:
-        classes, where = load_movingai(m.movingai, taxonomy, base_dir), "map.movingai"
+        try:
+            classes = load_movingai(base_dir / m.movingai.path, m.movingai.classes, taxonomy)
+        except SemcovError as e:
+            raise SemcovError(f"map.movingai: {e}") from None
+        where = "map.movingai"
+    elif m.image is not None:
+        raise SemcovError("map.image: an aerial image needs its segmenter; load this world with semcov.load_world "
+                          "(semcov.pipeline.load_world), which segments it")
     else:
         s = m.scene
         params = SceneParams.from_dict(s.params)

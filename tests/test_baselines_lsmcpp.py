@@ -61,7 +61,7 @@ def test_same_seed_same_plans():
 def test_sampling_modes_and_bad_parameters():
     import pytest
 
-    from semcov.plan import PlannerFailure
+    from semcov.plans import PlannerFailure
 
     cfg = make_config(4, 0)
     team = list(cfg.team)

@@ -8,7 +8,7 @@ from semcov.baselines.common import label_components
 from semcov.baselines.mfc import plan_mfc, rooted_tree_cover, split_tree
 from semcov.bench.configs import make_config
 from semcov.grid import SemanticGrid
-from semcov.plan import PlannerFailure
+from semcov.plans import PlannerFailure
 from semcov.team import Robot
 
 ANY = frozenset(range(10))

@@ -8,7 +8,7 @@ from pathlib import Path
 import semcov
 from semcov.cli import EXIT_BAD_INPUT, EXIT_ERROR, EXIT_OK, EXIT_PLANNER_FAILURE, exit_status, main
 from semcov.errors import SemcovError
-from semcov.plan import PlannerFailure
+from semcov.plans import PlannerFailure
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -72,7 +72,7 @@ def test_bench_forwards_and_maps_planner_failure(tmp_path, monkeypatch, capsys):
     (tmp_path / "semcov_fake_bench.py").write_text(textwrap.dedent('''\
         """a benchmark that fails the way a planner does"""
         from semcov.errors import SemcovError
-        from semcov.plan import PlannerFailure
+        from semcov.plans import PlannerFailure
 
         def add_arguments(parser):
             parser.add_argument("--fail", choices=["planner", "input", "none"], default="none")

@@ -11,7 +11,7 @@ import numpy as np
 
 from dynamics import kinodynamic as kd
 from dynamics.feasibility import GroundingCache, grounders_for
-from dynamics.limits import PlannerSettings, QuadrupedMotion, geometry_spec
+from semcov.config.motion import PlannerSettings, QuadrupedMotion
 from dynamics.scene3d import build_scene
 from dynamics.terrain import FootprintLimits, extract_patch, quadruped_cspace, support_maps
 from semcov.grid import SemanticGrid
@@ -51,7 +51,7 @@ def test_same_seed_same_grounding_in_fresh_processes(tmp_path):
 
 
 def _transition_alone_and_after(world, first, second):
-    scene = build_scene(world.grid, geometry_spec(world.geometry), seed=world.seed, taxonomy=world.taxonomy)
+    scene = build_scene(world.grid, world.geometry, seed=world.seed, taxonomy=world.taxonomy)
     alone = grounders_for(world.team, scene, GroundingCache(), world.seed)
     after = grounders_for(world.team, scene, GroundingCache(), world.seed)
     out = []
@@ -66,7 +66,7 @@ def _transition_alone_and_after(world, first, second):
 def test_a_segment_does_not_depend_on_what_was_planned_before():
     world = world_from_dict(ROW)
     first, second = ((1, 0), (1, 1)), ((0, 0), (0, 1))
-    scene = build_scene(world.grid, geometry_spec(world.geometry), seed=world.seed, taxonomy=world.taxonomy)
+    scene = build_scene(world.grid, world.geometry, seed=world.seed, taxonomy=world.taxonomy)
     assert extract_patch(scene, *first, 0.5).key() != extract_patch(scene, *second, 0.5).key()
     for v_alone, v_after in _transition_alone_and_after(world, first, second):
         assert (v_alone.ok, v_alone.reason, v_alone.detail) == (v_after.ok, v_after.reason, v_after.detail)

@@ -11,7 +11,6 @@ import pytest
 import yaml
 
 from dynamics.feasibility import GroundingCache, grounders_for
-from dynamics.limits import geometry_spec
 from dynamics.scene3d import build_scene
 from semcov.errors import SemcovError
 from semcov.pipeline import plan_world
@@ -129,7 +128,7 @@ def test_bad_geometry_names_the_field():
     doc["geometry"] = {"elevation_m": [[0, 1]]}
     w = world_from_dict(doc)
     with pytest.raises(SemcovError, match=r"geometry\.elevation_m: expected 2 rows of 4"):
-        build_scene(w.grid, geometry_spec(w.geometry))
+        build_scene(w.grid, w.geometry)
 
 
 def test_cli_records_verdicts_and_no_dynamics_skips(tmp_path):
@@ -151,7 +150,7 @@ def test_cli_records_verdicts_and_no_dynamics_skips(tmp_path):
     assert all(t["status"] == "accept" for t in dog["transitions"]) and dog["transitions"][0]["planner"] in ("direct", "RRT", "KPIECE1", "EST")
     assert doc["assignment"][0][2] == 1
     # an accepted UAV segment from plan.json, re-executed in Drake from its recorded trajectory
-    from dynamics.limits import UAVMotion
+    from semcov.config.motion import UAVMotion
     from dynamics.uav import UAVModel
 
     step = next(t for t in dyn["robots"][1]["transitions"] if t["status"] == "accept" and "trajectory" in t)
@@ -176,7 +175,7 @@ def test_other_platforms_are_not_grounded_and_say_so():
     doc = json.loads(json.dumps(PLATFORM))
     doc["robots"][1]["platform"] = "other"
     w = world_from_dict(doc)
-    scene = build_scene(w.grid, geometry_spec(w.geometry), seed=1)
+    scene = build_scene(w.grid, w.geometry, seed=1)
     gs = grounders_for(w.team, scene, GroundingCache())
     assert gs[1] is None and gs[0] is not None
     _, g = _ground(doc)
@@ -203,7 +202,7 @@ def test_a_wall_thinner_than_a_sample_on_a_cell_boundary_is_a_wall(resolution):
            "robots": [{"name": "dog", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"}],
            "geometry": {"resolution_m": resolution, "boxes": [{"center_m": [2.0, 1.0], "size_m": [0.05, 2.0], "height_m": 1.0}]}}
     w = world_from_dict(doc)
-    scene = build_scene(w.grid, geometry_spec(w.geometry), seed=0)
+    scene = build_scene(w.grid, w.geometry, seed=0)
     assert scene.ground.max() == pytest.approx(1.0)
     dog = grounders_for(w.team, scene, GroundingCache())[0]
     edge = dog.edge((0, 0), (0, 1))

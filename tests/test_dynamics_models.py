@@ -8,7 +8,7 @@ import trimesh
 from hypothesis import given, settings, strategies as st
 
 from dynamics import kinodynamic as kd
-from dynamics.limits import GeometrySpec, QuadrupedMotion, UAVMotion
+from semcov.config.motion import GeometrySpec, QuadrupedMotion, UAVMotion
 from dynamics.quadruped import LEGS, QuadrupedModel, simulate_stance
 from dynamics.scene3d import build_scene
 from dynamics.terrain import extract_patch

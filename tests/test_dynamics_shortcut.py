@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 import dynamics.kinodynamic as kd
-from dynamics.limits import QuadrupedMotion
+from semcov.config.motion import QuadrupedMotion
 from dynamics.scene3d import build_scene
 from dynamics.shortcut import DubinsPieces, retime, shortcut
 from dynamics.terrain import YAW_BINS, FootprintLimits, extract_patch, quadruped_cspace, support_maps

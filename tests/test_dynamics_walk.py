@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dynamics.limits import QuadrupedMotion
+from semcov.config.motion import QuadrupedMotion
 from dynamics.quadruped import LEGS, QuadrupedModel
 from dynamics.walk import LegIK, simulate_walk
 from semcov.errors import SemcovError

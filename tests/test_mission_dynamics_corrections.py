@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dynamics.feasibility import GroundingSession
-from dynamics.limits import geometry_spec, motion_limits
+from semcov.config.motion import geometry_spec, motion_limits
 from dynamics.scene3d import build_scene, patch_scene
 from semcov.grid import SemanticGrid
 from semcov.mission.replan import dynamics_path_check
@@ -70,7 +70,7 @@ def test_patch_scene_changes_only_the_corrected_cells_and_is_deterministic(chang
 def test_patched_cells_match_a_scene_built_with_the_new_class():
     # classes whose geometry has no randomness: the patch equals a scene built from scratch
     world = _world([CLEAR, CLEAR, WATER, CLEAR, CLEAR], {"boxes": [{"center_m": [5.0, 3.0], "size_m": [1.0, 1.0], "height_m": 0.5}]})
-    geo = geometry_spec(world.geometry)
+    geo = world.geometry
     scene = build_scene(world.grid, geo, seed=world.seed)
     classes = world.grid.classes.copy()
     classes[1, 2], classes[0, 4] = CLEAR, WATER

@@ -186,7 +186,7 @@ def test_registered_and_accepts_admitted():
     import inspect
 
     assert "balanced" in planner_names() and "balanced" in table2.PLANNERS
-    assert "admitted" in inspect.signature(get_planner("balanced")).parameters
+    assert "admitted" in inspect.signature(get_planner("balanced").plan).parameters
     grid, team = corridor()
     admitted = admitted_masks(grid, team)
     admitted[:, 0, 7] = False  # grounding found cell (0, 7) unusable: the quadruped keeps 0..6 only

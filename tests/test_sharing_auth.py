@@ -232,7 +232,7 @@ def test_keys_from_the_world_file(tmp_path):
 
 
 def test_processes_refuse_to_run_without_keys(capsys):
-    from semcov.sharing import agent, server
+    from semcov.mission import agent, server
 
     assert server.main(["worlds/default_truth.yaml", "--state", "/nonexistent/never-written.sqlite"]) == 2
     assert agent.main(["worlds/default_truth.yaml", "--robot", "spot", "--no-state"]) == 2

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from semcov.errors import SemcovError
-from semcov.sharing.agent import next_epoch
+from semcov.mission.agent import next_epoch
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.sharing.simnet import SecureNet
 from semcov.sharing.store import ServerStore, StateError, fingerprint

@@ -2,7 +2,7 @@
 # (spot's uplink worst). The default 20x20 flooded block with a true world that differs from the perceived map:
 # content hidden inside cells by dominant-class aggregation, one misread cell, a road that
 # becomes blocked and a flood that recedes. The tests run it as an edge server and two agent
-# processes over Zenoh on loopback (`python -m semcov.sharing.server|agent`).
+# processes over Zenoh on loopback (`python -m semcov.mission.server|agent`).
 name: default-flooded-block-truth-faults
 seed: 7
 cell_size_m: 2.0

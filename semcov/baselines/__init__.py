@@ -1,11 +1,5 @@
-"""Capability-blind baseline planners (own implementations), registered by `--planner` name.
+"""Capability-blind baseline planners (own implementations): DARP, boustrophedon, MFC, LS-MCPP.
 
-Each entry is "module:function" with the planner signature of `semcov.planners`.
+Each module's `plan_<name>` has the planner signature of `semcov.planners.Planner` and is registered
+in `semcov.planners.PLANNERS` under the name used by `--planner`.
 """
-
-BASELINES: dict[str, str] = {
-    "darp": "semcov.baselines.darp:plan_darp",
-    "boustrophedon": "semcov.baselines.boustrophedon:plan_boustrophedon",
-    "mfc": "semcov.baselines.mfc:plan_mfc",
-    "lsmcpp": "semcov.baselines.lsmcpp:plan_lsmcpp",
-}

@@ -29,7 +29,7 @@ import numpy as np
 from semcov.baselines.common import terrain_graph, walk_plan
 from semcov.grid import SemanticGrid
 from semcov.gridsearch import astar_path
-from semcov.plan import Plan
+from semcov.plans import Plan
 from semcov.team import Robot
 
 NAME = "boustrophedon"

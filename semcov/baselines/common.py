@@ -13,7 +13,7 @@ import numpy as np
 from scipy import ndimage
 
 from semcov.grid import SemanticGrid
-from semcov.plan import Plan, PlannerFailure, allocation_from_paths
+from semcov.plans import Plan, PlannerFailure, allocation_from_paths
 from semcov.team import Robot
 
 _CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)

@@ -41,7 +41,7 @@ from numba import njit
 from semcov.baselines.common import label_components, require_distinct_roots, roots, terrain_graph, walk_plan
 from semcov.baselines.stc import stc_path
 from semcov.grid import SemanticGrid
-from semcov.plan import Plan, PlannerFailure
+from semcov.plans import Plan, PlannerFailure
 from semcov.team import Robot
 
 NAME = "darp"

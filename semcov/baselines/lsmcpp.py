@@ -43,7 +43,7 @@ from semcov.baselines.common import require_distinct_roots, rooted_part, roots, 
 from semcov.baselines.estc import estc_cost, estc_tour, tour_cells
 from semcov.baselines.mfc import cover_plan, rooted_tree_cover
 from semcov.grid import SemanticGrid
-from semcov.plan import Plan, PlannerFailure
+from semcov.plans import Plan, PlannerFailure
 from semcov.team import Robot
 
 NAME = "lsmcpp"

@@ -42,7 +42,7 @@ from semcov.baselines.common import require_distinct_roots, rooted_part, roots, 
 from semcov.baselines.stc import stc_path
 from semcov.grid import SemanticGrid
 from semcov.gridsearch import bfs_distance
-from semcov.plan import Plan, PlannerFailure
+from semcov.plans import Plan, PlannerFailure
 from semcov.team import Robot
 
 NAME = "mfc"

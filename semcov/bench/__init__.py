@@ -11,7 +11,7 @@ SUBCOMMANDS: dict[str, str] = {
     "payload": "semcov.bench.payload",
     "faults": "semcov.bench.faults",
     "closedloop": "semcov.bench.closedloop",
-    "load": "semcov.sharing.load",
+    "load": "semcov.mission.load",
     "grounding": "semcov.bench.grounding",
     "execution": "semcov.bench.execution",
     "walkable-step": "semcov.bench.walkable",

@@ -12,7 +12,7 @@ import sys
 
 from semcov.bench import SUBCOMMANDS
 from semcov.errors import SemcovError
-from semcov.plan import PlannerFailure
+from semcov.plans import PlannerFailure
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -21,7 +21,7 @@ from semcov.mission.loop import MissionConfig, run_mission
 from semcov.mission.truth import build_truth
 from semcov.planners import plan_capability_aware
 from semcov.scenes import generate_grid
-from semcov.sharing.spec import TruthSpec
+from semcov.config.mission import TruthSpec
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

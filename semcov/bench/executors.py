@@ -16,7 +16,7 @@ import numpy as np
 from semcov.bench.configs import NoStartCell, make_config
 from semcov.gridsearch import bfs_distance
 from semcov.metrics import evaluate
-from semcov.plan import PlannerFailure
+from semcov.plans import PlannerFailure
 from semcov.planners import make_plan
 from semcov.planners_balanced import lower_bound, mission_time_s, team_step_costs
 from semcov.team import admitted_masks

@@ -16,7 +16,7 @@ import numpy as np
 from semcov.mission.loop import run_world_mission, world_path_check
 from semcov.pipeline import plan_world
 from semcov.sharing.faults import FaultPlan, LinkFaults
-from semcov.world import load_world
+from semcov.pipeline import load_world
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -26,7 +26,7 @@ import numpy as np
 from dynamics.feasibility import GroundingCache
 from dynamics.validation import run_suite, suite_table
 from semcov.pipeline import plan_world
-from semcov.world import load_world
+from semcov.pipeline import load_world
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -24,7 +24,7 @@ from semcov.mission.replan import dynamics_path_check
 from semcov.mission.replan import regional_route, splice_route
 from semcov.mission.robot import MissionRobot, Replan, capability_lut, ownership
 from semcov.mission.truth import Truth, build_truth
-from semcov.plan import Plan
+from semcov.plans import Plan
 from semcov.sharing import wire
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.sharing.policies import EventDeltaPolicy, EventFullMapPolicy, PeriodicFullMapPolicy, PolicyMeter, RawImagePolicy

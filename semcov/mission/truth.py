@@ -9,7 +9,7 @@ import numpy as np
 
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid
-from semcov.sharing.spec import TruthSpec
+from semcov.config.mission import TruthSpec
 
 
 @dataclass(frozen=True)

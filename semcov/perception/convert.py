@@ -38,6 +38,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from semcov.errors import SemcovError
@@ -230,6 +231,18 @@ def convert_mask(mask: np.ndarray, dataset: str, labels: dict | None = None) -> 
     return lut[ids]
 
 
+def read_raw_mask(path: Path) -> np.ndarray:
+    """A label mask file as stored: (H, W) integers, or (H, W, 3) RGB for colour-coded masks."""
+    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if raw is None:
+        raise SemcovError(f"data: cannot read label mask {path}")
+    if raw.ndim == 3:
+        if raw.shape[2] >= 3 and np.array_equal(raw[..., 0], raw[..., 1]) and np.array_equal(raw[..., 1], raw[..., 2]):
+            return raw[..., 0]  # a grey mask saved as RGB
+        return np.ascontiguousarray(raw[..., 2::-1])
+    return raw
+
+
 def convert_file(dataset: str, src: Path, out: Path, labels: Path | None = None) -> tuple[int, dict[int, int]]:
     """Convert one mask file, or every PNG / TIF / BMP mask in a folder, into PNGs (255 = ignored).
 
@@ -237,7 +250,6 @@ def convert_file(dataset: str, src: Path, out: Path, labels: Path | None = None)
     pixels, -1 for ignored). The source histogram is checked first (`check_dataset_version`), so a
     refused dataset writes nothing.
     """
-    from semcov.perception.datasets import read_raw_mask
     from semcov.perception.segmenters import write_label_mask
 
     doc = load_labels(labels) if labels else None

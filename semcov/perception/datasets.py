@@ -106,18 +106,6 @@ def find_pairs(folder: str | Path) -> list[Pair]:
     return pairs
 
 
-def read_raw_mask(path: Path) -> np.ndarray:
-    """A label mask file as stored: (H, W) integers, or (H, W, 3) RGB for colour-coded masks."""
-    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if raw is None:
-        raise SemcovError(f"data: cannot read label mask {path}")
-    if raw.ndim == 3:
-        if raw.shape[2] >= 3 and np.array_equal(raw[..., 0], raw[..., 1]) and np.array_equal(raw[..., 1], raw[..., 2]):
-            return raw[..., 0]  # a grey mask saved as RGB
-        return np.ascontiguousarray(raw[..., 2::-1])
-    return raw
-
-
 def taxonomy_mask(raw: np.ndarray, fmt: str, labels: dict | None, path: Path) -> np.ndarray:
     """(H, W) int16 taxonomy ids (-1 unlabelled) of a raw mask in format `fmt`."""
     from semcov.perception.convert import convert_mask
@@ -166,7 +154,7 @@ def load_dataset(
     Raises SemcovError naming the file for unreadable images, size mismatches, bad mask values, or
     RescueNet's 12-class pre-release.
     """
-    from semcov.perception.convert import check_dataset_version, label_histogram
+    from semcov.perception.convert import check_dataset_version, label_histogram, read_raw_mask
     from semcov.perception.segmenters import MODEL_GSD_M, read_image
 
     if fmt not in FORMATS:

@@ -34,11 +34,10 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from semcov.config.maps import ImageSource
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, grid_from_mask
 
@@ -52,40 +51,6 @@ start cell [19, 0] is in truth an intact building (375 of 650 pixels) that the a
 road; with the threshold the cell becomes unknown and the start is refused. Once that world's
 start moves to a truly clear cell (e.g. [18, 0]), this default should become 0.6.
 """
-
-
-class ImageSource(BaseModel):
-    """`map.image`: see the module docstring."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    path: str
-    rows: int = Field(gt=0)
-    cols: int = Field(gt=0)
-    segmenter: Literal["unet", "mask", "yolo"] = "unet"
-    weights: str | None = None
-    mask: str | None = None
-    truth: str | None = None
-    device: str = "cpu"
-    gsd_m: float | None = Field(default=None, gt=0)
-    min_confidence: float | None = Field(default=None, ge=0, le=1)
-    class_map: dict[int, int] | None = None
-
-    @model_validator(mode="after")
-    def _options_fit_segmenter(self) -> "ImageSource":
-        if self.segmenter == "mask" and self.mask is None:
-            raise ValueError("segmenter 'mask' needs mask: a precomputed label image")
-        if self.segmenter != "mask" and self.mask is not None:
-            raise ValueError(f"mask is only used with segmenter 'mask', not {self.segmenter!r}")
-        if self.segmenter == "yolo" and self.weights is None:
-            raise ValueError("segmenter 'yolo' needs weights: a YOLO segmentation .pt file")
-        if self.class_map is not None and self.segmenter != "yolo":
-            raise ValueError("class_map is only used with segmenter 'yolo'")
-        if self.gsd_m is not None and self.segmenter != "unet":
-            raise ValueError("gsd_m is only used with segmenter 'unet'")
-        if self.min_confidence is not None and self.segmenter != "unet":
-            raise ValueError("min_confidence is only used with segmenter 'unet'")
-        return self
 
 
 def confident_grid(mask: np.ndarray, rows: int, cols: int, num_classes: int, cell_size_m: float) -> SemanticGrid:
@@ -158,7 +123,7 @@ def plan_truth_figures(world, plan, truth_grid: SemanticGrid | None = None) -> d
 
     Args:
         world: the `semcov.world.World` (its team; its perception info's truth grid unless given).
-        plan: the `semcov.plan.Plan` made on the predicted grid.
+        plan: the `semcov.plans.Plan` made on the predicted grid.
         truth_grid: the truth grid (default `world.perception.truth_grid`).
     Returns {} without a truth grid; else `infeasible_allocation_truth_pct` (allocation pairs whose
     true class is outside the robot's set, or unknown in truth, over all pairs, 0..100),

@@ -238,9 +238,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bytes", type=int, default=KEY_DEFAULT)
     a = p.parse_args(argv)
     try:
-        from semcov.world import load_world
+        from semcov.world import read_world
 
-        names = [r.name for r in load_world(a.world).team]
+        names = [r.name for r in read_world(a.world).spec.robots]
         doc = json.loads(json.dumps(generate(names, a.bytes))) if a.source is None else None
         if a.source is not None:
             ring = Keyring.load(a.source)

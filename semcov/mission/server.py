@@ -1,4 +1,4 @@
-"""python -m semcov.sharing.server WORLD [--keys FILE] [--state FILE] [--endpoint LOCATOR] [--key K] [--out FILE]
+"""python -m semcov.mission.server WORLD [--keys FILE] [--state FILE] [--endpoint LOCATOR] [--key K] [--out FILE]
 
 The edge map server as a process: holds the authoritative semantic map of WORLD, accepts robot
 corrections over Zenoh (wire format v2: authenticated, exactly once, in order per robot epoch),
@@ -28,7 +28,7 @@ from semcov.sharing.store import ServerStore, StateError, fingerprint
 from semcov.sharing.sync import MapServer, world_codec
 from semcov.sharing.transport import bytes_by_kind
 from semcov.sharing.zenoh_transport import SERVER, ZenohTransport
-from semcov.world import load_world
+from semcov.pipeline import load_world
 
 EXIT_OK, EXIT_USAGE, EXIT_UNCONVERGED, EXIT_STATE = 0, 2, 3, 4
 NO_KEYS = ("no keys: the v2 protocol authenticates every message; give --keys FILE or sharing.auth in the world "
@@ -36,7 +36,7 @@ NO_KEYS = ("no keys: the v2 protocol authenticates every message; give --keys FI
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m semcov.sharing.server", description=__doc__.split("\n\n")[1])
+    p = argparse.ArgumentParser(prog="python -m semcov.mission.server", description=__doc__.split("\n\n")[1])
     p.add_argument("world", type=Path)
     p.add_argument("--endpoint", help="Zenoh locator to listen on (default: the world's sharing.endpoint)")
     p.add_argument("--key", default="mission", help="mission key (topic prefix)")

@@ -1,8 +1,8 @@
 """Motion limits, model parameters and planner settings of the grounding stage, as pydantic models.
 
 A robot's `motion:` mapping in the world file is validated here against its platform's schema
-(`QuadrupedMotion` or `UAVMotion`), and the world's optional `geometry:` mapping against
-`GeometrySpec`. Every field has a default (a ~13 kg Go1-class quadruped, a 0.775 kg quadrotor), so a
+(`QuadrupedMotion` or `UAVMotion`), the world's optional `geometry:` mapping against `GeometrySpec`
+and `grounding:` against `GroundingSpec`, once, when the world is read (`semcov.world`). Every field has a default (a ~13 kg Go1-class quadruped, a 0.775 kg quadrotor), so a
 world may give none, some or all. SI units throughout: metres, seconds, radians unless a field name
 says `_deg`, kilograms, newtons. Bad values raise SemcovError naming the field.
 """
@@ -16,7 +16,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from semcov.config.validation import field_errors
 from semcov.errors import SemcovError
+from semcov.team import Robot
 
 
 class _Strict(BaseModel):
@@ -245,19 +247,6 @@ class GeometrySpec(_Strict):
     boxes: list[BoxObstacle] = Field(default_factory=list)
 
 
-def _where(err: ValidationError, prefix: str) -> str:
-    lines = []
-    for e in err.errors():
-        loc = prefix
-        for part in e["loc"]:
-            loc += f"[{part}]" if isinstance(part, int) else f".{part}"
-        msg = "unknown field" if e["type"] == "extra_forbidden" else e["msg"]
-        got = e.get("input")
-        detail = f" (got {got!r})" if e["type"] not in ("missing", "extra_forbidden") and not isinstance(got, dict) else ""
-        lines.append(f"{loc}: {msg}{detail}")
-    return "; ".join(lines)
-
-
 class GroundingSpec(_Strict):
     """How the grounding stage treats what it could not decide (the world file's `grounding:`).
 
@@ -267,14 +256,6 @@ class GroundingSpec(_Strict):
     """
 
     undecided: Literal["exclude", "admit"] = "exclude"
-
-
-def grounding_spec(doc: dict[str, Any] | None, where: str = "grounding") -> GroundingSpec:
-    """Validate a world's `grounding` mapping (None gives the defaults); SemcovError names the field."""
-    try:
-        return GroundingSpec.model_validate(dict(doc or {}))
-    except ValidationError as e:
-        raise SemcovError(_where(e, where)) from None
 
 
 def motion_limits(platform: str, motion: dict[str, Any], where: str = "motion") -> QuadrupedMotion | UAVMotion | None:
@@ -296,7 +277,7 @@ def motion_limits(platform: str, motion: dict[str, Any], where: str = "motion") 
     try:
         return schema.model_validate(dict(motion or {}))
     except ValidationError as e:
-        raise SemcovError(_where(e, where)) from None
+        raise SemcovError("; ".join(field_errors(e, where))) from None
 
 
 def geometry_spec(doc: dict[str, Any] | None, where: str = "geometry") -> GeometrySpec:
@@ -304,13 +285,13 @@ def geometry_spec(doc: dict[str, Any] | None, where: str = "geometry") -> Geomet
     try:
         return GeometrySpec.model_validate(dict(doc or {}))
     except ValidationError as e:
-        raise SemcovError(_where(e, where)) from None
+        raise SemcovError("; ".join(field_errors(e, where))) from None
 
 
-def validate_world_dynamics(team, geometry: dict[str, Any] | None, grounding: dict[str, Any] | None = None) -> None:
-    """Check every robot's `motion` against its platform's schema and the world's `geometry` and
-    `grounding` sections; SemcovError names the field (e.g. `robots[1].motion.max_thrust_per_rotor_n`)."""
-    for i, robot in enumerate(team):
-        motion_limits(robot.platform, dict(robot.motion), f"robots[{i}].motion")
-    geometry_spec(geometry)
-    grounding_spec(grounding)
+def motion_of(robot: Robot) -> QuadrupedMotion | UAVMotion | None:
+    """The motion limits in force for `robot`: those its world gave (`Robot.motion`, validated when
+    the world was read), else its platform's defaults; None for platform "other". A robot built in
+    code may carry a raw mapping, validated here."""
+    if isinstance(robot.motion, (QuadrupedMotion, UAVMotion)):
+        return robot.motion
+    return motion_limits(robot.platform, dict(robot.motion or {}))

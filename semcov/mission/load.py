@@ -79,7 +79,7 @@ def main(args: argparse.Namespace) -> int:
     py = sys.executable
     procs = []
     try:
-        server = subprocess.Popen([py, "-m", "semcov.sharing.server", str(world), "--endpoint", ep, "--key", "load", "--idle-s", "3",
+        server = subprocess.Popen([py, "-m", "semcov.mission.server", str(world), "--endpoint", ep, "--key", "load", "--idle-s", "3",
                                    "--keys", str(keys), "--state", str(tmp / "state.sqlite"), "--durability", args.durability,
                                    "--max-wall-s", str(args.duration + 120), "--out", str(tmp / "server.json")])
         procs.append(server)
@@ -87,7 +87,7 @@ def main(args: argparse.Namespace) -> int:
         chunks = np.array_split(np.arange(args.robots), args.procs)
         start_at = time.time() + 3.0
         for k, chunk in enumerate(chunks):
-            procs.append(subprocess.Popen([py, "-m", "semcov.sharing.load", "--worker", str(world), "--endpoint", ep,
+            procs.append(subprocess.Popen([py, "-m", "semcov.mission.load", "--worker", str(world), "--endpoint", ep,
                                            "--first", str(chunk[0]), "--count", str(len(chunk)), "--rate", str(args.rate),
                                            "--duration", str(args.duration), "--start-at", str(start_at), "--keys", str(keys),
                                            "--out", str(tmp / f"w{k}.json")]))
@@ -142,7 +142,7 @@ def worker(argv: list[str]) -> int:
     from semcov.sharing.auth import Keyring, Security, to_key, up_key
     from semcov.sharing.sync import RobotEndpoint, world_codec
     from semcov.sharing.zenoh_transport import ZENOH_MARGIN, open_session, zenoh_password
-    from semcov.world import load_world
+    from semcov.pipeline import load_world
 
     world = load_world(a.world)
     names = [r.name for r in world.team]
@@ -229,6 +229,6 @@ def worker(argv: list[str]) -> int:
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--worker":
         sys.exit(worker(sys.argv[2:]))
-    parser = argparse.ArgumentParser(prog="python -m semcov.sharing.load")
+    parser = argparse.ArgumentParser(prog="python -m semcov.mission.load")
     add_arguments(parser)
     sys.exit(main(parser.parse_args()))

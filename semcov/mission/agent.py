@@ -1,4 +1,4 @@
-"""python -m semcov.sharing.agent WORLD --robot NAME [--keys FILE] [--state FILE] [--endpoint LOCATOR] [--key K] [--out FILE]
+"""python -m semcov.mission.agent WORLD --robot NAME [--keys FILE] [--state FILE] [--endpoint LOCATOR] [--key K] [--out FILE]
 
 One robot as a process: plans the world's initial coverage (the same deterministic plan every
 process computes), then executes its path in real time against the world's truth, sends an
@@ -30,11 +30,11 @@ from semcov.mission.robot import MissionRobot, capability_lut
 from semcov.mission.truth import build_truth
 from semcov.pipeline import plan_world
 from semcov.sharing.auth import Security, keyring_for_world
-from semcov.sharing.server import EXIT_OK, EXIT_STATE, EXIT_UNCONVERGED, EXIT_USAGE, NO_KEYS
+from semcov.mission.server import EXIT_OK, EXIT_STATE, EXIT_UNCONVERGED, EXIT_USAGE, NO_KEYS
 from semcov.sharing.sync import RobotEndpoint, world_codec
 from semcov.sharing.transport import bytes_by_kind
 from semcov.sharing.zenoh_transport import SERVER, ZenohTransport
-from semcov.world import load_world
+from semcov.pipeline import load_world
 
 STATE_FORMAT = "semcov-agent-state/1"
 
@@ -73,7 +73,7 @@ def next_epoch(path: Path, robot: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m semcov.sharing.agent", description=__doc__.split("\n\n")[1])
+    p = argparse.ArgumentParser(prog="python -m semcov.mission.agent", description=__doc__.split("\n\n")[1])
     p.add_argument("world", type=Path)
     p.add_argument("--robot", required=True, help="robot name in the world's team")
     p.add_argument("--endpoint", help="Zenoh locator of the server (default: the world's sharing.endpoint)")
