@@ -2,9 +2,9 @@
 
 It judges; it never plans. Given a grid, a team and a plan it returns verdicts (accept, refuse with
 reason / measured value / limit / place, or undecided) and the cells each robot can dynamically
-reach; `semcov.pipeline` re-decomposes with them.
+reach; `semcov.pipeline` re-decomposes with them. Motion limits, model parameters, planner settings,
+3D geometry and grounding options are configuration: `semcov.config.motion` (pydantic).
 
-    limits        motion limits, model parameters, planner settings, 3D geometry, grounding options (pydantic)
     scene3d       seeded height fields from the semantic grid (ground, overhead, top); exact boxes; GLB export
     terrain       local patches around a grid step; hazards (faces, slopes, overhead, wall tops); footprint C-space
     kinodynamic   the straight walk / direct flight, else OMPL control-space segments (quadruped unicycle, UAV)
@@ -14,10 +14,10 @@ reach; `semcov.pipeline` re-decomposes with them.
     uav           Drake QuadrotorPlant closed-loop tracking with rotor-thrust limits
     walk          crawl-gait contact simulation of a quadruped trajectory
     feasibility   Verdict, cell / edge / step grounders, the cache, GroundingSession and its report
-    execute       walk / re-fly a grounding's accepted steps
+    execute       walk / re-fly a grounding's accepted steps (the CLI is `semcov.execute`)
     cases         validation worlds with truths from physics; validation: judging and running them
     viz           verdict maps
 
-Frames: x east, y north, z up, metres, origin at the grid's bottom-left corner. Heavy imports
+Frames: x east, y north, z up, metres, origin at the grid's bottom-left corner (`semcov.frames`). Heavy imports
 (pydrake, ompl) happen inside the functions that need them.
 """

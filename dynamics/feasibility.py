@@ -39,7 +39,7 @@ import time
 from collections import Counter, OrderedDict, deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 from scipy import ndimage
@@ -53,6 +53,7 @@ from dynamics.terrain import (
     extract_patch, quadruped_cspace, support_maps,
 )
 from semcov.errors import SemcovError
+from semcov.frames import centre_m
 from semcov.grid import SemanticGrid
 from semcov.plans import Plan
 from semcov.team import Robot, admitted_masks
@@ -215,6 +216,21 @@ def _where(patch: LocalPatch, local: tuple[float, float] | None) -> tuple[float,
 
 def _at(place: tuple[float, float] | None) -> str:
     return "" if place is None else f" at ({place[0]:.2f}, {place[1]:.2f}) m"
+
+
+class Grounder(Protocol):
+    """The verdicts of one robot's motion model on one scene, cells (row, col) of the grid.
+
+    `cell` judges standing / hovering at a cell, `edge` the geometric / analytic verdict of a
+    4-neighbour step, `transition` the full verdict of a path step (trajectory and Drake checks)."""
+
+    platform: str
+
+    def cell(self, rc: tuple[int, int]) -> Verdict: ...
+
+    def edge(self, a: tuple[int, int], b: tuple[int, int]) -> Verdict: ...
+
+    def transition(self, a: tuple[int, int], b: tuple[int, int]) -> Verdict: ...
 
 
 class _Grounder:
@@ -556,8 +572,7 @@ class UAVGrounder(_Grounder):
         z = self.waypoint_altitude(rc)
         lim = self.limits
         if z > lim.ceiling_m + 1e-9:
-            n, res, rows = self.scene.per_cell, self.scene.res_m, self.scene.grid_shape[0]
-            place = ((rc[1] + 0.5) * n * res, (rows - rc[0] - 0.5) * n * res)
+            place = centre_m(rc[0], rc[1], self.scene.grid_shape[0], self.scene.cell_size_m)
             return Verdict.refuse("ceiling", f"hovering at the cell{_at(place)} needs {z:.2f} m to clear the geometry by "
                                              f"{lim.clearance_m:g} m; the UAV's ceiling is {lim.ceiling_m:g} m",
                                   value=z, limit=lim.ceiling_m, place=place)
@@ -698,19 +713,18 @@ def _max_over(field: np.ndarray, kernel: np.ndarray) -> np.ndarray:
     return out
 
 
-def grounders_for(team: Sequence[Robot], scene: Scene3D, cache: GroundingCache, seed: int = 0) -> list:
+GROUNDERS: dict[type, Callable[..., Grounder]] = {QuadrupedMotion: QuadrupedGrounder, UAVMotion: UAVGrounder}
+"""The grounder of each kind of motion limits: built as GROUNDERS[type(limits)](scene, limits, cache, seed)."""
+
+
+def grounders_for(team: Sequence[Robot], scene: Scene3D, cache: GroundingCache, seed: int = 0) -> list[Grounder | None]:
     """One grounder per robot (None for platform "other", which has no motion model), with the
-    robot's motion limits (`semcov.config.motion.motion_of`). `seed` (the world seed) enters every OMPL segment's seed, so equal seeds give
-    equal trajectories."""
-    out = []
+    robot's motion limits (`semcov.config.motion.motion_of`). `seed` (the world seed) enters every
+    OMPL segment's seed, so equal seeds give equal trajectories."""
+    out: list[Grounder | None] = []
     for robot in team:
         lim = motion_of(robot)
-        if lim is None:
-            out.append(None)
-        elif isinstance(lim, QuadrupedMotion):
-            out.append(QuadrupedGrounder(scene, lim, cache, seed))
-        else:
-            out.append(UAVGrounder(scene, lim, cache, seed))
+        out.append(None if lim is None else GROUNDERS[type(lim)](scene, lim, cache, seed))
     return out
 
 
@@ -892,7 +906,7 @@ class GroundingSession:
         return out, changed
 
     # -- corrected maps (closed loop) ------------------------------------------------------------
-    def grounders_on(self, classes: np.ndarray) -> list:
+    def grounders_on(self, classes: np.ndarray) -> list[Grounder | None]:
         """The grounders judging the map `classes` (R, C): the session's own where it equals the
         perceived grid, else grounders on the scene patched for the changed cells
         (`dynamics.scene3d.patch_scene`, seeded by cell), memoised by the set of changes."""
@@ -984,8 +998,7 @@ class Grounding:
         if v.trajectory is None or self.scene is None:
             return None
         n, res = self.scene.per_cell, self.scene.res_m
-        rows = self.scene.grid_shape[0]
-        centre = np.array([(a[1] + 0.5) * n * res, (rows - a[0] - 0.5) * n * res])
+        centre = np.array(centre_m(a[0], a[1], self.scene.grid_shape[0], n * res))
         z0 = float(self.scene.base[a[0] * n + n // 2, a[1] * n + n // 2])
         xyz = v.trajectory["xyz"].copy()
         xyz[:, :2] += centre

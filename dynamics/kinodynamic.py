@@ -138,12 +138,6 @@ def reseed_ompl(seed: int) -> None:
         ou.setLogLevel(level)
 
 
-def seed_ompl(seed: int) -> None:
-    """Kept for callers of the older API: reseeds OMPL's generator (see `reseed_ompl`). Segment
-    solves reseed per segment, so this no longer decides any result."""
-    reseed_ompl(seed)
-
-
 def _make_planner(oc, si, name: str, space, ob) -> tuple[object, str, object | None]:
     names = [name] if name != "auto" else list(PLANNER_ORDER)
     last = None

@@ -29,6 +29,7 @@ from scipy import ndimage
 
 from semcov.config.motion import GeometrySpec, HeightDist
 from semcov.errors import SemcovError
+from semcov.frames import centre_m
 from semcov.grid import SemanticGrid
 from semcov.taxonomy import DEFAULT_CLASSES, Taxonomy
 
@@ -89,8 +90,7 @@ class Scene3D:
     def sample_xy(self) -> tuple[np.ndarray, np.ndarray]:
         """(H, W) x and y (metres) of every sample centre."""
         h, w = self.ground.shape
-        x = (np.arange(w) + 0.5) * self.res_m
-        y = (h - np.arange(h) - 0.5) * self.res_m
+        x, y = centre_m(np.arange(h), np.arange(w), h, self.res_m)
         return np.meshgrid(x, y)
 
     def cell_window(self, r: int, c: int, pad: int = 0) -> tuple[slice, slice]:
@@ -224,7 +224,7 @@ def build_scene(
 
     class_ground, class_overhead = ground.copy(), overhead.copy()
     boxes = []
-    xs, ys = (np.arange(w) + 0.5) * res, (h - np.arange(h) - 0.5) * res
+    xs, ys = centre_m(np.arange(h), np.arange(w), h, res)
     for k, box in enumerate(geo.boxes):
         jm, im = _overlaps(xs, res, box.center_m[0], box.size_m[0]), _overlaps(ys, res, box.center_m[1], box.size_m[1])
         if not jm.any() or not im.any():

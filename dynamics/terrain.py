@@ -34,6 +34,7 @@ import numpy as np
 from scipy import ndimage, signal
 
 from dynamics.scene3d import Scene3D, _class_ground, _class_overhead, _overhead
+from semcov.frames import centre_m
 
 YAW_BINS = 8
 """Heading bins of the quadruped C-space over [0, pi) (the footprint is symmetric under a half turn)."""
@@ -130,7 +131,7 @@ def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m:
         return np.ascontiguousarray(win[::-1, :].T - np.float32(z0), dtype=np.float32)  # x-major, y growing north
 
     def centre(cell: tuple[int, int]) -> tuple[float, float]:
-        return ((cell[1] - c0 + 0.5) * n * res, (r1 - cell[0] - 0.5) * n * res)
+        return centre_m(cell[0] - r0, cell[1] - c0, r1 - r0, n * res)  # in the window, origin at its corner
 
     a_xy, b_xy = centre(a), centre(b)
     lo = (origin[0] - pad * res, origin[1] - pad * res)

@@ -13,6 +13,7 @@ from typing import Iterable
 import numpy as np
 
 from semcov.errors import SemcovError
+from semcov.frames import centre_m
 from semcov.taxonomy import UNKNOWN
 
 
@@ -60,13 +61,12 @@ class SemanticGrid:
         return lut[self.classes + 1]
 
     def cell_center_m(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """Metric (x east, y north) centres of cells, origin at the grid's bottom-left corner.
+        """Metric (x east, y north) centres of cells, origin at the grid's bottom-left corner
+        (`semcov.frames`).
 
         Returns an (..., 2) float array in metres.
         """
-        n_rows = self.shape[0]
-        x = (np.asarray(cols) + 0.5) * self.cell_size_m
-        y = (n_rows - np.asarray(rows) - 0.5) * self.cell_size_m
+        x, y = centre_m(np.asarray(rows), np.asarray(cols), self.shape[0], self.cell_size_m)
         return np.stack([x, y], axis=-1)
 
     # ---- fidelity metrics (need pixel_counts) -------------------------------------------------

@@ -22,28 +22,38 @@ def bfs_distance(allowed, start_r, start_c):
     allowed).
     """
     n_rows, n_cols = allowed.shape
-    dist = np.full((n_rows, n_cols), -1, dtype=np.int32)
-    if not allowed[start_r, start_c]:
-        return dist
-    queue = np.empty(n_rows * n_cols, dtype=np.int64)
+    dist = np.full(n_rows * n_cols, -1, dtype=np.int32)
+    if allowed[start_r, start_c]:
+        queue = np.empty(n_rows * n_cols, dtype=np.int64)
+        bfs_fill(allowed.ravel(), n_rows, n_cols, start_r * n_cols + start_c, dist, queue)
+    return dist.reshape(n_rows, n_cols)
+
+
+@njit(cache=True)
+def bfs_fill(ok, n_rows, n_cols, src, dist, queue):
+    """The one breadth-first search of the grid kernels: grid steps from the flat cell `src`
+    (counted 0 whether or not it is `ok`) to every flat cell of an n_rows x n_cols grid through
+    4-neighbours whose flat `ok` is True, written into the flat int32 `dist` (which must hold -1
+    everywhere); `queue` is int64 scratch of n_rows * n_cols entries (callers that run many
+    searches reuse both)."""
+    dist[src] = 0
+    queue[0] = src
     head = 0
     tail = 1
-    queue[0] = start_r * n_cols + start_c
-    dist[start_r, start_c] = 0
     while head < tail:
         idx = queue[head]
         head += 1
         r = idx // n_cols
         c = idx % n_cols
-        nd = dist[r, c] + 1
         for k in range(4):
             rr = r + _DR[k]
             cc = c + _DC[k]
-            if 0 <= rr < n_rows and 0 <= cc < n_cols and allowed[rr, cc] and dist[rr, cc] < 0:
-                dist[rr, cc] = nd
-                queue[tail] = rr * n_cols + cc
-                tail += 1
-    return dist
+            if 0 <= rr < n_rows and 0 <= cc < n_cols:
+                nb = rr * n_cols + cc
+                if ok[nb] and dist[nb] < 0:
+                    dist[nb] = dist[idx] + 1
+                    queue[tail] = nb
+                    tail += 1
 
 
 @njit(cache=True)

@@ -69,7 +69,7 @@ from numba import njit
 
 from semcov.coverage import coverage_path, flat_to_cells
 from semcov.grid import SemanticGrid
-from semcov.gridsearch import bfs_distance, greedy_coverage
+from semcov.gridsearch import bfs_distance, bfs_fill, greedy_coverage
 from semcov.plans import Plan
 from semcov.team import Robot, admitted_masks
 
@@ -308,31 +308,6 @@ def lower_bound(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray 
 
 
 @njit(cache=True)
-def _bfs_row(ok, n_rows, n_cols, src, row, queue):
-    """Grid steps from the flat cell `src` (counted 0 whether or not it is `ok`) to every flat cell
-    through `ok` cells, written into `row` (which must hold -1 everywhere); `queue` is scratch of
-    n_rows * n_cols entries."""
-    row[src] = 0
-    queue[0] = src
-    head = 0
-    tail = 1
-    while head < tail:
-        idx = queue[head]
-        head += 1
-        ir = idx // n_cols
-        ic = idx % n_cols
-        for t in range(4):
-            rr = ir + _DR[t]
-            cc = ic + _DC[t]
-            if 0 <= rr < n_rows and 0 <= cc < n_cols:
-                nb = rr * n_cols + cc
-                if ok[nb] and row[nb] < 0:
-                    row[nb] = row[idx] + 1
-                    queue[tail] = nb
-                    tail += 1
-
-
-@njit(cache=True)
 def _tour_walk(allowed, nodes, max_passes):
     """Walk visiting the flat cells `nodes` (nodes[0]: the start, kept first), reordered by 2-opt on
     BFS grid-step distances through `allowed` cells (an open path: segment reversals while one
@@ -345,7 +320,7 @@ def _tour_walk(allowed, nodes, max_passes):
     dmap = np.full((k, n), -1, dtype=np.int32)
     queue = np.empty(n, dtype=np.int64)
     for a in range(k):  # BFS from each node, into its row of dmap
-        _bfs_row(ok, n_rows, n_cols, nodes[a], dmap[a], queue)
+        bfs_fill(ok, n_rows, n_cols, nodes[a], dmap[a], queue)
     d = np.empty((k, k), dtype=np.int64)
     for a in range(k):
         for b in range(k):
@@ -435,7 +410,7 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
     dmap = np.full((2 * k, n), -1, dtype=np.int32)
     queue = np.empty(n, dtype=np.int64)
     for q in range(2 * k):
-        _bfs_row(ok, n_rows, n_cols, ends[q // 2, q % 2], dmap[q], queue)
+        bfs_fill(ok, n_rows, n_cols, ends[q // 2, q % 2], dmap[q], queue)
     # nearest-run construction: order[p] = run, orient[run] = end entered
     order = np.empty(k, dtype=np.int64)
     orient = np.zeros(k, dtype=np.int64)

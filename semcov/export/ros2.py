@@ -53,6 +53,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from semcov.errors import SemcovError
+from semcov.frames import centre_m
 from semcov.taxonomy import DEFAULT_CLASSES, TerrainClass
 
 FRAME = "map"
@@ -114,7 +115,7 @@ def pose(x: float, y: float, z: float, yaw: float = 0.0) -> dict[str, Any]:
 
 def cell_center(row: int, col: int, n_rows: int, cell_m: float) -> tuple[float, float]:
     """(x east, y north) in metres of the centre of semcov cell (row, col), row 0 at the north."""
-    return (col + 0.5) * cell_m, (n_rows - row - 0.5) * cell_m
+    return centre_m(row, col, n_rows, cell_m)
 
 
 def ros_name(name: str) -> str:

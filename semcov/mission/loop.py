@@ -29,7 +29,7 @@ from semcov.sharing import wire
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.sharing.policies import EventDeltaPolicy, EventFullMapPolicy, PeriodicFullMapPolicy, PolicyMeter, RawImagePolicy
 from semcov.sharing.sync import Codec, MapServer, RobotEndpoint
-from semcov.sharing.transport import InProcessBus, bytes_by_kind
+from semcov.sharing.transport import InProcessBus, Transport, bytes_by_kind
 from semcov.team import Robot
 
 SERVER = "server"
@@ -141,7 +141,7 @@ def run_mission(
     config: MissionConfig = MissionConfig(),
     faults: FaultPlan | None = None,
     num_classes: int = 10,
-    transport=None,
+    transport: Transport | None = None,
     path_check=None,
 ) -> MissionResult:
     """Execute `plan` in `truth` with the closed loop (see the module docstring).
@@ -151,7 +151,7 @@ def run_mission(
         team, plan: the robots and their initial plan (from any planner).
         truth: the true world (`semcov.mission.truth`), reset before the run.
         config: timing and sensing; faults: per-link faults of the transport.
-        transport: a transport with send/deliver/log (default: a new InProcessBus with `faults`).
+        transport: a `Transport` (default: a new InProcessBus with `faults`).
         path_check: (check, note) from `semcov.mission.replan.dynamics_path_check`, applied to every
             replanned route when `config.use_dynamics` (None: capability constraints only).
     """

@@ -12,15 +12,13 @@ A mask is (H, W) int16 with class ids of the taxonomy and -1 where there is no t
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Protocol
+from typing import Callable, Protocol
 
 import cv2
 import numpy as np
 
 from semcov.errors import SemcovError
-
-SEGMENTERS = ("unet", "mask", "yolo")
-
+from semcov.perception.yolo import YoloSegmenter
 
 class Segmenter(Protocol):
     """An image-to-label-mask model."""
@@ -143,17 +141,16 @@ def get_segmenter(name: str, **options) -> Segmenter:
     yolo: weights=<path>, device='cpu', class_map=None, conf=0.25, imgsz=None.
     Options that are None are dropped, so callers may pass every field of a world's map.image.
     """
+    if name not in SEGMENTERS:
+        raise SemcovError(f"segmenter: unknown segmenter {name!r}; expected one of {list(SEGMENTERS)}")
     options = {k: v for k, v in options.items() if v is not None}
+    if name == "mask":
+        options.pop("device", None)  # a precomputed mask runs on no device
     try:
-        if name == "unet":
-            return UNetSegmenter(**options)
-        if name == "mask":
-            options.pop("device", None)
-            return MaskSegmenter(**options)
-        if name == "yolo":
-            from semcov.perception.yolo import YoloSegmenter
-
-            return YoloSegmenter(**options)
+        return SEGMENTERS[name](**options)
     except TypeError as e:
         raise SemcovError(f"segmenter {name!r}: bad option ({e})") from None
-    raise SemcovError(f"segmenter: unknown segmenter {name!r}; expected one of {list(SEGMENTERS)}")
+
+
+SEGMENTERS: dict[str, Callable[..., Segmenter]] = {"unet": UNetSegmenter, "mask": MaskSegmenter, "yolo": YoloSegmenter}
+"""Segmenter classes by the name a world's `map.image.segmenter` and `--segmenter` use."""

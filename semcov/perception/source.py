@@ -32,6 +32,8 @@ The schema is importable without torch; the model is loaded only when a world us
 
 from __future__ import annotations
 
+import hashlib
+import os
 import time
 from pathlib import Path
 
@@ -158,13 +160,64 @@ def plan_truth_figures(world, plan, truth_grid: SemanticGrid | None = None) -> d
     }
 
 
+def segmentation_cache_dir() -> Path | None:
+    """Where segmentations are kept between processes and runs: $SEMCOV_SEGMENTATION_CACHE (a
+    directory; "off" disables), else $XDG_CACHE_HOME/semcov/segmentation (or ~/.cache/...)."""
+    env = os.environ.get("SEMCOV_SEGMENTATION_CACHE")
+    if env is not None:
+        return None if env.strip().lower() in ("", "off", "0", "no") else Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "semcov" / "segmentation"
+
+
+def _segmentation_key(image_file: Path, segmenter: str, options: dict) -> str:
+    """A hash of everything a segmenter's mask depends on: the image file's bytes, the segmenter
+    and its options (the bytes of any weights file), and this package's sources and shipped weights
+    (so changed code or weights never read an old mask)."""
+    h = hashlib.sha256()
+    h.update(image_file.read_bytes())
+    h.update(repr((segmenter, sorted((k, v) for k, v in options.items() if k != "weights"))).encode())
+    if options.get("weights") is not None:
+        h.update(Path(options["weights"]).read_bytes())
+    here = Path(__file__).parent
+    for f in sorted([*here.glob("*.py"), *(here / "weights").glob("*")]):
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:24]
+
+
+def _segment_cached(cache: Path | None, key: str, segment) -> tuple[np.ndarray, bool]:
+    """The mask stored under `key` in `cache`, else `segment()`'s, stored there (written to a
+    temporary file and renamed, so concurrent processes never read half a mask); and whether it
+    came from the cache. An unwritable cache costs time, not correctness."""
+    file = cache / f"{key}.npy" if cache is not None else None
+    if file is not None and file.exists():
+        try:
+            return np.load(file, allow_pickle=False), True
+        except (OSError, ValueError):
+            pass  # a damaged entry is recomputed and replaced
+    mask = segment()
+    if file is not None:
+        try:
+            file.parent.mkdir(parents=True, exist_ok=True)
+            tmp = file.with_name(f".{file.name}.{os.getpid()}.tmp")
+            with open(tmp, "wb") as f:
+                np.save(f, mask, allow_pickle=False)
+            os.replace(tmp, file)
+        except OSError:
+            pass
+    return mask, False
+
+
 def load_image_map(
-    source: ImageSource, base_dir: Path, num_classes: int, cell_size_m: float
+    source: ImageSource, base_dir: Path, num_classes: int, cell_size_m: float, cache: Path | None | str = "default"
 ) -> tuple[SemanticGrid, np.ndarray, dict]:
     """Segment the source image and aggregate it into its rows x cols grid.
 
     Returns (grid, predicted pixel mask, info) where info holds the segmenter, image size,
-    segmentation time in seconds and, with a truth mask, cell agreement and pixel metrics.
+    segmentation time in seconds (of this call: near 0 when the mask came from the cache),
+    `segmentation_cached` and, with a truth mask, cell agreement and pixel metrics. The unet and
+    yolo masks are kept in `cache` (default `segmentation_cache_dir()`; None: no cache), so the
+    server and agent processes of one mission, and reruns, segment an image once.
     """
     from semcov.perception.segmenters import get_segmenter, read_image, read_label_mask
 
@@ -183,16 +236,21 @@ def load_image_map(
         options["gsd_m"] = source.gsd_m
     if source.segmenter == "unet":
         options["min_confidence"] = WORLD_DEFAULT_MIN_CONFIDENCE if source.min_confidence is None else source.min_confidence
-    segmenter = get_segmenter(source.segmenter, **options)
     t0 = time.perf_counter()
-    mask = segmenter.segment(image)
+    if source.segmenter == "mask":  # reading a precomputed mask: nothing to keep
+        mask, cached = get_segmenter("mask", **options).segment(image), False
+    else:
+        where = segmentation_cache_dir() if cache == "default" else cache
+        key = _segmentation_key(base_dir / source.path, source.segmenter, options)
+        mask, cached = _segment_cached(Path(where) if where is not None else None, key,
+                                       lambda: get_segmenter(source.segmenter, **options).segment(image))
     seconds = time.perf_counter() - t0
-    threshold = float(getattr(segmenter, "min_confidence", 0.0))
+    threshold = float(options.get("min_confidence") or 0.0)
     if threshold > 0:
         grid = confident_grid(mask, source.rows, source.cols, num_classes, cell_size_m)
     else:
         grid = grid_from_mask(mask, source.rows, source.cols, num_classes, cell_size_m)
-    info = PerceptionInfo(segmenter=source.segmenter, image_px=[w, h], segmentation_s=seconds)
+    info = PerceptionInfo(segmenter=source.segmenter, image_px=[w, h], segmentation_s=seconds, segmentation_cached=cached)
     if source.segmenter == "unet":
         info["min_confidence"] = threshold
         info["unknown_pixel_share"] = float((mask < 0).mean())

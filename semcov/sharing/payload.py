@@ -9,7 +9,7 @@ update, n_bar the mean number of changed cells in a non-empty update, b the byte
 and h the message header (bytes). Periodic policies send every observation (q = 1). Raw image
 streaming sends one uncompressed frame (width * height * channels bytes) per observation.
 
-The reference assumptions (`PaperAssumptions`) are the paper's: 1920x1080 RGB frames, f = 10 Hz,
+The reference assumptions (`PayloadAssumptions()`) are the paper's: 1920x1080 RGB frames, f = 10 Hz,
 a 20x20 one-byte-per-cell full map with no header, b = 3 B, h = 4 B, n_bar = 1, q = 0.70.
 Beside them the table gives the symmetric comparison (the full map with a 4 B header of its own,
 as the delta has) and the authenticated wire format v2 (8 B header, 16 B tag per message).

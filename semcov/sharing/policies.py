@@ -16,10 +16,22 @@ paper counts them (full map = one byte per cell, no header).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
 from semcov.sharing import wire
+
+
+class SharingPolicy(Protocol):
+    """What a robot puts on the wire after one observation."""
+
+    name: str
+
+    def messages(self, sender: int, seq: int, local: np.ndarray, changed: np.ndarray) -> list[int]:
+        """Sizes (bytes) of the messages sent for one observation: `local` is the robot's (R, C)
+        map after it, `changed` the flat indices of the cells it changed."""
+        ...
 
 
 @dataclass
@@ -80,7 +92,7 @@ class EventDeltaPolicy:
 class PolicyMeter:
     """Bytes every policy would send over a mission, fed one observation at a time."""
 
-    policies: list = field(default_factory=lambda: [RawImagePolicy(), PeriodicFullMapPolicy(), EventFullMapPolicy(), EventDeltaPolicy()])
+    policies: list[SharingPolicy] = field(default_factory=lambda: [RawImagePolicy(), PeriodicFullMapPolicy(), EventFullMapPolicy(), EventDeltaPolicy()])
     totals: dict = field(default_factory=dict)
     observations: int = 0
     updates: int = 0

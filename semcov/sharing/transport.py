@@ -1,6 +1,6 @@
 """Transports carrying wire messages between named nodes ("server" and robot names).
 
-Both transports have the same surface:
+Every transport has the surface of the `Transport` protocol:
 
     send(src, dst, data, now)   queue one message (faults applied by a FaultGate)
     deliver(now) -> list[(dst, data)]   messages due for delivery by `now`
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import heapq
 from dataclasses import dataclass
+from typing import Protocol
 
 from semcov.sharing import wire
 from semcov.sharing.faults import FaultGate, FaultPlan
@@ -31,6 +32,21 @@ class WireRecord:
     nbytes: int
     copies: int  # 0 lost, 1 delivered, 2 duplicated
     data: bytes = b""
+
+
+class Transport(Protocol):
+    """Carries wire messages between named nodes ("server" and robot names); times in seconds of
+    the caller's clock."""
+
+    log: list[WireRecord]
+
+    def send(self, src: str, dst: str, data: bytes, now: float) -> None:
+        """Put `data` on the src -> dst link at time `now`."""
+        ...
+
+    def deliver(self, now: float) -> list[tuple[str, bytes]]:
+        """The (destination, message) pairs due by `now`, in delivery order."""
+        ...
 
 
 def message_kind(data: bytes) -> int:
