@@ -42,7 +42,7 @@ def test_a_changed_image_or_option_is_segmented_again(tmp_path, image, monkeypat
     changed[0, 0] ^= 1  # one pixel's blue channel, one bit
     assert load_world(_world(tmp_path, changed)).perception["segmentation_cached"] is False
     w = _world(tmp_path, changed)
-    w.write_text(w.read_text().replace("segmenter: unet", "segmenter: unet, min_confidence: 0.01"))
+    w.write_text(w.read_text().replace("segmenter: unet", "segmenter: unet, gsd_m: 0.25"))
     assert load_world(w).perception["segmentation_cached"] is False
     assert len(list((tmp_path / "cache").glob("*.npy"))) == 3
 
