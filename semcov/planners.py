@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, Protocol, Sequence
+from typing import Protocol, Sequence
 
 import numpy as np
 
@@ -30,11 +30,11 @@ from semcov.team import Robot, admitted_masks, check_team
 
 
 class Planner(Protocol):
-    """A coverage planner. `seed` seeds any randomness; `params` are the planner's own options
-    (the world's `planner.params`). Planners that take grounding feedback also accept
-    `admitted=`: an (N, R, C) bool override of the cells each robot may occupy."""
+    """A coverage planner. `seed` seeds any randomness; a planner's own options (the world's
+    `planner.params`) are further keyword arguments with defaults. Planners that take grounding
+    feedback also accept `admitted=`: an (N, R, C) bool override of the cells each robot may occupy."""
 
-    def __call__(self, grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0, **params: Any) -> Plan: ...
+    def __call__(self, grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0) -> Plan: ...
 
 
 def plan_capability_aware(
