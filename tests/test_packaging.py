@@ -5,6 +5,8 @@ setuptools, without installing anything and without an index.
 """
 
 import ast
+import json
+import os
 import re
 import shutil
 import subprocess
@@ -133,3 +135,31 @@ def test_wheel_declares_dependencies_the_lock_satisfies(wheel):
     assert str(runtime["torch"].specifier) == "==2.13.0"
     for name in extras["test"] | extras["notebooks"]:
         assert name == "semcov" or name in pins
+
+
+@pytest.mark.slow
+def test_the_installed_wheel_plans_grounds_and_segments_without_the_checkout(wheel, tmp_path):
+    """Installed from the wheel alone (no source tree on the path), `semcov run` plans and grounds
+    the default world and segments the aerial world with the weights the wheel ships."""
+    site = tmp_path / "site"
+    res = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-index", "-q", "--target", str(site),
+                          wheel.filename], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stdout + res.stderr
+    worlds = tmp_path / "worlds"
+    shutil.copytree(ROOT / "worlds", worlds)
+    env = {**os.environ, "PYTHONPATH": str(site), "SEMCOV_GROUNDING_CACHE": "off", "SEMCOV_SEGMENTATION_CACHE": "off",
+           "MPLBACKEND": "Agg"}
+    run = [sys.executable, "-c", "import sys, semcov.cli; sys.exit(semcov.cli.main(sys.argv[1:]))"]
+    where = subprocess.run([sys.executable, "-c", "import semcov, dynamics; print(semcov.__file__); print(dynamics.__file__)"],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
+    assert all(line.startswith(str(site)) for line in where.stdout.split()), where.stdout + where.stderr
+    default = subprocess.run([*run, "run", str(worlds / "default.yaml"), "--out", str(tmp_path / "d"), "--no-figures"],
+                             cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert default.returncode == 0, default.stdout + default.stderr
+    assert "dynamics:" in default.stdout and "not grounded" not in default.stdout
+    aerial = subprocess.run([*run, "run", str(worlds / "aerial_block.yaml"), "--out", str(tmp_path / "a"), "--no-figures",
+                             "--no-dynamics"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    assert aerial.returncode == 0, aerial.stdout + aerial.stderr
+    assert "segmentation: unet" in aerial.stdout
+    doc = json.loads((tmp_path / "a" / "plan.json").read_text())
+    assert doc["perception"]["segmenter"] == "unet" and doc["perception"]["segmentation_cached"] is False
