@@ -52,6 +52,18 @@ def test_splice_reroutes_around_a_blocked_cell():
     assert (steps == 1).all()
 
 
+@pytest.mark.parametrize("route, expected", [
+    ([[0, 1], [0, 0], [1, 0]], [[1, 0]]),  # the walk came back to the robot's cell through the blocked one
+    ([[1, 0], [1, 1], [1, 0], [2, 0]], [[1, 0], [2, 0]]),  # ... or to the cell before the blocked one
+    ([[0, 1]], []),  # nothing left but the blocked cell
+])
+def test_splice_route_never_waits_in_place(route, expected):
+    allowed = np.ones((3, 3), bool)
+    allowed[0, 1] = allowed[1, 1] = False
+    new = splice_route(allowed, (0, 0), np.array(route))
+    assert new.tolist() == expected
+
+
 def test_local_replan_200x200_is_local():
     """On a 200 x 200 map a blocked cell in the middle of a long route is repaired locally: the
     rest of the route is kept as it was, only a short detour through admitted cells replaces each

@@ -26,7 +26,8 @@ PathCheck = Callable[[int, object, np.ndarray, np.ndarray], np.ndarray]
 
 def splice_route(allowed: np.ndarray, pos: tuple[int, int], route: np.ndarray) -> np.ndarray | None:
     """Remove inadmissible cells from `route` (the (L, 2) cells still to visit after `pos`) and
-    reconnect the pieces with A* through `allowed`; None if a piece cannot be reached."""
+    reconnect the pieces with A* through `allowed` (a piece that starts on the cell before it loses
+    that repeated cell, so the route never waits in place); None if a piece cannot be reached."""
     if route.size == 0:
         return route
     ok = allowed[route[:, 0], route[:, 1]]
@@ -43,7 +44,12 @@ def splice_route(allowed: np.ndarray, pos: tuple[int, int], route: np.ndarray) -
             while j < n and ok[j]:
                 j += 1
             first = route[i]
-            if abs(int(first[0]) - int(prev[0])) + abs(int(first[1]) - int(prev[1])) != 1:
+            gap = abs(int(first[0]) - int(prev[0])) + abs(int(first[1]) - int(prev[1]))
+            if gap == 0:  # the piece starts where the robot already is: no move, no repeated cell
+                i += 1
+                if i == j:
+                    continue
+            elif gap != 1:
                 link = astar_path(allowed, int(prev[0]), int(prev[1]), int(first[0]), int(first[1]))
                 if link.size == 0:
                     return None
