@@ -187,143 +187,40 @@ def _forced_dedup(sets, dup, sizes, removable, starts):
 
 
 @njit(cache=True)
-def _search(sets, graph, starts, iterations, dedup_every, t0, alpha, gamma, seed, uniform_ops, uniform_pools):
-    """The LS-MCPP loop on (N, R, C) bool `sets` (see the module docstring).
-
-    Returns (best sets, iterations run, accepted moves, initial makespan, best makespan)."""
-    np.random.seed(seed)
+def _cell_pools(sets, graph, dup, costs, removable, op_i, op_j, op_p, prio, counts):
+    """The three whole-cell operator pools (0 grow, 1 deduplicate, 2 exchange) in one pass; an
+    operator's vertex is a flat cell index."""
     n, n_rows, n_cols = sets.shape
-    sets = sets.copy()
-    dup = np.zeros((n_rows, n_cols), dtype=np.int64)
-    sizes = np.zeros(n, dtype=np.int64)
-    removable = np.zeros((n, n_rows, n_cols), dtype=np.bool_)
+    avg = costs.mean()
+    counts[:] = 0
     for i in range(n):
+        below = costs[i] <= avg
         for r in range(n_rows):
             for c in range(n_cols):
-                if sets[i, r, c]:
-                    dup[r, c] += 1
-                    sizes[i] += 1
-        removable[i] = _removable(sets[i], starts[i, 0], starts[i, 1])
-    cap = n * n * n_rows * n_cols + 1
-    op_i = np.empty((3, cap), dtype=np.int64)
-    op_j = np.empty((3, cap), dtype=np.int64)
-    op_cell = np.empty((3, cap), dtype=np.int64)
-    prio = np.empty((3, cap))
-    counts = np.zeros(3, dtype=np.int64)
-    rho = np.ones(3)
-    costs = 2.0 * (sizes - 1)
-    tau = costs.max()
-    tau0 = tau
-    best = sets.copy()
-    best_tau = tau
-    temp = t0
-    accepted = 0
-    it = 0
-    while it < iterations:
-        avg = costs.mean()
-        # the three pools (0 grow, 1 deduplicate, 2 exchange) in one pass
-        counts[:] = 0
-        for i in range(n):
-            below = costs[i] <= avg
-            for r in range(n_rows):
-                for c in range(n_cols):
-                    cell = r * n_cols + c
-                    if below:
-                        if _is_border(sets, i, graph, r, c):
-                            m = counts[0]
-                            op_i[0, m] = i
-                            op_j[0, m] = -1
-                            op_cell[0, m] = cell
-                            prio[0, m] = costs[i] * n + dup[r, c]
-                            counts[0] += 1
-                            for j in range(n):
-                                if j != i and removable[j, r, c]:
-                                    m = counts[2]
-                                    op_i[2, m] = i
-                                    op_j[2, m] = j
-                                    op_cell[2, m] = cell
-                                    prio[2, m] = costs[i] - costs[j]
-                                    counts[2] += 1
-                    elif removable[i, r, c] and dup[r, c] >= 2:
-                        m = counts[1]
-                        op_i[1, m] = i
-                        op_j[1, m] = -1
-                        op_cell[1, m] = cell
-                        prio[1, m] = -costs[i] * n - dup[r, c]
-                        counts[1] += 1
-        pool = _choose_pool(counts, rho, uniform_pools)
-        if pool < 0:
-            break
-        k = _pick(prio[pool], counts[pool], uniform_ops)
-        i = op_i[pool, k]
-        j = op_j[pool, k]
-        r = op_cell[pool, k] // n_cols
-        c = op_cell[pool, k] % n_cols
-        new_costs = costs.copy()
-        if pool == 0:
-            new_costs[i] += 2.0
-        elif pool == 1:
-            new_costs[i] -= 2.0
-        else:
-            new_costs[i] += 2.0
-            new_costs[j] -= 2.0
-        new_tau = new_costs.max()
-        rho[pool] = (1.0 - gamma) * rho[pool] + gamma * max(tau - new_tau, 0.0)
-        it += 1
-        delta = new_tau - tau
-        if delta <= 0 or np.random.random() < np.exp(-delta / temp):
-            if pool == 0:
-                sets[i, r, c] = True
-                dup[r, c] += 1
-                sizes[i] += 1
-            elif pool == 1:
-                sets[i, r, c] = False
-                dup[r, c] -= 1
-                sizes[i] -= 1
-            else:
-                sets[i, r, c] = True
-                sets[j, r, c] = False
-                sizes[i] += 1
-                sizes[j] -= 1
-                removable[j] = _removable(sets[j], starts[j, 0], starts[j, 1])
-            removable[i] = _removable(sets[i], starts[i, 0], starts[i, 1])
-            accepted += 1
-            temp *= alpha
-            if it % dedup_every == 0 or new_tau < best_tau:
-                _forced_dedup(sets, dup, sizes, removable, starts)
-            costs = 2.0 * (sizes - 1)
-            tau = costs.max()
-            if tau < best_tau:
-                best = sets.copy()
-                best_tau = tau
-    return best, it, accepted, tau0, best_tau
-
-
-def local_search(
-    cover: np.ndarray,
-    graph: np.ndarray,
-    starts: np.ndarray,
-    *,
-    iterations: int,
-    forced_dedup_every: int,
-    t0: float,
-    t_final: float,
-    gamma: float,
-    seed: int,
-    operator_priority: str = "heur",
-    pool_sampling: str = "roulette",
-) -> tuple[np.ndarray, dict]:
-    """Run LS-MCPP from the vertex sets `cover` ((N, R, C) bool) on the (R, C) bool `graph`.
-
-    Returns (best sets (N, R, C) bool, info with iterations, accepted moves, initial and best
-    makespan in cell moves)."""
-    alpha = (t_final / t0) ** (1.0 / max(1, iterations))
-    best, it, accepted, tau0, best_tau = _search(
-        np.ascontiguousarray(cover, dtype=bool), np.ascontiguousarray(graph, dtype=bool), np.asarray(starts, dtype=np.int64),
-        int(iterations), max(1, int(forced_dedup_every)), float(t0), float(alpha), float(gamma), int(seed),
-        operator_priority == "random", pool_sampling == "random",
-    )
-    return best, {"iterations": int(it), "accepted": int(accepted), "initial_makespan": float(tau0), "best_makespan": float(best_tau)}
+                cell = r * n_cols + c
+                if below:
+                    if _is_border(sets, i, graph, r, c):
+                        m = counts[0]
+                        op_i[0, m] = i
+                        op_j[0, m] = -1
+                        op_p[0, m] = cell
+                        prio[0, m] = costs[i] * n + dup[r, c]
+                        counts[0] += 1
+                        for j in range(n):
+                            if j != i and removable[j, r, c]:
+                                m = counts[2]
+                                op_i[2, m] = i
+                                op_j[2, m] = j
+                                op_p[2, m] = cell
+                                prio[2, m] = costs[i] - costs[j]
+                                counts[2] += 1
+                elif removable[i, r, c] and dup[r, c] >= 2:
+                    m = counts[1]
+                    op_i[1, m] = i
+                    op_j[1, m] = -1
+                    op_p[1, m] = cell
+                    prio[1, m] = -costs[i] * n - dup[r, c]
+                    counts[1] += 1
 
 
 # ---------------------------------------------------------------------------------------------
@@ -364,10 +261,12 @@ def _pair_subs(p, n_cols):
 
 
 @njit(cache=True)
-def _grow_ok(sub, p, n_cols):
+def _grow_ok(sub, full, p, n_cols):
+    """Pair p may join `sub`: both sub-vertices are vertices (`full`) outside `sub`, and the parallel
+    pair beside it is in `sub`."""
     h, w = sub.shape
     ya, xa, yb, xb = _pair_subs(p, n_cols)
-    if sub[ya, xa] or sub[yb, xb]:
+    if sub[ya, xa] or sub[yb, xb] or not (full[ya, xa] and full[yb, xb]):
         return False
     if ya == yb:  # horizontal pair: parallel pairs above and below
         for dy in (-1, 1):
@@ -469,7 +368,9 @@ def _try_cost(sub, cnt, p, n_cols, add, sy, sx, size, queue, seen):
 
 
 @njit(cache=True)
-def _build_pools(subs, cnt, dup, sizes, costs, graph, starts, op_i, op_j, op_p, prio, counts):
+def _half_pools(subs, cnt, dup, costs, graph, full, starts, op_i, op_j, op_p, prio, counts):
+    """The three pair operator pools in one pass; an operator's vertex is a pair id; `starts` are
+    start sub-vertices."""
     n, h, w = subs.shape
     n_rows = h // 2
     n_cols = w // 2
@@ -478,8 +379,8 @@ def _build_pools(subs, cnt, dup, sizes, costs, graph, starts, op_i, op_j, op_p, 
     counts[:] = 0
     for i in range(n):
         below = units[i] <= avg
-        sy = 2 * starts[i, 0] + 1
-        sx = 2 * starts[i, 1] + 1
+        sy = starts[i, 0]
+        sx = starts[i, 1]
         for r in range(n_rows):
             for c in range(n_cols):
                 if not graph[r, c]:
@@ -498,7 +399,7 @@ def _build_pools(subs, cnt, dup, sizes, costs, graph, starts, op_i, op_j, op_p, 
                     ya, xa, yb, xb = _pair_subs(p, n_cols)
                     mdup = 0.5 * (dup[ya, xa] + dup[yb, xb])
                     if below:
-                        if _grow_ok(subs[i], p, n_cols):
+                        if _grow_ok(subs[i], full, p, n_cols):
                             m = counts[0]
                             op_i[0, m] = i
                             op_j[0, m] = -1
@@ -506,8 +407,7 @@ def _build_pools(subs, cnt, dup, sizes, costs, graph, starts, op_i, op_j, op_p, 
                             prio[0, m] = units[i] * n + mdup
                             counts[0] += 1
                             for j in range(n):
-                                if j != i and _removable_pair(subs[j], cnt[j], p, n_cols,
-                                                              2 * starts[j, 0] + 1, 2 * starts[j, 1] + 1):
+                                if j != i and _removable_pair(subs[j], cnt[j], p, n_cols, starts[j, 0], starts[j, 1]):
                                     m = counts[2]
                                     op_i[2, m] = i
                                     op_j[2, m] = j
@@ -526,13 +426,13 @@ def _build_pools(subs, cnt, dup, sizes, costs, graph, starts, op_i, op_j, op_p, 
 @njit(cache=True)
 def _forced_dedup_half(subs, cnt, dup, sizes, costs, starts, queue, seen):
     """Remove duplicated removable pairs greedily, most costly robot first, the most duplicated pair
-    first, as long as each set stays connected; costs are updated."""
+    first, as long as each set stays connected; costs are updated. `starts` are start sub-vertices."""
     n, h, w = subs.shape
     n_cols = w // 2
     order = np.argsort(-costs, kind="mergesort")
     for i in order:
-        sy = 2 * starts[i, 0] + 1
-        sx = 2 * starts[i, 1] + 1
+        sy = starts[i, 0]
+        sx = starts[i, 1]
         refused = np.zeros(h * w, dtype=np.bool_)  # pair ids < 4 * R * C = h * w
         while True:
             best_p = -1
@@ -564,31 +464,60 @@ def _forced_dedup_half(subs, cnt, dup, sizes, costs, starts, queue, seen):
 
 
 @njit(cache=True)
-def _search_half(subs, graph, starts, iterations, dedup_every, t0, alpha, gamma, seed, uniform_ops, uniform_pools):
-    """LS-MCPP on (N, 2R, 2C) bool sub-vertex sets (see the block comment above).
+def _fill_pools(half, sets, cnt, dup, costs, removable, graph, full, starts, op_i, op_j, op_p, prio, counts):
+    if half:
+        _half_pools(sets, cnt, dup, costs, graph, full, starts, op_i, op_j, op_p, prio, counts)
+    else:
+        _cell_pools(sets, graph, dup, costs, removable, op_i, op_j, op_p, prio, counts)
 
+
+@njit(cache=True)
+def _search(sets, graph, full, starts, half, iterations, dedup_every, t0, alpha, gamma, seed, uniform_ops, uniform_pools):
+    """The LS-MCPP loop, for both granularities (module docstring and the block comment above).
+
+    Args:
+        sets: (N, H, W) bool initial sets: cells (H, W = R, C) when `half` is False, sub-vertices
+            (H, W = 2R, 2C) when it is True.
+        graph: (R, C) bool terrain vertices; full: (H, W) bool vertices a set may hold.
+        starts: (N, 2) int64 start of each robot at the sets' resolution (a cell or a sub-vertex).
     Returns (best sets, iterations run, accepted moves, refused removals, initial makespan, best
-    makespan), makespans in half-cell moves."""
+    makespan); makespans in cell moves (whole cells) or half-cell moves (half).
+
+    What differs between the granularities (everything else is one code path): the operators
+    (whole cells, removable where no articulation vertex; sibling pairs under the local rule, a
+    disconnecting removal refused when evaluated), the cost (2(|V_i| - 1) cell moves; the ESTC
+    tour length in half-cell moves, scored in units of 1/4), the pools (rebuilt every iteration;
+    rebuilt after each accepted move, a sampled operator leaving its pool), acceptance of a move
+    that leaves tau unchanged (without, or with, a random draw; both accept) and the order of the
+    forced deduplication (by set size; by cost).
+    """
     np.random.seed(seed)
-    n, h, w = subs.shape
-    n_rows = h // 2
-    n_cols = w // 2
-    subs = subs.copy()
+    n, h, w = sets.shape
+    n_rows, n_cols = graph.shape
+    side = 2 if half else 1  # vertices per cell side
+    unit = 4.0 if half else 1.0  # a unit-weight cell move in the cost's unit
+    sets = sets.copy()
     dup = np.zeros((h, w), dtype=np.int64)
-    cnt = np.zeros((n, n_rows, n_cols), dtype=np.int64)
+    cnt = np.zeros((n, n_rows, n_cols), dtype=np.int64)  # sub-vertices of each set per cell (half)
     sizes = np.zeros(n, dtype=np.int64)
     costs = np.zeros(n)
+    removable = np.zeros((n, n_rows, n_cols), dtype=np.bool_)  # removable cells (whole cells)
     for i in range(n):
         for y in range(h):
             for x in range(w):
-                if subs[i, y, x]:
+                if sets[i, y, x]:
                     dup[y, x] += 1
-                    cnt[i, y // 2, x // 2] += 1
+                    cnt[i, y // side, x // side] += 1
                     sizes[i] += 1
-        costs[i] = estc_cost(subs[i])
+        if half:
+            costs[i] = estc_cost(sets[i])
+        else:
+            removable[i] = _removable(sets[i], starts[i, 0], starts[i, 1])
+    if not half:
+        costs = 2.0 * (sizes - 1)
     queue = np.empty(h * w, dtype=np.int64)
     seen = np.zeros((h, w), dtype=np.bool_)
-    cap = n * n * 4 * n_rows * n_cols + 1
+    cap = n * n * (4 if half else 1) * n_rows * n_cols + 1
     op_i = np.empty((3, cap), dtype=np.int64)
     op_j = np.empty((3, cap), dtype=np.int64)
     op_p = np.empty((3, cap), dtype=np.int64)
@@ -597,13 +526,13 @@ def _search_half(subs, graph, starts, iterations, dedup_every, t0, alpha, gamma,
     rho = np.ones(3)
     tau = costs.max()
     tau0 = tau
-    best = subs.copy()
+    best = sets.copy()
     best_tau = tau
     temp = t0
     accepted = 0
     refused = 0
     it = 0
-    _build_pools(subs, cnt, dup, sizes, costs, graph, starts, op_i, op_j, op_p, prio, counts)
+    _fill_pools(half, sets, cnt, dup, costs, removable, graph, full, starts, op_i, op_j, op_p, prio, counts)
     while it < iterations:
         pool = _choose_pool(counts, rho, uniform_pools)
         if pool < 0:
@@ -611,7 +540,7 @@ def _search_half(subs, graph, starts, iterations, dedup_every, t0, alpha, gamma,
         k = _pick(prio[pool], counts[pool], uniform_ops)
         i = op_i[pool, k]
         j = op_j[pool, k]
-        pair = op_p[pool, k]
+        p = op_p[pool, k]
         # the sampled operator leaves its pool
         last = counts[pool] - 1
         op_i[pool, k] = op_i[pool, last]
@@ -622,62 +551,99 @@ def _search_half(subs, graph, starts, iterations, dedup_every, t0, alpha, gamma,
         it += 1
         new_costs = costs.copy()
         valid = True
-        if pool == 0:
-            new_costs[i] = _try_cost(subs[i], cnt[i], pair, n_cols, True, 0, 0, sizes[i], queue, seen)
+        if half:
+            if pool == 0:
+                new_costs[i] = _try_cost(sets[i], cnt[i], p, n_cols, True, 0, 0, sizes[i], queue, seen)
+            elif pool == 1:
+                c1 = _try_cost(sets[i], cnt[i], p, n_cols, False, starts[i, 0], starts[i, 1], sizes[i], queue, seen)
+                valid = c1 >= 0
+                new_costs[i] = c1
+            else:
+                c2 = _try_cost(sets[j], cnt[j], p, n_cols, False, starts[j, 0], starts[j, 1], sizes[j], queue, seen)
+                valid = c2 >= 0
+                new_costs[j] = c2
+                if valid:
+                    new_costs[i] = _try_cost(sets[i], cnt[i], p, n_cols, True, 0, 0, sizes[i], queue, seen)
+        elif pool == 0:
+            new_costs[i] += 2.0
         elif pool == 1:
-            c1 = _try_cost(subs[i], cnt[i], pair, n_cols, False, 2 * starts[i, 0] + 1, 2 * starts[i, 1] + 1,
-                           sizes[i], queue, seen)
-            valid = c1 >= 0
-            new_costs[i] = c1
+            new_costs[i] -= 2.0
         else:
-            c2 = _try_cost(subs[j], cnt[j], pair, n_cols, False, 2 * starts[j, 0] + 1, 2 * starts[j, 1] + 1,
-                           sizes[j], queue, seen)
-            valid = c2 >= 0
-            new_costs[j] = c2
-            if valid:
-                new_costs[i] = _try_cost(subs[i], cnt[i], pair, n_cols, True, 0, 0, sizes[i], queue, seen)
+            new_costs[i] += 2.0
+            new_costs[j] -= 2.0
         if not valid:
             refused += 1
             continue
         new_tau = new_costs.max()
         if not uniform_pools:
-            rho[pool] = (1.0 - gamma) * rho[pool] + gamma * max((tau - new_tau) / 4.0, 0.0)
-        delta = (new_tau - tau) / 4.0
-        if delta < 0 or np.random.random() < np.exp(-delta / temp):
-            ya, xa, yb, xb = _pair_subs(pair, n_cols)
-            if pool == 0:
-                _set_pair(subs[i], cnt[i], pair, n_cols, True)
-                dup[ya, xa] += 1
-                dup[yb, xb] += 1
-                sizes[i] += 2
-            elif pool == 1:
-                _set_pair(subs[i], cnt[i], pair, n_cols, False)
-                dup[ya, xa] -= 1
-                dup[yb, xb] -= 1
-                sizes[i] -= 2
+            rho[pool] = (1.0 - gamma) * rho[pool] + gamma * max((tau - new_tau) / unit, 0.0)
+        delta = (new_tau - tau) / unit
+        accept = delta < 0 or (delta == 0 and not half) or np.random.random() < np.exp(-delta / temp)
+        if accept:
+            if half:
+                ya, xa, yb, xb = _pair_subs(p, n_cols)
+                if pool == 0:
+                    _set_pair(sets[i], cnt[i], p, n_cols, True)
+                    dup[ya, xa] += 1
+                    dup[yb, xb] += 1
+                    sizes[i] += 2
+                elif pool == 1:
+                    _set_pair(sets[i], cnt[i], p, n_cols, False)
+                    dup[ya, xa] -= 1
+                    dup[yb, xb] -= 1
+                    sizes[i] -= 2
+                else:
+                    _set_pair(sets[i], cnt[i], p, n_cols, True)
+                    _set_pair(sets[j], cnt[j], p, n_cols, False)
+                    sizes[i] += 2
+                    sizes[j] -= 2
+                costs = new_costs
             else:
-                _set_pair(subs[i], cnt[i], pair, n_cols, True)
-                _set_pair(subs[j], cnt[j], pair, n_cols, False)
-                sizes[i] += 2
-                sizes[j] -= 2
-            costs = new_costs
+                r = p // n_cols
+                c = p % n_cols
+                if pool == 0:
+                    sets[i, r, c] = True
+                    dup[r, c] += 1
+                    sizes[i] += 1
+                elif pool == 1:
+                    sets[i, r, c] = False
+                    dup[r, c] -= 1
+                    sizes[i] -= 1
+                else:
+                    sets[i, r, c] = True
+                    sets[j, r, c] = False
+                    sizes[i] += 1
+                    sizes[j] -= 1
+                    removable[j] = _removable(sets[j], starts[j, 0], starts[j, 1])
+                removable[i] = _removable(sets[i], starts[i, 0], starts[i, 1])
             accepted += 1
             temp *= alpha
             if it % dedup_every == 0 or new_tau < best_tau:
-                _forced_dedup_half(subs, cnt, dup, sizes, costs, starts, queue, seen)
+                if half:
+                    _forced_dedup_half(sets, cnt, dup, sizes, costs, starts, queue, seen)
+                else:
+                    _forced_dedup(sets, dup, sizes, removable, starts)
+            if not half:
+                costs = 2.0 * (sizes - 1)
             tau = costs.max()
             if tau < best_tau:
-                best = subs.copy()
+                best = sets.copy()
                 best_tau = tau
-            _build_pools(subs, cnt, dup, sizes, costs, graph, starts, op_i, op_j, op_p, prio, counts)
+        if accept or not half:
+            _fill_pools(half, sets, cnt, dup, costs, removable, graph, full, starts, op_i, op_j, op_p, prio, counts)
     return best, it, accepted, refused, tau0, best_tau
 
 
-def half_cell_search(
-    cover: np.ndarray,
+GRANULARITIES = ("half", "cell")
+
+
+def local_search(
+    sets: np.ndarray,
     graph: np.ndarray,
     starts: np.ndarray,
     *,
+    granularity: str = "cell",
+    full: np.ndarray | None = None,
     iterations: int,
     forced_dedup_every: int,
     t0: float,
@@ -687,19 +653,55 @@ def half_cell_search(
     operator_priority: str = "heur",
     pool_sampling: str = "roulette",
 ) -> tuple[np.ndarray, dict]:
-    """Half-cell LS-MCPP from the whole-cell sets `cover` ((N, R, C) bool) on the (R, C) `graph`.
+    """Run LS-MCPP (module docstring) from the initial sets, at either granularity.
 
-    Returns (best sub-vertex sets (N, 2R, 2C) bool, info with iterations, accepted moves, refused
-    removals (disconnecting), and the initial and best makespan in half-cell moves)."""
-    subs = np.repeat(np.repeat(np.asarray(cover, dtype=bool), 2, axis=1), 2, axis=2)
+    Args:
+        sets: robots' initial sets: (N, R, C) bool cells for granularity "cell", (N, 2R, 2C) bool
+            sub-vertices (frame of `semcov.baselines.estc`) for "half".
+        graph: (R, C) bool terrain vertices (cells holding at least one vertex of `full`).
+        starts: (N, 2) start of each robot at the sets' resolution: its cell ("cell") or its start
+            sub-vertex ("half").
+        granularity: "cell" (whole-cell operators, cost 2(|V_i| - 1) cell moves) or "half"
+            (pairs of sibling sub-vertices, ESTC tour length in half-cell moves).
+        full: the vertices a set may hold, at the sets' resolution; default `graph` ("cell") or
+            every sub-vertex of its cells ("half").
+        iterations, forced_dedup_every, t0, t_final, gamma, seed, operator_priority,
+            pool_sampling: as in `plan_lsmcpp`.
+    Returns:
+        (best sets, shaped as `sets`; info with iterations, accepted moves, the initial and best
+        makespan (cell moves, or half-cell moves for "half"), and for "half" the refused
+        (disconnecting) removals and `makespan_unit`).
+    """
+    if granularity not in GRANULARITIES:
+        raise ValueError(f"granularity must be 'half' or 'cell', got {granularity!r}")
+    half = granularity == "half"
+    graph = np.ascontiguousarray(graph, dtype=bool)
+    if full is None:
+        full = np.repeat(np.repeat(graph, 2, axis=0), 2, axis=1) if half else graph
     alpha = (t_final / t0) ** (1.0 / max(1, iterations))
-    best, it, accepted, refused, tau0, best_tau = _search_half(
-        np.ascontiguousarray(subs), np.ascontiguousarray(graph, dtype=bool), np.asarray(starts, dtype=np.int64),
+    best, it, accepted, refused, tau0, best_tau = _search(
+        np.ascontiguousarray(sets, dtype=bool), graph, np.ascontiguousarray(full, dtype=bool),
+        np.ascontiguousarray(starts, dtype=np.int64), half,
         int(iterations), max(1, int(forced_dedup_every)), float(t0), float(alpha), float(gamma), int(seed),
         operator_priority == "random", pool_sampling == "random",
     )
-    return best, {"iterations": int(it), "accepted": int(accepted), "refused_removals": int(refused),
-                  "initial_makespan": float(tau0), "best_makespan": float(best_tau), "makespan_unit": "half-cell moves"}
+    info = {"iterations": int(it), "accepted": int(accepted)}
+    if half:
+        info["refused_removals"] = int(refused)
+    info.update({"initial_makespan": float(tau0), "best_makespan": float(best_tau)})
+    if half:
+        info["makespan_unit"] = "half-cell moves"
+    return best, info
+
+
+def half_cell_search(cover: np.ndarray, graph: np.ndarray, starts: np.ndarray, **params) -> tuple[np.ndarray, dict]:
+    """Half-cell LS-MCPP from the whole-cell sets `cover` ((N, R, C) bool) on the (R, C) `graph`
+    with start cells `starts` (each robot starts at its cell's bottom-right sub-vertex, the
+    reference's "SE"); `params` as in `local_search`.
+
+    Returns (best sub-vertex sets (N, 2R, 2C) bool, info as `local_search`'s)."""
+    subs = np.repeat(np.repeat(np.asarray(cover, dtype=bool), 2, axis=1), 2, axis=2)
+    return local_search(subs, graph, 2 * np.asarray(starts, dtype=np.int64) + 1, granularity="half", **params)
 
 
 def half_cell_plan(grid: SemanticGrid, subs: np.ndarray, starts: np.ndarray) -> tuple[Plan, list[np.ndarray]]:
