@@ -91,6 +91,34 @@ def test_shipped_aerial_world_runs_end_to_end(tmp_path, capsys):
     assert doc["metrics"]["infeasible_allocation_pct"] == 0.0
     ground = doc["perception"]["truth"]["admission_by_profile"]["ground"]  # judged against the truth grid
     assert ground["forbidden_cells"] > 0 and 0 <= ground["unsafe_admitted_share"] < 0.5
+    # the world names no threshold, so the world default applies: unsure cells become unknown and
+    # no robot is sent into one
+    import yaml
+
+    from semcov.perception.source import WORLD_DEFAULT_MIN_CONFIDENCE
+
+    assert "min_confidence" not in yaml.safe_load(src.read_text())["map"]["image"]
+    assert doc["perception"]["min_confidence"] == WORLD_DEFAULT_MIN_CONFIDENCE == 0.6
+    unknown = np.array(doc["grid"]["classes"]) == -1
+    assert unknown.sum() == doc["perception"]["unknown_cells"] > 0
+    assert (np.array(doc["assignment"])[unknown] == -1).all()
+    assert doc["metrics"]["assigned_cells"] == doc["metrics"]["known_cells"] == 400 - unknown.sum()
+
+
+def test_shipped_aerial_world_starts_the_quadruped_on_truly_enterable_ground():
+    """The start is judged on the truth label PNG, not on the model: the dominant true class of
+    each robot's start cell is one the robot may enter (the old quadruped start [19, 0] was truly
+    an intact building that the argmax called clear road)."""
+    from semcov.grid import cell_histogram
+    from semcov.perception.segmenters import read_label_mask
+
+    world = load_world(WORLDS / "aerial_block.yaml")
+    truth = read_label_mask(WORLDS / "assets" / "aerial_block_truth.png", "truth")
+    counts = cell_histogram(truth, 20, 20, 10)
+    for robot in world.team:
+        r, c = robot.start
+        assert int(counts[r, c].argmax()) in set(robot.capabilities), (robot.name, counts[r, c])
+    assert int(counts[19, 0].argmax()) == 1  # building_no_damage: why the start moved
 
 
 def test_truth_mask_must_match_image(scene_files):

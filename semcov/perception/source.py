@@ -12,8 +12,7 @@
         device: cpu                     # cpu | cuda | auto
         gsd_m: null                     # unet: image metres/pixel; resampled to the model's 0.25
         min_confidence: null            # unet: softmax probability below which a pixel is unknown
-                                        # (null: WORLD_DEFAULT_MIN_CONFIDENCE, for now 0 = argmax;
-                                        #  0.6 recommended, semcov.perception.infer.DEFAULT_MIN_CONFIDENCE)
+                                        # (null: WORLD_DEFAULT_MIN_CONFIDENCE = 0.6; 0 = plain argmax)
         class_map: null                 # yolo: {model class index: taxonomy class id}
 
 With the unet segmenter and a threshold above 0, a cell keeps its dominant class only if that class
@@ -43,14 +42,17 @@ from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, grid_from_mask
 
 
-WORLD_DEFAULT_MIN_CONFIDENCE = 0.0
-"""Confidence threshold of a world's unet segmenter when `map.image.min_confidence` is not given.
+WORLD_DEFAULT_MIN_CONFIDENCE = 0.6
+"""Confidence threshold (softmax probability, 0..1) of a world's unet segmenter when
+`map.image.min_confidence` is not given; the same 0.6 as the segmenter's and the `segment` command's
+(`semcov.perception.infer.DEFAULT_MIN_CONFIDENCE`).
 
-Kept at 0 (plain argmax, the earlier behaviour) for now, unlike the segmenter's and the `segment`
-command's 0.6: at 0.6 the shipped worlds/aerial_block.yaml stops loading, because its quadruped's
-start cell [19, 0] is in truth an intact building (375 of 650 pixels) that the argmax calls clear
-road; with the threshold the cell becomes unknown and the start is refused. Once that world's
-start moves to a truly clear cell (e.g. [18, 0]), this default should become 0.6.
+Chosen from `python -m semcov.perception confidence` (docs/engineering/issue-14.md): the highest
+threshold that keeps at least 90 % of the ground robot's truly reachable cells on blurred, JPEG-
+compressed renders, cutting its unsafe cells there by 30 %. Pixels below it are unknown and a cell
+whose dominant class has fewer pixels than its unknown pixels is unknown (`confident_grid`), which
+no robot enters; a robot whose start cell becomes unknown is refused when the world loads. Set
+`min_confidence: 0` in a world for the plain argmax.
 """
 
 
