@@ -2,6 +2,9 @@
 redirected and replayed messages of every type are rejected with their reason counted, and the
 honest mission still converges with every correction accepted."""
 
+import json
+import os
+
 import numpy as np
 import pytest
 
@@ -224,19 +227,76 @@ def test_keys_from_the_world_file(tmp_path):
     doc["sharing"]["auth"] = {"keys": keys}  # inline: demo worlds only
     (tmp_path / "w2.yaml").write_text(yaml.safe_dump(doc))
     assert auth.keyring_for_world(load_world(tmp_path / "w2.yaml")).server == bytes.fromhex(keys["server"])
-    assert auth.keyring_for_world(load_world("worlds/default_truth.yaml")) is None
+    del doc["sharing"]["auth"]
+    (tmp_path / "w0.yaml").write_text(yaml.safe_dump(doc))
+    assert auth.keyring_for_world(load_world(tmp_path / "w0.yaml")) is None
     doc["sharing"]["auth"] = {"key_file": "k", "keys": keys}
     (tmp_path / "w3.yaml").write_text(yaml.safe_dump(doc))
     with pytest.raises(SemcovError, match="exactly one of key_file, keys"):
         load_world(tmp_path / "w3.yaml")
 
 
-def test_processes_refuse_to_run_without_keys(capsys):
+def test_processes_refuse_to_run_without_keys(tmp_path, capsys):
+    import yaml
+
     from semcov.sharing import agent, server
 
-    assert server.main(["worlds/default_truth.yaml", "--state", "/nonexistent/never-written.sqlite"]) == 2
-    assert agent.main(["worlds/default_truth.yaml", "--robot", "spot", "--no-state"]) == 2
+    doc = yaml.safe_load(open("worlds/default_truth.yaml"))
+    del doc["sharing"]["auth"]  # the shipped world names demo keys; this copy names none
+    world = tmp_path / "nokeys.yaml"
+    world.write_text(yaml.safe_dump(doc))
+    assert server.main([str(world), "--state", "/nonexistent/never-written.sqlite"]) == 2
+    assert agent.main([str(world), "--robot", "spot", "--no-state"]) == 2
     assert capsys.readouterr().err.count("no keys") == 2
+
+
+@pytest.mark.parametrize("world", ["worlds/default_truth.yaml", "worlds/default_truth_faults.yaml"])
+def test_example_worlds_name_demo_keys_for_their_team(world):
+    """The shipped closed-loop worlds name their own (public, demo) key file: the server and every
+    robot of the team find a distinct key there, so the processes start without --keys."""
+    from semcov.world import load_world
+
+    w = load_world(world)
+    assert w.sharing.auth is not None and w.sharing.auth.key_file.endswith(".keys.json")
+    ring = auth.keyring_for_world(w)
+    names = [r.name for r in w.team]
+    ring.require(names)
+    assert set(ring.robots) == set(names) and len({ring.server, *ring.robots.values()}) == len(names) + 1
+    assert "DEMO keys" in open(world).read()  # says so where a user copies the world from
+
+
+def test_auth_cli_refuses_to_overwrite_keys_without_force(tmp_path, capsys):
+    """`python -m semcov.sharing.auth` never silently replaces a team's keys: an existing --out is
+    refused (exit 2, file untouched) unless --force, which writes new keys with mode 0600 even over
+    a world-readable file; fresh files are 0600 under a permissive umask too."""
+    world = "worlds/default_truth.yaml"
+    out = tmp_path / "keys.json"
+    old = os.umask(0)  # the most permissive umask: the mode must still be 0600
+    try:
+        assert auth.main([world, "--out", str(out)]) == 0
+    finally:
+        os.umask(old)
+    assert (out.stat().st_mode & 0o777) == 0o600
+    first = out.read_bytes()
+    Keyring.load(out).require(["spot", "hawk"])
+    capsys.readouterr()
+    assert auth.main([world, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "key file exists" in err and "--force" in err and str(out) in err
+    assert out.read_bytes() == first
+    assert auth.main([world, "--from", str(out), "--only", "spot", "--out", str(out)]) == 2  # a share over its source too
+    assert out.read_bytes() == first
+    out.chmod(0o644)
+    assert auth.main([world, "--out", str(out), "--force"]) == 0
+    assert (out.stat().st_mode & 0o777) == 0o600 and out.read_bytes() != first
+    assert Keyring.load(out).server != Keyring.from_doc(json.loads(first)).server
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keys.json"]  # no temporary file left behind
+    with pytest.raises(SemcovError, match="key file exists"):
+        auth.write_keys(auth.generate(["a"]), out)
+    with pytest.raises(SemcovError, match="does not exist"):
+        auth.write_keys(auth.generate(["a"]), tmp_path / "no" / "keys.json")
+    with pytest.raises(SemcovError, match="is a folder"):
+        auth.write_keys(auth.generate(["a"]), tmp_path, force=True)
 
 
 def test_security_requires_known_robots():

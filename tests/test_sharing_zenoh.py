@@ -174,6 +174,21 @@ def test_agents_started_before_their_server_wait_for_it(mission):
     assert s["accepted"] > 0
 
 
+def test_example_world_runs_on_its_own_demo_key_file(mission):
+    """README: the example world names its demo key file (`sharing.auth.key_file`), so the server
+    and both agents run with no --keys at all (Zenoh authentication on, passwords derived from
+    those keys) and converge with every correction accepted."""
+    m = mission()
+    i = m.common.index("--keys")
+    del m.common[i : i + 2]  # no key file on the command line: the world's own
+    assert "--keys" not in m.common
+    server = m.server()
+    agents = [m.agent(n) for n in NAMES]
+    s, ags = _converged(m, "s", NAMES, [server, *agents])
+    assert s["accepted"] == sum(a["corrections"] for a in ags) > 0
+    assert s["rejected"] == s["rejections"].get("rate_limited", 0)  # no tag failed under the world's keys
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_server_sigkilled_at_a_random_point_and_restarted(mission, seed):
     """Issue: the restarted server started from sequence 1 and the initial map; 0 of 38 later

@@ -14,7 +14,8 @@ expression the message travels on (a message cannot be replayed onto another rob
 A key file (JSON or YAML) holds {"format": "semcov-keys/1", "server": HEX, "robots": {NAME: HEX}};
 each key is 16..64 random bytes (32 by default). The server needs every robot's key; a robot needs
 its own and the server's. `python -m semcov.sharing.auth WORLD --out keys.json` writes fresh keys
-(`secrets.token_bytes`) for a world's team, `--only NAME` a file with one robot's share.
+(`secrets.token_bytes`) for a world's team, `--only NAME` a file with one robot's share; it never
+replaces an existing file without `--force` (exit 2), and writes mode 0600.
 
 Limit (documented in docs/wire_format.md): HMAC is symmetric, so a robot that holds the broadcast
 key could forge broadcast relays and heartbeats for the other robots; it cannot forge another robot's
@@ -158,12 +159,39 @@ def generate(names: Sequence[str], nbytes: int = KEY_DEFAULT) -> dict:
             "robots": {str(n): secrets.token_bytes(nbytes).hex() for n in names}}
 
 
-def write_keys(doc: dict, path: str | Path) -> None:
-    """Write a key document readable by its owner only (mode 0600)."""
+def write_keys(doc: dict, path: str | Path, force: bool = False) -> None:
+    """Write a key document readable and writable by its owner only (mode 0600, whatever the umask).
+
+    An existing file at `path` is never replaced unless `force` (SemcovError naming it): replacing a
+    team's keys locks out every process still holding the old file. With `force` the new keys go to
+    a fresh 0600 file in the same folder that then replaces `path` atomically, so a reader sees the
+    old keys or the new ones, and an old file's looser mode is not inherited.
+    """
     path = Path(path)
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        json.dump(doc, f, indent=1)
+    text = json.dumps(doc, indent=1)
+    if path.is_dir():
+        raise SemcovError(f"{path}: is a folder, not a key file")
+    if not path.parent.is_dir():
+        raise SemcovError(f"{path}: folder {path.parent} does not exist")
+    target = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp") if force else path
+    try:
+        fd = os.open(target, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:
+        raise SemcovError(f"{path}: key file exists; pass --force to replace it (processes holding the old keys stop working)") from None
+    except OSError as e:
+        raise SemcovError(f"{path}: cannot write key file: {e.strerror}") from None
+    try:
+        os.fchmod(fd, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(text + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+        if force:
+            os.replace(target, path)
+    except OSError as e:
+        if force:
+            target.unlink(missing_ok=True)
+        raise SemcovError(f"{path}: cannot write key file: {e.strerror}") from None
 
 
 def keyring_for_world(world, key_file: str | Path | None = None) -> Keyring | None:
@@ -236,6 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--from", dest="source", type=Path, help="split this existing key file instead of generating one")
     p.add_argument("--only", help="write only the server key and this robot's key (the share to install on that robot)")
     p.add_argument("--bytes", type=int, default=KEY_DEFAULT)
+    p.add_argument("--force", action="store_true", help="replace an existing --out file (its keys stop working)")
     a = p.parse_args(argv)
     try:
         from semcov.world import load_world
@@ -250,7 +279,7 @@ def main(argv: list[str] | None = None) -> int:
             if a.only not in names:
                 raise SemcovError(f"--only: {a.only!r} is not in the world's team {names}")
             doc["robots"] = {a.only: doc["robots"][a.only]}
-        write_keys(doc, a.out)
+        write_keys(doc, a.out, force=a.force)
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
