@@ -31,7 +31,8 @@ def closed_loop_section(world, plan, out_dir: Path | None, figures: bool = True,
         "coverage_pct": result.coverage_curve.tolist(),
     }
     summary["replan_log"] = [
-        {"t_s": rp.t, "robot": world.team[rp.robot].name, "kind": rp.kind, "ms": 1e3 * rp.seconds, "trigger": rp.trigger}
+        {"t_s": rp.t, "robot": world.team[rp.robot].name, "kind": rp.kind, "ms": 1e3 * rp.seconds, "trigger": rp.trigger,
+         "route": rp.route}
         for rp in result.replans
     ]
     return {"mission": summary}

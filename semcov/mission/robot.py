@@ -61,7 +61,8 @@ def ownership(local: np.ndarray, owner0: np.ndarray, lut: np.ndarray, starts: np
 @dataclass
 class Replan:
     """One local replan: time (s), robot, kind ("splice", "regional", or "dynamics" when a changed cell
-    still admitted by class failed the dynamics check), duration (s), route length."""
+    still admitted by class failed the dynamics check), duration (s), route length, trigger, and the
+    route: [row, col] cells from the robot's cell at replan time, then the cells still to visit."""
 
     t: float
     robot: int
@@ -69,6 +70,7 @@ class Replan:
     seconds: float
     route_len: int
     trigger: str
+    route: list = field(default_factory=list)
 
 
 @dataclass
@@ -160,7 +162,8 @@ class MissionRobot:
             if route is self.route:
                 return None
             self.route = route
-            rp = Replan(t, self.index, "dynamics", time.perf_counter() - t0, len(route), trigger)
+            rp = Replan(t, self.index, "dynamics", time.perf_counter() - t0, len(route), trigger,
+                        route=[[int(v) for v in self.pos]] + route.tolist())
             self.replans.append(rp)
             return rp
         kind = "splice"
@@ -171,7 +174,7 @@ class MissionRobot:
             self.unreachable.update(map(tuple, missed.tolist()))
         route = self.grounded(route, allowed)
         self.route = route
-        rp = Replan(t, self.index, kind, time.perf_counter() - t0, len(route), trigger)
+        rp = Replan(t, self.index, kind, time.perf_counter() - t0, len(route), trigger, route=[[int(v) for v in self.pos]] + route.tolist())
         self.replans.append(rp)
         return rp
 
