@@ -2,13 +2,16 @@
 
 A job is one configuration: `evaluate_config(index, seed, planners, params)` builds it, runs every
 planner on it and scores every plan with `semcov.metrics.evaluate`, so the record depends only on
-its arguments (apart from the measured runtimes). Executors only decide where jobs run; both yield
-records as they complete, in any order.
+its arguments (apart from the measured runtimes). A `WorldJob` is the same for a user's world file
+(`table2 --worlds`): it carries the grid and team the driver loaded, so a worker needs no access to
+the world's files. Executors only decide where jobs run; both yield records as they complete, in
+any order.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+from dataclasses import dataclass
 from typing import Iterable, Iterator, Sequence
 
 import numpy as np
@@ -32,6 +35,36 @@ def strict_coverage_pct(grid, team, allocation: np.ndarray) -> float:
     return 100.0 * int(good.sum()) / known if known else 0.0
 
 
+def _score_planners(grid, team, planners: Sequence[str], params: dict[str, dict], seed: int, record: dict) -> dict:
+    """Fill `record` with the lower bound and one row per planner (every planner gets `seed`)."""
+    costs = team_step_costs(grid, team)
+    record["lower_bound"] = lower_bound(grid, team, costs=costs)
+    for name in planners:
+        row: dict = {"planner": name, "ok": False, "reason": None}
+        try:
+            plan = make_plan(grid, list(team), name, seed=int(seed), **params.get(name, {}))
+        except PlannerFailure as e:
+            row["reason"] = e.reason
+            row["message"] = str(e)
+            record["rows"].append(row)
+            continue
+        m = evaluate(grid, list(team), plan)
+        row.update(
+            ok=True,
+            coverage_pct=m.coverage_pct,
+            strict_coverage_pct=strict_coverage_pct(grid, team, plan.allocation),
+            infeasible_allocation_pct=m.infeasible_allocation_pct,
+            makespan=m.makespan,
+            mission_time_s=mission_time_s(grid, team, plan, costs),
+            path_lengths=list(m.path_lengths),
+            allocation_pairs=m.allocation_pairs,
+            infeasible_pairs=m.infeasible_pairs,
+            runtime_s=plan.runtime_s,
+        )
+        record["rows"].append(row)
+    return record
+
+
 def evaluate_config(index: int, seed: int, planners: Sequence[str], params: dict[str, dict]) -> dict:
     """Run `planners` on configuration `index` of sweep `seed`; one JSON-ready record.
 
@@ -47,41 +80,61 @@ def evaluate_config(index: int, seed: int, planners: Sequence[str], params: dict
     record["scene_seed"] = cfg.scene_seed
     record["class_counts"] = np.bincount(cfg.grid.classes.ravel() + 1, minlength=11).tolist()  # unknown, 0..9
     record["starts"] = [list(r.start) for r in cfg.team]
-    costs = team_step_costs(cfg.grid, cfg.team)
-    record["lower_bound"] = lower_bound(cfg.grid, cfg.team, costs=costs)
-    for name in planners:
-        row: dict = {"planner": name, "ok": False, "reason": None}
-        try:
-            plan = make_plan(cfg.grid, list(cfg.team), name, seed=int(index), **params.get(name, {}))
-        except PlannerFailure as e:
-            row["reason"] = e.reason
-            row["message"] = str(e)
-            record["rows"].append(row)
-            continue
-        m = evaluate(cfg.grid, list(cfg.team), plan)
-        row.update(
-            ok=True,
-            coverage_pct=m.coverage_pct,
-            strict_coverage_pct=strict_coverage_pct(cfg.grid, cfg.team, plan.allocation),
-            infeasible_allocation_pct=m.infeasible_allocation_pct,
-            makespan=m.makespan,
-            mission_time_s=mission_time_s(cfg.grid, cfg.team, plan, costs),
-            path_lengths=list(m.path_lengths),
-            allocation_pairs=m.allocation_pairs,
-            infeasible_pairs=m.infeasible_pairs,
-            runtime_s=plan.runtime_s,
-        )
-        record["rows"].append(row)
-    return record
+    return _score_planners(cfg.grid, cfg.team, planners, params, int(index), record)
 
 
-def _job(args: tuple) -> dict:
+@dataclass(frozen=True)
+class WorldJob:
+    """One world of `table2 --worlds`: the loaded map and team, and how to plan them.
+
+    Attributes:
+        name: the world file's name (e.g. ``rooms.yaml``), the row label and resume key.
+        sha256: hex digest identifying the world's content (see `semcov.bench.table2.world_digest`).
+        grid: the world's semantic grid (`semcov.world.World.grid`).
+        team: the world's robots, in world-file order.
+        seed: the seed every planner gets (the world's `seed`, as `python -m semcov.run` uses it).
+        planners: planner names, in table order.
+        params: keyword parameters per planner name.
+    """
+
+    name: str
+    sha256: str
+    grid: object
+    team: tuple
+    seed: int
+    planners: tuple[str, ...]
+    params: dict
+
+
+def evaluate_world(job: WorldJob) -> dict:
+    """Run every planner of `job` on its world; one JSON-ready record keyed by (name, sha256).
+
+    Rows are as in `evaluate_config`; `cells_per_class` counts cells by class id ("-1" unknown).
+    """
+    ids, counts = np.unique(job.grid.classes, return_counts=True)
+    record: dict = {
+        "world": job.name,
+        "sha256": job.sha256,
+        "seed": int(job.seed),
+        "shape": list(job.grid.shape),
+        "cell_size_m": float(job.grid.cell_size_m),
+        "cells_per_class": {str(int(i)): int(n) for i, n in zip(ids, counts)},
+        "starts": [list(r.start) for r in job.team],
+        "robots": [r.name for r in job.team],
+        "rows": [],
+    }
+    return _score_planners(job.grid, job.team, job.planners, job.params, job.seed, record)
+
+
+def _job(args: tuple | WorldJob) -> dict:
+    if isinstance(args, WorldJob):
+        return evaluate_world(args)
     return evaluate_config(*args)
 
 
 def run_local(jobs: Sequence[tuple], workers: int) -> Iterator[dict]:
-    """Records of `jobs` ((index, seed, planners, params) tuples) from a process pool of `workers`
-    (in this process when `workers` <= 1)."""
+    """Records of `jobs` ((index, seed, planners, params) tuples or `WorldJob`s) from a process pool
+    of `workers` (in this process when `workers` <= 1)."""
     if workers <= 1 or len(jobs) <= 1:
         for job in jobs:
             yield _job(job)
