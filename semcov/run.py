@@ -1,4 +1,4 @@
-"""python -m semcov.run world.yaml [--out DIR] [--planner NAME] [--seed N] [--no-figures] [--no-dynamics] [--mcap]
+"""python -m semcov.run world.yaml [--out DIR] [--planner NAME] [--seed N] [--no-figures] [--no-dynamics] [--mcap] [--replay]
 
 Loads the world, plans coverage, grounds it in the robots' dynamics (semcov.pipeline), evaluates it
 and writes plan.json plus PNG figures into the output directory (default: the world's output.dir,
@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--no-dynamics", action="store_true", help="skip motion grounding (OMPL + Drake verdicts)")
     parser.add_argument("--mcap", action="store_true", help="also write mission.mcap (ROS 2 messages for Foxglove and ros2 bag)")
+    parser.add_argument("--replay", action="store_true", help="also write replay.html (3D replay of the grounded run, Drake's Meshcat)")
     return parser
 
 
@@ -96,6 +97,10 @@ def main(argv: list[str] | None = None) -> int:
                 from semcov.export.mcap_io import export_run
 
                 export_run(stage, stage / "mission.mcap")
+            if args.replay:
+                from semcov.export.replay import write_replay
+
+                write_replay(stage, stage / "replay.html", scene=grounding.scene if grounding is not None else None)
             if figures:
                 save_figures(world.grid, world.taxonomy, result, world.team, stage)
                 if grounding is not None:

@@ -5,9 +5,14 @@ directory of `python -m semcov.run`: plan.json and, for closed-loop runs, wire_l
 messages (CDR) in an MCAP file that Foxglove, `ros2 bag` (Jazzy, MCAP storage) and any MCAP reader
 with a ROS 2 decoder open. Topics, frames, units and time base: `semcov.export.ros2`; the message
 definitions: `semcov/export/msg/SOURCES.md`; a Foxglove layout: `docs/foxglove/semcov_mission.json`.
+
+`python -m semcov.export replay RUN_DIR [--out replay.html]` writes a grounded run as one
+self-contained 3D replay page (Drake's Meshcat: the scene mesh, each robot moving along its grounded
+trajectory, refused and undecided cells marked): `semcov.export.replay`.
 """
 
 from semcov.export.mcap_io import export_run, write_mcap
+from semcov.export.replay import write_replay
 from semcov.export.ros2 import Record, run_records
 
-__all__ = ["Record", "export_run", "run_records", "write_mcap"]
+__all__ = ["Record", "export_run", "run_records", "write_mcap", "write_replay"]

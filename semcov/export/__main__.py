@@ -1,8 +1,10 @@
-"""python -m semcov.export mcap RUN_DIR [--out FILE]
+"""python -m semcov.export mcap RUN_DIR [--out FILE] | replay RUN_DIR [--out FILE] [--fps N]
 
-Writes the run in RUN_DIR (output directory of `python -m semcov.run`) as ROS 2 messages in an
-MCAP file (default RUN_DIR/mission.mcap) and prints the message count per topic. Exit statuses:
-0 success; 2 bad input (no plan.json, unreadable files, a message that does not fit its type).
+`mcap` writes the run in RUN_DIR (output directory of `python -m semcov.run`) as ROS 2 messages in
+an MCAP file (default RUN_DIR/mission.mcap) and prints the message count per topic. `replay` writes
+a grounded run as one self-contained 3D replay page (Drake's Meshcat, default RUN_DIR/replay.html)
+and prints the keyframes per robot. Exit statuses: 0 success; 2 bad input (no plan.json,
+unreadable files, a message that does not fit its type, a run without grounded trajectories).
 """
 
 from __future__ import annotations
@@ -21,11 +23,34 @@ def build_parser() -> argparse.ArgumentParser:
     mcap = sub.add_parser("mcap", help="ROS 2 messages (CDR) in MCAP, for Foxglove and ros2 bag")
     mcap.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
     mcap.add_argument("--out", type=Path, help="MCAP file to write (default RUN_DIR/mission.mcap)")
+    replay = sub.add_parser("replay", help="3D replay of a grounded run: one self-contained HTML page (Drake's Meshcat)")
+    replay.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
+    replay.add_argument("--out", type=Path, help="HTML file to write (default RUN_DIR/replay.html)")
+    replay.add_argument("--fps", type=float, default=64.0, help="keyframes per second of the animation (default 64)")
     return parser
+
+
+def main_replay(args) -> int:
+    """The `replay` subcommand."""
+    from semcov.export.replay import write_replay
+
+    t0 = time.perf_counter()
+    try:
+        out, summary = write_replay(args.run_dir, args.out, fps=args.fps)
+    except SemcovError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for name, n in summary["keyframes"].items():
+        print(f"{name}: {n} keyframes, {summary['duration_s'][name]:.1f} s")
+    print(f"wrote {out}: scene {summary['scene']} ({summary['scene_triangles']} triangles), "
+          f"{summary['removed_cells']} refused/undecided cells, {out.stat().st_size} bytes, {time.perf_counter() - t0:.2f} s")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.format == "replay":
+        return main_replay(args)
     from semcov.export.mcap_io import export_run
 
     t0, c0 = time.perf_counter(), time.process_time()
