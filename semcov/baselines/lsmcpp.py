@@ -41,7 +41,8 @@ from numba import njit
 
 from semcov.baselines.common import require_distinct_roots, rooted_part, roots, terrain_graph, walk_plan
 from semcov.baselines.estc import estc_cost, estc_tour, tour_cells
-from semcov.baselines.mfc import cover_plan, rooted_tree_cover
+from semcov.baselines.mfc import MAPPINGS, cover_plan, rooted_tree_cover
+from semcov.baselines.subcell import build_terrain, subcell_tours, weighted_tree_cover
 from semcov.grid import SemanticGrid
 from semcov.plan import Plan, PlannerFailure
 from semcov.team import Robot
@@ -368,13 +369,13 @@ def _try_cost(sub, cnt, p, n_cols, add, sy, sx, size, queue, seen):
 
 
 @njit(cache=True)
-def _half_pools(subs, cnt, dup, costs, graph, full, starts, op_i, op_j, op_p, prio, counts):
+def _half_pools(subs, cnt, dup, costs, unit, graph, full, starts, op_i, op_j, op_p, prio, counts):
     """The three pair operator pools in one pass; an operator's vertex is a pair id; `starts` are
     start sub-vertices."""
     n, h, w = subs.shape
     n_rows = h // 2
     n_cols = w // 2
-    units = costs / 4.0
+    units = costs / unit
     avg = units.mean()
     counts[:] = 0
     for i in range(n):
@@ -464,15 +465,15 @@ def _forced_dedup_half(subs, cnt, dup, sizes, costs, starts, queue, seen):
 
 
 @njit(cache=True)
-def _fill_pools(half, sets, cnt, dup, costs, removable, graph, full, starts, op_i, op_j, op_p, prio, counts):
+def _fill_pools(half, unit, sets, cnt, dup, costs, removable, graph, full, starts, op_i, op_j, op_p, prio, counts):
     if half:
-        _half_pools(sets, cnt, dup, costs, graph, full, starts, op_i, op_j, op_p, prio, counts)
+        _half_pools(sets, cnt, dup, costs, unit, graph, full, starts, op_i, op_j, op_p, prio, counts)
     else:
         _cell_pools(sets, graph, dup, costs, removable, op_i, op_j, op_p, prio, counts)
 
 
 @njit(cache=True)
-def _search(sets, graph, full, starts, half, iterations, dedup_every, t0, alpha, gamma, seed, uniform_ops, uniform_pools):
+def _search(sets, graph, full, starts, half, unit, iterations, dedup_every, t0, alpha, gamma, seed, uniform_ops, uniform_pools):
     """The LS-MCPP loop, for both granularities (module docstring and the block comment above).
 
     Args:
@@ -480,6 +481,8 @@ def _search(sets, graph, full, starts, half, iterations, dedup_every, t0, alpha,
             (H, W = 2R, 2C) when it is True.
         graph: (R, C) bool terrain vertices; full: (H, W) bool vertices a set may hold.
         starts: (N, 2) int64 start of each robot at the sets' resolution (a cell or a sub-vertex).
+        unit: cost of one unit-weight move in the cost's unit; priorities, the roulette reward and
+            the annealing delta are costs divided by it.
     Returns (best sets, iterations run, accepted moves, refused removals, initial makespan, best
     makespan); makespans in cell moves (whole cells) or half-cell moves (half).
 
@@ -495,7 +498,6 @@ def _search(sets, graph, full, starts, half, iterations, dedup_every, t0, alpha,
     n, h, w = sets.shape
     n_rows, n_cols = graph.shape
     side = 2 if half else 1  # vertices per cell side
-    unit = 4.0 if half else 1.0  # a unit-weight cell move in the cost's unit
     sets = sets.copy()
     dup = np.zeros((h, w), dtype=np.int64)
     cnt = np.zeros((n, n_rows, n_cols), dtype=np.int64)  # sub-vertices of each set per cell (half)
@@ -532,7 +534,7 @@ def _search(sets, graph, full, starts, half, iterations, dedup_every, t0, alpha,
     accepted = 0
     refused = 0
     it = 0
-    _fill_pools(half, sets, cnt, dup, costs, removable, graph, full, starts, op_i, op_j, op_p, prio, counts)
+    _fill_pools(half, unit, sets, cnt, dup, costs, removable, graph, full, starts, op_i, op_j, op_p, prio, counts)
     while it < iterations:
         pool = _choose_pool(counts, rho, uniform_pools)
         if pool < 0:
@@ -630,7 +632,7 @@ def _search(sets, graph, full, starts, half, iterations, dedup_every, t0, alpha,
                 best = sets.copy()
                 best_tau = tau
         if accept or not half:
-            _fill_pools(half, sets, cnt, dup, costs, removable, graph, full, starts, op_i, op_j, op_p, prio, counts)
+            _fill_pools(half, unit, sets, cnt, dup, costs, removable, graph, full, starts, op_i, op_j, op_p, prio, counts)
     return best, it, accepted, refused, tau0, best_tau
 
 
@@ -644,6 +646,7 @@ def local_search(
     *,
     granularity: str = "cell",
     full: np.ndarray | None = None,
+    unit: float | None = None,
     iterations: int,
     forced_dedup_every: int,
     t0: float,
@@ -665,6 +668,9 @@ def local_search(
             (pairs of sibling sub-vertices, ESTC tour length in half-cell moves).
         full: the vertices a set may hold, at the sets' resolution; default `graph` ("cell") or
             every sub-vertex of its cells ("half").
+        unit: one unit-weight move in the cost's unit, the scale of priorities and of the annealing
+            temperatures; default 1 ("cell": cell moves) or 4 ("half": the reference's 1/4 per
+            half-cell move). The subcell mapping passes 1 (one map-cell move).
         iterations, forced_dedup_every, t0, t_final, gamma, seed, operator_priority,
             pool_sampling: as in `plan_lsmcpp`.
     Returns:
@@ -678,10 +684,12 @@ def local_search(
     graph = np.ascontiguousarray(graph, dtype=bool)
     if full is None:
         full = np.repeat(np.repeat(graph, 2, axis=0), 2, axis=1) if half else graph
+    if unit is None:
+        unit = 4.0 if half else 1.0
     alpha = (t_final / t0) ** (1.0 / max(1, iterations))
     best, it, accepted, refused, tau0, best_tau = _search(
         np.ascontiguousarray(sets, dtype=bool), graph, np.ascontiguousarray(full, dtype=bool),
-        np.ascontiguousarray(starts, dtype=np.int64), half,
+        np.ascontiguousarray(starts, dtype=np.int64), half, float(unit),
         int(iterations), max(1, int(forced_dedup_every)), float(t0), float(alpha), float(gamma), int(seed),
         operator_priority == "random", pool_sampling == "random",
     )
@@ -737,52 +745,80 @@ def plan_lsmcpp(
     operator_priority: str = "heur",
     pool_sampling: str = "roulette",
     granularity: str = "half",
+    mapping: str = "cell",
 ) -> Plan:
     """Capability-blind LS-MCPP on the shared terrain graph, from the MFC solution (module docstring).
 
     Args:
         iterations: operator draws M.
         forced_dedup_every: period S of the forced deduplication.
-        t0, t_final: initial and final annealing temperature (cell moves).
+        t0, t_final: initial and final annealing temperature (cell moves; map-cell moves with
+            mapping "subcell").
         gamma: roulette-wheel learning rate.
         operator_priority: "heur" (softmax over the priorities) or "random" (uniform) draw of an
             operator within its pool (the reference's PrioType).
         pool_sampling: "roulette" (softmax over the pool weights) or "random" (uniform) choice of
             the pool (the reference's SampleType).
         granularity: "half" (the published operators on pairs of half-cell sub-vertices, ESTC
-            tours; costs in half-cell moves) or "cell" (whole-cell operators, STC tours).
+            tours; costs in half-cell moves) or "cell" (whole-cell operators, STC tours; mapping
+            "cell" only).
+        mapping: "cell" (each semantic cell a terrain vertex with four half-cell sub-vertices) or
+            "subcell" (the public code's: each known cell a sub-vertex, the terrain graph its 2 x 2
+            contraction, MFC's cover on it; `semcov.baselines.subcell`).
     Raises:
-        PlannerFailure: "incompatible_roots" when two robots share a start cell; "bad_parameters"
-            for an unknown sampling mode or a non-positive iteration count or temperature.
+        PlannerFailure: "incompatible_roots" when two robots share a start cell (mapping "cell")
+            or a terrain vertex (mapping "subcell"); "bad_parameters" for an unknown sampling mode,
+            granularity or mapping, granularity "cell" with mapping "subcell", or a non-positive
+            iteration count or temperature.
     """
     if operator_priority not in ("heur", "random") or pool_sampling not in ("roulette", "random"):
         raise PlannerFailure(NAME, "bad_parameters", f"operator_priority must be 'heur' or 'random' and pool_sampling "
                              f"'roulette' or 'random', got {operator_priority!r}, {pool_sampling!r}")
-    if granularity not in ("half", "cell"):
+    if granularity not in GRANULARITIES:
         raise PlannerFailure(NAME, "bad_parameters", f"granularity must be 'half' or 'cell', got {granularity!r}")
+    if mapping not in MAPPINGS:
+        raise PlannerFailure(NAME, "bad_parameters", f"mapping must be 'cell' or 'subcell', got {mapping!r}")
+    if mapping == "subcell" and granularity != "half":
+        raise PlannerFailure(NAME, "bad_parameters", "mapping='subcell' edits pairs of sub-vertices (map cells): "
+                             f"granularity must be 'half', got {granularity!r}")
     if iterations < 0 or t0 <= 0 or t_final <= 0 or forced_dedup_every < 1:
         raise PlannerFailure(NAME, "bad_parameters", f"expected iterations >= 0, t0 > 0, t_final > 0, forced_dedup_every >= 1; "
                              f"got {iterations}, {t0}, {t_final}, {forced_dedup_every}")
     t_start = time.perf_counter()
-    require_distinct_roots(NAME, team)
-    graph = terrain_graph(grid)
-    rooted = rooted_part(graph, team)
-    starts = roots(team)
-    cover, mfc_info = rooted_tree_cover(rooted, starts)
-    search = half_cell_search if granularity == "half" else local_search
-    sets, info = search(cover, rooted, starts, iterations=iterations, forced_dedup_every=forced_dedup_every,
-                        t0=t0, t_final=t_final, gamma=gamma, seed=seed,
-                        operator_priority=operator_priority, pool_sampling=pool_sampling)
-    if granularity == "half":
-        plan, _ = half_cell_plan(grid, sets, starts)
-        info["split_cells"] = int(sum(((sets[i].reshape(grid.shape[0], 2, grid.shape[1], 2).sum(axis=(1, 3)) % 4) != 0).sum()
-                                      for i in range(len(sets))))
+    params = {"iterations": iterations, "forced_dedup_every": forced_dedup_every, "t0": t0, "t_final": t_final,
+              "gamma": gamma, "seed": seed, "operator_priority": operator_priority, "pool_sampling": pool_sampling}
+    if mapping == "subcell":
+        terrain = build_terrain(NAME, grid, team)
+        cover, mfc_info = weighted_tree_cover(terrain, NAME)
+        subs = np.stack([terrain.subs_of(cover[i]) for i in range(len(team))])
+        sets, info = local_search(subs, terrain.blocks, terrain.starts, granularity="half", full=terrain.full, unit=1.0,
+                                  **params)
+        paths, moves = subcell_tours(NAME, terrain, sets)
+        plan = walk_plan(NAME, paths, grid.shape, {"subcell_tour_moves": moves})
+        info["makespan_unit"] = "map-cell moves"
+        h, w = terrain.full.shape
+        present = terrain.full.reshape(h // 2, 2, w // 2, 2).sum(axis=(1, 3))
+        held = sets.reshape(len(sets), h // 2, 2, w // 2, 2).sum(axis=(2, 4))
+        info["split_cells"] = int(((held > 0) & (held < present)).sum())
+        unrooted = terrain.unrooted
     else:
-        plan = cover_plan(NAME, grid, sets, starts)
+        require_distinct_roots(NAME, team)
+        graph = terrain_graph(grid)
+        rooted = rooted_part(graph, team)
+        starts = roots(team)
+        cover, mfc_info = rooted_tree_cover(rooted, starts)
+        if granularity == "half":
+            sets, info = half_cell_search(cover, rooted, starts, **params)
+            plan, _ = half_cell_plan(grid, sets, starts)
+            info["split_cells"] = int(sum(((sets[i].reshape(grid.shape[0], 2, grid.shape[1], 2).sum(axis=(1, 3)) % 4) != 0).sum()
+                                          for i in range(len(sets))))
+        else:
+            sets, info = local_search(cover, rooted, starts, granularity="cell", **params)
+            plan = cover_plan(NAME, grid, sets, starts)
+        unrooted = int((graph & ~rooted).sum())
     plan.info.update(info)
-    plan.info.update({"mfc_bound": mfc_info["bound"], "uncovered_unrooted": int((graph & ~rooted).sum()),
-                      "params": {"iterations": iterations, "forced_dedup_every": forced_dedup_every, "t0": t0,
-                                 "t_final": t_final, "gamma": gamma,
-                                 "operator_priority": operator_priority, "pool_sampling": pool_sampling,
-                                 "granularity": granularity}, "seconds": time.perf_counter() - t_start})
+    del params["seed"]
+    plan.info.update({"mfc_bound": mfc_info["bound"], "uncovered_unrooted": unrooted,
+                      "params": {**params, "granularity": granularity, "mapping": mapping},
+                      "seconds": time.perf_counter() - t_start})
     return plan

@@ -296,18 +296,38 @@ def rooted_tree_cover(graph: np.ndarray, starts: np.ndarray, tree: str = "bfs") 
     return cover, {"bound": int(best_bound), "bounds_tried": tried, "tree_weights": [int(cover[i].sum()) - 1 for i in range(n)]}
 
 
-def plan_mfc(grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0, spanning_tree: str = "bfs") -> Plan:
+MAPPINGS = ("cell", "subcell")
+
+
+def plan_mfc(
+    grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0, spanning_tree: str | None = None, mapping: str = "cell"
+) -> Plan:
     """Capability-blind MFC on the shared terrain graph (module docstring). `seed` is unused.
 
     Args:
-        spanning_tree: minimum spanning tree of the contracted graph: "bfs" (breadth-first from
-            the contracted root, the default) or "kruskal" (`contracted_kruskal_forest`); with unit
-            weights both are minimum, they differ only in how ties are broken.
+        spanning_tree: minimum spanning tree of the contracted graph, mapping "cell" only: "bfs"
+            (breadth-first from the contracted root, the default) or "kruskal"
+            (`contracted_kruskal_forest`); with unit weights both are minimum, they differ only in
+            how ties are broken. Mapping "subcell" always takes Kruskal's tree of its weighted
+            terrain graph (None or "kruskal").
+        mapping: "cell" (each semantic cell a terrain vertex with four half-cell sub-vertices,
+            STC tours) or "subcell" (the public reso1 code's: each known cell a sub-vertex, the
+            terrain graph its weighted 2 x 2 contraction, ESTC tours of map cells;
+            `semcov.baselines.subcell`).
     Raises:
-        PlannerFailure: "incompatible_roots" when two robots share a start cell; "bad_parameters"
-            for an unknown `spanning_tree`.
+        PlannerFailure: "incompatible_roots" when two robots share a start cell (mapping "cell")
+            or a terrain vertex (mapping "subcell"); "bad_parameters" for an unknown
+            `spanning_tree` or `mapping`, or "bfs" with mapping "subcell".
     """
     del seed
+    if mapping not in MAPPINGS:
+        raise PlannerFailure(NAME, "bad_parameters", f"mapping must be 'cell' or 'subcell', got {mapping!r}")
+    if mapping == "subcell":
+        if spanning_tree not in (None, "kruskal"):
+            raise PlannerFailure(NAME, "bad_parameters", "mapping='subcell' takes Kruskal's tree of the weighted terrain "
+                                 f"graph: spanning_tree must be None or 'kruskal', got {spanning_tree!r}")
+        return _plan_mfc_subcell(grid, team)
+    spanning_tree = "bfs" if spanning_tree is None else spanning_tree
     if spanning_tree not in ("bfs", "kruskal"):
         raise PlannerFailure(NAME, "bad_parameters", f"spanning_tree must be 'bfs' or 'kruskal', got {spanning_tree!r}")
     t0 = time.perf_counter()
@@ -318,7 +338,24 @@ def plan_mfc(grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0, spanni
     cover, info = rooted_tree_cover(rooted, starts, tree=spanning_tree)
     plan = cover_plan(NAME, grid, cover, starts)
     plan.info.update(info)
-    plan.info.update({"uncovered_unrooted": int((graph & ~rooted).sum()), "seconds": time.perf_counter() - t0})
+    plan.info.update({"mapping": "cell", "uncovered_unrooted": int((graph & ~rooted).sum()),
+                      "seconds": time.perf_counter() - t0})
+    return plan
+
+
+def _plan_mfc_subcell(grid: SemanticGrid, team: Sequence[Robot]) -> Plan:
+    """MFC under the subcell mapping: weighted rooted tree cover of the contracted terrain graph,
+    then one ESTC tour of map cells per robot (allocation = unique cells of each walk)."""
+    from semcov.baselines.subcell import build_terrain, subcell_tours, weighted_tree_cover
+
+    t0 = time.perf_counter()
+    terrain = build_terrain(NAME, grid, team)
+    cover, info = weighted_tree_cover(terrain, NAME)
+    subs = np.stack([terrain.subs_of(cover[i]) for i in range(len(team))])
+    paths, moves = subcell_tours(NAME, terrain, subs)
+    plan = walk_plan(NAME, paths, grid.shape, {"subcell_tour_moves": moves})
+    plan.info.update(info)
+    plan.info.update({"mapping": "subcell", "uncovered_unrooted": terrain.unrooted, "seconds": time.perf_counter() - t0})
     return plan
 
 
