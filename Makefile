@@ -17,6 +17,8 @@ $(STAMP): requirements.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q -r requirements.txt
 	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
+# compile every planner's numba kernels into their on-disk cache once (2 min on the loaded 2-core machine)
+	$(BIN)/python -m semcov.bench warm
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -15,4 +15,5 @@ SUBCOMMANDS: dict[str, str] = {
     "grounding": "semcov.bench.grounding",
     "execution": "semcov.bench.execution",
     "walkable-step": "semcov.bench.walkable",
+    "warm": "semcov.bench.warm",
 }
