@@ -28,7 +28,17 @@ sibling sub-vertices of one cell, and a robot's cost is the length of its extend
 robots (it is then allocated to both: allocation = unique cells of each walk). "cell" edits whole
 cells (all four sub-vertices at once), where ESTC reduces to STC and the cost is 2(|V_i| - 1) cell
 moves. The description above is written for cells; the half-cell rules are in the comment block
-before `half_cell_search`.
+before `_pair_subs`. Both granularities run one search loop, `_search` (through `local_search`),
+which differs between them only where the block comment and its docstring say.
+
+Mapping (`mapping`): "cell" (the default) makes every semantic cell a terrain vertex with four
+half-cell sub-vertices, as above. "subcell" maps the grid as the public reso1 / LS-MCPP code does:
+every known cell is a sub-vertex, the terrain graph is their 2 x 2 contraction
+(`semcov.baselines.subcell`), the initial solution is MFC's cover under the same mapping, the
+operators edit pairs of sibling sub-vertices (granularity "half" only) that exist in the map, a
+robot starts on its start cell's own sub-vertex, costs are ESTC tour lengths in map-cell moves
+(priorities and temperatures in those moves, one move = 1), and the walks are the tours themselves.
+Two robots starting in one terrain vertex fail with "incompatible_roots", as the public code does.
 """
 
 from __future__ import annotations

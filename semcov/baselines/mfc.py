@@ -1,7 +1,16 @@
 """MFC: multi-robot forest coverage by rooted tree cover (Zheng, Koenig et al., 2010), then STC.
 
-The terrain graph is the shared graph of known cells, 4-connected, unweighted (every edge costs
-one cell step; a tree's weight is its number of edges). MFC looks for N trees, tree i holding robot
+Two mappings of the grid onto MFC's graphs (`mapping`):
+- "cell" (the default, described below): every semantic cell is a terrain vertex with four
+  half-cell sub-vertices; the cover is planned on cells and each robot walks an STC tour.
+- "subcell": the public reso1 / LS-MCPP code's mapping of a grid map. Every known cell is a
+  sub-vertex, the terrain graph is the 2 x 2 contraction of the sub-vertices (partial blocks
+  included, parallel edges weighing 1 and single-pair edges 3), the rooted tree cover runs on that
+  weighted graph and each robot walks an ESTC tour of map cells; two robots starting in one terrain
+  vertex fail with "incompatible_roots". Details in `semcov.baselines.subcell`.
+
+With mapping "cell", the terrain graph is the shared graph of known cells, 4-connected, unweighted
+(every edge costs one cell step; a tree's weight is its number of edges). MFC looks for N trees, tree i holding robot
 i's start, that together cover every vertex while the heaviest tree stays light, using the
 rooted-tree-cover approximation of Even et al. for a bound B:
 

@@ -1,8 +1,10 @@
 """Spanning Tree Coverage (STC) on a 4-connected grid of cells.
 
-Convention shared by every STC-based baseline (DARP, MFC, LS-MCPP): a cell of the semantic grid is a
-vertex of the terrain graph, and the robot's footprint is half a cell, so each cell splits into four
-sub-cells (top-left, top-right, bottom-right, bottom-left). A spanning tree of a region's cells is
+Convention of the STC-based baselines (DARP; MFC and LS-MCPP with their default mapping "cell"): a
+cell of the semantic grid is a vertex of the terrain graph, and the robot's footprint is half a cell,
+so each cell splits into four sub-cells (top-left, top-right, bottom-right, bottom-left). (MFC and
+LS-MCPP with mapping "subcell" follow the public reso1 code instead: each cell is a sub-vertex and
+the terrain graph is their 2 x 2 contraction; see `semcov.baselines.subcell`.) A spanning tree of a region's cells is
 circumnavigated at sub-cell resolution, keeping the tree on one side; the walk visits every
 sub-cell of every cell of the tree exactly once and crosses each tree edge twice. Because a cell
 is always whole (all four sub-cells exist), odd grid sizes and holes need no special treatment:
