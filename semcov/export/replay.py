@@ -184,7 +184,7 @@ def replay_html(doc: dict[str, Any], vertices: np.ndarray, faces: np.ndarray, co
         removed = (doc.get("dynamics") or {}).get("removed_cells", [])
         groups: dict[tuple[str, str], list[tuple[int, int]]] = {}
         for cell in removed:
-            groups.setdefault((cell["robot"], cell["status"]), []).append(tuple(int(v) for v in cell["cell"]))
+            groups.setdefault((cell["robot"], cell["status"]), []).append((int(cell["cell"][0]), int(cell["cell"][1])))
         tops = _cell_tops(vertices, n_rows, n_cols, cell_m)
         for (name, status), cells in sorted(groups.items()):
             v, f = _slabs(cells, n_rows, cell_m, tops, 0.05 + 0.2 * order.get(name, 0))

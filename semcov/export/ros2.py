@@ -37,7 +37,10 @@ Topics (R = a robot's name made a ROS name by `ros_name`):
     /semcov/server/map           nav_msgs/msg/OccupancyGrid     closed loop: at t=0 and after each
                                                                 accepted correction that changed it
     /semcov/server/map_updates   map_msgs/msg/OccupancyGridUpdate  closed loop: each such correction
-    /semcov/R/replan             nav_msgs/msg/Path              closed loop: one per replan
+    /semcov/R/replan             nav_msgs/msg/Path              closed loop: one per replan, through
+                                                                its route (`mission.replan_log[i].route`:
+                                                                the robot's cell, then the cells still
+                                                                to visit; cell centres, z 0)
 """
 
 from __future__ import annotations
