@@ -326,3 +326,12 @@ def test_page_renders_a_scene_in_a_headless_browser(grounded, tmp_path):
     assert len(np.unique(shot.reshape(-1, 3), axis=0)) > 200  # shaded geometry, not a flat fill
     r, g, b = (shot[legend_free][..., k] for k in range(3))
     assert ((r > 2 * g + 20) & (r > 2 * b + 20)).sum() > 100  # the refused cells' slabs
+
+
+def test_run_replay_without_grounding_fails_and_leaves_no_output(tmp_path, capsys):
+    from semcov.run import main as run_main
+
+    out = tmp_path / "run"
+    assert run_main([str(ROOT / "worlds/default.yaml"), "--no-dynamics", "--no-figures", "--replay", "--out", str(out)]) == 2
+    assert "no grounded trajectory" in capsys.readouterr().err
+    assert not out.exists()
