@@ -28,10 +28,13 @@ rooted component); the roots are contracted and Kruskal's tree taken over the ed
 weight (stable over block row-major order, east edge before south edge; a root's neighbour joins
 through the root listed first); each tree is split bottom-up, a child whose subtree plus edge weighs
 at least B cut off alone, the other children grouped greedily in visiting order into groups of
-[B, 2B); heavy subtrees are matched to roots within weighted distance B. B is bisected over
-1..total edge weight and the feasible cover whose heaviest (residual + matched subtree) edge weight
-is lightest is kept, as the public code keeps it (the joining path is left out of that weight
-there too). Robot i's sub-vertex set is the union of its nodes' sub-vertices.
+[B, 2B); heavy subtrees are matched to roots within weighted distance B. B is searched as the
+public code searches it: if the cover succeeds at the heaviest edge weight w_m, the range is
+bracketed by the edge weights where it starts to fail, otherwise it is (w_m / M^2, M w_m) for M
+terrain nodes; that range is bisected on whole numbers (a feasible B lowers the upper end to B - 1,
+an infeasible one raises the lower end to B + 1), and the first feasible cover whose heaviest
+(residual + matched subtree) edge weight is strictly lightest is kept (the joining path is left
+out of that weight there too). Robot i's sub-vertex set is the union of its nodes' sub-vertices.
 
 Roots: a robot's start cell is its root sub-vertex; its terrain node is its root. Two robots whose
 starts fall in one terrain node cannot both be roots there (the public code fails on this
@@ -341,21 +344,46 @@ def weighted_tree_cover(terrain: SubcellTerrain, planner: str = "mfc") -> tuple[
             weights.append(int(wt))
         return cover, weights
 
-    lo, hi = 1, max(1, total)
-    best = attempt(hi)
-    if best is None:
-        raise PlannerFailure(planner, "internal_error", "the rooted tree cover failed at B = total edge weight")
-    best_bound, tried = hi, 1
-    while lo < hi:
-        mid = (lo + hi) // 2
-        res = attempt(mid)
+    tried = 0
+
+    def run(bound: int):
+        nonlocal tried
         tried += 1
+        return attempt(bound)
+
+    # the search range of B, as the public code sets it from the sorted edge weights w_1 <= .. <= w_m
+    weights_sorted = sorted({int(v) for v in edges[:, 2]}) if len(edges) else [1]
+    w_max = weights_sorted[-1]
+    if run(w_max) is not None:
+        lo, hi = 1, weights_sorted[0]  # feasible at every edge weight
+        ok = w_max
+        for wi in reversed(weights_sorted[:-1]):
+            if run(wi) is None:  # infeasible at w_i, feasible at the next weight up
+                if ok / wi <= n * n:
+                    lo, hi = wi, ok
+                elif run(n * n * wi) is not None:
+                    lo, hi = wi, n * n * wi
+                else:
+                    lo, hi = ok, 4 * ok
+                break
+            ok = wi
+    else:
+        lo, hi = w_max / (n * n), n * w_max
+    best, best_bound = None, -1
+    first, last = float(lo), float(hi)
+    while first <= last:
+        mid = (first + last) // 2
+        res = run(int(mid))
         if res is None:
-            lo = mid + 1
+            first = mid + 1
         else:
-            if max(res[1]) < max(best[1]):  # ties keep the cover found first, as the public code
-                best, best_bound = res, mid
-            hi = mid
+            if best is None or max(res[1]) < max(best[1]):  # ties keep the cover found first
+                best, best_bound = res, int(mid)
+            last = mid - 1
+    if best is None:  # not reached on connected graphs; B = the total edge weight always succeeds
+        best, best_bound = run(max(1, total)), max(1, total)
+        if best is None:
+            raise PlannerFailure(planner, "internal_error", "the rooted tree cover failed at B = total edge weight")
     cover, weights = best
     return cover, {"bound": int(best_bound), "bounds_tried": tried, "tree_weights": weights}
 
