@@ -17,12 +17,13 @@ from typing import Iterable, Iterator, Sequence
 import numpy as np
 
 from semcov.bench.configs import NoStartCell, make_config
+from semcov.grid import SemanticGrid
 from semcov.gridsearch import bfs_distance
 from semcov.metrics import evaluate
 from semcov.plan import PlannerFailure
 from semcov.planners import make_plan
 from semcov.planners_balanced import lower_bound, mission_time_s, team_step_costs
-from semcov.team import admitted_masks
+from semcov.team import Robot, admitted_masks
 
 
 def strict_coverage_pct(grid, team, allocation: np.ndarray) -> float:
@@ -99,8 +100,8 @@ class WorldJob:
 
     name: str
     sha256: str
-    grid: object
-    team: tuple
+    grid: SemanticGrid
+    team: tuple[Robot, ...]
     seed: int
     planners: tuple[str, ...]
     params: dict
