@@ -211,3 +211,39 @@ def test_worlds_results_do_not_mix_with_a_sweep(tmp_path, capsys):
     assert table2.main(_args(out, "--configs", "1", "--planners", "proposed")) == 0
     rc, err = _exit(["--worlds", str(SHIPPED), "--planners", "proposed", "--out", str(out)], capsys)
     assert rc == 2 and "other settings" in err
+
+
+def test_every_file_map_source_loads_relative_to_its_world(tmp_path):
+    import cv2
+
+    folder = tmp_path / "worlds"
+    (folder / "maps").mkdir(parents=True)
+    classes = np.array(INLINE["map"]["inline"], dtype=np.int64)
+    np.save(folder / "maps" / "ford.npy", classes)
+    labels = np.kron(np.where(classes < 0, 0, classes), np.ones((4, 4), dtype=np.int64)).astype(np.uint8)
+    cv2.imwrite(str(folder / "maps" / "ford_mask.png"), labels)
+    docs = {
+        "npy.yaml": dict(INLINE, map={"npy": "maps/ford.npy"}),
+        "mask.yaml": dict(INLINE, map={"mask": {"path": "maps/ford_mask.png", "rows": 6, "cols": 8}}),
+        "scene.yaml": dict(INLINE, map={"scene": {"rows": 12, "cols": 12, "seed": 4}},
+                           robots=[{"name": "hawk", "platform": "uav", "start": [0, 0], "capabilities": list(range(10))}]),
+    }
+    for name, doc in docs.items():
+        (folder / name).write_text(yaml.safe_dump(doc))
+    out = tmp_path / "out"
+    assert table2.main(_args(out, "--worlds", str(folder), "--planners", "proposed,balanced")) == 0
+    rows = _csv(out)
+    assert sorted({w for w, _ in rows}) == ["mask.yaml", "npy.yaml", "scene.yaml"]
+    for (world, p), row in rows.items():
+        assert row["ok"] == "True"
+        assert (int(float(row["makespan"])), float(row["coverage_pct"])) == pytest.approx(_direct(folder / world, p))
+    assert rows[("npy.yaml", "proposed")]["makespan"] == _csv_inline(tmp_path)
+
+
+def _csv_inline(tmp_path: Path) -> str:
+    """Makespan of the proposed planner on the same map given inline (the npy world's twin)."""
+    folder = tmp_path / "inline"
+    folder.mkdir()
+    (folder / "ford.yaml").write_text(yaml.safe_dump(INLINE))
+    assert table2.main(_args(tmp_path / "out_inline", "--worlds", str(folder), "--planners", "proposed")) == 0
+    return _csv(tmp_path / "out_inline")[("ford.yaml", "proposed")]["makespan"]
