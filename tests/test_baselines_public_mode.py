@@ -19,7 +19,7 @@ from semcov.baselines.subcell import build_terrain, weighted_tree_cover
 from semcov.bench.configs import make_config
 from semcov.grid import SemanticGrid
 from semcov.metrics import evaluate
-from semcov.plan import PlannerFailure
+from semcov.plans import PlannerFailure
 from semcov.team import Robot
 
 ANY = frozenset(range(10))

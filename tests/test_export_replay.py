@@ -198,7 +198,7 @@ def test_robot_tracks_have_the_keyframes_of_the_plan(page):
 
 
 def test_scene_is_the_worlds_surface_and_removed_cells_stand_above_it(page):
-    from dynamics.limits import geometry_spec
+    from semcov.config.motion import geometry_spec
     from dynamics.scene3d import build_scene
     from semcov.grid import SemanticGrid
 
@@ -225,7 +225,7 @@ def test_scene_is_the_worlds_surface_and_removed_cells_stand_above_it(page):
 def test_scene_glb_is_read_when_the_run_wrote_one(run_dir):
     import trimesh
 
-    from dynamics.limits import geometry_spec
+    from semcov.config.motion import geometry_spec
     from dynamics.scene3d import build_scene
     from semcov.grid import SemanticGrid
 

@@ -25,7 +25,7 @@ truth:
   events:
     - {t: 40.0, region: [6, 7, 6, 11], class: 4, label: road blocked by rubble}
     - {t: 90.0, region: [10, 13, 13, 16], class: 6, label: flood recedes}
-# auth: DEMO keys for the server/agent processes (python -m semcov.sharing.server|agent). They ship
+# auth: DEMO keys for the server/agent processes (python -m semcov.mission.server|agent). They ship
 # in the repository, so anyone can read them: they authenticate nothing. Real teams make their own
 # (python -m semcov.sharing.auth WORLD --out keys.json, mode 0600, kept out of version control).
 sharing: {transport: inproc, encoding: delta, f_hz: 10, speed_cells_per_s: 1.0, sensor_radius: 1,

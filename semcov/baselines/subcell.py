@@ -57,7 +57,7 @@ import numpy as np
 from semcov.baselines.common import label_components, rooted_part, terrain_graph
 from semcov.baselines.estc import estc_tour
 from semcov.grid import SemanticGrid
-from semcov.plan import PlannerFailure
+from semcov.plans import PlannerFailure
 from semcov.team import Robot
 
 PARALLEL, SINGLE = 1, 3  # edge weights after the public contraction's shift (see the module docstring)

@@ -89,7 +89,7 @@ def scene_mesh(run_dir: Path | None, doc: dict[str, Any], scene=None) -> tuple[n
             else np.full((len(mesh.vertices), 3), 0.6)
         return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64), colors, "scene.glb"
     else:
-        from dynamics.limits import geometry_spec
+        from semcov.config.motion import geometry_spec
         from dynamics.scene3d import build_scene
         from semcov.grid import SemanticGrid
 

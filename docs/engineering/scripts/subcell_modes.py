@@ -16,7 +16,7 @@ import numpy as np
 
 from semcov.bench.configs import NoStartCell, make_config
 from semcov.metrics import evaluate
-from semcov.plan import PlannerFailure
+from semcov.plans import PlannerFailure
 from semcov.planners import make_plan
 
 
