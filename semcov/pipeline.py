@@ -14,25 +14,35 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from pathlib import Path
-
 from dynamics.feasibility import Grounding, GroundingCache, GroundingSession, bfs_cells, default_cache_path
+from semcov.errors import SemcovError
 from semcov.plans import Plan
 from semcov.planners import get_planner, make_plan
-from semcov.world import World, build_world, load_map, read_world
+from semcov.world import World, WorldDocument, build_world, load_map, parse_world, read_world
 
 
 def load_world(path: str | Path, seed: int | None = None) -> World:
     """Read, validate and build the world in `path` (YAML), segmenting its aerial image if its map
     is one (`map.image`); `seed` overrides the world's seed. SemcovError names the file and field."""
-    wd = read_world(path, seed)
+    return resolve_world(read_world(path, seed))
+
+
+def world_from_dict(doc: dict[str, Any], base_dir: Path = Path("."), source: Path | None = None) -> World:
+    """`load_world` for a world document already parsed (relative paths relative to `base_dir`)."""
+    return resolve_world(parse_world(doc, base_dir, source))
+
+
+def resolve_world(wd: WorldDocument) -> World:
+    """The World of a validated document: its map read, or segmented for `map.image`
+    (`semcov.perception.source.load_image_map`, through the segmentation cache)."""
     image = wd.spec.map.image
     if image is None:
         return build_world(wd, *load_map(wd))
-    from semcov.errors import SemcovError
     from semcov.perception.source import load_image_map
 
     try:

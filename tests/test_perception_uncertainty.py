@@ -17,7 +17,7 @@ from semcov.perception.model import UNet, UNetConfig, load_weights
 from semcov.perception.segmenters import UNetSegmenter, get_segmenter, write_label_mask
 from semcov.perception.source import confident_grid, plan_truth_figures, truth_admission_figures
 from semcov.plans import Plan
-from semcov.world import world_from_dict
+from semcov.pipeline import world_from_dict
 
 
 @pytest.fixture(scope="module")

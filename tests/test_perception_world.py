@@ -11,7 +11,7 @@ from semcov.grid import grid_from_mask
 from semcov.perception.render import render_scene
 from semcov.perception.segmenters import write_label_mask
 from semcov.run import main as run_main
-from semcov.world import load_world, world_from_dict
+from semcov.pipeline import load_world, world_from_dict
 
 import cv2
 

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def _world(tmp_path: Path, image: np.ndarray) -> Path:
     cv2.imwrite(str(tmp_path / "aerial.png"), image[:, :, ::-1])
     (tmp_path / "w.yaml").write_text(
-        "cell_size_m: 4.0\nmap: {image: {path: aerial.png, rows: 8, cols: 8, segmenter: unet}}\n"
+        "cell_size_m: 4.0\nmap: {image: {path: aerial.png, rows: 8, cols: 8, segmenter: unet, min_confidence: 0.0}}\n"
         "robots: [{name: hawk, platform: uav, start: [0, 0], capabilities: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]}]\n")
     return tmp_path / "w.yaml"
 
@@ -42,7 +42,7 @@ def test_a_changed_image_or_option_is_segmented_again(tmp_path, image, monkeypat
     changed[0, 0] ^= 1  # one pixel's blue channel, one bit
     assert load_world(_world(tmp_path, changed)).perception["segmentation_cached"] is False
     w = _world(tmp_path, changed)
-    w.write_text(w.read_text().replace("segmenter: unet", "segmenter: unet, gsd_m: 0.25"))
+    w.write_text(w.read_text().replace("min_confidence: 0.0", "min_confidence: 0.0, gsd_m: 0.25"))
     assert load_world(w).perception["segmentation_cached"] is False
     assert len(list((tmp_path / "cache").glob("*.npy"))) == 3
 

@@ -33,7 +33,7 @@ class Node:
     """A server or agent process whose output is collected by a thread."""
 
     def __init__(self, module: str, world: str, *args: str):
-        self.p = subprocess.Popen([sys.executable, "-m", f"semcov.sharing.{module}", world, *args],
+        self.p = subprocess.Popen([sys.executable, "-m", f"semcov.mission.{module}", world, *args],
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: list[str] = []
         self._t = threading.Thread(target=self._read, daemon=True)

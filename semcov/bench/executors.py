@@ -140,7 +140,9 @@ def run_local(jobs: Sequence[tuple], workers: int) -> Iterator[dict]:
         for job in jobs:
             yield _job(job)
         return
-    ctx = mp.get_context("fork")
+    # forkserver, not fork: a forked child of a process whose threads hold locks (Zenoh's runtime,
+    # torch's pools) can wait on them forever; the fork server is a fresh single-threaded process
+    ctx = mp.get_context("forkserver")
     with ctx.Pool(workers) as pool:
         yield from pool.imap_unordered(_job, jobs, chunksize=1)
 

@@ -133,7 +133,10 @@ def _run_todo(args: argparse.Namespace, meta: dict, records: dict, todo: list, t
 
 
 def run_sweep(args: argparse.Namespace, planners: list[str], params: dict) -> tuple[dict[int, dict], float]:
-    """Run (or resume) the sweep; returns (records by configuration, seconds spent computing)."""
+    """Run (or resume) the sweep; returns (records by configuration, seconds spent computing).
+    `args.seed` None (arguments parsed by a caller, as in notebook 02) is the default sweep seed 0."""
+    if args.seed is None:
+        args.seed = 0
     args.out.mkdir(parents=True, exist_ok=True)
     meta = sweep_meta(args, planners, params)
     records = load_records(args.out / RESULTS, meta)
