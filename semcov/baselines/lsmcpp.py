@@ -44,7 +44,7 @@ Two robots starting in one terrain vertex fail with "incompatible_roots", as the
 from __future__ import annotations
 
 import time
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from numba import njit
@@ -703,7 +703,7 @@ def local_search(
         int(iterations), max(1, int(forced_dedup_every)), float(t0), float(alpha), float(gamma), int(seed),
         operator_priority == "random", pool_sampling == "random",
     )
-    info = {"iterations": int(it), "accepted": int(accepted)}
+    info: dict[str, Any] = {"iterations": int(it), "accepted": int(accepted)}
     if half:
         info["refused_removals"] = int(refused)
     info.update({"initial_makespan": float(tau0), "best_makespan": float(best_tau)})
@@ -795,7 +795,7 @@ def plan_lsmcpp(
         raise PlannerFailure(NAME, "bad_parameters", f"expected iterations >= 0, t0 > 0, t_final > 0, forced_dedup_every >= 1; "
                              f"got {iterations}, {t0}, {t_final}, {forced_dedup_every}")
     t_start = time.perf_counter()
-    params = {"iterations": iterations, "forced_dedup_every": forced_dedup_every, "t0": t0, "t_final": t_final,
+    params: dict[str, Any] = {"iterations": iterations, "forced_dedup_every": forced_dedup_every, "t0": t0, "t_final": t_final,
               "gamma": gamma, "seed": seed, "operator_priority": operator_priority, "pool_sampling": pool_sampling}
     if mapping == "subcell":
         terrain = build_terrain(NAME, grid, team)

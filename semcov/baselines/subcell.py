@@ -161,7 +161,7 @@ def build_terrain(planner: str, grid: SemanticGrid, team: Sequence[Robot]) -> Su
         seen[int(node)] = robot.name
     return SubcellTerrain(
         full=full,
-        blocks=full.reshape(h // 2, 2, w // 2, 2).any(axis=(1, 3)),
+        blocks=np.asarray(full.reshape(h // 2, 2, w // 2, 2).any(axis=(1, 3))),
         node_of=node_of,
         node_block=np.array(node_block, dtype=np.int64).reshape(-1, 2),
         edges=np.array(edges, dtype=np.int64).reshape(-1, 3),
@@ -211,7 +211,7 @@ def _forest(n: int, edges: np.ndarray, roots: np.ndarray) -> dict[int, list[tupl
     root_index = {int(r): i for i, r in enumerate(roots)}
     hyper = n  # the contracted root
     # a root's neighbour joins the contracted root once, through the lightest edge (first root on ties)
-    attach: dict[int, tuple[int, int]] = {}
+    attach: dict[int, tuple[int, int, int]] = {}  # neighbour -> (root, weight, edge position)
     contracted = []
     for pos, (a, b, wt) in enumerate(edges):
         a, b, wt = int(a), int(b), int(wt)
@@ -354,6 +354,8 @@ def weighted_tree_cover(terrain: SubcellTerrain, planner: str = "mfc") -> tuple[
     # the search range of B, as the public code sets it from the sorted edge weights w_1 <= .. <= w_m
     weights_sorted = sorted({int(v) for v in edges[:, 2]}) if len(edges) else [1]
     w_max = weights_sorted[-1]
+    lo: float
+    hi: float
     if run(w_max) is not None:
         lo, hi = 1, weights_sorted[0]  # feasible at every edge weight
         ok = w_max
