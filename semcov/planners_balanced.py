@@ -524,6 +524,223 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
     return walk[:length]
 
 
+@njit(cache=True)
+def _fill_rows(ok, n_rows, n_cols, dist, done, srcs, queue):
+    """Distance rows on demand: for each flat cell s of `srcs` whose row is not `done` yet, write
+    into dist[s] the grid steps from s (0 at s, whether or not it is `ok`) to every flat cell
+    through `ok` cells (-1 where unreachable; dist[s] must hold -1 everywhere beforehand) and mark
+    it done. `queue` is scratch of n_rows * n_cols entries. The same BFS as `_bfs_row`, kept here
+    so that a row, once computed, serves every later walk of the same robot and frame."""
+    for p in range(srcs.shape[0]):
+        src = srcs[p]
+        if done[src]:
+            continue
+        row = dist[src]
+        row[src] = 0
+        queue[0] = src
+        head = 0
+        tail = 1
+        while head < tail:
+            idx = queue[head]
+            head += 1
+            ir = idx // n_cols
+            ic = idx % n_cols
+            nd = row[idx] + 1
+            for t in range(4):
+                rr = ir + _DR[t]
+                cc = ic + _DC[t]
+                if 0 <= rr < n_rows and 0 <= cc < n_cols:
+                    nb = rr * n_cols + cc
+                    if ok[nb] and row[nb] < 0:
+                        row[nb] = nd
+                        queue[tail] = nb
+                        tail += 1
+        done[src] = True
+
+
+@njit(cache=True)
+def _tour_walk_cached(allowed, nodes, max_passes, dist, done):
+    """`_tour_walk` with its distance maps taken from (and added to) the all-cells cache
+    `dist` / `done` of `_fill_rows` for this `allowed` grid: the same walk, without the BFS from
+    every node on every call."""
+    n_rows, n_cols = allowed.shape
+    n = n_rows * n_cols
+    k = nodes.shape[0]
+    ok = allowed.ravel()
+    queue = np.empty(n, dtype=np.int64)
+    _fill_rows(ok, n_rows, n_cols, dist, done, nodes, queue)
+    d = np.empty((k, k), dtype=np.int64)
+    for a in range(k):
+        for b in range(k):
+            d[a, b] = dist[nodes[a], nodes[b]]
+    order = np.arange(k)
+    for _ in range(max_passes):
+        improved = False
+        for i in range(1, k - 1):
+            for j in range(i + 1, k):
+                a, b = order[i - 1], order[i]
+                c = order[j]
+                delta = d[a, c] - d[a, b]
+                if j + 1 < k:
+                    e = order[j + 1]
+                    delta += d[b, e] - d[c, e]
+                if delta < 0:
+                    lo, hi = i, j
+                    while lo < hi:
+                        order[lo], order[hi] = order[hi], order[lo]
+                        lo += 1
+                        hi -= 1
+                    improved = True
+        if not improved:
+            break
+    total = 1
+    for i in range(1, k):
+        total += d[order[i - 1], order[i]]
+    walk = np.empty(total, dtype=np.int64)
+    walk[0] = nodes[order[0]]
+    length = 1
+    seg = np.empty(n, dtype=np.int64)
+    for i in range(1, k):
+        src_row = dist[nodes[order[i - 1]]]
+        cur = nodes[order[i]]
+        steps = src_row[cur]
+        heading = -1
+        for s in range(steps):  # descend from the leg's end back to its start
+            seg[s] = cur
+            r = cur // n_cols
+            c = cur % n_cols
+            best = -1
+            for t in range(5):
+                q = heading if t == 0 else t - 1
+                if q < 0 or (t > 0 and q == heading):
+                    continue
+                rr = r + _DR[q]
+                cc = c + _DC[q]
+                if 0 <= rr < n_rows and 0 <= cc < n_cols and src_row[rr * n_cols + cc] == src_row[cur] - 1:
+                    best = q
+                    break
+            heading = best
+            cur = (r + _DR[best]) * n_cols + (c + _DC[best])
+        for s in range(steps):
+            walk[length] = seg[steps - 1 - s]
+            length += 1
+    return walk[:length]
+
+
+@njit(cache=True)
+def _segment_walk_cached(allowed, targets, start_r, start_c, max_passes, dist, done):
+    """`_segment_walk` with its distance maps taken from (and added to) the all-cells cache
+    `dist` / `done` of `_fill_rows` for this `allowed` grid (in this frame): the same walk."""
+    n_rows, n_cols = allowed.shape
+    n = n_rows * n_cols
+    ok = allowed.ravel()
+    tg = targets.ravel()
+    m = 0
+    for i in range(n):
+        if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
+            m += 1
+    ends = np.empty((m + 1, 2), dtype=np.int64)
+    ends[0, 0] = ends[0, 1] = start_r * n_cols + start_c
+    s = 1
+    for i in range(n):
+        if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
+            j = i
+            while (j + 1) % n_cols != 0 and tg[j + 1] and ok[j + 1]:
+                j += 1
+            ends[s, 0] = i
+            ends[s, 1] = j
+            s += 1
+    k = m + 1
+    queue = np.empty(n, dtype=np.int64)
+    _fill_rows(ok, n_rows, n_cols, dist, done, ends.ravel(), queue)
+    # nearest-run construction: order[p] = run, orient[run] = end entered
+    order = np.empty(k, dtype=np.int64)
+    orient = np.zeros(k, dtype=np.int64)
+    used = np.zeros(k, dtype=np.bool_)
+    order[0] = 0
+    used[0] = True
+    cur = ends[0, 0]
+    for p in range(1, k):
+        best, best_d, best_e = -1, 1 << 60, 0
+        for r in range(1, k):
+            if used[r]:
+                continue
+            for e in range(2):
+                dd = dist[ends[r, e], cur]
+                if 0 <= dd < best_d:
+                    best, best_d, best_e = r, dd, e
+        if best < 0:
+            return np.empty(0, dtype=np.int64)
+        order[p] = best
+        orient[best] = best_e
+        used[best] = True
+        cur = ends[best, 1 - best_e]
+    # 2-opt over blocks of runs (a block of one only turns that run round)
+    for _ in range(max_passes):
+        improved = False
+        for i in range(1, k):
+            for j in range(i, k):
+                a = order[i - 1]
+                b = order[i]
+                c = order[j]
+                exit_a = ends[a, 1 - orient[a]] if i - 1 > 0 else ends[0, 0]
+                delta = dist[ends[c, 1 - orient[c]], exit_a] - dist[ends[b, orient[b]], exit_a]
+                if j + 1 < k:
+                    e = order[j + 1]
+                    entry_e = ends[e, orient[e]]
+                    delta += dist[entry_e, ends[b, orient[b]]] - dist[entry_e, ends[c, 1 - orient[c]]]
+                if delta < 0:
+                    for p in range(i, j + 1):
+                        orient[order[p]] = 1 - orient[order[p]]
+                    lo, hi = i, j
+                    while lo < hi:
+                        order[lo], order[hi] = order[hi], order[lo]
+                        lo += 1
+                        hi -= 1
+                    improved = True
+        if not improved:
+            break
+    # the walk
+    total = 1
+    cur = ends[0, 0]
+    for p in range(1, k):
+        r = order[p]
+        total += dist[ends[r, orient[r]], cur] + (ends[r, 1] - ends[r, 0])
+        cur = ends[r, 1 - orient[r]]
+    walk = np.empty(total, dtype=np.int64)
+    walk[0] = ends[0, 0]
+    length = 1
+    cur = ends[0, 0]
+    heading = -1
+    for p in range(1, k):
+        r = order[p]
+        goal = dist[ends[r, orient[r]]]
+        while goal[cur] > 0:  # descend towards the run's entry, keeping the heading if possible
+            cr = cur // n_cols
+            cc = cur % n_cols
+            nxt = -1
+            for t in range(5):
+                q = heading if t == 0 else t - 1
+                if q < 0 or (t > 0 and q == heading):
+                    continue
+                rr = cr + _DR[q]
+                c2 = cc + _DC[q]
+                if 0 <= rr < n_rows and 0 <= c2 < n_cols and goal[rr * n_cols + c2] == goal[cur] - 1:
+                    nxt = rr * n_cols + c2
+                    heading = q
+                    break
+            cur = nxt
+            walk[length] = cur
+            length += 1
+        step = 1 if orient[r] == 0 else -1
+        heading = 3 if step == 1 else 2
+        while cur != ends[r, 1 - orient[r]]:
+            cur += step
+            walk[length] = cur
+            length += 1
+    return walk[:length]
+
+
 # orderings: (kernel, transpose, flip rows, flip cols); the scorer uses the first SCORED of them
 SKIP = {"lanes": 0, "lanes-skip": 3}  # cells a lane may run on through non-target cells to reach a target
 _SYMMETRIES = tuple((t, fr, fc) for t in (False, True) for fr in (False, True) for fc in (False, True))
@@ -533,6 +750,7 @@ ORDERINGS = _SCORED_FIRST + tuple(
 SCORED = 3
 TOUR_MAX_ENTRIES = 20_000_000  # largest (region cells + 1) x grid cells `best_walk` reorders by 2-opt (4 bytes each)
 TOUR_PASSES = 50
+DIST_ROWS_MAX_ENTRIES = 20_000_000  # largest 2 x robots x (grid cells)^2 kept as per-robot distance rows (4 bytes each)
 
 
 def ordered_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], ordering: tuple) -> np.ndarray:
@@ -620,17 +838,27 @@ def _frame(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], tran
     return np.ascontiguousarray(a), np.ascontiguousarray(g & a), r, c
 
 
-def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
-              orderings: Sequence[tuple] = ORDERINGS, tour: bool = False) -> tuple[np.ndarray, float]:
-    """The fastest walk (and its seconds under `cost`) over `orderings` that covers all of `region`;
-    with `tour`, the run-by-run walks (`_segment_walk`, row runs and column runs) compete too, and
-    the best one's first visits are then reordered by `_tour_walk` (twice, each time
-    from the visits of the walk before) while that is faster, while (region cells + 1) x grid cells is
-    at most TOUR_MAX_ENTRIES (the distance maps' memory). Times and coverage are scored in each
-    ordering's own frame (moves and turns do not change under mirroring or transposing); only the
-    best walk is mapped back (`ordered_walk` gives any one of them)."""
+class _DistRows:
+    """One robot's distance rows (`_fill_rows`) over its allowed grid, in the grid's own frame and
+    transposed, kept for the whole plan so that every 2-opt and run-by-run walk of that robot
+    reuses the BFS rows computed before (n x n int32 per frame, n = grid cells)."""
+
+    def __init__(self, n_cells: int):
+        self.n = n_cells
+        self.frames: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
+
+    def get(self, transpose: bool) -> tuple[np.ndarray, np.ndarray]:
+        if transpose not in self.frames:
+            self.frames[transpose] = (np.full((self.n, self.n), -1, dtype=np.int32), np.zeros(self.n, dtype=np.bool_))
+        return self.frames[transpose]
+
+
+def _best_ordering(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
+                   orderings: Sequence[tuple]) -> tuple[tuple, float]:
+    """(the fastest of `orderings` that covers `region` (already & `allowed`), its seconds under
+    `cost`), scored in each ordering's own frame (moves and turns do not change under mirroring or
+    transposing); `ordered_walk` gives its walk."""
     best_order, best_t = None, math.inf
-    region = region & allowed
     frames: dict[tuple, tuple] = {}
     for ordering in orderings:
         kernel, sym = ordering[0], ordering[1:]
@@ -647,11 +875,31 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
         if covers and t < best_t - 1e-9:
             best_order, best_t = ordering, t
     assert best_order is not None, "balanced: no ordering covers the region"
+    return best_order, best_t
+
+
+def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
+              orderings: Sequence[tuple] = ORDERINGS, tour: bool = False,
+              dist: _DistRows | None = None) -> tuple[np.ndarray, float]:
+    """The fastest walk (and its seconds under `cost`) over `orderings` that covers all of `region`;
+    with `tour`, the run-by-run walks (`_segment_walk`, row runs and column runs) compete too, and
+    the best one's first visits are then reordered by `_tour_walk` (twice, each time
+    from the visits of the walk before) while that is faster, while (region cells + 1) x grid cells is
+    at most TOUR_MAX_ENTRIES (the distance maps' memory). Times and coverage are scored in each
+    ordering's own frame (moves and turns do not change under mirroring or transposing); only the
+    best walk is mapped back (`ordered_walk` gives any one of them). `dist`, the robot's
+    `_DistRows` for this `allowed` grid, lets the tour and run-by-run walks reuse its distance rows
+    (the same walks, computed with fewer BFS)."""
+    region = region & allowed
+    best_order, best_t = _best_ordering(allowed, region, start, cost, orderings)
     best_path = ordered_walk(allowed, region, start, best_order)
     if tour and (int(region.sum()) + 1) * 2 * region.size <= TOUR_MAX_ENTRIES:
         for transpose in (False, True):
             a, g, r, c = _frame(allowed, region, start, transpose, False, False)
-            flat = _segment_walk(a, g, r, c, TOUR_PASSES)
+            if dist is None:
+                flat = _segment_walk(a, g, r, c, TOUR_PASSES)
+            else:
+                flat = _segment_walk_cached(a, g, r, c, TOUR_PASSES, *dist.get(transpose))
             if len(flat) == 0:
                 continue
             t, covers = _flat_score(flat, g.ravel(), a.shape[1], cost.move_s, cost.turn90_s, cost.turn180_s)
@@ -662,7 +910,11 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
         a = np.ascontiguousarray(allowed)
         for _ in range(2):
             nodes = first_visits(best_path, region, allowed.shape[1])
-            path = flat_to_cells(_tour_walk(a, nodes, TOUR_PASSES), allowed.shape[1])
+            if dist is None:
+                flat = _tour_walk(a, nodes, TOUR_PASSES)
+            else:
+                flat = _tour_walk_cached(a, nodes, TOUR_PASSES, *dist.get(False))
+            path = flat_to_cells(flat, allowed.shape[1])
             t = walk_time_s(path, cost)
             if not (t < best_t - 1e-9 and _covers(path, region)):
                 break
@@ -685,7 +937,8 @@ class _Scorer:
         key = (i, np.packbits(region).tobytes())
         hit = self.cache.get(key)
         if hit is None:
-            _, hit = best_walk(self.admitted[i], region, self.team[i].start, self.costs[i], ORDERINGS[:SCORED])
+            _, hit = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start, self.costs[i],
+                                    ORDERINGS[:SCORED])
             self.cache[key] = hit
             self.walks += SCORED
             self.budget[0] -= SCORED * region.size
@@ -756,18 +1009,21 @@ class _Walks:
     """The robots' current walks and times; `trial` scores a region with the SCORED orderings and
     remembers the walk, `commit` adopts the remembered walks of a new partition."""
 
-    def __init__(self, admitted, team, costs, owner, budget):
+    def __init__(self, admitted, team, costs, owner, budget, dist=None):
         self.admitted, self.team, self.costs, self.budget = admitted, team, costs, budget
-        found = [best_walk(admitted[i], owner == i, r.start, costs[i], tour=True) for i, r in enumerate(team)]
+        self.dist = dist if dist is not None else [None] * len(team)  # per robot `_DistRows` or None
+        found = [best_walk(admitted[i], owner == i, r.start, costs[i], tour=True, dist=self.dist[i])
+                 for i, r in enumerate(team)]
         self.paths = [p for p, _ in found]
         self.times = np.array([t for _, t in found])
         self.owner = owner.copy()
-        self.tried: dict[tuple[int, bytes], tuple[np.ndarray, float]] = {}
+        self.tried: dict[tuple[int, bytes], tuple[tuple, float]] = {}
 
     def trial(self, i: int, region: np.ndarray) -> float:
         key = (i, np.packbits(region).tobytes())
-        if key not in self.tried:
-            self.tried[key] = best_walk(self.admitted[i], region, self.team[i].start, self.costs[i], ORDERINGS[:SCORED])
+        if key not in self.tried:  # the best ordering only; `commit` walks it for the regions it adopts
+            self.tried[key] = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start,
+                                             self.costs[i], ORDERINGS[:SCORED])
             self.budget[0] -= SCORED * region.size
         return self.tried[key][1]
 
@@ -775,8 +1031,9 @@ class _Walks:
         for i in range(len(self.team)):
             region = owner == i
             if (region != (self.owner == i)).any():
-                path, t = self.tried[(i, np.packbits(region).tobytes())]
-                self.paths[i], self.times[i] = path, t
+                ordering, t = self.tried[(i, np.packbits(region).tobytes())]
+                self.paths[i] = ordered_walk(self.admitted[i], region, self.team[i].start, ordering)
+                self.times[i] = t
         assert np.allclose(self.times, times)
         self.owner = owner.copy()
         self.tried.clear()
@@ -795,7 +1052,8 @@ class _Walks:
             give = (owner == m) & (passed >= 0) & shared
             if not give.any():
                 continue
-            path, t = best_walk(self.admitted[m], (owner == m) & ~give, self.team[m].start, self.costs[m], tour=True)
+            path, t = best_walk(self.admitted[m], (owner == m) & ~give, self.team[m].start, self.costs[m], tour=True,
+                                dist=self.dist[m])
             if t < self.times[m] - 1e-9:
                 owner[give] = passed[give]
                 self.paths[m], self.times[m] = path, t
@@ -894,7 +1152,10 @@ def plan_balanced(
     owner, times, edits = _boundary_edit(owner, times, shared, reach, dist, costs, scorer.time, max_edits, budget)
 
     # step 5: ordering, the fastest of all ORDERINGS per robot
-    walks = _Walks(admitted, team, costs, owner, budget)
+    # one `_DistRows` per robot (two frames of n x n int32 rows) while they fit DIST_ROWS_MAX_ENTRIES
+    cells = int(np.prod(grid.shape))
+    dist_rows = [_DistRows(cells) for _ in range(n)] if 2 * n * cells * cells <= DIST_ROWS_MAX_ENTRIES else None
+    walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
     # step 6: walk sharing, then boundary editing on the walks, until neither helps
     shares = 0
     for _ in range(max_rounds if n > 1 and shared.any() else 0):
