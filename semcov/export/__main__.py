@@ -1,10 +1,13 @@
 """python -m semcov.export mcap RUN_DIR [--out FILE] | replay RUN_DIR [--out FILE] [--fps N]
+                          | live RUN_DIR [--endpoint LOCATOR] [--domain N] [--rate R]
 
 `mcap` writes the run in RUN_DIR (output directory of `python -m semcov.run`) as ROS 2 messages in
 an MCAP file (default RUN_DIR/mission.mcap) and prints the message count per topic. `replay` writes
 a grounded run as one self-contained 3D replay page (Drake's Meshcat, default RUN_DIR/replay.html)
-and prints the keyframes per robot. Exit statuses: 0 success; 2 bad input (no plan.json,
-unreadable files, a message that does not fit its type, a run without grounded trajectories).
+and prints the keyframes per robot. `live` publishes the run's ROS 2 messages over Zenoh in rmw_zenoh's
+key-expression layout (`semcov.export.live`) and prints the messages per topic. Exit statuses: 0 success; 2 bad input (no plan.json,
+unreadable files, a message that does not fit its type, a run without grounded trajectories, a bad
+or unreachable Zenoh endpoint).
 """
 
 from __future__ import annotations
@@ -27,7 +30,36 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
     replay.add_argument("--out", type=Path, help="HTML file to write (default RUN_DIR/replay.html)")
     replay.add_argument("--fps", type=float, default=64.0, help="keyframes per second of the animation (default 64)")
+    live = sub.add_parser("live", help="publish the run's ROS 2 messages over Zenoh, as rmw_zenoh does (ROS 2 nodes on rmw_zenoh_cpp can subscribe)")
+    live.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
+    live.add_argument("--endpoint", default="tcp/127.0.0.1:7447", help="Zenoh router or peer to connect to (default tcp/127.0.0.1:7447, rmw_zenohd's port)")
+    live.add_argument("--domain", type=int, default=0, help="ROS domain id, 0..232 (default 0)")
+    live.add_argument("--rate", type=float, default=1.0, help="mission seconds per wall second (default 1; 0 = as fast as possible)")
+    live.add_argument("--wait", type=float, default=2.0, help="seconds to wait for a subscriber before the first message (default 2)")
+    live.add_argument("--linger", type=float, default=1.0, help="seconds to stay connected after the last message, serving latched topics (default 1)")
     return parser
+
+
+def main_live(args) -> int:
+    """The `live` subcommand."""
+    from semcov.export.live import publish_run
+
+    t0 = time.perf_counter()
+    try:
+        counts = publish_run(args.run_dir, endpoint=args.endpoint, domain=args.domain, rate=args.rate,
+                             wait_s=args.wait, linger_s=args.linger)
+    except SemcovError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    width = max((len(t) for t in counts), default=0)
+    for topic in sorted(counts):
+        print(f"{topic:<{width}}  {counts[topic]:>7}")
+    print(f"published {sum(counts.values())} messages on {len(counts)} topics to {args.endpoint} "
+          f"(domain {args.domain}), {time.perf_counter() - t0:.2f} s wall")
+    return 0
 
 
 def main_replay(args) -> int:
@@ -51,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.format == "replay":
         return main_replay(args)
+    if args.format == "live":
+        return main_live(args)
     from semcov.export.mcap_io import export_run
 
     t0, c0 = time.perf_counter(), time.process_time()
