@@ -853,29 +853,78 @@ class _DistRows:
         return self.frames[transpose]
 
 
+@njit(cache=True)
+def _orderings_kernel(allowed, region, start_r, start_c, kinds, syms, skips, move_s, turn90_s, turn180_s):
+    """(index of the fastest ordering that covers `region`, its seconds): ordering o runs kernel
+    kinds[o] (0: `greedy_coverage`, 1: `_lane_walk` with skips[o]) on the frame syms[o] = 4 transpose
+    + 2 flip rows + flip cols of the grid (`_frame`, built once per frame), scored by `_flat_score`;
+    the first strictly faster one (by more than 1e-9 s) wins, as in `_best_ordering`. (-1, inf)
+    when none covers the region."""
+    n_rows, n_cols = allowed.shape
+    n = n_rows * n_cols
+    fa = np.zeros((8, n), dtype=np.bool_)
+    fg = np.zeros((8, n), dtype=np.bool_)
+    have = np.zeros(8, dtype=np.bool_)
+    best = -1
+    best_t = np.inf
+    for o in range(kinds.shape[0]):
+        key = syms[o]
+        tr = key >= 4
+        fr = (key // 2) % 2 == 1
+        fc = key % 2 == 1
+        rows = n_cols if tr else n_rows
+        cols = n_rows if tr else n_cols
+        if not have[key]:
+            for i in range(rows):
+                oi = rows - 1 - i if fr else i
+                for j in range(cols):
+                    oj = cols - 1 - j if fc else j
+                    r0 = oj if tr else oi
+                    c0 = oi if tr else oj
+                    fa[key, i * cols + j] = allowed[r0, c0]
+                    fg[key, i * cols + j] = region[r0, c0] and allowed[r0, c0]
+            have[key] = True
+        r = start_c if tr else start_r
+        c = start_r if tr else start_c
+        if fr:
+            r = rows - 1 - r
+        if fc:
+            c = cols - 1 - c
+        a = fa[key].reshape(rows, cols)
+        g = fg[key].reshape(rows, cols)
+        if kinds[o] == 0:
+            flat, missed = greedy_coverage(a, g, r, c)
+            if missed.shape[0] > 0:
+                continue
+        else:
+            flat = _lane_walk(a, g, r, c, skips[o])
+        t, covers = _flat_score(flat, fg[key], cols, move_s, turn90_s, turn180_s)
+        if covers and t < best_t - 1e-9:
+            best = o
+            best_t = t
+    return best, best_t
+
+
+_ORDERING_ARRAYS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
 def _best_ordering(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
                    orderings: Sequence[tuple]) -> tuple[tuple, float]:
     """(the fastest of `orderings` that covers `region` (already & `allowed`), its seconds under
     `cost`), scored in each ordering's own frame (moves and turns do not change under mirroring or
-    transposing); `ordered_walk` gives its walk."""
-    best_order, best_t = None, math.inf
-    frames: dict[tuple, tuple] = {}
-    for ordering in orderings:
-        kernel, sym = ordering[0], ordering[1:]
-        if sym not in frames:
-            frames[sym] = _frame(allowed, region, start, *sym)
-        a, g, r, c = frames[sym]
-        if kernel == "greedy":
-            flat, missed = greedy_coverage(a, g, r, c)
-            if len(missed):
-                continue
-        else:
-            flat = _lane_walk(a, g, r, c, SKIP[kernel])
-        t, covers = _flat_score(flat, g.ravel(), a.shape[1], cost.move_s, cost.turn90_s, cost.turn180_s)
-        if covers and t < best_t - 1e-9:
-            best_order, best_t = ordering, t
-    assert best_order is not None, "balanced: no ordering covers the region"
-    return best_order, best_t
+    transposing) by one `_orderings_kernel` call; `ordered_walk` gives its walk."""
+    key = tuple(orderings)
+    arrays = _ORDERING_ARRAYS.get(key)
+    if arrays is None:
+        kinds = np.array([0 if o[0] == "greedy" else 1 for o in key], dtype=np.int64)
+        syms = np.array([4 * bool(o[1]) + 2 * bool(o[2]) + bool(o[3]) for o in key], dtype=np.int64)
+        skips = np.array([0 if o[0] == "greedy" else SKIP[o[0]] for o in key], dtype=np.int64)
+        arrays = _ORDERING_ARRAYS[key] = (kinds, syms, skips)
+    best, best_t = _orderings_kernel(np.ascontiguousarray(allowed, dtype=bool), np.ascontiguousarray(region, dtype=bool),
+                                     int(start[0]), int(start[1]), *arrays, float(cost.move_s), float(cost.turn90_s),
+                                     float(cost.turn180_s))
+    assert best >= 0, "balanced: no ordering covers the region"
+    return key[best], float(best_t)
 
 
 def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
