@@ -525,36 +525,44 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
 
 
 @njit(cache=True)
-def _fill_rows(ok, n_rows, n_cols, dist, done, srcs, queue):
+def _fill_rows(ok, n_rows, n_cols, dist, done, srcs):
     """Distance rows on demand: for each flat cell s of `srcs` whose row is not `done` yet, write
     into dist[s] the grid steps from s (0 at s, whether or not it is `ok`) to every flat cell
-    through `ok` cells (-1 where unreachable; dist[s] must hold -1 everywhere beforehand) and mark
-    it done. `queue` is scratch of n_rows * n_cols entries. The same BFS as `_bfs_row`, kept here
-    so that a row, once computed, serves every later walk of the same robot and frame."""
+    through `ok` cells (-1 where unreachable) and mark it done. The same distances as `_bfs_row`,
+    by a BFS on a copy of the grid with a border of blocked cells (no bounds tests), kept here so
+    that a row, once computed, serves every later walk of the same robot and frame."""
+    w = n_cols + 2
+    okp = np.zeros((n_rows + 2) * w, dtype=np.bool_)
+    for r in range(n_rows):
+        for c in range(n_cols):
+            okp[(r + 1) * w + c + 1] = ok[r * n_cols + c]
+    rowp = np.full((n_rows + 2) * w, -1, dtype=np.int32)
+    qp = np.empty((n_rows + 2) * w, dtype=np.int64)
     for p in range(srcs.shape[0]):
         src = srcs[p]
         if done[src]:
             continue
-        row = dist[src]
-        row[src] = 0
-        queue[0] = src
+        sp = (src // n_cols + 1) * w + src % n_cols + 1
+        rowp[sp] = 0
+        qp[0] = sp
         head = 0
         tail = 1
         while head < tail:
-            idx = queue[head]
+            idx = qp[head]
             head += 1
-            ir = idx // n_cols
-            ic = idx % n_cols
-            nd = row[idx] + 1
-            for t in range(4):
-                rr = ir + _DR[t]
-                cc = ic + _DC[t]
-                if 0 <= rr < n_rows and 0 <= cc < n_cols:
-                    nb = rr * n_cols + cc
-                    if ok[nb] and row[nb] < 0:
-                        row[nb] = nd
-                        queue[tail] = nb
-                        tail += 1
+            nd = rowp[idx] + 1
+            for nb in (idx - w, idx + w, idx - 1, idx + 1):
+                if okp[nb] and rowp[nb] < 0:
+                    rowp[nb] = nd
+                    qp[tail] = nb
+                    tail += 1
+        row = dist[src]
+        for r in range(n_rows):
+            base = (r + 1) * w + 1
+            for c in range(n_cols):
+                row[r * n_cols + c] = rowp[base + c]
+        for q in range(tail):  # reset the visited cells for the next source
+            rowp[qp[q]] = -1
         done[src] = True
 
 
@@ -567,8 +575,7 @@ def _tour_walk_cached(allowed, nodes, max_passes, dist, done):
     n = n_rows * n_cols
     k = nodes.shape[0]
     ok = allowed.ravel()
-    queue = np.empty(n, dtype=np.int64)
-    _fill_rows(ok, n_rows, n_cols, dist, done, nodes, queue)
+    _fill_rows(ok, n_rows, n_cols, dist, done, nodes)
     d = np.empty((k, k), dtype=np.int64)
     for a in range(k):
         for b in range(k):
@@ -651,8 +658,7 @@ def _segment_walk_cached(allowed, targets, start_r, start_c, max_passes, dist, d
             ends[s, 1] = j
             s += 1
     k = m + 1
-    queue = np.empty(n, dtype=np.int64)
-    _fill_rows(ok, n_rows, n_cols, dist, done, ends.ravel(), queue)
+    _fill_rows(ok, n_rows, n_cols, dist, done, ends.ravel())
     # nearest-run construction: order[p] = run, orient[run] = end entered
     order = np.empty(k, dtype=np.int64)
     orient = np.zeros(k, dtype=np.int64)
