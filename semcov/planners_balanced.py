@@ -90,16 +90,24 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
     left, right), covering targets passed on the way. Targets the BFS cannot reach are dropped.
     """
     n_rows, n_cols = allowed.shape
-    n = n_rows * n_cols
-    pending = targets.ravel().copy()
-    ok = allowed.ravel()
+    # work on a copy of the grid with a border of blocked cells (flat index (r + 1) w + c + 1), so
+    # that no neighbour needs a bounds test; the walk returned is in the grid's own flat indices
+    w = n_cols + 2
+    n = (n_rows + 2) * w
+    pending = np.zeros(n, dtype=np.bool_)
+    ok = np.zeros(n, dtype=np.bool_)
+    fa = allowed.ravel()
+    ft = targets.ravel()
     remaining = 0
-    for i in range(n):
-        if pending[i] and not ok[i]:
-            pending[i] = False
-        if pending[i]:
-            remaining += 1
-    cur = start_r * n_cols + start_c
+    for r in range(n_rows):
+        for c in range(n_cols):
+            p = (r + 1) * w + c + 1
+            ok[p] = fa[r * n_cols + c]
+            pending[p] = ft[r * n_cols + c] and ok[p]
+            if pending[p]:
+                remaining += 1
+    step_of = np.array([-w, w, -1, 1], dtype=np.int64)
+    cur = (start_r + 1) * w + start_c + 1
     path = np.empty(max(16, 2 * remaining + 1), dtype=np.int64)
     path[0] = cur
     length = 1
@@ -114,17 +122,10 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
     heading = -1
     last_lane = 3
     while remaining > 0:
-        r = cur // n_cols
-        c = cur % n_cols
         best_k = -1
         best_s = 99
         for k in range(4):
-            rr = r + _DR[k]
-            cc = c + _DC[k]
-            if not (0 <= rr < n_rows and 0 <= cc < n_cols):
-                continue
-            nxt = rr * n_cols + cc
-            if not pending[nxt]:
+            if not pending[cur + step_of[k]]:
                 continue
             if heading >= 2:  # on a row lane
                 s = 0 if k == heading else (1 if k == 1 else (2 if k == 0 else 3))
@@ -138,19 +139,18 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
                 best_k = k
         if (best_k < 0 or best_s > 0) and heading >= 2 and skip > 0:
             # look along the row through allowed non-target cells for a target within `skip` cells
+            d = step_of[heading]
             for step in range(2, skip + 2):
-                rr = r + step * _DR[heading]
-                cc = c + step * _DC[heading]
-                if not (0 <= rr < n_rows and 0 <= cc < n_cols) or not ok[rr * n_cols + cc - _DC[heading]]:
+                if not ok[cur + (step - 1) * d]:  # (a border cell stops the look before the edge)
                     break
-                if not ok[rr * n_cols + cc]:
+                if not ok[cur + step * d]:
                     break
-                if pending[rr * n_cols + cc]:
+                if pending[cur + step * d]:
                     best_k = heading
                     best_s = -1
                     break
         if best_k >= 0:
-            nxt = (r + _DR[best_k]) * n_cols + (c + _DC[best_k])
+            nxt = cur + step_of[best_k]
             count = 1
             seg[0] = nxt
         else:  # BFS to the nearest pending target
@@ -164,21 +164,16 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
             while head < tail and found < 0:
                 idx = queue[head]
                 head += 1
-                ir = idx // n_cols
-                ic = idx % n_cols
                 for k in range(4):
-                    rr = ir + _DR[k]
-                    cc = ic + _DC[k]
-                    if 0 <= rr < n_rows and 0 <= cc < n_cols:
-                        nb = rr * n_cols + cc
-                        if ok[nb] and stamp[nb] != call:
-                            stamp[nb] = call
-                            parent[nb] = idx
-                            if pending[nb]:
-                                found = nb
-                                break
-                            queue[tail] = nb
-                            tail += 1
+                    nb = idx + step_of[k]
+                    if ok[nb] and stamp[nb] != call:
+                        stamp[nb] = call
+                        parent[nb] = idx
+                        if pending[nb]:
+                            found = nb
+                            break
+                        queue[tail] = nb
+                        tail += 1
             if found < 0:  # the rest is unreachable from here
                 break
             count = 0
@@ -197,9 +192,9 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
         for i in range(count):
             cell = seg[i]
             d = cell - cur
-            if d == -n_cols:
+            if d == -w:
                 heading = 0
-            elif d == n_cols:
+            elif d == w:
                 heading = 1
             elif d == -1:
                 heading = 2
@@ -213,7 +208,10 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
             if pending[cell]:
                 pending[cell] = False
                 remaining -= 1
-    return path[:length]
+    out = path[:length].copy()
+    for i in range(length):
+        out[i] = (out[i] // w - 1) * n_cols + out[i] % w - 1
+    return out
 
 
 @dataclass(frozen=True)
