@@ -49,12 +49,15 @@ Method:
 6. Walk sharing and re-balancing: a shared cell of robot m that another robot's walk already passes
    goes to that robot (its walk is unchanged) when m's walk over the rest is faster; then step 4
    runs again on the walks; repeated until neither helps.
-Every partition is scored with real walks under the cost model (steps 3-4: the best of the first
-SCORED orderings); the objective is the descending vector of robot times, compared
-lexicographically (the longest first), and no step accepts a change that raises the longest time.
-The proposed partition is the starting point and the proposed ordering is among those tried, so the
-mission time never exceeds the proposed planner's. Deterministic: `seed` is unused, and the search
-effort is bounded by a count of grid cells walked (`walk_budget_cells`), not by the clock.
+Every partition is scored with real walks under the cost model (steps 3-4 and step 6's boundary
+edits: the faster of the two row-lane orderings SCORED_ORDERINGS); the objective is the descending
+vector of robot times, compared lexicographically (the longest first), and no step accepts a change
+that raises the longest time. The proposed partition is the starting point; at the end the plan is
+compared with the proposed plan (the proposed partition walked in the proposed ordering) and, if
+the search ended above it, the proposed partition with its fastest walks (which the proposed
+ordering is among) is returned instead, so the mission time never exceeds the proposed planner's.
+Deterministic: `seed` is unused, and the search effort is bounded by a count of grid cells walked
+(`walk_budget_cells`), not by the clock.
 """
 
 from __future__ import annotations
@@ -745,13 +748,18 @@ def _segment_walk_cached(allowed, targets, start_r, start_c, max_passes, dist, d
     return walk[:length]
 
 
-# orderings: (kernel, transpose, flip rows, flip cols); the scorer uses the first SCORED of them
+# orderings: (kernel, transpose, flip rows, flip cols); the scorer uses SCORED_ORDERINGS
 SKIP = {"lanes": 0, "lanes-skip": 3}  # cells a lane may run on through non-target cells to reach a target
 _SYMMETRIES = tuple((t, fr, fc) for t in (False, True) for fr in (False, True) for fc in (False, True))
 _SCORED_FIRST = (("greedy", False, False, False), ("lanes-skip", False, False, False), ("lanes-skip", True, False, False))
 ORDERINGS = _SCORED_FIRST + tuple(
     o for o in ((k, *sym) for k in ("greedy", "lanes", "lanes-skip") for sym in _SYMMETRIES) if o not in _SCORED_FIRST)
-SCORED = 3
+PROPOSED_ORDERING = ORDERINGS[0]  # the proposed planner's coverage ordering (`coverage_path`)
+# steps 3-4 (and step 6's boundary edits) score a partition with the two row-lane orderings only:
+# on Table II configurations 0-99 that gave a lower mean mission time than adding the greedy
+# ordering (214.3 s against 215.1 s) at less cost (docs/engineering/issue-13.md, session 2 runtime)
+SCORED_ORDERINGS = (("lanes-skip", False, False, False), ("lanes-skip", True, False, False))
+SCORED = len(SCORED_ORDERINGS)
 TOUR_MAX_ENTRIES = 20_000_000  # largest (region cells + 1) x grid cells `best_walk` reorders by 2-opt (4 bytes each)
 TOUR_PASSES = 50
 DIST_ROWS_MAX_ENTRIES = 20_000_000  # largest 2 x robots x (grid cells)^2 kept as per-robot distance rows (4 bytes each)
@@ -976,7 +984,7 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
 
 
 class _Scorer:
-    """Best walk times over the first SCORED orderings for candidate regions, cached per (robot, region)."""
+    """Best walk times over SCORED_ORDERINGS for candidate regions, cached per (robot, region)."""
 
     def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost], budget: list[int]):
         self.admitted = [np.ascontiguousarray(a, dtype=bool) for a in admitted]
@@ -991,7 +999,7 @@ class _Scorer:
         hit = self.cache.get(key)
         if hit is None:
             _, hit = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start, self.costs[i],
-                                    ORDERINGS[:SCORED])
+                                    SCORED_ORDERINGS)
             self.cache[key] = hit
             self.walks += SCORED
             self.budget[0] -= SCORED * region.size
@@ -1059,7 +1067,7 @@ def _boundary_edit(owner, times, shared, reach, dist, costs, time_of, max_edits,
 
 
 class _Walks:
-    """The robots' current walks and times; `trial` scores a region with the SCORED orderings and
+    """The robots' current walks and times; `trial` scores a region with SCORED_ORDERINGS and
     remembers the walk, `commit` adopts the remembered walks of a new partition."""
 
     def __init__(self, admitted, team, costs, owner, budget, dist=None):
@@ -1076,7 +1084,7 @@ class _Walks:
         key = (i, np.packbits(region).tobytes())
         if key not in self.tried:  # the best ordering only; `commit` walks it for the regions it adopts
             self.tried[key] = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start,
-                                             self.costs[i], ORDERINGS[:SCORED])
+                                             self.costs[i], SCORED_ORDERINGS)
             self.budget[0] -= SCORED * region.size
         return self.tried[key][1]
 
@@ -1144,7 +1152,8 @@ def plan_balanced(
             200 x 200 cells up, below that the other limits end the search first).
     Returns:
         Plan "balanced"; info holds the robot times (s), the mission time (s), the lower bound, the
-        proposed partition's mission time under the same ordering, and the walks scored.
+        proposed plan's mission time (the proposed partition in the proposed ordering), whether the
+        search fell back to the proposed partition, and the walks scored.
     """
     del seed
     t0 = time.perf_counter()
@@ -1219,9 +1228,18 @@ def plan_balanced(
         walks.commit(owner, new_times)
         if (not gained and not more) or budget[0] <= 0:
             break
+    # the proposed plan (its partition, its ordering): never end above it; the partition search
+    # scores with SCORED_ORDERINGS, which do not hold the proposed ordering, so check, and where the
+    # search ended above it, keep the proposed partition with its own fastest walks instead
+    proposed_times = np.array([
+        _best_ordering(walks.admitted[i], (proposed_owner == i) & walks.admitted[i], r.start, costs[i], (PROPOSED_ORDERING,))[1]
+        for i, r in enumerate(team)])
+    fell_back = bool(n and walks.times.max() > proposed_times.max() + 1e-9)
+    if fell_back:
+        owner = proposed_owner
+        walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
     paths, final = walks.paths, walks.times
     allocation = owner[None, :, :] == np.arange(n)[:, None, None]
-    proposed_times = scorer.times(proposed_owner)
     info = {
         "robot_times_s": [float(t) for t in final],
         "mission_time_s": float(max(final, default=0.0)),
@@ -1231,6 +1249,7 @@ def plan_balanced(
         "boundary_edits": edits,
         "walk_shares": shares,
         "walks_scored": scorer.walks,
+        "fell_back_to_proposed_partition": fell_back,
         "step_costs": [asdict(c) for c in costs],
     }
     return Plan("balanced", allocation, paths, time.perf_counter() - t0, info)
