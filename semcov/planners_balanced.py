@@ -39,10 +39,11 @@ Method:
 4. Boundary editing: the longest robot hands shared cells on the border of another robot's region
    (most distant from its own start relative to the other robot's first) to that robot in chunks
    sized by the time gap, halving the chunk until a transfer lowers the pair's longer time.
-5. Ordering: each robot's region is ordered by the fastest, under the cost model, of 24 walks: the
-   project's coverage ordering (`semcov.coverage.coverage_path`) and two row-lane orderings
-   (`_lane_walk`, with and without running on through up to 3 non-target cells), each on the grid
-   and its seven mirror images / transposes (which change their tie-breaks), and a run-by-run walk
+5. Ordering: each robot's region is ordered by the fastest, under the cost model, of 17 walks
+   (WALK_ORDERINGS): the project's coverage ordering (`semcov.coverage.coverage_path`) and two
+   row-lane orderings (`_lane_walk`, with and without running on through up to 3 non-target cells),
+   these two each on the grid and its seven mirror images / transposes (which change their
+   tie-breaks), and a run-by-run walk
    (`_segment_walk`: each maximal run of region cells along a row, or a column, walked end to end,
    the runs ordered and oriented by 2-opt on grid-step distances between run ends); the best one's
    first visits are then reordered by 2-opt on grid-step distances (`_tour_walk`) if that is faster.
@@ -760,6 +761,10 @@ PROPOSED_ORDERING = ORDERINGS[0]  # the proposed planner's coverage ordering (`c
 # ordering (214.3 s against 215.1 s) at less cost (docs/engineering/issue-13.md, session 2 runtime)
 SCORED_ORDERINGS = (("lanes-skip", False, False, False), ("lanes-skip", True, False, False))
 SCORED = len(SCORED_ORDERINGS)
+# step 5-6 walks (`_Walks`): all orderings but the greedy ordering's seven mirror images / transposes
+# (the most expensive to walk; on configurations 0-299 dropping them raised the mean mission time by
+# 0.07 % and saved about a fifth of the planning time); the proposed ordering stays
+WALK_ORDERINGS = tuple(o for o in ORDERINGS if o[0] != "greedy" or o == PROPOSED_ORDERING)
 TOUR_MAX_ENTRIES = 20_000_000  # largest (region cells + 1) x grid cells `best_walk` reorders by 2-opt (4 bytes each)
 TOUR_PASSES = 50
 DIST_ROWS_MAX_ENTRIES = 20_000_000  # largest 2 x robots x (grid cells)^2 kept as per-robot distance rows (4 bytes each)
@@ -1073,7 +1078,7 @@ class _Walks:
     def __init__(self, admitted, team, costs, owner, budget, dist=None):
         self.admitted, self.team, self.costs, self.budget = admitted, team, costs, budget
         self.dist = dist if dist is not None else [None] * len(team)  # per robot `_DistRows` or None
-        found = [best_walk(admitted[i], owner == i, r.start, costs[i], tour=True, dist=self.dist[i])
+        found = [best_walk(admitted[i], owner == i, r.start, costs[i], WALK_ORDERINGS, tour=True, dist=self.dist[i])
                  for i, r in enumerate(team)]
         self.paths = [p for p, _ in found]
         self.times = np.array([t for _, t in found])
@@ -1113,8 +1118,8 @@ class _Walks:
             give = (owner == m) & (passed >= 0) & shared
             if not give.any():
                 continue
-            path, t = best_walk(self.admitted[m], (owner == m) & ~give, self.team[m].start, self.costs[m], tour=True,
-                                dist=self.dist[m])
+            path, t = best_walk(self.admitted[m], (owner == m) & ~give, self.team[m].start, self.costs[m],
+                                WALK_ORDERINGS, tour=True, dist=self.dist[m])
             if t < self.times[m] - 1e-9:
                 owner[give] = passed[give]
                 self.paths[m], self.times[m] = path, t
@@ -1213,7 +1218,7 @@ def plan_balanced(
     # step 4: boundary editing between the longest robot and a shorter neighbour
     owner, times, edits = _boundary_edit(owner, times, shared, reach, dist, costs, scorer.time, max_edits, budget)
 
-    # step 5: ordering, the fastest of all ORDERINGS per robot
+    # step 5: ordering, the fastest of WALK_ORDERINGS (and the run-by-run and 2-opt walks) per robot
     # one `_DistRows` per robot (two frames of n x n int32 rows) while they fit DIST_ROWS_MAX_ENTRIES
     cells = int(np.prod(grid.shape))
     dist_rows = [_DistRows(cells) for _ in range(n)] if 2 * n * cells * cells <= DIST_ROWS_MAX_ENTRIES else None
