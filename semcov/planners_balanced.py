@@ -39,22 +39,26 @@ Method:
 4. Boundary editing: the longest robot hands shared cells on the border of another robot's region
    (most distant from its own start relative to the other robot's first) to that robot in chunks
    sized by the time gap, halving the chunk until a transfer lowers the pair's longer time.
-5. Ordering: each robot's region is ordered by the fastest, under the cost model, of 24 walks: the
-   project's coverage ordering (`semcov.coverage.coverage_path`) and two row-lane orderings
-   (`_lane_walk`, with and without running on through up to 3 non-target cells), each on the grid
-   and its seven mirror images / transposes (which change their tie-breaks), and a run-by-run walk
+5. Ordering: each robot's region is ordered by the fastest, under the cost model, of 17 walks
+   (WALK_ORDERINGS): the project's coverage ordering (`semcov.coverage.coverage_path`) and two
+   row-lane orderings (`_lane_walk`, with and without running on through up to 3 non-target cells),
+   these two each on the grid and its seven mirror images / transposes (which change their
+   tie-breaks), and a run-by-run walk
    (`_segment_walk`: each maximal run of region cells along a row, or a column, walked end to end,
    the runs ordered and oriented by 2-opt on grid-step distances between run ends); the best one's
    first visits are then reordered by 2-opt on grid-step distances (`_tour_walk`) if that is faster.
 6. Walk sharing and re-balancing: a shared cell of robot m that another robot's walk already passes
    goes to that robot (its walk is unchanged) when m's walk over the rest is faster; then step 4
    runs again on the walks; repeated until neither helps.
-Every partition is scored with real walks under the cost model (steps 3-4: the best of the first
-SCORED orderings); the objective is the descending vector of robot times, compared
-lexicographically (the longest first), and no step accepts a change that raises the longest time.
-The proposed partition is the starting point and the proposed ordering is among those tried, so the
-mission time never exceeds the proposed planner's. Deterministic: `seed` is unused, and the search
-effort is bounded by a count of grid cells walked (`walk_budget_cells`), not by the clock.
+Every partition is scored with real walks under the cost model (steps 3-4 and step 6's boundary
+edits: the faster of the two row-lane orderings SCORED_ORDERINGS); the objective is the descending
+vector of robot times, compared lexicographically (the longest first), and no step accepts a change
+that raises the longest time. The proposed partition is the starting point; at the end the plan is
+compared with the proposed plan (the proposed partition walked in the proposed ordering) and, if
+the search ended above it, the proposed partition with its fastest walks (which the proposed
+ordering is among) is returned instead, so the mission time never exceeds the proposed planner's.
+Deterministic: `seed` is unused, and the search effort is bounded by a count of grid cells walked
+(`walk_budget_cells`), not by the clock.
 """
 
 from __future__ import annotations
@@ -90,16 +94,24 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
     left, right), covering targets passed on the way. Targets the BFS cannot reach are dropped.
     """
     n_rows, n_cols = allowed.shape
-    n = n_rows * n_cols
-    pending = targets.ravel().copy()
-    ok = allowed.ravel()
+    # work on a copy of the grid with a border of blocked cells (flat index (r + 1) w + c + 1), so
+    # that no neighbour needs a bounds test; the walk returned is in the grid's own flat indices
+    w = n_cols + 2
+    n = (n_rows + 2) * w
+    pending = np.zeros(n, dtype=np.bool_)
+    ok = np.zeros(n, dtype=np.bool_)
+    fa = allowed.ravel()
+    ft = targets.ravel()
     remaining = 0
-    for i in range(n):
-        if pending[i] and not ok[i]:
-            pending[i] = False
-        if pending[i]:
-            remaining += 1
-    cur = start_r * n_cols + start_c
+    for r in range(n_rows):
+        for c in range(n_cols):
+            p = (r + 1) * w + c + 1
+            ok[p] = fa[r * n_cols + c]
+            pending[p] = ft[r * n_cols + c] and ok[p]
+            if pending[p]:
+                remaining += 1
+    step_of = np.array([-w, w, -1, 1], dtype=np.int64)
+    cur = (start_r + 1) * w + start_c + 1
     path = np.empty(max(16, 2 * remaining + 1), dtype=np.int64)
     path[0] = cur
     length = 1
@@ -114,17 +126,10 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
     heading = -1
     last_lane = 3
     while remaining > 0:
-        r = cur // n_cols
-        c = cur % n_cols
         best_k = -1
         best_s = 99
         for k in range(4):
-            rr = r + _DR[k]
-            cc = c + _DC[k]
-            if not (0 <= rr < n_rows and 0 <= cc < n_cols):
-                continue
-            nxt = rr * n_cols + cc
-            if not pending[nxt]:
+            if not pending[cur + step_of[k]]:
                 continue
             if heading >= 2:  # on a row lane
                 s = 0 if k == heading else (1 if k == 1 else (2 if k == 0 else 3))
@@ -138,19 +143,18 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
                 best_k = k
         if (best_k < 0 or best_s > 0) and heading >= 2 and skip > 0:
             # look along the row through allowed non-target cells for a target within `skip` cells
+            d = step_of[heading]
             for step in range(2, skip + 2):
-                rr = r + step * _DR[heading]
-                cc = c + step * _DC[heading]
-                if not (0 <= rr < n_rows and 0 <= cc < n_cols) or not ok[rr * n_cols + cc - _DC[heading]]:
+                if not ok[cur + (step - 1) * d]:  # (a border cell stops the look before the edge)
                     break
-                if not ok[rr * n_cols + cc]:
+                if not ok[cur + step * d]:
                     break
-                if pending[rr * n_cols + cc]:
+                if pending[cur + step * d]:
                     best_k = heading
                     best_s = -1
                     break
         if best_k >= 0:
-            nxt = (r + _DR[best_k]) * n_cols + (c + _DC[best_k])
+            nxt = cur + step_of[best_k]
             count = 1
             seg[0] = nxt
         else:  # BFS to the nearest pending target
@@ -164,21 +168,16 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
             while head < tail and found < 0:
                 idx = queue[head]
                 head += 1
-                ir = idx // n_cols
-                ic = idx % n_cols
                 for k in range(4):
-                    rr = ir + _DR[k]
-                    cc = ic + _DC[k]
-                    if 0 <= rr < n_rows and 0 <= cc < n_cols:
-                        nb = rr * n_cols + cc
-                        if ok[nb] and stamp[nb] != call:
-                            stamp[nb] = call
-                            parent[nb] = idx
-                            if pending[nb]:
-                                found = nb
-                                break
-                            queue[tail] = nb
-                            tail += 1
+                    nb = idx + step_of[k]
+                    if ok[nb] and stamp[nb] != call:
+                        stamp[nb] = call
+                        parent[nb] = idx
+                        if pending[nb]:
+                            found = nb
+                            break
+                        queue[tail] = nb
+                        tail += 1
             if found < 0:  # the rest is unreachable from here
                 break
             count = 0
@@ -197,9 +196,9 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
         for i in range(count):
             cell = seg[i]
             d = cell - cur
-            if d == -n_cols:
+            if d == -w:
                 heading = 0
-            elif d == n_cols:
+            elif d == w:
                 heading = 1
             elif d == -1:
                 heading = 2
@@ -213,7 +212,10 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
             if pending[cell]:
                 pending[cell] = False
                 remaining -= 1
-    return path[:length]
+    out = path[:length].copy()
+    for i in range(length):
+        out[i] = (out[i] // w - 1) * n_cols + out[i] % w - 1
+    return out
 
 
 @dataclass(frozen=True)
@@ -499,15 +501,248 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
     return walk[:length]
 
 
-# orderings: (kernel, transpose, flip rows, flip cols); the scorer uses the first SCORED of them
+@njit(cache=True)
+def _fill_rows(ok, n_rows, n_cols, dist, done, srcs):
+    """Distance rows on demand: for each flat cell s of `srcs` whose row is not `done` yet, write
+    into dist[s] the grid steps from s (0 at s, whether or not it is `ok`) to every flat cell
+    through `ok` cells (-1 where unreachable) and mark it done. The same distances as `_bfs_row`,
+    by a BFS on a copy of the grid with a border of blocked cells (no bounds tests), kept here so
+    that a row, once computed, serves every later walk of the same robot and frame."""
+    w = n_cols + 2
+    okp = np.zeros((n_rows + 2) * w, dtype=np.bool_)
+    for r in range(n_rows):
+        for c in range(n_cols):
+            okp[(r + 1) * w + c + 1] = ok[r * n_cols + c]
+    rowp = np.full((n_rows + 2) * w, -1, dtype=np.int32)
+    qp = np.empty((n_rows + 2) * w, dtype=np.int64)
+    for p in range(srcs.shape[0]):
+        src = srcs[p]
+        if done[src]:
+            continue
+        sp = (src // n_cols + 1) * w + src % n_cols + 1
+        rowp[sp] = 0
+        qp[0] = sp
+        head = 0
+        tail = 1
+        while head < tail:
+            idx = qp[head]
+            head += 1
+            nd = rowp[idx] + 1
+            for nb in (idx - w, idx + w, idx - 1, idx + 1):
+                if okp[nb] and rowp[nb] < 0:
+                    rowp[nb] = nd
+                    qp[tail] = nb
+                    tail += 1
+        row = dist[src]
+        for r in range(n_rows):
+            base = (r + 1) * w + 1
+            for c in range(n_cols):
+                row[r * n_cols + c] = rowp[base + c]
+        for q in range(tail):  # reset the visited cells for the next source
+            rowp[qp[q]] = -1
+        done[src] = True
+
+
+@njit(cache=True)
+def _tour_walk_cached(allowed, nodes, max_passes, dist, done):
+    """`_tour_walk` with its distance maps taken from (and added to) the all-cells cache
+    `dist` / `done` of `_fill_rows` for this `allowed` grid: the same walk, without the BFS from
+    every node on every call."""
+    n_rows, n_cols = allowed.shape
+    n = n_rows * n_cols
+    k = nodes.shape[0]
+    ok = allowed.ravel()
+    _fill_rows(ok, n_rows, n_cols, dist, done, nodes)
+    d = np.empty((k, k), dtype=np.int64)
+    for a in range(k):
+        for b in range(k):
+            d[a, b] = dist[nodes[a], nodes[b]]
+    order = np.arange(k)
+    for _ in range(max_passes):
+        improved = False
+        for i in range(1, k - 1):
+            for j in range(i + 1, k):
+                a, b = order[i - 1], order[i]
+                c = order[j]
+                delta = d[a, c] - d[a, b]
+                if j + 1 < k:
+                    e = order[j + 1]
+                    delta += d[b, e] - d[c, e]
+                if delta < 0:
+                    lo, hi = i, j
+                    while lo < hi:
+                        order[lo], order[hi] = order[hi], order[lo]
+                        lo += 1
+                        hi -= 1
+                    improved = True
+        if not improved:
+            break
+    total = 1
+    for i in range(1, k):
+        total += d[order[i - 1], order[i]]
+    walk = np.empty(total, dtype=np.int64)
+    walk[0] = nodes[order[0]]
+    length = 1
+    seg = np.empty(n, dtype=np.int64)
+    for i in range(1, k):
+        src_row = dist[nodes[order[i - 1]]]
+        cur = nodes[order[i]]
+        steps = src_row[cur]
+        heading = -1
+        for s in range(steps):  # descend from the leg's end back to its start
+            seg[s] = cur
+            r = cur // n_cols
+            c = cur % n_cols
+            best = -1
+            for t in range(5):
+                q = heading if t == 0 else t - 1
+                if q < 0 or (t > 0 and q == heading):
+                    continue
+                rr = r + _DR[q]
+                cc = c + _DC[q]
+                if 0 <= rr < n_rows and 0 <= cc < n_cols and src_row[rr * n_cols + cc] == src_row[cur] - 1:
+                    best = q
+                    break
+            heading = best
+            cur = (r + _DR[best]) * n_cols + (c + _DC[best])
+        for s in range(steps):
+            walk[length] = seg[steps - 1 - s]
+            length += 1
+    return walk[:length]
+
+
+@njit(cache=True)
+def _segment_walk_cached(allowed, targets, start_r, start_c, max_passes, dist, done):
+    """`_segment_walk` with its distance maps taken from (and added to) the all-cells cache
+    `dist` / `done` of `_fill_rows` for this `allowed` grid (in this frame): the same walk."""
+    n_rows, n_cols = allowed.shape
+    n = n_rows * n_cols
+    ok = allowed.ravel()
+    tg = targets.ravel()
+    m = 0
+    for i in range(n):
+        if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
+            m += 1
+    ends = np.empty((m + 1, 2), dtype=np.int64)
+    ends[0, 0] = ends[0, 1] = start_r * n_cols + start_c
+    s = 1
+    for i in range(n):
+        if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
+            j = i
+            while (j + 1) % n_cols != 0 and tg[j + 1] and ok[j + 1]:
+                j += 1
+            ends[s, 0] = i
+            ends[s, 1] = j
+            s += 1
+    k = m + 1
+    _fill_rows(ok, n_rows, n_cols, dist, done, ends.ravel())
+    # nearest-run construction: order[p] = run, orient[run] = end entered
+    order = np.empty(k, dtype=np.int64)
+    orient = np.zeros(k, dtype=np.int64)
+    used = np.zeros(k, dtype=np.bool_)
+    order[0] = 0
+    used[0] = True
+    cur = ends[0, 0]
+    for p in range(1, k):
+        best, best_d, best_e = -1, 1 << 60, 0
+        for r in range(1, k):
+            if used[r]:
+                continue
+            for e in range(2):
+                dd = dist[ends[r, e], cur]
+                if 0 <= dd < best_d:
+                    best, best_d, best_e = r, dd, e
+        if best < 0:
+            return np.empty(0, dtype=np.int64)
+        order[p] = best
+        orient[best] = best_e
+        used[best] = True
+        cur = ends[best, 1 - best_e]
+    # 2-opt over blocks of runs (a block of one only turns that run round)
+    for _ in range(max_passes):
+        improved = False
+        for i in range(1, k):
+            for j in range(i, k):
+                a = order[i - 1]
+                b = order[i]
+                c = order[j]
+                exit_a = ends[a, 1 - orient[a]] if i - 1 > 0 else ends[0, 0]
+                delta = dist[ends[c, 1 - orient[c]], exit_a] - dist[ends[b, orient[b]], exit_a]
+                if j + 1 < k:
+                    e = order[j + 1]
+                    entry_e = ends[e, orient[e]]
+                    delta += dist[entry_e, ends[b, orient[b]]] - dist[entry_e, ends[c, 1 - orient[c]]]
+                if delta < 0:
+                    for p in range(i, j + 1):
+                        orient[order[p]] = 1 - orient[order[p]]
+                    lo, hi = i, j
+                    while lo < hi:
+                        order[lo], order[hi] = order[hi], order[lo]
+                        lo += 1
+                        hi -= 1
+                    improved = True
+        if not improved:
+            break
+    # the walk
+    total = 1
+    cur = ends[0, 0]
+    for p in range(1, k):
+        r = order[p]
+        total += dist[ends[r, orient[r]], cur] + (ends[r, 1] - ends[r, 0])
+        cur = ends[r, 1 - orient[r]]
+    walk = np.empty(total, dtype=np.int64)
+    walk[0] = ends[0, 0]
+    length = 1
+    cur = ends[0, 0]
+    heading = -1
+    for p in range(1, k):
+        r = order[p]
+        goal = dist[ends[r, orient[r]]]
+        while goal[cur] > 0:  # descend towards the run's entry, keeping the heading if possible
+            cr = cur // n_cols
+            cc = cur % n_cols
+            nxt = -1
+            for t in range(5):
+                q = heading if t == 0 else t - 1
+                if q < 0 or (t > 0 and q == heading):
+                    continue
+                rr = cr + _DR[q]
+                c2 = cc + _DC[q]
+                if 0 <= rr < n_rows and 0 <= c2 < n_cols and goal[rr * n_cols + c2] == goal[cur] - 1:
+                    nxt = rr * n_cols + c2
+                    heading = q
+                    break
+            cur = nxt
+            walk[length] = cur
+            length += 1
+        step = 1 if orient[r] == 0 else -1
+        heading = 3 if step == 1 else 2
+        while cur != ends[r, 1 - orient[r]]:
+            cur += step
+            walk[length] = cur
+            length += 1
+    return walk[:length]
+
+
+# orderings: (kernel, transpose, flip rows, flip cols); the scorer uses SCORED_ORDERINGS
 SKIP = {"lanes": 0, "lanes-skip": 3}  # cells a lane may run on through non-target cells to reach a target
 _SYMMETRIES = tuple((t, fr, fc) for t in (False, True) for fr in (False, True) for fc in (False, True))
 _SCORED_FIRST = (("greedy", False, False, False), ("lanes-skip", False, False, False), ("lanes-skip", True, False, False))
 ORDERINGS = _SCORED_FIRST + tuple(
     o for o in ((k, *sym) for k in ("greedy", "lanes", "lanes-skip") for sym in _SYMMETRIES) if o not in _SCORED_FIRST)
-SCORED = 3
+PROPOSED_ORDERING = ORDERINGS[0]  # the proposed planner's coverage ordering (`coverage_path`)
+# steps 3-4 (and step 6's boundary edits) score a partition with the two row-lane orderings only:
+# on Table II configurations 0-99 that gave a lower mean mission time than adding the greedy
+# ordering (214.3 s against 215.1 s) at less cost (docs/engineering/issue-13.md, session 2 runtime)
+SCORED_ORDERINGS = (("lanes-skip", False, False, False), ("lanes-skip", True, False, False))
+SCORED = len(SCORED_ORDERINGS)
+# step 5-6 walks (`_Walks`): all orderings but the greedy ordering's seven mirror images / transposes
+# (the most expensive to walk; on configurations 0-299 dropping them raised the mean mission time by
+# 0.07 % and saved about a fifth of the planning time); the proposed ordering stays
+WALK_ORDERINGS = tuple(o for o in ORDERINGS if o[0] != "greedy" or o == PROPOSED_ORDERING)
 TOUR_MAX_ENTRIES = 20_000_000  # largest (region cells + 1) x grid cells `best_walk` reorders by 2-opt (4 bytes each)
 TOUR_PASSES = 50
+DIST_ROWS_MAX_ENTRIES = 20_000_000  # largest 2 x robots x (grid cells)^2 kept as per-robot distance rows (4 bytes each)
 
 
 def ordered_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], ordering: tuple) -> np.ndarray:
@@ -595,38 +830,117 @@ def _frame(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], tran
     return np.ascontiguousarray(a), np.ascontiguousarray(g & a), r, c
 
 
+class _DistRows:
+    """One robot's distance rows (`_fill_rows`) over its allowed grid, in the grid's own frame and
+    transposed, kept for the whole plan so that every 2-opt and run-by-run walk of that robot
+    reuses the BFS rows computed before (n x n int32 per frame, n = grid cells)."""
+
+    def __init__(self, n_cells: int):
+        self.n = n_cells
+        self.frames: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
+
+    def get(self, transpose: bool) -> tuple[np.ndarray, np.ndarray]:
+        if transpose not in self.frames:
+            self.frames[transpose] = (np.full((self.n, self.n), -1, dtype=np.int32), np.zeros(self.n, dtype=np.bool_))
+        return self.frames[transpose]
+
+
+@njit(cache=True)
+def _orderings_kernel(allowed, region, start_r, start_c, kinds, syms, skips, move_s, turn90_s, turn180_s):
+    """(index of the fastest ordering that covers `region`, its seconds): ordering o runs kernel
+    kinds[o] (0: `greedy_coverage`, 1: `_lane_walk` with skips[o]) on the frame syms[o] = 4 transpose
+    + 2 flip rows + flip cols of the grid (`_frame`, built once per frame), scored by `_flat_score`;
+    the first strictly faster one (by more than 1e-9 s) wins, as in `_best_ordering`. (-1, inf)
+    when none covers the region."""
+    n_rows, n_cols = allowed.shape
+    n = n_rows * n_cols
+    fa = np.zeros((8, n), dtype=np.bool_)
+    fg = np.zeros((8, n), dtype=np.bool_)
+    have = np.zeros(8, dtype=np.bool_)
+    best = -1
+    best_t = np.inf
+    for o in range(kinds.shape[0]):
+        key = syms[o]
+        tr = key >= 4
+        fr = (key // 2) % 2 == 1
+        fc = key % 2 == 1
+        rows = n_cols if tr else n_rows
+        cols = n_rows if tr else n_cols
+        if not have[key]:
+            for i in range(rows):
+                oi = rows - 1 - i if fr else i
+                for j in range(cols):
+                    oj = cols - 1 - j if fc else j
+                    r0 = oj if tr else oi
+                    c0 = oi if tr else oj
+                    fa[key, i * cols + j] = allowed[r0, c0]
+                    fg[key, i * cols + j] = region[r0, c0] and allowed[r0, c0]
+            have[key] = True
+        r = start_c if tr else start_r
+        c = start_r if tr else start_c
+        if fr:
+            r = rows - 1 - r
+        if fc:
+            c = cols - 1 - c
+        a = fa[key].reshape(rows, cols)
+        g = fg[key].reshape(rows, cols)
+        if kinds[o] == 0:
+            flat, missed = greedy_coverage(a, g, r, c)
+            if missed.shape[0] > 0:
+                continue
+        else:
+            flat = _lane_walk(a, g, r, c, skips[o])
+        t, covers = _flat_score(flat, fg[key], cols, move_s, turn90_s, turn180_s)
+        if covers and t < best_t - 1e-9:
+            best = o
+            best_t = t
+    return best, best_t
+
+
+_ORDERING_ARRAYS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _best_ordering(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
+                   orderings: Sequence[tuple]) -> tuple[tuple, float]:
+    """(the fastest of `orderings` that covers `region` (already & `allowed`), its seconds under
+    `cost`), scored in each ordering's own frame (moves and turns do not change under mirroring or
+    transposing) by one `_orderings_kernel` call; `ordered_walk` gives its walk."""
+    key = tuple(orderings)
+    arrays = _ORDERING_ARRAYS.get(key)
+    if arrays is None:
+        kinds = np.array([0 if o[0] == "greedy" else 1 for o in key], dtype=np.int64)
+        syms = np.array([4 * bool(o[1]) + 2 * bool(o[2]) + bool(o[3]) for o in key], dtype=np.int64)
+        skips = np.array([0 if o[0] == "greedy" else SKIP[o[0]] for o in key], dtype=np.int64)
+        arrays = _ORDERING_ARRAYS[key] = (kinds, syms, skips)
+    best, best_t = _orderings_kernel(np.ascontiguousarray(allowed, dtype=bool), np.ascontiguousarray(region, dtype=bool),
+                                     int(start[0]), int(start[1]), *arrays, float(cost.move_s), float(cost.turn90_s),
+                                     float(cost.turn180_s))
+    assert best >= 0, "balanced: no ordering covers the region"
+    return key[best], float(best_t)
+
+
 def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
-              orderings: Sequence[tuple] = ORDERINGS, tour: bool = False) -> tuple[np.ndarray, float]:
+              orderings: Sequence[tuple] = ORDERINGS, tour: bool = False,
+              dist: _DistRows | None = None) -> tuple[np.ndarray, float]:
     """The fastest walk (and its seconds under `cost`) over `orderings` that covers all of `region`;
     with `tour`, the run-by-run walks (`_segment_walk`, row runs and column runs) compete too, and
     the best one's first visits are then reordered by `_tour_walk` (twice, each time
     from the visits of the walk before) while that is faster, while (region cells + 1) x grid cells is
     at most TOUR_MAX_ENTRIES (the distance maps' memory). Times and coverage are scored in each
     ordering's own frame (moves and turns do not change under mirroring or transposing); only the
-    best walk is mapped back (`ordered_walk` gives any one of them)."""
-    best_order, best_t = None, math.inf
+    best walk is mapped back (`ordered_walk` gives any one of them). `dist`, the robot's
+    `_DistRows` for this `allowed` grid, lets the tour and run-by-run walks reuse its distance rows
+    (the same walks, computed with fewer BFS)."""
     region = region & allowed
-    frames: dict[tuple, tuple] = {}
-    for ordering in orderings:
-        kernel, sym = ordering[0], ordering[1:]
-        if sym not in frames:
-            frames[sym] = _frame(allowed, region, start, *sym)
-        a, g, r, c = frames[sym]
-        if kernel == "greedy":
-            flat, missed = greedy_coverage(a, g, r, c)
-            if len(missed):
-                continue
-        else:
-            flat = _lane_walk(a, g, r, c, SKIP[kernel])
-        t, covers = _flat_score(flat, g.ravel(), a.shape[1], cost.move_s, cost.turn90_s, cost.turn180_s)
-        if covers and t < best_t - 1e-9:
-            best_order, best_t = ordering, t
-    assert best_order is not None, "balanced: no ordering covers the region"
+    best_order, best_t = _best_ordering(allowed, region, start, cost, orderings)
     best_path = ordered_walk(allowed, region, start, best_order)
     if tour and (int(region.sum()) + 1) * 2 * region.size <= TOUR_MAX_ENTRIES:
         for transpose in (False, True):
             a, g, r, c = _frame(allowed, region, start, transpose, False, False)
-            flat = _segment_walk(a, g, r, c, TOUR_PASSES)
+            if dist is None:
+                flat = _segment_walk(a, g, r, c, TOUR_PASSES)
+            else:
+                flat = _segment_walk_cached(a, g, r, c, TOUR_PASSES, *dist.get(transpose))
             if len(flat) == 0:
                 continue
             t, covers = _flat_score(flat, g.ravel(), a.shape[1], cost.move_s, cost.turn90_s, cost.turn180_s)
@@ -637,7 +951,11 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
         a = np.ascontiguousarray(allowed)
         for _ in range(2):
             nodes = first_visits(best_path, region, allowed.shape[1])
-            path = flat_to_cells(_tour_walk(a, nodes, TOUR_PASSES), allowed.shape[1])
+            if dist is None:
+                flat = _tour_walk(a, nodes, TOUR_PASSES)
+            else:
+                flat = _tour_walk_cached(a, nodes, TOUR_PASSES, *dist.get(False))
+            path = flat_to_cells(flat, allowed.shape[1])
             t = walk_time_s(path, cost)
             if not (t < best_t - 1e-9 and _covers(path, region)):
                 break
@@ -646,7 +964,7 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
 
 
 class _Scorer:
-    """Best walk times over the first SCORED orderings for candidate regions, cached per (robot, region)."""
+    """Best walk times over SCORED_ORDERINGS for candidate regions, cached per (robot, region)."""
 
     def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost], budget: list[int]):
         self.admitted = [np.ascontiguousarray(a, dtype=bool) for a in admitted]
@@ -660,7 +978,8 @@ class _Scorer:
         key = (i, np.packbits(region).tobytes())
         hit = self.cache.get(key)
         if hit is None:
-            _, hit = best_walk(self.admitted[i], region, self.team[i].start, self.costs[i], ORDERINGS[:SCORED])
+            _, hit = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start, self.costs[i],
+                                    SCORED_ORDERINGS)
             self.cache[key] = hit
             self.walks += SCORED
             self.budget[0] -= SCORED * region.size
@@ -728,21 +1047,24 @@ def _boundary_edit(owner, times, shared, reach, dist, costs, time_of, max_edits,
 
 
 class _Walks:
-    """The robots' current walks and times; `trial` scores a region with the SCORED orderings and
+    """The robots' current walks and times; `trial` scores a region with SCORED_ORDERINGS and
     remembers the walk, `commit` adopts the remembered walks of a new partition."""
 
-    def __init__(self, admitted, team, costs, owner, budget):
+    def __init__(self, admitted, team, costs, owner, budget, dist=None):
         self.admitted, self.team, self.costs, self.budget = admitted, team, costs, budget
-        found = [best_walk(admitted[i], owner == i, r.start, costs[i], tour=True) for i, r in enumerate(team)]
+        self.dist = dist if dist is not None else [None] * len(team)  # per robot `_DistRows` or None
+        found = [best_walk(admitted[i], owner == i, r.start, costs[i], WALK_ORDERINGS, tour=True, dist=self.dist[i])
+                 for i, r in enumerate(team)]
         self.paths = [p for p, _ in found]
         self.times = np.array([t for _, t in found])
         self.owner = owner.copy()
-        self.tried: dict[tuple[int, bytes], tuple[np.ndarray, float]] = {}
+        self.tried: dict[tuple[int, bytes], tuple[tuple, float]] = {}
 
     def trial(self, i: int, region: np.ndarray) -> float:
         key = (i, np.packbits(region).tobytes())
-        if key not in self.tried:
-            self.tried[key] = best_walk(self.admitted[i], region, self.team[i].start, self.costs[i], ORDERINGS[:SCORED])
+        if key not in self.tried:  # the best ordering only; `commit` walks it for the regions it adopts
+            self.tried[key] = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start,
+                                             self.costs[i], SCORED_ORDERINGS)
             self.budget[0] -= SCORED * region.size
         return self.tried[key][1]
 
@@ -750,8 +1072,9 @@ class _Walks:
         for i in range(len(self.team)):
             region = owner == i
             if (region != (self.owner == i)).any():
-                path, t = self.tried[(i, np.packbits(region).tobytes())]
-                self.paths[i], self.times[i] = path, t
+                ordering, t = self.tried[(i, np.packbits(region).tobytes())]
+                self.paths[i] = ordered_walk(self.admitted[i], region, self.team[i].start, ordering)
+                self.times[i] = t
         assert np.allclose(self.times, times)
         self.owner = owner.copy()
         self.tried.clear()
@@ -770,7 +1093,8 @@ class _Walks:
             give = (owner == m) & (passed >= 0) & shared
             if not give.any():
                 continue
-            path, t = best_walk(self.admitted[m], (owner == m) & ~give, self.team[m].start, self.costs[m], tour=True)
+            path, t = best_walk(self.admitted[m], (owner == m) & ~give, self.team[m].start, self.costs[m],
+                                WALK_ORDERINGS, tour=True, dist=self.dist[m])
             if t < self.times[m] - 1e-9:
                 owner[give] = passed[give]
                 self.paths[m], self.times[m] = path, t
@@ -808,7 +1132,8 @@ def plan_balanced(
             200 x 200 cells up, below that the other limits end the search first).
     Returns:
         Plan "balanced"; info holds the robot times (s), the mission time (s), the lower bound, the
-        proposed partition's mission time under the same ordering, and the walks scored.
+        proposed plan's mission time (the proposed partition in the proposed ordering), whether the
+        search fell back to the proposed partition, and the walks scored.
     """
     del seed
     t0 = time.perf_counter()
@@ -868,8 +1193,11 @@ def plan_balanced(
     # step 4: boundary editing between the longest robot and a shorter neighbour
     owner, times, edits = _boundary_edit(owner, times, shared, reach, dist, costs, scorer.time, max_edits, budget)
 
-    # step 5: ordering, the fastest of all ORDERINGS per robot
-    walks = _Walks(admitted, team, costs, owner, budget)
+    # step 5: ordering, the fastest of WALK_ORDERINGS (and the run-by-run and 2-opt walks) per robot
+    # one `_DistRows` per robot (two frames of n x n int32 rows) while they fit DIST_ROWS_MAX_ENTRIES
+    cells = int(np.prod(grid.shape))
+    dist_rows = [_DistRows(cells) for _ in range(n)] if 2 * n * cells * cells <= DIST_ROWS_MAX_ENTRIES else None
+    walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
     # step 6: walk sharing, then boundary editing on the walks, until neither helps
     shares = 0
     for _ in range(max_rounds if n > 1 and shared.any() else 0):
@@ -880,9 +1208,18 @@ def plan_balanced(
         walks.commit(owner, new_times)
         if (not gained and not more) or budget[0] <= 0:
             break
+    # the proposed plan (its partition, its ordering): never end above it; the partition search
+    # scores with SCORED_ORDERINGS, which do not hold the proposed ordering, so check, and where the
+    # search ended above it, keep the proposed partition with its own fastest walks instead
+    proposed_times = np.array([
+        _best_ordering(walks.admitted[i], (proposed_owner == i) & walks.admitted[i], r.start, costs[i], (PROPOSED_ORDERING,))[1]
+        for i, r in enumerate(team)])
+    fell_back = bool(n and walks.times.max() > proposed_times.max() + 1e-9)
+    if fell_back:
+        owner = proposed_owner
+        walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
     paths, final = walks.paths, walks.times
     allocation = owner[None, :, :] == np.arange(n)[:, None, None]
-    proposed_times = scorer.times(proposed_owner)
     info = {
         "robot_times_s": [float(t) for t in final],
         "mission_time_s": float(max(final, default=0.0)),
@@ -892,6 +1229,7 @@ def plan_balanced(
         "boundary_edits": edits,
         "walk_shares": shares,
         "walks_scored": scorer.walks,
+        "fell_back_to_proposed_partition": fell_back,
         "step_costs": [asdict(c) for c in costs],
     }
     return Plan("balanced", allocation, paths, time.perf_counter() - t0, info)
