@@ -505,7 +505,7 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
 def _fill_rows(ok, n_rows, n_cols, dist, done, srcs):
     """Distance rows on demand: for each flat cell s of `srcs` whose row is not `done` yet, write
     into dist[s] the grid steps from s (0 at s, whether or not it is `ok`) to every flat cell
-    through `ok` cells (-1 where unreachable) and mark it done. The same distances as `_bfs_row`,
+    through `ok` cells (-1 where unreachable) and mark it done. The same distances as `semcov.gridsearch.bfs_fill`,
     by a BFS on a copy of the grid with a border of blocked cells (no bounds tests), kept here so
     that a row, once computed, serves every later walk of the same robot and frame."""
     w = n_cols + 2

@@ -35,7 +35,7 @@ import numpy as np
 from semcov.baselines.common import rooted_part, terrain_graph
 from semcov.bench.configs import NoStartCell, make_config
 from semcov.metrics import evaluate
-from semcov.plan import Plan, PlannerFailure, allocation_from_paths
+from semcov.plans import Plan, PlannerFailure, allocation_from_paths
 from semcov.planners import make_plan
 
 MODES = [(name, mapping) for name in ("mfc", "lsmcpp") for mapping in ("cell", "subcell")]

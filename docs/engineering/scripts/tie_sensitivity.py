@@ -19,7 +19,7 @@ import numpy as np
 from semcov.bench.configs import NoStartCell, make_config
 from semcov.grid import SemanticGrid
 from semcov.metrics import evaluate
-from semcov.plan import PlannerFailure
+from semcov.plans import PlannerFailure
 from semcov.planners import make_plan
 
 
