@@ -146,6 +146,7 @@ def _mcap_messages(run_dir: Path) -> tuple[dict[str, list[tuple[int, bytes]]], d
     with open(out, "rb") as f:
         for sch, ch, m in make_reader(f).iter_messages(log_time_order=False):
             msgs[ch.topic].append((m.log_time, bytes(m.data)))
+            assert sch is not None, ch.topic
             schema[ch.topic] = sch.name
     return msgs, schema
 

@@ -116,8 +116,8 @@ def objects(cmds: list[dict]) -> dict[str, dict]:
     return {c["path"]: c["object"] for c in cmds if c["type"] == "set_object"}
 
 
-def animations(cmds: list[dict]) -> dict[str, dict[str, list]]:
-    """path -> track name -> keys, of the page's set_animation command."""
+def animations(cmds: list[dict]) -> tuple[dict[str, dict[str, list]], dict]:
+    """(path -> track name -> keys, the command itself) of the page's set_animation command."""
     (anim,) = [c for c in cmds if c["type"] == "set_animation"]
     return {a["path"]: {t["name"]: t["keys"] for t in a["clip"]["tracks"]} for a in anim["animations"]}, anim
 
