@@ -107,6 +107,10 @@ def test_guarantees_and_never_worse_than_proposed(inst):
     t_bal, t_prop = mission_time_s(grid, team, plan), mission_time_s(grid, team, proposed)
     assert t_bal <= t_prop + 1e-9
     assert math.isclose(t_bal, plan.info["mission_time_s"], abs_tol=1e-9)
+    # the plan the search is checked against at the end is the proposed planner's own
+    assert math.isclose(plan.info["proposed_partition_mission_time_s"], t_prop, abs_tol=1e-6)
+    if plan.info["fell_back_to_proposed_partition"]:
+        assert (plan.allocation == proposed.allocation).all()
     bound = lower_bound(grid, team, admitted)
     assert t_bal >= bound["seconds"] - 1e-9
     assert max(len(p) - 1 for p in plan.paths) >= bound["steps"]
@@ -216,3 +220,75 @@ def test_start_excluded_by_admitted_is_not_allocated():
     plan = plan_balanced(grid, team, admitted=admitted)
     assert not plan.allocation[0].any()
     assert plan.allocation[1].all()  # the UAV reaches and takes the whole corridor
+
+
+def bfs_steps(ok: np.ndarray, src: tuple[int, int]) -> np.ndarray:
+    """Grid steps from `src` (0 there, whether or not it is ok) through ok cells; -1 unreachable."""
+    dist = np.full(ok.shape, -1, dtype=np.int64)
+    dist[src] = 0
+    todo = deque([src])
+    while todo:
+        r, c = todo.popleft()
+        for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            if 0 <= rr < ok.shape[0] and 0 <= cc < ok.shape[1] and ok[rr, cc] and dist[rr, cc] < 0:
+                dist[rr, cc] = dist[r, c] + 1
+                todo.append((rr, cc))
+    return dist
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_distance_rows_and_cached_walks_match_fresh_bfs(seed):
+    """The per-robot distance rows (kept across walks for speed) hold plain-BFS distances, from
+    blocked cells too, and the 2-opt and run-by-run walks built on them are the walks the kernels
+    that run their own BFS on every call build."""
+    from semcov.planners_balanced import (_fill_rows, _segment_walk, _segment_walk_cached, _tour_walk,
+                                          _tour_walk_cached)
+
+    rng = np.random.default_rng(seed)
+    rows, cols = int(rng.integers(1, 9)), int(rng.integers(1, 9))
+    ok = rng.random((rows, cols)) < 0.75
+    n = rows * cols
+    dist, done = np.full((n, n), -1, dtype=np.int32), np.zeros(n, dtype=bool)
+    srcs = rng.choice(n, size=min(n, 5), replace=False).astype(np.int64)
+    _fill_rows(ok.ravel(), rows, cols, dist, done, srcs)
+    assert done[srcs].all() and done.sum() == len(srcs)
+    for s in srcs:
+        assert (dist[s] == bfs_steps(ok, divmod(int(s), cols)).ravel()).all()
+    # walks: nodes of one connected component of ok cells, from its first cell
+    cells = np.flatnonzero(ok.ravel())
+    if len(cells) == 0:
+        return
+    start = divmod(int(cells[0]), cols)
+    comp = bfs_steps(ok, start) >= 0
+    region = comp & (rng.random((rows, cols)) < 0.6)
+    nodes = np.concatenate([[cells[0]], np.flatnonzero(region.ravel() & (np.arange(n) != cells[0]))]).astype(np.int64)
+    ok_c = np.ascontiguousarray(ok)
+    # the same cache serves several calls (rows from the first call reused by the later ones)
+    for k in (len(nodes), max(1, len(nodes) // 2)):
+        assert (_tour_walk_cached(ok_c, nodes[:k], 50, dist, done) == _tour_walk(ok_c, nodes[:k], 50)).all()
+    seg_dist, seg_done = np.full((n, n), -1, dtype=np.int32), np.zeros(n, dtype=bool)
+    for _ in range(2):
+        fresh = _segment_walk(ok_c, region, start[0], start[1], 50)
+        cached = _segment_walk_cached(ok_c, region, start[0], start[1], 50, seg_dist, seg_done)
+        assert fresh.shape == cached.shape and (fresh == cached).all()
+
+
+def test_lane_walk_follows_its_rule_on_an_open_grid():
+    """On an open 3 x 4 grid from the north-west corner the lane rule walks row 0 east, steps down,
+    walks row 1 west (reversing the previous lane after a shift), steps down, walks row 2 east: a
+    boustrophedon of 12 cells and 11 moves; with a blocked cell in row 1 it routes round it by BFS."""
+    from semcov.planners_balanced import _lane_walk
+
+    allowed = np.ones((3, 4), dtype=bool)
+    walk = _lane_walk(allowed, allowed.copy(), 0, 0, 0)
+    expected = [(0, 0), (0, 1), (0, 2), (0, 3), (1, 3), (1, 2), (1, 1), (1, 0), (2, 0), (2, 1), (2, 2), (2, 3)]
+    assert [divmod(int(f), 4) for f in walk] == expected
+    # targets only in row 0 and row 2, row 1 passable: lanes-skip may not run on through row 1's
+    # non-target cells along a row, but the BFS crosses it to the nearest row-2 target
+    targets = np.zeros((3, 4), dtype=bool)
+    targets[0] = targets[2] = True
+    walk = [divmod(int(f), 4) for f in _lane_walk(allowed, targets, 0, 0, 3)]
+    assert walk[:4] == [(0, 0), (0, 1), (0, 2), (0, 3)] and walk[4] == (1, 3) and walk[5] == (2, 3)
+    assert set(walk) >= {(2, c) for c in range(4)} and len(walk) == 9
+    assert (np.abs(np.diff(np.array(walk), axis=0)).sum(axis=1) == 1).all()
