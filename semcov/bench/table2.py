@@ -319,6 +319,10 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
         lines += ["", "Worlds: each world file's map, team and seed (every planner gets the world's seed); its planner, "
                   "output, mission, geometry and grounding sections are not used and no motion grounding runs; robots' "
                   "motion limits set the mission-time cost model."]
+    lines += ["", "Baselines: the modified boustrophedon gives its equal column bands to the robots in the order of their "
+              "start columns (leftmost start, leftmost band); MFC and LS-MCPP use semcov's cell mapping (each semantic cell "
+              "a terrain vertex with four sub-vertices, mapping=\"cell\"); the public reso1 / LS-MCPP code's mapping (each "
+              "cell a sub-vertex, the 2x2 contraction as terrain graph) is mapping=\"subcell\" of plan_mfc / plan_lsmcpp."]
     lines += ["", "Coverage: known cells allocated to a robot whose capability set admits them (the paper's definition); "
               "strict: such cells the robot also reaches from its start through admitted cells.",
               "Mission time: the longest robot's walk in seconds under the cost model of semcov.planners_balanced (moves at "
