@@ -738,7 +738,7 @@ SCORED_ORDERINGS = (("lanes-skip", False, False, False), ("lanes-skip", True, Fa
 SCORED = len(SCORED_ORDERINGS)
 # step 5-6 walks (`_Walks`): all orderings but the greedy ordering's seven mirror images / transposes
 # (the most expensive to walk; on configurations 0-299 dropping them raised the mean mission time by
-# 0.07 % and saved about a fifth of the planning time); the proposed ordering stays
+# 0.07 % and cut the CPU time per plan by 15 %); the proposed ordering stays
 WALK_ORDERINGS = tuple(o for o in ORDERINGS if o[0] != "greedy" or o == PROPOSED_ORDERING)
 TOUR_MAX_ENTRIES = 20_000_000  # largest (region cells + 1) x grid cells `best_walk` reorders by 2-opt (4 bytes each)
 TOUR_PASSES = 50
