@@ -179,7 +179,12 @@ def _segmentation_key(image_file: Path, segmenter: str, options: dict) -> str:
     h.update(image_file.read_bytes())
     h.update(repr((segmenter, sorted((k, v) for k, v in options.items() if k != "weights"))).encode())
     if options.get("weights") is not None:
-        h.update(Path(options["weights"]).read_bytes())
+        try:
+            h.update(Path(options["weights"]).read_bytes())
+        except FileNotFoundError:
+            raise SemcovError(f"map.image.weights: weights file {options['weights']} not found") from None
+        except OSError as e:
+            raise SemcovError(f"map.image.weights: cannot read weights file {options['weights']} ({e.strerror})") from None
     here = Path(__file__).parent
     for f in sorted([*here.glob("*.py"), *(here / "weights").glob("*")]):
         h.update(f.name.encode())
