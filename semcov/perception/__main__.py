@@ -286,7 +286,68 @@ def _segment(args: argparse.Namespace) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(args.out), np.where(mask < 0, 255, mask).astype(np.uint8))
     print(f"segmented {args.image} ({image.shape[1]}x{image.shape[0]}) in {dt:.3f} s -> {args.out}")
+    shares = label_shares(mask)
+    print("pixels per class (%): " + ", ".join(f"{name} {pct:.1f}" for name, pct in shares.items() if pct > 0))
+    if args.figure is not None:
+        write_segmentation_figure(image, mask, args.figure, f"{args.image.name}: {seg.name}")
+        print(f"figure -> {args.figure}")
     return 0
+
+
+UNKNOWN_RGB = (0, 0, 0)
+"""Colour of unlabelled pixels (below the confidence threshold) in segmentation figures."""
+
+
+def label_shares(mask: np.ndarray) -> dict[str, float]:
+    """Percent of the pixels of a label mask (class ids of the default taxonomy, -1 unlabelled)
+    per class name, then "unknown"; the values sum to 100."""
+    from semcov.taxonomy import DEFAULT_CLASSES
+
+    n = mask.size
+    out = {c.name: 100.0 * int((mask == c.id).sum()) / n for c in DEFAULT_CLASSES}
+    out["unknown"] = 100.0 * int((mask < 0).sum()) / n
+    return out
+
+
+def label_rgb(mask: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8: each pixel in its class's display colour (`semcov.taxonomy`), unlabelled
+    pixels UNKNOWN_RGB."""
+    from semcov.taxonomy import DEFAULT_CLASSES
+
+    lut = np.zeros((256, 3), dtype=np.uint8)
+    lut[255] = UNKNOWN_RGB
+    for c in DEFAULT_CLASSES:
+        lut[c.id] = c.color
+    return lut[np.where(mask < 0, 255, mask).astype(np.uint8)]
+
+
+def write_segmentation_figure(image: np.ndarray, mask: np.ndarray, path: Path, title: str) -> None:
+    """PNG at `path`: the image beside its label mask in class colours (unknown black), with a
+    legend of the classes present and their pixel shares."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
+
+    from semcov.taxonomy import DEFAULT_CLASSES
+
+    shares = label_shares(mask)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2 * image.shape[0] / image.shape[1] + 1.2))
+    axes[0].imshow(image)
+    axes[1].imshow(label_rgb(mask), interpolation="nearest")
+    for a, t in zip(axes, ("image", "predicted classes")):
+        a.set_title(t, fontsize=9)
+        a.axis("off")
+    handles = [Patch(color=np.array(c.color) / 255, label=f"{c.name} {shares[c.name]:.1f} %") for c in DEFAULT_CLASSES if shares[c.name] > 0]
+    if shares["unknown"] > 0:
+        handles.append(Patch(color=np.array(UNKNOWN_RGB) / 255, label=f"unknown {shares['unknown']:.1f} %"))
+    fig.legend(handles=handles, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 def _speed(args: argparse.Namespace) -> int:
@@ -409,6 +470,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--gsd", type=float, default=None, help="unet: the image's ground sampling distance in m/px (resampled to 0.25)")
     s.add_argument("--min-confidence", type=float, default=None,
                    help="unet: pixels with top softmax probability below this are unlabelled (255); default 0.6, 0 = argmax")
+    s.add_argument("--figure", type=Path, default=None, help="also write a PNG of the image beside its classes")
     v = sub.add_parser("speed", help="time inference on a 1920x1080 frame")
     v.add_argument("--width", type=int, default=1920)
     v.add_argument("--height", type=int, default=1080)
