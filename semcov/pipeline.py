@@ -3,8 +3,8 @@ re-decompose until stable.
 
 `load_world(path)` reads a world and resolves its map source, segmenting an aerial image
 (`semcov.perception.source`); `plan_world(world)` is what `python -m semcov.run`, the Zenoh agents,
-the notebooks and the benchmarks call, so one world gives one plan everywhere. Motion grounding (`dynamics.feasibility.GroundingSession`)
-judges; this module re-decomposes: cells a robot cannot dynamically reach become inadmissible for
+the notebooks and the benchmarks call, so one world gives one plan everywhere. Motion grounding
+(`dynamics.feasibility.GroundingSession`) judges; this module re-decomposes: cells a robot cannot dynamically reach become inadmissible for
 it and the planner runs again, a path step over a refused or undecided edge is replaced by the
 shortest detour over usable steps, until no new step is refused. The session is returned with the
 plan, so that the closed-loop mission judges its replans with the same scene, cache and grounders.
