@@ -16,4 +16,5 @@ SUBCOMMANDS: dict[str, str] = {
     "execution": "semcov.bench.execution",
     "walkable-step": "semcov.bench.walkable",
     "warm": "semcov.bench.warm",
+    "city": "semcov.bench.city",
 }
