@@ -2,8 +2,9 @@
 
 A robot's `motion:` mapping in the world file is validated here against its platform's schema
 (`QuadrupedMotion` or `UAVMotion`), the world's optional `geometry:` mapping against `GeometrySpec`
-and `grounding:` against `GroundingSpec`, once, when the world is read (`semcov.world`). Every field has a default (a ~13 kg Go1-class quadruped, a 0.775 kg quadrotor), so a
-world may give none, some or all. SI units throughout: metres, seconds, radians unless a field name
+and `grounding:` against `GroundingSpec`, once, when the world is read (`semcov.world`). Every
+field has a default (a ~13 kg Go1-class quadruped, a 0.775 kg quadrotor), so a world may give
+none, some or all. SI units throughout: metres, seconds, radians unless a field name
 says `_deg`, kilograms, newtons. Bad values raise SemcovError naming the field.
 """
 
