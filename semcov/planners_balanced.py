@@ -323,10 +323,19 @@ def _tour_walk(allowed, nodes, max_passes):
     queue = np.empty(n, dtype=np.int64)
     for a in range(k):  # BFS from each node, into its row of dmap
         bfs_fill(ok, n_rows, n_cols, nodes[a], dmap[a], queue)
+    return _tour_from_rows(n_rows, n_cols, nodes, max_passes, dmap, np.arange(k))
+
+
+@njit(cache=True)
+def _tour_from_rows(n_rows, n_cols, nodes, max_passes, rows, row_of):
+    """The 2-opt tour and walk of `_tour_walk`, with the grid-step distances from node a in
+    rows[row_of[a]] (its own BFS rows, or the all-cells cache of `_fill_rows`)."""
+    n = n_rows * n_cols
+    k = nodes.shape[0]
     d = np.empty((k, k), dtype=np.int64)
     for a in range(k):
         for b in range(k):
-            d[a, b] = dmap[a, nodes[b]]
+            d[a, b] = rows[row_of[a], nodes[b]]
     order = np.arange(k)
     for _ in range(max_passes):
         improved = False
@@ -355,9 +364,9 @@ def _tour_walk(allowed, nodes, max_passes):
     length = 1
     seg = np.empty(n, dtype=np.int64)
     for i in range(1, k):
-        src = order[i - 1]
+        src = row_of[order[i - 1]]
         cur = nodes[order[i]]
-        steps = dmap[src, cur]
+        steps = rows[src, cur]
         heading = -1
         for s in range(steps):  # descend from the leg's end back to its start
             seg[s] = cur
@@ -370,7 +379,7 @@ def _tour_walk(allowed, nodes, max_passes):
                     continue
                 rr = r + _DR[q]
                 cc = c + _DC[q]
-                if 0 <= rr < n_rows and 0 <= cc < n_cols and dmap[src, rr * n_cols + cc] == dmap[src, cur] - 1:
+                if 0 <= rr < n_rows and 0 <= cc < n_cols and rows[src, rr * n_cols + cc] == rows[src, cur] - 1:
                     best = q
                     break
             heading = best
@@ -391,13 +400,27 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
     n_rows, n_cols = allowed.shape
     n = n_rows * n_cols
     ok = allowed.ravel()
-    tg = targets.ravel()
+    ends = _run_ends(ok, targets.ravel(), n_rows, n_cols, start_r * n_cols + start_c)
+    k = ends.shape[0]
+    # distance maps from every run end (row 2 s + e)
+    dmap = np.full((2 * k, n), -1, dtype=np.int32)
+    queue = np.empty(n, dtype=np.int64)
+    for q in range(2 * k):
+        bfs_fill(ok, n_rows, n_cols, ends[q // 2, q % 2], dmap[q], queue)
+    return _segment_from_rows(n_rows, n_cols, ends, max_passes, dmap, np.arange(2 * k).reshape(k, 2))
+
+
+@njit(cache=True)
+def _run_ends(ok, tg, n_rows, n_cols, start):
+    """(m + 1, 2) flat cells: row 0 the start (both ends), then the first and last cell of every
+    maximal run of `tg` and `ok` cells along a row, in flat order."""
+    n = n_rows * n_cols
     m = 0
     for i in range(n):
         if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
             m += 1
     ends = np.empty((m + 1, 2), dtype=np.int64)
-    ends[0, 0] = ends[0, 1] = start_r * n_cols + start_c
+    ends[0, 0] = ends[0, 1] = start
     s = 1
     for i in range(n):
         if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
@@ -407,12 +430,15 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
             ends[s, 0] = i
             ends[s, 1] = j
             s += 1
-    k = m + 1
-    # distance maps from every run end (row 2 s + e)
-    dmap = np.full((2 * k, n), -1, dtype=np.int32)
-    queue = np.empty(n, dtype=np.int64)
-    for q in range(2 * k):
-        bfs_fill(ok, n_rows, n_cols, ends[q // 2, q % 2], dmap[q], queue)
+    return ends
+
+
+@njit(cache=True)
+def _segment_from_rows(n_rows, n_cols, ends, max_passes, rows, row_of):
+    """The run ordering and walk of `_segment_walk` over the run `ends`, with the grid-step
+    distances from end e of run r in rows[row_of[r, e]] (its own BFS rows, or the all-cells cache
+    of `_fill_rows`)."""
+    k = ends.shape[0]
     # nearest-run construction: order[p] = run, orient[run] = end entered
     order = np.empty(k, dtype=np.int64)
     orient = np.zeros(k, dtype=np.int64)
@@ -426,7 +452,7 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
             if used[r]:
                 continue
             for e in range(2):
-                dd = dmap[2 * r + e, cur]
+                dd = rows[row_of[r, e], cur]
                 if 0 <= dd < best_d:
                     best, best_d, best_e = r, dd, e
         if best < 0:
@@ -444,11 +470,11 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
                 b = order[i]
                 c = order[j]
                 exit_a = ends[a, 1 - orient[a]] if i - 1 > 0 else ends[0, 0]
-                delta = dmap[2 * c + 1 - orient[c], exit_a] - dmap[2 * b + orient[b], exit_a]
+                delta = rows[row_of[c, 1 - orient[c]], exit_a] - rows[row_of[b, orient[b]], exit_a]
                 if j + 1 < k:
                     e = order[j + 1]
-                    entry_e = 2 * e + orient[e]
-                    delta += dmap[entry_e, ends[b, orient[b]]] - dmap[entry_e, ends[c, 1 - orient[c]]]
+                    entry_e = row_of[e, orient[e]]
+                    delta += rows[entry_e, ends[b, orient[b]]] - rows[entry_e, ends[c, 1 - orient[c]]]
                 if delta < 0:
                     for p in range(i, j + 1):
                         orient[order[p]] = 1 - orient[order[p]]
@@ -465,7 +491,7 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
     cur = ends[0, 0]
     for p in range(1, k):
         r = order[p]
-        total += dmap[2 * r + orient[r], cur] + (ends[r, 1] - ends[r, 0])
+        total += rows[row_of[r, orient[r]], cur] + (ends[r, 1] - ends[r, 0])
         cur = ends[r, 1 - orient[r]]
     walk = np.empty(total, dtype=np.int64)
     walk[0] = ends[0, 0]
@@ -474,8 +500,8 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
     heading = -1
     for p in range(1, k):
         r = order[p]
-        goal = 2 * r + orient[r]
-        while dmap[goal, cur] > 0:  # descend towards the run's entry, keeping the heading if possible
+        goal = row_of[r, orient[r]]
+        while rows[goal, cur] > 0:  # descend towards the run's entry, keeping the heading if possible
             cr = cur // n_cols
             cc = cur % n_cols
             nxt = -1
@@ -485,7 +511,7 @@ def _segment_walk(allowed, targets, start_r, start_c, max_passes):
                     continue
                 rr = cr + _DR[q]
                 c2 = cc + _DC[q]
-                if 0 <= rr < n_rows and 0 <= c2 < n_cols and dmap[goal, rr * n_cols + c2] == dmap[goal, cur] - 1:
+                if 0 <= rr < n_rows and 0 <= c2 < n_cols and rows[goal, rr * n_cols + c2] == rows[goal, cur] - 1:
                     nxt = rr * n_cols + c2
                     heading = q
                     break
@@ -549,66 +575,8 @@ def _tour_walk_cached(allowed, nodes, max_passes, dist, done):
     `dist` / `done` of `_fill_rows` for this `allowed` grid: the same walk, without the BFS from
     every node on every call."""
     n_rows, n_cols = allowed.shape
-    n = n_rows * n_cols
-    k = nodes.shape[0]
-    ok = allowed.ravel()
-    _fill_rows(ok, n_rows, n_cols, dist, done, nodes)
-    d = np.empty((k, k), dtype=np.int64)
-    for a in range(k):
-        for b in range(k):
-            d[a, b] = dist[nodes[a], nodes[b]]
-    order = np.arange(k)
-    for _ in range(max_passes):
-        improved = False
-        for i in range(1, k - 1):
-            for j in range(i + 1, k):
-                a, b = order[i - 1], order[i]
-                c = order[j]
-                delta = d[a, c] - d[a, b]
-                if j + 1 < k:
-                    e = order[j + 1]
-                    delta += d[b, e] - d[c, e]
-                if delta < 0:
-                    lo, hi = i, j
-                    while lo < hi:
-                        order[lo], order[hi] = order[hi], order[lo]
-                        lo += 1
-                        hi -= 1
-                    improved = True
-        if not improved:
-            break
-    total = 1
-    for i in range(1, k):
-        total += d[order[i - 1], order[i]]
-    walk = np.empty(total, dtype=np.int64)
-    walk[0] = nodes[order[0]]
-    length = 1
-    seg = np.empty(n, dtype=np.int64)
-    for i in range(1, k):
-        src_row = dist[nodes[order[i - 1]]]
-        cur = nodes[order[i]]
-        steps = src_row[cur]
-        heading = -1
-        for s in range(steps):  # descend from the leg's end back to its start
-            seg[s] = cur
-            r = cur // n_cols
-            c = cur % n_cols
-            best = -1
-            for t in range(5):
-                q = heading if t == 0 else t - 1
-                if q < 0 or (t > 0 and q == heading):
-                    continue
-                rr = r + _DR[q]
-                cc = c + _DC[q]
-                if 0 <= rr < n_rows and 0 <= cc < n_cols and src_row[rr * n_cols + cc] == src_row[cur] - 1:
-                    best = q
-                    break
-            heading = best
-            cur = (r + _DR[best]) * n_cols + (c + _DC[best])
-        for s in range(steps):
-            walk[length] = seg[steps - 1 - s]
-            length += 1
-    return walk[:length]
+    _fill_rows(allowed.ravel(), n_rows, n_cols, dist, done, nodes)
+    return _tour_from_rows(n_rows, n_cols, nodes, max_passes, dist, nodes)
 
 
 @njit(cache=True)
@@ -616,112 +584,10 @@ def _segment_walk_cached(allowed, targets, start_r, start_c, max_passes, dist, d
     """`_segment_walk` with its distance maps taken from (and added to) the all-cells cache
     `dist` / `done` of `_fill_rows` for this `allowed` grid (in this frame): the same walk."""
     n_rows, n_cols = allowed.shape
-    n = n_rows * n_cols
     ok = allowed.ravel()
-    tg = targets.ravel()
-    m = 0
-    for i in range(n):
-        if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
-            m += 1
-    ends = np.empty((m + 1, 2), dtype=np.int64)
-    ends[0, 0] = ends[0, 1] = start_r * n_cols + start_c
-    s = 1
-    for i in range(n):
-        if tg[i] and ok[i] and (i % n_cols == 0 or not (tg[i - 1] and ok[i - 1])):
-            j = i
-            while (j + 1) % n_cols != 0 and tg[j + 1] and ok[j + 1]:
-                j += 1
-            ends[s, 0] = i
-            ends[s, 1] = j
-            s += 1
-    k = m + 1
+    ends = _run_ends(ok, targets.ravel(), n_rows, n_cols, start_r * n_cols + start_c)
     _fill_rows(ok, n_rows, n_cols, dist, done, ends.ravel())
-    # nearest-run construction: order[p] = run, orient[run] = end entered
-    order = np.empty(k, dtype=np.int64)
-    orient = np.zeros(k, dtype=np.int64)
-    used = np.zeros(k, dtype=np.bool_)
-    order[0] = 0
-    used[0] = True
-    cur = ends[0, 0]
-    for p in range(1, k):
-        best, best_d, best_e = -1, 1 << 60, 0
-        for r in range(1, k):
-            if used[r]:
-                continue
-            for e in range(2):
-                dd = dist[ends[r, e], cur]
-                if 0 <= dd < best_d:
-                    best, best_d, best_e = r, dd, e
-        if best < 0:
-            return np.empty(0, dtype=np.int64)
-        order[p] = best
-        orient[best] = best_e
-        used[best] = True
-        cur = ends[best, 1 - best_e]
-    # 2-opt over blocks of runs (a block of one only turns that run round)
-    for _ in range(max_passes):
-        improved = False
-        for i in range(1, k):
-            for j in range(i, k):
-                a = order[i - 1]
-                b = order[i]
-                c = order[j]
-                exit_a = ends[a, 1 - orient[a]] if i - 1 > 0 else ends[0, 0]
-                delta = dist[ends[c, 1 - orient[c]], exit_a] - dist[ends[b, orient[b]], exit_a]
-                if j + 1 < k:
-                    e = order[j + 1]
-                    entry_e = ends[e, orient[e]]
-                    delta += dist[entry_e, ends[b, orient[b]]] - dist[entry_e, ends[c, 1 - orient[c]]]
-                if delta < 0:
-                    for p in range(i, j + 1):
-                        orient[order[p]] = 1 - orient[order[p]]
-                    lo, hi = i, j
-                    while lo < hi:
-                        order[lo], order[hi] = order[hi], order[lo]
-                        lo += 1
-                        hi -= 1
-                    improved = True
-        if not improved:
-            break
-    # the walk
-    total = 1
-    cur = ends[0, 0]
-    for p in range(1, k):
-        r = order[p]
-        total += dist[ends[r, orient[r]], cur] + (ends[r, 1] - ends[r, 0])
-        cur = ends[r, 1 - orient[r]]
-    walk = np.empty(total, dtype=np.int64)
-    walk[0] = ends[0, 0]
-    length = 1
-    cur = ends[0, 0]
-    heading = -1
-    for p in range(1, k):
-        r = order[p]
-        goal = dist[ends[r, orient[r]]]
-        while goal[cur] > 0:  # descend towards the run's entry, keeping the heading if possible
-            cr = cur // n_cols
-            cc = cur % n_cols
-            nxt = -1
-            for t in range(5):
-                q = heading if t == 0 else t - 1
-                if q < 0 or (t > 0 and q == heading):
-                    continue
-                rr = cr + _DR[q]
-                c2 = cc + _DC[q]
-                if 0 <= rr < n_rows and 0 <= c2 < n_cols and goal[rr * n_cols + c2] == goal[cur] - 1:
-                    nxt = rr * n_cols + c2
-                    heading = q
-                    break
-            cur = nxt
-            walk[length] = cur
-            length += 1
-        step = 1 if orient[r] == 0 else -1
-        heading = 3 if step == 1 else 2
-        while cur != ends[r, 1 - orient[r]]:
-            cur += step
-            walk[length] = cur
-            length += 1
-    return walk[:length]
+    return _segment_from_rows(n_rows, n_cols, ends, max_passes, dist, ends)
 
 
 # orderings: (kernel, transpose, flip rows, flip cols); the scorer uses SCORED_ORDERINGS
