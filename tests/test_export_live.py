@@ -18,7 +18,6 @@ hash of std_msgs/msg/String; captures of live rmw_zenoh traffic show tf2_msgs/ms
 from __future__ import annotations
 
 import hashlib
-import json
 import socket
 import subprocess
 import sys
@@ -154,21 +153,9 @@ def _mcap_messages(run_dir: Path) -> tuple[dict[str, list[tuple[int, bytes]]], d
 @pytest.fixture()
 def synthetic_run(tmp_path) -> Path:
     """The MCAP export tests' synthetic closed-loop run (poses, /tf, replans, map updates)."""
-    import csv
+    from test_export_mcap import write_synthetic_run  # tests/ is on sys.path under pytest
 
-    from test_export_mcap import _plan_doc, _wire_rows  # tests/ is on sys.path under pytest
-
-    from semcov.sharing import wire
-
-    d = tmp_path / "run"
-    d.mkdir()
-    (d / "plan.json").write_text(json.dumps(_plan_doc()))
-    with open(d / "wire_log.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["t_s", "src", "dst", "type", "nbytes", "copies", "hex"])
-        for t, src, dst, data, copies in _wire_rows():
-            w.writerow([f"{t:.3f}", src, dst, wire.TYPE_NAMES[data[0] >> 4], len(data), copies, data.hex()])
-    return d
+    return write_synthetic_run(tmp_path / "run")
 
 
 def test_live_view_of_a_closed_loop_run(synthetic_run):

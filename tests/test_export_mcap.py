@@ -121,9 +121,8 @@ def _wire_rows() -> list[tuple[float, str, str, bytes, int]]:
     ]
 
 
-@pytest.fixture()
-def run_dir(tmp_path) -> Path:
-    d = tmp_path / "run"
+def write_synthetic_run(d: Path) -> Path:
+    """Write the synthetic closed-loop run (plan.json, wire_log.csv) into the new folder `d`."""
     d.mkdir()
     (d / "plan.json").write_text(json.dumps(_plan_doc()))
     with open(d / "wire_log.csv", "w", newline="") as f:
@@ -132,6 +131,11 @@ def run_dir(tmp_path) -> Path:
         for t, src, dst, data, copies in _wire_rows():
             w.writerow([f"{t:.3f}", src, dst, wire.TYPE_NAMES[data[0] >> 4], len(data), copies, data.hex()])
     return d
+
+
+@pytest.fixture()
+def run_dir(tmp_path) -> Path:
+    return write_synthetic_run(tmp_path / "run")
 
 
 def read_back(path: Path):

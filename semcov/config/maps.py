@@ -17,7 +17,7 @@
         device: cpu                     # cpu | cuda | auto
         gsd_m: null                     # unet: image metres/pixel; resampled to the model's 0.25
         min_confidence: null            # unet: softmax probability below which a pixel is unknown
-                                        # (null: semcov.perception.source.WORLD_DEFAULT_MIN_CONFIDENCE)
+                                        # (null: semcov.perception.source.WORLD_DEFAULT_MIN_CONFIDENCE = 0.6)
         class_map: null                 # yolo: {model class index: taxonomy class id}
 
 Paths are relative to the world file. Reading these sources is `semcov.world`'s job except for

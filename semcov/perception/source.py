@@ -1,19 +1,9 @@
 """The `map.image` source of a world file: an aerial image segmented into an R x C grid.
 
-    map:
-      image:
-        path: assets/block_aerial.png   # RGB aerial image (relative to the world file)
-        rows: 20                        # grid size chosen by the operator
-        cols: 20
-        segmenter: unet                 # unet (shipped weights) | mask | yolo
-        weights: null                   # unet / yolo weights file (unet default: shipped)
-        mask: null                      # segmenter "mask": precomputed label PNG (255 = unlabelled)
-        truth: assets/block_truth.png   # optional truth label PNG: report cell-level agreement
-        device: cpu                     # cpu | cuda | auto
-        gsd_m: null                     # unet: image metres/pixel; resampled to the model's 0.25
-        min_confidence: null            # unet: softmax probability below which a pixel is unknown
-                                        # (null: WORLD_DEFAULT_MIN_CONFIDENCE = 0.6; 0 = plain argmax)
-        class_map: null                 # yolo: {model class index: taxonomy class id}
+Its fields (path, rows, cols, segmenter, weights, mask, truth, device, gsd_m, min_confidence,
+class_map) are the schema `semcov.config.maps.ImageSource`, documented there; `min_confidence` null
+means WORLD_DEFAULT_MIN_CONFIDENCE below. `load_image_map` segments (through the segmentation
+cache) and aggregates; `semcov.pipeline.load_world` calls it.
 
 With the unet segmenter and a threshold above 0, a cell keeps its dominant class only if that class
 covers at least as many pixels as the cell's unknown pixels (`confident_grid`); otherwise the cell is
@@ -26,7 +16,7 @@ that the predicted grid admits ("unsafe admissions"), and the truly reachable ce
 grid still admits. The figures that need the plan (infeasible allocation against the truth, unsafe
 cells actually assigned) are `plan_truth_figures(world, plan)`.
 
-The schema is importable without torch; the model is loaded only when a world uses it.
+The model is loaded only when a world uses it (torch is not imported otherwise).
 """
 
 from __future__ import annotations
