@@ -64,3 +64,24 @@ def walk_plan(name: str, paths: list[np.ndarray], shape: tuple[int, int], info: 
     if allocation is None:
         allocation = allocation_from_paths(paths, shape)
     return Plan(name, allocation, paths, 0.0, info)
+
+
+def match_roots(near: list[list[int]], n_roots: int) -> list[int] | None:
+    """Bipartite matching of subtrees to roots by augmenting paths (Kuhn): `near[j]` lists the
+    roots subtree j may go to. Returns per root the subtree matched to it (-1 for none), or None
+    when some subtree cannot be matched. Deterministic: roots are tried in the order of `near[j]`."""
+    match_root = [-1] * n_roots
+
+    def augment(j: int, seen: set[int]) -> bool:
+        for i in near[j]:
+            if i not in seen:
+                seen.add(i)
+                if match_root[i] < 0 or augment(match_root[i], seen):
+                    match_root[i] = j
+                    return True
+        return False
+
+    for j in range(len(near)):
+        if not augment(j, set()):
+            return None
+    return match_root

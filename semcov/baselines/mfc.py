@@ -47,7 +47,7 @@ from typing import Sequence
 
 import numpy as np
 
-from semcov.baselines.common import require_distinct_roots, rooted_part, roots, terrain_graph, walk_plan
+from semcov.baselines.common import match_roots, require_distinct_roots, rooted_part, roots, terrain_graph, walk_plan
 from semcov.baselines.stc import stc_path
 from semcov.grid import SemanticGrid
 from semcov.gridsearch import bfs_distance
@@ -205,21 +205,9 @@ def _match(heavy: list[list[int]], dist: np.ndarray, bound: int) -> list[int] | 
         d = dist[:, sub]
         d = np.where(d < 0, np.iinfo(np.int32).max, d).min(axis=1)
         near.append([i for i in range(n_roots) if d[i] <= bound])
-    match_root = [-1] * n_roots
-
-    def augment(j: int, seen: set[int]) -> bool:
-        for i in near[j]:
-            if i in seen:
-                continue
-            seen.add(i)
-            if match_root[i] < 0 or augment(match_root[i], seen):
-                match_root[i] = j
-                return True
-        return False
-
-    for j in range(len(heavy)):
-        if not augment(j, set()):
-            return None
+    match_root = match_roots(near, n_roots)
+    if match_root is None:
+        return None
     out = [-1] * len(heavy)
     for i, j in enumerate(match_root):
         if j >= 0:

@@ -54,7 +54,7 @@ from typing import Sequence
 
 import numpy as np
 
-from semcov.baselines.common import label_components, rooted_part, terrain_graph
+from semcov.baselines.common import label_components, match_roots, rooted_part, terrain_graph
 from semcov.baselines.estc import estc_tour
 from semcov.grid import SemanticGrid
 from semcov.plans import PlannerFailure
@@ -312,20 +312,9 @@ def weighted_tree_cover(terrain: SubcellTerrain, planner: str = "mfc") -> tuple[
             adj[int(b)].append((int(a), int(wt)))
         reach = [_dijkstra(adj, int(r), bound) for r in terrain.roots]
         near = [[i for i in range(k) if any(v in reach[i][0] for v in nodes)] for nodes, _ in heavy]
-        match_root = [-1] * k
-
-        def augment(j: int, seen: set[int]) -> bool:
-            for i in near[j]:
-                if i not in seen:
-                    seen.add(i)
-                    if match_root[i] < 0 or augment(match_root[i], seen):
-                        match_root[i] = j
-                        return True
-            return False
-
-        for j in range(len(heavy)):
-            if not augment(j, set()):
-                return None
+        match_root = match_roots(near, k)
+        if match_root is None:
+            return None
         cover = np.zeros((k, n), dtype=bool)
         weights = []
         for i in range(k):
