@@ -3,8 +3,8 @@
     planner(grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0, **params) -> Plan
 
 `PLANNERS` holds one `RegisteredPlanner` per `--planner` name: the proposed capability-aware
-planner (here), the `balanced` planner (`semcov.planners_balanced`) and the capability-blind
-baselines (`semcov.baselines`), each behind the `Planner` protocol.
+planner (here), the `balanced` planner (`semcov.planners_balanced`; mission time in seconds), its
+`balanced_steps` variant (makespan in moves) and the capability-blind baselines (`semcov.baselines`), each behind the `Planner` protocol.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from semcov.decompose import geodesic_voronoi
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid
 from semcov.plans import Plan
-from semcov.planners_balanced import plan_balanced
+from semcov.planners_balanced import plan_balanced, plan_balanced_steps
 from semcov.team import Robot, admitted_masks, check_team
 
 
@@ -86,6 +86,7 @@ PLANNERS: dict[str, RegisteredPlanner] = {
     for p in (
         RegisteredPlanner("proposed", plan_capability_aware, capability_aware=True, takes_admitted=True),
         RegisteredPlanner("balanced", plan_balanced, capability_aware=True, takes_admitted=True),
+        RegisteredPlanner("balanced_steps", plan_balanced_steps, capability_aware=True, takes_admitted=True),
         RegisteredPlanner("darp", plan_darp, capability_aware=False, takes_admitted=False),
         RegisteredPlanner("boustrophedon", plan_boustrophedon, capability_aware=False, takes_admitted=False),
         RegisteredPlanner("mfc", plan_mfc, capability_aware=False, takes_admitted=False),

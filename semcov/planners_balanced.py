@@ -72,12 +72,14 @@ import numpy as np
 from numba import njit
 
 from semcov.coverage import coverage_path, flat_to_cells
+from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid
 from semcov.gridsearch import bfs_distance, bfs_fill, greedy_coverage
 from semcov.plans import Plan
 from semcov.team import Robot, admitted_masks
 
 GRAVITY_MPS2 = 9.81
+OBJECTIVES = ("time", "steps")  # plan_balanced's objective: mission time (s), or makespan (moves)
 OTHER_SPEED_MPS = 1.0
 _DR = np.array([-1, 1, 0, 0], dtype=np.int64)
 _DC = np.array([0, 0, -1, 1], dtype=np.int64)
@@ -279,17 +281,83 @@ def reach_masks(team: Sequence[Robot], admitted: np.ndarray) -> tuple[np.ndarray
     return dist, dist >= 0
 
 
+def line_cover_number(cells: np.ndarray) -> int:
+    """tau: the fewest grid rows and columns that together hold every True cell of a 2-D bool mask.
+
+    By Koenig's theorem it equals the size of a maximum matching of the bipartite graph with the
+    rows and the columns as its two sides and one edge (r, c) per True cell (a set of rows and
+    columns covers every cell exactly when it is a vertex cover of that graph); found with
+    `scipy.sparse.csgraph.maximum_bipartite_matching`. 0 for an empty mask.
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_bipartite_matching
+
+    r, c = np.nonzero(np.asarray(cells, dtype=bool))
+    if len(r) == 0:
+        return 0
+    graph = csr_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=np.shape(cells))
+    match = maximum_bipartite_matching(graph, perm_type="column")
+    return int((match >= 0).sum())
+
+
+def _turn_bound_lp(forced_moves: Sequence[int], forced_turns: Sequence[int], team_moves: int, team_turns: int,
+                   costs: Sequence[StepCost]) -> float:
+    """min T s.t. L_i m_i + K_i t_i <= T, L_i >= forced_moves[i], K_i >= forced_turns[i],
+    sum L_i >= team_moves, sum K_i >= team_turns, everything >= 0 (m_i: move time, t_i: the cheaper
+    of a 90 degree turn and a reversal; seconds). Solved with HiGHS (`scipy.optimize.linprog`)."""
+    from scipy.optimize import linprog
+
+    n = len(costs)
+    # variables: T, L_0..L_{n-1}, K_0..K_{n-1}
+    a_ub = np.zeros((n + 2, 1 + 2 * n))
+    b_ub = np.zeros(n + 2)
+    for i, c in enumerate(costs):
+        a_ub[i, 0] = -1.0
+        a_ub[i, 1 + i] = c.move_s
+        a_ub[i, 1 + n + i] = min(c.turn90_s, c.turn180_s)
+    a_ub[n, 1:1 + n] = -1.0
+    b_ub[n] = -float(team_moves)
+    a_ub[n + 1, 1 + n:] = -1.0
+    b_ub[n + 1] = -float(team_turns)
+    bounds = [(0.0, None)] + [(float(max(f, 0)), None) for f in forced_moves] + [(float(max(k, 0)), None) for k in forced_turns]
+    objective = np.zeros(1 + 2 * n)
+    objective[0] = 1.0
+    res = linprog(objective, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    if res.status != 0:  # cannot happen: T large enough is always feasible
+        raise RuntimeError(f"turn-aware lower bound: linprog failed ({res.message})")
+    return float(res.x[0])
+
+
 def lower_bound(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None = None,
                 costs: Sequence[StepCost] | None = None) -> dict:
-    """A lower bound on any plan's makespan (moves) and mission time (s) that covers every cell some
+    """Lower bounds on any plan's makespan (moves) and mission time (s) that covers every cell some
     robot reaches, each robot staying in its admitted cells.
 
-    Robot i must visit its exclusive cells E_i (reached by no other robot) and its start, so it moves
-    at least |E_i + start| - 1 times; the team visits all U reached cells, robot i at most
-    moves_i + 1 distinct ones, so the moves sum to at least |U| - N. In seconds, with m_i robot i's
-    move time: max(max_i (|E_i + start| - 1) m_i, (|U| - N) / sum_i 1 / m_i); in moves the same with
-    every m_i = 1 (rounded up). Turns are left out, so the bound holds for any turn cost.
-    Returns {"steps", "seconds", "forced_steps" (per robot), "reachable_cells"}.
+    Simple bound ("steps", "seconds"): robot i must visit its exclusive cells E_i (reached by no
+    other robot) and its start, so it moves at least |E_i + start| - 1 times; the team visits all U
+    reached cells, robot i at most moves_i + 1 distinct ones, so the moves sum to at least |U| - N.
+    In seconds, with m_i robot i's move time: max(max_i (|E_i + start| - 1) m_i, (|U| - N) /
+    sum_i 1 / m_i); in moves the same with every m_i = 1 (rounded up). Turns are left out, so it
+    holds for any turn cost.
+
+    Turn-aware bound ("seconds_turns", seconds): a walk is a sequence of maximal straight runs
+    (consecutive moves in one direction), one turn (90 degrees or a reversal) between two runs, so
+    its turns are its runs less one. The cells of one run lie in one grid row or one column, so the
+    runs of robot i's walk are at least tau(V_i), the fewest rows and columns covering the set V_i
+    of cells it visits (`line_cover_number`), and it turns at least tau(V_i) - 1 times, each turn
+    costing at least t_i = min(turn90_s, turn180_s) (the defaults have turn180 >= turn90). Robot
+    i's time is then at least L_i m_i + K_i t_i with L_i its moves and K_i its turns, where
+    L_i >= |E_i + start| - 1 and K_i >= tau(E_i + start) - 1 (V_i holds E_i and the start; tau
+    does not shrink on a superset); over the team, sum L_i >= |U| - N as above and sum K_i >=
+    sum_i tau(V_i) - N >= tau(U) - N (the union of the robots' covering lines covers the union of
+    the V_i, which holds U). The least T with L_i m_i + K_i t_i <= T for every robot under these
+    constraints, over real L_i, K_i >= 0, is a linear program (HiGHS through
+    `scipy.optimize.linprog`) whose optimum no plan beats. Without the turn terms the same program
+    has the simple bound as its optimum, so this one is never below "seconds" (up to the solver's
+    tolerance, about 1e-9 s).
+
+    Returns {"steps", "seconds", "seconds_turns", "forced_steps" (per robot: |E_i + start| - 1),
+    "forced_turns" (per robot: tau(E_i + start) - 1), "team_lines" (tau(U)), "reachable_cells"}.
     """
     if admitted is None:
         admitted = admitted_masks(grid, team)
@@ -297,16 +365,20 @@ def lower_bound(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray 
     _, reach = reach_masks(team, admitted)
     n = len(team)
     count = reach.sum(axis=0)
-    forced = []
+    forced, forced_turns = [], []
     for i, r in enumerate(team):
         own = reach[i] & (count == 1)
         own[r.start] = True
         forced.append(int(own.sum()) - 1)
+        forced_turns.append(line_cover_number(own) - 1)
     total = int((count > 0).sum())
     team_moves = max(total - n, 0)
     steps = max(max(forced), math.ceil(team_moves / n))
     seconds = max(max(f * c.move_s for f, c in zip(forced, costs)), team_moves / sum(1.0 / c.move_s for c in costs))
-    return {"steps": int(steps), "seconds": float(seconds), "forced_steps": forced, "reachable_cells": total}
+    lines = line_cover_number(count > 0)
+    seconds_turns = _turn_bound_lp(forced, forced_turns, team_moves, max(lines - n, 0), costs)
+    return {"steps": int(steps), "seconds": float(seconds), "seconds_turns": seconds_turns, "forced_steps": forced,
+            "forced_turns": forced_turns, "team_lines": lines, "reachable_cells": total}
 
 
 @njit(cache=True)
@@ -976,6 +1048,7 @@ def plan_balanced(
     seed: int = 0,
     admitted: np.ndarray | None = None,
     step_costs: Sequence[StepCost] | None = None,
+    objective: str = "time",
     max_rounds: int = 60,
     breakpoints_per_round: int = 12,
     max_edits: int = 200,
@@ -989,7 +1062,11 @@ def plan_balanced(
         seed: unused (the method is deterministic); accepted for a uniform planner signature.
         admitted: optional (N, R, C) bool override of the cells each robot may occupy (as for the
             proposed planner; motion grounding passes the dynamically reachable cells).
-        step_costs: optional per-robot `StepCost` (seconds) replacing the motion-limit model.
+        step_costs: optional per-robot `StepCost` (seconds) replacing the motion-limit model (only
+            with objective="time").
+        objective: "time" (default) minimises the mission time in seconds under the cost model;
+            "steps" minimises the makespan in moves (every move costs 1, turns 0, for every robot,
+            whatever its speed), i.e. the same search with `StepCost(1.0)` for each robot.
         max_rounds: offset-search rounds at most (step 3).
         breakpoints_per_round: offsets tried per round for the longest robot (step 3).
         max_edits: accepted boundary transfers at most (step 4, and per round of step 6).
@@ -997,17 +1074,32 @@ def plan_balanced(
             they scored add up to this many grid cells (a deterministic budget; it binds from about
             200 x 200 cells up, below that the other limits end the search first).
     Returns:
-        Plan "balanced"; info holds the robot times (s), the mission time (s), the lower bound, the
-        proposed plan's mission time (the proposed partition in the proposed ordering), whether the
-        search fell back to the proposed partition, and the walks scored.
+        Plan "balanced"; info holds the objective, the robot times (s), the mission time (s), the
+        lower bound (`lower_bound`, with `step_costs` where given), the proposed plan's value of the
+        objective (the proposed partition in the proposed ordering: "proposed_partition_mission_time_s"
+        in seconds, or with objective="steps" "proposed_partition_makespan_moves"), whether the search
+        fell back to the proposed partition, and the walks scored. With objective="steps" it also
+        holds "robot_moves" and "makespan_moves"; its robot and mission times are those of the same
+        walks under the motion-limit cost model.
+    Raises:
+        SemcovError: an unknown `objective`, or `step_costs` with objective="steps" (there every
+            move costs 1 and turns nothing, so step costs cannot apply).
     """
     del seed
+    if objective not in OBJECTIVES:
+        raise SemcovError(f"balanced planner: objective {objective!r} unknown; expected one of {list(OBJECTIVES)}")
+    if objective == "steps" and step_costs is not None:
+        raise SemcovError("balanced planner: step_costs cannot apply with objective='steps' (every move costs 1 and "
+                          "turns nothing there); drop step_costs, or use objective='time'")
     t0 = time.perf_counter()
     n = len(team)
     if admitted is None:
         admitted = admitted_masks(grid, team)
     admitted = np.asarray(admitted, dtype=bool)
-    costs = list(team_step_costs(grid, team) if step_costs is None else step_costs)
+    if objective == "steps":
+        costs = [StepCost(1.0)] * n
+    else:
+        costs = list(team_step_costs(grid, team) if step_costs is None else step_costs)
     dist, reach = reach_masks(team, admitted)
     count = reach.sum(axis=0)
     fixed_owner = np.full(grid.shape, -1, dtype=np.int16)
@@ -1086,11 +1178,20 @@ def plan_balanced(
         walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
     paths, final = walks.paths, walks.times
     allocation = owner[None, :, :] == np.arange(n)[:, None, None]
+    if objective == "steps":
+        seconds = team_step_costs(grid, team)
+        times_s = [walk_time_s(p, c) for p, c in zip(paths, seconds)]
+        head = {"objective": objective, "robot_moves": [int(t) for t in final], "makespan_moves": int(max(final, default=0)),
+                "robot_times_s": times_s, "mission_time_s": float(max(times_s, default=0.0)),
+                "proposed_partition_makespan_moves": int(proposed_times.max()),
+                "lower_bound": lower_bound(grid, team, admitted, seconds)}
+    else:
+        head = {"objective": objective, "robot_times_s": [float(t) for t in final],
+                "mission_time_s": float(max(final, default=0.0)),
+                "proposed_partition_mission_time_s": float(proposed_times.max()),
+                "lower_bound": lower_bound(grid, team, admitted, costs)}
     info = {
-        "robot_times_s": [float(t) for t in final],
-        "mission_time_s": float(max(final, default=0.0)),
-        "proposed_partition_mission_time_s": float(proposed_times.max()),
-        "lower_bound": lower_bound(grid, team, admitted, costs),
+        **head,
         "offsets": [float(b) for b in offsets],
         "boundary_edits": edits,
         "walk_shares": shares,
@@ -1099,3 +1200,37 @@ def plan_balanced(
         "step_costs": [asdict(c) for c in costs],
     }
     return Plan("balanced", allocation, paths, time.perf_counter() - t0, info)
+
+
+def plan_balanced_steps(
+    grid: SemanticGrid,
+    team: Sequence[Robot],
+    *,
+    seed: int = 0,
+    admitted: np.ndarray | None = None,
+    max_rounds: int = 60,
+    breakpoints_per_round: int = 12,
+    max_edits: int = 200,
+    walk_budget_cells: int = 20_000_000,
+    objective: str | None = None,
+    step_costs: Sequence[StepCost] | None = None,
+) -> Plan:
+    """The `balanced_steps` planner: `plan_balanced` with objective="steps", i.e. the same guarantees
+    and search minimising the makespan in moves (every move of every robot costs 1, turns 0) instead
+    of the mission time in seconds. The other arguments are `plan_balanced`'s. Plan
+    "balanced_steps", so that motion grounding's re-decomposition (which re-runs the plan's planner
+    by name with `admitted=`) stays in steps.
+
+    Raises:
+        SemcovError: `objective` or `step_costs` given (the objective is fixed to moves here, where
+            step costs cannot apply; the `balanced` planner takes both).
+    """
+    given = [k for k, v in (("objective", objective), ("step_costs", step_costs)) if v is not None]
+    if given:
+        raise SemcovError(f"balanced_steps planner: {' and '.join(given)} cannot apply (it minimises the makespan in "
+                          "moves, every move costing 1 and turns nothing); use the 'balanced' planner for those")
+    plan = plan_balanced(grid, team, seed=seed, admitted=admitted, objective="steps", max_rounds=max_rounds,
+                         breakpoints_per_round=breakpoints_per_round, max_edits=max_edits,
+                         walk_budget_cells=walk_budget_cells)
+    plan.planner = "balanced_steps"
+    return plan
