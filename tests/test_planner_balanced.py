@@ -1,7 +1,11 @@
 """The balanced planner: the proposed planner's guarantees, checked against a plain BFS, a mission
-time never above the proposed planner's, a lower bound it never beats, and a known optimum."""
+time never above the proposed planner's, a lower bound it never beats, and a known optimum; its
+steps objective (`balanced_steps`); the turn-aware lower bound against hand-derived values and an
+exhaustive optimum written here."""
 
 from collections import deque
+import heapq
+import itertools
 import math
 
 import numpy as np
@@ -13,11 +17,14 @@ from semcov.bench import table2
 from semcov.grid import SemanticGrid
 from semcov.metrics import evaluate
 from semcov.planners import get_planner, make_plan, plan_capability_aware, planner_names
+from semcov.errors import SemcovError
 from semcov.planners_balanced import (
     StepCost,
+    line_cover_number,
     lower_bound,
     mission_time_s,
     plan_balanced,
+    plan_balanced_steps,
     step_cost,
     walk_counts,
     walk_time_s,
@@ -114,6 +121,9 @@ def test_guarantees_and_never_worse_than_proposed(inst):
     bound = lower_bound(grid, team, admitted)
     assert t_bal >= bound["seconds"] - 1e-9
     assert max(len(p) - 1 for p in plan.paths) >= bound["steps"]
+    # the turn-aware bound: never below the simple one, never above either planner's mission time
+    assert bound["seconds_turns"] >= bound["seconds"] - 1e-9
+    assert t_bal >= bound["seconds_turns"] - 1e-9 and t_prop >= bound["seconds_turns"] - 1e-9
 
 
 @settings(max_examples=10, deadline=None)
@@ -209,8 +219,16 @@ def test_table2_shows_mission_time_and_bound():
     assert s["table"]["balanced"]["mission_time_s"] == 9.0
     assert s["table"]["balanced"]["mission_time_over_bound"] == pytest.approx(1.5)
     assert s["table"]["proposed"]["makespan_over_bound"] == pytest.approx(2.0)
+    # a record from before the turn-aware bound existed: that ratio is nan, the others stand
+    assert math.isnan(s["table"]["balanced"]["mission_time_over_turn_bound"])
     md = table2.markdown(s, ["proposed", "balanced"], "test machine", 1.0)
-    assert "Mean mission time (s)" in md and "Mean makespan (moves)" in md and "| 9.0 | 1.50 | 1.80 |" in md
+    assert "Mean mission time (s)" in md and "Mean makespan (moves)" in md and "| 9.0 | 1.50 | nan | 1.80 |" in md
+    records[0]["lower_bound"]["seconds_turns"] = 7.5
+    s = table2.summarise(records, ["proposed", "balanced"])
+    assert s["table"]["balanced"]["mission_time_over_turn_bound"] == pytest.approx(1.2)
+    assert s["table"]["proposed"]["mission_time_over_turn_bound"] == pytest.approx(1.6)
+    md = table2.markdown(s, ["proposed", "balanced"], "test machine", 1.0)
+    assert "Mission time / bound with turns" in md and "| 9.0 | 1.50 | 1.20 | 1.80 |" in md
 
 
 def test_start_excluded_by_admitted_is_not_allocated():
@@ -292,3 +310,246 @@ def test_lane_walk_follows_its_rule_on_an_open_grid():
     assert walk[:4] == [(0, 0), (0, 1), (0, 2), (0, 3)] and walk[4] == (1, 3) and walk[5] == (2, 3)
     assert set(walk) >= {(2, c) for c in range(4)} and len(walk) == 9
     assert (np.abs(np.diff(np.array(walk), axis=0)).sum(axis=1) == 1).all()
+
+
+# --- the steps objective (balanced_steps) -------------------------------------------------------
+
+
+def makespan(plan) -> int:
+    return max(len(p) - 1 for p in plan.paths)
+
+
+def test_steps_objective_on_the_corridor_trades_seconds_for_moves():
+    """The 1 x 10 corridor of `corridor`: splitting after k cells takes max(k - 1, 9 - k) moves, least
+    (4) at k = 5, which is also the geodesic Voronoi's split; the time optimum (k = 3 or 4, 3 s)
+    takes 5 or 6 moves. So balanced_steps reaches 4 moves at 4 s, balanced 3 s at 5 or 6 moves."""
+    grid, team = corridor()
+    steps = make_plan(grid, team, "balanced_steps")
+    check_guarantees(grid, team, steps, None)
+    assert steps.planner == "balanced_steps" and steps.info["objective"] == "steps"
+    assert makespan(steps) == 4 and steps.info["makespan_moves"] == 4 and steps.info["robot_moves"] == [4, 4]
+    assert mission_time_s(grid, team, steps) == pytest.approx(4.0)
+    assert steps.info["mission_time_s"] == pytest.approx(4.0)  # the same walks in seconds
+    timed = make_plan(grid, team, "balanced")
+    assert mission_time_s(grid, team, timed) == pytest.approx(3.0) and makespan(timed) in (5, 6)
+    assert timed.info["objective"] == "time"
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(instances())
+def test_steps_objective_guarantees_and_never_more_moves_than_proposed(inst):
+    grid, team, admitted = inst
+    plan = plan_balanced_steps(grid, team, admitted=admitted)
+    check_guarantees(grid, team, plan, admitted)
+    proposed = plan_capability_aware(grid, team, admitted=admitted)
+    assert makespan(plan) <= makespan(proposed)
+    assert plan.info["proposed_partition_makespan_moves"] == makespan(proposed)
+    bound = lower_bound(grid, team, admitted)
+    assert makespan(plan) >= bound["steps"]
+    assert mission_time_s(grid, team, plan) >= bound["seconds_turns"] - 1e-9
+    # the same search as the time objective with every move 1 and turns free
+    unit = plan_balanced(grid, team, admitted=admitted, step_costs=[StepCost(1.0)] * len(team))
+    assert (unit.allocation == plan.allocation).all() and all((p == q).all() for p, q in zip(unit.paths, plan.paths))
+
+
+def test_steps_objective_refuses_options_that_cannot_apply():
+    grid, team = corridor()
+    with pytest.raises(SemcovError, match="step_costs cannot apply"):
+        plan_balanced(grid, team, objective="steps", step_costs=[StepCost(1.0)] * 2)
+    with pytest.raises(SemcovError, match="objective 'moves' unknown"):
+        plan_balanced(grid, team, objective="moves")
+    for kw in ({"objective": "time"}, {"step_costs": [StepCost(1.0)] * 2}):
+        with pytest.raises(SemcovError, match="balanced_steps planner: .* cannot apply"):
+            make_plan(grid, team, "balanced_steps", **kw)
+    # just inside: the steps objective alone, and step costs with the time objective
+    assert makespan(plan_balanced(grid, team, objective="steps")) == 4
+    assert plan_balanced(grid, team, objective="time", step_costs=[StepCost(1.0)] * 2).planner == "balanced"
+
+
+def test_balanced_steps_registered_and_accepts_admitted():
+    import inspect
+
+    assert "balanced_steps" in planner_names() and "balanced_steps" in table2.PLANNERS
+    entry = get_planner("balanced_steps")
+    assert entry.capability_aware and entry.takes_admitted
+    assert "admitted" in inspect.signature(entry.plan).parameters
+    grid, team = corridor()
+    admitted = admitted_masks(grid, team)
+    admitted[:, 0, 7] = False  # cell (0, 7) unusable: the quadruped keeps 0..6, the UAV 8..9
+    plan = make_plan(grid, team, "balanced_steps", admitted=admitted)
+    check_guarantees(grid, team, plan, admitted)
+    assert not plan.allocation[:, 0, 7].any() and makespan(plan) == 6  # the quadruped's 7 cells
+
+
+# --- the turn-aware lower bound -----------------------------------------------------------------
+
+
+def brute_line_cover(mask: np.ndarray) -> int:
+    """Fewest rows + columns holding every True cell, by trying every set of rows and columns."""
+    rows, cols = mask.shape
+    best = rows + cols
+    for k in range(rows + 1):
+        for rs in itertools.combinations(range(rows), k):
+            rest = mask.copy()
+            rest[list(rs), :] = False
+            best = min(best, k + int(rest.any(axis=0).sum()))  # the columns still needed
+    return best
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_line_cover_number_matches_exhaustive_search(seed):
+    rng = np.random.default_rng(seed)
+    mask = rng.random((int(rng.integers(1, 6)), int(rng.integers(1, 6)))) < rng.uniform(0.1, 0.9)
+    assert line_cover_number(mask) == brute_line_cover(mask)
+
+
+def test_line_cover_number_hand_cases():
+    assert line_cover_number(np.zeros((3, 3), dtype=bool)) == 0
+    assert line_cover_number(np.ones((3, 3), dtype=bool)) == 3
+    assert line_cover_number(np.eye(4, dtype=bool)) == 4
+    cross = np.zeros((5, 5), dtype=bool)
+    cross[2, :] = cross[:, 2] = True
+    assert line_cover_number(cross) == 2
+
+
+Q90 = math.pi / 2 / 1.5  # the default quadruped's 90 degree turn (s)
+
+
+def test_turn_bound_l_corridor_one_forced_turn():
+    """An L of 5 cells (row 0 east, then column 2 south): one quadruped from (0, 0) must move 4 times
+    and turn once; that walk exists, so the bound (4 + one 90 degree turn) is the optimum."""
+    classes = np.full((3, 3), -1, dtype=np.int16)
+    classes[0, :] = classes[:, 2] = 6
+    grid = SemanticGrid(classes)
+    team = [Robot("q", "quadruped", (0, 0), GROUND)]
+    bound = lower_bound(grid, team)
+    assert bound["forced_turns"] == [1] and bound["team_lines"] == 2
+    assert bound["seconds"] == pytest.approx(4.0)
+    assert bound["seconds_turns"] == pytest.approx(4.0 + Q90)
+    assert exhaustive_optimum(grid, team, team_step_costs_of(grid, team)) == pytest.approx(4.0 + Q90)
+    assert mission_time_s(grid, team, plan_balanced(grid, team)) == pytest.approx(4.0 + Q90)
+
+
+def test_turn_bound_open_block():
+    """A 3 x 3 open block: tau = 3 (three rows), so one robot turns at least twice: 8 moves + 2 turns.
+    Two quadrupeds at opposite corners: 7 moves and tau(U) - 2 = 1 turn between them, each robot's
+    share unconstrained, so T = (7 + t90) / 2."""
+    grid = SemanticGrid(np.full((3, 3), 6, dtype=np.int16))
+    one = [Robot("q", "quadruped", (0, 0), GROUND)]
+    bound = lower_bound(grid, one)
+    assert bound["forced_turns"] == [2] and bound["seconds_turns"] == pytest.approx(8.0 + 2 * Q90)
+    assert exhaustive_optimum(grid, one, team_step_costs_of(grid, one)) >= bound["seconds_turns"] - 1e-9
+    two = [Robot("q", "quadruped", (0, 0), GROUND), Robot("p", "quadruped", (2, 2), GROUND)]
+    bound = lower_bound(grid, two)
+    assert bound["forced_turns"] == [0, 0] and bound["team_lines"] == 3
+    assert bound["seconds"] == pytest.approx(3.5)
+    assert bound["seconds_turns"] == pytest.approx((7.0 + Q90) / 2)
+    # free turns: the turn-aware bound is the simple one
+    free = lower_bound(grid, two, costs=[StepCost(1.0)] * 2)
+    assert free["seconds_turns"] == pytest.approx(free["seconds"])
+
+
+def test_turn_bound_uses_the_cheaper_turn():
+    """With reversals cheaper than 90 degree turns (a caller's own step costs), a forced turn costs
+    the reversal's time: the L corridor then gives 4 + 0.25."""
+    classes = np.full((3, 3), -1, dtype=np.int16)
+    classes[0, :] = classes[:, 2] = 6
+    grid = SemanticGrid(classes)
+    team = [Robot("q", "quadruped", (0, 0), GROUND)]
+    assert lower_bound(grid, team, costs=[StepCost(1.0, 2.0, 0.25)])["seconds_turns"] == pytest.approx(4.25)
+
+
+def team_step_costs_of(grid, team):
+    from semcov.planners_balanced import team_step_costs
+
+    return team_step_costs(grid, team)
+
+
+def exhaustive_optimum(grid, team, costs) -> float:
+    """The least mission time of any plan covering every reached cell, by exhaustive search.
+
+    Per robot, Dijkstra over states (cell, heading, set of cells visited) from its start through its
+    admitted cells, each move costing move_s plus turn90_s / turn180_s on a change of heading (none
+    on the first move): the least time to have visited exactly each set; then the least time to
+    have visited at least each set; then the best split of the reached cells among the robots.
+    """
+    adm = admitted_masks(grid, team)
+    reach = np.stack([bfs_reach(adm[i], r.start) for i, r in enumerate(team)])
+    cells = [tuple(int(v) for v in rc) for rc in np.argwhere(reach.any(axis=0))]
+    index = {c: k for k, c in enumerate(cells)}
+    full = (1 << len(cells)) - 1
+    moves = ((-1, 0), (1, 0), (0, -1), (0, 1))
+    covers = []
+    for i, robot in enumerate(team):
+        c = costs[i]
+        best = [math.inf] * (full + 1)
+        start = (robot.start, -1, 1 << index[robot.start])
+        dist = {start: 0.0}
+        heap = [(0.0, start)]
+        while heap:
+            t, state = heapq.heappop(heap)
+            if t > dist[state]:
+                continue
+            cell, heading, seen = state
+            best[seen] = min(best[seen], t)
+            for d, (dr, dc) in enumerate(moves):
+                nxt = (cell[0] + dr, cell[1] + dc)
+                if nxt not in index or not reach[i][nxt]:
+                    continue
+                turn = 0.0 if heading in (-1, d) else (c.turn180_s if d == heading ^ 1 else c.turn90_s)
+                new = (nxt, d, seen | (1 << index[nxt]))
+                nt = t + c.move_s + turn
+                if nt < dist.get(new, math.inf):
+                    dist[new] = nt
+                    heapq.heappush(heap, (nt, new))
+        for bit in range(len(cells)):  # least time to have visited a superset of each set
+            for m in range(full + 1):
+                if not m >> bit & 1:
+                    best[m] = min(best[m], best[m | 1 << bit])
+        covers.append(best)
+    split = covers[0][:]
+    for cover in covers[1:]:  # split[S]: best max time of the robots so far covering S
+        nxt = [math.inf] * (full + 1)
+        for s in range(full + 1):
+            t = s
+            while True:  # every subset t of s for the new robot
+                nxt[s] = min(nxt[s], max(split[s & ~t], cover[t]))
+                if t == 0:
+                    break
+                t = (t - 1) & s
+        split = nxt
+    return split[full]
+
+
+@st.composite
+def tiny_instances(draw):
+    """2 x 3, 3 x 2 or 3 x 3 grids of random classes, 1-3 robots with random move and turn times
+    (reversals sometimes cheaper than 90 degree turns)."""
+    rows, cols = draw(st.sampled_from([(2, 3), (3, 2), (3, 3)]))
+    rng = np.random.default_rng(draw(st.integers(0, 2**31 - 1)))
+    grid = SemanticGrid(CLASSES[rng.integers(len(CLASSES), size=(rows, cols))])
+    team, costs = [], []
+    for i in range(draw(st.integers(1, 3))):
+        caps = UAV if rng.integers(2) else GROUND
+        cells = np.argwhere(grid.admitted(caps))
+        if len(cells) == 0:
+            continue
+        r, c = cells[rng.integers(len(cells))]
+        team.append(Robot(f"r{i}", "uav" if caps is UAV else "quadruped", (int(r), int(c)), caps))
+        costs.append(StepCost(float(rng.uniform(0.3, 2.0)), float(rng.uniform(0.0, 2.0)), float(rng.uniform(0.0, 3.0))))
+    if not team:
+        grid = SemanticGrid(np.full((rows, cols), 6, dtype=np.int16))
+        team, costs = [Robot("x", "quadruped", (0, 0), GROUND)], [StepCost(1.0, 1.0, 2.0)]
+    return grid, team, costs
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(tiny_instances())
+def test_turn_bound_never_exceeds_the_exhaustive_optimum(inst):
+    grid, team, costs = inst
+    bound = lower_bound(grid, team, costs=costs)
+    opt = exhaustive_optimum(grid, team, costs)
+    assert bound["seconds"] - 1e-9 <= bound["seconds_turns"] <= opt + 1e-9
+    # and the exhaustive optimum is one no planner beats (a check of the search above)
+    assert opt <= mission_time_s(grid, team, plan_balanced(grid, team, step_costs=costs), costs) + 1e-9

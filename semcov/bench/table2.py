@@ -1,4 +1,4 @@
-"""Table II: the proposed and balanced planners against DARP, modified boustrophedon, LS-MCPP and MFC.
+"""Table II: the proposed and balanced planners (mission time; `balanced_steps`: makespan) against DARP, modified boustrophedon, LS-MCPP and MFC.
 
 Runs every planner on seeded 20 x 20 configurations (`semcov.bench.configs`), stores each
 configuration's record in `results.jsonl` as it arrives (a rerun with the same --out resumes and
@@ -6,8 +6,9 @@ skips finished configurations), then summarises the common set (configurations w
 produced a plan): mean coverage as the paper defines it, strict coverage (also reachable by the
 robot through its own admitted cells), capability-infeasible allocation, makespan, and median
 runtime per planner, mean mission time in seconds and the mean ratios of mission time and makespan
-to a per-configuration lower bound (`semcov.planners_balanced`), with the exclusions counted by
-planner and reason. Writes table2.md,
+to a per-configuration lower bound (`semcov.planners_balanced.lower_bound`: the simple one, and
+for mission time also the turn-aware one, "seconds_turns"), with the exclusions counted by planner
+and reason; records written before a column existed show nan there. Writes table2.md,
 results.csv, results.json and table2.png into --out and prints the table beside the paper's.
 
     python -m semcov.bench table2 [--configs 900] [--seed 0] [--workers N]
@@ -44,8 +45,9 @@ from semcov.bench.configs import BENCH_SCENE, GRID_SIZE
 from semcov.bench.executors import WorldJob, run_jobs
 from semcov.errors import SemcovError
 
-PLANNERS = ("proposed", "balanced", "darp", "boustrophedon", "lsmcpp", "mfc")
-LABELS = {"proposed": "Proposed (capability-aware)", "balanced": "Balanced (capability-aware, mission time)", "darp": "DARP", "boustrophedon": "Modified boustrophedon",
+PLANNERS = ("proposed", "balanced", "balanced_steps", "darp", "boustrophedon", "lsmcpp", "mfc")
+LABELS = {"proposed": "Proposed (capability-aware)", "balanced": "Balanced (capability-aware, mission time)",
+          "balanced_steps": "Balanced, steps (capability-aware, makespan in moves)", "darp": "DARP", "boustrophedon": "Modified boustrophedon",
           "lsmcpp": "LS-MCPP", "mfc": "MFC rooted-tree cover"}
 PAPER = {"proposed": (91.5, 0.0), "darp": (74.2, 21.0), "boustrophedon": (71.9, 22.6), "lsmcpp": (78.8, 21.5), "mfc": (79.1, 21.5)}
 RESULTS = "results.jsonl"
@@ -60,7 +62,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
     parser.add_argument("--address", default=None, help="Ray cluster address (default: start a local Ray instance)")
     parser.add_argument("--out", type=Path, default=Path("out/table2"), help="output directory (default out/table2)")
-    parser.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated planners (default: all six)")
+    parser.add_argument("--planners", default=",".join(PLANNERS), help="comma-separated planners (default: all seven)")
     parser.add_argument("--lsmcpp-iterations", type=int, default=2000, help="LS-MCPP iterations M (default 2000)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -229,6 +231,8 @@ def summarise(records: dict[int, dict], planners: list[str]) -> dict:
             "makespan": float(col("makespan").mean()) if rows else float("nan"),
             "mission_time_s": _mean_of(rows, "mission_time_s"),
             "mission_time_over_bound": _mean_ratio(rows, [records[k].get("lower_bound") for k in common], "mission_time_s", "seconds"),
+            "mission_time_over_turn_bound": _mean_ratio(rows, [records[k].get("lower_bound") for k in common], "mission_time_s",
+                                                        "seconds_turns"),
             "makespan_over_bound": _mean_ratio(rows, [records[k].get("lower_bound") for k in common], "makespan", "steps"),
             "median_runtime_s": float(np.median(runtimes)) if runtimes else float("nan"),
             "paper_coverage_pct": PAPER.get(p, (None, None))[0],
@@ -268,15 +272,15 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
             f"# Table II on {summary['attempted']} worlds of {summary.get('worlds_dir')}: "
             f"{summary['common']} planned by every planner (the means below are over those)",
             "",
-            "| Planner | Coverage % | Strict coverage % | Infeasible alloc. % | Mean makespan (moves) | Median runtime (ms) | Mean mission time (s) | Mission time / bound | Makespan / bound |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+            "| Planner | Coverage % | Strict coverage % | Infeasible alloc. % | Mean makespan (moves) | Median runtime (ms) | Mean mission time (s) | Mission time / bound | Mission time / bound with turns | Makespan / bound |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
     else:
         lines = [
             f"# Table II reproduction: {summary['common']} common configurations of {summary['attempted']} attempted",
             "",
-            "| Planner | Coverage % | Strict coverage % | Infeasible alloc. % | Paper coverage % | Paper infeasible % | Mean makespan (moves) | Median runtime (ms) | Mean mission time (s) | Mission time / bound | Makespan / bound |",
-            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+            "| Planner | Coverage % | Strict coverage % | Infeasible alloc. % | Paper coverage % | Paper infeasible % | Mean makespan (moves) | Median runtime (ms) | Mean mission time (s) | Mission time / bound | Mission time / bound with turns | Makespan / bound |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         ]
     for p in planners:
         t = summary["table"][p]
@@ -286,15 +290,17 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
             f"| {LABELS.get(p, p)} | {t['coverage_pct']:.1f} | {t['strict_coverage_pct']:.1f} | {t['infeasible_allocation_pct']:.1f} | "
             f"{paper}{t['makespan']:.1f} | {1e3 * t['median_runtime_s']:.2f} | "
             f"{t.get('mission_time_s', float('nan')):.1f} | {t.get('mission_time_over_bound', float('nan')):.2f} | "
-            f"{t.get('makespan_over_bound', float('nan')):.2f} |"
+            f"{t.get('mission_time_over_turn_bound', float('nan')):.2f} | {t.get('makespan_over_bound', float('nan')):.2f} |"
         )
     if worlds:
-        lines += ["", "Per world (file name; bound: the world's lower bound, seconds / moves):", "",
-                  "| World | Grid | Planner | Coverage % | Strict coverage % | Infeasible alloc. % | Makespan (moves) | Mission time (s) | Bound (s / moves) | Runtime (ms) |",
+        lines += ["", "Per world (file name; bound: the world's lower bounds, seconds / seconds with turns / moves):", "",
+                  "| World | Grid | Planner | Coverage % | Strict coverage % | Infeasible alloc. % | Makespan (moves) | Mission time (s) | Bound (s / s with turns / moves) | Runtime (ms) |",
                   "|---|---|---|---:|---:|---:|---:|---:|---:|---:|"]
         for w in summary.get("per_world", []):
             head = f"| {w['world']} | {w['shape'][0]} x {w['shape'][1]} | {LABELS.get(w['planner'], w['planner'])} | "
-            bound = f"{w['bound_s']:.1f} / {w['bound_steps']:.0f}" if w.get("bound_s") is not None else ""
+            turns = w.get("bound_turns_s")
+            bound = (f"{w['bound_s']:.1f} / {float('nan') if turns is None else turns:.1f} / {w['bound_steps']:.0f}"
+                     if w.get("bound_s") is not None else "")
             if w["ok"]:
                 lines.append(head + f"{w['coverage_pct']:.1f} | {w['strict_coverage_pct']:.1f} | {w['infeasible_allocation_pct']:.1f} | "
                              f"{w['makespan']:.0f} | {w['mission_time_s']:.1f} | {bound} | {1e3 * w['runtime_s']:.2f} |")
@@ -328,7 +334,11 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
               "Mission time: the longest robot's walk in seconds under the cost model of semcov.planners_balanced (moves at "
               "each robot's speed, by default its platform's: quadruped 1.0 m/s, UAV 2.0 m/s, plus turn costs); bound: per configuration, "
               "the larger of each robot's forced work (cells only it reaches) and the team's reachable cells over its "
-              "combined speed (semcov.planners_balanced.lower_bound, turns left out); ratios are means of per-configuration ratios.",
+              "combined speed (semcov.planners_balanced.lower_bound, turns left out); bound with turns: the same work plus the "
+              "turns forced by the fewest grid rows and columns covering each robot's exclusive cells and all reachable cells "
+              "(a linear program; lower_bound's seconds_turns); ratios are means of per-configuration ratios.",
+              "Balanced minimises the mission time in seconds (it gives the faster UAVs more cells); balanced_steps runs the "
+              "same search minimising the makespan in moves (every move 1, turns 0); neither can minimise both.",
               "Runtime: planning time per instance measured around the planner call (semcov.planners.make_plan), so it "
               "includes numba's compilation of the planners' kernels wherever their on-disk cache is cold (the first "
               "instance per worker process after a fresh install or a source change, seconds); `make setup` warms the "
@@ -338,17 +348,24 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
     return "\n".join(lines) + "\n"
 
 
+BOUND_COLUMNS = {"lower_bound_steps": "steps", "lower_bound_s": "seconds", "lower_bound_turns_s": "seconds_turns"}
+
+
 def write_csv(path: Path, records: dict[int, dict]) -> None:
-    """One row per (configuration, planner), or per (world file, planner) for `--worlds` records."""
+    """One row per (configuration, planner), or per (world file, planner) for `--worlds` records;
+    the configuration's lower bounds (moves, seconds, seconds with turns) repeated on each of its
+    rows (nan in records written before a bound was recorded)."""
     worlds = any("world" in rec for rec in records.values())
     ident = ["world", "sha256"] if worlds else ["config", "scene_seed"]
     keys = ident + ["planner", "ok", "reason", "coverage_pct", "strict_coverage_pct",
-                    "infeasible_allocation_pct", "makespan", "mission_time_s", "runtime_s"]
+                    "infeasible_allocation_pct", "makespan", "mission_time_s", "runtime_s"] + list(BOUND_COLUMNS)
     with path.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=keys, extrasaction="ignore")
         w.writeheader()
         for k, rec in records.items():
             head = {"world": rec.get("world"), "sha256": rec.get("sha256")} if worlds else {"config": k, "scene_seed": rec.get("scene_seed")}
+            bound = rec.get("lower_bound") or {}
+            head.update({col: bound.get(key, float("nan")) for col, key in BOUND_COLUMNS.items()})
             for row in rec.get("rows", []):
                 w.writerow({**head, **row})
 
@@ -399,6 +416,7 @@ def per_world_rows(records: dict[str, dict], planners: list[str]) -> list[dict]:
             row = rows.get(p, {"ok": False, "reason": "missing"})
             out.append({"world": name, "shape": rec.get("shape"), "planner": p, "ok": bool(row.get("ok")),
                         "reason": row.get("reason"), "bound_s": bound.get("seconds"), "bound_steps": bound.get("steps"),
+                        "bound_turns_s": bound.get("seconds_turns"),
                         **{k: row.get(k) for k in ("coverage_pct", "strict_coverage_pct", "infeasible_allocation_pct",
                                                     "makespan", "mission_time_s", "runtime_s")}})
     return out
