@@ -510,15 +510,15 @@ def exhaustive_optimum(grid, team, costs) -> float:
         covers.append(best)
     split = covers[0][:]
     for cover in covers[1:]:  # split[S]: best max time of the robots so far covering S
-        nxt = [math.inf] * (full + 1)
+        merged = [math.inf] * (full + 1)
         for s in range(full + 1):
             t = s
             while True:  # every subset t of s for the new robot
-                nxt[s] = min(nxt[s], max(split[s & ~t], cover[t]))
+                merged[s] = min(merged[s], max(split[s & ~t], cover[t]))
                 if t == 0:
                     break
                 t = (t - 1) & s
-        split = nxt
+        split = merged
     return split[full]
 
 
