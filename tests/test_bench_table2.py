@@ -95,3 +95,41 @@ def test_summary_counts_exclusions_and_common_set():
     assert s["table"]["darp"]["coverage_pct"] == 70.0 and s["table"]["proposed"]["infeasible_allocation_pct"] == 0.0
     md = table2.markdown(s, planners, "test machine", 1.0)
     assert "74.2" in md and "disconnected_free_space x 1" in md
+
+
+def test_turn_bound_column_and_csv_keep_old_records_readable(tmp_path):
+    """The 'mission time / bound with turns' column is the mean of per-configuration ratios; a record
+    written before the turn-aware bound existed makes it nan (the other columns stand), and its CSV
+    bound columns read nan."""
+    import csv
+    import math
+
+    def row(p, mission, moves):
+        return {"planner": p, "ok": True, "reason": None, "coverage_pct": 90.0, "strict_coverage_pct": 90.0,
+                "infeasible_allocation_pct": 0.0, "makespan": moves, "mission_time_s": mission, "runtime_s": 0.01}
+
+    planners = ["balanced", "balanced_steps"]
+    new = {"steps": 10, "seconds": 5.0, "seconds_turns": 8.0}
+    records = {
+        0: {"config": 0, "rows": [row("balanced", 10.0, 14), row("balanced_steps", 12.0, 11)], "lower_bound": new},
+        1: {"config": 1, "rows": [row("balanced", 12.0, 16), row("balanced_steps", 16.0, 12)], "lower_bound": dict(new)},
+    }
+    s = table2.summarise(records, planners)
+    # per configuration 10/8 and 12/8 -> 1.375; 12/8 and 16/8 -> 1.75
+    assert s["table"]["balanced"]["mission_time_over_turn_bound"] == pytest.approx(1.375)
+    assert s["table"]["balanced_steps"]["mission_time_over_turn_bound"] == pytest.approx(1.75)
+    assert s["table"]["balanced_steps"]["makespan_over_bound"] == pytest.approx(1.15)
+    md = table2.markdown(s, planners, "test machine", 1.0)
+    assert "| Mission time / bound | Mission time / bound with turns | Makespan / bound |" in md
+    assert "| Balanced, steps (capability-aware, makespan in moves) |" in md and "| 14.0 | 2.80 | 1.75 | 1.15 |" in md
+    del records[1]["lower_bound"]["seconds_turns"]  # an old record
+    s = table2.summarise(records, planners)
+    assert math.isnan(s["table"]["balanced"]["mission_time_over_turn_bound"])
+    assert s["table"]["balanced"]["mission_time_over_bound"] == pytest.approx(2.2)
+    assert "| 11.0 | 2.20 | nan | 1.50 |" in table2.markdown(s, planners, "test machine", 1.0)
+    table2.write_csv(tmp_path / "results.csv", records)
+    rows = list(csv.DictReader((tmp_path / "results.csv").open()))
+    assert [(r["config"], r["planner"]) for r in rows] == [("0", "balanced"), ("0", "balanced_steps"),
+                                                            ("1", "balanced"), ("1", "balanced_steps")]
+    assert rows[0]["lower_bound_turns_s"] == "8.0" and rows[0]["lower_bound_s"] == "5.0" and rows[0]["lower_bound_steps"] == "10"
+    assert rows[2]["lower_bound_turns_s"] == "nan" and rows[2]["lower_bound_s"] == "5.0"
