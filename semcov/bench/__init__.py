@@ -17,4 +17,5 @@ SUBCOMMANDS: dict[str, str] = {
     "walkable-step": "semcov.bench.walkable",
     "warm": "semcov.bench.warm",
     "city": "semcov.bench.city",
+    "perception-worlds": "semcov.bench.perception_worlds",
 }

@@ -139,6 +139,7 @@ def _train(args: argparse.Namespace) -> int:
 
     from semcov.perception.data import TEST_SEED0, TRAIN_SEED0, SampleRanges, render_set
     from semcov.perception.evaluate import PAPER_METRICS, format_metrics
+    from semcov.perception.styles import check_families, render_family_set
     from semcov.perception.model import load_weights, save_weights
     from semcov.perception.train import TrainConfig, train_model
 
@@ -149,6 +150,8 @@ def _train(args: argparse.Namespace) -> int:
     if args.data is not None:
         from semcov.perception.datasets import load_dataset
 
+        if args.styles is not None:
+            raise SemcovError("train: --styles chooses rendered style families; it cannot apply with --data")
         labels = _load_labels_arg(args.labels)
         images, masks, pairs = load_dataset(args.data, args.format, labels, gsd_m=args.gsd, max_images=args.images if args.images_given else None)
         labelled = sum(int((m >= 0).sum()) for m in masks)
@@ -161,11 +164,20 @@ def _train(args: argparse.Namespace) -> int:
         unlabelled = "ignore"
     else:
         seeds = range(TRAIN_SEED0 + args.seed * 100_000, TRAIN_SEED0 + args.seed * 100_000 + args.images)
-        stacked = render_set(seeds, args.size, progress=True, clean_water_share=args.clean_water, warp_max_m=args.warp_max)
-        images, masks = list(stacked[0]), list(stacked[1])
-        print(f"rendered {len(images)} images {args.size}x{args.size} in {time.perf_counter() - t0:.0f} s")
+        families = check_families((args.styles or "grid").split(","))
+        if families == ("grid",):
+            stacked = render_set(seeds, args.size, progress=True, clean_water_share=args.clean_water, warp_max_m=args.warp_max)
+            images, masks, names = list(stacked[0]), list(stacked[1]), ["grid"] * len(seeds)
+        elif args.clean_water or args.warp_max:
+            raise SemcovError("train: --clean-water and --warp-max restyle the grid family only; "
+                              f"they cannot apply with --styles {args.styles}")
+        else:
+            images, masks, names = render_family_set(seeds, args.size, families, progress=True)
+        print(f"rendered {len(images)} images {args.size}x{args.size} in {time.perf_counter() - t0:.0f} s "
+              f"({', '.join(f'{f} {names.count(f)}' for f in families)})")
         data_doc = {
-            "generator": "semcov.perception.data.render_sample (semcov.scenes.generate_mask + semcov.perception.render)",
+            "generator": "semcov.perception.styles.render_family (semcov.perception.layouts / semcov.scenes + semcov.perception.render)",
+            "style_families": list(families),
             "train_seeds": [seeds.start, seeds.stop],
             "train_size_px": args.size,
             "clean_water_share": args.clean_water,
@@ -241,6 +253,23 @@ def _evaluate(args: argparse.Namespace) -> int:
                                              "unsafe_admissions": unsafe, "seconds_per_image": per_image}, indent=1))
         return 0
     model = load_weights(args.weights)
+    if args.style is not None:
+        from semcov.perception.loso import TEST_SEED0 as STYLE_SEED0
+        from semcov.perception.loso import score
+
+        if args.gsd or args.water != "muddy" or args.warp or args.degrade:
+            raise SemcovError("evaluate --style: --gsd, --water, --warp and --degrade restyle grid renders; "
+                              "a style family draws its own settings and camera model")
+        seed0 = STYLE_SEED0 if args.seed0 is None else args.seed0
+        scores, cm = score(model, range(seed0, seed0 + args.images), args.size, args.style, args.min_confidence)
+        from semcov.perception.evaluate import metrics_from_confusion
+
+        print(format_metrics(metrics_from_confusion(cm), f"{args.images} {args.style} renders {args.size}px through the camera model"))
+        print(f"ground robot: {scores.ground_unsafe_pct:.2f} % of the pixels it may not enter predicted enterable")
+        if args.json:
+            args.json.write_text(json.dumps({"style": args.style, "scores": scores.__dict__,
+                                             "metrics": metrics_from_confusion(cm).as_dict()}, indent=1))
+        return 0
     seed0 = TEST_SEED0 if args.seed0 is None else args.seed0
     seeds = range(seed0, seed0 + args.images)
     metrics, per_image = evaluate_model(model, seeds, args.size, device=args.device, progress=True, gsd_m=args.gsd,
@@ -407,8 +436,30 @@ def _convert(args: argparse.Namespace) -> int:
     return 0
 
 
+def _loso(args: argparse.Namespace) -> int:
+    from semcov.perception.loso import TABLE_HEADER, run
+    from semcov.perception.styles import check_families
+
+    families = check_families(args.families.split(","))
+    if len(families) < 2:
+        raise SemcovError(f"loso: need at least two style families, got {list(families)}")
+    if args.out is not None and args.out.suffix != ".json":
+        raise SemcovError(f"loso --out: expected a .json file, got {args.out}")
+    print(f"leave-one-style-out over {', '.join(families)}: {args.images} training renders and {args.steps} steps per model "
+          f"({_machine()}, {args.threads} threads)")
+    print(TABLE_HEADER, flush=True)
+    rows = run(families, images=args.images, steps=args.steps, eval_images=args.eval_images, seed=args.seed,
+               threads=args.threads, report=lambda line: print(line, flush=True))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"command": _command(args), "machine": _machine(), "rows": rows}, indent=1))
+        print(f"wrote {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from semcov.perception.datasets import FORMATS
+    from semcov.perception.styles import FAMILIES
 
     p = argparse.ArgumentParser(prog="python -m semcov.perception", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -422,6 +473,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--device", default="cpu", help="cpu | cuda | auto (CUDA trains with float16 mixed precision)")
     t.add_argument("--augment", action="store_true", help="photometric augmentation: blur, JPEG, haze, colour, noise")
     t.add_argument("--progress", action="store_true", help="show a progress bar")
+    t.add_argument("--styles", default=None,
+                   help="renders: comma-separated style families to draw from (grid, organic, riverside; default grid)")
     t.add_argument("--clean-water", type=float, default=0.0, help="renders: share of samples with clean blue-green water (default 0)")
     t.add_argument("--warp-max", type=float, default=0.0, help="renders: bend layouts by up to this many metres (curved roads; default 0)")
     t.add_argument("--images", type=int, default=None, help="training images to render (default 320); with --data: read at most this many")
@@ -452,9 +505,19 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--water", choices=("muddy", "clean"), default="muddy", help="renders: water style (clean is out of training style)")
     e.add_argument("--warp", type=float, default=0.0, help="renders: bend the layout by this many metres (curved roads)")
     e.add_argument("--degrade", action="store_true", help="renders: blur 0.7 px and JPEG quality 60")
+    e.add_argument("--style", choices=FAMILIES, default=None,
+                   help="renders: held-out scenes of this style family through a seeded camera model (semcov.perception.styles)")
     e.add_argument("--device", default="cpu")
     e.add_argument("--threads", type=int, default=2)
     e.add_argument("--json", type=Path, default=None)
+    o = sub.add_parser("loso", help="leave-one-style-out: train without each style family, score on it (semcov.perception.loso)")
+    o.add_argument("--families", default=",".join(FAMILIES), help="comma-separated style families (default all)")
+    o.add_argument("--images", type=int, default=240, help="training renders per model (default 240)")
+    o.add_argument("--steps", type=int, default=2000, help="optimiser steps per model (default 2000)")
+    o.add_argument("--eval-images", type=int, default=16, help="held-out renders scored per family (default 16)")
+    o.add_argument("--seed", type=int, default=0)
+    o.add_argument("--threads", type=int, default=2)
+    o.add_argument("--out", type=Path, default=None, help="write the rows as JSON here")
     r = sub.add_parser("render", help="write rendered images and label masks")
     r.add_argument("out", type=Path)
     r.add_argument("--images", type=int, default=4)
@@ -504,7 +567,7 @@ def main(argv: list[str] | None = None) -> int:
         args.images = 320 if args.images is None else args.images
     try:
         return {"train": _train, "evaluate": _evaluate, "render": _render, "segment": _segment, "speed": _speed, "convert": _convert,
-                "confidence": _confidence}[args.cmd](args)
+                "confidence": _confidence, "loso": _loso}[args.cmd](args)
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

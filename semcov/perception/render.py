@@ -6,7 +6,8 @@ debris-strewn roads, muddy flood water vs. bright pools with a coping rim, tree 
 ridge, blue tarps and holes for the damage levels, rubble for destroyed buildings, coloured vehicles,
 cast shadows, haze over unlabelled patches, illumination / colour jitter and sensor noise. Texture
 sizes are given in metres and converted with the ground sampling distance (GSD, metres per pixel),
-so one scene renders consistently at any resolution. The label of every pixel is the mask's label:
+so one scene renders consistently at any resolution. `materials="real"` swaps the tile-map look
+for realistic roof and road materials (`layouts` supplies the layouts that go with it). The label of every pixel is the mask's label:
 shadows and noise change the appearance, never the class.
 
 `render_scene(height, width, seed=, gsd_m=)` draws a scene with `semcov.scenes.generate_mask` at a
@@ -74,6 +75,9 @@ def render_aerial(
     sensor_noise: bool = True,
     water_style: str = "muddy",
     road_mask: np.ndarray | None = None,
+    materials: str = "tile",
+    marking: np.ndarray | None = None,
+    building_angle: np.ndarray | None = None,
 ) -> np.ndarray:
     """Render a top-down RGB image of a label mask.
 
@@ -89,9 +93,18 @@ def render_aerial(
         road_mask: optional (H, W) bool, where class-6 pixels are paved road rather than land
             (default: detected as full-length bands free of buildings / trees, which only works for
             straight grids).
+        materials: "tile" (flat pastel roofs and uniform asphalt: the grid family's look) or "real"
+            (per-roof materials: clay tiles, shingles, corrugated or painted metal, flat gravel roofs
+            with rooftop units; darker, varied asphalt with kerbs; broader lawn and soil colours),
+            drawn from a generator of their own so "tile" renders stay as they were.
+        marking: optional (H, W) bool, lane markings painted (white or yellow) on class-6 road pixels.
+        building_angle: optional (H, W) float radians, each building pixel's footprint direction
+            (`layouts.Layout.angle`); roof ridges and material stripes follow it (default 0).
     Returns:
         (H, W, 3) uint8 RGB image.
     """
+    if materials not in ("tile", "real"):
+        raise SemcovError(f"render.materials: expected 'tile' or 'real', got {materials!r}")
     if water_style not in ("muddy", "clean"):
         raise SemcovError(f"render.water_style: expected 'muddy' or 'clean', got {water_style!r}")
     mask = np.asarray(mask)
@@ -126,7 +139,15 @@ def render_aerial(
     asphalt = np.float32(rng.uniform(95, 135)) * np.array((1.0, 1.0, 1.02), np.float32)
     road = asphalt + 6 * fine + 4 * grain + 6 * smooth_noise(rng, h, w, 2.0 * px)[..., None]
     clear = m == CLEAR
+    if materials == "real":
+        mat = np.random.default_rng([seed, 0x4EA1])
+        road, land = _real_ground(mat, h, w, px, road_like, fine, grain)
     img[clear] = np.where(road_like[clear][:, None], road[clear], land[clear])
+    if marking is not None:
+        paint = np.asarray(marking, bool) & clear & road_like
+        yellow = np.random.default_rng([seed, 0x3A4C]).random() < 0.4
+        tone = np.array((225, 190, 60) if yellow else (235, 235, 228), np.float32)
+        _mix(img, tone, paint, 0.85)
 
     # --- class 7: roads blocked by debris (chunky mix of wood, concrete, mud over asphalt / soil)
     blocked = m == BLOCKED
@@ -181,6 +202,9 @@ def render_aerial(
         edge = cv2.distanceTransform(building.astype(np.uint8), cv2.DIST_L2, 3) < 0.25 * px
         roof = np.where(edge[..., None], roof * 0.8, roof)
         img[building] = roof[building]
+        if materials == "real":
+            ang = np.zeros((h, w), np.float32) if building_angle is None else np.asarray(building_angle, np.float32)
+            img[building] = _real_roofs(mat, labels2, n2, cents2, ang, px, fine, grain)[building]
         debris_idx = (smooth_noise(rng, h, w, 0.2 * px) * 1.8 + 3).astype(int) % len(DEBRIS_COLORS)
         rubble = DEBRIS_COLORS[debris_idx] * (1 + 0.25 * smooth_noise(rng, h, w, 0.08 * px)[..., None]) + 12 * grain
         patches = smooth_noise(rng, h, w, 0.8 * px)
@@ -247,6 +271,59 @@ def render_aerial(
         img = cv2.GaussianBlur(img, (0, 0), sigmaX=sigma)
         img += rng.normal(0, rng.uniform(1.5, 5.0), img.shape).astype(np.float32)
     return np.clip(img, 0, 255).astype(np.uint8)
+
+
+ROOF_MATERIALS = ("clay_tile", "grey_shingle", "dark_shingle", "corrugated_metal", "flat_gravel", "painted_metal")
+
+
+def _real_ground(rng: np.random.Generator, h: int, w: int, px: float, road_like: np.ndarray, fine: np.ndarray,
+                 grain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(road, land) (H, W, 3) float images of the "real" materials: asphalt of a random age (dark
+    and fresh to pale and patched) with concrete kerbs along the road edge; lawns, dry grass and soil."""
+    asphalt = np.float32(rng.uniform(55, 125)) * rng.uniform(0.97, 1.03, 3).astype(np.float32)
+    patch = smooth_noise(rng, h, w, 1.5 * px)[..., None]
+    road = asphalt * (1 + 0.06 * patch) + 7 * fine + 6 * grain
+    cracks = (np.abs(smooth_noise(rng, h, w, 0.4 * px)) < 0.04)[..., None]
+    road = np.where(cracks, road * 0.7, road)
+    kerb_m = float(rng.uniform(0.0, 1.5))
+    if kerb_m > 0.2:
+        edge = cv2.distanceTransform(road_like.astype(np.uint8), cv2.DIST_L2, 3) < kerb_m * px
+        concrete = np.array((185, 182, 172), np.float32) + rng.uniform(-15, 15, 3).astype(np.float32)
+        road = np.where(edge[..., None], concrete + 5 * fine + 4 * grain, road)
+    lawn = np.array((rng.uniform(55, 110), rng.uniform(105, 150), rng.uniform(35, 70)), np.float32)
+    dry = np.array((rng.uniform(140, 185), rng.uniform(135, 170), rng.uniform(80, 115)), np.float32)
+    soil = np.array((rng.uniform(110, 160), rng.uniform(90, 130), rng.uniform(60, 95)), np.float32)
+    a = np.clip(0.5 + 0.6 * smooth_noise(rng, h, w, 8.0 * px) + rng.uniform(-0.4, 0.4), 0, 1)[..., None]
+    b = np.clip(0.5 + 0.6 * smooth_noise(rng, h, w, 3.0 * px) + rng.uniform(-0.6, 0.2), 0, 1)[..., None]
+    land = (a * lawn + (1 - a) * dry) * (1 - 0.5 * b) + 0.5 * b * soil
+    land = land * (1 + 0.12 * smooth_noise(rng, h, w, 0.4 * px)[..., None]) + 9 * fine + 4 * grain
+    return road, land
+
+
+def _real_roofs(rng: np.random.Generator, labels: np.ndarray, n: int, cents: np.ndarray, angle: np.ndarray, px: float,
+                fine: np.ndarray, grain: np.ndarray) -> np.ndarray:
+    """(H, W, 3) float roof image of the "real" materials: one material per footprint component
+    (`labels`, `n` components with centroids `cents`), ridges and stripes along `angle`."""
+    h, w = labels.shape
+    base = np.array([(165, 85, 60), (115, 115, 118), (62, 60, 64), (188, 192, 196), (172, 168, 158), (75, 110, 85)], np.float32)
+    kind = rng.integers(0, len(ROOF_MATERIALS), n)
+    colour = base[kind] * rng.uniform(0.85, 1.15, (n, 1)).astype(np.float32) + rng.uniform(-12, 12, (n, 3)).astype(np.float32)
+    painted = kind == 5
+    colour[painted] = np.array([(75, 110, 85), (140, 50, 45), (60, 80, 125)], np.float32)[rng.integers(0, 3, int(painted.sum()))]
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    ca, sa = np.cos(angle), np.sin(angle)
+    v = -(xx - cents[labels, 0]) * sa + (yy - cents[labels, 1]) * ca  # across the ridge, pixels
+    k = kind[labels]
+    period = np.where(k == 0, 0.33, np.where(k == 3, 0.18, np.where(k == 5, 0.45, 1.0))) * px
+    stripes = np.where(np.isin(k, (0, 3, 5)), 0.12 * np.sin(2 * np.pi * v / np.maximum(period, 1.0)), 0.0)
+    grainy = np.where(np.isin(k, (1, 2, 4)), 0.10 * smooth_noise(rng, h, w, 0.08 * px), 0.0)
+    flat = k == 4
+    light = float(rng.uniform(1.08, 1.2))
+    shade = np.where(flat, 1.0, np.where(v < 0, light, 2.0 - light))
+    roof = colour[labels] * (shade * (1 + stripes + grainy))[..., None] + 4 * fine + 3 * grain
+    units = flat & (smooth_noise(rng, h, w, 0.5 * px) > 2.0)  # rooftop units on flat roofs
+    roof[units] = roof[units] * 0.6 + 40
+    return roof
 
 
 def _components_by_value(key: np.ndarray, where: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
