@@ -192,6 +192,16 @@ def _train(args: argparse.Namespace) -> int:
     model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True),
                                          init=init, progress=args.progress)
     print(f"trained {summary['steps_run']} steps in {summary['seconds']:.0f} s")
+    calibration = None
+    if args.data is None:  # calibrate on renders of the training families that neither training nor the test used
+        from semcov.perception.calibrate import calibrate
+
+        cal_images, cal_masks, _ = render_family_set(range(CALIBRATION_SEED0, CALIBRATION_SEED0 + 24), args.size, families, camera=True)
+        calibration = calibrate(model, cal_images, cal_masks, unlabelled="no_terrain", seed=args.seed)
+        print(f"temperature {calibration['temperature']:.3f} (ECE {calibration['ece_before']:.3f} -> {calibration['ece_after']:.3f} "
+              f"on 24 calibration renders)")
+    else:
+        print("not calibrated: run `python -m semcov.perception calibrate --weights OUT --data VAL_DIR` on held-out labelled images")
     if args.data is not None:
         if args.eval_data is not None:
             from semcov.perception.segmenters import UNetSegmenter
@@ -218,6 +228,7 @@ def _train(args: argparse.Namespace) -> int:
         "data": data_doc,
         "train": {**cfg.__dict__, **summary, "final_loss_mean_100": float(np.mean(losses[-100:])) if losses else None},
         "metrics_heldout": metrics.as_dict() if metrics is not None else None,
+        "calibration": calibration,
         "paper_metrics_real_data": PAPER_METRICS,
         "seconds_per_eval_image": per_image,
         "torch": torch.__version__,
@@ -226,6 +237,44 @@ def _train(args: argparse.Namespace) -> int:
     }
     save_weights(model, out, provenance)
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB) and {out.with_suffix('.json')}")
+    return 0
+
+
+CALIBRATION_SEED0 = 2_500_000  # rendered calibration images: outside the training and test seed ranges
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    import torch
+
+    from semcov.perception.calibrate import calibrate
+    from semcov.perception.model import DEFAULT_WEIGHTS, load_weights, save_weights
+    from semcov.perception.styles import FAMILIES, check_families, render_family_set
+
+    out = _out_path(args)
+    torch.set_num_threads(args.threads)
+    model = load_weights(args.weights)
+    if args.data is not None:
+        from semcov.perception.datasets import load_dataset
+
+        if args.styles is not None:
+            raise SemcovError("calibrate: --styles chooses rendered calibration images; it cannot apply with --data")
+        images, masks, _ = load_dataset(args.data, args.format, _load_labels_arg(args.labels), gsd_m=args.gsd,
+                                        max_images=args.images)
+        unlabelled, what = "ignore", f"{len(images)} images of {args.data}"
+    else:
+        if args.labels is not None or args.gsd is not None:
+            raise SemcovError("calibrate: --labels and --gsd describe a --data folder; they cannot apply to renders")
+        families = check_families(args.styles.split(",") if args.styles else FAMILIES)
+        images, masks, _ = render_family_set(range(CALIBRATION_SEED0, CALIBRATION_SEED0 + args.images), 256, families, camera=True)
+        unlabelled, what = "no_terrain", f"{len(images)} renders of {', '.join(families)} through the camera model"
+    result = calibrate(model, images, masks, unlabelled=unlabelled, seed=args.seed)
+    print(f"temperature {result['temperature']:.3f} on {what} ({result['pixels']} pixels): "
+          f"ECE {result['ece_before']:.3f} -> {result['ece_after']:.3f}, NLL {result['nll_before']:.3f} -> {result['nll_after']:.3f}")
+    prov_path = Path(args.weights if args.weights is not None else DEFAULT_WEIGHTS).with_suffix(".json")
+    provenance = json.loads(prov_path.read_text()) if prov_path.is_file() else {}
+    provenance["calibration"] = {**result, "data": what, "command": _command(args)}
+    save_weights(model, out, provenance)
+    print(f"wrote {out}")
     return 0
 
 
@@ -510,6 +559,18 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--device", default="cpu")
     e.add_argument("--threads", type=int, default=2)
     e.add_argument("--json", type=Path, default=None)
+    k = sub.add_parser("calibrate", help="fit the softmax temperature on held-out images (semcov.perception.calibrate)")
+    k.add_argument("--weights", type=Path, default=None, help="weights to calibrate (default the shipped file)")
+    k.add_argument("--data", type=Path, default=None, help="held-out labelled folder (default: renders of --styles)")
+    k.add_argument("--format", choices=FORMATS, default="semcov", help="what the --data masks' values mean")
+    k.add_argument("--labels", type=Path, default=None, help="labels JSON for --data masks")
+    k.add_argument("--gsd", type=float, default=None, help="--data images' ground sampling distance in m/px")
+    k.add_argument("--styles", default=None, help="renders: style families (default all)")
+    k.add_argument("--images", type=int, default=24, help="calibration images (default 24)")
+    k.add_argument("--seed", type=int, default=0)
+    k.add_argument("--threads", type=int, default=2)
+    k.add_argument("--out", type=Path, default=None, help="calibrated weights to write (default a new out/perception/unet_*.pt)")
+    k.add_argument("--overwrite-shipped", action="store_true", help="allow --out to be the shipped weights file")
     o = sub.add_parser("loso", help="leave-one-style-out: train without each style family, score on it (semcov.perception.loso)")
     o.add_argument("--families", default=",".join(FAMILIES), help="comma-separated style families (default all)")
     o.add_argument("--images", type=int, default=240, help="training renders per model (default 240)")
@@ -567,7 +628,7 @@ def main(argv: list[str] | None = None) -> int:
         args.images = 320 if args.images is None else args.images
     try:
         return {"train": _train, "evaluate": _evaluate, "render": _render, "segment": _segment, "speed": _speed, "convert": _convert,
-                "confidence": _confidence, "loso": _loso}[args.cmd](args)
+                "confidence": _confidence, "loso": _loso, "calibrate": _calibrate}[args.cmd](args)
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -87,7 +87,8 @@ def predict_mask(
         min_confidence: pixels whose top softmax probability (over the K classes and "no terrain",
             0..1) is below this become unlabelled (-1); 0 keeps every argmax. See
             `DEFAULT_MIN_CONFIDENCE` for the measured default segmenters use.
-        return_confidence: also return the (H, W) float32 top softmax probability.
+        return_confidence: also return the (H, W) float32 top softmax probability (of the logits
+            divided by the model's calibrated `temperature`, `semcov.perception.calibrate`).
     Returns:
         (H, W) int16 class ids; -1 where the model sees no terrain (occlusion / background) or is
         less confident than `min_confidence`; with `return_confidence`, (labels, confidence).
@@ -121,9 +122,10 @@ def predict_mask(
         for r0, r1, k0, k1 in rows:
             for c0, c1, q0, q1 in cols:
                 logits = model(x[None, :, r0:r1, c0:c1].to(dev))[0]
-                if want_conf:  # top softmax probability = exp(max logit - logsumexp)
-                    top, labels = logits.float().max(0)
-                    p = torch.exp(top - torch.logsumexp(logits.float(), 0)).to("cpu")
+                if want_conf:  # top softmax probability of the calibrated logits = exp(max - logsumexp)
+                    scaled = logits.float() / model.temperature.to(logits.device)
+                    top, labels = scaled.max(0)
+                    p = torch.exp(top - torch.logsumexp(scaled, 0)).to("cpu")
                 else:
                     labels, p = logits.argmax(0), None
                 labels = labels.to("cpu", torch.int16)

@@ -60,6 +60,9 @@ class UNet(nn.Module):
         self.up = nn.ModuleList([nn.ConvTranspose2d(w[i], w[i - 1], 2, stride=2) for i in range(len(w) - 1, 0, -1)])
         self.dec = nn.ModuleList([_Block(2 * w[i - 1], w[i - 1]) for i in range(len(w) - 1, 0, -1)])
         self.head = nn.Conv2d(w[0], config.num_classes + 1, 1)
+        # softmax temperature for confidences (`semcov.perception.calibrate`); 1 until calibrated.
+        # forward() returns raw logits: argmax and training ignore it.
+        self.register_buffer("temperature", torch.ones(()))
 
     @property
     def stride(self) -> int:
@@ -78,8 +81,9 @@ class UNet(nn.Module):
 
 
 def save_weights(model: UNet, path: Path, provenance: dict | None = None) -> None:
-    """Write the state dict in float16 (half the size) with its config; provenance goes beside it as JSON."""
-    state = {k: (v.half() if v.is_floating_point() else v) for k, v in model.state_dict().items()}
+    """Write the state dict in float16 (half the size; the temperature in float32) with its config;
+    provenance goes beside it as JSON."""
+    state = {k: (v.half() if v.is_floating_point() and k != "temperature" else v) for k, v in model.state_dict().items()}
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.save({"config": asdict(model.config), "state": state}, path)
     if provenance is not None:
@@ -99,5 +103,7 @@ def load_weights(path: str | Path | None = None, device: str | torch.device = "c
         raise SemcovError(f"segmenter.weights: {path} is not a semcov U-Net weights file (expected config + state)")
     cfg = blob["config"]
     model = UNet(UNetConfig(num_classes=int(cfg["num_classes"]), widths=tuple(cfg["widths"])))
-    model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in blob["state"].items()})
+    state = {k: v.float() if v.is_floating_point() else v for k, v in blob["state"].items()}
+    state.setdefault("temperature", torch.ones(()))  # weights saved before calibration existed
+    model.load_state_dict(state)
     return model.to(device).eval()
