@@ -22,7 +22,9 @@ Cost model (all times in seconds; `step_costs`):
   over its walk, and the mission time is the longest robot's time.
 The UAV's grounded coverage schedule allows segment_time_factor (default 3) times the cruise time
 per segment; the planner uses the nominal cruise speed, not that slack. Callers with measured
-per-step durations (e.g. from motion grounding) pass their own `StepCost` per robot.
+per-step durations (e.g. from motion grounding) pass their own `StepCost` per robot. With
+objective="steps" (the `balanced_steps` planner, `plan_balanced_steps`) every move of every robot
+costs 1 and turns nothing, so the same search minimises the makespan in moves instead.
 
 Method:
 1. Each robot's reach: BFS from its start through its admitted cells. A cell reached by exactly one
