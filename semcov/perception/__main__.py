@@ -144,6 +144,10 @@ def _train(args: argparse.Namespace) -> int:
     from semcov.perception.train import TrainConfig, train_model
 
     out = _out_path(args)  # checked before any work
+    if args.resume and args.checkpoint is None:
+        raise SemcovError("train --resume: name the checkpoint to continue from with --checkpoint PATH")
+    if args.resume and not args.checkpoint.is_file():
+        raise SemcovError(f"train --resume: no checkpoint file {args.checkpoint}")
     torch.set_num_threads(args.threads)
     init = load_weights(args.init) if args.init is not None else None
     t0 = time.perf_counter()
@@ -187,10 +191,10 @@ def _train(args: argparse.Namespace) -> int:
         unlabelled = "no_terrain"
     cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr, seed=args.seed,
                       threads=args.threads, max_seconds=60 * args.max_minutes, unlabelled=unlabelled,
-                      device=args.device, augment=args.augment)
+                      device=args.device, augment=args.augment, checkpoint_every=args.checkpoint_every)
     print(f"training {cfg.steps} steps" + (f" from {args.init}" if args.init else ""))
     model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True),
-                                         init=init, progress=args.progress)
+                                         init=init, progress=args.progress, checkpoint=args.checkpoint, resume=args.resume)
     print(f"trained {summary['steps_run']} steps in {summary['seconds']:.0f} s")
     calibration = None
     if args.data is None:  # calibrate on renders of the training families that neither training nor the test used
@@ -537,6 +541,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-minutes", type=float, default=10.0, help="stop training after this long")
     t.add_argument("--eval-images", type=int, default=24)
     t.add_argument("--eval-size", type=int, default=384)
+    t.add_argument("--checkpoint", type=Path, default=None,
+                   help="write a resumable checkpoint (model, optimiser, step, random state) here every --checkpoint-every steps")
+    t.add_argument("--checkpoint-every", type=int, default=200)
+    t.add_argument("--resume", action="store_true", help="continue from --checkpoint (same data and settings), exactly where it stopped")
     t.add_argument("--out", type=Path, default=None, help="weights file to write (default a new out/perception/unet_*.pt)")
     t.add_argument("--overwrite-shipped", action="store_true", help="allow --out to be the shipped weights file")
     e = sub.add_parser("evaluate", help="score weights on held-out renders or a labelled folder (--data)")

@@ -11,8 +11,10 @@ Unlabelled pixels (mask -1) are handled by `TrainConfig.unlabelled`:
 
 from __future__ import annotations
 
+import hashlib
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -45,6 +47,10 @@ class TrainConfig:
     unlabelled: str = "no_terrain"  # "no_terrain" | "ignore" (module docstring)
     device: str = "cpu"  # "cpu" | "cuda" | "auto"; CUDA runs with float16 autocast
     augment: bool = False  # photometric augmentation (semcov.perception.augment) on every batch
+    checkpoint_every: int = 200  # steps between checkpoints, when train_model is given a checkpoint path
+
+
+RESUME_MUST_MATCH = ("steps", "batch", "crop", "lr", "weight_decay", "seed", "unlabelled", "augment")
 
 
 IGNORE = -100  # torch's cross-entropy ignore_index
@@ -122,6 +128,8 @@ def train_model(
     report=None,
     init: UNet | None = None,
     progress: bool = False,
+    checkpoint: Path | None = None,
+    resume: bool = False,
 ) -> tuple[UNet, list[float], dict]:
     """Train a UNet on RGB images and label masks (-1 unlabelled, see `TrainConfig.unlabelled`).
 
@@ -132,6 +140,11 @@ def train_model(
         report: `report(step, mean loss)` is called every `log_every` steps when given.
         init: start from this model (fine-tuning; its architecture wins over `model_config`).
         progress: show a tqdm progress bar.
+        checkpoint: write the model, optimiser, step, losses and random state here every
+            `config.checkpoint_every` steps (atomically: a temporary file, then a rename).
+        resume: continue from `checkpoint` (which must exist, and have been written with the same
+            data and the settings of `RESUME_MUST_MATCH`): the run then goes on exactly where it
+            stopped, with the same batches as an uninterrupted run.
     Returns (model in eval mode on the CPU, per-step losses, summary dict with steps run and seconds).
     """
     from semcov.perception.infer import resolve_device
@@ -161,14 +174,20 @@ def train_model(
     amp = dev.type == "cuda"
     scaler = torch.amp.GradScaler("cuda", enabled=amp)
     losses: list[float] = []
+    first, elapsed0 = 0, 0.0
+    data_key = _data_fingerprint(masks)
+    if resume:
+        if checkpoint is None or not Path(checkpoint).is_file():
+            raise SemcovError(f"train --resume: no checkpoint file {checkpoint}")
+        first, losses, elapsed0 = _load_checkpoint(Path(checkpoint), model, opt, scaler, rng, config, data_key)
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=config.steps, desc="train", unit="step")
-    t0 = time.perf_counter()
+        bar = tqdm(total=config.steps, initial=first, desc="train", unit="step")
+    t0 = time.perf_counter() - elapsed0
     try:
-        for step in range(config.steps):
+        for step in range(first, config.steps):
             progress_ = max(step / config.steps, (time.perf_counter() - t0) / max(config.max_seconds, 1e-9))
             if progress_ >= 1.0:
                 break
@@ -185,6 +204,9 @@ def train_model(
             scaler.step(opt)
             scaler.update()
             losses.append(loss.item())
+            if checkpoint is not None and (step + 1) % max(config.checkpoint_every, 1) == 0:
+                _save_checkpoint(Path(checkpoint), step + 1, model, opt, scaler, rng, losses, config, data_key,
+                                 time.perf_counter() - t0)
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(loss=f"{losses[-1]:.3f}")
@@ -196,3 +218,49 @@ def train_model(
             bar.close()
     model.to("cpu").eval()
     return model, losses, {"steps_run": len(losses), "seconds": time.perf_counter() - t0}
+
+
+def _data_fingerprint(masks) -> str:
+    """A short hash of the training masks (shapes and values), so a resume on other data is refused."""
+    h = hashlib.sha256()
+    for m in masks:
+        a = np.ascontiguousarray(m)
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+def _save_checkpoint(path: Path, step: int, model, opt, scaler, rng: np.random.Generator, losses: list[float],
+                     config: TrainConfig, data_key: str, elapsed: float) -> None:
+    """Write a resumable checkpoint atomically (temporary file, then rename)."""
+    blob = {"step": step, "model_config": asdict(model.config), "model": model.state_dict(), "optimizer": opt.state_dict(),
+            "scaler": scaler.state_dict(), "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            "losses": losses, "train_config": asdict(config), "data": data_key, "elapsed_s": elapsed}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(blob, tmp)
+    tmp.replace(path)
+
+
+def _load_checkpoint(path: Path, model, opt, scaler, rng: np.random.Generator, config: TrainConfig,
+                     data_key: str) -> tuple[int, list[float], float]:
+    """Restore a checkpoint into the given objects; (next step, losses so far, elapsed seconds)."""
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=False)
+        saved = blob["train_config"]
+    except Exception as e:  # a corrupt or foreign file
+        raise SemcovError(f"train --resume: cannot read {path} as a training checkpoint ({type(e).__name__})") from None
+    differ = [k for k in RESUME_MUST_MATCH if saved.get(k) != getattr(config, k)]
+    if differ:
+        raise SemcovError("train --resume: the checkpoint was written with other settings: "
+                          + ", ".join(f"{k} {saved.get(k)!r} (now {getattr(config, k)!r})" for k in differ))
+    if blob["data"] != data_key:
+        raise SemcovError("train --resume: the checkpoint was written for other training data")
+    if blob["model_config"] != asdict(model.config):
+        raise SemcovError(f"train --resume: the checkpoint's network {blob['model_config']} differs from {asdict(model.config)}")
+    model.load_state_dict(blob["model"])
+    opt.load_state_dict(blob["optimizer"])
+    scaler.load_state_dict(blob["scaler"])
+    rng.bit_generator.state = blob["numpy_rng"]
+    torch.set_rng_state(blob["torch_rng"])
+    return int(blob["step"]), list(blob["losses"]), float(blob["elapsed_s"])
