@@ -22,7 +22,7 @@ import numpy as np
 from dynamics.feasibility import Grounding, GroundingCache, GroundingSession, bfs_cells, default_cache_path
 from semcov.errors import SemcovError
 from semcov.plans import Plan
-from semcov.planners import get_planner, make_plan
+from semcov.planners import PLANNERS, get_planner, make_plan
 from semcov.world import World, WorldDocument, build_world, load_map, parse_world, read_world
 
 
@@ -140,7 +140,8 @@ def plan_world(world, planner: str | None = None, *, dynamics: bool = True, cach
     if not dynamics:
         return PlannedWorld(plan, None, None, "motion grounding switched off")
     if not takes_grounding_feedback(plan.planner):
-        return PlannedWorld(plan, None, None, f"planner {plan.planner!r} takes no grounding feedback (only 'proposed' and 'balanced' do)")
+        takers = [name for name, p in PLANNERS.items() if p.takes_admitted]
+        return PlannedWorld(plan, None, None, f"planner {plan.planner!r} takes no grounding feedback (only {takers} do)")
     path = default_cache_path() if cache is None else None
     if cache is None:
         cache = GroundingCache.load(path) if path is not None else GroundingCache()
