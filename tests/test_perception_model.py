@@ -104,3 +104,28 @@ def test_gsd_resampling_segments_fine_imagery_at_the_model_scale():
     assert segmentation_metrics(mask, pred).micro_f1 > 0.8
     with pytest.raises(SemcovError, match="gsd_m"):
         get_segmenter("unet", gsd_m=0)
+
+
+def test_inference_network_folds_batch_norms_and_gives_the_same_outputs():
+    import copy
+
+    import torch
+
+    from semcov.perception.infer import inference_network
+    from semcov.perception.model import UNet, UNetConfig
+
+    torch.manual_seed(0)
+    model = UNet(UNetConfig(widths=(8, 12, 16, 24)))
+    model.train()
+    for _ in range(3):  # non-trivial running statistics
+        model(torch.rand(2, 3, 64, 64))
+    model.eval()
+    before = copy.deepcopy(model.state_dict())
+    net = inference_network(model)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in net.modules())
+    assert sum(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules()) > 0  # the model is untouched
+    assert all(torch.equal(before[k], v) for k, v in model.state_dict().items())
+    x = torch.rand(1, 3, 96, 128)
+    with torch.no_grad():
+        a, b = model(x), net(x.contiguous(memory_format=torch.channels_last))
+    assert torch.allclose(a, b, atol=1e-4, rtol=1e-4)

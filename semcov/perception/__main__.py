@@ -453,7 +453,7 @@ def _speed(args: argparse.Namespace) -> int:
         times.append(time.perf_counter() - t0)
     med = statistics.median(times)
     print(f"{args.width}x{args.height} on {args.device} ({args.threads} threads, {_machine()}): median {med:.3f} s, "
-          f"min {min(times):.3f} s, max {max(times):.3f} s over {args.repeats} runs; target < 2 s: {'yes' if med < 2 else 'NO'}")
+          f"min {min(times):.3f} s, max {max(times):.3f} s over {args.repeats} runs; target < 1.5 s: {'yes' if med < 1.5 else 'NO'}")
     print(f"micro-F1 on this frame: {segmentation_metrics(mask, pred).micro_f1:.3f}")
     return 0
 

@@ -3,16 +3,22 @@
 The image is cut into overlapping tiles no larger than `tile` pixels (each a multiple of the
 network's stride), each tile is segmented, and only its centre (the overlap trimmed) is kept, so the
 result does not depend on where tiles fall except within `overlap` pixels of a tile edge. Runs on
-the CPU by default; `device="auto"` takes a GPU when one is present.
+the CPU by default; `device="auto"` takes a GPU when one is present. Inference runs on
+`inference_network(model)`: batch norms folded into their convolutions and tensors in channels-last
+memory order, which the CPU's convolution kernels run about twice as fast (measured with
+`python -m semcov.perception speed`), with the same outputs up to float rounding.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
 import torch
+from torch import nn
 from torch.nn import functional as F
+from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from semcov.errors import SemcovError
 from semcov.perception.model import UNet
@@ -27,6 +33,26 @@ while keeping 91.4 % of its truly reachable cells (94.1 % at 0); on clean render
 pixels unknown, 2.4 % of them correct ones. 0.7 cuts unsafe cells further (0.83 %) but keeps only
 88.9 % of the reachable cells. `predict_mask` itself defaults to 0 (plain argmax), as the pixel
 metrics of `evaluate` do."""
+
+
+def inference_network(model: UNet) -> UNet:
+    """An eval-mode copy of `model` for inference: every convolution that a batch norm follows in a
+    Sequential is folded with it into one convolution, and the weights are in channels-last memory
+    order. Outputs equal the model's up to float rounding; `model` itself is not changed."""
+    net = copy.deepcopy(model).eval()
+
+    def fold(module: nn.Module) -> None:
+        if isinstance(module, nn.Sequential):
+            for i in range(len(module) - 1):
+                conv, bn = module[i], module[i + 1]
+                if isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
+                    module[i], module[i + 1] = fuse_conv_bn_eval(conv, bn), nn.Identity()
+        for child in module.children():
+            fold(child)
+
+    with torch.no_grad():
+        fold(net)
+    return net.to(memory_format=torch.channels_last)
 
 
 def resolve_device(device: str | torch.device = "cpu") -> torch.device:
@@ -78,7 +104,7 @@ def predict_mask(
     """Segment an RGB image.
 
     Args:
-        model: a trained UNet (its device is moved to `device`).
+        model: a trained UNet (not modified: a folded copy, `inference_network`, runs on `device`).
         image: (H, W, 3) uint8 RGB, any size of at least 8 x 8 pixels.
         tile: largest tile edge in pixels; memory grows with its square.
         overlap: context pixels trimmed from each inner tile edge.
@@ -102,12 +128,12 @@ def predict_mask(
     if tile < 64 or overlap < 0 or 2 * overlap >= tile:
         raise SemcovError(f"segmenter: need tile >= 64 and 0 <= 2*overlap < tile, got tile={tile} overlap={overlap}")
     dev = resolve_device(device)
-    model = model.to(dev).eval()
+    net = inference_network(model).to(dev)
     old_threads = torch.get_num_threads()
     if num_threads:
         torch.set_num_threads(num_threads)
     try:
-        stride = model.stride
+        stride = net.stride
         ph, pw = max(h, stride), max(w, stride)
         rows, cols = _spans(ph, tile, overlap, stride), _spans(pw, tile, overlap, stride)
         th, tw = rows[0][1] - rows[0][0], cols[0][1] - cols[0][0]
@@ -118,12 +144,13 @@ def predict_mask(
         out = torch.empty((h, w), dtype=torch.int16)
         want_conf = min_confidence > 0 or return_confidence
         conf = torch.empty((h, w) if want_conf else (0, 0), dtype=torch.float32)
-        no_terrain = model.config.num_classes
+        no_terrain = net.config.num_classes
         for r0, r1, k0, k1 in rows:
             for c0, c1, q0, q1 in cols:
-                logits = model(x[None, :, r0:r1, c0:c1].to(dev))[0]
+                with torch.inference_mode():
+                    logits = net(x[None, :, r0:r1, c0:c1].to(dev).contiguous(memory_format=torch.channels_last))[0]
                 if want_conf:  # top softmax probability of the calibrated logits = exp(max - logsumexp)
-                    scaled = logits.float() / model.temperature.to(logits.device)
+                    scaled = logits.float() / net.temperature
                     top, labels = scaled.max(0)
                     p = torch.exp(top - torch.logsumexp(scaled, 0)).to("cpu")
                 else:
