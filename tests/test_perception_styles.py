@@ -147,3 +147,17 @@ def test_loso_trains_without_the_held_out_family_and_scores_it(tmp_path, capsys)
     assert perception_main(["loso", "--families", "grid"]) == 2
     assert perception_main(["loso", "--out", str(tmp_path / "x.txt")]) == 2
     assert math.isfinite(rows[0]["minutes"])
+
+
+def test_loso_saves_each_model_beside_its_table(tmp_path):
+    from semcov.perception.model import load_weights
+
+    out = tmp_path / "loso.json"
+    assert perception_main(["loso", "--families", "organic,riverside", "--images", "2", "--steps", "1", "--eval-images", "1",
+                            "--threads", "1", "--out", str(out)]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    for r in rows:
+        path = tmp_path / f"unet_without_{r['held_out']}.pt"
+        assert r["weights"] == str(path) and load_weights(path) is not None
+        prov = json.loads(path.with_suffix(".json").read_text())
+        assert prov["leave_one_style_out"]["trained_on"] == r["trained_on"]

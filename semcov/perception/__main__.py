@@ -502,7 +502,8 @@ def _loso(args: argparse.Namespace) -> int:
           f"({_machine()}, {args.threads} threads)")
     print(TABLE_HEADER, flush=True)
     rows = run(families, images=args.images, steps=args.steps, eval_images=args.eval_images, seed=args.seed,
-               threads=args.threads, report=lambda line: print(line, flush=True))
+               threads=args.threads, report=lambda line: print(line, flush=True),
+               weights_dir=args.out.parent if args.out is not None else None)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"command": _command(args), "machine": _machine(), "rows": rows}, indent=1))
@@ -586,7 +587,8 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--eval-images", type=int, default=16, help="held-out renders scored per family (default 16)")
     o.add_argument("--seed", type=int, default=0)
     o.add_argument("--threads", type=int, default=2)
-    o.add_argument("--out", type=Path, default=None, help="write the rows as JSON here")
+    o.add_argument("--out", type=Path, default=None,
+                   help="write the rows as JSON here, and each model beside it as unet_without_<family>.pt")
     r = sub.add_parser("render", help="write rendered images and label masks")
     r.add_argument("out", type=Path)
     r.add_argument("--images", type=int, default=4)

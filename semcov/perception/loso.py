@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -52,11 +53,13 @@ def score(model, seeds, size: int, family: str, min_confidence: float = 0.0) -> 
 
 
 def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000, eval_images: int = 16,
-        eval_size: int = 384, seed: int = 0, threads: int = 2, report=print) -> list[dict]:
+        eval_size: int = 384, seed: int = 0, threads: int = 2, report=print, weights_dir: Path | None = None) -> list[dict]:
     """One row per held-out family: its training families, steps run, and Scores held out and in style.
 
     `images` training renders per model (families mixed by seed), `steps` optimiser steps of batch
-    16; `eval_images` held-out renders per family scored.
+    16; `eval_images` held-out renders per family scored. With `weights_dir`, each model is saved
+    there as `unet_without_<family>.pt` (with provenance), e.g. to run world files of the family it
+    never saw (`python -m semcov.bench perception-worlds --style F --weights ...`).
     """
     import torch
 
@@ -79,6 +82,12 @@ def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000
                "minutes": (time.perf_counter() - t0) / 60, "held_out_scores": held_scores.__dict__,
                "in_style_scores": {f: s.__dict__ for f, s in zip(train_fams, in_style)},
                "in_style_micro_f1_mean": float(np.mean([s.micro_f1 for s in in_style]))}
+        if weights_dir is not None:
+            from semcov.perception.model import save_weights
+
+            row["weights"] = str(Path(weights_dir) / f"unet_without_{held}.pt")
+            save_weights(model, Path(row["weights"]), {"leave_one_style_out": {k: v for k, v in row.items() if k != "weights"},
+                                                       "train": {**cfg.__dict__, **summary}})
         report(format_row(row))
         rows.append(row)
     return rows
