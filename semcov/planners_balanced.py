@@ -283,21 +283,37 @@ def reach_masks(team: Sequence[Robot], admitted: np.ndarray) -> tuple[np.ndarray
     return dist, dist >= 0
 
 
-def line_cover_number(cells: np.ndarray) -> int:
-    """tau: the fewest grid rows and columns that together hold every True cell of a 2-D bool mask.
+def line_cover_number(cells: np.ndarray, allowed: np.ndarray | None = None) -> int:
+    """tau: the fewest straight runs of `allowed` cells that together hold every True cell of the
+    2-D bool mask `cells` (which must lie in `allowed`).
 
-    By Koenig's theorem it equals the size of a maximum matching of the bipartite graph with the
-    rows and the columns as its two sides and one edge (r, c) per True cell (a set of rows and
-    columns covers every cell exactly when it is a vertex cover of that graph); found with
-    `scipy.sparse.csgraph.maximum_bipartite_matching`. 0 for an empty mask.
+    A run is a maximal stretch of consecutive `allowed` cells in one grid row or one column; with
+    `allowed` None (every cell allowed) the runs are whole rows and columns. Each cell lies in one
+    row run and one column run, so by Koenig's theorem tau equals the size of a maximum matching of
+    the bipartite graph with the row runs and the column runs as its two sides and one edge per
+    True cell (a set of runs covers every cell exactly when it is a vertex cover of that graph);
+    found with `scipy.sparse.csgraph.maximum_bipartite_matching`. 0 for an empty mask.
     """
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import maximum_bipartite_matching
 
-    r, c = np.nonzero(np.asarray(cells, dtype=bool))
+    cells = np.asarray(cells, dtype=bool)
+    ok = np.ones(cells.shape, dtype=bool) if allowed is None else np.asarray(allowed, dtype=bool)
+    if (cells & ~ok).any():
+        raise ValueError("line_cover_number: every cell to cover must be allowed")
+    r, c = np.nonzero(cells)
     if len(r) == 0:
         return 0
-    graph = csr_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=np.shape(cells))
+
+    def run_ids(mask: np.ndarray) -> np.ndarray:
+        # a new run starts at every allowed cell whose left neighbour is not allowed (or the row start)
+        start = mask & ~np.pad(mask, ((0, 0), (1, 0)))[:, :-1]
+        return np.cumsum(start.ravel()).reshape(mask.shape) - 1
+
+    row_run = run_ids(ok)[r, c]
+    col_run = run_ids(ok.T).T[r, c]
+    graph = csr_matrix((np.ones(len(r), dtype=np.int8), (row_run, col_run)),
+                       shape=(int(row_run.max()) + 1, int(col_run.max()) + 1))
     match = maximum_bipartite_matching(graph, perm_type="column")
     return int((match >= 0).sum())
 
@@ -344,15 +360,17 @@ def lower_bound(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray 
 
     Turn-aware bound ("seconds_turns", seconds): a walk is a sequence of maximal straight runs
     (consecutive moves in one direction), one turn (90 degrees or a reversal) between two runs, so
-    its turns are its runs less one. The cells of one run lie in one grid row or one column, so the
-    runs of robot i's walk are at least tau(V_i), the fewest rows and columns covering the set V_i
-    of cells it visits (`line_cover_number`), and it turns at least tau(V_i) - 1 times, each turn
+    its turns are its runs less one. The cells of one run are consecutive cells of one grid row or
+    column, all reached by robot i (R_i), so they lie in one maximal straight stretch of R_i; the
+    runs of robot i's walk are therefore at least tau(V_i), the fewest such stretches covering the
+    set V_i of cells it visits (`line_cover_number(V_i, R_i)`; for the team, stretches of the union
+    of the R_i), and it turns at least tau(V_i) - 1 times, each turn
     costing at least t_i = min(turn90_s, turn180_s) (the defaults have turn180 >= turn90). Robot
     i's time is then at least L_i m_i + K_i t_i with L_i its moves and K_i its turns, where
     L_i >= |E_i + start| - 1 and K_i >= tau(E_i + start) - 1 (V_i holds E_i and the start; tau
     does not shrink on a superset); over the team, sum L_i >= |U| - N as above and sum K_i >=
-    sum_i tau(V_i) - N >= tau(U) - N (the union of the robots' covering lines covers the union of
-    the V_i, which holds U). The least T with L_i m_i + K_i t_i <= T for every robot under these
+    sum_i tau(V_i) - N >= tau(U) - N (each robot's stretches lie in stretches of the union, and
+    together they cover the union of the V_i, which holds U). The least T with L_i m_i + K_i t_i <= T for every robot under these
     constraints, over real L_i, K_i >= 0, is a linear program (HiGHS through
     `scipy.optimize.linprog`) whose optimum no plan beats. Without the turn terms the same program
     has the simple bound as its optimum, so this one is never below "seconds" (up to the solver's
@@ -372,12 +390,12 @@ def lower_bound(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray 
         own = reach[i] & (count == 1)
         own[r.start] = True
         forced.append(int(own.sum()) - 1)
-        forced_turns.append(line_cover_number(own) - 1)
+        forced_turns.append(line_cover_number(own, reach[i] | own) - 1)
     total = int((count > 0).sum())
     team_moves = max(total - n, 0)
     steps = max(max(forced), math.ceil(team_moves / n))
     seconds = max(max(f * c.move_s for f, c in zip(forced, costs)), team_moves / sum(1.0 / c.move_s for c in costs))
-    lines = line_cover_number(count > 0)
+    lines = line_cover_number(count > 0, count > 0)
     seconds_turns = _turn_bound_lp(forced, forced_turns, team_moves, max(lines - n, 0), costs)
     return {"steps": int(steps), "seconds": float(seconds), "seconds_turns": seconds_turns, "forced_steps": forced,
             "forced_turns": forced_turns, "team_lines": lines, "reachable_cells": total}

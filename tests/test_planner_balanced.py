@@ -404,6 +404,47 @@ def test_line_cover_number_matches_exhaustive_search(seed):
     assert line_cover_number(mask) == brute_line_cover(mask)
 
 
+def brute_run_cover(cells: np.ndarray, allowed: np.ndarray) -> int:
+    """Fewest maximal straight stretches of allowed cells holding every cell, by trying every set."""
+    runs = []
+    for grid_ in (allowed, allowed.T):
+        for r, row in enumerate(grid_):
+            c = 0
+            while c < len(row):
+                if row[c]:
+                    c0 = c
+                    while c < len(row) and row[c]:
+                        c += 1
+                    runs.append({(r, k) if grid_ is allowed else (k, r) for k in range(c0, c)})
+                else:
+                    c += 1
+    want = set(zip(*np.nonzero(cells)))
+    for k in range(len(runs) + 1):
+        for pick in itertools.combinations(runs, k):
+            if want <= set().union(*pick):
+                return k
+    raise AssertionError("unreachable")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_run_cover_number_matches_exhaustive_search(seed):
+    rng = np.random.default_rng(seed)
+    shape = (int(rng.integers(1, 5)), int(rng.integers(1, 5)))
+    allowed = rng.random(shape) < 0.75
+    cells = allowed & (rng.random(shape) < 0.6)
+    assert line_cover_number(cells, allowed) == brute_run_cover(cells, allowed)
+
+
+def test_run_cover_hand_cases():
+    # one row with a blocked cell in the middle: both ends need their own stretch (one line would do)
+    allowed = np.array([[True, True, False, True, True]])
+    cells = np.array([[True, False, False, False, True]])
+    assert line_cover_number(cells) == 1 and line_cover_number(cells, allowed) == 2
+    with pytest.raises(ValueError, match="allowed"):
+        line_cover_number(np.ones((1, 5), dtype=bool), allowed)
+
+
 def test_line_cover_number_hand_cases():
     assert line_cover_number(np.zeros((3, 3), dtype=bool)) == 0
     assert line_cover_number(np.ones((3, 3), dtype=bool)) == 3
