@@ -161,3 +161,19 @@ def test_loso_saves_each_model_beside_its_table(tmp_path):
         assert r["weights"] == str(path) and load_weights(path) is not None
         prov = json.loads(path.with_suffix(".json").read_text())
         assert prov["leave_one_style_out"]["trained_on"] == r["trained_on"]
+
+
+def test_confidence_threshold_measured_on_style_families(tmp_path, capsys):
+    js = tmp_path / "c.json"
+    assert perception_main(["confidence", "--styles", "organic", "--images", "1", "--size", "64", "--threads", "1",
+                            "--json", str(js)]) == 0
+    doc = json.loads(js.read_text())
+    rows = doc["organic"]["rows"]
+    assert [r["threshold"] for r in rows][0] == 0.0 and rows[0]["unknown_share"] <= rows[-1]["unknown_share"]
+    assert "organic renders 64px through the camera model" in capsys.readouterr().out
+    from semcov.perception.confidence import measure
+    from semcov.perception.model import load_weights
+
+    with pytest.raises(ValueError, match="degraded cannot apply"):
+        measure(load_weights(), [0], 64, degraded=True, style="grid")
+    assert perception_main(["confidence", "--styles", "desert", "--images", "1"]) == 2

@@ -468,11 +468,19 @@ def _confidence(args: argparse.Namespace) -> int:
     model = load_weights(args.weights)
     seeds = range(args.seed0, args.seed0 + args.images)
     doc = {}
-    for degraded in (False, True):
-        r = measure(model, seeds, args.size, degraded=degraded)
-        title = f"{args.images} held-out renders {args.size}px" + (" blurred 0.7 px + JPEG 60" if degraded else " (clean)")
-        print(format_table(r, title))
-        doc["degraded" if degraded else "clean"] = r
+    if args.styles is not None:
+        from semcov.perception.styles import check_families
+
+        for family in check_families(args.styles.split(",")):
+            r = measure(model, seeds, args.size, style=family)
+            print(format_table(r, f"{args.images} held-out {family} renders {args.size}px through the camera model"))
+            doc[family] = r
+    else:
+        for degraded in (False, True):
+            r = measure(model, seeds, args.size, degraded=degraded)
+            title = f"{args.images} held-out renders {args.size}px" + (" blurred 0.7 px + JPEG 60" if degraded else " (clean)")
+            print(format_table(r, title))
+            doc["degraded" if degraded else "clean"] = r
     if args.json:
         args.json.write_text(json.dumps(doc, indent=1))
     return 0
@@ -568,18 +576,18 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--device", default="cpu")
     e.add_argument("--threads", type=int, default=2)
     e.add_argument("--json", type=Path, default=None)
-    k = sub.add_parser("calibrate", help="fit the softmax temperature on held-out images (semcov.perception.calibrate)")
-    k.add_argument("--weights", type=Path, default=None, help="weights to calibrate (default the shipped file)")
-    k.add_argument("--data", type=Path, default=None, help="held-out labelled folder (default: renders of --styles)")
-    k.add_argument("--format", choices=FORMATS, default="semcov", help="what the --data masks' values mean")
-    k.add_argument("--labels", type=Path, default=None, help="labels JSON for --data masks")
-    k.add_argument("--gsd", type=float, default=None, help="--data images' ground sampling distance in m/px")
-    k.add_argument("--styles", default=None, help="renders: style families (default all)")
-    k.add_argument("--images", type=int, default=24, help="calibration images (default 24)")
-    k.add_argument("--seed", type=int, default=0)
-    k.add_argument("--threads", type=int, default=2)
-    k.add_argument("--out", type=Path, default=None, help="calibrated weights to write (default a new out/perception/unet_*.pt)")
-    k.add_argument("--overwrite-shipped", action="store_true", help="allow --out to be the shipped weights file")
+    cal = sub.add_parser("calibrate", help="fit the softmax temperature on held-out images (semcov.perception.calibrate)")
+    cal.add_argument("--weights", type=Path, default=None, help="weights to calibrate (default the shipped file)")
+    cal.add_argument("--data", type=Path, default=None, help="held-out labelled folder (default: renders of --styles)")
+    cal.add_argument("--format", choices=FORMATS, default="semcov", help="what the --data masks' values mean")
+    cal.add_argument("--labels", type=Path, default=None, help="labels JSON for --data masks")
+    cal.add_argument("--gsd", type=float, default=None, help="--data images' ground sampling distance in m/px")
+    cal.add_argument("--styles", default=None, help="renders: style families (default all)")
+    cal.add_argument("--images", type=int, default=24, help="calibration images (default 24)")
+    cal.add_argument("--seed", type=int, default=0)
+    cal.add_argument("--threads", type=int, default=2)
+    cal.add_argument("--out", type=Path, default=None, help="calibrated weights to write (default a new out/perception/unet_*.pt)")
+    cal.add_argument("--overwrite-shipped", action="store_true", help="allow --out to be the shipped weights file")
     o = sub.add_parser("loso", help="leave-one-style-out: train without each style family, score on it (semcov.perception.loso)")
     o.add_argument("--families", default=",".join(FAMILIES), help="comma-separated style families (default all)")
     o.add_argument("--images", type=int, default=240, help="training renders per model (default 240)")
@@ -618,6 +626,8 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--images", type=int, default=12)
     k.add_argument("--size", type=int, default=384)
     k.add_argument("--seed0", type=int, default=1_000_500, help="first held-out seed (default inside the test range)")
+    k.add_argument("--styles", default=None,
+                   help="comma-separated style families to measure on, through the camera model (default: grid renders clean and degraded)")
     k.add_argument("--threads", type=int, default=2)
     k.add_argument("--json", type=Path, default=None)
     c = sub.add_parser("convert", help="map a source dataset's label masks onto the taxonomy")

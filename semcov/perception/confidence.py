@@ -61,20 +61,30 @@ def _cell_figures(cells, thr: float, cell_px: int) -> dict:
     return {"unsafe_ground_cells": unsafe / max(known, 1), "reachable_ground_cells_kept": reach_kept / max(reach, 1)}
 
 
-def measure(model, seeds, size: int = 384, degraded: bool = False, thresholds=THRESHOLDS, cell_px: int = 16) -> dict:
+def measure(model, seeds, size: int = 384, degraded: bool = False, thresholds=THRESHOLDS, cell_px: int = 16,
+            style: str | None = None) -> dict:
     """Per threshold: unknown share, accuracy of the kept pixels, and unsafe admissions per profile.
 
     Returns {"ece": float, "rows": [{threshold, unknown_share, kept_accuracy, correct_lost_share,
     unsafe_ground_share, unsafe_uav_share, unsafe_ground_cells, reachable_ground_cells_kept}, ...]};
     pixel shares are of labelled truth pixels (0..1); cell figures use `cell_px`-pixel cells (16 px
     = 4 m at the renders' typical 0.25 m/px), the cell rule of `source.confident_grid` above 0.
+    With `style` the images are renders of that style family through its camera model
+    (`styles.render_family(camera=True)`) instead of grid renders (clean, or `degraded`).
     """
     from semcov.perception.data import render_sample
     from semcov.perception.infer import predict_mask
 
     truths, preds, confs, cells = [], [], [], []
+    if style is not None and degraded:
+        raise ValueError("confidence.measure: a style family brings its own camera model; degraded cannot apply")
     for s in seeds:
-        image, mask = render_sample(s, size)
+        if style is not None:
+            from semcov.perception.styles import render_family
+
+            image, mask = render_family(s, size, style, camera=True)
+        else:
+            image, mask = render_sample(s, size)
         if degraded:
             image = degrade(image, s)
         pred, conf = predict_mask(model, image, return_confidence=True)
