@@ -364,14 +364,14 @@ def lower_bound(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray 
     column, all reached by robot i (R_i), so they lie in one maximal straight stretch of R_i; the
     runs of robot i's walk are therefore at least tau(V_i), the fewest such stretches covering the
     set V_i of cells it visits (`line_cover_number(V_i, R_i)`; for the team, stretches of the union
-    of the R_i), and it turns at least tau(V_i) - 1 times, each turn
-    costing at least t_i = min(turn90_s, turn180_s) (the defaults have turn180 >= turn90). Robot
-    i's time is then at least L_i m_i + K_i t_i with L_i its moves and K_i its turns, where
-    L_i >= |E_i + start| - 1 and K_i >= tau(E_i + start) - 1 (V_i holds E_i and the start; tau
-    does not shrink on a superset); over the team, sum L_i >= |U| - N as above and sum K_i >=
-    sum_i tau(V_i) - N >= tau(U) - N (each robot's stretches lie in stretches of the union, and
-    together they cover the union of the V_i, which holds U). The least T with L_i m_i + K_i t_i <= T for every robot under these
-    constraints, over real L_i, K_i >= 0, is a linear program (HiGHS through
+    of the R_i), and it turns at least tau(V_i) - 1 times, each turn costing at least
+    t_i = min(turn90_s, turn180_s) (the defaults have turn180 >= turn90). Robot i's time is then at
+    least L_i m_i + K_i t_i with L_i its moves and K_i its turns, where L_i >= |E_i + start| - 1
+    and K_i >= tau(E_i + start) - 1 (V_i holds E_i and the start; tau does not shrink on a
+    superset); over the team, sum L_i >= |U| - N as above and sum K_i >= sum_i tau(V_i) - N >=
+    tau(U) - N (each robot's stretches lie in stretches of the union, and together they cover the
+    union of the V_i, which holds U). The least T with L_i m_i + K_i t_i <= T for every robot under
+    these constraints, over real L_i, K_i >= 0, is a linear program (HiGHS through
     `scipy.optimize.linprog`) whose optimum no plan beats. Without the turn terms the same program
     has the simple bound as its optimum, so this one is never below "seconds" (up to the solver's
     tolerance, about 1e-9 s).
