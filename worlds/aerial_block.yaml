@@ -15,7 +15,7 @@ map:
 robots:
   - name: spot
     platform: quadruped
-    start: [18, 0]   # truly clear road (476 of 676 truth pixels); [19, 0] is truly an intact building
+    start: [19, 2]   # truly clear road in every truth pixel of the cell; [19, 0] is truly an intact building
     capabilities: ground
   - name: hawk
     platform: uav

@@ -134,6 +134,12 @@ def _command(args: argparse.Namespace) -> str:
     return "python -m semcov.perception " + " ".join(shlex.quote(a) for a in argv)
 
 
+def _provenance_of(weights: Path) -> dict | None:
+    """The provenance JSON beside a weights file (how it was made), or None when there is none."""
+    path = Path(weights).with_suffix(".json")
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
 def _train(args: argparse.Namespace) -> int:
     import torch
 
@@ -229,6 +235,7 @@ def _train(args: argparse.Namespace) -> int:
         "command": _command(args),
         "seed": args.seed,
         "init": str(args.init) if args.init else None,
+        "init_provenance": _provenance_of(args.init) if args.init else None,
         "data": data_doc,
         "train": {**cfg.__dict__, **summary, "final_loss_mean_100": float(np.mean(losses[-100:])) if losses else None},
         "metrics_heldout": metrics.as_dict() if metrics is not None else None,
