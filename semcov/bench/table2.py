@@ -335,7 +335,7 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
               "each robot's speed, by default its platform's: quadruped 1.0 m/s, UAV 2.0 m/s, plus turn costs); bound: per configuration, "
               "the larger of each robot's forced work (cells only it reaches) and the team's reachable cells over its "
               "combined speed (semcov.planners_balanced.lower_bound, turns left out); bound with turns: the same work plus the "
-              "turns forced by the fewest grid rows and columns covering each robot's exclusive cells and all reachable cells "
+              "turns forced by the fewest straight stretches of reached cells covering each robot's exclusive cells and all reachable cells "
               "(a linear program; lower_bound's seconds_turns); ratios are means of per-configuration ratios.",
               "Balanced minimises the mission time in seconds (it gives the faster UAVs more cells); balanced_steps runs the "
               "same search minimising the makespan in moves (every move 1, turns 0); neither can minimise both.",
