@@ -21,6 +21,12 @@ def test_starts_are_chosen_on_the_truth():
     # the UAV-admitted cells farthest from spot (Manhattan 31) are (17, 0) and (19, 2), the tree cells
     # (18..19, 0..1) excluded; the first in row order wins
     assert hawk == [17, 0]
+    # a far cell only half UAV-admitted (half trees) is passed over for a pure one
+    truth = np.full((40, 40), 1, np.int16)
+    truth[0:2, 0:2] = 6
+    truth[38:40, 38] = 8  # cell (19, 19): 2 of 4 pixels trees
+    spot, hawk = _starts(truth)
+    assert spot == [0, 0] and hawk in ([18, 19], [19, 18]) and hawk == [18, 19]
 
 
 def test_worlds_are_written_planned_and_scored(tmp_path, capsys):

@@ -3,8 +3,9 @@
 For each of `--worlds` seeds a scene of style family `--style` (`semcov.perception.styles`, seeded
 camera model on) is rendered at `--size` pixels, and written with its truth label mask and a world
 file beside it (`map.image` with `segmenter: unet`, the scene's `gsd_m`, `truth:`; a 20 x 20 grid;
-a quadruped "spot" with the ground set and a UAV "hawk"). Starts are chosen on the truth: spot on
-the cell with the most clear-road pixels, hawk on the truth-admitted cell farthest from it. Each
+a quadruped "spot" with the ground set and a UAV "hawk"). Starts are chosen on the truth as an
+operator would on the map: spot on the cell with the most clear-road pixels, hawk on the farthest
+cell from it that is at least 90 % UAV-admitted. Each
 world is then loaded and planned as `python -m semcov.run WORLD --no-dynamics` would, and the plan
 is judged against the truth grid (`semcov.perception.source.plan_truth_figures`):
 
@@ -37,16 +38,20 @@ GRID_CELLS = 20
 
 
 def _starts(truth: np.ndarray) -> tuple[list[int], list[int]]:
-    """(spot, hawk) start cells of a truth label mask: spot on the cell with the most clear-road
-    (class 6) pixels, hawk on the cell with the most UAV-admitted pixels farthest from spot."""
+    """(spot, hawk) start cells of a truth label mask, as an operator would pick them on the map:
+    spot on the cell with the most clear-road (class 6) pixels; hawk on the cell farthest from spot
+    (Manhattan, first in row order on ties) among those whose labelled pixels are at least 90 %
+    UAV-admitted (the most UAV-admitted cell if there is none)."""
     from semcov.grid import cell_histogram
     from semcov.taxonomy import DEFAULT_PROFILES
 
     hist = cell_histogram(truth, GRID_CELLS, GRID_CELLS, 10)  # (rows, cols, classes) pixel counts
     spot = np.unravel_index(int(np.argmax(hist[..., 6])), hist.shape[:2])
-    uav = sorted(DEFAULT_PROFILES["uav"])
-    dominant = hist.argmax(axis=2)
-    ok = np.isin(dominant, uav) & (hist.sum(axis=2) > 0)
+    labelled = hist.sum(axis=2)
+    share = hist[..., sorted(DEFAULT_PROFILES["uav"])].sum(axis=2) / np.maximum(labelled, 1)
+    ok = (share >= 0.9) & (labelled > 0)
+    if not ok.any():
+        ok = share == share.max()
     rr, cc = np.mgrid[0:GRID_CELLS, 0:GRID_CELLS]
     far = np.where(ok, np.abs(rr - spot[0]) + np.abs(cc - spot[1]), -1)
     hawk = np.unravel_index(int(np.argmax(far)), far.shape)
