@@ -25,13 +25,14 @@ from semcov.perception.model import UNet
 
 
 DEFAULT_MIN_CONFIDENCE = 0.6
-"""Default softmax-confidence threshold of the U-Net segmenter (`UNetSegmenter`, `segment`, world
-files): pixels below it become unknown. Chosen from `python -m semcov.perception confidence
---images 12 --size 384` on held-out renders (docs/engineering/issue-14.md): on renders blurred 0.7 px
-and JPEG-compressed, 0.6 cuts the ground robot's unsafe cells from 1.52 % to 1.07 % of known cells
-while keeping 91.4 % of its truly reachable cells (94.1 % at 0); on clean renders it turns 4.8 % of
-pixels unknown, 2.4 % of them correct ones. 0.7 cuts unsafe cells further (0.83 %) but keeps only
-88.9 % of the reachable cells. `predict_mask` itself defaults to 0 (plain argmax), as the pixel
+"""Default calibrated softmax-confidence threshold of the U-Net segmenter (`UNetSegmenter`, `segment`,
+world files): pixels below it become unknown. Measured on the shipped weights with `python -m
+semcov.perception confidence --styles grid,organic,riverside --images 8 --seed0 4000100` (held-out
+renders through the camera model; docs/engineering/issue-14.md): 0.6 cuts the ground robot's unsafe
+cells from 3.1 % to 1.9 % of known cells on grid renders (0.33 -> 0.26 % organic, 0.39 -> 0.33 %
+riverside) while keeping 87 % (94 %, 95 %) of its truly reachable cells; 0.7 cuts the grid figure to
+1.1 % but keeps only 82 %. (The first weights' measurement, on blurred and JPEG-compressed grid
+renders, had also led to 0.6.) `predict_mask` itself defaults to 0 (plain argmax), as the pixel
 metrics of `evaluate` do."""
 
 
