@@ -1,17 +1,21 @@
-"""python -m semcov.perception {train, evaluate, render, segment, speed, confidence, convert} ...
+"""python -m semcov.perception {train, evaluate, render, segment, speed, confidence, calibrate, loso, convert} ...
 
-  train     train the U-Net on rendered scenes, or with --data DIR --format F on a labelled folder
-            (optionally from --init WEIGHTS), and write the weights with a provenance JSON
-            (command, seed, data, metrics) to --out (default a new file under out/perception/;
-            the shipped weights only with --overwrite-shipped)
-  evaluate  pixel precision / recall / micro-F1 / per-class IoU of weights on held-out renders, or
-            with --data DIR --format F on a labelled folder
+  train     train the U-Net on rendered scenes (--styles: style families), or with --data DIR
+            --format F on a labelled folder (optionally from --init WEIGHTS; --checkpoint /
+            --resume), and write the weights with a provenance JSON (command, seed, data, metrics,
+            calibration) to --out (default a new file under out/perception/; the shipped weights
+            only with --overwrite-shipped); rendered training calibrates the temperature
+  evaluate  pixel precision / recall / micro-F1 / per-class IoU of weights on held-out renders
+            (--style F: a style family through the camera model), or with --data DIR --format F
+            on a labelled folder
   render    write rendered images and their label masks (PNG) to a folder
   segment   segment an image file into a label mask PNG (--gsd m/px; --min-confidence, default 0.6:
             less confident pixels are unlabelled, 255)
   speed     median inference time of the shipped U-Net on a rendered 1920 x 1080 frame
   confidence  per softmax-confidence threshold: unknown share, unsafe pixels and cells, ECE, on
-            clean and camera-degraded held-out renders (how DEFAULT_MIN_CONFIDENCE was chosen)
+            held-out renders (how DEFAULT_MIN_CONFIDENCE was chosen; --styles for style families)
+  calibrate fit the softmax temperature of weights on held-out renders or a labelled folder
+  loso      leave-one-style-out: per style family, train without it and score on it
   convert   map a RescueNet / FloodNet / satellite label mask onto the 10-class taxonomy and print
             the class histogram (--labels: {source id: class id or null})
 
