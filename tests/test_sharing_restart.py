@@ -242,3 +242,24 @@ def test_any_schedule_of_kills_converges_with_every_acknowledged_correction(tmp_
     assert acked <= net.accepted_keys()
     assert net.every_correction_accepted()
     net.close()
+
+
+def test_relays_overtaking_the_awaited_snapshot_are_not_taken_for_lost_state(tmp_path):
+    """Agents started before their server: the first relays of the new server (seq 1, 2, ...) can
+    arrive before the snapshot a robot asked for (taken at seq 0; another channel, a loaded host).
+    They must wait for the snapshot rather than run ahead of it and make it look behind, which would
+    read as a server that lost state (the agent would exit 4)."""
+    net = SecureNet((5, 5), 2, tmp_path / "s.sqlite", seed=5)
+    ep = net.robots[1]
+    assert net.server.seq == 0 and ep.down == 0
+    snap = net.server.snapshot(1)  # the answer to robot 1's request, taken at relay 0
+    now = 0.5
+    delta = net.correct(0, [3], [(int(net.server.map.reshape(-1)[3]) + 1) % 10], now)
+    relays = [data for _, data in net.server.handle(delta, now, origin=0)]
+    assert relays and net.server.seq == 1
+    for data in relays:  # relay 1 overtakes the snapshot
+        ep.receive(data, now)
+    ep.receive(snap, now)
+    assert ep.state_lost == []
+    assert np.array_equal(ep.view, net.server.map)  # the snapshot, then the held relay on top
+    net.close()

@@ -567,7 +567,9 @@ class RobotEndpoint:
             else:
                 self.held[seq] = msg
                 self.held_bytes += msg.cells.nbytes + msg.classes.nbytes + 256
-                while self.down + 1 in self.held:
+                # while a snapshot is awaited, relays wait for it: applied now they could run ahead of
+                # a snapshot taken before them and make it look as if the server had lost state
+                while self.down + 1 in self.held and not self.need_snapshot:
                     m = self._pop_held(self.down + 1)
                     self.view.reshape(-1)[m.cells] = m.classes
                     self.down += 1
