@@ -7,8 +7,8 @@ ridge, blue tarps and holes for the damage levels, rubble for destroyed building
 cast shadows, haze over unlabelled patches, illumination / colour jitter and sensor noise. Texture
 sizes are given in metres and converted with the ground sampling distance (GSD, metres per pixel),
 so one scene renders consistently at any resolution. `materials="real"` swaps the tile-map look
-for realistic roof and road materials (`layouts` supplies the layouts that go with it). The label of every pixel is the mask's label:
-shadows and noise change the appearance, never the class.
+for realistic roof and road materials (`layouts` supplies the layouts that go with it). The label
+of every pixel is the mask's label: shadows and noise change the appearance, never the class.
 
 `render_scene(height, width, seed=, gsd_m=)` draws a scene with `semcov.scenes.generate_mask` at a
 layout scale of `cell_m` metres per scene cell and renders it. Two style options widen the look
