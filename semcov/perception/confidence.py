@@ -78,10 +78,10 @@ def measure(model, seeds, size: int = 384, degraded: bool = False, thresholds=TH
     truths, preds, confs, cells = [], [], [], []
     if style is not None and degraded:
         raise ValueError("confidence.measure: a style family brings its own camera model; degraded cannot apply")
+    from semcov.perception.styles import render_family
+
     for s in seeds:
         if style is not None:
-            from semcov.perception.styles import render_family
-
             image, mask = render_family(s, size, style, camera=True)
         else:
             image, mask = render_sample(s, size)

@@ -183,6 +183,49 @@ def _haze(rng, mask, h, w, px, share: float) -> None:
     mask[field > np.quantile(field, 1 - share)] = -1
 
 
+def _canvas(h: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Empty (mask of open land, road, marking, angle) layers of an h x w layout."""
+    return (np.full((h, w), CLEAR, np.int16), np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8),
+            np.zeros((h, w), np.float32))
+
+
+def _roads(rng, road, marking, px: float, count: int, length_m: float, wiggle: tuple[float, float],
+           width_m: tuple[float, float]) -> list[tuple[np.ndarray, float]]:
+    """Draw `count` curved roads (`_curve`, widths drawn from `width_m` metres) into `road` and
+    `marking`; returns their (points, width in pixels)."""
+    h, w = road.shape
+    curves = []
+    for _ in range(count):
+        pts = _curve(rng, h, w, px, length_m, wiggle=float(rng.uniform(*wiggle)))
+        width_px = rng.uniform(*width_m) * px
+        _draw_road(road, marking, pts, width_px, px)
+        curves.append((pts, width_px))
+    return curves
+
+
+def _lone_houses(rng, mask, angle, free, px: float, count: int, length_m: tuple[float, float],
+                 depth_m: tuple[float, float]) -> None:
+    """Up to `count` buildings at random places and orientations on `free` pixels."""
+    h, w = mask.shape
+    for _ in range(count):
+        c = rng.uniform(0, [w, h])
+        a = float(rng.uniform(0, math.pi))
+        inside = _place(mask, free, _box(c, rng.uniform(*length_m) * px, rng.uniform(*depth_m) * px, a), _damage(rng))
+        if inside is not None:
+            angle[inside] = a
+            free &= ~inside
+
+
+def _debris_on(rng, mask, pts: np.ndarray, px: float) -> None:
+    """0-2 debris blobs (2-6 m x 1.5-4 m ellipses) across a road, on its open-land pixels."""
+    for _ in range(int(rng.integers(0, 3))):
+        k = int(rng.integers(0, len(pts)))
+        blob = np.zeros(mask.shape, np.uint8)
+        axes = (int(rng.uniform(2, 6) * px), int(rng.uniform(1.5, 4) * px))
+        cv2.ellipse(blob, (int(pts[k, 0]), int(pts[k, 1])), axes, float(rng.uniform(0, 180)), 0, 360, 1, -1)
+        mask[blob.astype(bool) & (mask == CLEAR)] = BLOCKED
+
+
 def _finish(mask: np.ndarray, road: np.ndarray, marking: np.ndarray, angle: np.ndarray) -> Layout:
     """The Layout, with hints kept only where their class still holds after flooding and haze."""
     paved = road & (mask == CLEAR)
@@ -195,41 +238,20 @@ def organic_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25) -
     _check(height, width, gsd_m)
     rng = np.random.default_rng([seed, 0x0E6A])
     h, w, px = height, width, 1.0 / gsd_m
-    mask = np.full((h, w), CLEAR, np.int16)
-    road = np.zeros((h, w), np.uint8)
-    marking = np.zeros((h, w), np.uint8)
-    angle = np.zeros((h, w), np.float32)
-    diag_m = math.hypot(h, w) / px
-    curves = []
-    for _ in range(int(rng.integers(1, 4))):
-        pts = _curve(rng, h, w, px, diag_m * 1.3, wiggle=float(rng.uniform(0.1, 0.5)))
-        width_px = rng.uniform(5, 10) * px
-        _draw_road(road, marking, pts, width_px, px)
-        curves.append((pts, width_px))
+    mask, road, marking, angle = _canvas(h, w)
+    curves = _roads(rng, road, marking, px, int(rng.integers(1, 4)), math.hypot(h, w) / px * 1.3, (0.1, 0.5), (5, 10))
     road_b = road.astype(bool)
     free = ~cv2.dilate(road, np.ones((3, 3), np.uint8), iterations=max(1, int(px))).astype(bool)
     density = float(rng.uniform(0.5, 0.95))
     for pts, width_px in curves:
         _buildings_along(rng, mask, angle, free, pts, width_px, px, density)
-    for _ in range(int(rng.integers(0, 4))):  # a few houses away from the roads, any orientation
-        c = rng.uniform(0, [w, h])
-        a = float(rng.uniform(0, math.pi))
-        inside = _place(mask, free, _box(c, rng.uniform(8, 16) * px, rng.uniform(7, 12) * px, a), _damage(rng))
-        if inside is not None:
-            angle[inside] = a
-            free &= ~inside
+    _lone_houses(rng, mask, angle, free, px, int(rng.integers(0, 4)), (8, 16), (7, 12))  # away from the roads
     area_100m2 = h * w / (10 * px) ** 2
     _scatter(rng, mask, free, TREE, int(rng.uniform(0.5, 3.0) * area_100m2 / 4 + 1), (1.5, 4.0), px, clump=int(rng.integers(1, 6)))
     free_road = road_b & (mask == CLEAR)
     for pts, width_px in curves:
         _vehicles_on(rng, mask, free_road, pts, width_px, px, int(rng.integers(0, 5)))
-        for _ in range(int(rng.integers(0, 3))):  # debris across the road
-            k = int(rng.integers(0, len(pts)))
-            blob = np.zeros((h, w), np.uint8)
-            axes = (int(rng.uniform(2, 6) * px), int(rng.uniform(1.5, 4) * px))
-            cv2.ellipse(blob, (int(pts[k, 0]), int(pts[k, 1])), axes, float(rng.uniform(0, 180)), 0, 360, 1, -1)
-            hit = blob.astype(bool) & np.isin(mask, (CLEAR,))
-            mask[hit] = BLOCKED
+        _debris_on(rng, mask, pts, px)
     _flood(rng, mask, h, w, px, float(rng.uniform(0.0, 0.2)) if rng.random() < 0.6 else 0.0, np.isin(mask, (CLEAR, BLOCKED)))
     _haze(rng, mask, h, w, px, float(rng.uniform(0.0, 0.03)))
     return _finish(mask, road_b, marking, angle)
@@ -241,10 +263,7 @@ def riverside_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25)
     _check(height, width, gsd_m)
     rng = np.random.default_rng([seed, 0x819E])
     h, w, px = height, width, 1.0 / gsd_m
-    mask = np.full((h, w), CLEAR, np.int16)
-    road = np.zeros((h, w), np.uint8)
-    marking = np.zeros((h, w), np.uint8)
-    angle = np.zeros((h, w), np.float32)
+    mask, road, marking, angle = _canvas(h, w)
     # the river: a meander across the scene at a random orientation, width 6-30 m
     theta = float(rng.uniform(0, math.pi))
     span = math.hypot(h, w)
@@ -265,24 +284,13 @@ def riverside_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25)
         cv2.ellipse(pond, (int(rng.uniform(0, w)), int(rng.uniform(0, h))), (int(rng.uniform(4, 14) * px), int(rng.uniform(3, 9) * px)),
                     float(rng.uniform(0, 180)), 0, 360, 1, -1)
         mask[pond.astype(bool)] = WATER
-    curves = []
-    for _ in range(int(rng.integers(1, 3))):
-        pts = _curve(rng, h, w, px, span / px * 1.3, wiggle=float(rng.uniform(0.05, 0.3)))
-        width_px = rng.uniform(4, 8) * px
-        _draw_road(road, marking, pts, width_px, px)
-        curves.append((pts, width_px))
+    curves = _roads(rng, road, marking, px, int(rng.integers(1, 3)), span / px * 1.3, (0.05, 0.3), (4, 8))
     road_b = road.astype(bool)
     mask[road_b] = CLEAR  # roads cross the river on bridges
     free = ~cv2.dilate(road | (mask == WATER).astype(np.uint8), np.ones((3, 3), np.uint8), iterations=max(1, int(2 * px))).astype(bool)
     for pts, width_px in curves:
         _buildings_along(rng, mask, angle, free, pts, width_px, px, float(rng.uniform(0.2, 0.7)))
-    for _ in range(int(rng.integers(0, 5))):
-        c = rng.uniform(0, [w, h])
-        a = float(rng.uniform(0, math.pi))
-        inside = _place(mask, free, _box(c, rng.uniform(7, 20) * px, rng.uniform(6, 14) * px, a), _damage(rng))
-        if inside is not None:
-            angle[inside] = a
-            free &= ~inside
+    _lone_houses(rng, mask, angle, free, px, int(rng.integers(0, 5)), (7, 20), (6, 14))
     # tree belts along the banks, and some elsewhere
     bank = cv2.dilate(river, np.ones((3, 3), np.uint8), iterations=max(1, int(rng.uniform(3, 10) * px))).astype(bool) & ~river_b
     area_100m2 = h * w / (10 * px) ** 2
@@ -291,12 +299,7 @@ def riverside_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25)
     free_road = road_b & (mask == CLEAR)
     for pts, width_px in curves:
         _vehicles_on(rng, mask, free_road, pts, width_px, px, int(rng.integers(0, 3)))
-        for _ in range(int(rng.integers(0, 3))):
-            k = int(rng.integers(0, len(pts)))
-            blob = np.zeros((h, w), np.uint8)
-            cv2.ellipse(blob, (int(pts[k, 0]), int(pts[k, 1])), (int(rng.uniform(2, 6) * px), int(rng.uniform(1.5, 4) * px)),
-                        float(rng.uniform(0, 180)), 0, 360, 1, -1)
-            mask[blob.astype(bool) & (mask == CLEAR)] = BLOCKED
+        _debris_on(rng, mask, pts, px)
     _flood(rng, mask, h, w, px, float(rng.uniform(0.03, 0.25)), np.isin(mask, (CLEAR, BLOCKED)), near=river_b)
     _haze(rng, mask, h, w, px, float(rng.uniform(0.0, 0.03)))
     return _finish(mask, road_b, marking, angle)

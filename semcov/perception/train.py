@@ -175,7 +175,7 @@ def train_model(
     scaler = torch.amp.GradScaler("cuda", enabled=amp)
     losses: list[float] = []
     first, elapsed0 = 0, 0.0
-    data_key = _data_fingerprint(masks)
+    data_key = _data_fingerprint(masks) if checkpoint is not None else ""  # only checkpoints use it
     if resume:
         if checkpoint is None or not Path(checkpoint).is_file():
             raise SemcovError(f"train --resume: no checkpoint file {checkpoint}")
