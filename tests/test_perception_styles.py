@@ -1,6 +1,7 @@
-"""Style families beyond the street grid: vector layouts (curved roads, rotated houses, rivers),
-realistic materials, the seeded camera model, and leave-one-style-out evaluation."""
+"""Style families beyond the street grid: vector layouts (curved roads, rotated houses, rivers,
+farmland), realistic materials, the seeded camera model, and leave-one-style-out evaluation."""
 
+import hashlib
 import json
 import math
 
@@ -10,7 +11,7 @@ import pytest
 
 from semcov.errors import SemcovError
 from semcov.perception.__main__ import main as perception_main
-from semcov.perception.layouts import CLEAR, TREE, WATER, organic_layout, riverside_layout
+from semcov.perception.layouts import CLEAR, TREE, WATER, organic_layout, riverside_layout, rural_layout
 from semcov.perception.render import render_aerial
 from semcov.perception.styles import FAMILIES, check_families, family_of, render_family, render_family_set
 
@@ -31,7 +32,7 @@ def _interior_components(binary: np.ndarray):
     return out
 
 
-@pytest.mark.parametrize("draw", [organic_layout, riverside_layout])
+@pytest.mark.parametrize("draw", [organic_layout, riverside_layout, rural_layout])
 def test_layouts_are_seeded_labelled_and_hint_only_road_pixels(draw):
     a = draw(160, 200, seed=3, gsd_m=0.25)
     b = draw(160, 200, seed=3, gsd_m=0.25)
@@ -75,6 +76,85 @@ def test_riverside_has_a_river_with_bridges_and_trees_on_the_banks():
         assert (lay.mask == TREE).any()
         # roads are drawn over the river (bridges): a paved pixel is never water
         assert not (lay.road & water).any()
+
+
+def test_rural_layout_is_farmland_of_parcels_with_farmsteads_and_trees():
+    masks, field_shares = [], []
+    for seed in range(6):
+        lay = rural_layout(192, 192, seed=seed, gsd_m=0.3)
+        assert lay.fields is not None and lay.fields.shape == lay.mask.shape and lay.fields.dtype == np.int16
+        # parcel ids mark open land only, never pavement; 0 (margins, yards, tracks) is not a field
+        assert (lay.mask[lay.fields > 0] == CLEAR).all() and not (lay.road & (lay.fields > 0)).any()
+        masks.append(lay.mask)
+        field_shares.append((lay.fields > 0).mean())
+    stack = np.stack(masks)
+    assert (stack == CLEAR).mean() > 0.6 and np.mean(field_shares) > 0.3  # fields and open land dominate
+    assert sum(np.isin(m, BUILDING).any() for m in masks) >= 5  # a farmstead in (nearly) every scene
+    assert sum((m == TREE).any() for m in masks) >= 4
+    assert max(int(rural_layout(192, 192, seed=s, gsd_m=0.3).fields.max()) for s in range(2)) >= 2  # several parcels
+    assert organic_layout(64, 64, seed=1).fields is None  # the other layouts carry no parcels
+
+
+def test_rural_buildings_are_sized_in_metres_at_any_resolution():
+    # The same 80 m x 80 m of ground at 0.2 and 0.4 m/px: farmsteads, tracks and haze draw from
+    # generators of their own, so the same seed gives the same barns and houses in metres.
+    ratios = []
+    for seed in range(6):
+        area = {}
+        for gsd, n in ((0.2, 400), (0.4, 200)):
+            mask = rural_layout(n, n, seed=seed, gsd_m=gsd).mask
+            area[gsd] = np.isin(mask, BUILDING).sum()
+            for a, (_, (w, h), _) in _interior_components(np.isin(mask, BUILDING)):
+                if a * gsd**2 > 30:  # whole footprints, not haze slivers: houses 8-14 m x 7-11 m, barns 15-40 m x 10-20 m
+                    assert max(w, h) * gsd < 40.5 and min(w, h) * gsd < 20.5
+        assert area[0.4] > 0
+        ratios.append(area[0.2] / area[0.4])
+    # Pixel areas scale with 1/gsd^2 = 4x. Rasterisation moves a footprint's area by about half a
+    # pixel along its perimeter: for the smallest house (8 m x 7 m) ~11% at 0.4 m/px and ~5% at
+    # 0.2 m/px, so 4 x (1 +- 0.16). A candidate spot can fit at one resolution only (the 3 m
+    # clearance rounds to whole pixels), which changes a scene's buildings: hence the median.
+    assert 3.4 < np.median(ratios) < 4.6
+
+
+def test_field_texture_changes_field_pixels_not_the_mask():
+    lay = rural_layout(128, 128, seed=1, gsd_m=0.2)
+    common = dict(seed=5, gsd_m=0.2, road_mask=lay.road, materials="real", marking=lay.marking,
+                  building_angle=lay.angle, sensor_noise=False)
+    plain = render_aerial(lay.mask, **common)
+    crops = render_aerial(lay.mask, **common, fields=lay.fields)
+    field = lay.fields > 0
+    assert field.mean() > 0.2
+    assert np.abs(plain[field].astype(int) - crops[field]).mean() > 5
+    # off the fields only shadows could differ, and shadows do not depend on the fields
+    assert np.array_equal(plain[~field], crops[~field])
+    image, mask = render_family(3, 96, "rural")
+    assert np.array_equal(mask, rural_layout(96, 96, seed=3, gsd_m=_gsd(3)).mask) and image.shape == (96, 96, 3)
+    with pytest.raises(SemcovError, match="fields"):
+        render_aerial(lay.mask, seed=1, fields=lay.fields[:10])
+
+
+def _gsd(seed: int) -> float:
+    from semcov.perception.styles import sample_gsd_m
+
+    return sample_gsd_m(seed, "rural")
+
+
+# sha256 of render_family(seed, 128, family, camera=True) image + mask bytes, measured before the
+# rural family (and the renderer's `fields` argument) was added: those families must render as before.
+BEFORE_RURAL = {
+    ("grid", 11): "402ac3162f2b321bc0346f4311b1bdb4fbb67c2d3eb2f94b4e4f429a343f9612",
+    ("grid", 12): "639be9a0229c76bf0900a40c2f19d27efa0b1bbbd1ee1c2de40bee662b7ac8fa",
+    ("organic", 11): "bc4730740e80d34f63876c2e70b12a19b708d7c41cb1d937e4849ae01e57974f",
+    ("organic", 12): "07ce724c499a147bc3e1725ef00d2643e15c6c7ece66ac1a7ba3e3fee3eb0232",
+    ("riverside", 11): "b995632ef4dfa2f9924afac3c7bc3d887b7e77fe830bd0cfb5dea8d7df77457c",
+    ("riverside", 12): "12754def0f18c46fb09980e09146583d4821e36ddbdf46ef067b23e2242179fa",
+}
+
+
+@pytest.mark.parametrize("family,seed", sorted(BEFORE_RURAL))
+def test_other_families_render_byte_identical_to_before_the_rural_family(family, seed):
+    image, mask = render_family(seed, 128, family, camera=True)
+    assert hashlib.sha256(image.tobytes() + mask.tobytes()).hexdigest() == BEFORE_RURAL[(family, seed)]
 
 
 def test_real_materials_change_the_look_not_the_labels_and_tile_stays_as_it_was():

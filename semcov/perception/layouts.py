@@ -8,10 +8,14 @@ by the ground sampling distance (GSD, metres per pixel):
   pools in the yards, trees, parked and driving vehicles, debris across roads, patches of flood
   water, lane markings;
 - `riverside_layout`: a meandering river of varying width with flood spill onto its banks, ponds,
-  one or two roads (bridges over the river), scattered rotated buildings, tree belts.
+  one or two roads (bridges over the river), scattered rotated buildings, tree belts;
+- `rural_layout`: farmland: agricultural parcels at a common orientation, dirt tracks and perhaps
+  a paved road along parcel edges, farmsteads (barns and houses around a yard), hedgerows, woods,
+  orchards, ponds, a ditch and flooded low ground.
 
-Both return a `Layout`: the label mask plus drawing hints for `render.render_aerial` (which class-6
-pixels are paved road, where lane markings are painted, each building's orientation). The hints
+All return a `Layout`: the label mask plus drawing hints for `render.render_aerial` (which class-6
+pixels are paved road, where lane markings are painted, each building's orientation, which parcel
+each field pixel belongs to). The hints
 change the look only; the mask alone is the truth. Everything is seeded; no per-pixel Python loops.
 """
 
@@ -33,12 +37,14 @@ class Layout:
     """A drawn scene: `mask` (H, W) int16 class ids (-1 unlabelled); `road` (H, W) bool, class-6
     pixels that are pavement; `marking` (H, W) bool, painted lane markings on the road; `angle`
     (H, W) float32, each building pixel's footprint long-axis direction in radians (image frame:
-    x right, y down), 0 elsewhere."""
+    x right, y down), 0 elsewhere; `fields` (H, W) int16 or None, the agricultural parcel id of
+    each class-6 field pixel (1, 2, ...; 0 not a field), for the renderer's crop textures."""
 
     mask: np.ndarray
     road: np.ndarray
     marking: np.ndarray
     angle: np.ndarray
+    fields: np.ndarray | None = None
 
 
 def _check(height: int, width: int, gsd_m: float) -> None:
@@ -303,3 +309,230 @@ def riverside_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25)
     _flood(rng, mask, h, w, px, float(rng.uniform(0.03, 0.25)), np.isin(mask, (CLEAR, BLOCKED)), near=river_b)
     _haze(rng, mask, h, w, px, float(rng.uniform(0.0, 0.03)))
     return _finish(mask, road_b, marking, angle)
+
+
+def _parcels(rng, h: int, w: int, px: float) -> dict:
+    """Agricultural parcels tiling an h x w scene: columns 30-150 m wide across a random common
+    orientation, each cut into rows 30-150 m long along a slightly sheared direction, the whole
+    grid gently bent and jittered by a smooth displacement. Returns a dict of (H, W) arrays: `id`
+    (int64 parcel id), `edge_m` (distance in metres to the nearest parcel edge), `hedge` (bool,
+    within a hedgerow band of an edge chosen to carry one), `U`, `V` (float32 grid coordinates in
+    pixels, U across the columns); the line `track` ((N, 2) x, y points a metre apart) along the
+    column edge U = `start` through the scene; the column `edges` (U, pixels), the grid's `theta`
+    (radians, image frame) and `half` (half the scene diagonal plus 10 m, pixels)."""
+    theta = float(rng.uniform(0, math.pi))
+    c, s = math.cos(theta), math.sin(theta)
+    half = math.hypot(h, w) / 2 + 10 * px
+    from semcov.perception.render import smooth_noise
+
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    x0, y0 = xx - w / 2, yy - h / 2
+    u, v = x0 * c + y0 * s, -x0 * s + y0 * c
+    du = smooth_noise(rng, h, w, 40 * px) * np.float32(rng.uniform(1, 4) * px)
+    dv = smooth_noise(rng, h, w, 40 * px) * np.float32(rng.uniform(1, 4) * px)
+    amp, wave, phase = rng.uniform(0, 6) * px, rng.uniform(150, 400) * px, rng.uniform(0, 2 * math.pi)
+    U = u + du + np.float32(amp) * np.sin(2 * np.pi * v / wave + phase).astype(np.float32)
+    V = v + dv
+    # column edges outward from one edge placed inside the scene (the main track follows it)
+    start = float(rng.uniform(-0.3, 0.3)) * min(h, w)
+    right, left = [start], [start]
+    while right[-1] < half:
+        right.append(right[-1] + rng.uniform(30, 150) * px)
+    while left[-1] > -half:
+        left.append(left[-1] - rng.uniform(30, 150) * px)
+    edges = np.array(left[::-1] + right[1:])
+    col = np.clip(np.searchsorted(edges, U), 1, len(edges) - 1)
+    d_lo, d_hi = U - edges[col - 1], edges[col] - U
+    p_hedge = float(rng.uniform(0.15, 0.6))
+    col_hedge = rng.random(len(edges)) < p_hedge
+    hedge_edge = np.where(d_lo < d_hi, col_hedge[col - 1], col_hedge[col])
+    d_edge = np.minimum(d_lo, d_hi)
+    ids = np.zeros((h, w), np.int64)
+    shear = rng.uniform(-0.2, 0.2, len(edges))
+    offset = 0
+    for k in range(1, len(edges)):  # rows of each column (a handful of columns)
+        row_edges = [-1.3 * half - rng.uniform(0, 150) * px]
+        while row_edges[-1] < 1.3 * half:
+            row_edges.append(row_edges[-1] + rng.uniform(30, 150) * px)
+        re = np.array(row_edges)
+        row_hedge = rng.random(len(re)) < p_hedge
+        sel = col == k
+        if not sel.any():
+            offset += len(re)
+            continue
+        vc = V[sel] + shear[k] * U[sel]
+        r = np.clip(np.searchsorted(re, vc), 1, len(re) - 1)
+        lo, hi = vc - re[r - 1], re[r] - vc
+        ids[sel] = offset + r
+        near_row = np.minimum(lo, hi)
+        row_h = np.where(lo < hi, row_hedge[r - 1], row_hedge[r])
+        hedge_edge[sel] = np.where(near_row < d_edge[sel], row_h, hedge_edge[sel])
+        d_edge[sel] = np.minimum(d_edge[sel], near_row)
+        offset += len(re)
+    hw = rng.uniform(1.0, 2.5) * px * (1 + 0.4 * smooth_noise(rng, h, w, 3 * px))
+    gaps = smooth_noise(rng, h, w, 8 * px) < -1.0
+    hedge = hedge_edge & (d_edge < hw) & ~gaps
+    # the main track along the edge U = start: solve for u at every metre of v (one correction step)
+    vs = np.arange(-half, half, px)
+    ut = start - amp * np.sin(2 * np.pi * vs / wave + phase)
+    xi = np.clip(np.round(ut * c - vs * s + w / 2), 0, w - 1).astype(int)
+    yi = np.clip(np.round(ut * s + vs * c + h / 2), 0, h - 1).astype(int)
+    ut = ut - du[yi, xi]
+    track = np.stack([ut * c - vs * s + w / 2, ut * s + vs * c + h / 2], axis=1)
+    return {"id": ids, "edge_m": d_edge / px, "hedge": hedge, "U": U, "V": V, "track": track, "theta": theta,
+            "half": half, "edges": edges, "start": start}
+
+
+def _line_across(theta: float, h: int, w: int, half: float, px: float, offset: float, along: bool) -> np.ndarray:
+    """(N, 2) x, y points a metre apart of a straight line through the scene, in the parcel grid's
+    frame rotated by `theta`: along the columns (U = offset) when `along`, else across (V = offset)."""
+    c, s = math.cos(theta), math.sin(theta)
+    t = np.arange(-half, half, px)
+    u, v = (np.full_like(t, offset), t) if along else (t, np.full_like(t, offset))
+    return np.stack([u * c - v * s + w / 2, u * s + v * c + h / 2], axis=1)
+
+
+def _farmstead(rng, mask, angle, free, pts: np.ndarray, track_w_px: float, px: float, yard_out: np.ndarray) -> None:
+    """A farmstead beside a track (`pts`): a yard (40-80 m x 30-60 m, marked in `yard_out`, its
+    trees and water cleared) with a house (8-14 m x 7-11 m), 1-4 barns (15-40 m x 10-20 m), maybe a
+    pool, and 0-3 vehicles (tractors 3.5-5 m x 2-2.6 m, cars 4.5 m x 1.9 m) on free yard ground."""
+    h, w = mask.shape
+    in_view = np.flatnonzero((pts[1:-1, 0] > 0.1 * w) & (pts[1:-1, 0] < 0.9 * w) & (pts[1:-1, 1] > 0.1 * h) & (pts[1:-1, 1] < 0.9 * h)) + 1
+    f = rng.uniform(0, 1)
+    if len(in_view) == 0:
+        return
+    k = int(in_view[min(int(f * len(in_view)), len(in_view) - 1)])
+    d = pts[k + 1] - pts[k - 1]
+    a = math.atan2(d[1], d[0])
+    along, normal = np.array([math.cos(a), math.sin(a)]), np.array([-math.sin(a), math.cos(a)])
+    yard_l, yard_d = rng.uniform(40, 80) * px, rng.uniform(30, 60) * px
+    sign = rng.choice((-1.0, 1.0))
+    centre = pts[k] + sign * normal * (track_w_px / 2 + yard_d / 2 + rng.uniform(2, 8) * px)
+    yard = np.zeros((h, w), np.uint8)
+    cv2.fillPoly(yard, [_box(centre, yard_l, yard_d, a)], 1)
+    yard_b = yard.astype(bool) & free
+    mask[yard_b & np.isin(mask, (WATER, TREE))] = CLEAR
+    yard_out |= yard_b
+    room = yard_b.copy()
+    sizes = [("house", 8, 14, 7, 11)] + [("barn", 15, 40, 10, 20)] * int(rng.integers(1, 5))
+    house = None
+    for kind, l0, l1, d0, d1 in sizes:  # 10 candidate spots each, drawn up front (draws independent of fits)
+        lengths, depths = rng.uniform(l0, l1, 10) * px, rng.uniform(d0, d1, 10) * px
+        quarter = rng.random(10) < 0.4  # turned by 90 degrees to the yard
+        turns = a + np.where(quarter, math.pi / 2, 0.0) + rng.normal(0, 0.03, 10)
+        ext_a, ext_n = np.where(quarter, depths, lengths), np.where(quarter, lengths, depths)  # extents along / across
+        spots = (centre + np.outer(rng.uniform(-0.5, 0.5, 10) * np.maximum(yard_l - ext_a, 0), along)
+                 + np.outer(rng.uniform(-0.5, 0.5, 10) * np.maximum(yard_d - ext_n, 0), normal))
+        cls = _damage(rng)
+        for length, depth, ba, pos in zip(lengths, depths, turns, spots):
+            ba = float(ba)
+            inside = _place(mask, room, _box(pos, length, depth, ba), cls)
+            if inside is None:
+                continue
+            angle[inside] = ba
+            room &= ~cv2.dilate(inside.astype(np.uint8), np.ones((3, 3), np.uint8), iterations=max(1, round(3 * px))).astype(bool)
+            if kind == "house":
+                house = (pos, depth, ba)
+            break
+    want_pool, gap, pool_l, pool_d = rng.random() < 0.12, rng.uniform(3, 6) * px, rng.uniform(4, 8) * px, rng.uniform(2.5, 4) * px
+    if house is not None and want_pool:  # a rare pool behind the farmhouse
+        pos, depth, ba = house
+        off = np.array([-math.sin(ba), math.cos(ba)]) * (depth / 2 + gap)
+        pool = _place(mask, room, _box(pos + off, pool_l, pool_d, ba), POOL)
+        if pool is not None:
+            room &= ~pool
+    for _ in range(int(rng.integers(0, 4))):
+        tractor = rng.random() < 0.5
+        size = (rng.uniform(3.5, 5), rng.uniform(2, 2.6)) if tractor else (4.5, 1.9)
+        pos = centre + along * rng.uniform(-0.45, 0.45) * yard_l + normal * rng.uniform(-0.45, 0.45) * yard_d
+        car = _place(mask, room, _box(pos, size[0] * px, size[1] * px, a + rng.uniform(-0.5, 0.5)), VEHICLE)
+        if car is not None:
+            room &= ~car
+
+
+def rural_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25) -> Layout:
+    """Farmland (module docstring): parcels of crops tiling the scene, one or two dirt tracks and
+    perhaps a paved road along parcel edges, farmsteads, hedgerows, woods, an orchard, ponds, a
+    ditch and flooded fields; `Layout.fields` holds each field pixel's parcel id. Sizes in pixels."""
+    _check(height, width, gsd_m)
+    rng = np.random.default_rng([seed, 0xFA7A])
+    # farmsteads, tracks and haze draw from generators of their own: the smooth noise fields draw
+    # grids whose sizes depend on the resolution, and this keeps the same buildings at any gsd
+    farm_rng, line_rng, haze_rng = (np.random.default_rng([seed, 0xFA7A, k]) for k in (1, 2, 3))
+    h, w, px = height, width, 1.0 / gsd_m
+    mask, road, marking, angle = _canvas(h, w)
+    grid = _parcels(rng, h, w, px)
+    ids, theta, half = grid["id"], grid["theta"], grid["half"]
+    from semcov.perception.render import smooth_noise
+
+    # water: a drainage ditch along another column edge, farm ponds
+    water = np.zeros((h, w), np.uint8)
+    edges = grid["edges"]
+    inner = edges[(np.abs(edges) < 0.45 * min(h, w)) & (edges != grid["start"])]  # other column edges in view
+    if rng.random() < 0.5 and len(inner) > 0:
+        ditch = _line_across(theta, h, w, half, px, float(inner[int(rng.integers(len(inner)))]), along=True)
+        cv2.polylines(water, [np.round(ditch).astype(np.int32).reshape(-1, 1, 2)], False, 1,
+                      thickness=max(1, int(rng.uniform(1.5, 4) * px)))
+    for _ in range(int(rng.choice((0, 0, 1, 1, 2)))):
+        cv2.ellipse(water, (int(rng.uniform(0, w)), int(rng.uniform(0, h))), (int(rng.uniform(4, 15) * px), int(rng.uniform(3, 10) * px)),
+                    float(rng.uniform(0, 180)), 0, 360, 1, -1)
+    water_b = water.astype(bool)
+    mask[water_b] = WATER
+    # trees: hedgerows, a wood patch or two, perhaps an orchard (regular grid of small crowns)
+    mask[grid["hedge"] & (mask == CLEAR)] = TREE
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    for _ in range(int(rng.choice((0, 0, 1, 1, 2)))):
+        cx, cy, ra, rb, rot = rng.uniform(0, w), rng.uniform(0, h), rng.uniform(10, 35) * px, rng.uniform(8, 20) * px, rng.uniform(0, math.pi)
+        ex = ((xx - cx) * math.cos(rot) + (yy - cy) * math.sin(rot)) / ra
+        ey = (-(xx - cx) * math.sin(rot) + (yy - cy) * math.cos(rot)) / rb
+        wood = ex ** 2 + ey ** 2 + 0.35 * smooth_noise(rng, h, w, 6 * px) < 1
+        mask[wood & (mask == CLEAR)] = TREE
+    orchard = np.zeros((h, w), bool)
+    want, pid = rng.random() < 0.25, ids[int(rng.integers(h)), int(rng.integers(w))]
+    sp, r = rng.uniform(5, 8) * px, rng.uniform(1.0, 1.8) * px
+    if want and (ids == pid).mean() < 0.4:  # one parcel, not most of the scene
+        cu, cv_ = np.mod(grid["U"], sp) - sp / 2, np.mod(grid["V"], sp) - sp / 2
+        orchard = (ids == pid) & (grid["edge_m"] > 2)
+        mask[orchard & (cu ** 2 + cv_ ** 2 < r ** 2) & (mask == CLEAR)] = TREE
+    # tracks and roads (over ditches on culverts, through hedge gaps)
+    lines = [grid["track"]]
+    cross = line_rng.random() < 0.6
+    paved = line_rng.random() < 0.35
+    cross_at = float(line_rng.uniform(-0.35, 0.35)) * min(h, w)
+    if cross or paved:  # a track across the columns; the parcels it crosses become two
+        lines.append(_line_across(theta, h, w, half, px, cross_at, along=False))
+        v = -(xx - w / 2) * math.sin(theta) + (yy - h / 2) * math.cos(theta)
+        ids = ids * 2 + (v > cross_at)
+    track = np.zeros((h, w), np.uint8)
+    widths = []
+    for i, pts in enumerate(lines):
+        if i == 0 and paved:
+            width_px = line_rng.uniform(5, 7) * px
+            _draw_road(road, marking if line_rng.random() < 0.6 else np.zeros_like(marking), pts, width_px, px)
+        else:
+            width_px = line_rng.uniform(2.5, 4.5) * px
+            cv2.polylines(track, [np.round(pts).astype(np.int32).reshape(-1, 1, 2)], False, 1, thickness=max(2, int(round(width_px))))
+        widths.append(width_px)
+    road_b, track_b = road.astype(bool), track.astype(bool)
+    mask[road_b | track_b] = CLEAR
+    # farmsteads beside the main line, away from tracks and roads
+    free = ~cv2.dilate(road | track, np.ones((3, 3), np.uint8), iterations=max(1, round(2 * px))).astype(bool)
+    yard = np.zeros((h, w), bool)
+    for _ in range(1 + int(farm_rng.random() < 0.4)):
+        _farmstead(farm_rng, mask, angle, free, lines[0], widths[0], px, yard)
+    # vehicles and debris on the tracks and road
+    lanes = cv2.dilate(road | track, np.ones((3, 3), np.uint8), iterations=max(1, int(px))).astype(bool) & (mask == CLEAR)
+    for pts, width_px in zip(lines, widths):
+        _vehicles_on(rng, mask, lanes, pts, width_px, px, int(rng.integers(0, 3)))
+        _debris_on(rng, mask, pts, px)
+    # the fields: parcels of open land off tracks, yards and orchards, a margin at their edges
+    field = (mask == CLEAR) & ~road_b & ~track_b & ~yard & ~orchard & (grid["edge_m"] > rng.uniform(0.5, 1.5))
+    share = float(rng.uniform(0.02, 0.15)) if rng.random() < 0.45 else 0.0
+    _flood(rng, mask, h, w, px, share, field, near=water_b if water_b.any() else None)
+    _haze(haze_rng, mask, h, w, px, float(haze_rng.uniform(0.0, 0.02)))
+    field &= mask == CLEAR
+    fields = np.zeros((h, w), np.int16)
+    _, inverse = np.unique(ids[field], return_inverse=True)
+    fields[field] = inverse.ravel() + 1
+    lay = _finish(mask, road_b, marking, angle)
+    return Layout(lay.mask, lay.road, lay.marking, lay.angle, fields)

@@ -78,6 +78,7 @@ def render_aerial(
     materials: str = "tile",
     marking: np.ndarray | None = None,
     building_angle: np.ndarray | None = None,
+    fields: np.ndarray | None = None,
 ) -> np.ndarray:
     """Render a top-down RGB image of a label mask.
 
@@ -100,6 +101,12 @@ def render_aerial(
         marking: optional (H, W) bool, lane markings painted (white or yellow) on class-6 road pixels.
         building_angle: optional (H, W) float radians, each building pixel's footprint direction
             (`layouts.Layout.angle`); roof ridges and material stripes follow it (default 0).
+        fields: optional (H, W) integer agricultural parcel ids in the mask's pixel frame
+            (`layouts.Layout.fields`; 0 not a field). Class-6 pixels off the road that lie in a
+            parcel get that parcel's crop look: green crop rows, yellow stubble, brown ploughed
+            furrows, pale bare soil or meadow, with rows 0.5-1.5 m apart along the parcel's long
+            axis and low-frequency variation over tens of metres; drawn from a generator of their
+            own, so renders without `fields` stay as they were.
     Returns:
         (H, W, 3) uint8 RGB image.
     """
@@ -143,6 +150,14 @@ def render_aerial(
         mat = np.random.default_rng([seed, 0x4EA1])
         road, land = _real_ground(mat, h, w, px, road_like, fine, grain)
     img[clear] = np.where(road_like[clear][:, None], road[clear], land[clear])
+    if fields is not None:
+        parcel = np.asarray(fields)
+        if parcel.shape != m.shape or not np.issubdtype(parcel.dtype, np.integer):
+            raise SemcovError(f"render.fields: expected integer parcel ids of the mask's shape {m.shape}, got "
+                              f"{parcel.shape} {parcel.dtype}")
+        crop = clear & ~road_like & (parcel > 0)
+        if crop.any():
+            img[crop] = _crops(np.random.default_rng([seed, 0xC409]), parcel, crop, px, fine, grain)
     if marking is not None:
         paint = np.asarray(marking, bool) & clear & road_like
         yellow = np.random.default_rng([seed, 0x3A4C]).random() < 0.4
@@ -298,6 +313,41 @@ def _real_ground(rng: np.random.Generator, h: int, w: int, px: float, road_like:
     land = (a * lawn + (1 - a) * dry) * (1 - 0.5 * b) + 0.5 * b * soil
     land = land * (1 + 0.12 * smooth_noise(rng, h, w, 0.4 * px)[..., None]) + 9 * fine + 4 * grain
     return road, land
+
+
+CROPS = ("green_rows", "stubble", "ploughed", "bare_soil", "meadow")
+
+
+def _crops(rng: np.random.Generator, parcel: np.ndarray, crop: np.ndarray, px: float, fine: np.ndarray,
+           grain: np.ndarray) -> np.ndarray:
+    """(N, 3) float colours of the N `crop` pixels: one crop (`CROPS`) per parcel id of `parcel`,
+    rows along the parcel's long axis (from its pixel moments) spaced 0.5-1.5 m, a second base tone
+    varying over about 15 m, sub-pixel rows fading out as a camera would average them."""
+    h, w = parcel.shape
+    lab = np.where(crop, parcel, 0).astype(np.int64)
+    n = int(lab.max()) + 1
+    yy, xx = np.nonzero(crop)
+    p = lab[yy, xx]
+    cnt = np.maximum(np.bincount(p, minlength=n), 1).astype(np.float64)
+    mx, my = np.bincount(p, xx, n) / cnt, np.bincount(p, yy, n) / cnt
+    dx, dy = xx - mx[p], yy - my[p]
+    sxx, syy, sxy = (np.bincount(p, dx * dx, n) / cnt, np.bincount(p, dy * dy, n) / cnt, np.bincount(p, dx * dy, n) / cnt)
+    axis = 0.5 * np.arctan2(2 * sxy, sxx - syy) + np.where(rng.random(n) < 0.25, np.pi / 2, 0.0) + rng.normal(0, 0.03, n)
+    kind = rng.choice(len(CROPS), n, p=(0.3, 0.22, 0.22, 0.1, 0.16))
+    base = np.array([(80, 125, 55), (205, 185, 120), (125, 95, 65), (190, 170, 135), (105, 140, 70)], np.float32)
+    trough = np.array([(120, 100, 70), (170, 150, 95), (80, 60, 42), (170, 150, 118), (90, 120, 60)], np.float32)
+    depth = np.array([0.7, 0.5, 0.8, 0.3, 0.0], np.float32)
+    jitter = rng.uniform(0.88, 1.12, (n, 1)).astype(np.float32) * rng.uniform(0.94, 1.06, (n, 3)).astype(np.float32)
+    top, low = base[kind] * jitter, trough[kind] * jitter
+    period = rng.uniform(0.5, 1.5, n) * px  # pixels between rows
+    fade = np.clip((period - 2.0) / 2.0, 0.0, 1.0)  # rows finer than the pixels blur into the base tone
+    across = -dx * np.sin(axis[p]) + dy * np.cos(axis[p])
+    rows = 0.5 + 0.5 * np.sin(2 * np.pi * across / period[p] + rng.uniform(0, 2 * np.pi, n)[p])
+    t = (depth[kind] * fade)[p] * rows
+    colour = top[p] * (1 - t[:, None]) + low[p] * t[:, None]
+    patchy = smooth_noise(rng, h, w, 15.0 * px)[yy, xx]
+    colour *= (1 + 0.08 * patchy + 0.05 * smooth_noise(rng, h, w, 2.0 * px)[yy, xx])[:, None]
+    return colour + 6 * fine[yy, xx] + 4 * grain[yy, xx]
 
 
 def _real_roofs(rng: np.random.Generator, labels: np.ndarray, n: int, cents: np.ndarray, angle: np.ndarray, px: float,

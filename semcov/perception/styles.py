@@ -7,7 +7,10 @@ A style family is a way of drawing scenes that a model can be trained on or held
 - "organic": curved roads and houses rotated along them (`layouts.organic_layout`), realistic
   roof and road materials, clean or muddy water;
 - "riverside": a meandering river with flooded banks, bridges, tree belts and scattered rotated
-  buildings (`layouts.riverside_layout`), realistic materials, clean or muddy water.
+  buildings (`layouts.riverside_layout`), realistic materials, clean or muddy water;
+- "rural": farmland: crop parcels (rows, stubble, ploughed furrows, bare soil, meadow), dirt tracks
+  and perhaps a paved road, farmsteads of barns and houses, hedgerows, woods, orchards, ponds and
+  ditches (`layouts.rural_layout`), realistic materials, clean or muddy water.
 
 Every sample draws its family's settings (ground sampling distance 0.15-0.4 m/px, water style,
 layout) from its seed; `camera=True` then applies a seeded camera model (blur, JPEG, haze, white
@@ -21,7 +24,7 @@ import numpy as np
 
 from semcov.errors import SemcovError
 
-FAMILIES = ("grid", "organic", "riverside")
+FAMILIES = ("grid", "organic", "riverside", "rural")
 GSD_RANGE_M = (0.15, 0.4)
 
 
@@ -50,7 +53,7 @@ def render_family(seed: int, size: int | tuple[int, int], family: str, camera: b
     `sample_gsd_m(seed, family)` metres per pixel."""
     from semcov.perception.augment import photometric
     from semcov.perception.data import render_sample, sample_style
-    from semcov.perception.layouts import organic_layout, riverside_layout
+    from semcov.perception.layouts import organic_layout, riverside_layout, rural_layout
     from semcov.perception.render import render_aerial
 
     h, w = (size, size) if isinstance(size, int) else size
@@ -62,10 +65,10 @@ def render_family(seed: int, size: int | tuple[int, int], family: str, camera: b
         rng = np.random.default_rng([seed, 0x57F1])
         rng.uniform()  # the draw of sample_gsd_m
         water = "clean" if rng.random() < 0.6 else "muddy"
-        draw = organic_layout if family == "organic" else riverside_layout
+        draw = {"organic": organic_layout, "riverside": riverside_layout, "rural": rural_layout}[family]
         lay = draw(h, w, seed=seed, gsd_m=gsd)
         image = render_aerial(lay.mask, seed=seed + 7919, gsd_m=gsd, water_style=water, road_mask=lay.road,
-                              materials="real", marking=lay.marking, building_angle=lay.angle)
+                              materials="real", marking=lay.marking, building_angle=lay.angle, fields=lay.fields)
         mask = lay.mask
     if camera:
         image = photometric(image, np.random.default_rng([seed, 0xCA3]))
