@@ -27,6 +27,13 @@ def test_starts_are_chosen_on_the_truth():
     truth[38:40, 38] = 8  # cell (19, 19): 2 of 4 pixels trees
     spot, hawk = _starts(truth)
     assert spot == [0, 0] and hawk in ([18, 19], [19, 18]) and hawk == [18, 19]
+    # so is a far cell half unlabelled (an occluder: no terrain in the image), though its labelled half is pure
+    truth[38:40, 38] = -1
+    spot, hawk = _starts(truth)
+    assert hawk == [18, 19]
+    truth[38:40, 38] = 1
+    truth[39, 38] = -1  # one of its 4 pixels unlabelled: 75 % UAV terrain, still passed over
+    assert _starts(truth)[1] == [18, 19]
 
 
 def test_worlds_are_written_planned_and_scored(tmp_path, capsys):

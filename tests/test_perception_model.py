@@ -129,3 +129,18 @@ def test_inference_network_folds_batch_norms_and_gives_the_same_outputs():
     with torch.no_grad():
         a, b = model(x), net(x.contiguous(memory_format=torch.channels_last))
     assert torch.allclose(a, b, atol=1e-4, rtol=1e-4)
+
+
+def test_test_time_views_make_the_labels_flip_equivariant(shipped):
+    # averaging a view and its mirror makes the prediction of the mirrored image the mirror of the
+    # prediction (exactly, up to float ties), which one view alone is not; size a multiple of the stride
+    image, _ = render_sample(TEST_SEED0 + 503, (128, 160))
+    one, one_m = predict_mask(shipped, image), predict_mask(shipped, image[:, ::-1].copy())
+    four, four_m = predict_mask(shipped, image, views=4), predict_mask(shipped, image[:, ::-1].copy(), views=4)
+    two, two_r = predict_mask(shipped, image, views=2), predict_mask(shipped, image[::-1, ::-1].copy(), views=2)
+    assert (four_m[:, ::-1] == four).mean() > 0.999 and (two_r[::-1, ::-1] == two).mean() > 0.999
+    assert (one_m[:, ::-1] == one).mean() < 0.999
+    labels, conf = predict_mask(shipped, image, views=4, return_confidence=True)
+    assert (labels == four).all() and (conf <= 1.0 + 1e-6).all() and (conf >= 1 / 11 - 1e-6).all()
+    with pytest.raises(SemcovError, match="views"):
+        predict_mask(shipped, image, views=3)

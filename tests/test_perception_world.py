@@ -61,6 +61,8 @@ def test_precomputed_mask_segmenter_gives_the_mask_grid(scene_files):
         ({"path": "img.png", "rows": 200, "cols": 4, "segmenter": "mask", "mask": "truth.png"}, "must not exceed"),
         ({"path": "img.png", "rows": 4, "cols": 4, "segmenter": "mask", "mask": "img.png"}, "single-channel"),
         ({"path": "img.png", "rows": 4, "cols": 4, "weights": "nope.pt"}, "not found"),
+        ({"path": "img.png", "rows": 4, "cols": 4, "segmenter": "mask", "mask": "truth.png", "views": 2}, "views is only used"),
+        ({"path": "img.png", "rows": 4, "cols": 4, "views": 3}, "views"),
     ],
 )
 def test_errors_name_the_field(scene_files, image, match):

@@ -40,16 +40,19 @@ GRID_CELLS = 20
 def _starts(truth: np.ndarray) -> tuple[list[int], list[int]]:
     """(spot, hawk) start cells of a truth label mask, as an operator would pick them on the map:
     spot on the cell with the most clear-road (class 6) pixels; hawk on the cell farthest from spot
-    (Manhattan, first in row order on ties) among those whose labelled pixels are at least 90 %
-    UAV-admitted (the most UAV-admitted cell if there is none)."""
+    (Manhattan, first in row order on ties) among those whose pixels are at least 90 % UAV-admitted
+    terrain (the most UAV-admitted cell if there is none). Unlabelled pixels (occluders, "no
+    terrain") count against a cell: an operator does not start a robot where the image shows no
+    ground, and a segmenter is right to call a cell that is mostly occluded unknown."""
     from semcov.grid import cell_histogram
     from semcov.taxonomy import DEFAULT_PROFILES
 
     hist = cell_histogram(truth, GRID_CELLS, GRID_CELLS, 10)  # (rows, cols, classes) pixel counts
     spot = np.unravel_index(int(np.argmax(hist[..., 6])), hist.shape[:2])
-    labelled = hist.sum(axis=2)
-    share = hist[..., sorted(DEFAULT_PROFILES["uav"])].sum(axis=2) / np.maximum(labelled, 1)
-    ok = (share >= 0.9) & (labelled > 0)
+    h, w = truth.shape
+    pixels = np.bincount(np.arange(h) * GRID_CELLS // h)[:, None] * np.bincount(np.arange(w) * GRID_CELLS // w)[None, :]
+    share = hist[..., sorted(DEFAULT_PROFILES["uav"])].sum(axis=2) / pixels
+    ok = share >= 0.9
     if not ok.any():
         ok = share == share.max()
     rr, cc = np.mgrid[0:GRID_CELLS, 0:GRID_CELLS]

@@ -18,6 +18,7 @@
         gsd_m: null                     # unet: image metres/pixel; resampled to the model's 0.25
         min_confidence: null            # unet: softmax probability below which a pixel is unknown
                                         # (null: semcov.perception.source.WORLD_DEFAULT_MIN_CONFIDENCE = 0.6)
+        views: null                     # unet: test-time views averaged, 1 | 2 | 4 (null: infer.DEFAULT_VIEWS)
         class_map: null                 # yolo: {model class index: taxonomy class id}
 
 Paths are relative to the world file. Reading these sources is `semcov.world`'s job except for
@@ -66,6 +67,7 @@ class ImageSource(_Strict):
     device: str = "cpu"
     gsd_m: float | None = Field(default=None, gt=0)
     min_confidence: float | None = Field(default=None, ge=0, le=1)
+    views: Literal[1, 2, 4] | None = None
     class_map: dict[int, int] | None = None
 
     @model_validator(mode="after")
@@ -82,6 +84,8 @@ class ImageSource(_Strict):
             raise ValueError("gsd_m is only used with segmenter 'unet'")
         if self.min_confidence is not None and self.segmenter != "unet":
             raise ValueError("min_confidence is only used with segmenter 'unet'")
+        if self.views is not None and self.segmenter != "unet":
+            raise ValueError("views is only used with segmenter 'unet'")
         return self
 
 

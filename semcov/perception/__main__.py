@@ -44,13 +44,14 @@ def _machine() -> str:
 
 
 def evaluate_model(model, seeds, size: int = 384, device: str = "cpu", progress: bool = False, gsd_m: float | None = None,
-                   water_style: str = "muddy", warp_m: float = 0.0, degrade: bool = False):
+                   water_style: str = "muddy", warp_m: float = 0.0, degrade: bool = False, views: int = 1):
     """Render the held-out samples `seeds`, segment each, and return (SegmentationMetrics, seconds per image).
 
     With `gsd_m` the scenes use the scene generator's default densities rendered at that ground
     sampling distance (metres per pixel) instead of the sampled training-style settings.
     `water_style`, `warp_m` (metres) and `degrade` (blur 0.7 px + JPEG 60) render styles the
-    training renders never had (`render.render_scene`, `confidence.degrade`).
+    training renders never had (`render.render_scene`, `confidence.degrade`); `views` test-time
+    views (`infer.predict_mask`).
     """
     from semcov.perception.confidence import degrade as camera
     from semcov.perception.data import render_sample
@@ -73,7 +74,7 @@ def evaluate_model(model, seeds, size: int = 384, device: str = "cpu", progress:
         if degrade:
             image = camera(image, s)
         t0 = time.perf_counter()
-        pred = predict_mask(model, image, device=device)
+        pred = predict_mask(model, image, device=device, views=views)
         elapsed += time.perf_counter() - t0
         c = confusion(mask, pred)
         cm = c if cm is None else cm + c
@@ -201,7 +202,8 @@ def _train(args: argparse.Namespace) -> int:
         unlabelled = "no_terrain"
     cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr, seed=args.seed,
                       threads=args.threads, max_seconds=60 * args.max_minutes, unlabelled=unlabelled,
-                      device=args.device, augment=args.augment, checkpoint_every=args.checkpoint_every)
+                      device=args.device, augment=args.augment, recolour=args.recolour,
+                      checkpoint_every=args.checkpoint_every)
     print(f"training {cfg.steps} steps" + (f" from {args.init}" if args.init else ""))
     model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True),
                                          init=init, progress=args.progress, checkpoint=args.checkpoint, resume=args.resume)
@@ -298,13 +300,14 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     from semcov.perception.data import TEST_SEED0
     from semcov.perception.evaluate import format_metrics, unsafe_admissions
+    from semcov.perception.infer import DEFAULT_VIEWS
     from semcov.perception.model import load_weights
 
     torch.set_num_threads(args.threads)
     if args.data is not None:
         from semcov.perception.segmenters import UNetSegmenter
 
-        seg = UNetSegmenter(args.weights, device=args.device, gsd_m=args.gsd, min_confidence=args.min_confidence)
+        seg = UNetSegmenter(args.weights, device=args.device, gsd_m=args.gsd, min_confidence=args.min_confidence, views=args.views)
         metrics, per_image, n, cm = score_folder(seg, args.data, args.format, _load_labels_arg(args.labels), progress=True)
         unsafe = unsafe_admissions(cm)
         print(format_metrics(metrics, f"{n} images of {args.data.name}"))
@@ -325,7 +328,8 @@ def _evaluate(args: argparse.Namespace) -> int:
             raise SemcovError("evaluate --style: --gsd, --water, --warp and --degrade restyle grid renders; "
                               "a style family draws its own settings and camera model")
         seed0 = STYLE_SEED0 if args.seed0 is None else args.seed0
-        scores, cm = score(model, range(seed0, seed0 + args.images), args.size, args.style, args.min_confidence)
+        scores, cm = score(model, range(seed0, seed0 + args.images), args.size, args.style, args.min_confidence,
+                           views=DEFAULT_VIEWS if args.views is None else args.views)
         from semcov.perception.evaluate import metrics_from_confusion
 
         print(format_metrics(metrics_from_confusion(cm), f"{args.images} {args.style} renders {args.size}px through the camera model"))
@@ -337,7 +341,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     seed0 = TEST_SEED0 if args.seed0 is None else args.seed0
     seeds = range(seed0, seed0 + args.images)
     metrics, per_image = evaluate_model(model, seeds, args.size, device=args.device, progress=True, gsd_m=args.gsd,
-                                        water_style=args.water, warp_m=args.warp, degrade=args.degrade)
+                                        water_style=args.water, warp_m=args.warp, degrade=args.degrade,
+                                        views=DEFAULT_VIEWS if args.views is None else args.views)
     what = f"{args.images} renders {args.size}px" + (f" @{args.gsd} m/px" if args.gsd else "")
     what += (f", {args.water} water" if args.water != "muddy" else "") + (f", warp {args.warp} m" if args.warp else "")
     what += ", blur+JPEG" if args.degrade else ""
@@ -372,7 +377,10 @@ def _segment(args: argparse.Namespace) -> int:
         raise SemcovError("segment --gsd: only the unet segmenter resamples by ground sampling distance")
     if args.min_confidence is not None and args.segmenter != "unet":
         raise SemcovError("segment --min-confidence: only the unet segmenter reports a confidence")
-    seg = get_segmenter(args.segmenter, weights=args.weights, device=args.device, gsd_m=args.gsd, min_confidence=args.min_confidence)
+    if args.views is not None and args.segmenter != "unet":
+        raise SemcovError("segment --views: only the unet segmenter averages test-time views")
+    seg = get_segmenter(args.segmenter, weights=args.weights, device=args.device, gsd_m=args.gsd, min_confidence=args.min_confidence,
+                        views=args.views)
     t0 = time.perf_counter()
     mask = seg.segment(image)
     dt = time.perf_counter() - t0
@@ -449,21 +457,22 @@ def _speed(args: argparse.Namespace) -> int:
     import torch
 
     from semcov.perception.evaluate import segmentation_metrics
-    from semcov.perception.infer import predict_mask
+    from semcov.perception.infer import DEFAULT_VIEWS, predict_mask
     from semcov.perception.model import load_weights
     from semcov.perception.render import render_scene
 
     torch.set_num_threads(args.threads)
     model = load_weights(args.weights)
     image, mask = render_scene(args.height, args.width, seed=args.seed, gsd_m=0.25)
-    pred = predict_mask(model, image, device=args.device)  # warm-up (kernel selection for this shape)
+    views = DEFAULT_VIEWS if args.views is None else args.views
+    pred = predict_mask(model, image, device=args.device, views=views)  # warm-up (kernel selection for this shape)
     times = []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        pred = predict_mask(model, image, device=args.device)
+        pred = predict_mask(model, image, device=args.device, views=views)
         times.append(time.perf_counter() - t0)
     med = statistics.median(times)
-    print(f"{args.width}x{args.height} on {args.device} ({args.threads} threads, {_machine()}): median {med:.3f} s, "
+    print(f"{args.width}x{args.height} on {args.device} ({args.threads} threads, {views} view(s), {_machine()}): median {med:.3f} s, "
           f"min {min(times):.3f} s, max {max(times):.3f} s over {args.repeats} runs; target < 1.5 s: {'yes' if med < 1.5 else 'NO'}")
     print(f"micro-F1 on this frame: {segmentation_metrics(mask, pred).micro_f1:.3f}")
     return 0
@@ -522,7 +531,7 @@ def _loso(args: argparse.Namespace) -> int:
     print(TABLE_HEADER, flush=True)
     rows = run(families, images=args.images, steps=args.steps, eval_images=args.eval_images, seed=args.seed,
                threads=args.threads, report=lambda line: print(line, flush=True),
-               weights_dir=args.out.parent if args.out is not None else None)
+               weights_dir=args.out.parent if args.out is not None else None, recolour=args.recolour)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"command": _command(args), "machine": _machine(), "rows": rows}, indent=1))
@@ -545,6 +554,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--init", type=Path, default=None, help="start from these weights (fine-tuning); default a fresh model")
     t.add_argument("--device", default="cpu", help="cpu | cuda | auto (CUDA trains with float16 mixed precision)")
     t.add_argument("--augment", action="store_true", help="photometric augmentation: blur, JPEG, haze, colour, noise")
+    t.add_argument("--recolour", action="store_true",
+                   help="appearance randomisation: per-class colour, hue, saturation, gamma, shading (augment.recolour)")
     t.add_argument("--progress", action="store_true", help="show a progress bar")
     t.add_argument("--styles", default=None,
                    help="renders: comma-separated style families to draw from (grid, organic, riverside; default grid)")
@@ -574,6 +585,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--labels", type=Path, default=None, help="labels JSON for --data masks: {source id: class id 0..9 or null}")
     e.add_argument("--min-confidence", type=float, default=0.0,
                    help="--data: pixels below this softmax probability count as unlabelled (misses); default 0 (argmax)")
+    e.add_argument("--views", type=int, choices=(1, 2, 4), default=None,
+                   help="test-time views averaged: 1, 2 (also turned 180 degrees), 4 (also mirrored); default DEFAULT_VIEWS")
     e.add_argument("--images", type=int, default=48)
     e.add_argument("--size", type=int, default=512)
     e.add_argument("--seed0", type=int, default=None, help="first held-out seed (default the test range)")
@@ -606,6 +619,7 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--eval-images", type=int, default=16, help="held-out renders scored per family (default 16)")
     o.add_argument("--seed", type=int, default=0)
     o.add_argument("--threads", type=int, default=2)
+    o.add_argument("--recolour", action="store_true", help="appearance randomisation in training too (augment.recolour)")
     o.add_argument("--out", type=Path, default=None,
                    help="write the rows as JSON here, and each model beside it as unet_without_<family>.pt")
     r = sub.add_parser("render", help="write rendered images and label masks")
@@ -623,6 +637,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--gsd", type=float, default=None, help="unet: the image's ground sampling distance in m/px (resampled to 0.25)")
     s.add_argument("--min-confidence", type=float, default=None,
                    help="unet: pixels with top softmax probability below this are unlabelled (255); default 0.6, 0 = argmax")
+    s.add_argument("--views", type=int, choices=(1, 2, 4), default=None,
+                   help="unet: test-time views averaged: 1, 2 (also turned 180 degrees), 4 (also mirrored); default DEFAULT_VIEWS")
     s.add_argument("--figure", type=Path, default=None, help="also write a PNG of the image beside its classes")
     v = sub.add_parser("speed", help="time inference on a 1920x1080 frame")
     v.add_argument("--width", type=int, default=1920)
@@ -632,6 +648,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--weights", type=Path, default=None)
     v.add_argument("--device", default="cpu")
     v.add_argument("--threads", type=int, default=2)
+    v.add_argument("--views", type=int, choices=(1, 2, 4), default=None, help="test-time views (default DEFAULT_VIEWS)")
     k = sub.add_parser("confidence", help="measure the confidence threshold on held-out renders (unknown share vs unsafe pixels)")
     k.add_argument("--weights", type=Path, default=None)
     k.add_argument("--images", type=int, default=12)

@@ -80,6 +80,35 @@ def _spans(length: int, tile: int, overlap: int, stride: int) -> list[tuple[int,
     return spans
 
 
+VIEW_FLIPS: dict[int, tuple[tuple[int, ...], ...]] = {
+    1: ((),),
+    2: ((), (2, 3)),
+    4: ((), (2, 3), (3,), (2,)),
+}
+"""Test-time views of `predict_mask(views=N)`: the tensor dimensions (of N, C, H, W) each view flips;
+flipping both H and W is the 180-degree turn."""
+
+
+DEFAULT_VIEWS = 1
+"""Test-time views the U-Net segmenter (`UNetSegmenter`, `segment`, `evaluate`, world files) uses by
+default; `views` in docs/engineering/issue-14.md measures each setting's accuracy and time."""
+
+
+def _view_probabilities(net: UNet, crop: torch.Tensor, flips) -> torch.Tensor:
+    """(K + 1, h, w) mean calibrated softmax of the network over flipped views of `crop` (1, 3, h, w),
+    each turned back before averaging."""
+    total = None
+    with torch.inference_mode():
+        for dims in flips:
+            view = crop.flip(dims) if dims else crop
+            logits = net(view.contiguous(memory_format=torch.channels_last)).float() / net.temperature
+            probs = torch.softmax(logits, 1)
+            probs = probs.flip(dims) if dims else probs
+            total = probs if total is None else total + probs
+    assert total is not None
+    return total[0] / len(flips)
+
+
 def image_tensor(image: np.ndarray) -> torch.Tensor:
     """(H, W, 3) uint8 RGB -> (3, H, W) float32 in [0, 1]."""
     image = np.asarray(image)
@@ -101,6 +130,7 @@ def predict_mask(
     num_threads: int | None = None,
     min_confidence: float = 0.0,
     return_confidence: bool = False,
+    views: int = 1,
 ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Segment an RGB image.
 
@@ -116,12 +146,18 @@ def predict_mask(
             `DEFAULT_MIN_CONFIDENCE` for the measured default segmenters use.
         return_confidence: also return the (H, W) float32 top softmax probability (of the logits
             divided by the model's calibrated `temperature`, `semcov.perception.calibrate`).
+        views: test-time augmentation: 1 (the image as it is), 2 (also turned 180 degrees) or 4
+            (also mirrored left-right and top-bottom); the calibrated softmax probabilities of the
+            views, each turned back, are averaged before the argmax and the confidence. Costs
+            `views` times the time of one.
     Returns:
         (H, W) int16 class ids; -1 where the model sees no terrain (occlusion / background) or is
         less confident than `min_confidence`; with `return_confidence`, (labels, confidence).
     """
     if not 0.0 <= min_confidence <= 1.0:
         raise SemcovError(f"segmenter.min_confidence: expected a softmax probability in 0..1, got {min_confidence}")
+    if views not in VIEW_FLIPS:
+        raise SemcovError(f"segmenter.views: expected 1, 2 or 4 test-time views, got {views!r}")
     x = image_tensor(image)
     _, h, w = x.shape
     if h < 8 or w < 8:
@@ -148,14 +184,20 @@ def predict_mask(
         no_terrain = net.config.num_classes
         for r0, r1, k0, k1 in rows:
             for c0, c1, q0, q1 in cols:
-                with torch.inference_mode():
-                    logits = net(x[None, :, r0:r1, c0:c1].to(dev).contiguous(memory_format=torch.channels_last))[0]
-                if want_conf:  # top softmax probability of the calibrated logits = exp(max - logsumexp)
-                    scaled = logits.float() / net.temperature
-                    top, labels = scaled.max(0)
-                    p = torch.exp(top - torch.logsumexp(scaled, 0)).to("cpu")
+                crop = x[None, :, r0:r1, c0:c1].to(dev)
+                if views > 1:
+                    probs = _view_probabilities(net, crop, VIEW_FLIPS[views])
+                    top, labels = probs.max(0)
+                    p = top.to("cpu") if want_conf else None
                 else:
-                    labels, p = logits.argmax(0), None
+                    with torch.inference_mode():
+                        logits = net(crop.contiguous(memory_format=torch.channels_last))[0]
+                    if want_conf:  # top softmax probability of the calibrated logits = exp(max - logsumexp)
+                        scaled = logits.float() / net.temperature
+                        top, labels = scaled.max(0)
+                        p = torch.exp(top - torch.logsumexp(scaled, 0)).to("cpu")
+                    else:
+                        labels, p = logits.argmax(0), None
                 labels = labels.to("cpu", torch.int16)
                 k1c, q1c = min(k1, h), min(q1, w)
                 if k1c > k0 and q1c > q0:

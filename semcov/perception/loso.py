@@ -34,8 +34,9 @@ class Scores:
     images: int
 
 
-def score(model, seeds, size: int, family: str, min_confidence: float = 0.0) -> tuple[Scores, np.ndarray]:
-    """Segment held-out renders `seeds` of `family` (camera model on); (Scores, (K, K + 1) confusion)."""
+def score(model, seeds, size: int, family: str, min_confidence: float = 0.0, views: int = 1) -> tuple[Scores, np.ndarray]:
+    """Segment held-out renders `seeds` of `family` (camera model on, `views` test-time views);
+    (Scores, (K, K + 1) confusion)."""
     from semcov.perception.evaluate import confusion, metrics_from_confusion, unsafe_admissions
     from semcov.perception.infer import predict_mask
 
@@ -43,7 +44,7 @@ def score(model, seeds, size: int, family: str, min_confidence: float = 0.0) -> 
     seeds = list(seeds)
     for s in seeds:
         image, mask = render_family(s, size, family, camera=True)
-        pred = predict_mask(model, image, min_confidence=min_confidence)
+        pred = predict_mask(model, image, min_confidence=min_confidence, views=views)
         c = confusion(mask, pred)
         cm = c if cm is None else cm + c
     assert cm is not None
@@ -53,11 +54,13 @@ def score(model, seeds, size: int, family: str, min_confidence: float = 0.0) -> 
 
 
 def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000, eval_images: int = 16,
-        eval_size: int = 384, seed: int = 0, threads: int = 2, report=print, weights_dir: Path | None = None) -> list[dict]:
+        eval_size: int = 384, seed: int = 0, threads: int = 2, report=print, weights_dir: Path | None = None,
+        recolour: bool = False) -> list[dict]:
     """One row per held-out family: its training families, steps run, and Scores held out and in style.
 
     `images` training renders per model (families mixed by seed), `steps` optimiser steps of batch
-    16; `eval_images` held-out renders per family scored. With `weights_dir`, each model is saved
+    16, with `augment.recolour` appearance randomisation too if `recolour`; `eval_images` held-out
+    renders per family scored. With `weights_dir`, each model is saved
     there as `unet_without_<family>.pt` (with provenance), e.g. to run world files of the family it
     never saw (`python -m semcov.bench perception-worlds --style F --weights ...`).
     """
@@ -74,7 +77,7 @@ def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000
         t0 = time.perf_counter()
         ims, masks, _ = render_family_set(range(TRAIN_SEED0, TRAIN_SEED0 + images), size, train_fams)
         torch.manual_seed(seed)
-        cfg = TrainConfig(steps=steps, seed=seed, threads=threads, max_seconds=1e9, augment=True)
+        cfg = TrainConfig(steps=steps, seed=seed, threads=threads, max_seconds=1e9, augment=True, recolour=recolour)
         model, losses, summary = train_model(ims, masks, cfg)
         held_scores, _ = score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, held)
         in_style = [score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, f)[0] for f in train_fams]

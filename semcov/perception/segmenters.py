@@ -71,13 +71,17 @@ class UNetSegmenter:
     `min_confidence` (0..1, default `infer.DEFAULT_MIN_CONFIDENCE` = 0.6): pixels whose top softmax
     probability is below it are unlabelled (-1), so no low-confidence pixel is counted as terrain a
     robot may enter; 0 keeps the plain argmax.
+
+    `views` (1, 2 or 4, default `infer.DEFAULT_VIEWS`): test-time views averaged
+    (`infer.predict_mask`); each costs one more pass.
     """
 
     name = "unet"
 
     def __init__(self, weights: str | Path | None = None, device: str = "cpu", tile: int = 2048,
-                 threads: int | None = None, gsd_m: float | None = None, min_confidence: float | None = None):
-        from semcov.perception.infer import DEFAULT_MIN_CONFIDENCE, resolve_device
+                 threads: int | None = None, gsd_m: float | None = None, min_confidence: float | None = None,
+                 views: int | None = None):
+        from semcov.perception.infer import DEFAULT_MIN_CONFIDENCE, DEFAULT_VIEWS, VIEW_FLIPS, resolve_device
         from semcov.perception.model import load_weights
 
         if gsd_m is not None and not gsd_m > 0:
@@ -85,19 +89,22 @@ class UNetSegmenter:
         min_confidence = DEFAULT_MIN_CONFIDENCE if min_confidence is None else float(min_confidence)
         if not 0.0 <= min_confidence <= 1.0:
             raise SemcovError(f"segmenter.min_confidence: expected a softmax probability in 0..1, got {min_confidence}")
+        views = DEFAULT_VIEWS if views is None else views
+        if views not in VIEW_FLIPS:
+            raise SemcovError(f"segmenter.views: expected 1, 2 or 4 test-time views, got {views!r}")
         self.device = resolve_device(device)
         self.model = load_weights(weights, self.device)
-        self.tile, self.threads, self.gsd_m, self.min_confidence = tile, threads, gsd_m, min_confidence
+        self.tile, self.threads, self.gsd_m, self.min_confidence, self.views = tile, threads, gsd_m, min_confidence, views
 
     @classmethod
     def from_model(cls, model, gsd_m: float | None = None, tile: int = 2048, threads: int | None = None,
-                   min_confidence: float = 0.0) -> "UNetSegmenter":
+                   min_confidence: float = 0.0, views: int = 1) -> "UNetSegmenter":
         """A segmenter around an in-memory UNet (e.g. one just trained), on the CPU."""
         from semcov.perception.infer import resolve_device
 
         seg = cls.__new__(cls)
         seg.device, seg.model = resolve_device("cpu"), model.eval()
-        seg.tile, seg.threads, seg.gsd_m, seg.min_confidence = tile, threads, gsd_m, float(min_confidence)
+        seg.tile, seg.threads, seg.gsd_m, seg.min_confidence, seg.views = tile, threads, gsd_m, float(min_confidence), views
         return seg
 
     def segment(self, image: np.ndarray) -> np.ndarray:
@@ -107,11 +114,11 @@ class UNetSegmenter:
         scale = 1.0 if self.gsd_m is None else self.gsd_m / MODEL_GSD_M
         if abs(scale - 1.0) < 0.05:
             return predict_mask(self.model, image, tile=self.tile, device=self.device, num_threads=self.threads,
-                                min_confidence=self.min_confidence)
+                                min_confidence=self.min_confidence, views=self.views)
         size = (max(8, round(w * scale)), max(8, round(h * scale)))
         small = cv2.resize(image, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
         labels = predict_mask(self.model, small, tile=self.tile, device=self.device, num_threads=self.threads,
-                              min_confidence=self.min_confidence)
+                              min_confidence=self.min_confidence, views=self.views)
         return cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
 
 
@@ -137,7 +144,8 @@ class MaskSegmenter:
 def get_segmenter(name: str, **options) -> Segmenter:
     """Build the segmenter `name` ('unet', 'mask' or 'yolo') from keyword options.
 
-    unet: weights=None, device='cpu', tile=2048, threads=None, gsd_m=None, min_confidence=None (0.6); mask: mask=<path or array>;
+    unet: weights=None, device='cpu', tile=2048, threads=None, gsd_m=None, min_confidence=None (0.6),
+    views=None (infer.DEFAULT_VIEWS); mask: mask=<path or array>;
     yolo: weights=<path>, device='cpu', class_map=None, conf=0.25, imgsz=None.
     Options that are None are dropped, so callers may pass every field of a world's map.image.
     """

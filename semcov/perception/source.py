@@ -1,7 +1,7 @@
 """The `map.image` source of a world file: an aerial image segmented into an R x C grid.
 
 Its fields (path, rows, cols, segmenter, weights, mask, truth, device, gsd_m, min_confidence,
-class_map) are the schema `semcov.config.maps.ImageSource`, documented there; `min_confidence` null
+views, class_map) are the schema `semcov.config.maps.ImageSource`, documented there; `min_confidence` null
 means WORLD_DEFAULT_MIN_CONFIDENCE below. `load_image_map` segments (through the segmentation
 cache) and aggregates; `semcov.pipeline.load_world` calls it.
 
@@ -233,6 +233,8 @@ def load_image_map(
         options["gsd_m"] = source.gsd_m
     if source.segmenter == "unet":
         options["min_confidence"] = WORLD_DEFAULT_MIN_CONFIDENCE if source.min_confidence is None else source.min_confidence
+        if source.views is not None:
+            options["views"] = source.views
     t0 = time.perf_counter()
     if source.segmenter == "mask":  # reading a precomputed mask: nothing to keep
         mask, cached = get_segmenter("mask", **options).segment(image), False
