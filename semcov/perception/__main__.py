@@ -202,8 +202,7 @@ def _train(args: argparse.Namespace) -> int:
         unlabelled = "no_terrain"
     cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr, seed=args.seed,
                       threads=args.threads, max_seconds=60 * args.max_minutes, unlabelled=unlabelled,
-                      device=args.device, augment=args.augment, recolour=args.recolour,
-                      checkpoint_every=args.checkpoint_every)
+                      device=args.device, augment=args.augment, checkpoint_every=args.checkpoint_every)
     print(f"training {cfg.steps} steps" + (f" from {args.init}" if args.init else ""))
     model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True),
                                          init=init, progress=args.progress, checkpoint=args.checkpoint, resume=args.resume)
@@ -531,7 +530,7 @@ def _loso(args: argparse.Namespace) -> int:
     print(TABLE_HEADER, flush=True)
     rows = run(families, images=args.images, steps=args.steps, eval_images=args.eval_images, seed=args.seed,
                threads=args.threads, report=lambda line: print(line, flush=True),
-               weights_dir=args.out.parent if args.out is not None else None, recolour=args.recolour)
+               weights_dir=args.out.parent if args.out is not None else None)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"command": _command(args), "machine": _machine(), "rows": rows}, indent=1))
@@ -554,8 +553,6 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--init", type=Path, default=None, help="start from these weights (fine-tuning); default a fresh model")
     t.add_argument("--device", default="cpu", help="cpu | cuda | auto (CUDA trains with float16 mixed precision)")
     t.add_argument("--augment", action="store_true", help="photometric augmentation: blur, JPEG, haze, colour, noise")
-    t.add_argument("--recolour", action="store_true",
-                   help="appearance randomisation: per-class colour, hue, saturation, gamma, shading (augment.recolour)")
     t.add_argument("--progress", action="store_true", help="show a progress bar")
     t.add_argument("--styles", default=None,
                    help="renders: comma-separated style families to draw from (grid, organic, riverside; default grid)")
@@ -619,7 +616,6 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--eval-images", type=int, default=16, help="held-out renders scored per family (default 16)")
     o.add_argument("--seed", type=int, default=0)
     o.add_argument("--threads", type=int, default=2)
-    o.add_argument("--recolour", action="store_true", help="appearance randomisation in training too (augment.recolour)")
     o.add_argument("--out", type=Path, default=None,
                    help="write the rows as JSON here, and each model beside it as unet_without_<family>.pt")
     r = sub.add_parser("render", help="write rendered images and label masks")

@@ -1,5 +1,4 @@
-"""Augmentation of training crops: a camera (`photometric`: blur, JPEG, haze, colour jitter, noise) and
-appearance randomisation (`recolour`: per-class colour, hue, saturation, gamma, shading).
+"""Photometric augmentation of training crops: camera blur, JPEG, haze, colour jitter and noise.
 
 Each effect is drawn independently per crop from the generator it is given (deterministic for a
 seed). Geometric augmentation (90-degree rotations and flips) is done per batch in `train._batch`;
@@ -49,44 +48,3 @@ def rotate(image: np.ndarray, mask: np.ndarray, angle_deg: float, border_label: 
     lab = cv2.warpAffine(mask.astype(np.int16), m, (w, h), flags=cv2.INTER_NEAREST,
                          borderMode=cv2.BORDER_CONSTANT, borderValue=border_label)
     return im, lab
-
-
-def recolour(image: np.ndarray, labels: np.ndarray, rng: np.random.Generator, strength: float = 1.0) -> np.ndarray:
-    """An appearance-randomised copy of an (H, W, 3) uint8 RGB training crop (domain randomisation).
-
-    Unlike `photometric` (a camera), this changes how the world looks, so that a model leans on
-    shape and texture more than on one renderer's palette. Effects (probabilities scaled by
-    `strength` in [0, 1]):
-    - per-label colour (p 0.5): the pixels of each distinct value of `labels` (H, W), e.g. each
-      class, get their own per-channel gain 0.8-1.2 and offset -12..12 grey levels;
-    - hue rotation -12..12 degrees and saturation x 0.6-1.4 (p 0.5);
-    - gamma 0.75-1.35 (p 0.4);
-    - smooth illumination (cloud shadow, vignetting; p 0.3): a gain 0.75-1.25 varying over a
-      quarter of the crop;
-    - grey (p 0.05).
-    """
-    out = image.astype(np.float32)
-    h, w = labels.shape
-    if rng.random() < 0.5 * strength:
-        values, inverse = np.unique(labels, return_inverse=True)
-        gain = rng.uniform(0.8, 1.2, (len(values), 3)).astype(np.float32)
-        offset = rng.uniform(-12, 12, (len(values), 3)).astype(np.float32)
-        idx = inverse.reshape(h, w)
-        out = out * gain[idx] + offset[idx]
-    out = np.clip(out, 0, 255).astype(np.uint8)
-    if rng.random() < 0.5 * strength:
-        hsv = cv2.cvtColor(out, cv2.COLOR_RGB2HSV).astype(np.float32)  # hue in 0..180
-        hsv[..., 0] = np.mod(hsv[..., 0] + rng.uniform(-6, 6), 180)
-        hsv[..., 1] = np.clip(hsv[..., 1] * rng.uniform(0.6, 1.4), 0, 255)
-        out = cv2.cvtColor(hsv.astype(np.uint8), cv2.COLOR_HSV2RGB)
-    if rng.random() < 0.4 * strength:
-        lut = (255 * (np.arange(256) / 255.0) ** rng.uniform(0.75, 1.35)).astype(np.uint8)
-        out = lut[out]
-    if rng.random() < 0.3 * strength:
-        coarse = rng.uniform(0.75, 1.25, (4, 4)).astype(np.float32)
-        field = cv2.resize(coarse, (w, h), interpolation=cv2.INTER_CUBIC)
-        out = np.clip(out.astype(np.float32) * field[..., None], 0, 255).astype(np.uint8)
-    if rng.random() < 0.05 * strength:
-        grey = cv2.cvtColor(out, cv2.COLOR_RGB2GRAY)
-        out = np.repeat(grey[..., None], 3, axis=2)
-    return np.ascontiguousarray(out)

@@ -54,13 +54,11 @@ def score(model, seeds, size: int, family: str, min_confidence: float = 0.0, vie
 
 
 def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000, eval_images: int = 16,
-        eval_size: int = 384, seed: int = 0, threads: int = 2, report=print, weights_dir: Path | None = None,
-        recolour: bool = False) -> list[dict]:
+        eval_size: int = 384, seed: int = 0, threads: int = 2, report=print, weights_dir: Path | None = None) -> list[dict]:
     """One row per held-out family: its training families, steps run, and Scores held out and in style.
 
     `images` training renders per model (families mixed by seed), `steps` optimiser steps of batch
-    16, with `augment.recolour` appearance randomisation too if `recolour`; `eval_images` held-out
-    renders per family scored. With `weights_dir`, each model is saved
+    16; `eval_images` held-out renders per family scored. With `weights_dir`, each model is saved
     there as `unet_without_<family>.pt` (with provenance), e.g. to run world files of the family it
     never saw (`python -m semcov.bench perception-worlds --style F --weights ...`).
     """
@@ -77,7 +75,7 @@ def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000
         t0 = time.perf_counter()
         ims, masks, _ = render_family_set(range(TRAIN_SEED0, TRAIN_SEED0 + images), size, train_fams)
         torch.manual_seed(seed)
-        cfg = TrainConfig(steps=steps, seed=seed, threads=threads, max_seconds=1e9, augment=True, recolour=recolour)
+        cfg = TrainConfig(steps=steps, seed=seed, threads=threads, max_seconds=1e9, augment=True)
         model, losses, summary = train_model(ims, masks, cfg)
         held_scores, _ = score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, held)
         in_style = [score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, f)[0] for f in train_fams]

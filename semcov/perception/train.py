@@ -47,11 +47,10 @@ class TrainConfig:
     unlabelled: str = "no_terrain"  # "no_terrain" | "ignore" (module docstring)
     device: str = "cpu"  # "cpu" | "cuda" | "auto"; CUDA runs with float16 autocast
     augment: bool = False  # photometric augmentation (semcov.perception.augment) on every batch
-    recolour: bool = False  # appearance randomisation (augment.recolour) of every crop, before `augment`
     checkpoint_every: int = 200  # steps between checkpoints, when train_model is given a checkpoint path
 
 
-RESUME_MUST_MATCH = ("steps", "batch", "crop", "lr", "weight_decay", "seed", "unlabelled", "augment", "recolour")
+RESUME_MUST_MATCH = ("steps", "batch", "crop", "lr", "weight_decay", "seed", "unlabelled", "augment")
 
 
 IGNORE = -100  # torch's cross-entropy ignore_index
@@ -92,8 +91,7 @@ def _learning_rate(peak: float, progress: float) -> float:
     return peak * (0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * t)))
 
 
-def _batch(images, targets, rng: np.random.Generator, batch: int, crop: int, augment: bool = False,
-           recolour: bool = False):
+def _batch(images, targets, rng: np.random.Generator, batch: int, crop: int, augment: bool = False):
     """A random batch of crops: x (B, 3, crop, crop) float in [0, 1], y (B, crop, crop) int64."""
     idx = rng.integers(0, len(targets), batch)
     shapes = np.array([targets[i].shape for i in idx])
@@ -105,10 +103,6 @@ def _batch(images, targets, rng: np.random.Generator, batch: int, crop: int, aug
         xs = (rng.random(batch) * (shapes[:, 1] - crop + 1)).astype(int)
     xb = np.stack([images[i][y : y + crop, x : x + crop] for i, y, x in zip(idx, ys, xs)])
     yb = np.stack([targets[i][y : y + crop, x : x + crop] for i, y, x in zip(idx, ys, xs)])
-    if recolour:
-        from semcov.perception.augment import recolour as recolour_crop
-
-        xb = np.stack([recolour_crop(im, lab, rng) for im, lab in zip(xb, yb)])
     if augment:
         from semcov.perception.augment import photometric, rotate
 
@@ -199,7 +193,7 @@ def train_model(
                 break
             for group in opt.param_groups:
                 group["lr"] = _learning_rate(config.lr, progress_)
-            x, y = _batch(images, targets, rng, config.batch, config.crop, config.augment, config.recolour)
+            x, y = _batch(images, targets, rng, config.batch, config.crop, config.augment)
             x, y = x.to(dev), y.to(dev)
             if (y == IGNORE).all():
                 continue  # a batch of unlabelled crops teaches nothing
@@ -256,11 +250,10 @@ def _load_checkpoint(path: Path, model, opt, scaler, rng: np.random.Generator, c
         saved = blob["train_config"]
     except Exception as e:  # a corrupt or foreign file
         raise SemcovError(f"train --resume: cannot read {path} as a training checkpoint ({type(e).__name__})") from None
-    defaults = asdict(TrainConfig())  # a setting added later reads as its default in older checkpoints
-    differ = [k for k in RESUME_MUST_MATCH if saved.get(k, defaults[k]) != getattr(config, k)]
+    differ = [k for k in RESUME_MUST_MATCH if saved.get(k) != getattr(config, k)]
     if differ:
         raise SemcovError("train --resume: the checkpoint was written with other settings: "
-                          + ", ".join(f"{k} {saved.get(k, defaults[k])!r} (now {getattr(config, k)!r})" for k in differ))
+                          + ", ".join(f"{k} {saved.get(k)!r} (now {getattr(config, k)!r})" for k in differ))
     if blob["data"] != data_key:
         raise SemcovError("train --resume: the checkpoint was written for other training data")
     if blob["model_config"] != asdict(model.config):
