@@ -171,6 +171,16 @@ def test_train_evaluate_segment_end_to_end_on_a_rescuenet_folder(tmp_path, capsy
     assert perception_main(["segment", str(tmp_path / "val" / "train-org-img" / "0000.png"), str(tmp_path / "p.png"),
                             "--weights", str(w2), "--gsd", "0.125"]) == 0
     assert read_label_mask(tmp_path / "p.png").shape == (64, 64)
+    # four test-time views: the mask of the command is predict_mask's with views=4 (255 = unlabelled)
+    import cv2
+
+    from semcov.perception.infer import DEFAULT_MIN_CONFIDENCE, predict_mask
+    from semcov.perception.model import load_weights
+
+    src = tmp_path / "val" / "train-org-img" / "0000.png"
+    assert perception_main(["segment", str(src), str(tmp_path / "p4.png"), "--weights", str(w2), "--views", "4"]) == 0
+    expected = predict_mask(load_weights(w2), cv2.imread(str(src))[:, :, ::-1].copy(), views=4, min_confidence=DEFAULT_MIN_CONFIDENCE)
+    assert (read_label_mask(tmp_path / "p4.png") == expected).all()
 
 
 def test_train_never_overwrites_the_shipped_weights_unasked(tmp_path, capsys):
@@ -180,6 +190,7 @@ def test_train_never_overwrites_the_shipped_weights_unasked(tmp_path, capsys):
     assert "shipped weights" in capsys.readouterr().err and DEFAULT_WEIGHTS.stat().st_mtime_ns == before
     assert perception_main(["train", "--data", str(tmp_path), "--steps", "1", "--crop", "64", "--out", str(tmp_path / "w.txt")]) == 2
     assert perception_main(["segment", str(tmp_path / "0000.png"), str(tmp_path / "p.png"), "--segmenter", "yolo", "--gsd", "0.2"]) == 2
+    assert perception_main(["segment", str(tmp_path / "0000.png"), str(tmp_path / "p.png"), "--segmenter", "yolo", "--views", "2"]) == 2
 
 
 def test_convert_mask_refuses_the_prerelease_and_takes_a_flat_table():

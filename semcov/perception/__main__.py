@@ -481,22 +481,24 @@ def _confidence(args: argparse.Namespace) -> int:
     import torch
 
     from semcov.perception.confidence import format_table, measure
+    from semcov.perception.infer import DEFAULT_VIEWS
     from semcov.perception.model import load_weights
 
     torch.set_num_threads(args.threads)
     model = load_weights(args.weights)
     seeds = range(args.seed0, args.seed0 + args.images)
+    views = DEFAULT_VIEWS if args.views is None else args.views
     doc = {}
     if args.styles is not None:
         from semcov.perception.styles import check_families
 
         for family in check_families(args.styles.split(",")):
-            r = measure(model, seeds, args.size, style=family)
+            r = measure(model, seeds, args.size, style=family, views=views)
             print(format_table(r, f"{args.images} held-out {family} renders {args.size}px through the camera model"))
             doc[family] = r
     else:
         for degraded in (False, True):
-            r = measure(model, seeds, args.size, degraded=degraded)
+            r = measure(model, seeds, args.size, degraded=degraded, views=views)
             title = f"{args.images} held-out renders {args.size}px" + (" blurred 0.7 px + JPEG 60" if degraded else " (clean)")
             print(format_table(r, title))
             doc["degraded" if degraded else "clean"] = r
@@ -530,7 +532,7 @@ def _loso(args: argparse.Namespace) -> int:
     print(TABLE_HEADER, flush=True)
     rows = run(families, images=args.images, steps=args.steps, eval_images=args.eval_images, seed=args.seed,
                threads=args.threads, report=lambda line: print(line, flush=True),
-               weights_dir=args.out.parent if args.out is not None else None)
+               weights_dir=args.out.parent if args.out is not None else None, views=args.views)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"command": _command(args), "machine": _machine(), "rows": rows}, indent=1))
@@ -616,6 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--eval-images", type=int, default=16, help="held-out renders scored per family (default 16)")
     o.add_argument("--seed", type=int, default=0)
     o.add_argument("--threads", type=int, default=2)
+    o.add_argument("--views", type=int, choices=(1, 2, 4), default=1, help="test-time views of the held-out scoring (default 1)")
     o.add_argument("--out", type=Path, default=None,
                    help="write the rows as JSON here, and each model beside it as unet_without_<family>.pt")
     r = sub.add_parser("render", help="write rendered images and label masks")
@@ -653,6 +656,7 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--styles", default=None,
                    help="comma-separated style families to measure on, through the camera model (default: grid renders clean and degraded)")
     k.add_argument("--threads", type=int, default=2)
+    k.add_argument("--views", type=int, choices=(1, 2, 4), default=None, help="test-time views (default DEFAULT_VIEWS)")
     k.add_argument("--json", type=Path, default=None)
     c = sub.add_parser("convert", help="map a source dataset's label masks onto the taxonomy")
     c.add_argument("dataset", help="rescuenet | floodnet | satellite")

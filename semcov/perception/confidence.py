@@ -62,7 +62,7 @@ def _cell_figures(cells, thr: float, cell_px: int) -> dict:
 
 
 def measure(model, seeds, size: int = 384, degraded: bool = False, thresholds=THRESHOLDS, cell_px: int = 16,
-            style: str | None = None) -> dict:
+            style: str | None = None, views: int = 1) -> dict:
     """Per threshold: unknown share, accuracy of the kept pixels, and unsafe admissions per profile.
 
     Returns {"ece": float, "rows": [{threshold, unknown_share, kept_accuracy, correct_lost_share,
@@ -70,7 +70,8 @@ def measure(model, seeds, size: int = 384, degraded: bool = False, thresholds=TH
     pixel shares are of labelled truth pixels (0..1); cell figures use `cell_px`-pixel cells (16 px
     = 4 m at the renders' typical 0.25 m/px), the cell rule of `source.confident_grid` above 0.
     With `style` the images are renders of that style family through its camera model
-    (`styles.render_family(camera=True)`) instead of grid renders (clean, or `degraded`).
+    (`styles.render_family(camera=True)`) instead of grid renders (clean, or `degraded`); `views`
+    test-time views averaged (`infer.predict_mask`).
     """
     from semcov.perception.data import render_sample
     from semcov.perception.infer import predict_mask
@@ -87,7 +88,7 @@ def measure(model, seeds, size: int = 384, degraded: bool = False, thresholds=TH
             image, mask = render_sample(s, size)
         if degraded:
             image = degrade(image, s)
-        pred, conf = predict_mask(model, image, return_confidence=True)
+        pred, conf = predict_mask(model, image, return_confidence=True, views=views)
         cells.append((mask, pred, conf))
         keep = mask >= 0
         truths.append(mask[keep])

@@ -54,13 +54,14 @@ def score(model, seeds, size: int, family: str, min_confidence: float = 0.0, vie
 
 
 def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000, eval_images: int = 16,
-        eval_size: int = 384, seed: int = 0, threads: int = 2, report=print, weights_dir: Path | None = None) -> list[dict]:
+        eval_size: int = 384, seed: int = 0, threads: int = 2, report=print, weights_dir: Path | None = None,
+        views: int = 1) -> list[dict]:
     """One row per held-out family: its training families, steps run, and Scores held out and in style.
 
     `images` training renders per model (families mixed by seed), `steps` optimiser steps of batch
-    16; `eval_images` held-out renders per family scored. With `weights_dir`, each model is saved
-    there as `unet_without_<family>.pt` (with provenance), e.g. to run world files of the family it
-    never saw (`python -m semcov.bench perception-worlds --style F --weights ...`).
+    16; `eval_images` held-out renders per family scored, each with `views` test-time views. With
+    `weights_dir`, each model is saved there as `unet_without_<family>.pt` (with provenance), e.g. to
+    run world files of the family it never saw (`python -m semcov.bench perception-worlds --style F --weights ...`).
     """
     import torch
 
@@ -77,9 +78,9 @@ def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000
         torch.manual_seed(seed)
         cfg = TrainConfig(steps=steps, seed=seed, threads=threads, max_seconds=1e9, augment=True)
         model, losses, summary = train_model(ims, masks, cfg)
-        held_scores, _ = score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, held)
-        in_style = [score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, f)[0] for f in train_fams]
-        row = {"held_out": held, "trained_on": train_fams, "steps_run": summary["steps_run"],
+        held_scores, _ = score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, held, views=views)
+        in_style = [score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, f, views=views)[0] for f in train_fams]
+        row = {"held_out": held, "trained_on": train_fams, "steps_run": summary["steps_run"], "views": views,
                "minutes": (time.perf_counter() - t0) / 60, "held_out_scores": held_scores.__dict__,
                "in_style_scores": {f: s.__dict__ for f, s in zip(train_fams, in_style)},
                "in_style_micro_f1_mean": float(np.mean([s.micro_f1 for s in in_style]))}
