@@ -89,9 +89,14 @@ VIEW_FLIPS: dict[int, tuple[tuple[int, ...], ...]] = {
 flipping both H and W is the 180-degree turn."""
 
 
-DEFAULT_VIEWS = 1
-"""Test-time views the U-Net segmenter (`UNetSegmenter`, `segment`, `evaluate`, world files) uses by
-default; `views` in docs/engineering/issue-14.md measures each setting's accuracy and time."""
+DEFAULT_VIEWS = 2
+"""Test-time views the U-Net segmenter (`UNetSegmenter`, `segment`, `evaluate`, `confidence`, world
+files) averages by default: the image and the image turned 180 degrees. On the leave-one-style-out
+models of the three first families (`python -m semcov.perception evaluate --style F --weights
+unet_without_F.pt --images 12 --size 384 --views N`, held-out renders through the camera model;
+docs/engineering/issue-14.md) micro-F1 went 0.721 -> 0.738 (grid), 0.842 -> 0.850 (organic),
+0.908 -> 0.911 (riverside) with 2 views, and 0.742 / 0.850 / 0.916 with 4 at twice the time again;
+2 keeps a 1920 x 1080 frame inside 1.5 s on two cores (`python -m semcov.perception speed`)."""
 
 
 def _view_probabilities(net: UNet, crop: torch.Tensor, flips) -> torch.Tensor:
