@@ -10,7 +10,13 @@ A style family is a way of drawing scenes that a model can be trained on or held
   buildings (`layouts.riverside_layout`), realistic materials, clean or muddy water;
 - "rural": farmland: crop parcels (rows, stubble, ploughed furrows, bare soil, meadow), dirt tracks
   and perhaps a paved road, farmsteads of barns and houses, hedgerows, woods, orchards, ponds and
-  ditches (`layouts.rural_layout`), realistic materials, clean or muddy water.
+  ditches (`layouts.rural_layout`), realistic materials, clean or muddy water;
+- "downtown": a rotated street grid of avenues and narrow streets, blocks of large flat-roofed
+  buildings, parking lots full of cars, a plaza or park, collapsed blocks with rubble on the
+  street, flooded streets (`layouts_downtown.downtown_layout`), realistic materials;
+- "settlement": a dense informal settlement on bare ground: many small buildings packed along
+  winding unpaved lanes, one paved road, sparse trees, clusters of heavy damage and debris
+  (`layouts_settlement.settlement_layout`), realistic materials.
 
 Every sample draws its family's settings (ground sampling distance 0.15-0.4 m/px, water style,
 layout) from its seed; `camera=True` then applies a seeded camera model (blur, JPEG, haze, white
@@ -24,7 +30,7 @@ import numpy as np
 
 from semcov.errors import SemcovError
 
-FAMILIES = ("grid", "organic", "riverside", "rural")
+FAMILIES = ("grid", "organic", "riverside", "rural", "downtown", "settlement")
 GSD_RANGE_M = (0.15, 0.4)
 
 
@@ -54,6 +60,8 @@ def render_family(seed: int, size: int | tuple[int, int], family: str, camera: b
     from semcov.perception.augment import photometric
     from semcov.perception.data import render_sample, sample_style
     from semcov.perception.layouts import organic_layout, riverside_layout, rural_layout
+    from semcov.perception.layouts_downtown import downtown_layout
+    from semcov.perception.layouts_settlement import settlement_layout
     from semcov.perception.render import render_aerial
 
     h, w = (size, size) if isinstance(size, int) else size
@@ -65,7 +73,8 @@ def render_family(seed: int, size: int | tuple[int, int], family: str, camera: b
         rng = np.random.default_rng([seed, 0x57F1])
         rng.uniform()  # the draw of sample_gsd_m
         water = "clean" if rng.random() < 0.6 else "muddy"
-        draw = {"organic": organic_layout, "riverside": riverside_layout, "rural": rural_layout}[family]
+        draw = {"organic": organic_layout, "riverside": riverside_layout, "rural": rural_layout,
+                "downtown": downtown_layout, "settlement": settlement_layout}[family]
         lay = draw(h, w, seed=seed, gsd_m=gsd)
         image = render_aerial(lay.mask, seed=seed + 7919, gsd_m=gsd, water_style=water, road_mask=lay.road,
                               materials="real", marking=lay.marking, building_angle=lay.angle, fields=lay.fields)
