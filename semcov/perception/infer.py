@@ -100,8 +100,8 @@ docs/engineering/issue-14.md) micro-F1 went 0.721 -> 0.738 (grid), 0.842 -> 0.85
 
 
 def _view_probabilities(net: UNet, crop: torch.Tensor, flips) -> torch.Tensor:
-    """(K + 1, h, w) mean calibrated softmax of the network over flipped views of `crop` (1, 3, h, w),
-    each turned back before averaging."""
+    """(K + 1, h, w) mean calibrated softmax (logits / `net.temperature`) of the network over the
+    flipped views of `crop` (1, 3, h, w), each turned back before averaging."""
     total = None
     with torch.inference_mode():
         for dims in flips:
@@ -190,19 +190,12 @@ def predict_mask(
         for r0, r1, k0, k1 in rows:
             for c0, c1, q0, q1 in cols:
                 crop = x[None, :, r0:r1, c0:c1].to(dev)
-                if views > 1:
-                    probs = _view_probabilities(net, crop, VIEW_FLIPS[views])
-                    top, labels = probs.max(0)
-                    p = top.to("cpu") if want_conf else None
-                else:
+                if views == 1 and not want_conf:  # the argmax of the logits is the argmax of the softmax
                     with torch.inference_mode():
-                        logits = net(crop.contiguous(memory_format=torch.channels_last))[0]
-                    if want_conf:  # top softmax probability of the calibrated logits = exp(max - logsumexp)
-                        scaled = logits.float() / net.temperature
-                        top, labels = scaled.max(0)
-                        p = torch.exp(top - torch.logsumexp(scaled, 0)).to("cpu")
-                    else:
-                        labels, p = logits.argmax(0), None
+                        labels, p = net(crop.contiguous(memory_format=torch.channels_last))[0].argmax(0), None
+                else:
+                    top, labels = _view_probabilities(net, crop, VIEW_FLIPS[views]).max(0)
+                    p = top.to("cpu") if want_conf else None
                 labels = labels.to("cpu", torch.int16)
                 k1c, q1c = min(k1, h), min(q1, w)
                 if k1c > k0 and q1c > q0:
