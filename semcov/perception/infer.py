@@ -27,13 +27,14 @@ from semcov.perception.model import UNet
 DEFAULT_MIN_CONFIDENCE = 0.6
 """Default calibrated softmax-confidence threshold of the U-Net segmenter (`UNetSegmenter`, `segment`,
 world files): pixels below it become unknown. Measured on the shipped weights with `python -m
-semcov.perception confidence --styles grid,organic,riverside --images 8 --seed0 4000100` (held-out
-renders through the camera model; docs/engineering/issue-14.md): 0.6 cuts the ground robot's unsafe
-cells from 3.1 % to 1.9 % of known cells on grid renders (0.33 -> 0.26 % organic, 0.39 -> 0.33 %
-riverside) while keeping 87 % (94 %, 95 %) of its truly reachable cells; 0.7 cuts the grid figure to
-1.1 % but keeps only 82 %. (The first weights' measurement, on blurred and JPEG-compressed grid
-renders, had also led to 0.6.) `predict_mask` itself defaults to 0 (plain argmax), as the pixel
-metrics of `evaluate` do."""
+semcov.perception confidence --styles grid,organic,riverside,rural,downtown,settlement --images 8
+--size 384 --seed0 4000100` (held-out renders through the camera model, two test-time views;
+docs/engineering/issue-14.md): from the plain argmax to 0.6 the ground robot's unsafe cells go 1.13
+-> 0.78 % of known cells (grid), 0.11 -> 0.11 % (organic), 0.20 -> 0.11 % (riverside), 0.24 -> 0.15
+% (rural), 0.41 -> 0.30 % (downtown), 1.28 -> 0.57 % (settlement), keeping 87 / 90 / 96 / 94 / 64 /
+87 % of its truly reachable cells; 0.7 gives 0.52 / 0.02 / 0.04 / 0.13 / 0.15 / 0.28 % at 83 / 87 /
+94 / 92 / 57 / 83 %. `predict_mask` itself defaults to 0 (plain argmax), as the pixel metrics of
+`evaluate` do."""
 
 
 def inference_network(model: UNet) -> UNet:
@@ -95,8 +96,9 @@ files) averages by default: the image and the image turned 180 degrees. On the l
 models of the three first families (`python -m semcov.perception evaluate --style F --weights
 unet_without_F.pt --images 12 --size 384 --views N`, held-out renders through the camera model;
 docs/engineering/issue-14.md) micro-F1 went 0.721 -> 0.738 (grid), 0.842 -> 0.850 (organic),
-0.908 -> 0.911 (riverside) with 2 views, and 0.742 / 0.850 / 0.916 with 4 at twice the time again;
-2 keeps a 1920 x 1080 frame inside 1.5 s on two cores (`python -m semcov.perception speed`)."""
+0.908 -> 0.911 (riverside) with 2 views, and 0.742 / 0.850 / 0.916 with 4. A 1920 x 1080 frame
+on two quiet cores (`python -m semcov.perception speed [--views 1]`): 1.25 s median with 2 views,
+0.33 s with 1 (one view needs only the argmax of the logits, more views a softmax per view)."""
 
 
 def _view_probabilities(net: UNet, crop: torch.Tensor, flips) -> torch.Tensor:
@@ -153,8 +155,8 @@ def predict_mask(
             divided by the model's calibrated `temperature`, `semcov.perception.calibrate`).
         views: test-time augmentation: 1 (the image as it is), 2 (also turned 180 degrees) or 4
             (also mirrored left-right and top-bottom); the calibrated softmax probabilities of the
-            views, each turned back, are averaged before the argmax and the confidence. Costs
-            `views` times the time of one.
+            views, each turned back, are averaged before the argmax and the confidence. Each view
+            is one more network pass plus a softmax (`DEFAULT_VIEWS` has the times).
     Returns:
         (H, W) int16 class ids; -1 where the model sees no terrain (occlusion / background) or is
         less confident than `min_confidence`; with `return_confidence`, (labels, confidence).

@@ -38,9 +38,8 @@ WORLD_DEFAULT_MIN_CONFIDENCE = 0.6
 `map.image.min_confidence` is not given; the same 0.6 as the segmenter's and the `segment` command's
 (`semcov.perception.infer.DEFAULT_MIN_CONFIDENCE`).
 
-Chosen from `python -m semcov.perception confidence` (docs/engineering/issue-14.md): the highest
-threshold that keeps at least 90 % of the ground robot's truly reachable cells on blurred, JPEG-
-compressed renders, cutting its unsafe cells there by 30 %. Pixels below it are unknown and a cell
+Chosen from `python -m semcov.perception confidence` (the measurement is in the docstring of
+`DEFAULT_MIN_CONFIDENCE` and in docs/engineering/issue-14.md). Pixels below it are unknown and a cell
 whose dominant class has fewer pixels than its unknown pixels is unknown (`confident_grid`), which
 no robot enters; a robot whose start cell becomes unknown is refused when the world loads. Set
 `min_confidence: 0` in a world for the plain argmax.
