@@ -24,9 +24,10 @@ $(STAMP): requirements.txt pyproject.toml
 demo: $(STAMP)
 	$(BIN)/python -m semcov.run worlds/default.yaml --out out/default
 
-# whole test files per worker, two workers: the module-level caches of a file stay in one process
+# whole test files per worker, two workers: the module-level caches of a file stay in one process;
+# files in the order tests/conftest.py gives them (the longest first), not by their number of tests
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow and not drake and not notebook"

@@ -31,6 +31,7 @@ recheck of an unchanged plan, or any repeated local situation, costs a dictionar
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import math
 import os
@@ -46,7 +47,7 @@ from scipy import ndimage
 
 from dynamics import kinodynamic as kd
 from semcov.config.motion import GeometrySpec, QuadrupedMotion, UAVMotion, motion_of
-from dynamics.scene3d import Scene3D, build_scene, patch_scene
+from dynamics.scene3d import Scene3D, build_scene, changed_cells, patch_scene
 from dynamics.uav import refly
 from dynamics.terrain import (
     FINE_RES_M, HEADING, YAW_BINS, Blocker, FootprintLimits, LocalPatch, connected, disc_mask, explain_blocked,
@@ -236,23 +237,52 @@ class Grounder(Protocol):
 class _Grounder:
     """What both grounders share: `cell(rc)`, `edge(a, b)` and `transition(a, b)` (cells (row,
     col)) judged once each on this grounder's fixed scene (then looked up), by `_cell`, `_edge`
-    and `_transition`; across scenes and runs the GroundingCache shares verdicts by geometry."""
+    and `_transition`; across scenes and runs the GroundingCache shares verdicts by geometry.
+
+    A grounder of a patched scene (`inherit`) takes its parent's verdict wherever the scene a
+    verdict reads (the cells, and `reach_cells` cells around them) holds no changed cell: the
+    same samples give the same verdict, without extracting and hashing them again."""
 
     _judged: dict
+    reach_cells: int  # cells beyond the judged cell(s) whose samples a verdict may read
+    _parent: "_Grounder | None" = None
+    _changed: np.ndarray | None = None  # (R, C) bool: cells whose samples differ from the parent's scene
+
+    def inherit(self, parent: "_Grounder", changed: np.ndarray) -> None:
+        """Judge like `parent` (same limits, cache and seed; scene equal outside the `changed`
+        (R, C) cells) and take its verdicts where this scene's reads hold no changed cell."""
+        if type(parent) is not type(self) or parent.sig != self.sig or parent.seed != self.seed:
+            raise SemcovError("grounder inheritance: the parent judges other limits or another seed")
+        self._parent, self._changed = parent, np.asarray(changed, dtype=bool)
+
+    def _unchanged(self, a: tuple[int, int], b: tuple[int, int]) -> bool:
+        if self._parent is None:
+            return False
+        r = self.reach_cells
+        rows, cols = self._changed.shape
+        r0, r1 = max(min(a[0], b[0]) - r, 0), min(max(a[0], b[0]) + r + 1, rows)
+        c0, c1 = max(min(a[1], b[1]) - r, 0), min(max(a[1], b[1]) + r + 1, cols)
+        return not self._changed[r0:r1, c0:c1].any()
 
     def cell(self, rc: tuple[int, int]) -> Verdict:
         """The verdict of standing / hovering at cell rc."""
         rc = tuple(rc)
+        if self._unchanged(rc, rc):
+            return self._parent.cell(rc)
         return self._memo(("cell", rc), lambda: self._cell(rc))
 
     def edge(self, a, b) -> Verdict:
         """The geometric / analytic verdict of the 4-neighbour step a -> b."""
         a, b = tuple(a), tuple(b)
+        if self._unchanged(a, b):
+            return self._parent.edge(a, b)
         return self._memo(("edge", a, b), lambda: self._edge(a, b))
 
     def transition(self, a, b) -> Verdict:
         """The full verdict (trajectory and Drake checks) of the path step a -> b."""
         a, b = tuple(a), tuple(b)
+        if self._unchanged(a, b):
+            return self._parent.transition(a, b)
         return self._memo(("transition", a, b), lambda: self._transition(a, b))
 
     def _memo(self, key: tuple, judge: Callable[[], Verdict]) -> Verdict:
@@ -287,6 +317,7 @@ class QuadrupedGrounder(_Grounder):
         self.footprint = FootprintLimits(limits.body_length_m, limits.body_width_m, self.step_limit, limits.max_slope_deg,
                                          self.body_top_m)
         self.pad_m = 0.5 * math.hypot(limits.body_length_m, limits.body_width_m) + scene.res_m
+        self.reach_cells = math.ceil(math.ceil(self.pad_m / scene.res_m) / scene.per_cell)  # extract_patch's padding
         self.tol = limits.planner.goal_tolerance_m
         self.sig = (self.platform, limits.signature(), round(self.step_limit, 4), round(self.body_top_m, 4))
         self._cs: dict[str, np.ndarray] = {}
@@ -529,15 +560,39 @@ class UAVGrounder(_Grounder):
         self.model = cache.model("uav", limits, lambda: UAVModel(limits))
         self.tol = limits.planner.goal_tolerance_m
         self.reach_m = limits.radius_m + limits.clearance_m
-        # lowest altitude per sample: the top of every sample whose square comes within the reach
-        # (radius + clearance, horizontally) of the sample's centre, plus the clearance
-        zreq = _max_over(scene.top, _reach_kernel(self.reach_m, scene.res_m))
-        floor = limits.flight_altitude_m - 1.0
-        self.zreq = np.maximum(zreq + limits.clearance_m, floor).astype(np.float32)
-        self.zscene = dataclasses.replace(scene, top=self.zreq)
+        # waypoint altitudes read the tops within reach + 1 sample of a cell's centre (the
+        # required altitudes of its samples, within reach of each)
+        self.reach_cells = math.ceil((math.ceil(self.reach_m / scene.res_m) + 1) / scene.per_cell)
         self.sig = (self.platform, limits.signature())
         self._altitude: dict[tuple[int, int], float] = {}
         self._judged = {}
+
+    @functools.cached_property
+    def zscene(self) -> Scene3D:
+        """The scene with `top` replaced by the lowest admissible altitude per sample (world m):
+        the top of every sample whose square comes within the reach (radius + clearance,
+        horizontally) of the sample's centre, plus the clearance, and at least 1 m below the
+        flight altitude. A grounder of a patched scene recomputes it only around changed cells."""
+        kernel = _reach_kernel(self.reach_m, self.scene.res_m)
+        clearance, floor = self.limits.clearance_m, self.limits.flight_altitude_m - 1.0
+        if self._parent is None:
+            zreq = np.maximum(_max_over(self.scene.top, kernel) + clearance, floor).astype(np.float32)
+        else:
+            zreq = self._parent.zscene.top.copy()
+            k, n = kernel.shape[0] // 2, self.scene.per_cell
+            h, w = zreq.shape
+            # one window per cluster of changed cells (those closer than two kernel radii): the
+            # samples within the kernel of its cells, from the tops within the kernel of those
+            near = ndimage.binary_dilation(self._changed, np.ones((3, 3), bool), iterations=math.ceil(2 * k / n))
+            clusters, _ = ndimage.label(near)
+            for i, box in enumerate(ndimage.find_objects(clusters)):
+                cells = np.argwhere(self._changed[box] & (clusters[box] == i + 1))
+                (ra, ca), (rb, cb) = cells.min(axis=0) + (box[0].start, box[1].start), cells.max(axis=0) + (box[0].start, box[1].start)
+                r0, r1, c0, c1 = max(ra * n - k, 0), min((rb + 1) * n + k, h), max(ca * n - k, 0), min((cb + 1) * n + k, w)
+                q0, q1, p0, p1 = max(r0 - k, 0), min(r1 + k, h), max(c0 - k, 0), min(c1 + k, w)
+                local = _max_over(self.scene.top[q0:q1, p0:p1], kernel)[r0 - q0 : r1 - q0, c0 - p0 : c1 - p0]
+                zreq[r0:r1, c0:c1] = np.maximum(local + clearance, floor)
+        return dataclasses.replace(self.scene, top=zreq)
 
     def _patch(self, a, b) -> LocalPatch:
         return extract_patch(self.zscene, a, b, 0.0)
@@ -909,7 +964,9 @@ class GroundingSession:
     def grounders_on(self, classes: np.ndarray) -> list[Grounder | None]:
         """The grounders judging the map `classes` (R, C): the session's own where it equals the
         perceived grid, else grounders on the scene patched for the changed cells
-        (`dynamics.scene3d.patch_scene`, seeded by cell), memoised by the set of changes."""
+        (`dynamics.scene3d.patch_scene`, seeded by cell), memoised by the set of changes; those
+        take the session grounders' verdicts wherever a verdict reads no changed cell
+        (`_Grounder.inherit`)."""
         classes = np.asarray(classes)
         diff = np.argwhere(classes != self.grid.classes)
         if len(diff) == 0:
@@ -919,6 +976,12 @@ class GroundingSession:
         if got is None:
             patched = patch_scene(self.scene, classes, diff, self.geometry, self.seed, self.taxonomy)
             got = self._patched[key] = grounders_for(self.team, patched, self.cache, self.seed)
+            # box clearance reads the base elevation under whole boxes: inherit only where it is equal
+            changed = changed_cells(self.scene, patched) if np.array_equal(self.scene.base, patched.base) else None
+            if changed is not None:
+                for g, parent in zip(got, self.grounders):
+                    if g is not None:
+                        g.inherit(parent, changed)
             while len(self._patched) > self.MAX_SCENES:
                 self._patched.popitem(last=False)
         self._patched.move_to_end(key)

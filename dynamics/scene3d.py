@@ -269,6 +269,20 @@ def _elevation(geo: GeometrySpec, rows: int, cols: int, n: int) -> np.ndarray:
     return ndimage.map_coordinates(e, [uu, vv], order=1, mode="nearest")
 
 
+def changed_cells(before: Scene3D, after: Scene3D) -> np.ndarray | None:
+    """(R, C) bool: the cells any of whose samples differ between the two scenes in any height
+    field or label; None when they differ in more than per-cell samples (grid shape, sample
+    spacing or boxes), so that no cell can be called unchanged."""
+    if (before.grid_shape, before.per_cell, before.res_m, before.boxes) != (after.grid_shape, after.per_cell, after.res_m, after.boxes):
+        return None
+    diff = np.zeros(before.ground.shape, dtype=bool)
+    for get in (lambda s: s.base, lambda s: s.ground, lambda s: s.top, lambda s: s.labels, _overhead, _class_ground, _class_overhead):
+        diff |= get(before) != get(after)
+    rows, cols = before.grid_shape
+    n = before.per_cell
+    return diff.reshape(rows, n, cols, n).any(axis=(1, 3))
+
+
 def patch_scene(
     scene: Scene3D,
     classes: np.ndarray,

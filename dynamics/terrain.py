@@ -31,7 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage, signal
+from scipy import ndimage
 
 from dynamics.scene3d import Scene3D, _class_ground, _class_overhead, _overhead
 from semcov.frames import centre_m
@@ -295,10 +295,12 @@ def quadruped_cspace(patch: LocalPatch, maps: SupportMaps, lim: FootprintLimits)
     out = np.ones((YAW_BINS, nx, ny), dtype=bool)
     if not bad.any():
         return out
+    from scipy.signal import fftconvolve  # here: scipy.signal costs ~1 s to import, and only grounding needs it
+
     src = bad.astype(np.float32)
     for k in range(YAW_BINS):
         kern = footprint_kernel(lim.length_m, lim.width_m, k * math.pi / YAW_BINS, patch.res).astype(np.float32)
-        hit = signal.fftconvolve(src, kern, mode="same") > 0.5
+        hit = fftconvolve(src, kern, mode="same") > 0.5
         out[k] = ~hit[p : p + nx, p : p + ny]
     return out
 

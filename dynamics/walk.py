@@ -38,6 +38,8 @@ metres; the trunk frame is x forward, y left, z up.
 
 from __future__ import annotations
 
+import bisect
+import itertools
 import logging
 import math
 import time
@@ -100,26 +102,42 @@ class LegIK:
             self.offset[leg] = (float(t[0]), float(t[1]))
             self.l1[leg] = float(np.linalg.norm(at(calf.frame_on_child()) - at(thigh.frame_on_child())))
             self.l2[leg] = float(np.linalg.norm(at(plant.GetFrameByName(f"{leg}_foot")) - at(calf.frame_on_child())))
+        self._stacked = (np.array([self.hip[lg] for lg in LEGS]), np.array([self.offset[lg][0] for lg in LEGS]),
+                         np.array([self.offset[lg][1] for lg in LEGS]), np.array([self.l1[lg] for lg in LEGS]),
+                         np.array([self.l2[lg] for lg in LEGS]))
 
     def solve(self, leg: str, p_b: np.ndarray) -> np.ndarray:
         """(K, 3) joint angles (abduction, hip, knee; rad) putting the foot centre at (K, 3) trunk-
         frame points `p_b`; targets out of reach are clamped to the reachable workspace."""
-        p = np.atleast_2d(p_b) - self.hip[leg]
-        ox, d = self.offset[leg]
-        r = np.maximum(np.hypot(p[:, 1], p[:, 2]), abs(d) + 1e-6)
-        q1 = np.arctan2(p[:, 2], p[:, 1]) + np.arccos(np.clip(d / r, -1, 1))
-        q1 = (q1 + math.pi) % (2 * math.pi) - math.pi
-        x = p[:, 0] - ox
-        z = -np.sin(q1) * p[:, 1] + np.cos(q1) * p[:, 2]
-        l1, l2 = self.l1[leg], self.l2[leg]
-        c3 = np.clip((x * x + z * z - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
-        q3 = -np.arccos(c3)
-        q2 = np.arctan2(-x, -z) - np.arctan2(l2 * np.sin(q3), l1 + l2 * np.cos(q3))
-        return np.column_stack([q1, q2, q3])
+        return _leg_angles(np.atleast_2d(p_b) - self.hip[leg], *self.offset[leg], self.l1[leg], self.l2[leg])
+
+    def solve_all(self, p_b: np.ndarray) -> np.ndarray:
+        """(4, 3) joint angles of the four legs (LEGS order) for their feet at the (4, 3) trunk-frame
+        points `p_b`: `solve` of each leg, in one vectorised pass."""
+        hip, ox, d, l1, l2 = self._stacked
+        return _leg_angles(p_b - hip, ox, d, l1, l2)
 
 
-def _smooth(u: np.ndarray) -> np.ndarray:
-    u = np.clip(u, 0.0, 1.0)
+def _leg_angles(p, ox, d, l1, l2) -> np.ndarray:
+    """Closed-form leg IK on hip-relative trunk-frame foot points p (K, 3); the leg dimensions are
+    scalars or (K,) arrays (abduction offsets ox, d and link lengths l1, l2, metres)."""
+    r = np.maximum(np.hypot(p[:, 1], p[:, 2]), abs(d) + 1e-6)
+    q1 = np.arctan2(p[:, 2], p[:, 1]) + np.arccos(np.clip(d / r, -1, 1))
+    q1 = (q1 + math.pi) % (2 * math.pi) - math.pi
+    x = p[:, 0] - ox
+    z = -np.sin(q1) * p[:, 1] + np.cos(q1) * p[:, 2]
+    c3 = np.clip((x * x + z * z - l1 * l1 - l2 * l2) / (2 * l1 * l2), -1.0, 1.0)
+    q3 = -np.arccos(c3)
+    q2 = np.arctan2(-x, -z) - np.arctan2(l2 * np.sin(q3), l1 + l2 * np.cos(q3))
+    return np.column_stack([q1, q2, q3])
+
+
+def _smooth(u):
+    """Smoothstep 3u^2 - 2u^3 of u clamped to [0, 1] (a float, or elementwise on an array)."""
+    if isinstance(u, float):
+        u = min(max(u, 0.0), 1.0)
+    else:
+        u = np.clip(u, 0.0, 1.0)
     return u * u * (3 - 2 * u)
 
 
@@ -311,20 +329,25 @@ def _flat_foothold(p: np.ndarray, yaw: float, height: HeightFn, radius: float = 
     return p if flat is None else flat
 
 
-def _phase_at(phases: list[Phase], t: float) -> tuple[Phase, float]:
-    """(phase, u in [0, 1)) of the crawl at time t (s); past the end, the last phase at u = 1."""
-    t0 = 0.0
-    for ph in phases:
-        if t < t0 + ph.duration:
-            return ph, (t - t0) / ph.duration
-        t0 += ph.duration
-    return phases[-1], 1.0
+class _Schedule:
+    """The crawl's phases on the time axis: each starts where the one before it ends (s, from 0)."""
 
+    def __init__(self, phases: list[Phase]):
+        self.phases = phases
+        self.ends = list(itertools.accumulate(ph.duration for ph in phases))
 
-def _progress(phases: list[Phase], t: float) -> float:
-    """The trunk reference's progress along the path (m, see `_Path`) at time t (s)."""
-    ph, u = _phase_at(phases, t)
-    return ph.s_from + (ph.s_to - ph.s_from) * float(_smooth(u))
+    def at(self, t: float) -> tuple[Phase, float]:
+        """(phase, u in [0, 1)) of the crawl at time t (s); past the end, the last phase at u = 1."""
+        i = bisect.bisect_right(self.ends, t)
+        if i == len(self.phases):
+            return self.phases[-1], 1.0
+        t0 = self.ends[i - 1] if i else 0.0
+        return self.phases[i], (t - t0) / self.phases[i].duration
+
+    def progress(self, t: float) -> float:
+        """The trunk reference's progress along the path (m, see `_Path`) at time t (s)."""
+        ph, u = self.at(t)
+        return ph.s_from + (ph.s_to - ph.s_from) * float(_smooth(u))
 
 
 def _swing_point(a: np.ndarray, b: np.ndarray, apex: float, u: float) -> np.ndarray:
@@ -405,6 +428,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
     s_end = path.length if horizon_m is None else min(path.length, float(horizon_m))
     phases, swings = plan_crawl(model, path, height, s_end, stride_m, shift_s, swing_s, sway)
     t_end = float(sum(ph.duration for ph in phases))
+    schedule = _Schedule(phases)
 
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, dt)
@@ -426,6 +450,8 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         acts.append((leg, JOINTS.index(joint), act))
     plant.Finalize()
     ik = LegIK(plant)
+    act_leg = np.array([LEGS.index(leg) for leg, _, _ in acts])  # (leg, joint) of each actuator in solve_all's output
+    act_joint = np.array([j for _, j, _ in acts])
     diagram = builder.Build()
     sim = Simulator(diagram)
     root = sim.get_mutable_context()
@@ -456,9 +482,9 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         return -(tau_g + f @ jz)[vpos]
 
     def reference(t: float, stance_feet: np.ndarray, measured=None, down: bool = False):
-        ph, u = _phase_at(phases, t)
+        ph, u = schedule.at(t)
         w = _smooth(u)
-        pose = path.pose(_progress(phases, t))
+        pose = path.pose(ph.s_from + (ph.s_to - ph.s_from) * float(w))
         pose_b = pose.copy()
         pose_b[:2] += ph.sway_from + (ph.sway_to - ph.sway_from) * w
         # trunk height, roll and pitch from the plane through the feet that carry it (the swing
@@ -483,11 +509,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
             if ph.load >= 0:
                 c[ph.load] = 1.0 - _smooth((u - 0.5) / 0.5)  # once it carries its share of the load
             p_b += c[:, None] * ((feet - measured[1]) @ measured[0] - p_b)
-        q = np.empty(len(acts))
-        sol = {lg: ik.solve(lg, p_b[i])[0] for i, lg in enumerate(LEGS)}
-        for a, (lg, j, _) in enumerate(acts):
-            q[a] = sol[lg][j]
-        return q, rot, pos, pose, load_shares(ph, u)
+        return ik.solve_all(p_b)[act_leg, act_joint], rot, pos, pose, load_shares(ph, u)
 
     stance = model.footholds(path.pose(0.0), height)
     q0, rot0, pos0, _, _ = reference(0.0, stance)
@@ -525,7 +547,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         vv = plant.GetVelocities(ctx)
         # torque demand (feed-forward + PD) during the interval just simulated (inputs held over it)
         ratios.append(np.abs(u_ff + gains[0] * (q_prev - qv[qpos]) + gains[1] * (qd_prev - vv[vpos])) / limits)
-        ph, u = _phase_at(phases, t)
+        ph, u = schedule.at(t)
         if current is not None and ph is not current:
             if current.leg >= 0 and not down and not latch(current.leg, only_on_ground=True):
                 stance[current.leg] = current.feet_to[current.leg]  # not down yet: it goes on to its foothold
@@ -538,7 +560,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         # reference joint velocity from the reference itself (same footholds), so a touchdown
         # latch never turns into a velocity spike
         ahead = stance
-        if current.leg >= 0 and not down and _phase_at(phases, t + LOG_DT)[0] is not current:
+        if current.leg >= 0 and not down and schedule.at(t + LOG_DT)[0] is not current:
             ahead = stance.copy()  # the swing ends within the step: its foot is down on its foothold
             ahead[current.leg] = current.feet_to[current.leg]
         qd_t = (reference(t + LOG_DT, ahead, measured, down)[0] - q_t) / LOG_DT
@@ -580,7 +602,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         detail = f"trunk {float(dev.max()):.3f} m off the planned path (tolerance {max_deviation_m} m)"
     return WalkResult(ok=not reason, reason=reason, detail=detail, max_tracking_error_m=max_err,
                       max_path_deviation_m=float(dev.max()), max_tilt_rad=max_tilt, max_torque_ratio=worst_torque,
-                      min_height_m=min_h, distance_m=path.arc_length(_progress(phases, float(times[-1]))), sim_time_s=float(times[-1]),
+                      min_height_m=min_h, distance_m=path.arc_length(schedule.progress(float(times[-1]))), sim_time_s=float(times[-1]),
                       wall_s=time.perf_counter() - wall0, swings=swings, times=times, trunk_xyz=xyz,
                       reference_xy=ref_xy, gait_xy=gait_xy, tilt_rad=np.array(tilts), torque_ratio=ratio.T,
                       actuators=tuple(act.joint().name() for _, _, act in acts))

@@ -19,7 +19,6 @@ from semcov.mission.report import closed_loop_section, mission_lines
 from semcov.pipeline import plan_world
 from semcov.plans import PlannerFailure
 from semcov.report import plan_document, staged_directory, write_json
-from semcov.viz import save_figures
 from semcov.pipeline import load_world
 
 
@@ -102,6 +101,8 @@ def main(argv: list[str] | None = None) -> int:
 
                 write_replay(stage, stage / "replay.html", scene=grounding.scene if grounding is not None else None)
             if figures:
+                from semcov.viz import save_figures  # matplotlib: imported only when figures are drawn
+
                 save_figures(world.grid, world.taxonomy, result, world.team, stage)
                 if grounding is not None:
                     grounding.save_figure(stage / "dynamics.png", world.grid)

@@ -72,16 +72,24 @@ def _stop(proc: subprocess.Popen) -> None:
     except ProcessLookupError:
         pass
     try:
-        proc.wait(timeout=60)
+        proc.wait(timeout=5)  # a head node takes 30 s and more to end gracefully: no need here
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
-    _, alive = psutil.wait_procs(family, timeout=30)
+    # descendants outside the group (Ray's raylet and workers start their own) are asked by id too
+    # and killed if they have not gone within 5 s (waiting longer only idles the test run)
+    for p in family:
+        try:
+            p.terminate()
+        except psutil.NoSuchProcess:
+            pass
+    _, alive = psutil.wait_procs(family, timeout=5)
     for p in alive:
         try:
             p.kill()
         except psutil.NoSuchProcess:
             pass
+    psutil.wait_procs(alive, timeout=10)
 
 
 @pytest.fixture(scope="module")

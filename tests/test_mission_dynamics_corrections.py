@@ -1,6 +1,7 @@
 """Replanned paths are judged on the geometry of corrected cells (dynamics.scene3d.patch_scene)."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -143,3 +144,49 @@ def test_closed_loop_never_drives_onto_debris_on_a_road_the_map_shows_clear():
     assert f["corrections"] >= 1 and f["violations"] == 0
     assert f["replans_dynamics"] >= 1 and f["dynamics_rejections"] >= 1
     assert f["robots"][0]["cells_covered"] == 14
+
+
+@pytest.mark.parametrize("changes, cell_size", [
+    ([(0, 0, WATER), (2, 3, BLOCKED), (2, 4, 1), (3, 3, CLEAR)], 1.0),  # a corner, and a cluster beside the box
+    ([(4, 4, 1), (3, 1, 8), (0, 4, 1), (1, 1, CLEAR)], 2.0),  # intact buildings at the UAV's start and in a corner
+])
+def test_grounders_of_a_corrected_map_judge_every_cell_and_step_as_fresh_ones_would(changes, cell_size):
+    """Grounders on a patched scene take the session's verdicts away from the corrections: every
+    cell, every step both ways and the UAV's required altitudes must equal those of grounders
+    built afresh on the same patched scene, which extract and key every verdict's own samples
+    (the cache they share is keyed by those samples; a box, slopes and every class)."""
+    from dynamics.feasibility import grounders_for
+
+    rng = np.random.default_rng(int(cell_size))
+    classes0 = rng.integers(5, 10, (5, 5)).astype(np.int16)  # no buildings, but for one of each damage class
+    classes0[1, 1], classes0[3, 3], classes0[1, 3] = 2, 3, 4
+    classes0[0, 0] = classes0[4, 4] = CLEAR
+    world = world_from_dict({
+        "name": "inherit", "seed": 5, "cell_size_m": cell_size, "map": {"inline": classes0.tolist()},
+        "geometry": {"elevation_m": rng.uniform(0, 0.3, (5, 5)).round(2).tolist(),  # gentle slopes
+                     "building_no_damage": {"mean": 12.0, "std": 0.0, "min": 12.0, "max": 12.0},
+                     "boxes": [{"center_m": [2.5 * cell_size, 2.5 * cell_size], "size_m": [0.8, 0.6], "height_m": 0.4}]},
+        "robots": [{"name": "dog", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"},
+                   # a ceiling of 12.6 m: hovering within 2.3 m of an intact (12 m) building is refused
+                   {"name": "uav", "platform": "uav", "start": [4, 4], "capabilities": "uav",
+                    "motion": {"flight_altitude_m": 8.0, "max_altitude_m": 12.6}}],
+    })
+    session = GroundingSession.for_world(world)
+    for g in session.grounders:  # the session has judged everything once on the perceived scene
+        for r, c in np.ndindex(5, 5):
+            g.cell((r, c))
+    classes = world.grid.classes.copy()
+    for r, c, k in changes:
+        classes[r, c] = k
+    patched = session.grounders_on(classes)
+    assert all(g._parent is not None for g in patched)  # they do inherit
+    fresh = grounders_for(world.team, patched[0].scene, session.cache, world.seed)
+    np.testing.assert_array_equal(patched[1].zscene.top, fresh[1].zscene.top)
+    pairs = [((r, c), (r + dr, c + dc)) for r, c in np.ndindex(5, 5) for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0))
+             if 0 <= r + dr < 5 and 0 <= c + dc < 5]
+    for g, f in zip(patched, fresh):
+        for rc in np.ndindex(5, 5):
+            assert (g.cell(rc).status, g.cell(rc).reason) == (f.cell(rc).status, f.cell(rc).reason), (g.platform, rc)
+        for a, b in pairs:
+            ga, fa = g.edge(a, b), f.edge(a, b)
+            assert (ga.status, ga.reason, ga.value) == (fa.status, fa.reason, fa.value), (g.platform, a, b)
