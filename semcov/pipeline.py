@@ -39,14 +39,18 @@ def world_from_dict(doc: dict[str, Any], base_dir: Path = Path("."), source: Pat
 
 def resolve_world(wd: WorldDocument) -> World:
     """The World of a validated document: its map read, or segmented for `map.image`
-    (`semcov.perception.source.load_image_map`, through the segmentation cache)."""
+    (`semcov.perception.source.load_image_map`, through the segmentation cache; the robots'
+    start cells it leaves unknown resolved from what the robots may occupy)."""
     image = wd.spec.map.image
     if image is None:
         return build_world(wd, *load_map(wd))
     from semcov.perception.source import load_image_map
 
     try:
-        grid, mask, perception = load_image_map(image, wd.base_dir, wd.taxonomy.num_classes, wd.spec.cell_size_m)
+        starts = [(r.name, (int(r.start[0]), int(r.start[1])), wd.taxonomy.capability(r.capabilities, f"robots[{i}].capabilities"))
+                  for i, r in enumerate(wd.spec.robots)]
+        grid, mask, perception = load_image_map(image, wd.base_dir, wd.taxonomy.num_classes, wd.spec.cell_size_m,
+                                                starts=starts)
     except SemcovError as e:
         raise SemcovError(f"{wd.label}: {e}") from None
     return build_world(wd, grid, mask, perception)

@@ -57,6 +57,9 @@ def perception_line(info: dict) -> str:
     """One line on the map.image segmentation: segmenter, time and, with a truth mask, cell agreement."""
     w, h = info["image_px"]
     line = f"segmentation: {info['segmenter']} on a {w}x{h} image in {info['segmentation_s']:.2f} s"
+    for r in info.get("starts_resolved", ()):
+        line += (f"; start cell {r['cell']} of {', '.join(r['robots'])} was unknown: class {r['class']} "
+                 f"({r['pixels']} of its {r['labelled_pixels']} labelled pixels)")
     truth = info.get("truth")
     if truth:
         line += (

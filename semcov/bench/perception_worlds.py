@@ -11,8 +11,11 @@ is judged against the truth grid (`semcov.perception.source.plan_truth_figures`)
 
 - unsafe cells: cells assigned to a robot the truth forbids there, as a share of all cells;
 - truly reachable covered: cells some robot may truly enter that were assigned to such a robot;
-- refused: a world the pipeline refuses (a start predicted unknown or forbidden) plans nothing and
-  is reported as refused, its coverage counted as 0.
+- unknown starts resolved: start cells the segmentation left unknown that took the robot's
+  most-seen admissible class (`semcov.team.resolve_unknown_starts`);
+- refused: a world the pipeline refuses (a start predicted as a class the robot may not occupy, or
+  unknown without a pixel of one it may) plans nothing and is reported as refused, its coverage
+  counted as 0.
 
     python -m semcov.bench perception-worlds [--style organic] [--worlds 8] [--size 512] [--weights PT]
         [--min-confidence P] [--seed0 S] [--out DIR]
@@ -101,6 +104,7 @@ def score_world(path: Path) -> dict:
     cells = GRID_CELLS * GRID_CELLS
     info = world.perception or {}
     return {"world": path.name, "refused": None, "unknown_cells": int((world.grid.classes < 0).sum()),
+            "starts_resolved": len(info.get("starts_resolved", ())),
             "cell_agreement": info.get("truth", {}).get("agreement_known"),
             "unsafe_cells": truth["unsafe_assigned_cells"], "unsafe_cells_pct": 100.0 * truth["unsafe_assigned_cells"] / cells,
             "spot_unsafe_cells": truth["robots"]["spot"]["unsafe_assigned_cells"],
@@ -139,11 +143,13 @@ def main(args: argparse.Namespace) -> int:
         rows.append(row)
         state = (f"refused: {row['refused']}" if row["refused"] else
                  f"unsafe {row['unsafe_cells']} cells ({row['unsafe_cells_pct']:.2f} %), truly reachable covered "
-                 f"{row['truly_reachable_covered_pct']:.1f} %, unknown {row['unknown_cells']}")
+                 f"{row['truly_reachable_covered_pct']:.1f} %, unknown {row['unknown_cells']}, "
+                 f"unknown starts resolved {row['starts_resolved']}")
         print(f"[{k + 1}/{args.worlds}] {path.name}: {state}", flush=True)
     planned = [r for r in rows if not r["refused"]]
     summary = {
         "style": args.style, "worlds": len(rows), "refused": len(rows) - len(planned),
+        "starts_resolved": sum(r["starts_resolved"] for r in planned),
         "unsafe_cells_pct_mean": float(np.mean([r["unsafe_cells_pct"] for r in planned])) if planned else float("nan"),
         "unsafe_cells_pct_max": float(np.max([r["unsafe_cells_pct"] for r in planned])) if planned else float("nan"),
         "truly_reachable_covered_pct_mean": float(np.mean([r["truly_reachable_covered_pct"] if not r["refused"] else 0.0

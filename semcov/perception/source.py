@@ -25,12 +25,14 @@ import hashlib
 import os
 import time
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
 from semcov.config.maps import ImageSource
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, grid_from_mask
+from semcov.team import resolve_unknown_starts
 
 
 WORLD_DEFAULT_MIN_CONFIDENCE = 0.6
@@ -41,7 +43,9 @@ WORLD_DEFAULT_MIN_CONFIDENCE = 0.6
 Chosen from `python -m semcov.perception confidence` (the measurement is in the docstring of
 `DEFAULT_MIN_CONFIDENCE` and in docs/engineering/issue-14.md). Pixels below it are unknown and a cell
 whose dominant class has fewer pixels than its unknown pixels is unknown (`confident_grid`), which
-no robot enters; a robot whose start cell becomes unknown is refused when the world loads. Set
+no robot enters; a robot's start cell left unknown takes the robot's most-seen admissible class
+(it stands there; `semcov.team.resolve_unknown_starts`), and a start that has none is refused
+when the world loads. Set
 `min_confidence: 0` in a world for the plain argmax.
 """
 
@@ -205,9 +209,14 @@ def _segment_cached(cache: Path | None, key: str, segment) -> tuple[np.ndarray, 
 
 
 def load_image_map(
-    source: ImageSource, base_dir: Path, num_classes: int, cell_size_m: float, cache: Path | None | str = "default"
+    source: ImageSource, base_dir: Path, num_classes: int, cell_size_m: float, cache: Path | None | str = "default",
+    starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]] = (),
 ) -> tuple[SemanticGrid, np.ndarray, dict]:
     """Segment the source image and aggregate it into its rows x cols grid.
+
+    `starts` ((robot name, start cell, capability set) per robot): a start cell the segmentation
+    leaves unknown takes the robot's most-seen admissible class (`semcov.team.resolve_unknown_starts`),
+    since the robot stands there; info["starts_resolved"] lists those cells.
 
     Returns (grid, predicted pixel mask, info) where info holds the segmenter, image size,
     segmentation time in seconds (of this call: near 0 when the mask came from the cache),
@@ -248,7 +257,9 @@ def load_image_map(
         grid = confident_grid(mask, source.rows, source.cols, num_classes, cell_size_m)
     else:
         grid = grid_from_mask(mask, source.rows, source.cols, num_classes, cell_size_m)
-    info = PerceptionInfo(segmenter=source.segmenter, image_px=[w, h], segmentation_s=seconds, segmentation_cached=cached)
+    grid, resolved = resolve_unknown_starts(grid, starts)
+    info = PerceptionInfo(segmenter=source.segmenter, image_px=[w, h], segmentation_s=seconds, segmentation_cached=cached,
+                          starts_resolved=resolved)
     if source.segmenter == "unet":
         info["min_confidence"] = threshold
         info["unknown_pixel_share"] = float((mask < 0).mean())
