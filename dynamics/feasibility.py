@@ -586,8 +586,8 @@ class UAVGrounder(_Grounder):
             near = ndimage.binary_dilation(self._changed, np.ones((3, 3), bool), iterations=math.ceil(2 * k / n))
             clusters, _ = ndimage.label(near)
             for i, box in enumerate(ndimage.find_objects(clusters)):
-                cells = np.argwhere(self._changed[box] & (clusters[box] == i + 1))
-                (ra, ca), (rb, cb) = cells.min(axis=0) + (box[0].start, box[1].start), cells.max(axis=0) + (box[0].start, box[1].start)
+                cells = np.argwhere(self._changed[box] & (clusters[box] == i + 1)) + (box[0].start, box[1].start)
+                (ra, ca), (rb, cb) = cells.min(axis=0), cells.max(axis=0)
                 r0, r1, c0, c1 = max(ra * n - k, 0), min((rb + 1) * n + k, h), max(ca * n - k, 0), min((cb + 1) * n + k, w)
                 q0, q1, p0, p1 = max(r0 - k, 0), min(r1 + k, h), max(c0 - k, 0), min(c1 + k, w)
                 local = _max_over(self.scene.top[q0:q1, p0:p1], kernel)[r0 - q0 : r1 - q0, c0 - p0 : c1 - p0]

@@ -23,7 +23,7 @@ from dynamics.feasibility import Grounding, GroundingCache, GroundingSession, bf
 from semcov.errors import SemcovError
 from semcov.plans import Plan
 from semcov.planners import PLANNERS, get_planner, make_plan
-from semcov.world import World, WorldDocument, build_world, load_map, parse_world, read_world
+from semcov.world import World, WorldDocument, build_team, build_world, load_map, parse_world, read_world
 
 
 def load_world(path: str | Path, seed: int | None = None) -> World:
@@ -47,8 +47,7 @@ def resolve_world(wd: WorldDocument) -> World:
     from semcov.perception.source import load_image_map
 
     try:
-        starts = [(r.name, (int(r.start[0]), int(r.start[1])), wd.taxonomy.capability(r.capabilities, f"robots[{i}].capabilities"))
-                  for i, r in enumerate(wd.spec.robots)]
+        starts = [(r.name, r.start, r.capabilities) for r in build_team(wd)]
         grid, mask, perception = load_image_map(image, wd.base_dir, wd.taxonomy.num_classes, wd.spec.cell_size_m,
                                                 starts=starts)
     except SemcovError as e:

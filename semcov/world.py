@@ -193,24 +193,29 @@ def parse_world(doc: dict[str, Any], base_dir: Path = Path("."), source: Path | 
     return WorldDocument(spec, doc, taxonomy, Path(base_dir), source)
 
 
+def build_team(wd: WorldDocument) -> tuple[Robot, ...]:
+    """The robots of a validated document: capability sets resolved in its class table, each
+    robot's `motion` validated for its platform. SemcovError names the field (not the file)."""
+    return tuple(
+        Robot(
+            name=r.name,
+            platform=r.platform,
+            start=(int(r.start[0]), int(r.start[1])),
+            capabilities=wd.taxonomy.capability(r.capabilities, f"robots[{i}].capabilities"),
+            motion=motion_limits(r.platform, r.motion, f"robots[{i}].motion"),
+        )
+        for i, r in enumerate(wd.spec.robots)
+    )
+
+
 def build_world(wd: WorldDocument, grid: SemanticGrid, mask: np.ndarray | None = None,
                 perception: dict[str, Any] | None = None) -> World:
-    """The World of a validated document and its map: builds the team (each robot's `motion`
-    validated for its platform) and checks the team, the mission sections and the geometry against
-    the grid (the geometry's shape is checked when its scene is built). SemcovError names the
-    world file and the field."""
+    """The World of a validated document and its map: builds the team (`build_team`) and checks
+    the team, the mission sections and the geometry against the grid (the geometry's shape is
+    checked when its scene is built). SemcovError names the world file and the field."""
     spec = wd.spec
     try:
-        team = tuple(
-            Robot(
-                name=r.name,
-                platform=r.platform,
-                start=(int(r.start[0]), int(r.start[1])),
-                capabilities=wd.taxonomy.capability(r.capabilities, f"robots[{i}].capabilities"),
-                motion=motion_limits(r.platform, r.motion, f"robots[{i}].motion"),
-            )
-            for i, r in enumerate(spec.robots)
-        )
+        team = build_team(wd)
         check_team(grid, team)
         check_mission(spec.truth, spec.faults, grid.shape, wd.taxonomy.ids, [r.name for r in team])
     except SemcovError as e:
