@@ -61,6 +61,29 @@ def _start(argv: list[str], log: Path) -> subprocess.Popen:
                                 stdout=fh, stderr=subprocess.STDOUT, start_new_session=True, env=env)
 
 
+def _start_node(argv: list[str], log: Path, procs: list[subprocess.Popen], tries: int = 3) -> subprocess.Popen:
+    """Start one node (`ray start --block ARGV`) and wait until it reports itself started.
+
+    `ray start` gives up when its raylet has not registered within 30 s (a limit fixed in Ray's
+    code); on a loaded two-core machine that happens now and then, so a node that gave up is
+    started again, up to `tries` times. Returns the running `ray start` process. Each process
+    started is appended to `procs` at once, so the fixture's teardown stops it whatever happens.
+    """
+    logs = []
+    for attempt in range(tries):
+        path = log.with_suffix(f".{attempt}.log")
+        logs.append(path)
+        proc = _start(argv, path)
+        procs.append(proc)
+        deadline = time.monotonic() + 180
+        while proc.poll() is None and time.monotonic() < deadline:
+            if "Ray runtime started" in path.read_text():
+                return proc
+            time.sleep(0.5)
+        _stop(proc)
+    raise AssertionError("".join(p.read_text() for p in logs))
+
+
 def _stop(proc: subprocess.Popen) -> None:
     """End `proc` (a `ray start --block`), its process group and every descendant, by id."""
     try:
@@ -100,9 +123,11 @@ def cluster():
     address = f"127.0.0.1:{port}"
     procs = []
     try:
-        procs.append(_start(["--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", str(tmp)],
-                            tmp / "head.log"))
-        procs.append(_start(["--address", address], tmp / "worker.log"))
+        # the worker node joins once the head is up: started together, the two compete for the
+        # machine's cores while the head's GCS must answer the worker's registration
+        nodes = [_start_node(["--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", str(tmp)],
+                             tmp / "head.log", procs)]
+        nodes.append(_start_node(["--address", address], tmp / "worker.log", procs))
         ray.init(address=address, log_to_driver=False)
         try:
             deadline = time.monotonic() + 180
@@ -110,7 +135,7 @@ def cluster():
                 alive = [n for n in ray.nodes() if n["Alive"]]
                 if len(alive) == 2 or time.monotonic() > deadline:
                     break
-                assert all(p.poll() is None for p in procs), (tmp / "head.log").read_text() + (tmp / "worker.log").read_text()
+                assert all(p.poll() is None for p in nodes), "".join(p.read_text() for p in sorted(tmp.glob("*.log")))
                 time.sleep(1)
             assert len(alive) == 2, f"{len(alive)} Ray nodes alive after 180 s"
             assert sorted(n["Resources"].get("CPU") for n in alive) == [1.0, 1.0]
