@@ -217,7 +217,8 @@ def build_world(wd: WorldDocument, grid: SemanticGrid, mask: np.ndarray | None =
     try:
         team = build_team(wd)
         check_team(grid, team)
-        check_mission(spec.truth, spec.faults, grid.shape, wd.taxonomy.ids, [r.name for r in team])
+        check_mission(spec.truth, spec.faults, grid.shape, wd.taxonomy.ids, [r.name for r in team],
+                      labelled_truth=getattr(perception, "truth_grid", None) is not None)
     except SemcovError as e:
         raise SemcovError(f"{wd.label}: {e}") from None
     out = spec.output.dir

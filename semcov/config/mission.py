@@ -1,6 +1,7 @@
 """World-file sections for closed-loop missions: `truth`, `sharing` and `faults` (pydantic, strict).
 
-    truth:                       # the true world, where it differs from the perceived map
+    truth:                       # the true world, where it differs from the perceived map (a map.image
+                                 # truth mask, when given, is the true world: only cells and events apply)
       hidden: {threshold: 0.3}   # cells whose concealed non-admitted pixel share exceeds this
       misclassified: {share: 0.02, seed: 1}
       cells: [{cell: [4, 7], class: 4}]
@@ -122,10 +123,18 @@ class FaultsSpec(_Strict):
     seed: int = 0
 
 
-def check_mission(truth: TruthSpec | None, faults: FaultsSpec | None, shape: tuple[int, int], class_ids, robot_names) -> None:
+def check_mission(truth: TruthSpec | None, faults: FaultsSpec | None, shape: tuple[int, int], class_ids, robot_names,
+                  labelled_truth: bool = False) -> None:
     """Raise SemcovError unless every truth cell lies on the grid, every class is in the table (or
-    -1) and every fault link names known nodes ("server" or a robot)."""
+    -1) and every fault link names known nodes ("server" or a robot). With `labelled_truth` (the
+    map has a truth mask, which gives the true classes), `truth.hidden` and `truth.misclassified`,
+    which invent a truth from the perceived map, are refused."""
     rows, cols = shape
+    if labelled_truth and truth is not None:
+        for name in ("hidden", "misclassified"):
+            if getattr(truth, name) is not None:
+                raise SemcovError(f"truth.{name}: the map's truth mask gives the true classes; {name} invents "
+                                  "them from the perceived map and cannot apply (keep cells and events)")
     ok = set(class_ids) | {-1}
 
     def cell(where: str, rc) -> None:

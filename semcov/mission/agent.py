@@ -27,7 +27,7 @@ import numpy as np
 from semcov.errors import SemcovError
 from semcov.mission.loop import MissionConfig, fault_plan_from_spec, world_path_check
 from semcov.mission.robot import MissionRobot, capability_lut
-from semcov.mission.truth import build_truth
+from semcov.mission.truth import world_truth
 from semcov.pipeline import plan_world
 from semcov.sharing.auth import Security, keyring_for_world
 from semcov.mission.server import EXIT_OK, EXIT_STATE, EXIT_UNCONVERGED, EXIT_USAGE, NO_KEYS
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = MissionConfig.from_world(world)
         planned = plan_world(world, dynamics=not args.no_dynamics)  # the plan `python -m semcov.run` makes
         plan = planned.plan
-        truth = build_truth(world.truth, world.grid, [r.capabilities for r in world.team], world.seed, world.taxonomy.profiles)
+        truth = world_truth(world)
         codec = world_codec(world, version=2, encoding=cfg.encoding)
         epoch = None if args.no_state else next_epoch(args.state or Path("out/sharing") / f"{args.key}-{args.robot}.json", args.robot)
         faults = None if args.no_faults else fault_plan_from_spec(world.faults)

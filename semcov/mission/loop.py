@@ -23,7 +23,7 @@ from semcov.grid import SemanticGrid
 from semcov.mission.replan import dynamics_path_check
 from semcov.mission.replan import regional_route, splice_route
 from semcov.mission.robot import MissionRobot, Replan, capability_lut, ownership
-from semcov.mission.truth import Truth, build_truth
+from semcov.mission.truth import Truth, world_truth
 from semcov.plans import Plan
 from semcov.sharing import wire
 from semcov.sharing.faults import FaultPlan, LinkFaults
@@ -116,7 +116,7 @@ def run_world_mission(world, plan: Plan, faults: FaultPlan | None = None, path_c
     is the run's grounding session (the one that grounded `plan`), whose verdicts, cache and
     refused steps every replan reuses; with `sharing.transport: zenoh` every message goes through
     Zenoh sessions on `sharing.endpoint`."""
-    truth = build_truth(world.truth, world.grid, [r.capabilities for r in world.team], world.seed, world.taxonomy.profiles)
+    truth = world_truth(world)
     config = MissionConfig.from_world(world, **overrides)
     if path_check is None and config.use_dynamics:
         path_check = world_path_check(world, session)
@@ -341,6 +341,9 @@ def _figures(grid, team, plan, truth, robots, server, bus, conflicts, correction
     # measured over the cells the perceived map knows (the plan's denominator)
     achieved = 100.0 * int((covered & known_true & known).sum()) / max(1, int(known.sum()))
     reach_cov = 100.0 * int((covered & reach & known).sum()) / max(1, int((reach & known).sum()))
+    # and over every truly reachable cell, those the perceived map left unknown included (a
+    # labelled truth knows cells the segmentation did not)
+    reach_cov_all = 100.0 * int((covered & reach).sum()) / max(1, int(reach.sum()))
     floor = promised - 100.0 * int(lost.sum()) / max(1, int(known.sum()))
     replans = [rp for mr in robots for rp in mr.replans]
     rp_ms = np.array([1e3 * rp.seconds for rp in replans]) if replans else np.zeros(0)
@@ -380,6 +383,7 @@ def _figures(grid, team, plan, truth, robots, server, bus, conflicts, correction
         "coverage_floor_pct": floor,
         "coverage_achieved_pct": achieved,
         "coverage_of_reachable_truth_pct": reach_cov,
+        "coverage_of_all_reachable_truth_pct": reach_cov_all,
         "coverage_target_met": bool(achieved + 1e-9 >= floor),
         "observations": meter.observations,
         "observations_with_update": meter.updates,

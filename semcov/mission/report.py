@@ -62,7 +62,8 @@ def mission_lines(section: dict[str, Any] | None) -> str:
             f"corrections {m['corrections']}, replans {m['replans']} "
             f"(median {m['replan_ms_median']:.2f} ms, total {m['replan_ms_total']:.1f} ms), violations {m['violations']}",
             f"coverage achieved {m['coverage_achieved_pct']:.1f} % (promised {m['coverage_promised_pct']:.1f} %, "
-            f"floor after truth {m['coverage_floor_pct']:.1f} %, reachable truth covered {m['coverage_of_reachable_truth_pct']:.1f} %)",
+            f"floor after truth {m['coverage_floor_pct']:.1f} %, reachable truth covered {m['coverage_of_reachable_truth_pct']:.1f} % "
+            f"of the known cells, {m['coverage_of_all_reachable_truth_pct']:.1f} % of all)",
             f"bytes: raw images {b['raw_image_streaming']:.3g}, periodic full map {b['periodic_full_map']}, "
             f"event-triggered full map {b['event_triggered_full_map']}, delta {b['delta_uplink_on_wire']} "
             f"(all protocol messages {b['all_protocol_messages_on_wire']})",

@@ -1,5 +1,6 @@
 """The true world of a mission: the perceived grid with its hidden content, misclassifications and
-explicit differences applied, plus timed events (a road becoming blocked, a flood receding)."""
+explicit differences applied (or, for a map.image with a truth mask, the mask's cell grid with the
+explicit differences), plus timed events (a road becoming blocked, a flood receding)."""
 
 from __future__ import annotations
 
@@ -66,17 +67,35 @@ class Truth:
 
 
 def build_truth(
-    spec: TruthSpec | None, grid: SemanticGrid, capabilities: list[frozenset[int]], seed: int = 0, profiles=None
+    spec: TruthSpec | None, grid: SemanticGrid, capabilities: list[frozenset[int]], seed: int = 0, profiles=None,
+    labelled: np.ndarray | None = None,
 ) -> Truth:
     """Build the true world for a perceived `grid`.
 
-    Hidden content (needs the grid's pixel counts): a cell whose dominant class a capability set
-    admits but whose share of pixels outside that set exceeds `hidden.threshold` truly holds the
-    most frequent of those outside classes. Misclassification relabels a random share of known cells
-    to another class of the table (seeded). Explicit cells come last. Events are kept as timed.
+    Without `labelled`, the truth starts as the perceived classes. Hidden content (needs the grid's
+    pixel counts): a cell whose dominant class a capability set admits but whose share of pixels
+    outside that set exceeds `hidden.threshold` truly holds the most frequent of those outside
+    classes. Misclassification relabels a random share of known cells to another class of the table
+    (seeded).
+
+    With `labelled` ((R, C) class ids of a labelled truth, -1 where it has no label; e.g. the cell
+    grid of a map.image truth mask), the truth starts as those classes (source 2, "misclassified",
+    where they differ from the perceived grid); hidden content and misclassification, which invent
+    a truth from the perceived map, are then refused. A cell the labels leave unknown stays unknown:
+    no robot may count it entered or covered.
+
+    Explicit cells come last. Events are kept as timed.
     """
     true = grid.classes.copy()
     sources = np.zeros(grid.shape, dtype=np.int8)
+    if labelled is not None:
+        labelled = np.asarray(labelled)
+        if labelled.shape != grid.shape:
+            raise SemcovError(f"truth: the labelled truth has shape {labelled.shape}, the map {grid.shape}")
+        true = labelled.astype(true.dtype)
+        sources[true != grid.classes] = 2
+        if spec is not None and (spec.hidden is not None or spec.misclassified is not None):
+            raise SemcovError("truth: hidden content and misclassification cannot apply to a labelled truth")
     if spec is None:
         return Truth(true, (), sources)
     flat = true.reshape(-1)
@@ -122,3 +141,13 @@ def build_truth(
             cells = (rr * n_cols + cc).ravel().astype(np.int64)
         events.append(TruthEvent(float(e.t), cells, int(e.cls), e.label))
     return Truth(true, tuple(events), sources)
+
+
+def world_truth(world, seed: int | None = None) -> Truth:
+    """The true world of a loaded world's mission (`semcov.world.World`): its `truth` section over
+    the cell grid of its map.image truth mask where it has one (`World.perception.truth_grid`),
+    else over the perceived grid. `seed` defaults to the world's."""
+    truth_grid = getattr(world.perception, "truth_grid", None)
+    return build_truth(world.truth, world.grid, [r.capabilities for r in world.team],
+                       world.seed if seed is None else seed, world.taxonomy.profiles,
+                       labelled=None if truth_grid is None else truth_grid.classes)
