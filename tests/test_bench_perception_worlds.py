@@ -54,6 +54,9 @@ def test_worlds_are_written_planned_and_scored(tmp_path, capsys):
     if row["refused"] is None:
         assert row["unsafe_cells_pct"] == pytest.approx(100 * row["unsafe_cells"] / GRID_CELLS ** 2)
         assert 0 <= row["truly_reachable_covered_pct"] <= 100
+        # the closed loop ran in the labelled world: a robot senses the cell it steps onto first
+        assert world["truth"] == {} and row["mission_violations"] == 0
+        assert 0 <= row["mission_covered_pct"] <= 100
     assert summary["worlds"] == 1 and "| riverside | 1 |" in (out / "riverside" / "table.md").read_text()
 
 

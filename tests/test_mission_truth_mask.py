@@ -108,3 +108,32 @@ def test_run_reports_the_labelled_mission(image_world, capsys):
     plan = json.loads((d / "out" / "plan.json").read_text())
     assert plan["perception"]["truth"]["unsafe_assigned_cells"] == 1
     assert plan["mission"]["violations"] == 0
+
+
+def test_a_robot_that_finds_more_ground_than_mapped_gets_the_time_to_cover_it(tmp_path):
+    # the segmentation calls everything water except the start cell; truly it is all road: the
+    # plan's route is one cell (a default time budget of 3 x 1 s + 60 s); covering the 100 true
+    # cells takes at least 99 moves, one a second from t = 0, so the last at 98 s or later
+    truth = np.full((10 * CELL_PX, 10 * CELL_PX), 6, dtype=np.int16)
+    predicted = np.zeros_like(truth)
+    _cell(predicted, (0, 0), 6)
+    cv2.imwrite(str(tmp_path / "img.png"), np.full((*truth.shape, 3), 128, np.uint8))
+    write_label_mask(tmp_path / "truth.png", truth)
+    write_label_mask(tmp_path / "predicted.png", predicted)
+    doc = {"name": "flooded-on-paper", "cell_size_m": 2.0, "truth": {},
+           "map": {"image": {"path": "img.png", "rows": 10, "cols": 10, "segmenter": "mask",
+                             "mask": "predicted.png", "truth": "truth.png"}},
+           "robots": [{"name": "spot", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"}]}
+    world = world_from_dict(doc, base_dir=tmp_path)
+    plan = plan_world(world, dynamics=False).plan
+    assert len(plan.paths[0]) == 1
+    m = run_world_mission(world, plan, use_dynamics=False).summary()
+    assert m["converged"] and m["violations"] == 0
+    assert m["coverage_of_all_reachable_truth_pct"] == 100.0
+    assert m["duration_s"] >= 98.0
+    # a budget the world sets is kept: the mission stops unconverged when it runs out, after the
+    # moves at t = 0, 1, ..., 50 s: the start and at most 51 more cells
+    doc["sharing"] = {"max_time_s": 50.0}
+    m = run_world_mission(world_from_dict(doc, base_dir=tmp_path), plan, use_dynamics=False).summary()
+    assert not m["converged"] and m["duration_s"] == pytest.approx(50.0)
+    assert m["coverage_of_all_reachable_truth_pct"] <= 52.0

@@ -17,6 +17,16 @@ is judged against the truth grid (`semcov.perception.source.plan_truth_figures`)
   unknown without a pixel of one it may) plans nothing and is reported as refused, its coverage
   counted as 0.
 
+Then the closed loop runs in the labelled world (the truth mask's cell grid, `semcov.mission`,
+without motion grounding, as `semcov.run` runs a world with a `truth:` section): the robots sense
+the true classes within one cell before each step, correct the shared map and replan. Reported:
+
+- violations: steps onto a cell the truth forbids the robot (the safety figure of execution);
+- closed loop covered: truly reachable cells (connected to a start through cells the robot may
+  truly enter) that some robot covered, over all of them, cells the segmentation left unknown
+  included;
+- corrections: cells the robots corrected.
+
     python -m semcov.bench perception-worlds [--style organic] [--worlds 8] [--size 512] [--weights PT]
         [--min-confidence P] [--seed0 S] [--out DIR]
 
@@ -80,7 +90,7 @@ def write_world(out: Path, seed: int, style: str, size: int, weights: Path | Non
     if min_confidence is not None:
         source["min_confidence"] = min_confidence
     doc = {"name": f"{style}-{seed}", "seed": 0, "cell_size_m": round(size * gsd / GRID_CELLS, 6),
-           "map": {"image": source},
+           "map": {"image": source}, "truth": {},  # the truth mask is the true world of the mission
            "robots": [{"name": "spot", "platform": "quadruped", "start": spot, "capabilities": "ground"},
                       {"name": "hawk", "platform": "uav", "start": hawk, "capabilities": "uav"}],
            "planner": {"name": "proposed"}, "output": {"figures": False}}
@@ -91,7 +101,9 @@ def write_world(out: Path, seed: int, style: str, size: int, weights: Path | Non
 
 
 def score_world(path: Path) -> dict:
-    """Load and plan one world (no motion grounding); its figures against the truth, or `refused`."""
+    """Load and plan one world and run its closed loop (no motion grounding); its figures against
+    the truth, or `refused`."""
+    from semcov.mission.loop import run_world_mission
     from semcov.perception.source import plan_truth_figures
     from semcov.pipeline import load_world, plan_world
 
@@ -101,6 +113,7 @@ def score_world(path: Path) -> dict:
         return {"world": path.name, "refused": str(e)}
     plan = plan_world(world, dynamics=False).plan
     truth = plan_truth_figures(world, plan)
+    mission = run_world_mission(world, plan, use_dynamics=False).summary()
     cells = GRID_CELLS * GRID_CELLS
     info = world.perception or {}
     return {"world": path.name, "refused": None, "unknown_cells": int((world.grid.classes < 0).sum()),
@@ -109,7 +122,10 @@ def score_world(path: Path) -> dict:
             "unsafe_cells": truth["unsafe_assigned_cells"], "unsafe_cells_pct": 100.0 * truth["unsafe_assigned_cells"] / cells,
             "spot_unsafe_cells": truth["robots"]["spot"]["unsafe_assigned_cells"],
             "truly_reachable_covered_pct": truth["coverage_truth_reachable_pct"],
-            "infeasible_allocation_truth_pct": truth["infeasible_allocation_truth_pct"]}
+            "infeasible_allocation_truth_pct": truth["infeasible_allocation_truth_pct"],
+            "mission_violations": mission["violations"], "mission_converged": mission["converged"],
+            "mission_covered_pct": mission["coverage_of_all_reachable_truth_pct"],
+            "mission_cells_corrected": mission["cells_corrected"]}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -144,7 +160,9 @@ def main(args: argparse.Namespace) -> int:
         state = (f"refused: {row['refused']}" if row["refused"] else
                  f"unsafe {row['unsafe_cells']} cells ({row['unsafe_cells_pct']:.2f} %), truly reachable covered "
                  f"{row['truly_reachable_covered_pct']:.1f} %, unknown {row['unknown_cells']}, "
-                 f"unknown starts resolved {row['starts_resolved']}")
+                 f"unknown starts resolved {row['starts_resolved']}; closed loop: violations "
+                 f"{row['mission_violations']}, covered {row['mission_covered_pct']:.1f} %, "
+                 f"{row['mission_cells_corrected']} cells corrected")
         print(f"[{k + 1}/{args.worlds}] {path.name}: {state}", flush=True)
     planned = [r for r in rows if not r["refused"]]
     summary = {
@@ -156,16 +174,21 @@ def main(args: argparse.Namespace) -> int:
                                                            for r in rows])),
         "cell_agreement_mean": float(np.mean([r["cell_agreement"] for r in planned if r["cell_agreement"] is not None]))
         if planned else float("nan"),
+        "mission_violations": int(sum(r["mission_violations"] for r in planned)),
+        "mission_unconverged": int(sum(not r["mission_converged"] for r in planned)),
+        "mission_covered_pct_mean": float(np.mean([r["mission_covered_pct"] if not r["refused"] else 0.0 for r in rows])),
         "seconds": time.perf_counter() - t0,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores", "load_average": os.getloadavg(),
         "weights": str(args.weights) if args.weights else "shipped", "min_confidence": args.min_confidence,
     }
     (out / "results.json").write_text(json.dumps({"summary": summary, "rows": rows}, indent=1))
-    table = ("| style | worlds | refused | unsafe cells % (mean / max) | truly reachable covered % (refused = 0) | cell agreement |\n"
-             "|---|---:|---:|---:|---:|---:|\n"
+    table = ("| style | worlds | refused | unsafe cells % (mean / max) | truly reachable covered % (refused = 0) | cell agreement "
+             "| closed loop: violations | closed loop: covered % (refused = 0) | unconverged |\n"
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"
              f"| {args.style} | {summary['worlds']} | {summary['refused']} | {summary['unsafe_cells_pct_mean']:.2f} / "
              f"{summary['unsafe_cells_pct_max']:.2f} | {summary['truly_reachable_covered_pct_mean']:.1f} | "
-             f"{summary['cell_agreement_mean']:.3f} |\n")
+             f"{summary['cell_agreement_mean']:.3f} | {summary['mission_violations']} | "
+             f"{summary['mission_covered_pct_mean']:.1f} | {summary['mission_unconverged']} |\n")
     (out / "table.md").write_text(table)
     print(table)
     print(f"wrote {out}/results.json, table.md and the world files ({summary['seconds']:.0f} s)")

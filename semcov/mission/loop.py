@@ -37,7 +37,13 @@ SERVER = "server"
 
 @dataclass(frozen=True)
 class MissionConfig:
-    """Closed-loop settings (seconds, Hz, cells)."""
+    """Closed-loop settings (seconds, Hz, cells).
+
+    max_time_s: the simulated time after which an unfinished mission stops, unconverged. Default:
+    three times the longest planned route at `speed_cells_per_s`, plus the last truth event, the
+    faults' `until_s` and 60 s; each replan extends it to three times the new route from then
+    plus 60 s (a robot that learns of cells the map did not offer gets the time to cover them).
+    """
 
     f_hz: float = 10.0
     speed_cells_per_s: float = 1.0
@@ -190,6 +196,7 @@ def run_mission(
     last_event = max([e.t_s for e in truth.events], default=0.0)
     until = (faults.until_s or 0.0) if faults else 0.0
     max_time = config.max_time_s or (3.0 * longest / config.speed_cells_per_s + last_event + until + 60.0)
+    replans_seen = [0] * len(robots)  # per robot: replans that already extended the default max_time
 
     known_true = (truth.final() >= 0).sum()
     assigned0 = plan.allocation.any(axis=0) & grid.known
@@ -266,6 +273,11 @@ def run_mission(
         if done:
             converged = True
             break
+        if config.max_time_s is None:
+            for mr in robots:
+                if len(mr.replans) > replans_seen[mr.index]:
+                    replans_seen[mr.index] = len(mr.replans)
+                    max_time = max(max_time, t + 3.0 * len(mr.route) / config.speed_cells_per_s + 60.0)
         if t >= max_time:
             break
         tick += 1
