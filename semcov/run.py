@@ -58,7 +58,8 @@ def perception_line(info: dict) -> str:
     w, h = info["image_px"]
     line = f"segmentation: {info['segmenter']} on a {w}x{h} image in {info['segmentation_s']:.2f} s"
     for r in info.get("starts_resolved", ()):
-        line += (f"; start cell {r['cell']} of {', '.join(r['robots'])} was unknown: class {r['class']} "
+        was = "unknown" if r["segmented_class"] < 0 else f"class {r['segmented_class']}, which {', '.join(r['robots'])} may not occupy"
+        line += (f"; start cell {r['cell']} of {', '.join(r['robots'])} was {was}: taken as class {r['class']} "
                  f"({r['pixels']} of its {r['labelled_pixels']} labelled pixels)")
     truth = info.get("truth")
     if truth:

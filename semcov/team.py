@@ -67,12 +67,14 @@ def admitted_masks(grid: SemanticGrid, team: Sequence[Robot]) -> np.ndarray:
     return np.stack([grid.admitted(robot.capabilities) for robot in team])
 
 
-def resolve_unknown_starts(grid: SemanticGrid, starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]]) -> tuple[SemanticGrid, list[dict]]:
-    """A robot stands on its start cell, so the cell holds a class the robot may occupy. Where a
-    grid aggregated from labelled pixels (`pixel_counts`, e.g. a segmented image) left a start cell
-    unknown, the cell takes the class with the most labelled pixels there among those every robot
-    starting on it may occupy (ties: the smallest id). A cell without such a pixel stays unknown
-    (`check_team` then refuses the start); known start cells are never changed.
+def resolve_start_cells(grid: SemanticGrid, starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]]) -> tuple[SemanticGrid, list[dict]]:
+    """A robot stands on its start cell, so the cell holds a class the robot may occupy: the robot's
+    position observes its own cell. Where a grid aggregated from labelled pixels (`pixel_counts`,
+    e.g. a segmented image) left a start cell unknown, or gave it a class some robot starting there
+    may not occupy, the cell takes the class with the most labelled pixels there among those every
+    robot starting on it may occupy (ties: the smallest id). A cell without such a pixel is left as
+    it is (`check_team` then refuses the start); start cells every robot on them may occupy are
+    never changed, nor is any other cell.
 
     Args:
         grid: the aggregated grid.
@@ -81,8 +83,9 @@ def resolve_unknown_starts(grid: SemanticGrid, starts: Sequence[tuple[str, tuple
 
     Returns:
         (grid, resolved): the grid with those cells set, and per resolved cell a record
-        {"cell": [r, c], "class": k, "robots": [names], "pixels": labelled pixels of k,
-        "labelled_pixels": labelled pixels of any class in the cell}.
+        {"cell": [r, c], "segmented_class": the grid's class there (-1 unknown), "class": k,
+        "robots": [names], "pixels": labelled pixels of k, "labelled_pixels": labelled pixels of
+        any class in the cell}.
     """
     counts = grid.pixel_counts
     if counts is None:
@@ -90,19 +93,23 @@ def resolve_unknown_starts(grid: SemanticGrid, starts: Sequence[tuple[str, tuple
     rows, cols = grid.shape
     on: dict[tuple[int, int], list[tuple[str, frozenset[int]]]] = {}
     for name, (r, c), caps in starts:
-        if 0 <= r < rows and 0 <= c < cols and grid.classes[r, c] < 0:
+        if 0 <= r < rows and 0 <= c < cols:
             on.setdefault((r, c), []).append((name, caps))
     classes, resolved = grid.classes.copy(), []
     for (r, c), robots in sorted(on.items()):
-        allowed = sorted(k for k in frozenset.intersection(*(caps for _, caps in robots)) if 0 <= k < counts.shape[2])
+        may = frozenset.intersection(*(caps for _, caps in robots))
+        if classes[r, c] >= 0 and int(classes[r, c]) in may:
+            continue
+        allowed = sorted(k for k in may if 0 <= k < counts.shape[2])
         if not allowed:
             continue
         k = max(allowed, key=lambda k: (int(counts[r, c, k]), -k))
         if counts[r, c, k] == 0:
             continue
+        resolved.append({"cell": [r, c], "segmented_class": int(classes[r, c]), "class": int(k),
+                         "robots": [name for name, _ in robots], "pixels": int(counts[r, c, k]),
+                         "labelled_pixels": int(counts[r, c].sum())})
         classes[r, c] = k
-        resolved.append({"cell": [r, c], "class": int(k), "robots": [name for name, _ in robots],
-                         "pixels": int(counts[r, c, k]), "labelled_pixels": int(counts[r, c].sum())})
     if not resolved:
         return grid, []
     return SemanticGrid(classes, cell_size_m=grid.cell_size_m, pixel_counts=counts), resolved

@@ -11,11 +11,10 @@ is judged against the truth grid (`semcov.perception.source.plan_truth_figures`)
 
 - unsafe cells: cells assigned to a robot the truth forbids there, as a share of all cells;
 - truly reachable covered: cells some robot may truly enter that were assigned to such a robot;
-- unknown starts resolved: start cells the segmentation left unknown that took the robot's
-  most-seen admissible class (`semcov.team.resolve_unknown_starts`);
-- refused: a world the pipeline refuses (a start predicted as a class the robot may not occupy, or
-  unknown without a pixel of one it may) plans nothing and is reported as refused, its coverage
-  counted as 0.
+- starts resolved: start cells the segmentation left unknown or gave a class the robot may not
+  occupy, which took the robot's most-seen admissible class (`semcov.team.resolve_start_cells`);
+- refused: a world the pipeline refuses (a start cell without a pixel of a class its robot may
+  occupy) plans nothing and is reported as refused, its coverage counted as 0.
 
 Then the closed loop runs in the labelled world (the truth mask's cell grid, `semcov.mission`,
 without motion grounding, as `semcov.run` runs a world with a `truth:` section): the robots sense
@@ -160,7 +159,7 @@ def main(args: argparse.Namespace) -> int:
         state = (f"refused: {row['refused']}" if row["refused"] else
                  f"unsafe {row['unsafe_cells']} cells ({row['unsafe_cells_pct']:.2f} %), truly reachable covered "
                  f"{row['truly_reachable_covered_pct']:.1f} %, unknown {row['unknown_cells']}, "
-                 f"unknown starts resolved {row['starts_resolved']}; closed loop: violations "
+                 f"starts resolved {row['starts_resolved']}; closed loop: violations "
                  f"{row['mission_violations']}, covered {row['mission_covered_pct']:.1f} %, "
                  f"{row['mission_cells_corrected']} cells corrected")
         print(f"[{k + 1}/{args.worlds}] {path.name}: {state}", flush=True)

@@ -32,7 +32,7 @@ import numpy as np
 from semcov.config.maps import ImageSource
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, grid_from_mask
-from semcov.team import resolve_unknown_starts
+from semcov.team import resolve_start_cells
 
 
 WORLD_DEFAULT_MIN_CONFIDENCE = 0.6
@@ -43,9 +43,9 @@ WORLD_DEFAULT_MIN_CONFIDENCE = 0.6
 Chosen from `python -m semcov.perception confidence` (the measurement is in the docstring of
 `DEFAULT_MIN_CONFIDENCE` and in docs/engineering/issue-14.md). Pixels below it are unknown and a cell
 whose dominant class has fewer pixels than its unknown pixels is unknown (`confident_grid`), which
-no robot enters; a robot's start cell left unknown takes the robot's most-seen admissible class
-(it stands there; `semcov.team.resolve_unknown_starts`), and a start that has none is refused
-when the world loads. Set
+no robot enters; a robot's start cell left unknown, or segmented as a class the robot may not
+occupy, takes the robot's most-seen admissible class (it stands there;
+`semcov.team.resolve_start_cells`), and a start that has none is refused when the world loads. Set
 `min_confidence: 0` in a world for the plain argmax.
 """
 
@@ -215,8 +215,9 @@ def load_image_map(
     """Segment the source image and aggregate it into its rows x cols grid.
 
     `starts` ((robot name, start cell, capability set) per robot): a start cell the segmentation
-    leaves unknown takes the robot's most-seen admissible class (`semcov.team.resolve_unknown_starts`),
-    since the robot stands there; info["starts_resolved"] lists those cells.
+    leaves unknown, or gives a class the robot may not occupy, takes the robot's most-seen
+    admissible class (`semcov.team.resolve_start_cells`), since the robot stands there;
+    info["starts_resolved"] lists those cells.
 
     Returns (grid, predicted pixel mask, info) where info holds the segmenter, image size,
     segmentation time in seconds (of this call: near 0 when the mask came from the cache),
@@ -257,7 +258,7 @@ def load_image_map(
         grid = confident_grid(mask, source.rows, source.cols, num_classes, cell_size_m)
     else:
         grid = grid_from_mask(mask, source.rows, source.cols, num_classes, cell_size_m)
-    grid, resolved = resolve_unknown_starts(grid, starts)
+    grid, resolved = resolve_start_cells(grid, starts)
     info = PerceptionInfo(segmenter=source.segmenter, image_px=[w, h], segmentation_s=seconds, segmentation_cached=cached,
                           starts_resolved=resolved)
     if source.segmenter == "unet":
