@@ -144,3 +144,17 @@ def test_test_time_views_make_the_labels_flip_equivariant(shipped):
     assert (labels == four).all() and (conf <= 1.0 + 1e-6).all() and (conf >= 1 / 11 - 1e-6).all()
     with pytest.raises(SemcovError, match="views"):
         predict_mask(shipped, image, views=3)
+
+
+def test_calibrated_softmax_equals_torch_softmax_of_the_scaled_logits_even_for_large_logits():
+    from semcov.perception.infer import _calibrated_softmax
+
+    g = torch.Generator().manual_seed(0)
+    logits = torch.randn(1, 11, 7, 9, generator=g) * 30
+    logits[0, 3, 0, 0] = 1000.0  # exp(1000) overflows float32: only a max-shifted exponential stays finite
+    logits = logits.contiguous(memory_format=torch.channels_last)
+    for temperature in (0.5, 0.963, 2.0):
+        got = _calibrated_softmax(logits, temperature)
+        assert torch.allclose(got, torch.softmax(logits / temperature, 1), atol=1e-6)
+        assert torch.isfinite(got).all() and torch.allclose(got.sum(1), torch.ones(1, 7, 9))
+    assert got[0, 3, 0, 0] == 1.0

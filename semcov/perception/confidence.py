@@ -114,7 +114,10 @@ def measure(model, seeds, size: int = 384, degraded: bool = False, thresholds=TH
 def format_table(result: dict, title: str) -> str:
     """A plain-text table of `measure`'s result."""
     lines = [f"{title}: {result['pixels']} labelled pixels, ECE {result['ece']:.3f}",
-             f"{'threshold':>9} {'unknown':>8} {'kept acc':>9} {'correct lost':>13} {'unsafe ground':>14} {'unsafe uav':>11}"]
+             "pixels: unknown, accuracy of the kept, correct ones lost, unsafe (ground / uav); ground robot's cells: "
+             "unsafe of known, truly reachable kept",
+             f"{'threshold':>9} {'unknown':>8} {'kept acc':>9} {'correct lost':>13} {'unsafe ground':>14} {'unsafe uav':>11} "
+             f"{'cells unsafe':>13} {'cells kept':>11}"]
     for r in result["rows"]:
         lines.append(f"{r['threshold']:>9.2f} {r['unknown_share']:>8.1%} {r['kept_accuracy']:>9.3f} {r['correct_lost_share']:>13.1%} "
                      f"{r['unsafe_ground_share']:>14.2%} {r['unsafe_uav_share']:>11.2%} "

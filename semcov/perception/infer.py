@@ -29,11 +29,11 @@ DEFAULT_MIN_CONFIDENCE = 0.6
 world files): pixels below it become unknown. Measured on the shipped weights with `python -m
 semcov.perception confidence --styles grid,organic,riverside,rural,downtown,settlement --images 8
 --size 384 --seed0 4000100` (held-out renders through the camera model, two test-time views;
-docs/engineering/issue-14.md): from the plain argmax to 0.6 the ground robot's unsafe cells go 1.13
--> 0.78 % of known cells (grid), 0.11 -> 0.11 % (organic), 0.20 -> 0.11 % (riverside), 0.24 -> 0.15
-% (rural), 0.41 -> 0.30 % (downtown), 1.28 -> 0.57 % (settlement), keeping 87 / 90 / 96 / 94 / 64 /
-87 % of its truly reachable cells; 0.7 gives 0.52 / 0.02 / 0.04 / 0.13 / 0.15 / 0.28 % at 83 / 87 /
-94 / 92 / 57 / 83 %. `predict_mask` itself defaults to 0 (plain argmax), as the pixel metrics of
+docs/engineering/issue-14.md): from the plain argmax to 0.6 the ground robot's unsafe cells go 1.15
+-> 0.81 % of known cells (grid), 0.15 -> 0.13 % (organic), 0.24 -> 0.15 % (riverside), 0.20 -> 0.17
+% (rural), 0.57 -> 0.37 % (downtown), 1.22 -> 0.63 % (settlement), keeping 90 / 92 / 96 / 94 / 81 /
+89 % of its truly reachable cells; 0.7 gives 0.59 / 0.13 / 0.11 / 0.13 / 0.13 / 0.28 % at 85 / 89 /
+94 / 92 / 77 / 85 %: below 90 % kept in four families. `predict_mask` itself defaults to 0 (plain argmax), as the pixel metrics of
 `evaluate` do."""
 
 
@@ -97,23 +97,34 @@ models of the three first families (`python -m semcov.perception evaluate --styl
 unet_without_F.pt --images 12 --size 384 --views N`, held-out renders through the camera model;
 docs/engineering/issue-14.md) micro-F1 went 0.721 -> 0.738 (grid), 0.842 -> 0.850 (organic),
 0.908 -> 0.911 (riverside) with 2 views, and 0.742 / 0.850 / 0.916 with 4. A 1920 x 1080 frame
-on two quiet cores (`python -m semcov.perception speed [--views 1]`): 1.25 s median with 2 views,
-0.33 s with 1 (one view needs only the argmax of the logits, more views a softmax per view)."""
+on two cores (`python -m semcov.perception speed [--views 1]`, 2026-12-18, load 0.7-1.2): 1.03 and
+1.26 s median in two runs with 2 views, 0.36 s with 1 (one view needs only the argmax of the
+logits, more views a softmax per view)."""
 
 
-def _view_probabilities(net: UNet, crop: torch.Tensor, flips) -> torch.Tensor:
-    """(K + 1, h, w) mean calibrated softmax (logits / `net.temperature`) of the network over the
-    flipped views of `crop` (1, 3, h, w), each turned back before averaging."""
+def _calibrated_softmax(logits: torch.Tensor, temperature: float) -> torch.Tensor:
+    """softmax(logits / temperature) over dim 1 of (N, C, h, w) logits, as a new tensor: the
+    max-shifted exponential and one division, in place. Equal to `torch.softmax` up to float
+    rounding (3e-7 on the shipped weights) and about half its time on the network's channels-last
+    output (0.14 s against 0.27 s for 11 x 1088 x 1920 on two cores)."""
+    e = logits.sub(logits.amax(1, keepdim=True)).mul_(1.0 / temperature).exp_()
+    return e.div_(e.sum(1, keepdim=True))
+
+
+def _view_top(net: UNet, crop: torch.Tensor, flips) -> tuple[torch.Tensor, torch.Tensor]:
+    """(top, labels), each (h, w): the largest mean calibrated softmax probability (logits /
+    `net.temperature`) over the flipped views of `crop` (1, 3, h, w), each turned back before
+    averaging, and its class index."""
     total = None
     with torch.inference_mode():
         for dims in flips:
             view = crop.flip(dims) if dims else crop
-            logits = net(view.contiguous(memory_format=torch.channels_last)).float() / net.temperature
-            probs = torch.softmax(logits, 1)
+            probs = _calibrated_softmax(net(view.contiguous(memory_format=torch.channels_last)).float(), net.temperature)
             probs = probs.flip(dims) if dims else probs
-            total = probs if total is None else total + probs
-    assert total is not None
-    return total[0] / len(flips)
+            total = probs if total is None else total.add_(probs)
+        assert total is not None
+        top, labels = total[0].max(0)
+        return top.div_(len(flips)), labels
 
 
 def image_tensor(image: np.ndarray) -> torch.Tensor:
@@ -196,7 +207,7 @@ def predict_mask(
                     with torch.inference_mode():
                         labels, p = net(crop.contiguous(memory_format=torch.channels_last))[0].argmax(0), None
                 else:
-                    top, labels = _view_probabilities(net, crop, VIEW_FLIPS[views]).max(0)
+                    top, labels = _view_top(net, crop, VIEW_FLIPS[views])
                     p = top.to("cpu") if want_conf else None
                 labels = labels.to("cpu", torch.int16)
                 k1c, q1c = min(k1, h), min(q1, w)
