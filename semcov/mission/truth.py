@@ -81,8 +81,9 @@ def build_truth(
     With `labelled` ((R, C) class ids of a labelled truth, -1 where it has no label; e.g. the cell
     grid of a map.image truth mask), the truth starts as those classes (source 2, "misclassified",
     where they differ from the perceived grid); hidden content and misclassification, which invent
-    a truth from the perceived map, are then refused. A cell the labels leave unknown stays unknown:
-    no robot may count it entered or covered.
+    a truth from the perceived map, are then refused. A cell the labels leave unknown stays unknown
+    in the truth: a robot that sees it marks it unknown, entering it is a violation, and it never
+    counts as covered.
 
     Explicit cells come last. Events are kept as timed.
     """
@@ -143,11 +144,10 @@ def build_truth(
     return Truth(true, tuple(events), sources)
 
 
-def world_truth(world, seed: int | None = None) -> Truth:
+def world_truth(world) -> Truth:
     """The true world of a loaded world's mission (`semcov.world.World`): its `truth` section over
     the cell grid of its map.image truth mask where it has one (`World.perception.truth_grid`),
-    else over the perceived grid. `seed` defaults to the world's."""
+    else over the perceived grid; seeded with the world's seed."""
     truth_grid = getattr(world.perception, "truth_grid", None)
-    return build_truth(world.truth, world.grid, [r.capabilities for r in world.team],
-                       world.seed if seed is None else seed, world.taxonomy.profiles,
-                       labelled=None if truth_grid is None else truth_grid.classes)
+    return build_truth(world.truth, world.grid, [r.capabilities for r in world.team], world.seed,
+                       world.taxonomy.profiles, labelled=None if truth_grid is None else truth_grid.classes)

@@ -33,8 +33,8 @@ docs/engineering/issue-14.md): from the plain argmax to 0.6 the ground robot's u
 -> 0.81 % of known cells (grid), 0.15 -> 0.13 % (organic), 0.24 -> 0.15 % (riverside), 0.20 -> 0.17
 % (rural), 0.57 -> 0.37 % (downtown), 1.22 -> 0.63 % (settlement), keeping 90 / 92 / 96 / 94 / 81 /
 89 % of its truly reachable cells; 0.7 gives 0.59 / 0.13 / 0.11 / 0.13 / 0.13 / 0.28 % at 85 / 89 /
-94 / 92 / 77 / 85 %: below 90 % kept in four families. `predict_mask` itself defaults to 0 (plain argmax), as the pixel metrics of
-`evaluate` do."""
+94 / 92 / 77 / 85 %: below 90 % kept in four families. `predict_mask` itself defaults to 0 (plain
+argmax), as the pixel metrics of `evaluate` do."""
 
 
 def inference_network(model: UNet) -> UNet:
