@@ -39,8 +39,9 @@ def world_from_dict(doc: dict[str, Any], base_dir: Path = Path("."), source: Pat
 
 def resolve_world(wd: WorldDocument) -> World:
     """The World of a validated document: its map read, or segmented for `map.image`
-    (`semcov.perception.source.load_image_map`, through the segmentation cache; the robots'
-    start cells it leaves unknown resolved from what the robots may occupy)."""
+    (`semcov.perception.source.load_image_map`, through the segmentation cache; robots' start
+    cells it leaves unknown, or gives a class the robot may not occupy, resolved from what the
+    robots may occupy, `semcov.team.resolve_start_cells`)."""
     image = wd.spec.map.image
     if image is None:
         return build_world(wd, *load_map(wd))

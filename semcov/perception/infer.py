@@ -104,9 +104,8 @@ logits, more views a softmax per view)."""
 
 def _calibrated_softmax(logits: torch.Tensor, temperature: float) -> torch.Tensor:
     """softmax(logits / temperature) over dim 1 of (N, C, h, w) logits, as a new tensor: the
-    max-shifted exponential and one division, in place. Equal to `torch.softmax` up to float
-    rounding (3e-7 on the shipped weights) and about half its time on the network's channels-last
-    output (0.14 s against 0.27 s for 11 x 1088 x 1920 on two cores)."""
+    max-shifted exponential and one division, in place (fewer passes over the network's
+    channels-last output than `torch.softmax`, to which it is equal up to float rounding)."""
     e = logits.sub(logits.amax(1, keepdim=True)).mul_(1.0 / temperature).exp_()
     return e.div_(e.sum(1, keepdim=True))
 
