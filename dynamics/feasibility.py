@@ -1095,7 +1095,8 @@ class Grounding:
         """Plain-text lines: per robot the refused and undecided cells by reason and the steps checked."""
         s = self.stats
         lines = [f"dynamics: grounded in {s.get('total_s', 0.0):.1f} s over {self.rounds} round(s); cache {s['cache_hits']} hits, "
-                 f"{s['cache_misses']} misses; planners {s['planners'] or 'none'}; undecided steps {s['undecided_policy']}d"]
+                 f"{s['cache_misses']} misses; planners{_counts_text(Counter(s['planners']), ' ', '') or ' none'}; "
+             f"undecided steps {s['undecided_policy']}d"]
         for rg in self.robots:
             if not rg.grounded:
                 lines.append(f"  {rg.name:<12} {rg.platform:<10} not grounded: platform {rg.platform!r} has no motion model")
@@ -1104,8 +1105,8 @@ class Grounding:
             undecided = sum(v.undecided for v in rg.removed.values())
             trans = Counter(v.reason or "ok" for _, _, v in rg.transitions)
             extra = f", step limit {rg.step_limit_m:.2f} m (model {rg.model_step_limit_m:.2f} m)" if rg.step_limit_m is not None else ""
-            lines.append(f"  {rg.name:<12} {rg.platform:<10} refused {sum(refused.values())} of {len(rg.cells)} admitted cells "
-                         f"{dict(refused) or ''}, undecided {undecided}; steps {dict(trans)}{extra}")
+            lines.append(f"  {rg.name:<12} {rg.platform:<10} refused {sum(refused.values())} of {len(rg.cells)} admitted cells"
+                         f"{_counts_text(refused, ' (', ')')}, undecided {undecided}; steps{_counts_text(trans, ' ', '') or ' none'}{extra}")
         moved = sum(1 for c in self.removed_cells() if c["now_covered_by"])
         lines.append(f"  {moved} refused or undecided cells were taken over by another robot")
         if not s.get("converged", True):
@@ -1169,3 +1170,11 @@ def default_cache_path() -> Path | None:
         h.update(f.read_bytes())
     root = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "semcov"
     return root / f"grounding-{h.hexdigest()[:12]}.pkl"
+
+
+def _counts_text(counts: Counter, before: str, after: str) -> str:
+    """'before' + "reason n, reason n" + 'after' for a non-empty Counter (most common first), else ''."""
+    if not counts:
+        return ""
+    return before + ", ".join(f"{k} {n}" for k, n in counts.most_common()) + after
+
