@@ -74,16 +74,14 @@ def test_calibrate_command_fits_on_held_out_renders_and_never_overwrites_the_shi
     assert "cannot apply" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("mixstyle", [0.0, 0.5])
-def test_training_resumes_exactly_where_it_stopped(tmp_path, mixstyle):
+def test_training_resumes_exactly_where_it_stopped(tmp_path):
     from semcov.errors import SemcovError
     from semcov.perception.data import render_set
     from semcov.perception.train import TrainConfig, train_model
 
     images, masks = render_set(range(7200, 7203), 64)
     small = UNetConfig(widths=(8, 8, 8, 8))
-    cfg = TrainConfig(steps=6, batch=2, crop=64, seed=3, threads=1, augment=True, checkpoint_every=3, log_every=3,
-                      mixstyle=mixstyle)
+    cfg = TrainConfig(steps=6, batch=2, crop=64, seed=3, threads=1, augment=True, checkpoint_every=3, log_every=3)
     torch.manual_seed(0)
     _, straight, _ = train_model(images, masks, cfg, small)
 

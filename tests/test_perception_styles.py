@@ -233,9 +233,12 @@ def test_loso_saves_each_model_beside_its_table(tmp_path):
     from semcov.perception.model import load_weights
 
     out = tmp_path / "loso.json"
-    assert perception_main(["loso", "--families", "organic,riverside", "--images", "2", "--steps", "1", "--eval-images", "1",
-                            "--threads", "1", "--out", str(out)]) == 0
+    assert perception_main(["loso", "--families", "organic,riverside,grid", "--held", "riverside", "--images", "2",
+                            "--steps", "1", "--eval-images", "1", "--threads", "1", "--out", str(out)]) == 0
     rows = json.loads(out.read_text())["rows"]
+    assert [(r["held_out"], r["trained_on"]) for r in rows] == [("riverside", ["organic", "grid"])]  # --held: one model
+    assert not (tmp_path / "unet_without_organic.pt").exists()
+    assert perception_main(["loso", "--families", "organic,grid", "--held", "rural"]) == 2  # not among --families
     for r in rows:
         path = tmp_path / f"unet_without_{r['held_out']}.pt"
         assert r["weights"] == str(path) and load_weights(path) is not None

@@ -39,17 +39,6 @@ import numpy as np
 from semcov.errors import SemcovError
 
 
-def _probability(text: str) -> float:
-    """argparse type: a float in [0, 1]."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a probability 0..1, got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a probability 0..1, got {value}")
-    return value
-
-
 def _machine() -> str:
     return f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}"
 
@@ -213,8 +202,7 @@ def _train(args: argparse.Namespace) -> int:
         unlabelled = "no_terrain"
     cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr, seed=args.seed,
                       threads=args.threads, max_seconds=60 * args.max_minutes, unlabelled=unlabelled,
-                      device=args.device, augment=args.augment, mixstyle=args.mixstyle,
-                      checkpoint_every=args.checkpoint_every)
+                      device=args.device, augment=args.augment, checkpoint_every=args.checkpoint_every)
     print(f"training {cfg.steps} steps" + (f" from {args.init}" if args.init else ""))
     model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True),
                                          init=init, progress=args.progress, checkpoint=args.checkpoint, resume=args.resume)
@@ -547,8 +535,7 @@ def _loso(args: argparse.Namespace) -> int:
     print(TABLE_HEADER, flush=True)
     rows = run(families, images=args.images, steps=args.steps, eval_images=args.eval_images, seed=args.seed,
                threads=args.threads, report=lambda line: print(line, flush=True),
-               weights_dir=args.out.parent if args.out is not None else None, views=args.views, held=held,
-               mixstyle=args.mixstyle)
+               weights_dir=args.out.parent if args.out is not None else None, views=args.views, held_out=held)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"command": _command(args), "machine": _machine(), "rows": rows}, indent=1))
@@ -571,8 +558,6 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--init", type=Path, default=None, help="start from these weights (fine-tuning); default a fresh model")
     t.add_argument("--device", default="cpu", help="cpu | cuda | auto (CUDA trains with float16 mixed precision)")
     t.add_argument("--augment", action="store_true", help="photometric augmentation: blur, JPEG, haze, colour, noise")
-    t.add_argument("--mixstyle", type=_probability, default=0.0,
-                   help="probability per batch of mixing the shallow layers' feature statistics between crops (MixStyle; default 0)")
     t.add_argument("--progress", action="store_true", help="show a progress bar")
     t.add_argument("--styles", default=None,
                    help="renders: comma-separated style families to draw from (grid, organic, riverside; default grid)")
@@ -632,7 +617,6 @@ def build_parser() -> argparse.ArgumentParser:
     o = sub.add_parser("loso", help="leave-one-style-out: train without each style family, score on it (semcov.perception.loso)")
     o.add_argument("--families", default=",".join(FAMILIES), help="comma-separated style families (default all)")
     o.add_argument("--held", default=None, help="comma-separated families to hold out, one model each (default every family)")
-    o.add_argument("--mixstyle", type=_probability, default=0.0, help="as train --mixstyle (default 0)")
     o.add_argument("--images", type=int, default=240, help="training renders per model (default 240)")
     o.add_argument("--steps", type=int, default=2000, help="optimiser steps per model (default 2000)")
     o.add_argument("--eval-images", type=int, default=16, help="held-out renders scored per family (default 16)")

@@ -55,13 +55,13 @@ def score(model, seeds, size: int, family: str, min_confidence: float = 0.0, vie
 
 def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000, eval_images: int = 16,
         eval_size: int = 384, seed: int = 0, threads: int = 2, report=print, weights_dir: Path | None = None,
-        views: int = 1, held=None, mixstyle: float = 0.0) -> list[dict]:
+        views: int = 1, held_out=None) -> list[dict]:
     """One row per held-out family: its training families, steps run, and Scores held out and in style.
 
     `images` training renders per model (families mixed by seed), `steps` optimiser steps of batch
-    16; `eval_images` held-out renders per family scored, each with `views` test-time views. With
-    `held` (default every family of `families`) are the families held out, one model each;
-    `mixstyle` is `TrainConfig.mixstyle`. With `weights_dir`, each model is saved there as `unet_without_<family>.pt` (with provenance), e.g. to
+    16; `eval_images` held-out renders per family scored, each with `views` test-time views; `held_out`
+    (default every family of `families`) are the families held out, one model each. With
+    `weights_dir`, each model is saved there as `unet_without_<family>.pt` (with provenance), e.g. to
     run world files of the family it never saw (`python -m semcov.bench perception-worlds --style F --weights ...`).
     """
     import torch
@@ -70,18 +70,18 @@ def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000
 
     families = check_families(families)
     rows = []
-    for held in (families if held is None else check_families(held)):
+    for held in (families if held_out is None else check_families(held_out)):
         train_fams = [f for f in families if f != held]
         if not train_fams:
             raise ValueError("loso: need at least two style families")
         t0 = time.perf_counter()
         ims, masks, _ = render_family_set(range(TRAIN_SEED0, TRAIN_SEED0 + images), size, train_fams)
         torch.manual_seed(seed)
-        cfg = TrainConfig(steps=steps, seed=seed, threads=threads, max_seconds=1e9, augment=True, mixstyle=mixstyle)
+        cfg = TrainConfig(steps=steps, seed=seed, threads=threads, max_seconds=1e9, augment=True)
         model, losses, summary = train_model(ims, masks, cfg)
         held_scores, _ = score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, held, views=views)
         in_style = [score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, f, views=views)[0] for f in train_fams]
-        row = {"held_out": held, "trained_on": train_fams, "steps_run": summary["steps_run"], "views": views, "mixstyle": mixstyle,
+        row = {"held_out": held, "trained_on": train_fams, "steps_run": summary["steps_run"], "views": views,
                "minutes": (time.perf_counter() - t0) / 60, "held_out_scores": held_scores.__dict__,
                "in_style_scores": {f: s.__dict__ for f, s in zip(train_fams, in_style)},
                "in_style_micro_f1_mean": float(np.mean([s.micro_f1 for s in in_style]))}

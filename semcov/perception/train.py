@@ -47,11 +47,10 @@ class TrainConfig:
     unlabelled: str = "no_terrain"  # "no_terrain" | "ignore" (module docstring)
     device: str = "cpu"  # "cpu" | "cuda" | "auto"; CUDA runs with float16 autocast
     augment: bool = False  # photometric augmentation (semcov.perception.augment) on every batch
-    mixstyle: float = 0.0  # probability per batch of mixing feature statistics in the shallow layers (`mix_styles`)
     checkpoint_every: int = 200  # steps between checkpoints, when train_model is given a checkpoint path
 
 
-RESUME_MUST_MATCH = ("steps", "batch", "crop", "lr", "weight_decay", "seed", "unlabelled", "augment", "mixstyle")
+RESUME_MUST_MATCH = ("steps", "batch", "crop", "lr", "weight_decay", "seed", "unlabelled", "augment")
 
 
 IGNORE = -100  # torch's cross-entropy ignore_index
@@ -121,38 +120,6 @@ def _batch(images, targets, rng: np.random.Generator, batch: int, crop: int, aug
     return x.clamp_(0, 1), torch.from_numpy(np.ascontiguousarray(yb))
 
 
-MIXSTYLE_ALPHA = 0.1  # Beta(alpha, alpha) of the mixing weight: most draws lie near 0 or 1
-
-
-def mix_styles(features: torch.Tensor, rng: np.random.Generator, alpha: float = MIXSTYLE_ALPHA) -> torch.Tensor:
-    """Feature-statistics mixing (MixStyle) of an (N, C, H, W) batch: each sample's per-channel mean
-    and standard deviation over H x W are replaced by a Beta(alpha, alpha)-weighted mix of its own and
-    those of another sample of the batch (a random permutation drawn from `rng`), the normalised
-    content kept. The shallow layers' channel statistics carry most of a render's look (colour,
-    contrast, texture energy), so a batch of mixed families shows the network looks that lie between
-    them. Differentiable; no parameters (saved weights are unchanged in shape)."""
-    n = features.shape[0]
-    mu = features.mean(dim=(2, 3), keepdim=True).detach()
-    sigma = (features.var(dim=(2, 3), keepdim=True) + 1e-6).sqrt().detach()
-    normed = (features - mu) / sigma
-    lam = torch.from_numpy(rng.beta(alpha, alpha, (n, 1, 1, 1)).astype(np.float32)).to(features.device)
-    perm = torch.from_numpy(rng.permutation(n)).to(features.device)
-    return normed * (lam * sigma + (1 - lam) * sigma[perm]) + lam * mu + (1 - lam) * mu[perm]
-
-
-def _mixstyle_hooks(model: UNet, probability: float, state: dict) -> list:
-    """Forward hooks on the stem and the first two encoder blocks that apply `mix_styles` to a
-    training batch with `probability` (one draw per batch and layer from `state["rng"]`, which the
-    training loop sets per step so that a resumed run mixes as an uninterrupted one); none in eval mode."""
-
-    def hook(module, inputs, output):
-        if not module.training or state["rng"].random() >= probability:
-            return None
-        return mix_styles(output, state["rng"])
-
-    return [m.register_forward_hook(hook) for m in (model.stem, model.enc[0], model.enc[1])]
-
-
 def train_model(
     images,
     masks,
@@ -213,8 +180,6 @@ def train_model(
         if checkpoint is None or not Path(checkpoint).is_file():
             raise SemcovError(f"train --resume: no checkpoint file {checkpoint}")
         first, losses, elapsed0 = _load_checkpoint(Path(checkpoint), model, opt, scaler, rng, config, data_key)
-    style_state: dict = {}
-    hooks = _mixstyle_hooks(model, config.mixstyle, style_state) if config.mixstyle > 0 else []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -230,7 +195,6 @@ def train_model(
                 group["lr"] = _learning_rate(config.lr, progress_)
             x, y = _batch(images, targets, rng, config.batch, config.crop, config.augment)
             x, y = x.to(dev), y.to(dev)
-            style_state["rng"] = np.random.default_rng([config.seed, 1, step])
             if (y == IGNORE).all():
                 continue  # a batch of unlabelled crops teaches nothing
             with torch.autocast(dev.type, dtype=torch.float16, enabled=amp):
@@ -249,8 +213,6 @@ def train_model(
             if report and (step + 1) % config.log_every == 0:
                 report(step + 1, float(np.mean(losses[-config.log_every :])))
     finally:
-        for h in hooks:
-            h.remove()
         torch.set_num_threads(old_threads)
         if bar is not None:
             bar.close()
