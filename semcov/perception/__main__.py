@@ -115,8 +115,12 @@ def score_folder(segmenter, folder: Path, fmt: str, labels: dict | None = None, 
     """
     from semcov.perception.datasets import load_dataset
     from semcov.perception.evaluate import confusion, metrics_from_confusion
+    from semcov.perception.segmenters import UNetSegmenter, refuse_grey
 
-    images, masks, _ = load_dataset(folder, fmt, labels)
+    images, masks, pairs = load_dataset(folder, fmt, labels)
+    if isinstance(segmenter, UNetSegmenter):
+        for image, pair in zip(images, pairs):
+            refuse_grey(image, f"evaluate --data {pair.image}")
     it = list(zip(images, masks))
     if progress:
         from tqdm import tqdm
@@ -369,9 +373,11 @@ def _render(args: argparse.Namespace) -> int:
 def _segment(args: argparse.Namespace) -> int:
     import cv2
 
-    from semcov.perception.segmenters import get_segmenter, read_image
+    from semcov.perception.segmenters import get_segmenter, read_image, refuse_grey
 
     image = read_image(args.image)
+    if args.segmenter == "unet":
+        refuse_grey(image, f"segment {args.image}")
     if args.gsd is not None and args.segmenter != "unet":
         raise SemcovError("segment --gsd: only the unet segmenter resamples by ground sampling distance")
     if args.min_confidence is not None and args.segmenter != "unet":

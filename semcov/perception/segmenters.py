@@ -38,6 +38,22 @@ def read_image(path: str | Path, where: str = "image") -> np.ndarray:
     return np.ascontiguousarray(image[:, :, ::-1])
 
 
+def is_grey(image: np.ndarray) -> bool:
+    """Whether an (H, W, 3) image's three colour channels are equal everywhere (a grey image, read
+    or saved as RGB)."""
+    return bool(np.array_equal(image[:, :, 0], image[:, :, 1]) and np.array_equal(image[:, :, 1], image[:, :, 2]))
+
+
+def refuse_grey(image: np.ndarray, where: str = "image") -> None:
+    """Raise SemcovError for a grey image: the U-Net was trained on colour aerial imagery, and on a
+    grey copy of a colour render it reads forbidden ground as enterable far more often (four organic
+    renders, plain argmax: 27.7 % of the pixels a quadruped may not enter predicted enterable against
+    3.1 % in colour, and every pixel a UAV may not enter; tests/test_perception_grey.py)."""
+    if is_grey(image):
+        raise SemcovError(f"{where}: a grey image (its three colour channels are equal); the U-Net segmenter was "
+                          "trained on colour aerial imagery and does not read grey ones reliably: give the colour image")
+
+
 def read_label_mask(path: str | Path, where: str = "mask") -> np.ndarray:
     """Read a single-channel label image as (H, W) int16; values 255 (and any above 254) become -1."""
     mask = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
@@ -108,8 +124,11 @@ class UNetSegmenter:
         return seg
 
     def segment(self, image: np.ndarray) -> np.ndarray:
+        """(H, W, 3) uint8 RGB -> (H, W) int16 class ids, -1 unlabelled; a grey image is refused
+        (`refuse_grey`)."""
         from semcov.perception.infer import predict_mask
 
+        refuse_grey(image)
         h, w = image.shape[:2]
         scale = 1.0 if self.gsd_m is None else self.gsd_m / MODEL_GSD_M
         if abs(scale - 1.0) < 0.05:

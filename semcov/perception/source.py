@@ -225,9 +225,11 @@ def load_image_map(
     yolo masks are kept in `cache` (default `segmentation_cache_dir()`; None: no cache), so the
     server and agent processes of one mission, and reruns, segment an image once.
     """
-    from semcov.perception.segmenters import get_segmenter, read_image, read_label_mask
+    from semcov.perception.segmenters import get_segmenter, read_image, read_label_mask, refuse_grey
 
     image = read_image(base_dir / source.path, "map.image.path")
+    if source.segmenter == "unet":
+        refuse_grey(image, f"map.image.path {base_dir / source.path}")
     h, w = image.shape[:2]
     if not (source.rows <= h and source.cols <= w):
         raise SemcovError(f"map.image: grid {source.rows}x{source.cols} must not exceed the image size {w}x{h} pixels")
