@@ -129,3 +129,27 @@ def test_truth_mask_must_match_image(scene_files):
     with pytest.raises(SemcovError, match="truth"):
         world_from_dict(_doc({"path": "img.png", "rows": 4, "cols": 4, "segmenter": "mask", "mask": "truth.png",
                               "truth": "small.png"}), base_dir=d)
+
+
+@pytest.mark.parametrize(
+    "rows, cols, cell, ok",
+    [
+        (12, 12, 2.0, True),  # 96 px x 0.25 m/px = 24 m: 12 cells of 2 m
+        (12, 12, 2.0 * 1.049, True),  # just inside the 5 % tolerance
+        (12, 12, 2.0 * 1.051, False),  # just outside
+        (12, 12, 2.0 / 1.049, True),
+        (12, 12, 2.0 / 1.051, False),
+        (12, 11, 2.0, False),  # the columns are 2.18 m: 9 % off in one direction only
+        (8, 8, 2.0, False),  # 3 m cells
+    ],
+)
+def test_an_image_footprint_that_disagrees_with_the_cell_size_is_refused(scene_files, rows, cols, cell, ok):
+    d, _ = scene_files
+    doc = {**_doc({"path": "img.png", "rows": rows, "cols": cols, "segmenter": "unet", "gsd_m": 0.25, "min_confidence": 0}),
+           "cell_size_m": cell}
+    if ok:
+        assert world_from_dict(doc, base_dir=d).grid.shape == (rows, cols)
+    else:
+        with pytest.raises(SemcovError, match=rf"map.image.gsd_m: at 0.25 m/px the 96x96 px image covers 24.0 x 24.0 m.*"
+                                              rf"use rows {round(24 / cell)} and cols {round(24 / cell)}"):
+            world_from_dict(doc, base_dir=d)

@@ -15,7 +15,8 @@
         mask: null                      # segmenter "mask": precomputed label PNG (255 = unlabelled)
         truth: assets/block_truth.png   # optional truth label PNG: report cell-level agreement
         device: cpu                     # cpu | cuda | auto
-        gsd_m: null                     # unet: image metres/pixel; resampled to the model's 0.25
+        gsd_m: null                     # unet: image metres/pixel; resampled to the model's 0.25;
+                                        # gsd_m x pixels / cells must give cell_size_m (5 %)
         min_confidence: null            # unet: softmax probability below which a pixel is unknown
                                         # (null: semcov.perception.source.WORLD_DEFAULT_MIN_CONFIDENCE = 0.6)
         views: null                     # unet: test-time views averaged, 1 | 2 | 4 (null: infer.DEFAULT_VIEWS)

@@ -69,6 +69,27 @@ def confident_grid(mask: np.ndarray, rows: int, cols: int, num_classes: int, cel
     return SemanticGrid(classes, cell_size_m=cell_size_m, pixel_counts=counts)
 
 
+FOOTPRINT_TOLERANCE = 0.05
+"""How far (as a ratio, either way) the cell edge an image's `gsd_m` gives may differ from `cell_size_m`."""
+
+
+def check_footprint(gsd_m: float, image_hw: tuple[int, int], grid_rc: tuple[int, int], cell_size_m: float) -> None:
+    """Raise SemcovError unless the ground an image covers at `gsd_m` metres per pixel, cut into the
+    grid's rows x cols, gives cells of `cell_size_m` metres in both directions (within
+    `FOOTPRINT_TOLERANCE`): otherwise the plan's metres (motion grounding, makespans) would not be the
+    image's. The message names the rows, cols or cell size that would agree."""
+    (h, w), (rows, cols) = image_hw, grid_rc
+    cell_h, cell_w = gsd_m * h / rows, gsd_m * w / cols
+    ratios = [cell_h / cell_size_m, cell_w / cell_size_m]
+    if max(max(r, 1 / r) for r in ratios) <= 1 + FOOTPRINT_TOLERANCE:
+        return
+    raise SemcovError(
+        f"map.image.gsd_m: at {gsd_m:g} m/px the {w}x{h} px image covers {gsd_m * w:.1f} x {gsd_m * h:.1f} m, so its "
+        f"{rows} x {cols} cells are {cell_h:.2f} m (rows) x {cell_w:.2f} m (cols), but cell_size_m is {cell_size_m:g}; "
+        f"for {cell_size_m:g} m cells use rows {max(1, round(gsd_m * h / cell_size_m))} and cols "
+        f"{max(1, round(gsd_m * w / cell_size_m))}, or set cell_size_m to match")
+
+
 def cell_agreement(pred: SemanticGrid, truth: SemanticGrid) -> dict:
     """Share of cells (known in the truth grid) whose dominant class matches, and of all cells."""
     if pred.shape != truth.shape:
@@ -233,6 +254,8 @@ def load_image_map(
     h, w = image.shape[:2]
     if not (source.rows <= h and source.cols <= w):
         raise SemcovError(f"map.image: grid {source.rows}x{source.cols} must not exceed the image size {w}x{h} pixels")
+    if source.gsd_m is not None:
+        check_footprint(source.gsd_m, (h, w), (source.rows, source.cols), cell_size_m)
     options = {"device": source.device}
     if source.segmenter == "mask":
         options = {"mask": str(base_dir / source.mask)}
