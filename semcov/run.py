@@ -19,6 +19,7 @@ from semcov.mission.report import closed_loop_section, mission_lines
 from semcov.pipeline import plan_world
 from semcov.plans import PlannerFailure
 from semcov.report import plan_document, staged_directory, write_json
+from semcov.taxonomy import Taxonomy
 from semcov.pipeline import load_world
 
 
@@ -53,13 +54,19 @@ def summary_table(world, result, metrics) -> str:
     return "\n".join(lines)
 
 
-def perception_line(info: dict) -> str:
-    """One line on the map.image segmentation: segmenter, time and, with a truth mask, cell agreement."""
+def perception_line(info: dict, taxonomy: Taxonomy | None = None) -> str:
+    """One line on the map.image segmentation: segmenter, time, start cells it resolved (classes
+    named from `taxonomy` when given) and, with a truth mask, cell agreement."""
+    names = {c.id: c.name for c in taxonomy.classes} if taxonomy is not None else {}
+
+    def cls(i: int) -> str:
+        return f"class {i} ({names[i]})" if i in names else f"class {i}"
+
     w, h = info["image_px"]
     line = f"segmentation: {info['segmenter']} on a {w}x{h} image in {info['segmentation_s']:.2f} s"
     for r in info.get("starts_resolved", ()):
-        was = "unknown" if r["segmented_class"] < 0 else f"class {r['segmented_class']}, which {', '.join(r['robots'])} may not occupy"
-        line += (f"; start cell {r['cell']} of {', '.join(r['robots'])} was {was}: taken as class {r['class']} "
+        was = "unknown" if r["segmented_class"] < 0 else f"{cls(r['segmented_class'])}, which {', '.join(r['robots'])} may not occupy"
+        line += (f"; start cell {r['cell']} of {', '.join(r['robots'])} was {was}: taken as {cls(r['class'])} "
                  f"({r['pixels']} of its {r['labelled_pixels']} labelled pixels)")
     truth = info.get("truth")
     if truth:
@@ -123,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(f"dynamics: not grounded ({planned.note})")
     if world.perception:
-        print(perception_line(world.perception))
+        print(perception_line(world.perception, world.taxonomy))
     if mission:
         print(mission_lines(mission))
     print(f"wrote {out}/plan.json")

@@ -112,6 +112,8 @@ def test_an_image_world_whose_start_is_segmented_as_water_loads_and_says_so(tmp_
     assert world.perception["starts_resolved"] == [{"cell": [0, 0], "segmented_class": 0, "class": 6, "robots": ["spot"],
                                                     "pixels": 6, "labelled_pixels": 64}]
     assert "start cell [0, 0] of spot was class 0, which spot may not occupy: taken as class 6" in perception_line(world.perception)
+    assert ("start cell [0, 0] of spot was class 0 (water), which spot may not occupy: taken as class 6 (clear_road)"
+            in perception_line(world.perception, world.taxonomy))
     predicted[0:2, 0:3] = 0  # not one pixel of ground: the world is refused, naming the start
     write_label_mask(tmp_path / "predicted.png", predicted)
     with pytest.raises(SemcovError, match=r"robots\[0\] \(spot\)\.start: cell \[0, 0\] has class 0"):
