@@ -119,6 +119,20 @@ def _membership_lut(capability: Iterable[int], size: int) -> np.ndarray:
     return lut
 
 
+def check_label_values(mask: np.ndarray, class_ids: Iterable[int], where: str, unlabelled: Iterable[int] = (-1,)) -> None:
+    """Raise SemcovError naming the values of a label mask that are neither a class id of the
+    taxonomy nor an unlabelled value (a mask labelled with another table would otherwise be read
+    with those pixels silently unlabelled, or counted as the wrong class)."""
+    allowed = np.array(sorted({int(i) for i in class_ids} | {int(u) for u in unlabelled}))
+    values = np.unique(np.asarray(mask))
+    bad = values[~np.isin(values, allowed)]
+    if bad.size:
+        shown = ", ".join(str(int(v)) for v in bad[:10]) + (", ..." if bad.size > 10 else "")
+        share = float(np.isin(mask, bad).mean())
+        raise SemcovError(f"{where}: label values {shown} ({100 * share:.2g} % of the pixels) are not class ids "
+                          f"{sorted(int(i) for i in class_ids)} of the taxonomy nor unlabelled (255)")
+
+
 def cell_histogram(mask: np.ndarray, rows: int, cols: int, num_classes: int) -> np.ndarray:
     """Per-cell labelled-pixel histogram of a label mask.
 

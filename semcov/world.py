@@ -38,7 +38,7 @@ from semcov.config.mission import FaultsSpec, SharingSpec, TruthSpec, check_miss
 from semcov.config.motion import GeometrySpec, GroundingSpec, motion_limits
 from semcov.config.validation import field_errors
 from semcov.errors import SemcovError
-from semcov.grid import SemanticGrid, grid_from_mask
+from semcov.grid import SemanticGrid, check_label_values, grid_from_mask
 from semcov.movingai import load_movingai
 from semcov.scenes import SceneParams, generate_grid
 from semcov.taxonomy import DEFAULT_CLASSES, DEFAULT_PROFILES, TerrainClass, Taxonomy
@@ -309,6 +309,7 @@ def _load_map(spec: WorldSpec, taxonomy: Taxonomy, base_dir: Path) -> tuple[Sema
             raise SemcovError(f"map.mask.path: cannot read label image {file}")
         if mask.ndim != 2:
             raise SemcovError(f"map.mask.path: expected a single-channel label image, got shape {mask.shape}")
+        check_label_values(mask, taxonomy.ids, f"map.mask.path {file}", unlabelled=(255,))
         grid = grid_from_mask(mask.astype(np.int64), m.mask.rows, m.mask.cols, taxonomy.num_classes, spec.cell_size_m)
         classes, where = grid.classes, "map.mask"
     elif m.movingai is not None:

@@ -153,3 +153,19 @@ def test_an_image_footprint_that_disagrees_with_the_cell_size_is_refused(scene_f
         with pytest.raises(SemcovError, match=rf"map.image.gsd_m: at 0.25 m/px the 96x96 px image covers 24.0 x 24.0 m.*"
                                               rf"use rows {round(24 / cell)} and cols {round(24 / cell)}"):
             world_from_dict(doc, base_dir=d)
+
+
+@pytest.mark.parametrize("value, ok", [(9, True), (255, True), (10, False), (254, False)])
+def test_truth_and_precomputed_masks_with_values_outside_the_taxonomy_are_refused(scene_files, value, ok):
+    d, mask = scene_files
+    other = mask.copy()
+    other[40:44, 40:44] = value  # 16 of 9,216 pixels
+    write_label_mask(d / "other.png", other)
+    for image in ({"path": "img.png", "rows": 12, "cols": 12, "segmenter": "mask", "mask": "truth.png", "truth": "other.png"},
+                  {"path": "img.png", "rows": 12, "cols": 12, "segmenter": "mask", "mask": "other.png"}):
+        if ok:
+            world_from_dict(_doc(image), base_dir=d)
+            continue
+        field = "truth" if "truth" in image else "mask"
+        with pytest.raises(SemcovError, match=rf"map.image.{field} .*other.png: label values {value} \(0.17 % of the pixels\)"):
+            world_from_dict(_doc(image), base_dir=d)

@@ -56,6 +56,12 @@ def test_npy_mask_and_scene_sources_relative_to_world_file(tmp_path):
         world = load_world(path)
         assert world.grid.shape == shape
     assert load_world(path).grid.classes.tolist() == load_world(path).grid.classes.tolist()  # seeded
+    mask[0, 29] = 10  # one pixel of a label the taxonomy does not have (ids 0..9, 255 unlabelled)
+    cv2.imwrite(str(tmp_path / "labels.png"), mask)
+    path.write_text("map: {mask: {path: labels.png, rows: 2, cols: 3}}\n"
+                    "robots: [{name: hawk, platform: uav, start: [1, 0], capabilities: uav}]\n")
+    with pytest.raises(SemcovError, match=r"map.mask.path .*labels.png: label values 10 \(0.17 % of the pixels\)"):
+        load_world(path)
 
 
 def test_custom_class_table_and_profiles():

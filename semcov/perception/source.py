@@ -31,7 +31,7 @@ import numpy as np
 
 from semcov.config.maps import ImageSource
 from semcov.errors import SemcovError
-from semcov.grid import SemanticGrid, grid_from_mask
+from semcov.grid import SemanticGrid, check_label_values, grid_from_mask
 from semcov.team import resolve_start_cells
 
 
@@ -272,6 +272,7 @@ def load_image_map(
     t0 = time.perf_counter()
     if source.segmenter == "mask":  # reading a precomputed mask: nothing to keep
         mask, cached = get_segmenter("mask", **options).segment(image), False
+        check_label_values(mask, range(num_classes), f"map.image.mask {base_dir / source.mask}")
     else:
         where = segmentation_cache_dir() if cache == "default" else cache
         key = _segmentation_key(base_dir / source.path, source.segmenter, options)
@@ -294,6 +295,7 @@ def load_image_map(
         from semcov.perception.evaluate import segmentation_metrics
 
         truth = read_label_mask(base_dir / source.truth, "map.image.truth")
+        check_label_values(truth, range(num_classes), f"map.image.truth {base_dir / source.truth}")
         if truth.shape != mask.shape:
             raise SemcovError(f"map.image.truth: truth mask is {truth.shape[1]}x{truth.shape[0]}, image is {w}x{h}; expected the same size")
         truth_grid = grid_from_mask(truth, source.rows, source.cols, num_classes, cell_size_m)
