@@ -7,7 +7,8 @@
       scene: {rows: 20, cols: 20, seed: 3} # a seeded synthetic scene (semcov.scenes)
       movingai: {path: maps/den009d.map, classes: {T: tree}}   # a MovingAI .map (semcov.movingai)
       image:                               # an aerial image and a segmenter (semcov.perception)
-        path: assets/block_aerial.png   # RGB aerial image (relative to the world file)
+        path: assets/block_aerial.png   # RGB aerial image (relative to the world file); a PNG/TIFF
+                                        # alpha channel marks the survey: transparent = no data
         rows: 20                        # grid size chosen by the operator
         cols: 20
         segmenter: unet                 # unet (shipped weights) | mask | yolo

@@ -373,9 +373,10 @@ def _render(args: argparse.Namespace) -> int:
 def _segment(args: argparse.Namespace) -> int:
     import cv2
 
-    from semcov.perception.segmenters import get_segmenter, read_image, refuse_grey
+    from semcov.perception.segmenters import get_segmenter, read_image, read_survey_coverage, refuse_grey
 
     image = read_image(args.image)
+    covered = read_survey_coverage(args.image)
     if args.segmenter == "unet":
         refuse_grey(image, f"segment {args.image}")
     if args.gsd is not None and args.segmenter != "unet":
@@ -389,6 +390,9 @@ def _segment(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     mask = seg.segment(image)
     dt = time.perf_counter() - t0
+    if covered is not None:  # transparent no-data outside the survey
+        mask = np.where(covered, mask, -1).astype(mask.dtype)
+        print(f"{100 * float((~covered).mean()):.1f} % of the pixels are transparent (no data): left unlabelled")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(args.out), np.where(mask < 0, 255, mask).astype(np.uint8))
     print(f"segmented {args.image} ({image.shape[1]}x{image.shape[0]}) in {dt:.3f} s -> {args.out}")

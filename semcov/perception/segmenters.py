@@ -38,6 +38,21 @@ def read_image(path: str | Path, where: str = "image") -> np.ndarray:
     return np.ascontiguousarray(image[:, :, ::-1])
 
 
+def read_survey_coverage(path: str | Path, where: str = "image") -> np.ndarray | None:
+    """(H, W) bool: the pixels an image file's alpha channel marks as covered (alpha > 0), for
+    orthomosaics whose outside is transparent no-data; None when the file has no alpha channel or
+    every pixel is opaque. Only PNG and TIFF files are read for it (JPEG and BMP carry no alpha)."""
+    if Path(path).suffix.lower() not in (".png", ".tif", ".tiff"):
+        return None
+    raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if raw is None:
+        raise SemcovError(f"{where}: cannot read image file {path} (missing, or not PNG/JPEG/TIFF/BMP)")
+    if raw.ndim != 3 or raw.shape[2] != 4:
+        return None
+    covered = raw[:, :, 3] > 0
+    return None if covered.all() else covered
+
+
 def is_grey(image: np.ndarray) -> bool:
     """Whether an (H, W, 3) image's three colour channels are equal everywhere (a grey image, read
     or saved as RGB)."""

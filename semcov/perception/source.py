@@ -7,7 +7,9 @@ cache) and aggregates; `semcov.pipeline.load_world` calls it.
 
 With the unet segmenter and a threshold above 0, a cell keeps its dominant class only if that class
 covers at least as many pixels as the cell's unknown pixels (`confident_grid`); otherwise the cell is
-unknown and no robot is assigned it.
+unknown and no robot is assigned it. A PNG or TIFF image with an alpha channel (an orthomosaic whose
+outside is transparent) has its transparent pixels unlabelled whatever the segmenter said there, and
+the same rule makes cells mostly outside the survey unknown (`segmenters.read_survey_coverage`).
 
 With a truth mask, the info dict (`World.perception`, printed by `semcov.run` and written into
 plan.json) holds under "truth" the cell agreement, pixel metrics and, per robot of the world
@@ -246,9 +248,10 @@ def load_image_map(
     yolo masks are kept in `cache` (default `segmentation_cache_dir()`; None: no cache), so the
     server and agent processes of one mission, and reruns, segment an image once.
     """
-    from semcov.perception.segmenters import get_segmenter, read_image, read_label_mask, refuse_grey
+    from semcov.perception.segmenters import get_segmenter, read_image, read_label_mask, read_survey_coverage, refuse_grey
 
     image = read_image(base_dir / source.path, "map.image.path")
+    covered = read_survey_coverage(base_dir / source.path, "map.image.path")
     if source.segmenter == "unet":
         refuse_grey(image, f"map.image.path {base_dir / source.path}")
     h, w = image.shape[:2]
@@ -279,14 +282,18 @@ def load_image_map(
         mask, cached = _segment_cached(Path(where) if where is not None else None, key,
                                        lambda: get_segmenter(source.segmenter, **options).segment(image))
     seconds = time.perf_counter() - t0
+    if covered is not None:  # transparent no-data outside the survey: unlabelled, whatever was segmented there
+        mask = np.where(covered, mask, -1).astype(mask.dtype)
     threshold = float(options.get("min_confidence") or 0.0)
-    if threshold > 0:
+    if threshold > 0 or covered is not None:
         grid = confident_grid(mask, source.rows, source.cols, num_classes, cell_size_m)
     else:
         grid = grid_from_mask(mask, source.rows, source.cols, num_classes, cell_size_m)
     grid, resolved = resolve_start_cells(grid, starts)
     info = PerceptionInfo(segmenter=source.segmenter, image_px=[w, h], segmentation_s=seconds, segmentation_cached=cached,
                           starts_resolved=resolved)
+    if covered is not None:
+        info["no_data_pixel_share"] = float((~covered).mean())
     if source.segmenter == "unet":
         info["min_confidence"] = threshold
         info["unknown_pixel_share"] = float((mask < 0).mean())
