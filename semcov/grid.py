@@ -8,6 +8,7 @@ whether or not it divides the image. Pixels whose label is outside 0..K-1 are un
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Iterable
 
 import numpy as np
@@ -117,6 +118,17 @@ def _membership_lut(capability: Iterable[int], size: int) -> np.ndarray:
         if m >= 0:
             lut[m + 1] = True
     return lut
+
+
+LOSSY_SUFFIXES = (".jpg", ".jpeg")
+
+
+def check_lossless_label_file(path: str | Path, where: str) -> None:
+    """Raise SemcovError for a label mask stored as JPEG: its compression changes class ids along
+    every boundary (and invents ids that are no class), so labels must be PNG, TIFF or BMP."""
+    if Path(path).suffix.lower() in LOSSY_SUFFIXES:
+        raise SemcovError(f"{where}: label mask {path} is a JPEG; its compression changes class ids at every "
+                          "boundary: store label masks losslessly (PNG, TIFF or BMP)")
 
 
 def check_label_values(mask: np.ndarray, class_ids: Iterable[int], where: str, unlabelled: Iterable[int] = (-1,)) -> None:

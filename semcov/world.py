@@ -38,7 +38,7 @@ from semcov.config.mission import FaultsSpec, SharingSpec, TruthSpec, check_miss
 from semcov.config.motion import GeometrySpec, GroundingSpec, motion_limits
 from semcov.config.validation import field_errors
 from semcov.errors import SemcovError
-from semcov.grid import SemanticGrid, check_label_values, grid_from_mask
+from semcov.grid import SemanticGrid, check_label_values, check_lossless_label_file, grid_from_mask
 from semcov.movingai import load_movingai
 from semcov.scenes import SceneParams, generate_grid
 from semcov.taxonomy import DEFAULT_CLASSES, DEFAULT_PROFILES, TerrainClass, Taxonomy
@@ -304,6 +304,7 @@ def _load_map(spec: WorldSpec, taxonomy: Taxonomy, base_dir: Path) -> tuple[Sema
         where = "map.npy"
     elif m.mask is not None:
         file = base_dir / m.mask.path
+        check_lossless_label_file(file, "map.mask.path")
         mask = cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
         if mask is None:
             raise SemcovError(f"map.mask.path: cannot read label image {file}")

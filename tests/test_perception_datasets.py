@@ -96,6 +96,10 @@ def test_bad_folders_and_masks_name_the_file(tmp_path):
         load_dataset(tmp_path / "s", "semcov")
     with pytest.raises(SemcovError, match="--format"):
         load_dataset(tmp_path / "s", "xview")
+    (tmp_path / "s" / "0000_mask.png").unlink()
+    cv2.imwrite(str(tmp_path / "s" / "0000_mask.jpg"), np.full((64, 64), 6, np.uint8))
+    with pytest.raises(SemcovError, match="0000_mask.jpg is a JPEG"):
+        load_dataset(tmp_path / "s", "semcov")
 
 
 def test_rescuenet_prerelease_is_refused_unless_mapped(tmp_path, capsys):

@@ -169,3 +169,13 @@ def test_truth_and_precomputed_masks_with_values_outside_the_taxonomy_are_refuse
         field = "truth" if "truth" in image else "mask"
         with pytest.raises(SemcovError, match=rf"map.image.{field} .*other.png: label values {value} \(0.17 % of the pixels\)"):
             world_from_dict(_doc(image), base_dir=d)
+
+
+def test_a_jpeg_label_mask_is_refused_for_truth_and_mask(scene_files):
+    d, mask = scene_files
+    cv2.imwrite(str(d / "truth.jpg"), np.where(mask < 0, 255, mask).astype(np.uint8))
+    for image, field in (({"path": "img.png", "rows": 4, "cols": 4, "segmenter": "mask", "mask": "truth.png", "truth": "truth.jpg"},
+                          "map.image.truth"),
+                         ({"path": "img.png", "rows": 4, "cols": 4, "segmenter": "mask", "mask": "truth.jpg"}, "segmenter.mask")):
+        with pytest.raises(SemcovError, match=rf"{field}: label mask .*truth.jpg is a JPEG"):
+            world_from_dict(_doc(image), base_dir=d)

@@ -62,6 +62,10 @@ def test_npy_mask_and_scene_sources_relative_to_world_file(tmp_path):
                     "robots: [{name: hawk, platform: uav, start: [1, 0], capabilities: uav}]\n")
     with pytest.raises(SemcovError, match=r"map.mask.path .*labels.png: label values 10 \(0.17 % of the pixels\)"):
         load_world(path)
+    cv2.imwrite(str(tmp_path / "labels.jpg"), mask)
+    path.write_text(path.read_text().replace("labels.png", "labels.jpg"))
+    with pytest.raises(SemcovError, match=r"map.mask.path: label mask .*labels.jpg is a JPEG"):
+        load_world(path)
 
 
 def test_custom_class_table_and_profiles():

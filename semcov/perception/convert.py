@@ -42,6 +42,7 @@ import cv2
 import numpy as np
 
 from semcov.errors import SemcovError
+from semcov.grid import check_lossless_label_file
 
 RESCUENET: dict[int, int | None] = {
     0: None,  # background
@@ -232,7 +233,9 @@ def convert_mask(mask: np.ndarray, dataset: str, labels: dict | None = None) -> 
 
 
 def read_raw_mask(path: Path) -> np.ndarray:
-    """A label mask file as stored: (H, W) integers, or (H, W, 3) RGB for colour-coded masks."""
+    """A label mask file as stored: (H, W) integers, or (H, W, 3) RGB for colour-coded masks; a JPEG
+    is refused (`semcov.grid.check_lossless_label_file`)."""
+    check_lossless_label_file(path, "data")
     raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if raw is None:
         raise SemcovError(f"data: cannot read label mask {path}")

@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from semcov.errors import SemcovError
+from semcov.grid import check_lossless_label_file
 from semcov.perception.yolo import YoloSegmenter
 
 class Segmenter(Protocol):
@@ -70,7 +71,9 @@ def refuse_grey(image: np.ndarray, where: str = "image") -> None:
 
 
 def read_label_mask(path: str | Path, where: str = "mask") -> np.ndarray:
-    """Read a single-channel label image as (H, W) int16; values 255 (and any above 254) become -1."""
+    """Read a single-channel label image as (H, W) int16; values 255 (and any above 254) become -1.
+    A JPEG is refused (`semcov.grid.check_lossless_label_file`)."""
+    check_lossless_label_file(path, where)
     mask = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if mask is None:
         raise SemcovError(f"{where}: cannot read label image {path}")
