@@ -373,10 +373,9 @@ def _render(args: argparse.Namespace) -> int:
 def _segment(args: argparse.Namespace) -> int:
     import cv2
 
-    from semcov.perception.segmenters import get_segmenter, read_image, read_survey_coverage, refuse_grey
+    from semcov.perception.segmenters import get_segmenter, read_aerial, refuse_grey
 
-    image = read_image(args.image)
-    covered = read_survey_coverage(args.image)
+    image, covered = read_aerial(args.image)
     if args.segmenter == "unet":
         refuse_grey(image, f"segment {args.image}")
     if args.gsd is not None and args.segmenter != "unet":

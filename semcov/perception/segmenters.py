@@ -31,27 +31,47 @@ class Segmenter(Protocol):
         ...
 
 
-def read_image(path: str | Path, where: str = "image") -> np.ndarray:
-    """Read an image file as (H, W, 3) uint8 RGB (grey and alpha images are converted)."""
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if image is None:
-        raise SemcovError(f"{where}: cannot read image file {path} (missing, or not PNG/JPEG/TIFF/BMP)")
-    return np.ascontiguousarray(image[:, :, ::-1])
+def read_aerial(path: str | Path, where: str = "image") -> tuple[np.ndarray, np.ndarray | None]:
+    """Read an aerial image file as (H, W, 3) uint8 RGB and its survey coverage.
 
-
-def read_survey_coverage(path: str | Path, where: str = "image") -> np.ndarray | None:
-    """(H, W) bool: the pixels an image file's alpha channel marks as covered (alpha > 0), for
-    orthomosaics whose outside is transparent no-data; None when the file has no alpha channel or
-    every pixel is opaque. Only PNG and TIFF files are read for it (JPEG and BMP carry no alpha)."""
-    if Path(path).suffix.lower() not in (".png", ".tif", ".tiff"):
-        return None
+    The coverage is the (H, W) bool of pixels that an alpha channel marks covered (alpha > 0: an
+    orthomosaic's outside is transparent no-data), or None when the file has no alpha or every pixel
+    is opaque. A grey file becomes three equal channels (`refuse_grey` tells the U-Net's callers). A
+    16-bit PNG or TIFF is scaled to 8 bits over its full range (value / 257) only when it uses that
+    range: one whose largest value is below 4096 (12-bit or less sensor data in a 16-bit file) would
+    come out nearly black, and is refused with the stretch to do; floating-point images are refused.
+    JPEGs are read as the camera meant them (EXIF orientation applied).
+    """
+    if Path(path).suffix.lower() in (".jpg", ".jpeg"):
+        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise SemcovError(f"{where}: cannot read image file {path} (missing, or not PNG/JPEG/TIFF/BMP)")
+        return np.ascontiguousarray(bgr[:, :, ::-1]), None
     raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if raw is None:
         raise SemcovError(f"{where}: cannot read image file {path} (missing, or not PNG/JPEG/TIFF/BMP)")
-    if raw.ndim != 3 or raw.shape[2] != 4:
-        return None
-    covered = raw[:, :, 3] > 0
-    return None if covered.all() else covered
+    if raw.ndim == 2:
+        colour, alpha = raw[:, :, None], None
+    elif raw.shape[2] == 2:  # grey + alpha
+        colour, alpha = raw[:, :, :1], raw[:, :, 1]
+    else:  # BGR or BGRA
+        colour, alpha = raw[:, :, 2::-1], (raw[:, :, 3] if raw.shape[2] == 4 else None)
+    if raw.dtype == np.uint16:
+        top = int(colour.max())
+        if top < 4096:
+            raise SemcovError(f"{where}: {path} is a 16-bit image whose largest value is {top}: its data does not use the "
+                              "16-bit range (12-bit or less), so it would read nearly black; stretch it to 8-bit RGB first")
+        colour = np.round(colour / 257.0).astype(np.uint8)
+    elif raw.dtype != np.uint8:
+        raise SemcovError(f"{where}: {path} has {raw.dtype} pixels; expected 8- or 16-bit RGB")
+    rgb = np.repeat(colour, 3, axis=2) if colour.shape[2] == 1 else colour
+    covered = None if alpha is None or (alpha > 0).all() else alpha > 0
+    return np.ascontiguousarray(rgb), covered
+
+
+def read_image(path: str | Path, where: str = "image") -> np.ndarray:
+    """Read an image file as (H, W, 3) uint8 RGB (`read_aerial` without the coverage)."""
+    return read_aerial(path, where)[0]
 
 
 def is_grey(image: np.ndarray) -> bool:

@@ -9,7 +9,7 @@ With the unet segmenter and a threshold above 0, a cell keeps its dominant class
 covers at least as many pixels as the cell's unknown pixels (`confident_grid`); otherwise the cell is
 unknown and no robot is assigned it. A PNG or TIFF image with an alpha channel (an orthomosaic whose
 outside is transparent) has its transparent pixels unlabelled whatever the segmenter said there, and
-the same rule makes cells mostly outside the survey unknown (`segmenters.read_survey_coverage`).
+the same rule makes cells mostly outside the survey unknown (`segmenters.read_aerial`).
 
 With a truth mask, the info dict (`World.perception`, printed by `semcov.run` and written into
 plan.json) holds under "truth" the cell agreement, pixel metrics and, per robot of the world
@@ -248,10 +248,9 @@ def load_image_map(
     yolo masks are kept in `cache` (default `segmentation_cache_dir()`; None: no cache), so the
     server and agent processes of one mission, and reruns, segment an image once.
     """
-    from semcov.perception.segmenters import get_segmenter, read_image, read_label_mask, read_survey_coverage, refuse_grey
+    from semcov.perception.segmenters import get_segmenter, read_aerial, read_label_mask, refuse_grey
 
-    image = read_image(base_dir / source.path, "map.image.path")
-    covered = read_survey_coverage(base_dir / source.path, "map.image.path")
+    image, covered = read_aerial(base_dir / source.path, "map.image.path")
     if source.segmenter == "unet":
         refuse_grey(image, f"map.image.path {base_dir / source.path}")
     h, w = image.shape[:2]

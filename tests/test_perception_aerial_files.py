@@ -1,13 +1,17 @@
-"""Orthomosaics with transparent no-data: the pixels outside the survey are unlabelled whatever the
-segmenter reads in them, cells mostly outside it are unknown (no robot is sent there), and an image
-without alpha, or with every pixel opaque, is segmented as before."""
+"""Aerial image files as users have them. Orthomosaics with transparent no-data: the pixels outside
+the survey are unlabelled whatever the segmenter reads in them, cells mostly outside it are unknown
+(no robot is sent there), and an image without alpha, or with every pixel opaque, is segmented as
+before. 16-bit files are read over their full range; 12-bit data in a 16-bit file, and float pixels,
+are refused rather than read nearly black."""
 
 import cv2
 import numpy as np
 import pytest
 
+from semcov.errors import SemcovError
+
 from semcov.perception.__main__ import main as perception_main
-from semcov.perception.segmenters import read_label_mask, read_survey_coverage, write_label_mask
+from semcov.perception.segmenters import read_aerial, read_label_mask, write_label_mask
 from semcov.perception.styles import render_family
 from semcov.pipeline import world_from_dict
 
@@ -33,11 +37,29 @@ def _doc(path: str, **image) -> dict:
 
 
 def test_coverage_is_read_from_alpha_only(survey):
-    covered = read_survey_coverage(survey / "ortho.png")
+    image, covered = read_aerial(survey / "ortho.png")
     assert covered is not None and covered[:, :88].all() and not covered[:, 88:].any()
-    assert read_survey_coverage(survey / "opaque.png") is None  # every pixel opaque
-    assert read_survey_coverage(survey / "plain.jpg") is None
-    assert read_survey_coverage(survey / "truth.png") is None  # single channel
+    opaque, none = read_aerial(survey / "opaque.png")  # every pixel opaque
+    assert none is None and np.array_equal(opaque[:, :88], image[:, :88])
+    assert read_aerial(survey / "plain.jpg")[1] is None
+    grey, none = read_aerial(survey / "truth.png")  # single channel: three equal channels
+    assert none is None and grey.shape == (128, 128, 3) and (grey[..., 0] == grey[..., 2]).all()
+
+
+def test_16_bit_files_are_read_over_their_full_range_and_12_bit_data_is_refused(survey):
+    image, _ = read_aerial(survey / "plain.jpg")
+    bgr16 = image[:, :, ::-1].astype(np.uint16) * 257  # the same picture in 16 bits
+    cv2.imwrite(str(survey / "full16.png"), bgr16)
+    cv2.imwrite(str(survey / "full16.tif"), np.dstack([bgr16, np.full(image.shape[:2], 65535, np.uint16)]))
+    for name in ("full16.png", "full16.tif"):
+        same, covered = read_aerial(survey / name)
+        assert np.array_equal(same, image) and covered is None
+    cv2.imwrite(str(survey / "twelve.png"), (image[:, :, ::-1].astype(np.uint16) * 16))  # at most 4080: 12-bit data
+    with pytest.raises(SemcovError, match=r"twelve.png is a 16-bit image whose largest value is \d+: its data does not use the 16-bit"):
+        read_aerial(survey / "twelve.png", "map.image.path")
+    cv2.imwrite(str(survey / "float.tif"), image.astype(np.float32) / 255)
+    with pytest.raises(SemcovError, match="float32 pixels"):
+        read_aerial(survey / "float.tif")
 
 
 @pytest.mark.parametrize("segmenter", [{"segmenter": "unet", "min_confidence": 0}, {"segmenter": "mask", "mask": "truth.png"}])
