@@ -47,7 +47,8 @@ def _usage() -> str:
     lines = ["usage: semcov {" + ",".join(SUBCOMMANDS) + "} ... | semcov --version", ""]
     lines += [f"  {name:<{width}}  {help_}" for name, (_, help_) in SUBCOMMANDS.items()]
     lines += ["", "`semcov COMMAND --help` lists a command's options. Exit statuses: 0 success, 2 bad input,",
-              "3 the planner cannot plan this instance, 1 anything else."]
+              "3 the planner cannot plan this instance, 4 (run) a closed-loop mission that did not converge,",
+              "1 anything else."]
     return "\n".join(lines)
 
 

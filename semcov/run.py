@@ -3,8 +3,8 @@
 Loads the world, plans coverage, grounds it in the robots' dynamics (semcov.pipeline), evaluates it
 and writes plan.json plus PNG figures into the output directory (default: the world's output.dir,
 else out/<world file stem>). Exit statuses: 0 success; 2 bad input (the message names the field);
-3 the planner cannot plan this instance; 1 anything else. On failure the output directory is left
-untouched.
+3 the planner cannot plan this instance; 4 the world's closed-loop mission ended unconverged
+(everything is written); 1 anything else. On failure the output directory is left untouched.
 """
 
 from __future__ import annotations
@@ -80,6 +80,10 @@ def perception_line(info: dict, taxonomy: Taxonomy | None = None) -> str:
     return line
 
 
+EXIT_UNCONVERGED = 4
+"""Exit status of a run whose closed-loop mission ended before it converged (everything is written)."""
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     figures = not args.no_figures
@@ -134,6 +138,12 @@ def main(argv: list[str] | None = None) -> int:
     if mission:
         print(mission_lines(mission))
     print(f"wrote {out}/plan.json")
+    if mission and not mission["mission"]["converged"]:
+        m = mission["mission"]
+        print(f"error: the closed loop did not converge: stopped at {m['duration_s']:.0f} s simulated with "
+              f"{m['coverage_of_all_reachable_truth_pct']:.1f} % of the truly reachable cells covered "
+              f"(plan.json has the mission's figures)", file=sys.stderr)
+        return EXIT_UNCONVERGED
     return 0
 
 

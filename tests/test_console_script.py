@@ -1,5 +1,6 @@
 """The `semcov` console script (semcov/cli.py): forwarding to the tools and the exit statuses
-0 success, 2 bad input, 3 the planner cannot plan this instance, 1 anything else."""
+0 success, 2 bad input, 3 the planner cannot plan this instance, 4 (run) a closed-loop mission that did not
+converge, 1 anything else."""
 
 import json
 import textwrap

@@ -8,6 +8,8 @@
       events: [{t: 30.0, cells: [[5, 5], [5, 6]], class: 7, label: road blocked},
                {t: 60.0, region: [0, 0, 3, 3], class: 6, label: flood recedes}]
     sharing: {transport: inproc, encoding: delta, f_hz: 10, speed_cells_per_s: 1.0, sensor_radius: 1,
+              sensor_error: 0.0,         # probability that one reading of a cell is wrong (semcov.mission.sensing)
+              sensor_confirmations: 1,   # agreeing viewpoints before a reading corrects the map
               auth: {key_file: keys.json}}     # per-robot keys for the authenticated v2 protocol
     faults:  {default: {loss: 0.1, delay_s: 0.3}, links: {"spot->server": {loss: 0.5}}, until_s: 60, seed: 0}
 
@@ -98,6 +100,8 @@ class SharingSpec(_Strict):
     f_hz: float = Field(default=10.0, gt=0, le=1000)
     speed_cells_per_s: float = Field(default=1.0, gt=0)
     sensor_radius: int = Field(default=1, ge=1, le=50)
+    sensor_error: float = Field(default=0.0, ge=0, le=1)
+    sensor_confirmations: int = Field(default=1, ge=1, le=100)
     heartbeat_s: float = Field(default=1.0, gt=0)
     rto_s: float = Field(default=1.0, gt=0)
     max_time_s: float | None = Field(default=None, gt=0)

@@ -125,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     path = np.asarray(plan.paths[i], dtype=np.int64).reshape(-1, 2)
     mr = MissionRobot(i, team[i], ep, path[1:].copy(), owner0.copy(), lut, tuple(team[i].start),
                       np.zeros(world.grid.shape, bool), np.zeros(world.grid.shape, bool),
-                      path_check=None if args.no_dynamics else world_path_check(world, planned.session)[0])
+                      path_check=None if args.no_dynamics else world_path_check(world, planned.session)[0],
+                      sensor=cfg.sensor())
     mr.visited[team[i].start] = True
     last_event = max([e.t_s for e in truth.events], default=0.0)
     dt = 1.0 / cfg.f_hz
@@ -147,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
                 mr.integrate(ep.receive(data, now, broadcast=channel == "bcast"), owner0, starts, now, "relay")
             for out in ep.due(now):
                 bus.send(args.robot, SERVER, out, now)
-            seen = mr.observe(truth.classes, cfg.sensor_radius, now, owner0, starts)
+            seen = mr.observe(truth.classes, now, owner0, starts)
             if seen is not None:
                 if seen[0]:
                     bus.send(args.robot, SERVER, seen[0], now)

@@ -23,6 +23,7 @@ from semcov.grid import SemanticGrid
 from semcov.mission.replan import dynamics_path_check
 from semcov.mission.replan import regional_route, splice_route
 from semcov.mission.robot import MissionRobot, Replan, capability_lut, ownership
+from semcov.mission.sensing import SensorModel
 from semcov.mission.truth import Truth, world_truth
 from semcov.plans import Plan
 from semcov.sharing import wire
@@ -42,12 +43,17 @@ class MissionConfig:
     max_time_s: the simulated time after which an unfinished mission stops, unconverged. Default:
     three times the longest planned route at `speed_cells_per_s`, plus the last truth event, the
     faults' `until_s` and 60 s; each replan extends it to three times the new route from then
-    plus 60 s (a robot that learns of cells the map did not offer gets the time to cover them).
+    plus 60 s (a robot that learns of cells the map did not offer gets the time to cover them), but
+    never past the time to walk three times over every cell of the grid plus the same margins, so a
+    mission whose replans never settle (misreadings that keep changing the map) still ends, unconverged.
     """
 
     f_hz: float = 10.0
     speed_cells_per_s: float = 1.0
     sensor_radius: int = 1
+    sensor_error: float = 0.0  # probability that one reading of a cell is wrong (semcov.mission.sensing)
+    sensor_confirmations: int = 1  # agreeing viewpoints before a reading corrects the map
+    sensor_seed: int = 0
     heartbeat_s: float = 1.0
     rto_s: float = 1.0
     gap_timeout_s: float = 0.5
@@ -65,12 +71,19 @@ class MissionConfig:
             f_hz=s.f_hz,
             speed_cells_per_s=s.speed_cells_per_s,
             sensor_radius=s.sensor_radius,
+            sensor_error=s.sensor_error,
+            sensor_confirmations=s.sensor_confirmations,
+            sensor_seed=world.seed,
             heartbeat_s=s.heartbeat_s,
             rto_s=s.rto_s,
             encoding=s.encoding,
             max_time_s=s.max_time_s,
         )
         return replace(base, **overrides)
+
+    def sensor(self) -> SensorModel:
+        """The robots' sensing (`semcov.mission.sensing.SensorModel`)."""
+        return SensorModel(self.sensor_radius, self.sensor_error, self.sensor_confirmations, self.sensor_seed)
 
 
 def fault_plan_from_spec(spec) -> FaultPlan | None:
@@ -179,12 +192,14 @@ def run_mission(
     check, dyn_note = path_check if (path_check and config.use_dynamics) else (None, "dynamics check not requested")
     dyn_ok = check.cell_ok() if check is not None and hasattr(check, "cell_ok") else None
     robots = []
+    sensor = config.sensor()
     for i, robot in enumerate(team):
         ep = RobotEndpoint(i, grid.classes, codec, config.rto_s, config.gap_timeout_s, config.resync_interval_s)
         path = np.asarray(plan.paths[i], dtype=np.int64).reshape(-1, 2)
         mr = MissionRobot(
             i, robot, ep, path[1:].copy(), owner0.copy(), lut, tuple(robot.start),
             np.zeros(shape, dtype=bool), np.zeros(shape, dtype=bool), path_check=check, dyn_ok=dyn_ok,
+            sensor=sensor,
         )
         if check is not None:
             _ground_initial_route(mr, ownership(grid.classes, owner0, lut, starts, dyn_ok) if dyn_ok is not None else None)
@@ -196,12 +211,14 @@ def run_mission(
     last_event = max([e.t_s for e in truth.events], default=0.0)
     until = (faults.until_s or 0.0) if faults else 0.0
     max_time = config.max_time_s or (3.0 * longest / config.speed_cells_per_s + last_event + until + 60.0)
+    max_time_cap = max(max_time, 3.0 * n_cells / config.speed_cells_per_s + last_event + until + 60.0)
     replans_seen = [0] * len(robots)  # per robot: replans that already extended the default max_time
 
     known_true = (truth.final() >= 0).sum()
     assigned0 = plan.allocation.any(axis=0) & grid.known
     conflicts: set[int] = set()
     corrections: list[tuple[float, int, int]] = []
+    false_cells = 0  # cells corrected to a class that was not their truth at the time (misreadings)
     events_log: list[tuple[float, str]] = []
     times, incons, cov_curve = [], [], []
     updates_per_robot = np.zeros(len(team), dtype=np.int64)
@@ -239,10 +256,11 @@ def run_mission(
         for mr in robots:
             for out in mr.endpoint.due(t):
                 bus.send(names[mr.index], SERVER, out, t)
-            seen = mr.observe(truth.classes, config.sensor_radius, t, owner0, starts)
+            seen = mr.observe(truth.classes, t, owner0, starts)
             meter.observe(mr.index, mr.endpoint.next_seq - 1, mr.endpoint.local, no_change if seen is None else seen[1])
             if seen is not None:
                 msg, cells, cls = seen
+                false_cells += int((cls != truth.classes.reshape(-1)[cells]).sum())
                 own = owner0[cells]
                 hit = (own >= 0) & ~lut[np.maximum(own, 0), cls.astype(np.int64) + 1] & assigned0.reshape(-1)[cells]
                 conflicts.update(cells[hit].tolist())
@@ -277,7 +295,7 @@ def run_mission(
             for mr in robots:
                 if len(mr.replans) > replans_seen[mr.index]:
                     replans_seen[mr.index] = len(mr.replans)
-                    max_time = max(max_time, t + 3.0 * len(mr.route) / config.speed_cells_per_s + 60.0)
+                    max_time = min(max_time_cap, max(max_time, t + 3.0 * len(mr.route) / config.speed_cells_per_s + 60.0))
         if t >= max_time:
             break
         tick += 1
@@ -288,6 +306,12 @@ def run_mission(
     figures = _figures(grid, team, plan, truth, robots, server, bus, conflicts, corrections, updates_per_robot,
                        delta_model_bytes, t, converged, config, check is not None, n_cells, meter)
     figures["dynamics_note"] = dyn_note
+    final = truth.classes.reshape(-1)
+    figures["sensor"] = {"radius": sensor.radius, "error": sensor.error, "confirmations": sensor.confirmations,
+                         "readings": sum(mr.reader.readings for mr in robots),
+                         "misreadings": sum(mr.reader.misreadings for mr in robots),
+                         "falsely_corrected_cells": false_cells,
+                         "server_map_wrong_cells": int(((server.map.reshape(-1) != final) & (final >= 0)).sum())}
     return MissionResult(
         duration_s=t,
         converged=converged,

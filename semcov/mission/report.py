@@ -68,4 +68,13 @@ def mission_lines(section: dict[str, Any] | None) -> str:
             f"event-triggered full map {b['event_triggered_full_map']}, delta {b['delta_uplink_on_wire']} "
             f"(all protocol messages {b['all_protocol_messages_on_wire']})",
         ]
+        + ([sensor_line(m["sensor"])] if m.get("sensor", {}).get("error") or m.get("sensor", {}).get("confirmations", 1) > 1 else [])
     )
+
+
+def sensor_line(sensor: dict[str, Any]) -> str:
+    """One line on imperfect sensing: misreadings, cells falsely corrected, and cells the server's
+    final map still holds wrong against the truth."""
+    return (f"sensing: error {sensor['error']:g} per reading, {sensor['confirmations']} confirming viewpoint(s): "
+            f"{sensor['misreadings']} of {sensor['readings']} readings wrong, {sensor['falsely_corrected_cells']} cells "
+            f"falsely corrected, {sensor['server_map_wrong_cells']} cells wrong on the final shared map")

@@ -16,6 +16,7 @@ import numpy as np
 
 from semcov.gridsearch import bfs_distance
 from semcov.mission.replan import regional_route, splice_route
+from semcov.mission.sensing import CellReader, SensorModel
 from semcov.sharing.sync import RobotEndpoint
 from semcov.team import Robot
 
@@ -92,23 +93,21 @@ class MissionRobot:
     path_check: object = None
     dynamics_rejections: int = 0
     dyn_ok: np.ndarray | None = None  # (N, R, C) cells motion grounding did not refuse, shared by the team
+    sensor: SensorModel = SensorModel()
 
     def __post_init__(self) -> None:
         self.dyn_refused: set = set()  # cells a replanned route's step check refused (this robot only)
         self._seen = self.endpoint.local.reshape(-1).astype(np.int64).copy()  # classes the ownership was computed on
+        self.reader = CellReader(self.sensor, self.index, self.covered.shape, self.lut.shape[1] - 1)
 
-    def observe(self, truth_classes: np.ndarray, radius: int, t: float, owner0: np.ndarray, starts: np.ndarray):
-        """Look at the true classes within `radius` cells (Chebyshev) of the robot; on contradictions
-        record the correction, replan if affected and return (delta bytes, cells, classes), else None."""
-        shape = truth_classes.shape
-        r, c = self.pos
-        rr, cc = np.mgrid[max(0, r - radius) : min(shape[0], r + radius + 1), max(0, c - radius) : min(shape[1], c + radius + 1)]
-        cells = (rr * shape[1] + cc).ravel()
-        true_cls = truth_classes.reshape(-1)[cells]
-        wrong = true_cls != self.endpoint.local.reshape(-1)[cells]
-        if not wrong.any():
+    def observe(self, truth_classes: np.ndarray, t: float, owner0: np.ndarray, starts: np.ndarray):
+        """Read the cells around the robot (`self.sensor`, `semcov.mission.sensing`); on confirmed
+        contradictions of its map record the correction, replan if affected and return (delta bytes,
+        cells, classes), else None."""
+        cells, cls = self.reader.contradictions(truth_classes, self.pos, self.endpoint.local)
+        if cells.size == 0:
             return None
-        cells, cls = cells[wrong], true_cls[wrong]
+        cls = cls.astype(truth_classes.dtype)
         msg = self.endpoint.correct(cells, cls, t)
         self.integrate(cells, owner0, starts, t, "observation")
         return msg, cells, cls
