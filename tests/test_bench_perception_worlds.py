@@ -70,3 +70,16 @@ def test_a_refused_world_counts_as_uncovered(tmp_path, capsys):
     assert "refused" in capsys.readouterr().out
     assert bench_main(["perception-worlds", "--worlds", "0", "--out", str(out)]) == 2
     assert bench_main(["perception-worlds", "--weights", str(tmp_path / "none.pt"), "--out", str(out)]) == 2
+
+
+def test_imperfect_sensing_is_written_into_the_worlds_and_reported(tmp_path):
+    out = tmp_path / "pw"
+    assert bench_main(["perception-worlds", "--style", "riverside", "--worlds", "1", "--size", "160", "--sensor-error", "0.2",
+                       "--sensor-confirmations", "2", "--out", str(out)]) == 0
+    world = json.loads("\n".join((out / "riverside" / "world_5000000.yaml").read_text().splitlines()[1:]))
+    assert world["sharing"] == {"sensor_error": 0.2, "sensor_confirmations": 2}
+    doc = json.loads((out / "riverside" / "results.json").read_text())
+    assert doc["summary"]["sensor_error"] == 0.2 and "mission_final_map_wrong_cells" in doc["rows"][0]
+    assert "| 0.2 / 2 |" in (out / "riverside" / "table.md").read_text()
+    assert bench_main(["perception-worlds", "--sensor-error", "1.5", "--out", str(out)]) == 2
+    assert bench_main(["perception-worlds", "--sensor-confirmations", "0", "--out", str(out)]) == 2

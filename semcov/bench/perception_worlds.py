@@ -17,17 +17,21 @@ is judged against the truth grid (`semcov.perception.source.plan_truth_figures`)
   occupy) plans nothing and is reported as refused, its coverage counted as 0.
 
 Then the closed loop runs in the labelled world (the truth mask's cell grid, `semcov.mission`,
-without motion grounding, as `semcov.run` runs a world with a `truth:` section): the robots sense
-the true classes within one cell before each step, correct the shared map and replan. Reported:
+without motion grounding, as `semcov.run` runs a world with a `truth:` section): the robots read
+the classes within one cell, correct the shared map and replan. By default every reading is the
+truth; `--sensor-error P` makes each reading wrong with probability P and `--sensor-confirmations
+K` has a robot correct its map only once K viewpoints agree (`semcov.mission.sensing`; written into
+each world's `sharing` section). Reported:
 
 - violations: steps onto a cell the truth forbids the robot (the safety figure of execution);
 - closed loop covered: truly reachable cells (connected to a start through cells the robot may
   truly enter) that some robot covered, over all of them, cells the segmentation left unknown
   included;
-- corrections: cells the robots corrected.
+- corrections: cells the robots corrected, those corrected to a class that was not their truth
+  (misreadings), and cells the final shared map holds wrong against the truth.
 
     python -m semcov.bench perception-worlds [--style organic] [--worlds 8] [--size 512] [--weights PT]
-        [--min-confidence P] [--seed0 S] [--out DIR]
+        [--min-confidence P] [--seed0 S] [--sensor-error P] [--sensor-confirmations K] [--out DIR]
 
 Writes DIR/world_<seed>.yaml with its PNGs, DIR/results.json and DIR/table.md.
 """
@@ -73,8 +77,10 @@ def _starts(truth: np.ndarray) -> tuple[list[int], list[int]]:
     return [int(spot[0]), int(spot[1])], [int(hawk[0]), int(hawk[1])]
 
 
-def write_world(out: Path, seed: int, style: str, size: int, weights: Path | None, min_confidence: float | None) -> Path:
-    """Render scene `seed` of `style`, write its PNGs and world file into `out`; the world file's path."""
+def write_world(out: Path, seed: int, style: str, size: int, weights: Path | None, min_confidence: float | None,
+                sharing: dict | None = None) -> Path:
+    """Render scene `seed` of `style`, write its PNGs and world file into `out` (with a `sharing`
+    section when given: the robots' sensing); the world file's path."""
     from semcov.perception.styles import render_family, sample_gsd_m
 
     image, mask = render_family(seed, size, style, camera=True)
@@ -93,6 +99,8 @@ def write_world(out: Path, seed: int, style: str, size: int, weights: Path | Non
            "robots": [{"name": "spot", "platform": "quadruped", "start": spot, "capabilities": "ground"},
                       {"name": "hawk", "platform": "uav", "start": hawk, "capabilities": "uav"}],
            "planner": {"name": "proposed"}, "output": {"figures": False}}
+    if sharing:
+        doc["sharing"] = sharing
     path = out / f"world_{seed}.yaml"
     path.write_text(f"# {style} scene {seed} at {gsd:.3f} m/px, written by python -m semcov.bench perception-worlds\n"
                     + json.dumps(doc, indent=1) + "\n")  # JSON is YAML
@@ -124,7 +132,9 @@ def score_world(path: Path) -> dict:
             "infeasible_allocation_truth_pct": truth["infeasible_allocation_truth_pct"],
             "mission_violations": mission["violations"], "mission_converged": mission["converged"],
             "mission_covered_pct": mission["coverage_of_all_reachable_truth_pct"],
-            "mission_cells_corrected": mission["cells_corrected"]}
+            "mission_cells_corrected": mission["cells_corrected"],
+            "mission_falsely_corrected_cells": mission["sensor"]["falsely_corrected_cells"],
+            "mission_final_map_wrong_cells": mission["sensor"]["server_map_wrong_cells"]}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -137,6 +147,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed0", type=int, default=5_000_000, help="first scene seed (default 5000000, outside training)")
     p.add_argument("--weights", type=Path, default=None, help="U-Net weights (default the shipped file)")
     p.add_argument("--min-confidence", type=float, default=None, help="world map.image.min_confidence (default the world default)")
+    p.add_argument("--sensor-error", type=float, default=0.0,
+                   help="closed loop: probability that one reading of a cell is wrong (world sharing.sensor_error; default 0)")
+    p.add_argument("--sensor-confirmations", type=int, default=1,
+                   help="closed loop: agreeing viewpoints before a reading corrects the map (default 1)")
     p.add_argument("--out", type=Path, default=Path("out/bench/perception_worlds"))
 
 
@@ -148,12 +162,18 @@ def main(args: argparse.Namespace) -> int:
         raise SemcovError(f"--size: expected at least 64 pixels, got {args.size}")
     if args.weights is not None and not Path(args.weights).is_file():
         raise SemcovError(f"--weights: no such file {args.weights}")
+    if not 0.0 <= args.sensor_error <= 1.0:
+        raise SemcovError(f"--sensor-error: expected a probability 0..1, got {args.sensor_error}")
+    if args.sensor_confirmations < 1:
+        raise SemcovError(f"--sensor-confirmations: expected at least 1, got {args.sensor_confirmations}")
+    sharing = ({"sensor_error": args.sensor_error, "sensor_confirmations": args.sensor_confirmations}
+               if args.sensor_error > 0 or args.sensor_confirmations > 1 else None)
     out = Path(args.out) / args.style
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     rows = []
     for k, seed in enumerate(range(args.seed0, args.seed0 + args.worlds)):
-        path = write_world(out, seed, args.style, args.size, args.weights, args.min_confidence)
+        path = write_world(out, seed, args.style, args.size, args.weights, args.min_confidence, sharing)
         row = score_world(path)
         rows.append(row)
         state = (f"refused: {row['refused']}" if row["refused"] else
@@ -161,7 +181,8 @@ def main(args: argparse.Namespace) -> int:
                  f"{row['truly_reachable_covered_pct']:.1f} %, unknown {row['unknown_cells']}, "
                  f"starts resolved {row['starts_resolved']}; closed loop: violations "
                  f"{row['mission_violations']}, covered {row['mission_covered_pct']:.1f} %, "
-                 f"{row['mission_cells_corrected']} cells corrected")
+                 f"{row['mission_cells_corrected']} cells corrected ({row['mission_falsely_corrected_cells']} falsely), "
+                 f"{row['mission_final_map_wrong_cells']} wrong on the final map")
         print(f"[{k + 1}/{args.worlds}] {path.name}: {state}", flush=True)
     planned = [r for r in rows if not r["refused"]]
     summary = {
@@ -176,18 +197,24 @@ def main(args: argparse.Namespace) -> int:
         "mission_violations": int(sum(r["mission_violations"] for r in planned)),
         "mission_unconverged": int(sum(not r["mission_converged"] for r in planned)),
         "mission_covered_pct_mean": float(np.mean([r["mission_covered_pct"] if not r["refused"] else 0.0 for r in rows])),
+        "mission_falsely_corrected_cells": int(sum(r["mission_falsely_corrected_cells"] for r in planned)),
+        "mission_final_map_wrong_cells": int(sum(r["mission_final_map_wrong_cells"] for r in planned)),
+        "sensor_error": args.sensor_error, "sensor_confirmations": args.sensor_confirmations,
         "seconds": time.perf_counter() - t0,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores", "load_average": os.getloadavg(),
         "weights": str(args.weights) if args.weights else "shipped", "min_confidence": args.min_confidence,
     }
     (out / "results.json").write_text(json.dumps({"summary": summary, "rows": rows}, indent=1))
     table = ("| style | worlds | refused | unsafe cells % (mean / max) | truly reachable covered % (refused = 0) | cell agreement "
-             "| closed loop: violations | closed loop: covered % (refused = 0) | unconverged |\n"
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+             "| closed loop: violations | closed loop: covered % (refused = 0) | unconverged "
+             "| sensing: error / confirmations | cells falsely corrected | cells wrong on the final map |\n"
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|\n"
              f"| {args.style} | {summary['worlds']} | {summary['refused']} | {summary['unsafe_cells_pct_mean']:.2f} / "
              f"{summary['unsafe_cells_pct_max']:.2f} | {summary['truly_reachable_covered_pct_mean']:.1f} | "
              f"{summary['cell_agreement_mean']:.3f} | {summary['mission_violations']} | "
-             f"{summary['mission_covered_pct_mean']:.1f} | {summary['mission_unconverged']} |\n")
+             f"{summary['mission_covered_pct_mean']:.1f} | {summary['mission_unconverged']} | "
+             f"{args.sensor_error:g} / {args.sensor_confirmations} | {summary['mission_falsely_corrected_cells']} | "
+             f"{summary['mission_final_map_wrong_cells']} |\n")
     (out / "table.md").write_text(table)
     print(table)
     print(f"wrote {out}/results.json, table.md and the world files ({summary['seconds']:.0f} s)")
