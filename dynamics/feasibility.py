@@ -1096,7 +1096,7 @@ class Grounding:
         s = self.stats
         lines = [f"dynamics: grounded in {s.get('total_s', 0.0):.1f} s over {self.rounds} round(s); cache {s['cache_hits']} hits, "
                  f"{s['cache_misses']} misses; planners{_counts_text(Counter(s['planners']), ' ', '') or ' none'}; "
-             f"undecided steps {s['undecided_policy']}d"]
+                 f"undecided steps {s['undecided_policy']}d"]
         for rg in self.robots:
             if not rg.grounded:
                 lines.append(f"  {rg.name:<12} {rg.platform:<10} not grounded: platform {rg.platform!r} has no motion model")
@@ -1177,4 +1177,3 @@ def _counts_text(counts: Counter, before: str, after: str) -> str:
     if not counts:
         return ""
     return before + ", ".join(f"{k} {n}" for k, n in counts.most_common()) + after
-
