@@ -47,7 +47,7 @@ def test_an_unsure_model_admits_nothing():
         model.head.weight.zero_()
         model.head.bias.zero_()
     seg = UNetSegmenter.from_model(model, min_confidence=DEFAULT_MIN_CONFIDENCE)
-    mask = seg.segment(np.full((64, 64, 3), 120, np.uint8))
+    mask = seg.segment(np.full((64, 64, 3), (120, 130, 110), np.uint8))  # a colour image (a grey one is refused)
     assert (mask == -1).all()
     grid = confident_grid(mask, 4, 4, 10, 1.0)
     assert not grid.known.any() and not grid.admitted({6, 7, 8}).any()
