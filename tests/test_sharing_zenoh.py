@@ -153,6 +153,7 @@ def test_closed_loop_over_zenoh_matches_in_process_bus():
     from semcov.world import world_from_dict
 
     doc = yaml.safe_load(open(WORLD))
+    doc["sharing"] = {**doc["sharing"], "sensor_error": 0.05, "sensor_confirmations": 2}  # seeded misreadings too
     inproc = world_from_dict(doc)
     doc["sharing"] = {**doc["sharing"], "transport": "zenoh", "endpoint": f"tcp/127.0.0.1:{_free_port()}"}
     over_zenoh = world_from_dict(doc)
@@ -162,7 +163,7 @@ def test_closed_loop_over_zenoh_matches_in_process_bus():
     b = run_world_mission(over_zenoh, p, faults=faults, use_dynamics=False).summary()
     timing = {"replan_ms_median", "replan_ms_max", "replan_ms_total"}
     assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
-    assert b["converged"] and b["messages_on_wire"] > 0
+    assert b["converged"] and b["messages_on_wire"] > 0 and b["sensor"]["misreadings"] > 0
 
 
 def test_agents_started_before_their_server_wait_for_it(mission):
