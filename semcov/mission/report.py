@@ -68,8 +68,13 @@ def mission_lines(section: dict[str, Any] | None) -> str:
             f"event-triggered full map {b['event_triggered_full_map']}, delta {b['delta_uplink_on_wire']} "
             f"(all protocol messages {b['all_protocol_messages_on_wire']})",
         ]
-        + ([sensor_line(m["sensor"])] if m.get("sensor", {}).get("error") or m.get("sensor", {}).get("confirmations", 1) > 1 else [])
+        + ([sensor_line(m["sensor"])] if _imperfect(m.get("sensor")) else [])
     )
+
+
+def _imperfect(sensor: dict[str, Any] | None) -> bool:
+    """Whether a mission's sensing was set away from the perfect default (`SensorModel.perfect`)."""
+    return sensor is not None and (sensor["error"] > 0 or sensor["confirmations"] > 1)
 
 
 def sensor_line(sensor: dict[str, Any]) -> str:

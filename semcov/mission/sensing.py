@@ -56,8 +56,8 @@ class CellReader:
     robot: int
     shape: tuple[int, int]
     num_classes: int
-    readings: int = 0  # readings of cells with a known truth
-    misreadings: int = 0  # of those, wrong ones
+    readings: int = field(default=0, init=False)  # first looks at cells with a known truth
+    misreadings: int = field(default=0, init=False)  # of those, wrong ones
     _last: np.ndarray = field(init=False, repr=False)
     _view: np.ndarray = field(init=False, repr=False)
     _agree: np.ndarray = field(init=False, repr=False)
