@@ -36,6 +36,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from semcov.config.maps import MapSpec
 from semcov.config.mission import FaultsSpec, SharingSpec, TruthSpec, check_mission
 from semcov.config.motion import GeometrySpec, GroundingSpec, motion_limits
+from semcov.config.safety import SafetySpec
 from semcov.config.validation import field_errors
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, check_label_values, check_lossless_label_file, grid_from_mask
@@ -87,6 +88,7 @@ class WorldSpec(_Strict):
     truth: TruthSpec | None = None
     sharing: SharingSpec = SharingSpec()
     faults: FaultsSpec | None = None
+    safety: SafetySpec = SafetySpec()  # the closed loop's entry rule (semcov.config.safety)
     geometry: GeometrySpec = GeometrySpec()  # per-class 3D geometry of the grounding stage
     grounding: GroundingSpec = GroundingSpec()  # treatment of undecided verdicts
 
@@ -109,6 +111,7 @@ class World:
         figures: whether `semcov.run` draws figures.
         truth, sharing, faults: closed-loop mission sections (`semcov.config.mission`); truth None
             means the perceived map is the true world and no closed loop runs.
+        safety: the closed loop's entry rule (`semcov.config.safety`).
         perception: for a map.image source, the segmenter, image size, segmentation seconds and,
             with a truth mask, cell-level agreement (`semcov.perception.source`); else None.
         geometry, grounding: the world's `geometry:` and `grounding:` sections (`semcov.config.motion`).
@@ -130,6 +133,7 @@ class World:
     truth: TruthSpec | None = None
     sharing: SharingSpec = field(default_factory=SharingSpec)
     faults: FaultsSpec | None = None
+    safety: SafetySpec = field(default_factory=SafetySpec)
     perception: dict[str, Any] | None = None  # map.image: segmenter, timing, truth agreement
     geometry: GeometrySpec = field(default_factory=GeometrySpec)
     grounding: GroundingSpec = field(default_factory=GroundingSpec)
@@ -238,6 +242,7 @@ def build_world(wd: WorldDocument, grid: SemanticGrid, mask: np.ndarray | None =
         truth=spec.truth,
         sharing=spec.sharing,
         faults=spec.faults,
+        safety=spec.safety,
         perception=perception,
         geometry=spec.geometry,
         grounding=spec.grounding,
