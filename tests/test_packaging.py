@@ -27,7 +27,7 @@ PACKAGES = ("semcov", "dynamics")
 # looked up in the installed distributions' metadata)
 DISTRIBUTION = {"cv2": "opencv-python-headless", "yaml": "PyYAML", "pydrake": "drake", "zenoh": "eclipse-zenoh"}
 # imported only by optional tools, declared as extras
-EXTRA_IMPORTS = {"atheris": "fuzz", "ultralytics": "yolo"}
+EXTRA_IMPORTS = {"atheris": "fuzz", "ultralytics": "yolo", "ortools": "bench"}
 
 
 def _pins() -> dict[str, str]:

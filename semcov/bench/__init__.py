@@ -18,4 +18,5 @@ SUBCOMMANDS: dict[str, str] = {
     "warm": "semcov.bench.warm",
     "city": "semcov.bench.city",
     "perception-worlds": "semcov.bench.perception_worlds",
+    "optimality": "semcov.bench.optimality",
 }

@@ -1,0 +1,198 @@
+"""Planners against proven optima: min-makespan coverage in moves on small seeded instances (issue 27).
+
+Instance k of seed s (`small_instance`): a generator seeded [s, k] draws the grid size (rows and
+columns each 5-7), then every cell's class independently (clear road 6 with probability 0.55,
+blocked road 7 0.07, tree 8 0.13: the ground profile's own; water 0 0.08 and buildings 1-4 0.12:
+the UAV's own; unknown 0.05), then 2 or 3 robots: a quadruped (profile "ground"), a UAV (profile
+"uav") and, for 3, one more of a kind drawn at random, each started on a uniformly drawn cell its
+own profile admits. 1 m cells.
+
+Each planner plans the instance; its makespan is the most moves of its walks, and its walks are
+checked to visit every cell some robot reaches (`semcov.bench.exact.check_walks`). The exact solver
+(`semcov.bench.exact.solve_min_makespan`, CP-SAT) searches down from the least planner makespan,
+which it re-derives itself, and proves the optimum; an instance whose proof hit the time limit is
+counted as unproven and left out of every ratio. With `--closed` the solver proves the closed-tour
+optimum too, against each planner's walk closed by a shortest return to its start through the
+robot's admitted cells (the planners plan open walks: this measures what closing them costs, not
+a tours mode).
+
+    python -m semcov.bench optimality [--instances 200] [--seed 0] [--workers 2] [--closed] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from semcov.errors import SemcovError
+from semcov.grid import SemanticGrid
+from semcov.team import Robot
+
+DEFAULT_PLANNERS = ("proposed", "balanced_steps", "balanced")
+CLASS_DRAW = ((6, 0.55), (7, 0.07), (8, 0.13), (0, 0.08), (1, 0.03), (2, 0.03), (3, 0.03), (4, 0.03), (-1, 0.05))
+"""(class id, probability) of each cell's class in `small_instance`."""
+SIDES = (5, 7)  # least and largest rows / columns, inclusive
+
+
+def small_instance(index: int, seed: int = 0) -> tuple[SemanticGrid, list[Robot]]:
+    """Instance `index` of the sweep seeded `seed` (module docstring): the grid and the team."""
+    from semcov.taxonomy import DEFAULT_PROFILES
+
+    rng = np.random.default_rng([int(seed), int(index)])
+    rows, cols = (int(v) for v in rng.integers(SIDES[0], SIDES[1] + 1, size=2))
+    ids = np.array([c for c, _ in CLASS_DRAW], dtype=np.int16)
+    probs = np.array([p for _, p in CLASS_DRAW])
+    classes = ids[rng.choice(len(ids), size=(rows, cols), p=probs / probs.sum())]
+    grid = SemanticGrid(classes, cell_size_m=1.0)
+    n_robots = int(rng.integers(2, 4))
+    kinds = ["ground", "uav"] + [str(rng.choice(["ground", "uav"])) for _ in range(n_robots - 2)]
+    team = []
+    for i, kind in enumerate(kinds):
+        caps = DEFAULT_PROFILES[kind]
+        cells = np.argwhere(grid.admitted(caps))
+        if len(cells) == 0:  # not with these probabilities on 25+ cells, but never silently
+            cells = np.argwhere(grid.known)
+            grid.classes[tuple(cells[0])] = 6
+            cells = np.argwhere(grid.admitted(caps))
+        r, c = cells[rng.integers(len(cells))]
+        team.append(Robot(f"{kind}{i}", "quadruped" if kind == "ground" else "uav", (int(r), int(c)), caps))
+    return grid, team
+
+
+def closed_makespan(admitted: np.ndarray, paths: list[np.ndarray]) -> int:
+    """Most moves over robots of the walk plus a shortest return from its end to its start through
+    the robot's admitted cells (`admitted` (N, R, C) bool)."""
+    from semcov.gridsearch import bfs_distance
+
+    worst = 0
+    for i, path in enumerate(paths):
+        p = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+        back = int(bfs_distance(np.ascontiguousarray(admitted[i]), int(p[0, 0]), int(p[0, 1]))[p[-1, 0], p[-1, 1]])
+        worst = max(worst, len(p) - 1 + back)
+    return worst
+
+
+def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s: float, closed: bool) -> dict:
+    """Plan instance `index` with every planner, then prove its optimum; one JSON-able record."""
+    from semcov.bench.exact import check_walks, solve_min_makespan
+    from semcov.planners import make_plan
+    from semcov.team import admitted_masks
+
+    grid, team = small_instance(index, seed)
+    admitted = admitted_masks(grid, team)
+    starts = [r.start for r in team]
+    rec: dict = {"index": index, "shape": list(grid.shape), "robots": [r.name for r in team],
+                 "starts": [list(s) for s in starts], "classes": grid.classes.tolist(), "planners": {}}
+    for name in planners:
+        plan = make_plan(grid, team, name, seed=seed)
+        try:
+            moves = check_walks(admitted, starts, plan.paths)
+            valid, why = True, ""
+        except SemcovError as e:
+            moves, valid, why = max(len(p) - 1 for p in plan.paths), False, str(e)
+        rec["planners"][name] = {"moves": moves, "valid": valid, "why": why, "planning_s": plan.runtime_s,
+                                 "closed_moves": closed_makespan(admitted, plan.paths)}
+    for mode in ("open", "closed") if closed else ("open",):
+        key = "moves" if mode == "open" else "closed_moves"
+        ub = min((p[key] for p in rec["planners"].values() if p["valid"]), default=None)
+        res = solve_min_makespan(admitted, starts, closed=mode == "closed", upper_bound=ub, time_limit_s=time_limit_s, seed=seed)
+        rec[mode] = {"status": res.status, "optimum": res.makespan, "lower": res.lower, "upper": res.upper,
+                     "solver_s": res.wall_s, "solves": [list(s) for s in res.solves]}
+    return rec
+
+
+def summarise(records: list[dict], planners: tuple[str, ...], mode: str = "open") -> dict:
+    """Per planner over the proven instances: mean, 90th percentile (numpy's linear interpolation)
+    and maximum of planner makespan / optimum, and how many are optimal; instances with optimum 0
+    count as ratio 1 when the planner also needs 0 moves."""
+    key = "moves" if mode == "open" else "closed_moves"
+    proven = [r for r in records if r[mode]["status"] == "optimal"]
+    out: dict = {"instances": len(records), "proven": len(proven), "planners": {},
+                 "solver_s_median": float(np.median([r[mode]["solver_s"] for r in records])) if records else 0.0,
+                 "solver_s_max": max((r[mode]["solver_s"] for r in records), default=0.0)}
+    for name in planners:
+        rows = [r for r in proven if r["planners"][name]["valid"]]
+        ratios = np.array([r["planners"][name][key] / r[mode]["optimum"] if r[mode]["optimum"] else
+                           (1.0 if r["planners"][name][key] == 0 else np.inf) for r in rows])
+        out["planners"][name] = {
+            "scored": len(rows), "invalid": sum(not r["planners"][name]["valid"] for r in proven),
+            "mean": float(ratios.mean()) if len(rows) else float("nan"),
+            "p90": float(np.percentile(ratios, 90)) if len(rows) else float("nan"),
+            "max": float(ratios.max()) if len(rows) else float("nan"),
+            "optimal": int((ratios == 1.0).sum()),
+        }
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--instances", type=int, default=200, help="seeded instances (default 200)")
+    parser.add_argument("--seed", type=int, default=0, help="sweep seed (default 0)")
+    parser.add_argument("--planners", default=",".join(DEFAULT_PLANNERS), help=f"comma-separated (default {','.join(DEFAULT_PLANNERS)})")
+    parser.add_argument("--workers", type=int, default=2, help="processes (default 2); CP-SAT runs one search worker in each")
+    parser.add_argument("--time-limit", type=float, default=20.0, help="seconds per CP-SAT decision solve (default 20)")
+    parser.add_argument("--closed", action="store_true", help="also prove closed-tour optima (planner walks closed by a shortest return)")
+    parser.add_argument("--worst", type=int, default=5, help="list this many instances where balanced_steps is furthest above the optimum")
+    parser.add_argument("--out", type=Path, default=None, help="also write optimality.json (every instance) here")
+
+
+def _table(summary: dict, planners: tuple[str, ...], title: str) -> list[str]:
+    lines = [f"{title}: {summary['proven']} of {summary['instances']} instances proven optimal by CP-SAT "
+             f"(solver median {summary['solver_s_median']:.2f} s, max {summary['solver_s_max']:.2f} s per instance)",
+             "| planner | mean ratio | p90 | max | optimal | scored | invalid plans |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for name in planners:
+        s = summary["planners"][name]
+        lines.append(f"| {name} | {s['mean']:.3f} | {s['p90']:.3f} | {s['max']:.3f} | {s['optimal']} | {s['scored']} | {s['invalid']} |")
+    return lines
+
+
+def main(args: argparse.Namespace) -> int:
+    from semcov.planners import planner_names
+
+    planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
+    unknown = sorted(set(planners) - set(planner_names()))
+    if unknown or not planners:
+        raise SemcovError(f"--planners: unknown {unknown or 'none given'}; expected some of {planner_names()}")
+    for flag, value, least in (("--instances", args.instances, 1), ("--workers", args.workers, 1)):
+        if value < least:
+            raise SemcovError(f"{flag}: expected at least {least}, got {value}")
+    if not args.time_limit > 0:
+        raise SemcovError(f"--time-limit: expected a positive number of seconds, got {args.time_limit}")
+    t0 = time.perf_counter()
+    jobs = [(k, args.seed, planners, float(args.time_limit), bool(args.closed)) for k in range(args.instances)]
+    if args.workers == 1:
+        records = [run_instance(*job) for job in jobs]
+    else:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            records = list(pool.map(run_instance, *zip(*jobs)))
+    wall = time.perf_counter() - t0
+    machine = f"{platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end"
+    print(f"optimality: {args.instances} instances (5-7 x 5-7, 2-3 robots, seed {args.seed}), {wall:.1f} s wall, "
+          f"{args.workers} workers ({machine})")
+    summaries = {"open": summarise(records, planners, "open")}
+    print("\n".join(_table(summaries["open"], planners, "open walks, makespan in moves / proven optimum")))
+    if args.closed:
+        summaries["closed"] = summarise(records, planners, "closed")
+        print("\n".join(_table(summaries["closed"], planners, "closed tours (walk + shortest return) / proven closed optimum")))
+    if "balanced_steps" in planners and args.worst > 0:
+        scored = [r for r in records if r["open"]["status"] == "optimal" and r["open"]["optimum"]]
+        scored.sort(key=lambda r: (-r["planners"]["balanced_steps"]["moves"] / r["open"]["optimum"], r["index"]))
+        print("balanced_steps furthest above the optimum (instance: size, robots, optimum, balanced_steps, proposed):")
+        for r in scored[: args.worst]:
+            print(f"  #{r['index']}: {r['shape'][0]}x{r['shape'][1]}, {','.join(r['robots'])}, optimum {r['open']['optimum']}, "
+                  f"balanced_steps {r['planners']['balanced_steps']['moves']}, proposed {r['planners'].get('proposed', {}).get('moves', '-')}")
+    unproven = [r["index"] for r in records if any(r[m]["status"] != "optimal" for m in summaries)]
+    if unproven:
+        print(f"unproven (time limit {args.time_limit} s per solve): instances {unproven}")
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "optimality.json").write_text(json.dumps({"instances": args.instances, "seed": args.seed, "planners": planners,
+                                                              "time_limit_s": args.time_limit, "machine": machine, "wall_s": wall,
+                                                              "summary": summaries, "records": records}, indent=1))
+    return 0
