@@ -88,8 +88,9 @@ def _plan_doc() -> dict:
         "mission": {
             "server_accepted": 3,
             "replans": 2,
+            "duration_s": 4.0,
             "replan_log": [
-                {"t_s": 1.5, "robot": "spot", "kind": "splice", "ms": 1.0, "trigger": "relay", "route": [[2, 2], [1, 2], [0, 2]]},
+                {"t_s": 0.5, "robot": "spot", "kind": "splice", "ms": 1.0, "trigger": "relay", "route": [[2, 2], [1, 2], [1, 3]]},
                 {"t_s": 3.1, "robot": "hawk-1", "kind": "regional", "ms": 2.0, "trigger": "observation"},
             ],
         },
@@ -307,22 +308,46 @@ def _expected_samples(transitions):
     return out
 
 
-def test_grounded_poses_and_tf_follow_the_trajectories(exported):
-    msgs = exported[0]
-    doc = _plan_doc()
+STANCE_M = 0.426 * math.cos(0.9)  # trunk above the foot plane: thigh and shank 0.213 m at hip 0.9, knee -1.8 rad (the URDF)
+
+
+def _tf_by_child(msgs):
+    """(static transforms by child frame, dynamic transforms by child frame as [(t_ns, transform)])."""
+    (static,) = [tf for _, tf in msgs["/tf_static"]]
+    statics = {tr.child_frame_id: tr for tr in static.transforms}
     tfs = defaultdict(list)
     for t, tf in msgs["/tf"]:
         (tr,) = tf.transforms
-        assert tr.header.frame_id == "map" and _stamp_ns(tr.header) == t
-        tfs[tr.child_frame_id].append((t, tr.transform))
+        assert _stamp_ns(tr.header) == t
+        tfs[tr.child_frame_id].append((t, tr))
+    return statics, tfs
+
+
+def test_grounded_poses_and_tf_follow_the_trajectories(run_dir):
+    """Without a mission there is one clock, the grounded one: steps one after another."""
+    doc = json.loads((run_dir / "plan.json").read_text())
+    del doc["mission"]
+    (run_dir / "plan.json").write_text(json.dumps(doc))
+    (run_dir / "wire_log.csv").unlink()
+    msgs = read_back(export_run(run_dir)[0])[0]
+    statics, tfs = _tf_by_child(msgs)
     for rd, ns in zip(doc["dynamics"]["robots"], ("spot", "hawk_1")):
         expect = _expected_samples(rd["transitions"])
         poses = msgs[f"/semcov/{ns}/pose"]
+        odom = statics[f"{ns}/odom"]
+        assert odom.header.frame_id == "map"
+        start = next(r["start"] for r in doc["robots"] if r["name"] == rd["name"])
+        assert (odom.transform.translation.x, odom.transform.translation.y) == _center(*start)
         assert len(poses) == len(expect) == len(tfs[f"{ns}/base_link"])
         for (t, ps), (t_s, xyz, yaw), (t_tf, tr) in zip(poses, expect, tfs[f"{ns}/base_link"]):
             assert t == t_tf == round(t_s * 1e9) == _stamp_ns(ps.header)
-            assert _xyz(ps.pose) == pytest.approx(xyz)
-            assert (tr.translation.x, tr.translation.y, tr.translation.z) == pytest.approx(xyz)
+            assert tr.header.frame_id == f"{ns}/odom"
+            z = STANCE_M if ns == "spot" else xyz[2]  # flat ground under the quadruped's feet; the UAV keeps its altitude
+            assert _xyz(ps.pose) == pytest.approx((xyz[0], xyz[1], z), abs=1e-4)
+            # map -> odom (a pure translation) then odom -> base_link gives the pose in map
+            got = (tr.transform.translation.x + odom.transform.translation.x, tr.transform.translation.y + odom.transform.translation.y,
+                   tr.transform.translation.z + odom.transform.translation.z)
+            assert got == pytest.approx(_xyz(ps.pose))
             if yaw is not None:
                 q = ps.pose.orientation
                 assert (q.x, q.y, q.z, q.w) == pytest.approx((0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)))
@@ -334,6 +359,59 @@ def test_grounded_poses_and_tf_follow_the_trajectories(exported):
     # hawk records no yaw: heading along the horizontal motion (east first, while climbing too; then south)
     hawk_yaw = [2 * math.atan2(p.pose.orientation.z, p.pose.orientation.w) for _, p in msgs["/semcov/hawk_1/pose"]]
     assert hawk_yaw == pytest.approx([0.0, 0.0, -math.pi / 2, -math.pi / 2])
+
+
+def test_poses_replay_the_executed_moves_on_the_mission_clock(exported):
+    """With a mission, poses are on the simulator's clock (10 Hz, 1 cell/s: a move each second from
+    t = 0): spot's moves are (2,1)->(2,2) at 0 s and (2,2)->(1,2) at 1 s along their grounded
+    shapes re-timed to 1 s each, then (1,2)->(1,3) of its replan at 0.5 s, a straight line sampled
+    every 0.2 s; hawk's two grounded steps at 0 s and 1 s."""
+    msgs = exported[0]
+    spot = [(t / 1e9, _xyz(p.pose)) for t, p in msgs["/semcov/spot/pose"]]
+    expect = [(0.0, (3, 1)), (0.5, (4, 1)), (1.0, (5, 1)), (1.5, (5, 2)), (2.0, (5, 3))]
+    expect += [(2.0 + 0.2 * k, (5 + 0.4 * k, 3)) for k in range(1, 6)]
+    assert [t for t, _ in spot] == pytest.approx([t for t, _ in expect])
+    assert [p[:2] for _, p in spot] == pytest.approx([p for _, p in expect])
+    assert all(p[2] == pytest.approx(STANCE_M, abs=1e-4) for _, p in spot)
+    hawk = [(t / 1e9, _xyz(p.pose)) for t, p in msgs["/semcov/hawk_1/pose"]]
+    assert hawk == pytest.approx([(0.0, (5, 5, 10)), (0.5, (5, 5, 12)), (1.0, (7, 5, 12)), (2.0, (7, 3, 12))])
+    ((_, traj),) = msgs["/semcov/spot/trajectory"]
+    assert [_xyz(p.pose) for p in traj.poses] == [p for _, p in spot]
+
+
+def _pose_at(poses, t_ns):
+    """(x, y) of a robot at t_ns, linear between the PoseStamped messages around it (the last one after them)."""
+    times = [t for t, _ in poses]
+    k = int(np.searchsorted(times, t_ns, side="right"))
+    if k == 0:
+        return poses[0][1].pose.position.x, poses[0][1].pose.position.y
+    if k == len(poses):
+        return poses[-1][1].pose.position.x, poses[-1][1].pose.position.y
+    (t0, p0), (t1, p1) = poses[k - 1], poses[k]
+    f = (t_ns - t0) / (t1 - t0)
+    a, b = p0.pose.position, p1.pose.position
+    return a.x + f * (b.x - a.x), a.y + f * (b.y - a.y)
+
+
+def replans_within_a_cell(msgs, cell_m):
+    """Per replan Path with poses: the distance (m) from its first pose to the robot's pose at its stamp."""
+    out = []
+    for topic, paths in msgs.items():
+        if not topic.endswith("/replan"):
+            continue
+        poses = msgs[topic[: -len("replan")] + "pose"]
+        for t, path in paths:
+            if path.poses:
+                x, y = _pose_at(poses, t)
+                first = path.poses[0].pose.position
+                out.append(math.hypot(first.x - x, first.y - y))
+    return out
+
+
+def test_replans_start_where_the_robot_is(exported):
+    msgs = exported[0]
+    dist = replans_within_a_cell(msgs, CELL)
+    assert dist and max(dist) <= CELL
 
 
 # ---- refused and undecided cells -----------------------------------------------------------------
@@ -380,8 +458,8 @@ def test_corrections_server_maps_and_replans(exported):
     assert list(grid2.data) == list(up.data)
     # replans: one Path each, at its time; the route recorded in replan_log becomes the poses
     spot, hawk = msgs["/semcov/spot/replan"], msgs["/semcov/hawk_1/replan"]
-    assert [t / 1e9 for t, _ in spot] == [1.5] and [t / 1e9 for t, _ in hawk] == pytest.approx([3.1])
-    assert [(p.pose.position.x, p.pose.position.y) for p in spot[0][1].poses] == [_center(2, 2), _center(1, 2), _center(0, 2)]
+    assert [t / 1e9 for t, _ in spot] == [0.5] and [t / 1e9 for t, _ in hawk] == pytest.approx([3.1])
+    assert [(p.pose.position.x, p.pose.position.y) for p in spot[0][1].poses] == [_center(2, 2), _center(1, 2), _center(1, 3)]
     assert hawk[0][1].poses == []
 
 
@@ -397,8 +475,9 @@ def test_no_closed_loop_topics_without_a_mission(run_dir):
     (run_dir / "wire_log.csv").unlink()
     out, counts = export_run(run_dir)
     assert out == run_dir / "mission.mcap"
-    assert set(counts) == {"/semcov/map", "/semcov/class_table", "/semcov/map_cells", "/semcov/spot/region",
-                           "/semcov/spot/coverage_path", "/semcov/hawk_1/region", "/semcov/hawk_1/coverage_path"}
+    assert set(counts) == {"/semcov/map", "/semcov/semantic_legend", "/semcov/class_table", "/semcov/map_cells",
+                           "/semcov/spot/map", "/semcov/spot/region", "/semcov/spot/coverage_path",
+                           "/semcov/hawk_1/map", "/semcov/hawk_1/region", "/semcov/hawk_1/coverage_path"}
 
 
 def test_cli(run_dir, tmp_path, capsys):
@@ -409,22 +488,61 @@ def test_cli(run_dir, tmp_path, capsys):
     assert "has no plan.json" in capsys.readouterr().err
 
 
-def test_layout_names_topics_the_export_writes(exported):
-    """docs/foxglove/semcov_mission.json: every topic it shows is one the default world's export
-    writes (robots spot and hawk), and its panels are all laid out."""
-    layout = json.loads((ROOT / "docs/foxglove/semcov_mission.json").read_text())
-    panels = set(layout["configById"])
+def _leaves(node):
+    return {node} if isinstance(node, str) else _leaves(node["first"]) | _leaves(node["second"])
 
-    def leaves(node):
-        return {node} if isinstance(node, str) else leaves(node["first"]) | leaves(node["second"])
 
-    assert leaves(layout["layout"]) == panels
-    written = set(exported[4]) | {"/semcov/hawk/" + t.split("/")[-1] for t in exported[4] if t.startswith("/semcov/hawk_1/")}
+def test_layout_is_made_for_the_run(exported, run_dir):
+    """The layout written beside the MCAP names only topics the export wrote, every robot of the
+    run (its URDF layer, its occupancy, pose and paths), and a grid and camera fitted to its map
+    (4 x 3 cells of 2 m: an 8 m grid of 4 divisions centred at (4, 3))."""
+    counts = exported[4]
+    layout = json.loads((run_dir / "mission.layout.json").read_text())
+    assert _leaves(layout["layout"]) == set(layout["configById"])
+    three_d = layout["configById"]["3D!semcov"]
+    assert set(three_d["topics"]) <= set(counts)
+    for ns in ("spot", "hawk_1"):
+        for leaf in ("map", "region", "coverage_path", "trajectory", "pose", "replan"):
+            assert f"/semcov/{ns}/{leaf}" in three_d["topics"], (ns, leaf)
+        urdf = three_d["layers"][f"urdf-{ns}"]
+        assert urdf["layerId"] == "foxglove.Urdf" and urdf["sourceType"] == "topic" and urdf["topic"] in counts
+    grid = three_d["layers"]["semcov-grid"]
+    assert (grid["size"], grid["divisions"], grid["position"][:2]) == (8.0, 4, [4.0, 3.0])
+    cam = three_d["cameraState"]
+    assert cam["target"][:2] == [4.0, 3.0] and cam["far"] >= 2 * cam["distance"] > 8.0
     for cfg in layout["configById"].values():
-        for topic in cfg.get("topics", {}):
-            assert topic in written, topic
         if "topicPath" in cfg:
-            assert cfg["topicPath"].split(".")[0] in written
+            assert cfg["topicPath"].split(".")[0] in counts
+
+
+def test_layout_names_no_robot_of_another_run():
+    from semcov.export.foxglove import run_layout
+    from semcov.export.ros2 import run_records
+
+    doc = _plan_doc()
+    for r, new in zip(doc["robots"], ("alpha", "beta")):
+        for rd in doc["dynamics"]["robots"] + doc["dynamics"]["removed_cells"] + doc["mission"]["replan_log"]:
+            if rd.get("name") == r["name"]:
+                rd["name"] = new
+            if rd.get("robot") == r["name"]:
+                rd["robot"] = new
+        r["name"] = new
+    text = json.dumps(run_layout(doc, {rec.topic for rec in run_records(doc)}))
+    assert "spot" not in text and "hawk" not in text and "/semcov/alpha/pose" in text and "/semcov/beta/robot_description" in text
+
+
+def test_docs_layout_is_a_generated_one():
+    """docs/foxglove/semcov_mission.json is the generator's layout of a run with robots spot and
+    hawk: its per-robot topics are the generator's, its panels all laid out."""
+    from semcov.export.foxglove import run_layout
+
+    layout = json.loads((ROOT / "docs/foxglove/semcov_mission.json").read_text())
+    assert _leaves(layout["layout"]) == set(layout["configById"])
+    names = sorted({t.split("/")[2] for t in layout["configById"]["3D!semcov"]["topics"] if t.count("/") == 3 and "server" not in t})
+    assert names == ["hawk", "spot"]
+    leaves = {t.split("/")[3] for t in layout["configById"]["3D!semcov"]["topics"] if t.count("/") == 3 and "server" not in t}
+    assert leaves == {"map", "region", "coverage_path", "trajectory", "pose", "replan"}
+    assert set(run_layout({"grid": {"classes": [[0]], "cell_size_m": 1.0}, "robots": []}, set())["configById"]) == {"3D!semcov"}
 
 
 # ---- real runs -----------------------------------------------------------------------------------

@@ -1,11 +1,16 @@
 """python -m semcov.export mcap RUN_DIR [--out FILE] | replay RUN_DIR [--out FILE] [--fps N]
                           | live RUN_DIR [--endpoint LOCATOR] [--domain N] [--rate R]
+                          | nav2 RUN_DIR [--out DIR] | layout RUN_DIR [--out FILE]
 
 `mcap` writes the run in RUN_DIR (output directory of `python -m semcov.run`) as ROS 2 messages in
 an MCAP file (default RUN_DIR/mission.mcap) and prints the message count per topic. `replay` writes
 a grounded run as one self-contained 3D replay page (Drake's Meshcat, default RUN_DIR/replay.html)
 and prints the keyframes per robot. `live` publishes the run's ROS 2 messages over Zenoh in rmw_zenoh's
-key-expression layout (`semcov.export.live`) and prints the messages per topic. Exit statuses: 0 success; 2 bad input (no plan.json,
+key-expression layout (`semcov.export.live`) and prints the messages per topic. `nav2` writes each
+robot's occupancy (free where the plan admits it) as Nav2 map_server files `<robot>.yaml` +
+`<robot>.pgm` (default folder RUN_DIR/nav2, `semcov.export.occupancy`). `layout` writes a Foxglove
+layout for the run's MCAP (default RUN_DIR/foxglove_layout.json; `mcap` writes it beside the MCAP
+file too, `semcov.export.foxglove`). Exit statuses: 0 success; 2 bad input (no plan.json,
 unreadable files, a message that does not fit its type, a run without grounded trajectories, a bad
 or unreachable Zenoh endpoint).
 """
@@ -30,6 +35,12 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
     replay.add_argument("--out", type=Path, help="HTML file to write (default RUN_DIR/replay.html)")
     replay.add_argument("--fps", type=float, default=64.0, help="keyframes per second of the animation (default 64)")
+    nav2 = sub.add_parser("nav2", help="per-robot occupancy as Nav2 map_server files: <robot>.yaml + <robot>.pgm")
+    nav2.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
+    nav2.add_argument("--out", type=Path, help="folder to write into (default RUN_DIR/nav2)")
+    layout = sub.add_parser("layout", help="a Foxglove layout for the run's MCAP export (its robots, topics and map size)")
+    layout.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
+    layout.add_argument("--out", type=Path, help="layout JSON to write (default RUN_DIR/foxglove_layout.json)")
     live = sub.add_parser("live", help="publish the run's ROS 2 messages over Zenoh, as rmw_zenoh does (ROS 2 nodes on rmw_zenoh_cpp can subscribe)")
     live.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
     live.add_argument("--endpoint", default="tcp/127.0.0.1:7447", help="Zenoh router or peer to connect to (default tcp/127.0.0.1:7447, rmw_zenohd's port)")
@@ -79,8 +90,39 @@ def main_replay(args) -> int:
     return 0
 
 
+def main_nav2(args) -> int:
+    """The `nav2` subcommand."""
+    from semcov.export.occupancy import write_nav2
+
+    try:
+        out, summary = write_nav2(args.run_dir, args.out)
+    except SemcovError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    for name, n in summary.items():
+        print(f"{out / (name + '.yaml')}: {n['free']} free, {n['not_admitted']} not admitted, {n['unknown']} unknown cells")
+    return 0
+
+
+def main_layout(args) -> int:
+    """The `layout` subcommand."""
+    from semcov.export.foxglove import write_layout
+
+    try:
+        out = write_layout(args.run_dir, args.out)
+    except SemcovError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {out}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.format == "nav2":
+        return main_nav2(args)
+    if args.format == "layout":
+        return main_layout(args)
     if args.format == "replay":
         return main_replay(args)
     if args.format == "live":

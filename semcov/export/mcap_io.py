@@ -99,18 +99,41 @@ def run_metadata(doc: dict[str, Any]) -> dict[str, dict[str, str]]:
         "seed": str(doc.get("seed", "")),
         "frame": "map: x east, y north, z up, metres, origin at the grid's south-west corner",
         "grid": "OccupancyGrid data row 0 is the SOUTH row; semcov cell (r, c) -> data[(R-1-r)*C + c]; class ids as int8 (read uint8, 255 unknown)",
-        "time": "stamps are mission seconds from t=0; grounded trajectories on the grounded clock, closed-loop records on the simulator clock",
+        "time": ("one clock: closed-loop runs on the mission simulator's clock (poses replay the executed moves, replans and "
+                 "corrections at their logged times); runs without a mission on the grounded clock (steps one after another)"),
+        "frames": "REP 105: map -> R/odom (static, the robot's start) -> R/base_link (/tf); URDF links R/<link> on /tf_static",
+        "executed_timeline": _timeline_note(doc),
         "replan_routes": "recorded" if any("route" in rp for rp in (doc.get("mission") or {}).get("replan_log", [])) else "not recorded in plan.json (replan Paths have no poses)",
     }
     table = {str(c.id): json.dumps({"name": c.name, "description": c.description, "color": list(c.color)}) for c in class_table(doc)}
     return {"semcov": info, "semcov.class_table": table}
 
 
+def _timeline_note(doc: dict[str, Any]) -> str:
+    """How the poses of a closed-loop run were replayed: replans whose first cell differed from
+    the replayed cell, and replans without a recorded route, per robot."""
+    from semcov.export.timeline import executed_moves
+
+    tl = executed_moves(doc)
+    if not tl:
+        return "no mission: grounded steps one after another"
+    return "; ".join(f"{name}: {t.mismatches} replans off the replayed cell, {t.replans_without_route} without a route" for name, t in tl.items())
+
+
 def export_run(run_dir: Path, out: Path | None = None) -> tuple[Path, dict[str, int]]:
     """Export the run in `run_dir` (plan.json, wire_log.csv if any) as MCAP into `out` (default
-    `run_dir/mission.mcap`); returns (path written, messages per topic)."""
+    `run_dir/mission.mcap`), and a Foxglove layout for it beside it (`<out stem>.layout.json`,
+    `semcov.export.foxglove`); returns (MCAP path written, messages per topic)."""
+    from semcov.export.foxglove import run_layout
+
     run_dir = Path(run_dir)
     out = Path(out) if out is not None else run_dir / "mission.mcap"
     doc, wire_rows = load_run(run_dir)
-    counts = write_mcap(run_records(doc, wire_rows), out, run_metadata(doc))
+    records = run_records(doc, wire_rows)
+    layout = json.dumps(run_layout(doc, {r.topic for r in records}), indent=2) + "\n"
+    counts = write_mcap(records, out, run_metadata(doc))
+    try:
+        out.with_name(out.stem + ".layout.json").write_text(layout)
+    except OSError as e:
+        raise SemcovError(f"export: cannot write the layout beside {out} ({e.strerror})") from None
     return out, counts

@@ -1,41 +1,58 @@
 """A semcov run as ROS 2 messages (plain dicts shaped like the ROS 2 Jazzy message types).
 
-Frames and units. Every message is in frame `map`: x east, y north, z up, metres, origin at the
+Frames and units. Grids, paths, poses and markers are in frame `map`: x east, y north, z up, metres, origin at the
 grid's south-west corner, as in plan.json's `dynamics` section. Grid cells are (row, col) with row 0
 at the NORTH edge (plan.json, `semcov.grid`); a `nav_msgs/OccupancyGrid` lists its rows from the
 SOUTH edge (`data[0]` is the cell at the map origin, row index grows with y). So semcov cell
 (r, c) of an R-row grid is OccupancyGrid cell (x=c, y=R-1-r), `data[(R-1-r)*C + c]`.
 `info.origin` is the identity pose at (0, 0, 0); `info.resolution` is `cell_size_m`.
 
-Cell values. The semantic grid carries the class id in `data` (int8): ids 0..127 as they are,
-ids 128..254 as their two's complement (read `data` as uint8 to get the id back), unknown (-1) as
--1, i.e. 255 as uint8, the "unlabelled" value of `vision_msgs/VisionClass` for uint8 ids and the
-class byte of the wire format. A robot's region grid holds 100 on its cells, 0 on the other known
-cells and -1 on unknown cells.
+Cell values. `/semcov/map` is the SEMANTIC grid, not an occupancy grid: `data` (int8) carries the
+class id, ids 0..127 as they are, ids 128..254 as their two's complement (read `data` as uint8 to
+get the id back), unknown (-1) as -1, i.e. 255 as uint8; its legend (class id -> name and colour)
+is `/semcov/semantic_legend` (std_msgs/String, JSON) and `/semcov/class_table`. Occupancy for
+navigation is per robot, `/semcov/R/map`: 0 where the plan admits robot R (free for it), 100 on
+known cells it may not occupy, -1 unknown (`semcov.export.occupancy`; the same grids as the Nav2
+files of `python -m semcov.export nav2`). A robot's region grid holds 100 on its cells, 0 on the
+other known cells and -1 on unknown cells.
 
-Time. Stamps are mission time since the start of the run, seconds since the ROS epoch (a file opens
-at 1970-01-01 00:00:00 in Foxglove), nanosecond integers in the MCAP log times. A robot's grounded
-trajectory runs on its own clock: the grounded steps of plan.json's `dynamics.robots[i]
-.transitions` one after another from t = 0, each step starting where the previous one ended (its
-last `trajectory.t`). Closed-loop records (corrections, the server's map, replans) are stamped with
-the closed-loop simulator's time (`mission`, `wire_log.csv`), which moves at the world's
-`sharing.speed_cells_per_s` and is not the grounded clock.
+Time: one clock (`semcov.export.timeline`). Stamps are seconds since the start of the run (a file
+opens at 1970-01-01 00:00:00 in Foxglove), nanosecond integers in the MCAP log times. A closed-loop
+run is stamped on the mission simulator's clock, on which its corrections, the server's map and
+its replans were logged: the robots' poses replay the moves the mission executed (grounded step
+shapes re-timed onto the simulator's move period), so a replan's first cell is where the robot is
+at its stamp. A run without a mission has the grounded clock only: a robot's grounded steps one
+after another from t = 0 (`trajectory_samples`).
+
+Frames (REP 105): `map` -> `R/odom` (static on /tf_static: the robot's start cell centre at z 0,
+heading east) -> `R/base_link` (/tf, one per pose); the links of the robot's URDF (published on
+`/semcov/R/robot_description`, names prefixed `R/`, `semcov.export.robot_model`) hang from
+`R/base_link` by static transforms on /tf_static at the standing posture. base_link heights
+follow the terrain (timeline docstring).
 
 Topics (R = a robot's name made a ROS name by `ros_name`):
     /semcov/map                  nav_msgs/msg/OccupancyGrid     latched, the perceived semantic grid
+                                                                (class ids, see above)
+    /semcov/semantic_legend      std_msgs/msg/String            latched, JSON {"topic", "encoding",
+                                                                "classes": {id: {name, rgb, hex}}}
     /semcov/class_table          vision_msgs/msg/LabelInfo      latched, class id -> class name
     /semcov/map_cells            visualization_msgs/msg/MarkerArray  latched, one CUBE_LIST per class
                                                                 in the class colour
+    /semcov/R/map                nav_msgs/msg/OccupancyGrid     latched, R's occupancy (0/100/-1)
     /semcov/R/region             nav_msgs/msg/OccupancyGrid     latched, the robot's region
     /semcov/R/coverage_path      nav_msgs/msg/Path              latched, cell centres of its path, z 0
-    /semcov/R/trajectory         nav_msgs/msg/Path              latched, the grounded trajectory
-    /semcov/R/pose               geometry_msgs/msg/PoseStamped  one per trajectory sample
-    /tf                          tf2_msgs/msg/TFMessage         map -> R/base_link, one per sample
+    /semcov/R/robot_description  std_msgs/msg/String            latched, its URDF
+    /semcov/R/trajectory         nav_msgs/msg/Path              latched, every pose of /semcov/R/pose
+    /semcov/R/pose               geometry_msgs/msg/PoseStamped  R/base_link in map, one per sample
+    /tf                          tf2_msgs/msg/TFMessage         R/odom -> R/base_link, one per pose
+    /tf_static                   tf2_msgs/msg/TFMessage         latched, map -> R/odom and the URDF's
+                                                                joints
     /semcov/refused_cells        visualization_msgs/msg/MarkerArray  latched, a CUBE and a
                                                                 TEXT_VIEW_FACING marker per refused
                                                                 or undecided cell
-    /semcov/server/map           nav_msgs/msg/OccupancyGrid     closed loop: at t=0 and after each
-                                                                accepted correction that changed it
+    /semcov/server/map           nav_msgs/msg/OccupancyGrid     closed loop: the server's semantic
+                                                                map at t=0 and after each accepted
+                                                                correction that changed it
     /semcov/server/map_updates   map_msgs/msg/OccupancyGridUpdate  closed loop: each such correction
     /semcov/R/replan             nav_msgs/msg/Path              closed loop: one per replan, through
                                                                 its route (`mission.replan_log[i].route`:
@@ -45,19 +62,16 @@ Topics (R = a robot's name made a ROS name by `ros_name`):
 
 from __future__ import annotations
 
-import csv
 import json
 import math
-import re
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
 
 from semcov.errors import SemcovError
 from semcov.frames import centre_m
-from semcov.taxonomy import DEFAULT_CLASSES, TerrainClass
+from semcov.export.runfiles import _travel_headings, class_table, load_run, read_wire_log, ros_name, trajectory_samples  # noqa: F401 (re-exported)
 
 FRAME = "map"
 NS_PER_S = 1_000_000_000
@@ -121,17 +135,6 @@ def cell_center(row: int, col: int, n_rows: int, cell_m: float) -> tuple[float, 
     return centre_m(row, col, n_rows, cell_m)
 
 
-def ros_name(name: str) -> str:
-    """A robot name made a valid ROS name token: characters other than [A-Za-z0-9_] become `_`,
-    repeated underscores collapse, a leading digit gets the prefix `r`."""
-    token = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9_]", "_", name)).strip("_")
-    if not token:
-        token = "robot"
-    if token[0].isdigit():
-        token = "r" + token
-    return token
-
-
 def grid_data(values: np.ndarray) -> list[int]:
     """OccupancyGrid `data` (int8 list) of an (R, C) array of cell values in semcov order (row 0
     north): rows flipped so that the south row comes first, values above 127 as two's complement."""
@@ -172,6 +175,14 @@ def grid_update(values: np.ndarray, cells: np.ndarray, t_ns: int) -> dict[str, A
         "height": r1 - r0 + 1,
         "data": grid_data(values[r0 : r1 + 1, c0 : c1 + 1]),
     }
+
+
+def transform(t_ns: int, parent: str, child: str, xyz: tuple[float, float, float], rotation: dict[str, float]) -> dict[str, Any]:
+    """geometry_msgs/TransformStamped of frame `child` in frame `parent` (translation m, rotation
+    a geometry_msgs/Quaternion)."""
+    x, y, z = xyz
+    return {"header": header(t_ns, parent), "child_frame_id": child,
+            "transform": {"translation": {"x": float(x), "y": float(y), "z": float(z)}, "rotation": rotation}}
 
 
 def pose_stamped(t_ns: int, x: float, y: float, z: float, yaw: float) -> dict[str, Any]:
@@ -226,44 +237,6 @@ def marker(t_ns: int, ns: str, mid: int, mtype: int, at: dict[str, Any], scale: 
 
 
 # ---- reading a run directory --------------------------------------------------------------------
-def class_table(doc: dict[str, Any]) -> tuple[TerrainClass, ...]:
-    """The class table of the run's world (its `classes:` section, else the default 10 classes)."""
-    spec = (doc.get("world") or {}).get("spec") or {}
-    if spec.get("classes"):
-        return tuple(
-            TerrainClass(int(c["id"]), str(c["name"]), str(c.get("description", "")), tuple(c.get("color", (128, 128, 128))))
-            for c in spec["classes"]
-        )
-    return DEFAULT_CLASSES
-
-
-def read_wire_log(path: Path) -> list[dict[str, Any]]:
-    """Rows of a run's wire_log.csv: t_s (s), src, dst, type, nbytes, copies, data (bytes)."""
-    rows = []
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            rows.append({"t_s": float(row["t_s"]), "src": row["src"], "dst": row["dst"], "type": row["type"],
-                         "nbytes": int(row["nbytes"]), "copies": int(row["copies"]), "data": bytes.fromhex(row["hex"])})
-    return rows
-
-
-def load_run(run_dir: Path) -> tuple[dict[str, Any], list[dict[str, Any]] | None]:
-    """(plan.json document, wire-log rows or None) of a `python -m semcov.run` output directory."""
-    run_dir = Path(run_dir)
-    plan = run_dir / "plan.json"
-    if not plan.is_file():
-        raise SemcovError(f"export: {run_dir} has no plan.json (expected the output directory of python -m semcov.run)")
-    try:
-        doc = json.loads(plan.read_text())
-    except (OSError, ValueError) as e:
-        raise SemcovError(f"export: cannot read {plan}: {e}") from None
-    for key in ("grid", "robots", "assignment"):
-        if key not in doc:
-            raise SemcovError(f"export: {plan} has no {key!r} section")
-    wire = run_dir / "wire_log.csv"
-    return doc, (read_wire_log(wire) if wire.is_file() else None)
-
-
 def server_relays(rows: list[dict[str, Any]], shape: tuple[int, int], classes: Iterable[int], num_classes: int) -> list[tuple[float, int, np.ndarray, np.ndarray]]:
     """The server's accepted map changes from a wire log: (t_s, server seq unwrapped, cells
     row-major, classes), once each, in order. The server relays each accepted correction that
@@ -324,29 +297,48 @@ def run_records(doc: dict[str, Any], wire_rows: list[dict[str, Any]] | None = No
                             tuple(v / 255.0 for v in c.color) + (1.0,), points=pts))  # type: ignore[arg-type]
     add(Record("/semcov/map_cells", "visualization_msgs/msg/MarkerArray", 0, {"markers": cubes}, latched=True))
 
+    from semcov.export import occupancy, robot_model
+    from semcov.export.timeline import robot_poses
+
+    legend = {str(c.id): {"name": c.name, "rgb": list(c.color), "hex": "#%02x%02x%02x" % tuple(c.color)} for c in table}
+    legend["255"] = {"name": "unknown", "rgb": [128, 128, 128], "hex": "#808080"}
+    add(Record("/semcov/semantic_legend", "std_msgs/msg/String", 0, {"data": json.dumps(
+        {"topic": "/semcov/map", "encoding": "OccupancyGrid data read as uint8 is the class id; 255 (int8 -1) unknown",
+         "classes": legend}, sort_keys=True)}, latched=True))
+
     known = grid >= 0
+    occ = occupancy.occupancy_values(doc)
     for i, (r, ns) in enumerate(zip(robots, names)):
         region = np.where(assignment == i, REGION_ON, np.where(known, REGION_OFF, UNKNOWN_VALUE))
+        add(Record(f"/semcov/{ns}/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(occ[i], cell_m, 0), latched=True))
         add(Record(f"/semcov/{ns}/region", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(region, cell_m, 0), latched=True))
         add(Record(f"/semcov/{ns}/coverage_path", "nav_msgs/msg/Path", 0, cells_path(r["path"], n_rows, cell_m, 0), latched=True))
 
     dyn = doc.get("dynamics") or {}
-    for rd in dyn.get("robots", []):
-        ns = ns_of.get(rd["name"], ros_name(rd["name"]))
-        samples = trajectory_samples(rd.get("transitions", []))
+    spec_robots = {sr.get("name"): sr for sr in ((doc.get("world") or {}).get("spec") or {}).get("robots", []) if isinstance(sr, dict)}
+    statics: list[dict[str, Any]] = []
+    for name, tl in robot_poses(doc).items():
+        ns = ns_of.get(name, ros_name(name))
+        info = next((r for r in robots if r["name"] == name), {"platform": "other", "start": tl.moves[0].a if tl.moves else (0, 0)})
+        platform = str(info.get("platform", "other"))
+        urdf = robot_model.robot_urdf(ns, platform, (spec_robots.get(name) or {}).get("motion"))
+        add(Record(f"/semcov/{ns}/robot_description", "std_msgs/msg/String", 0, {"data": urdf}, latched=True))
+        x0, y0 = cell_center(int(info["start"][0]), int(info["start"][1]), n_rows, cell_m)
+        statics.append(transform(0, FRAME, f"{ns}/odom", (x0, y0, 0.0), yaw_quaternion(0.0)))
+        for parent, child, rot, xyz in robot_model.static_transforms(ns, urdf, platform):
+            statics.append(transform(0, parent, child, tuple(float(v) for v in xyz), robot_model.quaternion(rot)))
         poses = []
-        for t_s, (x, y, z), yaw in samples:
+        for t_s, (x, y, z), yaw in tl.poses:
             t_ns = to_ns(t_s)
             ps = pose_stamped(t_ns, x, y, z, yaw)
             poses.append(ps)
             add(Record(f"/semcov/{ns}/pose", "geometry_msgs/msg/PoseStamped", t_ns, ps))
-            add(Record("/tf", "tf2_msgs/msg/TFMessage", t_ns, {"transforms": [{
-                "header": header(t_ns),
-                "child_frame_id": f"{ns}/base_link",
-                "transform": {"translation": {"x": float(x), "y": float(y), "z": float(z)}, "rotation": yaw_quaternion(yaw)},
-            }]}))
+            add(Record("/tf", "tf2_msgs/msg/TFMessage", t_ns, {"transforms": [
+                transform(t_ns, f"{ns}/odom", f"{ns}/base_link", (x - x0, y - y0, z), yaw_quaternion(yaw))]}))
         if poses:
             add(Record(f"/semcov/{ns}/trajectory", "nav_msgs/msg/Path", 0, {"header": header(0), "poses": poses}, latched=True))
+    if statics:
+        add(Record("/tf_static", "tf2_msgs/msg/TFMessage", 0, {"transforms": statics}, latched=True))
 
     if "removed_cells" in dyn:
         reasons = dyn.get("reasons", {})
@@ -385,47 +377,3 @@ def run_records(doc: dict[str, Any], wire_rows: list[dict[str, Any]] | None = No
     order_of = {id(r): i for i, r in enumerate(recs)}
     recs.sort(key=lambda r: (r.t_ns, order_of[id(r)]))
     return recs
-
-
-def trajectory_samples(transitions: list[dict[str, Any]]) -> list[tuple[float, tuple[float, float, float], float]]:
-    """(t s, (x, y, z) m, yaw rad) of a robot's grounded steps played one after another from t = 0.
-
-    Each step's `trajectory.t` starts at 0; it is shifted to start where the previous step ended
-    (that step's last t). A sample at or before the previous sample's time (the shared endpoint of
-    two steps) is dropped, so times strictly increase. Steps without a trajectory (refused) add
-    no samples and no time. Without a recorded `yaw` (UAV steps record none) the heading is that
-    of the horizontal motion towards the next sample (atan2(dy, dx), rad from east), kept while
-    the robot does not move horizontally (0 before its first horizontal move)."""
-    raw: list[tuple[float, tuple[float, float, float], float | None]] = []
-    offset = 0.0
-    last = -math.inf
-    for tr in transitions:
-        traj = tr.get("trajectory")
-        if not traj or not traj.get("t"):
-            continue
-        yaws = traj.get("yaw") or [None] * len(traj["t"])
-        for t, xyz, yaw in zip(traj["t"], traj["xyz"], yaws):
-            tt = offset + float(t)
-            if tt <= last + 1e-9:
-                continue
-            raw.append((tt, (float(xyz[0]), float(xyz[1]), float(xyz[2])), None if yaw is None else float(yaw)))
-            last = tt
-        offset += float(traj["t"][-1])
-    return [(t, xyz, yaw if yaw is not None else h) for (t, xyz, yaw), h in zip(raw, _travel_headings([p for _, p, _ in raw]))]
-
-
-def _travel_headings(points: list[tuple[float, float, float]], eps_m: float = 1e-6) -> list[float]:
-    """Heading (rad from east, counter-clockwise) of the horizontal move from each point to the
-    next; a point with no horizontal move after it keeps the previous heading (the first ones:
-    the first heading found, 0 if the robot never moves horizontally)."""
-    heads: list[float | None] = []
-    for (x0, y0, _), (x1, y1, _) in zip(points, points[1:]):
-        dx, dy = x1 - x0, y1 - y0
-        heads.append(math.atan2(dy, dx) if math.hypot(dx, dy) > eps_m else None)
-    heads.append(None)
-    first = next((h for h in heads if h is not None), 0.0)
-    out, cur = [], first
-    for h in heads:
-        cur = cur if h is None else h
-        out.append(cur)
-    return out
