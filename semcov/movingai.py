@@ -21,19 +21,24 @@ Symbols become class ids of the world's class table through a table (class ids o
     .       passable terrain                       6 clear_road
     G       passable terrain                       6 clear_road
     S       swamp, passable from regular terrain   6 clear_road
-    @       out of bounds / obstacle               1 building_no_damage
-    O       out of bounds                          -1 unknown (outside the map: never covered)
+    @       out of bounds / obstacle               -1 unknown (no robot enters it, never covered)
+    O       out of bounds                          -1 unknown (no robot enters it, never covered)
     T       trees, not passable                    1 building_no_damage
     W       water, not passable from terrain       0 water
 
-The default keeps MovingAI's passability for the default `ground` profile (classes 6, 7, 8): the
-passable symbols land on 6, every blocking symbol on a class a ground robot does not enter (a UAV
-flies over 0 and 1). Semcov's own tree class 8 is walked under by the default ground profile, so
-trees map to 1 unless the world asks for `T: tree`. Any symbol, including ones outside the table,
-can be (re)mapped in the world file, by class id, class name or `unknown`:
+Out of bounds is an obstacle for every robot: `@` and `O` become unknown cells, which no capability
+set admits and which the capability-blind baselines leave out of their terrain graph too (they plan
+on every known cell, `semcov.baselines.common.terrain_graph`), so no planner plans through them,
+and they are outside the coverage denominator. A class id would not do that: the blind baselines
+walk every known class. The default keeps MovingAI's passability for the default `ground` profile
+(classes 6, 7, 8): the passable symbols land on 6, `T` and `W` on classes a ground robot does not
+enter and a UAV flies over (1 and 0). Semcov's own tree class 8 is walked under by the default
+ground profile, so trees map to 1 unless the world asks for `T: tree`. Any symbol, including ones
+outside the table, can be (re)mapped in the world file, by class id, class name or `unknown`; e.g.
+walls a UAV may fly over:
 
     map:
-      movingai: {path: maps/den009d.map, classes: {T: tree, W: 0, "@": building_total_destruction}}
+      movingai: {path: maps/den009d.map, classes: {T: tree, W: 0, "@": building_no_damage}}
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ import numpy as np
 from semcov.errors import SemcovError
 from semcov.taxonomy import UNKNOWN, Taxonomy
 
-DEFAULT_SYMBOLS: dict[str, int] = {".": 6, "G": 6, "S": 6, "@": 1, "O": UNKNOWN, "T": 1, "W": 0}
+DEFAULT_SYMBOLS: dict[str, int] = {".": 6, "G": 6, "S": 6, "@": UNKNOWN, "O": UNKNOWN, "T": 1, "W": 0}
 """MovingAI symbol -> class id of the default taxonomy (see the module docstring)."""
 
 HEADER_KEYS = ("type", "height", "width")

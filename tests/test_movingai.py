@@ -51,7 +51,7 @@ def test_first_map_line_is_row_0_north():
     text = "type octile\nheight 2\nwidth 3\nmap\n.@T\nW..\n"
     symbols = parse_map(text)
     assert symbols.tolist() == [[".", "@", "T"], ["W", ".", "."]]
-    world = world_from_dict(_world(Path("x.map")) | {"map": {"inline": [[6, 1, 1], [0, 6, 6]]}})
+    world = world_from_dict(_world(Path("x.map")) | {"map": {"inline": [[6, -1, 1], [0, 6, 6]]}})
     assert world.grid.classes.tolist() == classes_of(symbols, symbol_table({}, world.taxonomy)).tolist()
     # semcov puts row 0 at the north: cell (0, 0) has the larger y of the two rows
     assert world.grid.cell_center_m(np.array(0), np.array(0))[1] > world.grid.cell_center_m(np.array(1), np.array(0))[1]
@@ -65,8 +65,9 @@ def test_default_table_keeps_movingai_passability_for_the_ground_profile():
         assert table[s] in ground
     for s in "@OTW":
         assert table[s] not in ground
-    assert table["O"] == -1  # out of bounds: unknown, outside the coverage denominator
-    assert table["@"] in uav and table["W"] in uav and table["T"] in uav
+    # out of bounds / obstacles: unknown, which no robot enters and no baseline plans on
+    assert table["O"] == -1 and table["@"] == -1
+    assert table["W"] in uav and table["T"] in uav and (table["W"], table["T"]) == (0, 1)
 
 
 def test_world_loads_a_movingai_map(tmp_path):
@@ -121,7 +122,7 @@ def test_unmapped_symbols_and_bad_overrides_name_the_field(tmp_path):
                              ({"?": 42}, r"map.movingai.classes.\?: class id 42 is not in the class table")):
         with pytest.raises(SemcovError, match=message):
             world_from_dict(_world(Path("m.map"), classes=classes), base_dir=tmp_path)
-    with pytest.raises(SemcovError, match="map.movingai.path: .*MovingAI map not found"):
+    with pytest.raises(SemcovError, match="map.movingai.path: .*MovingAI map .*not found"):
         world_from_dict(_world(Path("absent.map")), base_dir=tmp_path)
     with pytest.raises(SemcovError, match="unknown field"):
         world_from_dict(_world(Path("m.map")) | {"map": {"movingai": {"path": "m.map", "colours": {}}}}, base_dir=tmp_path)
@@ -147,7 +148,7 @@ def test_write_then_read_gives_the_same_symbols(tmp_path_factory, height, width,
 
 def test_a_movingai_world_plans(tmp_path):
     """Planned without motion grounding: the ground robot's region and path hold only cells MovingAI
-    calls passable, and walls are covered by the UAV alone."""
+    calls passable, trees and water are covered by the UAV alone, and nobody enters a wall."""
     from semcov.pipeline import plan_world
 
     world = world_from_dict(_world(WORLDS / "movingai_rooms.map"), base_dir=tmp_path)
@@ -155,9 +156,61 @@ def test_a_movingai_world_plans(tmp_path):
     symbols = read_map(WORLDS / "movingai_rooms.map")
     assignment = plan.assignment()
     assert set(np.unique(symbols[assignment == 0])) <= set(".GS")
-    assert (assignment[symbols == "@"] == 1).all()
-    for r, c in np.asarray(plan.paths[0]).reshape(-1, 2):
-        assert symbols[r, c] in ".GS"
+    assert (assignment[np.isin(symbols, ["T", "W"])] == 1).all()
+    assert (assignment[symbols == "@"] == -1).all()
+    for i, path in enumerate(plan.paths):
+        cells = {str(symbols[r, c]) for r, c in np.asarray(path).reshape(-1, 2)}
+        assert cells <= (set(".GS") if i == 0 else set(".GSTW"))
+
+
+# a corridor whose short way round for a robot blind to classes runs through the wall; out of
+# bounds ('O') beyond it. Row 1 is the only passage between the two halves.
+WALLED = np.array([list("..@@..OO"),
+                   list("........"),
+                   list("..@@..OO"),
+                   list("..@@...O")])
+
+
+@pytest.mark.parametrize("planner", ["proposed", "balanced", "balanced_steps", "darp", "boustrophedon", "mfc", "lsmcpp"])
+def test_no_planner_plans_through_an_out_of_bounds_cell(tmp_path, planner):
+    """Every registered planner, the capability-blind baselines included, on maps with `@` and `O`:
+    no walk enters one and no allocation holds one; with `@` remapped to a class the UAV admits, the
+    same planners do use those cells (so the check can see a walk through a wall)."""
+    from semcov.planners import PLANNERS, make_plan
+    from semcov.plans import PlannerFailure
+
+    assert set(PLANNERS) == {"proposed", "balanced", "balanced_steps", "darp", "boustrophedon", "mfc", "lsmcpp"}
+    write_map(tmp_path / "walled.map", WALLED)
+    robots = [{"name": "spot", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"},
+              {"name": "hawk", "platform": "uav", "start": [3, 5], "capabilities": "uav"}]
+    maze_robots = [{"name": "spot", "platform": "quadruped", "start": [1, 1], "capabilities": "ground"},
+                   {"name": "hawk", "platform": "uav", "start": [9, 9], "capabilities": "uav"}]
+    for path, team in ((tmp_path / "walled.map", robots), (WORLDS / "movingai_maze.map", maze_robots),
+                       (WORLDS / "movingai_rooms.map", None)):
+        symbols = read_map(path)
+        world = world_from_dict(_world(path, robots=team), base_dir=tmp_path)
+        if team is None:  # rooms: starts apart (the tree-based baselines need one root per robot)
+            world = world_from_dict(_world(path, robots=[robots[0] | {"start": [1, 1]}, robots[1] | {"start": [13, 21]}]),
+                                    base_dir=tmp_path)
+        blocked = np.isin(symbols, ["@", "O"])
+        assert blocked.any() and (world.grid.classes[blocked] == -1).all()
+        if planner == "darp" and path.name == "movingai_maze.map":
+            # the maze's passages form two components once walls are out of bounds: DARP refuses
+            with pytest.raises(PlannerFailure, match="2 separate components") as failure:
+                make_plan(world.grid, world.team, planner)
+            assert failure.value.reason == "disconnected_free_space"
+            continue
+        plan = make_plan(world.grid, world.team, planner)
+        for k, walk in enumerate(plan.paths):
+            walk = np.asarray(walk).reshape(-1, 2)
+            assert not blocked[walk[:, 0], walk[:, 1]].any(), (path.name, planner, k)
+            assert (np.abs(np.diff(walk, axis=0)).sum(axis=1) == 1).all()
+        assert not (plan.allocation & blocked[None]).any()
+    # the same corridor with walls a UAV may fly over: the planners now use wall cells
+    world = world_from_dict(_world(tmp_path / "walled.map", classes={"@": "building_no_damage"}, robots=robots), base_dir=tmp_path)
+    plan = make_plan(world.grid, world.team, planner)
+    walls = WALLED == "@"
+    assert any(walls[np.asarray(w)[:, 0], np.asarray(w)[:, 1]].any() for w in plan.paths)
 
 
 @pytest.mark.slow
@@ -173,7 +226,12 @@ def test_semcov_run_plans_a_movingai_world_file(tmp_path):
     plan = json.loads((tmp_path / "out/plan.json").read_text())
     symbols = read_map(WORLDS / "movingai_maze.map")
     assert plan["grid"]["classes"] == classes_of(symbols, DEFAULT_SYMBOLS).tolist()
-    # walls and passages all covered by the two together; the ground robot walks passages only
+    # the passages reachable from the start (walls split the maze in two) covered by the two
+    # together, the walls by neither
+    from scipy import ndimage
+
+    parts, _ = ndimage.label(symbols == ".")
     covered = {tuple(c) for r in plan["robots"] for c in r["path"]}
-    assert covered == {(r, c) for r in range(11) for c in range(11)}
+    assert covered == {(int(r), int(c)) for r, c in np.argwhere(parts == parts[1, 1])}
+    assert len(covered) < int((symbols == ".").sum())
     assert all(symbols[r, c] == "." for r, c in plan["robots"][0]["path"])

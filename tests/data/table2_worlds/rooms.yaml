@@ -8,4 +8,4 @@ map:
 robots:
   - {name: spot-west, platform: quadruped, start: [1, 1], capabilities: ground}
   - {name: spot-east, platform: quadruped, start: [13, 21], capabilities: ground}
-  - {name: hawk, platform: uav, start: [0, 12], capabilities: uav}
+  - {name: hawk, platform: uav, start: [1, 12], capabilities: uav}  # MovingAI walls (@) are out of bounds
