@@ -33,6 +33,10 @@ from semcov.frames import centre_m
 from semcov.grid import SemanticGrid
 from semcov.taxonomy import DEFAULT_CLASSES, Taxonomy
 
+# glTF is y-up: the root node of scene.glb rotates frame map (z up) by -90 degrees about x
+MAP_TO_GLTF = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+GLTF_ROOT_NODE = "semcov_map_z_up"
+
 # what each default class name is made of
 _KIND = {
     "water": "water",
@@ -123,11 +127,22 @@ class Scene3D:
 
     def export_glb(self, path: str | Path, field: str = "top", stride: int | None = None, taxonomy: Taxonomy | None = None) -> Path:
         """Write the surface mesh as binary glTF (GLB) for viewing; returns the path. `stride`
-        None keeps at most ~300 vertices along the longer side."""
+        None keeps at most ~300 vertices along the longer side.
+
+        glTF is y-up (+y up, metres, right-handed): the mesh keeps its vertices in frame `map`
+        (z up) and hangs under one root node, `GLTF_ROOT_NODE`, whose matrix `MAP_TO_GLTF` (a
+        -90 degree rotation about x: map (x, y, z) -> glTF (x, z, -y)) turns it upright, so any
+        glTF viewer shows the ground level with east along +x and north along -z. A reader that
+        wants map coordinates takes the mesh's own vertices and leaves the root node's matrix
+        out (`semcov.export.replay` does)."""
+        import trimesh
+
         path = Path(path)
         if stride is None:
             stride = max(1, -(-max(self.ground.shape) // 300))
-        self.to_mesh(field, stride, taxonomy).export(path, file_type="glb")
+        scene = trimesh.Scene()
+        scene.add_geometry(self.to_mesh(field, stride, taxonomy), geom_name="surface", node_name=GLTF_ROOT_NODE, transform=MAP_TO_GLTF)
+        scene.export(path, file_type="glb")
         return path
 
 

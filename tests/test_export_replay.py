@@ -234,7 +234,56 @@ def test_scene_glb_is_read_when_the_run_wrote_one(run_dir):
     out, summary = write_replay(run_dir, run_dir / "other.html")
     got = mesh_positions(objects(commands(out.read_text()))["/semcov/scene"])
     assert summary["scene"] == "scene.glb"
-    assert np.allclose(got, trimesh.load(run_dir / "scene.glb", force="mesh").vertices, atol=1e-5)
+    # the replay draws the surface in frame map (z up), whatever the file's root node does for glTF
+    assert np.allclose(got, scene.to_mesh("top", 4).vertices, atol=1e-5)
+    assert got[:, 2].max() == pytest.approx(float(scene.top[::4, ::4].max()), abs=1e-4)
+    del trimesh
+
+
+def _glb_json(path):
+    """The JSON chunk of a GLB file (glTF 2.0 binary: 12-byte header, then chunks of length, type, data)."""
+    import struct
+
+    data = path.read_bytes()
+    magic, version, length = struct.unpack_from("<4sII", data, 0)
+    assert magic == b"glTF" and version == 2 and length == len(data)
+    chunk_len, chunk_type = struct.unpack_from("<II", data, 12)
+    assert chunk_type == 0x4E4F534A  # "JSON"
+    return json.loads(data[20:20 + chunk_len])
+
+
+def test_scene_glb_is_y_up(tmp_path):
+    """glTF is y-up: the node holding the mesh carries a matrix taking map's up (+z) to +y, east (+x)
+    to +x; loaded with its node transforms applied (as a glTF viewer shows it, here trimesh), the
+    heights are along +y and the map's 8 x 6 m extent lies in x and -z."""
+    import trimesh
+
+    from semcov.config.motion import geometry_spec
+    from dynamics.scene3d import build_scene
+    from semcov.grid import SemanticGrid
+
+    scene = build_scene(SemanticGrid(np.array(GRID), CELL), geometry_spec(None), seed=5)
+    path = scene.export_glb(tmp_path / "scene.glb", stride=4)
+    gltf = _glb_json(path)
+    mesh_nodes = [n for n in gltf["nodes"] if "mesh" in n]
+    assert len(mesh_nodes) == 1
+    chain = [mesh_nodes[0]]  # the node and its parents, up to a scene root
+    while True:
+        parent = [n for n in gltf["nodes"] if gltf["nodes"].index(chain[-1]) in n.get("children", [])]
+        if not parent:
+            break
+        chain.append(parent[0])
+    m = np.eye(4)
+    for node in chain:
+        local = np.array(node.get("matrix", np.eye(4).reshape(-1).tolist()), dtype=np.float64).reshape(4, 4).T  # column-major
+        assert "rotation" not in node or "matrix" not in node
+        m = local @ m
+    up, east, north = m[:3, :3] @ [0, 0, 1], m[:3, :3] @ [1, 0, 0], m[:3, :3] @ [0, 1, 0]
+    assert np.allclose(up, [0, 1, 0]) and np.allclose(east, [1, 0, 0]) and np.allclose(north, [0, 0, -1])
+    viewed = trimesh.load(path, force="mesh")
+    lo, hi = viewed.bounds
+    assert hi[1] == pytest.approx(float(scene.top[::4, ::4].max()), abs=1e-4)
+    assert lo[0] >= 0 and hi[0] <= 4 * CELL and lo[2] >= -3 * CELL - 1e-6 and hi[2] <= 1e-6
 
 
 def test_fps_sets_the_keyframes(run_dir):

@@ -11,7 +11,9 @@ What the page shows (frame `map`: x east, y north, z up, metres, origin at the g
 corner, as plan.json's `dynamics` section and `semcov.export.ros2`):
   /semcov/scene                the world's surface mesh (the `top` height field of
                                `dynamics.scene3d.Scene3D`, coloured by class): the scene given,
-                               else RUN_DIR/scene.glb, else rebuilt from plan.json's world spec
+                               else RUN_DIR/scene.glb (its mesh's own vertices, frame map; the
+                               file's root node that turns it y-up for glTF is left out), else
+                               rebuilt from plan.json's world spec
                                (grid, geometry, seed), the same scene the run grounded on;
   /semcov/robots/<name>        each robot, moving along its grounded trajectory: a 0.3 m tall box
                                standing on the trajectory point (quadruped: its body length x width,
@@ -82,9 +84,13 @@ def scene_mesh(run_dir: Path | None, doc: dict[str, Any], scene=None) -> tuple[n
     elif run_dir is not None and (Path(run_dir) / "scene.glb").is_file():
         path = Path(run_dir) / "scene.glb"
         try:
-            mesh = trimesh.load(path, force="mesh")
+            loaded = trimesh.load(path, force="scene")
         except Exception as e:  # trimesh raises many types on a corrupt file
             raise SemcovError(f"replay: cannot read {path}: {e}") from None
+        if len(loaded.geometry) != 1:
+            raise SemcovError(f"replay: {path} holds {len(loaded.geometry)} meshes, expected the one surface semcov.run writes")
+        # the mesh's own vertices are in frame map (z up); the file's root node only turns it y-up for glTF viewers
+        mesh = next(iter(loaded.geometry.values()))
         colors = np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, :3] / 255.0 if mesh.visual.kind == "vertex" \
             else np.full((len(mesh.vertices), 3), 0.6)
         return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64), colors, "scene.glb"
