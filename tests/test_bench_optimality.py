@@ -53,9 +53,9 @@ def _walk_table(ok: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     return table
 
 
-def brute_force_optimum(ok: np.ndarray, starts: list[tuple[int, int]], closed: bool = False) -> int:
+def brute_force_optimum(ok: np.ndarray, starts: list[tuple[int, int]], closed: bool = False, targets: np.ndarray | None = None) -> int:
     """Least makespan (moves) of walks from `starts` (robot i on ok[i] cells) that together visit
-    every cell some robot can visit, by exhaustive search."""
+    every cell some robot can visit (or every cell of `targets`), by exhaustive search."""
     big = np.iinfo(np.int32).max
     costs, union = [], 0
     for i, start in enumerate(starts):
@@ -80,6 +80,8 @@ def brute_force_optimum(ok: np.ndarray, starts: list[tuple[int, int]], closed: b
         for s in sets:
             nxt = np.minimum(nxt, np.maximum(f[s], g[masks & ~s]))
         g = nxt
+    if targets is not None:
+        union = int(sum(1 << k for k in np.flatnonzero(targets.ravel())))
     return int(g[union])
 
 
@@ -160,6 +162,45 @@ def test_seeded_small_instances_match_the_brute_force(seed, rows, cols, n_robots
         for ub in (want + 3, max(want - 2, 0)):
             again = solve_min_makespan(ok, starts, closed=closed, upper_bound=ub)
             assert (again.status, again.makespan) == ("optimal", want), (ub, again.solves)
+    # a seeded subset of the reached cells as the targets
+    reach = np.zeros(ok.shape[1:], dtype=bool)
+    for walk in res.paths:
+        reach[np.asarray(walk)[:, 0], np.asarray(walk)[:, 1]] = True
+    subset = reach & (np.random.default_rng(seed).random(reach.shape) < 0.4)
+    want = brute_force_optimum(ok, starts, targets=subset)
+    part = solve_min_makespan(ok, starts, targets=subset)
+    assert (part.status, part.makespan) == ("optimal", want)
+    assert check_walks(ok, starts, part.paths, targets=subset) == want
+
+
+def test_targets_hand_worked_and_refused():
+    ok = _road(1, 4, 1)
+    for cells, want in (([], 0), ([(0, 1)], 0), ([(0, 3)], 2), ([(0, 0), (0, 3)], 4), ([(0, 0)], 1)):
+        targets = np.zeros((1, 4), dtype=bool)
+        for c in cells:
+            targets[c] = True
+        res = solve_min_makespan(ok, [(0, 1)], targets=targets)
+        assert (res.status, res.makespan) == ("optimal", want), cells
+        assert brute_force_optimum(ok, [(0, 1)], targets=targets) == want
+    ok[0, 0, 3] = False
+    with pytest.raises(SemcovError, match=r"target cell \[0, 3\] is reached by no robot"):
+        solve_min_makespan(ok, [(0, 1)], targets=np.ones((1, 4), dtype=bool))
+    with pytest.raises(SemcovError, match=r"targets must be an \(1, 4\) bool array"):
+        solve_min_makespan(ok, [(0, 1)], targets=np.ones((2, 4), dtype=bool))
+
+
+def test_a_plans_split_walked_optimally_lies_between_the_optimum_and_the_plan():
+    from semcov.planners import make_plan
+    from semcov.team import admitted_masks
+
+    for k in (0, 1):
+        grid, team = optimality.small_instance(k, 0)
+        ok, starts = admitted_masks(grid, team), [r.start for r in team]
+        plan = make_plan(grid, team, "balanced_steps")
+        moves = check_walks(ok, starts, plan.paths)
+        split = optimality.split_optimum(ok, starts, plan.paths, 20.0)
+        best = solve_min_makespan(ok, starts, upper_bound=moves).makespan
+        assert best is not None and split is not None and best <= split <= moves
 
 
 def test_an_unfinished_proof_is_never_called_optimal():

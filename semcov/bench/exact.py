@@ -89,14 +89,34 @@ def reach_distances(admitted: np.ndarray, starts: Sequence[tuple[int, int]]) -> 
     return np.stack([bfs_distance(np.ascontiguousarray(admitted[i]), int(r), int(c)) for i, (r, c) in enumerate(starts)])
 
 
-def lower_bound_moves(admitted: np.ndarray, starts: Sequence[tuple[int, int]], closed: bool = False) -> int:
-    """The lower bound of the module docstring on the makespan in moves (open walks or closed tours)."""
+def _targets(dist: np.ndarray, targets: np.ndarray | None) -> np.ndarray:
+    """The cells to visit: `targets` ((R, C) bool) or, without it, every cell some robot reaches;
+    SemcovError for a target no robot reaches."""
+    reach: np.ndarray = np.asarray((dist >= 0).any(axis=0))
+    if targets is None:
+        return reach
+    targets = np.asarray(targets)
+    if targets.shape != reach.shape or targets.dtype != bool:
+        raise SemcovError(f"exact: targets must be an {reach.shape} bool array, got shape {targets.shape} dtype {targets.dtype}")
+    if (targets & ~reach).any():
+        raise SemcovError(f"exact: target cell {np.argwhere(targets & ~reach)[0].tolist()} is reached by no robot")
+    return targets
+
+
+def lower_bound_moves(admitted: np.ndarray, starts: Sequence[tuple[int, int]], closed: bool = False,
+                      targets: np.ndarray | None = None) -> int:
+    """The lower bound of the module docstring on the makespan in moves (open walks or closed
+    tours); `targets` as for `solve_min_makespan`."""
     dist = reach_distances(admitted, starts)
     reach = dist >= 0
-    targets = reach.any(axis=0)
+    targets = _targets(dist, targets)
+    if not targets.any():
+        return 0
     far = np.where(reach, dist, np.iinfo(np.int32).max).min(axis=0)
     reach_bound = int(far[targets].max())
-    n, u = len(starts), int(targets.sum())
+    # the walks visit every target and every start: at most T + 1 (closed: max(T, 1)) cells each
+    n = len(starts)
+    u = int(targets.sum()) + len({tuple(s) for s in starts} - {tuple(int(v) for v in rc) for rc in np.argwhere(targets)})
     if closed:
         reach_bound *= 2
         count_bound = 0 if u <= n else math.ceil(u / n)
@@ -104,14 +124,15 @@ def lower_bound_moves(admitted: np.ndarray, starts: Sequence[tuple[int, int]], c
     return max(reach_bound, math.ceil(u / n) - 1)
 
 
-def check_walks(admitted: np.ndarray, starts: Sequence[tuple[int, int]], paths: Sequence[np.ndarray], closed: bool = False) -> int:
+def check_walks(admitted: np.ndarray, starts: Sequence[tuple[int, int]], paths: Sequence[np.ndarray], closed: bool = False,
+                targets: np.ndarray | None = None) -> int:
     """Validate walks against the problem and return their makespan in moves.
 
     Each walk must start on its robot's start (and end there if `closed`), step between 4-adjacent
-    cells, occupy only its robot's admitted cells, and the walks together must visit every cell
-    some robot reaches. Raises SemcovError naming the robot and step otherwise."""
+    cells, occupy only its robot's admitted cells, and the walks together must visit every target
+    (default: every cell some robot reaches). Raises SemcovError naming the robot and step otherwise."""
     dist = reach_distances(admitted, starts)
-    targets = (dist >= 0).any(axis=0)
+    targets = _targets(dist, targets)
     seen = np.zeros_like(targets)
     worst = 0
     for i, path in enumerate(paths):
@@ -136,15 +157,14 @@ def check_walks(admitted: np.ndarray, starts: Sequence[tuple[int, int]], paths: 
     return worst
 
 
-def _decide(dist: np.ndarray, admitted: np.ndarray, starts: Sequence[tuple[int, int]], horizon: int, closed: bool,
-            time_limit_s: float, seed: int) -> tuple[str, list[np.ndarray] | None]:
-    """One CP-SAT decision solve: walks of exactly `horizon` moves covering every reached cell?
+def _decide(dist: np.ndarray, admitted: np.ndarray, starts: Sequence[tuple[int, int]], targets: np.ndarray, horizon: int,
+            closed: bool, time_limit_s: float, seed: int) -> tuple[str, list[np.ndarray] | None]:
+    """One CP-SAT decision solve: walks of exactly `horizon` moves visiting every target cell?
     Returns (status name, walks or None)."""
     from ortools.sat.python import cp_model
 
     n, n_rows, n_cols = admitted.shape
     reach = dist >= 0
-    targets = reach.any(axis=0)
     model = cp_model.CpModel()
     pos: list[list[dict[tuple[int, int], Any]]] = []  # per robot, per t: cell -> var
     cover: dict[tuple[int, int], list] = {}
@@ -225,14 +245,18 @@ def _decide(dist: np.ndarray, admitted: np.ndarray, starts: Sequence[tuple[int, 
 
 
 def solve_min_makespan(admitted: np.ndarray, starts: Sequence[tuple[int, int]], *, closed: bool = False,
-                       upper_bound: int | None = None, time_limit_s: float = 20.0, seed: int = 0) -> ExactResult:
+                       targets: np.ndarray | None = None, upper_bound: int | None = None, time_limit_s: float = 20.0,
+                       seed: int = 0) -> ExactResult:
     """The least makespan in moves of open walks (or closed tours) from `starts` that together
-    visit every cell some robot reaches, with CP-SAT's proof (module docstring).
+    visit every cell some robot reaches (or every cell of `targets`), with CP-SAT's proof (module
+    docstring).
 
     Args:
         admitted: (N, R, C) bool cells each robot may occupy.
         starts: per robot its start cell (row, col), admitted to it.
         closed: every walk returns to its start.
+        targets: optional (R, C) bool cells to visit, each reached by some robot (e.g. one robot's
+            region of a plan); default every reached cell.
         upper_bound: a makespan known to be achievable (e.g. a planner's, moves) to search down
             from; the solver re-derives it (a value it finds infeasible is not trusted). None:
             search up from the lower bound.
@@ -243,7 +267,8 @@ def solve_min_makespan(admitted: np.ndarray, starts: Sequence[tuple[int, int]], 
     t0 = time.perf_counter()
     admitted = _check_inputs(admitted, starts)
     dist = reach_distances(admitted, starts)
-    lo = lower_bound_moves(admitted, starts, closed)
+    goal = _targets(dist, targets)
+    lo = lower_bound_moves(admitted, starts, closed, goal)
     if upper_bound is not None and upper_bound < 0:
         raise SemcovError(f"exact: upper_bound must be a non-negative number of moves, got {upper_bound}")
     hi: int | None = None
@@ -258,10 +283,10 @@ def solve_min_makespan(admitted: np.ndarray, starts: Sequence[tuple[int, int]], 
             horizon += 1 if hi is None else -1
             continue
         s0 = time.perf_counter()
-        name, walks = _decide(dist, admitted, starts, horizon, closed, time_limit_s, seed)
+        name, walks = _decide(dist, admitted, starts, goal, horizon, closed, time_limit_s, seed)
         solves.append((horizon, name, time.perf_counter() - s0))
         if walks is not None:
-            check_walks(admitted, starts, walks, closed)
+            check_walks(admitted, starts, walks, closed, goal)
             hi, best = horizon, walks
             horizon -= 2 if closed else 1
         elif name == "INFEASIBLE":

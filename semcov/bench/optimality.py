@@ -79,6 +79,27 @@ def closed_makespan(admitted: np.ndarray, paths: list[np.ndarray]) -> int:
     return worst
 
 
+def split_optimum(admitted: np.ndarray, starts: list[tuple[int, int]], paths: list[np.ndarray], time_limit_s: float,
+                  seed: int = 0) -> int | None:
+    """Makespan (moves) of a plan's split walked optimally: per robot, the proven least open walk
+    from its start over its admitted cells that visits every cell of its own walk; None if a proof
+    hit the time limit. The plan's makespan minus this is what its walk ordering loses; this minus
+    the team optimum is what its split of the cells loses."""
+    from semcov.bench.exact import solve_min_makespan
+
+    worst = 0
+    for i, path in enumerate(paths):
+        p = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+        region = np.zeros(admitted.shape[1:], dtype=bool)
+        region[p[:, 0], p[:, 1]] = True
+        res = solve_min_makespan(admitted[i : i + 1], [starts[i]], targets=region, upper_bound=len(p) - 1,
+                                 time_limit_s=time_limit_s, seed=seed)
+        if res.makespan is None:
+            return None
+        worst = max(worst, res.makespan)
+    return worst
+
+
 def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s: float, closed: bool) -> dict:
     """Plan instance `index` with every planner, then prove its optimum; one JSON-able record."""
     from semcov.bench.exact import check_walks, solve_min_makespan
@@ -152,6 +173,16 @@ def _table(summary: dict, planners: tuple[str, ...], title: str) -> list[str]:
     return lines
 
 
+def _split_of(rec: dict, args: argparse.Namespace) -> int | None:
+    """`split_optimum` of instance `rec`'s balanced_steps plan (re-planned: records keep no walks)."""
+    from semcov.planners import make_plan
+    from semcov.team import admitted_masks
+
+    grid, team = small_instance(rec["index"], args.seed)
+    plan = make_plan(grid, team, "balanced_steps", seed=args.seed)
+    return split_optimum(admitted_masks(grid, team), [r.start for r in team], plan.paths, float(args.time_limit), args.seed)
+
+
 def main(args: argparse.Namespace) -> int:
     from semcov.planners import planner_names
 
@@ -183,10 +214,14 @@ def main(args: argparse.Namespace) -> int:
     if "balanced_steps" in planners and args.worst > 0:
         scored = [r for r in records if r["open"]["status"] == "optimal" and r["open"]["optimum"]]
         scored.sort(key=lambda r: (-r["planners"]["balanced_steps"]["moves"] / r["open"]["optimum"], r["index"]))
-        print("balanced_steps furthest above the optimum (instance: size, robots, optimum, balanced_steps, proposed):")
+        print("balanced_steps furthest above the optimum (instance: size, robots, optimum, balanced_steps, its split walked "
+              "optimally, proposed):")
         for r in scored[: args.worst]:
+            split = _split_of(r, args)
+            r["balanced_steps_split_optimum"] = split
             print(f"  #{r['index']}: {r['shape'][0]}x{r['shape'][1]}, {','.join(r['robots'])}, optimum {r['open']['optimum']}, "
-                  f"balanced_steps {r['planners']['balanced_steps']['moves']}, proposed {r['planners'].get('proposed', {}).get('moves', '-')}")
+                  f"balanced_steps {r['planners']['balanced_steps']['moves']}, split walked optimally "
+                  f"{'unproven' if split is None else split}, proposed {r['planners'].get('proposed', {}).get('moves', '-')}")
     unproven = [r["index"] for r in records if any(r[m]["status"] != "optimal" for m in summaries)]
     if unproven:
         print(f"unproven (time limit {args.time_limit} s per solve): instances {unproven}")
