@@ -56,19 +56,21 @@ def exit_status(call: Callable[[], int | None]) -> int:
     """Run `call` and map its outcome onto the documented exit statuses.
 
     A tool that maps its own errors returns its status; an error that escapes it is mapped here:
-    PlannerFailure -> 3 (checked first: it is a SemcovError), SemcovError -> 2, SystemExit keeps its
+    PlannerFailure -> 3 (checked first: it is a SemcovError), SemcovError -> 2 (its message cut to 2 kB), SystemExit keeps its
     code (argparse: 0 for --help, 2 for a usage error), any other exception -> 1 with its traceback.
     """
     from semcov.errors import SemcovError
     from semcov.plans import PlannerFailure
 
+    from semcov.config.validation import bounded_message
+
     try:
         return int(call() or EXIT_OK)
     except PlannerFailure as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
         return EXIT_PLANNER_FAILURE
     except SemcovError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SystemExit as e:
         if e.code is None:

@@ -1,26 +1,35 @@
 """python -m semcov.run world.yaml [--out DIR] [--planner NAME] [--seed N] [--no-figures] [--no-dynamics] [--mcap] [--replay]
+                                  [--max-cells N] [--max-pixels N] [--max-file-mb N] [--max-mission-ticks N]
 
 Loads the world, plans coverage, grounds it in the robots' dynamics (semcov.pipeline), evaluates it
 and writes plan.json plus PNG figures into the output directory (default: the world's output.dir,
 else out/<world file stem>). Exit statuses: 0 success; 2 bad input (the message names the field);
 3 the planner cannot plan this instance; 4 the world's closed-loop mission ended unconverged
 (everything is written); 1 anything else. On failure the output directory is left untouched.
+
+The world and every file it names are read under size budgets (`semcov.config.loading.Limits`:
+grid cells, image pixels, file bytes, closed-loop ticks); the --max-* flags raise them for a
+machine that has the memory and the time.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from semcov.api import evaluate
+from semcov.config.loading import DEFAULT_LIMITS, Limits, native_stderr
+from semcov.config.validation import bounded_message
 from semcov.errors import SemcovError
 from semcov.mission.report import closed_loop_section, mission_lines
-from semcov.pipeline import plan_world
+from semcov.pipeline import plan_world, resolve_world
+from semcov.planners import get_planner
 from semcov.plans import PlannerFailure
 from semcov.report import plan_document, staged_directory, write_json
 from semcov.taxonomy import Taxonomy
-from semcov.pipeline import load_world
+from semcov.world import World, read_world
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -33,7 +42,50 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-dynamics", action="store_true", help="skip motion grounding (OMPL + Drake verdicts)")
     parser.add_argument("--mcap", action="store_true", help="also write mission.mcap (ROS 2 messages for Foxglove and ros2 bag)")
     parser.add_argument("--replay", action="store_true", help="also write replay.html (3D replay of the grounded run, Drake's Meshcat)")
+    d = DEFAULT_LIMITS
+    parser.add_argument("--max-cells", type=int, default=d.cells, metavar="N",
+                        help=f"most grid cells of the map source (default {d.cells})")
+    parser.add_argument("--max-pixels", type=int, default=d.pixels, metavar="N",
+                        help=f"most pixels of a label mask, aerial image, rendered scene or height field (default {d.pixels})")
+    parser.add_argument("--max-file-mb", type=float, default=d.file_bytes / 2**20, metavar="MB",
+                        help=f"largest data file read (.npy, image, .map, weights), MiB (default {d.file_bytes >> 20})")
+    parser.add_argument("--max-mission-ticks", type=int, default=d.mission_ticks, metavar="N",
+                        help=f"most ticks (1 / sharing.f_hz) a closed-loop mission may run (default {d.mission_ticks})")
     return parser
+
+
+def limits_from_args(args: argparse.Namespace) -> Limits:
+    """The size budgets of a run: `DEFAULT_LIMITS` with the --max-* flags applied; SemcovError for
+    a flag that is not positive."""
+    for flag, value in (("--max-cells", args.max_cells), ("--max-pixels", args.max_pixels),
+                        ("--max-file-mb", args.max_file_mb), ("--max-mission-ticks", args.max_mission_ticks)):
+        if not value > 0 or value != value or value == float("inf"):
+            raise SemcovError(f"{flag}: expected a positive finite number, got {value}")
+    return replace(DEFAULT_LIMITS, cells=args.max_cells, pixels=args.max_pixels,
+                   file_bytes=int(args.max_file_mb * 2**20), mission_ticks=args.max_mission_ticks)
+
+
+def load_checked(path: Path, seed: int | None, planner: str | None, limits: Limits) -> World:
+    """Read, validate and resolve the world in `path` under `limits`, and check the planner that
+    will run (`planner`, else the world's) and the world's `planner.params` against its declared
+    parameters. What native image libraries print meanwhile is kept off stderr and, when loading
+    fails, folded into the one SemcovError message."""
+    with native_stderr() as said:
+        try:
+            world = resolve_world(read_world(path, seed=seed, limits=limits))
+            name = planner or world.planner
+            entry = get_planner(name)
+            entry.check_params(world.planner_params if name == world.planner else {}, code=False)
+        except SemcovError as e:
+            failure = e
+        else:
+            failure = None
+    if failure is not None:
+        raise SemcovError(bounded_message(str(failure) + said.note())) from None
+    leftover = said.other_lines()
+    if leftover:  # not image-library noise: pass it on
+        sys.stderr.write(leftover)
+    return world
 
 
 def summary_table(world, result, metrics) -> str:
@@ -88,7 +140,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     figures = not args.no_figures
     try:
-        world = load_world(args.world, seed=args.seed)
+        if "\x00" in str(args.world) or (args.out is not None and "\x00" in str(args.out)):
+            raise SemcovError("world/--out: a path contains a NUL byte")
+        world = load_checked(args.world, args.seed, args.planner, limits_from_args(args))
         figures = figures and world.figures
         out = args.out or world.output_dir or Path("out") / args.world.stem
         planned = plan_world(world, planner=args.planner, dynamics=not args.no_dynamics)
@@ -123,10 +177,10 @@ def main(argv: list[str] | None = None) -> int:
                     grounding.save_figure(stage / "dynamics.png", world.grid)
                     grounding.scene.export_glb(stage / "scene.glb", taxonomy=world.taxonomy)
     except PlannerFailure as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
         return 3
     except SemcovError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
         return 2
     print(summary_table(world, result, metrics))
     if grounding is not None:

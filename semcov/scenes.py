@@ -8,6 +8,7 @@ unknown cells. Same arguments, same scene.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 import cv2
@@ -38,12 +39,59 @@ class SceneParams:
 
     @classmethod
     def from_dict(cls, values: dict) -> "SceneParams":
-        """Build from a dict, naming any key that is not a parameter."""
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - names)
+        """Build from a dict (a world's `map.scene.params`), naming any key that is not a parameter
+        and any value outside its range (`PARAM_RANGES`): numbers must be finite numbers, not booleans."""
+        names = [f.name for f in fields(cls)]
+        if not isinstance(values, dict):
+            raise SemcovError(f"map.scene.params: expected a mapping of scene parameters, got {type(values).__name__}")
+        unknown = sorted(str(k)[:60] for k in set(values) - set(names))
         if unknown:
-            raise SemcovError(f"map.scene: unknown scene parameters {unknown}; expected some of {sorted(names)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+            raise SemcovError(f"map.scene.params: unknown scene parameters {unknown[:6]}; expected some of {sorted(names)}")
+        out = {}
+        for key, value in values.items():
+            where = f"map.scene.params.{key}"
+            if key == "damage_weights":
+                if not isinstance(value, (list, tuple)) or len(value) != 4:
+                    raise SemcovError(f"{where}: expected 4 weights (none, medium, major, total), got {_shown(value)}")
+                weights = tuple(_number(where, v, 0.0, 1e6) for v in value)
+                if sum(weights) <= 0:
+                    raise SemcovError(f"{where}: expected weights with a positive sum, got {list(weights)}")
+                out[key] = weights
+            else:
+                low, high, low_open = PARAM_RANGES[key]
+                out[key] = _number(where, value, low, high, low_open)
+        return cls(**out)
+
+
+PARAM_RANGES: dict[str, tuple[float, float, bool]] = {
+    "road_spacing": (1.0, 1e6, False),
+    "road_width": (0.0, 100.0, True),
+    "building_fill": (0.0, 1.0, False),
+    "tree_clusters_per_100_cells": (0.0, 50.0, False),
+    "tree_radius": (0.0, 20.0, True),
+    "pools_per_100_cells": (0.0, 50.0, False),
+    "vehicles_per_100_cells": (0.0, 50.0, False),
+    "debris_segments_per_100_cells": (0.0, 50.0, False),
+    "flood_share": (0.0, 1.0, False),
+    "unknown_share": (0.0, 1.0, False),
+}
+"""Scene parameter -> (low, high, low excluded): the accepted range of each number (lengths in cells)."""
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _number(where: str, value: object, low: float, high: float, low_open: bool = False) -> float:
+    """`value` as a float within [low, high] ((low, high] with `low_open`); SemcovError otherwise."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SemcovError(f"{where}: expected a number, got {_shown(value)}")
+    v = float(value)
+    if not math.isfinite(v) or v > high or v < low or (low_open and v == low):
+        raise SemcovError(f"{where}: expected a finite number {'>' if low_open else '>='} {low:g} and <= {high:g}, "
+                          f"got {_shown(value)}")
+    return v
 
 
 def generate_mask(

@@ -30,14 +30,16 @@ from typing import Any, Literal
 
 import cv2
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from semcov.config.loading import (DEFAULT_LIMITS, Limits, abbreviate, check_file, check_image, load_npy,
+                                   load_yaml_file, native_stderr, shorten)
 
 from semcov.config.maps import MapSpec
 from semcov.config.mission import FaultsSpec, SharingSpec, TruthSpec, check_mission
 from semcov.config.motion import GeometrySpec, GroundingSpec, motion_limits
 from semcov.config.safety import SafetySpec
-from semcov.config.validation import field_errors
+from semcov.config.validation import Bool, Channel, Float, Int, Seed, bounded_message, field_errors
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, check_label_values, check_lossless_label_file, grid_from_mask
 from semcov.movingai import load_movingai
@@ -51,38 +53,38 @@ class _Strict(BaseModel):
 
 
 class ClassSpec(_Strict):
-    id: int = Field(ge=0, le=254)
-    name: str
-    description: str = ""
-    color: tuple[int, int, int] = (128, 128, 128)
+    id: Int = Field(ge=0, le=254)
+    name: str = Field(min_length=1, max_length=200)
+    description: str = Field(default="", max_length=10_000)
+    color: tuple[Channel, Channel, Channel] = (128, 128, 128)
 
 
 class RobotSpec(_Strict):
-    name: str = Field(min_length=1)
+    name: str = Field(min_length=1, max_length=200)
     platform: Literal[PLATFORMS] = "other"  # type: ignore[valid-type]
-    start: tuple[int, int]
-    capabilities: str | list[int]
+    start: tuple[Int, Int]
+    capabilities: str | list[Int]
     motion: dict[str, Any] = Field(default_factory=dict)
 
 
 class PlannerSpec(_Strict):
     name: str = "proposed"
-    params: dict[str, Any] = Field(default_factory=dict)
+    params: dict[str, Any] = Field(default_factory=dict)  # checked against the planner's declared parameters
 
 
 class OutputSpec(_Strict):
-    dir: str | None = None
-    figures: bool = True
+    dir: str | None = Field(default=None, min_length=1, max_length=4096, pattern=r"^[^\x00]*$")
+    figures: Bool = True
 
 
 class WorldSpec(_Strict):
-    name: str = "world"
-    seed: int = 0
-    cell_size_m: float = Field(default=1.0, gt=0)
+    name: str = Field(default="world", max_length=1000)
+    seed: Seed = 0
+    cell_size_m: Float = Field(default=1.0, gt=0, le=10_000)
     map: MapSpec
-    classes: list[ClassSpec] | None = None
-    profiles: dict[str, list[int]] = Field(default_factory=dict)
-    robots: list[RobotSpec] = Field(min_length=1)
+    classes: list[ClassSpec] | None = Field(default=None, min_length=1, max_length=255)
+    profiles: dict[str, list[Int]] = Field(default_factory=dict)
+    robots: list[RobotSpec] = Field(min_length=1, max_length=1000)
     planner: PlannerSpec = PlannerSpec()
     output: OutputSpec = OutputSpec()
     truth: TruthSpec | None = None
@@ -149,6 +151,7 @@ class WorldDocument:
         taxonomy: its class table and profiles.
         base_dir: the directory relative paths are resolved against.
         source: the world file, or None for a world built in code.
+        limits: the size budgets its map sources are read under (`semcov.config.loading.Limits`).
     """
 
     spec: WorldSpec
@@ -156,6 +159,7 @@ class WorldDocument:
     taxonomy: Taxonomy
     base_dir: Path
     source: Path | None
+    limits: Limits = DEFAULT_LIMITS
 
     @property
     def label(self) -> str:
@@ -163,38 +167,93 @@ class WorldDocument:
         return str(self.source) if self.source else "world"
 
 
-def read_world(path: str | Path, seed: int | None = None) -> WorldDocument:
-    """Read and validate the world file `path` (YAML); `seed` overrides the world's seed."""
+def read_world(path: str | Path, seed: int | None = None, limits: Limits = DEFAULT_LIMITS) -> WorldDocument:
+    """Read and validate the world file `path` (YAML); `seed` overrides the world's seed.
+
+    The file goes through the one loading path (`semcov.config.loading`): a regular file of at most
+    `limits.world_bytes`, UTF-8, the strict YAML loader (no duplicate keys, bounded aliases and
+    nesting, plain-data tags only). `limits` also bounds the map sources read later (`load_map`)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise SemcovError(f"{path}: world file not found") from None
-    except OSError as e:
-        raise SemcovError(f"{path}: cannot read world file ({e.strerror})") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise SemcovError(f"{path}: not valid YAML: {e}") from None
+    label = _label(path)
+    doc = load_yaml_file(path, label, limits, what="world file")
     if not isinstance(doc, dict):
-        raise SemcovError(f"{path}: expected a mapping of world fields at the top level, got {type(doc).__name__}")
+        raise SemcovError(f"{label}: expected a mapping of world fields at the top level, got {type(doc).__name__}")
     if seed is not None:
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise SemcovError(f"--seed: expected an integer 0 <= seed < 2**63, got {abbreviate(seed)}")
         doc = {**doc, "seed": seed}
-    return parse_world(doc, base_dir=path.parent, source=path)
+    return parse_world(doc, base_dir=path.parent, source=path, limits=limits)
 
 
-def parse_world(doc: dict[str, Any], base_dir: Path = Path("."), source: Path | None = None) -> WorldDocument:
-    """Validate a world document (as parsed from YAML); relative paths are relative to `base_dir`."""
-    label = str(source) if source else "world"
+def _label(source: Path | None) -> str:
+    return shorten(str(source), 200) if source is not None else "world"
+
+
+def parse_world(doc: dict[str, Any], base_dir: Path = Path("."), source: Path | None = None,
+                limits: Limits = DEFAULT_LIMITS) -> WorldDocument:
+    """Validate a world document (as parsed from YAML); relative paths are relative to `base_dir`.
+
+    Besides the schema, every file the document names (map sources, an image's weights, mask and
+    truth, `sharing.auth.key_file`) is checked to be a regular file within `limits`, images by
+    their header (`check_sources`); `map.image.device: cuda` needs a CUDA build of torch."""
+    label = _label(source)
+    if not isinstance(doc, dict):
+        raise SemcovError(f"{label}: expected a mapping of world fields at the top level, got {type(doc).__name__}")
     try:
         spec = WorldSpec.model_validate(doc)
     except ValidationError as e:
-        raise SemcovError("\n".join(f"{label}: {line}" for line in field_errors(e))) from None
+        raise SemcovError(bounded_message("\n".join(f"{label}: {line}" for line in field_errors(e)))) from None
+    except (RecursionError, MemoryError, OverflowError) as e:
+        raise SemcovError(f"{label}: the world document is too large or too deep to validate ({type(e).__name__})") from None
     try:
         taxonomy = _taxonomy(spec)
+        check_sources(spec, Path(base_dir), limits)
     except SemcovError as e:
         raise SemcovError(f"{label}: {e}") from None
-    return WorldDocument(spec, doc, taxonomy, Path(base_dir), source)
+    return WorldDocument(spec, doc, taxonomy, Path(base_dir), source, limits)
+
+
+def check_sources(spec: WorldSpec, base: Path, lim: Limits = DEFAULT_LIMITS) -> None:
+    """Check the files a validated world names before anything reads them (see `parse_world`);
+    paths are relative to `base`. SemcovError names the field."""
+    m = spec.map
+    if m.npy is not None:
+        file = base / m.npy
+        if "\x00" not in m.npy and not file.exists():
+            raise SemcovError(f"map.npy: cannot load {shorten(str(file), 160)}: file not found")
+        check_file(file, "map.npy", lim.file_bytes, ".npy file")
+    if m.mask is not None:
+        check_image(base / m.mask.path, "map.mask.path", lim, "label image")
+    if m.movingai is not None:
+        check_file(base / m.movingai.path, "map.movingai.path", min(lim.file_bytes, 2 * lim.cells + (1 << 16)),
+                   "MovingAI map")
+    if m.image is not None:
+        image = m.image
+        check_image(base / image.path, "map.image.path", lim, "aerial image")
+        for name in ("mask", "truth"):
+            if getattr(image, name) is not None:
+                check_image(base / getattr(image, name), f"map.image.{name}", lim, "label image")
+        if image.weights is not None:
+            check_file(base / image.weights, "map.image.weights", lim.file_bytes, "weights file")
+        if image.device.startswith("cuda"):
+            _require_cuda(image.device)
+    auth = spec.sharing.auth
+    if auth is not None and auth.key_file is not None:
+        check_file(base / auth.key_file, "sharing.auth.key_file", lim.world_bytes, "key file")
+
+
+def _require_cuda(device: str) -> None:
+    """SemcovError unless this torch sees the CUDA device `device` ('cuda' or 'cuda:N')."""
+    try:
+        import torch
+    except ImportError:
+        raise SemcovError(f"map.image.device: {device!r} needs torch with CUDA; torch is not installed") from None
+    if not torch.cuda.is_available():
+        raise SemcovError(f"map.image.device: {device!r}, but this torch ({torch.__version__}) sees no CUDA GPU; "
+                          "expected device: cpu or auto")
+    index = int(device.partition(":")[2] or 0)
+    if index >= torch.cuda.device_count():
+        raise SemcovError(f"map.image.device: {device!r}, but torch sees {torch.cuda.device_count()} CUDA device(s)")
 
 
 def build_team(wd: WorldDocument) -> tuple[Robot, ...]:
@@ -223,8 +282,9 @@ def build_world(wd: WorldDocument, grid: SemanticGrid, mask: np.ndarray | None =
         check_team(grid, team)
         check_mission(spec.truth, spec.faults, grid.shape, wd.taxonomy.ids, [r.name for r in team],
                       labelled_truth=getattr(perception, "truth_grid", None) is not None)
+        check_budgets(spec, grid.shape, wd.limits)
     except SemcovError as e:
-        raise SemcovError(f"{wd.label}: {e}") from None
+        raise SemcovError(bounded_message(f"{wd.label}: {e}")) from None
     out = spec.output.dir
     return World(
         name=spec.name,
@@ -258,6 +318,43 @@ def load_world(path: str | Path, seed: int | None = None) -> World:
     return build_world(wd, *load_map(wd))
 
 
+def check_budgets(spec: WorldSpec, shape: tuple[int, int], limits: Limits = DEFAULT_LIMITS) -> None:
+    """Check what a world would make later stages allocate or simulate, against `limits`:
+
+    - `geometry.elevation_m` has the grid's shape (rows x cols heights);
+    - the grounding stage's height field (cells x (cell_size_m / resolution_m)^2 samples, the
+      default resolution 0.1 m) stays within `limits.pixels`;
+    - a closed-loop mission (a `truth:` section) runs at most `limits.mission_ticks` ticks: its
+      longest possible simulated time (sharing.max_time_s, else the loop's cap of three times the
+      grid's cells at speed_cells_per_s plus the last truth event, faults.until_s and 60 s) times
+      sharing.f_hz.
+
+    SemcovError names the field."""
+    rows, cols = shape
+    geo = spec.geometry
+    if geo.elevation_m is not None and (len(geo.elevation_m), len(geo.elevation_m[0])) != (rows, cols):
+        raise SemcovError(f"geometry.elevation_m: expected {rows} rows of {cols} heights (the grid's shape), got "
+                          f"{len(geo.elevation_m)} rows of {len(geo.elevation_m[0])}")
+    per_side = spec.cell_size_m / (geo.resolution_m or 0.1)
+    samples = rows * cols * per_side**2
+    if samples > limits.pixels:
+        raise SemcovError(f"cell_size_m: {spec.cell_size_m} m cells at a {geo.resolution_m or 0.1} m height-field "
+                          f"resolution give {samples:.3g} height samples for {rows}x{cols} cells, over the limit of "
+                          f"{limits.pixels} (raise geometry.resolution_m, or --max-pixels)")
+    if spec.truth is not None:
+        sh = spec.sharing
+        last = max([e.t for e in spec.truth.events], default=0.0)
+        until = (spec.faults.until_s or 0.0) if spec.faults is not None else 0.0
+        span = sh.max_time_s if sh.max_time_s is not None else (3.0 * rows * cols / sh.speed_cells_per_s + last + until + 60.0)
+        ticks = span * sh.f_hz
+        if ticks > limits.mission_ticks:
+            raise SemcovError(
+                f"sharing: the closed loop may run {span:.3g} s simulated at f_hz {sh.f_hz} = {ticks:.3g} ticks, over the "
+                f"limit of {limits.mission_ticks} (from {rows * cols} cells at speed_cells_per_s {sh.speed_cells_per_s}, "
+                f"the last truth event at {last} s, faults.until_s {until}; lower them, set sharing.max_time_s, "
+                "or raise --max-mission-ticks)")
+
+
 def world_from_dict(doc: dict[str, Any], base_dir: Path = Path("."), source: Path | None = None) -> World:
     """Validate a world document (as parsed from YAML) and build the World; paths relative to
     base_dir. As `load_world`, it does not segment images."""
@@ -269,9 +366,12 @@ def load_map(wd: WorldDocument) -> tuple[SemanticGrid, np.ndarray | None]:
     """The grid (and the pixel label mask it was aggregated from, if any) of a world whose map
     source is data; SemcovError for `map.image`, which the pipeline resolves."""
     try:
-        return _load_map(wd.spec, wd.taxonomy, wd.base_dir)
+        return _load_map(wd.spec, wd.taxonomy, wd.base_dir, wd.limits)
     except SemcovError as e:
-        raise SemcovError(f"{wd.label}: {e}") from None
+        raise SemcovError(bounded_message(f"{wd.label}: {e}")) from None
+    except (MemoryError, OverflowError, RecursionError) as e:  # a budget the checks above did not foresee
+        raise SemcovError(f"{wd.label}: map: the map source is too large to read ({type(e).__name__}); lower its size "
+                          "or raise --max-cells / --max-pixels only on a machine with the memory") from None
 
 
 def _taxonomy(spec: WorldSpec) -> Taxonomy:
@@ -287,48 +387,68 @@ def _taxonomy(spec: WorldSpec) -> Taxonomy:
     return Taxonomy(classes, profiles)
 
 
-def _load_map(spec: WorldSpec, taxonomy: Taxonomy, base_dir: Path) -> tuple[SemanticGrid, np.ndarray | None]:
+def _check_cells(where: str, rows: int, cols: int, limits: Limits) -> None:
+    if rows * cols > limits.cells:
+        raise SemcovError(f"{where}: {rows}x{cols} = {rows * cols} cells, over the limit of {limits.cells} "
+                          "(raise it with --max-cells if this machine has the memory)")
+
+
+def _load_map(spec: WorldSpec, taxonomy: Taxonomy, base_dir: Path,
+              limits: Limits = DEFAULT_LIMITS) -> tuple[SemanticGrid, np.ndarray | None]:
     m = spec.map
     mask = None
     if m.inline is not None:
         widths = {len(row) for row in m.inline}
         if not m.inline or len(widths) != 1 or 0 in widths:
-            raise SemcovError(
-                f"map.inline: expected a non-empty rectangular list of rows, got row lengths {[len(r) for r in m.inline]}"
-            )
+            lengths = sorted(widths)
+            raise SemcovError(f"map.inline: expected a non-empty rectangular list of rows, got {len(m.inline)} rows of "
+                              f"lengths {abbreviate(lengths)}")
+        _check_cells("map.inline", len(m.inline), len(m.inline[0]), limits)
         classes = np.array(m.inline, dtype=np.int64)
         where = "map.inline"
     elif m.npy is not None:
-        file = base_dir / m.npy
-        try:
-            classes = np.load(file, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise SemcovError(f"map.npy: cannot load {file}: {e}") from None
-        if classes.ndim != 2 or not np.issubdtype(classes.dtype, np.integer):
-            raise SemcovError(f"map.npy: expected a 2-D integer array, got shape {classes.shape} dtype {classes.dtype}")
+        classes = load_npy(base_dir / m.npy, "map.npy", limits)
         where = "map.npy"
     elif m.mask is not None:
         file = base_dir / m.mask.path
         check_lossless_label_file(file, "map.mask.path")
-        mask = cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
+        check_image(file, "map.mask.path", limits, "label image")
+        _check_cells("map.mask", m.mask.rows, m.mask.cols, limits)
+        with native_stderr() as said:
+            mask = cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
         if mask is None:
-            raise SemcovError(f"map.mask.path: cannot read label image {file}")
+            raise SemcovError(f"map.mask.path: cannot read label image {shorten(str(file), 160)}{said.note()}")
         if mask.ndim != 2:
             raise SemcovError(f"map.mask.path: expected a single-channel label image, got shape {mask.shape}")
-        check_label_values(mask, taxonomy.ids, f"map.mask.path {file}", unlabelled=(255,))
+        if mask.size > limits.pixels:
+            raise SemcovError(f"map.mask.path: {mask.shape[1]}x{mask.shape[0]} pixels, over the limit of {limits.pixels}")
+        if m.mask.rows > mask.shape[0] or m.mask.cols > mask.shape[1]:
+            raise SemcovError(f"map.mask: a {m.mask.rows}x{m.mask.cols} grid needs at least one pixel per cell; the label "
+                              f"image has {mask.shape[0]}x{mask.shape[1]} pixels")
+        check_label_values(mask, taxonomy.ids, f"map.mask.path {shorten(str(file), 160)}", unlabelled=(255,))
         grid = grid_from_mask(mask.astype(np.int64), m.mask.rows, m.mask.cols, taxonomy.num_classes, spec.cell_size_m)
         classes, where = grid.classes, "map.mask"
     elif m.movingai is not None:
+        check_file(base_dir / m.movingai.path, "map.movingai.path",
+                   min(limits.file_bytes, 2 * limits.cells + (1 << 16)), "MovingAI map")
         try:
             classes = load_movingai(base_dir / m.movingai.path, m.movingai.classes, taxonomy)
         except SemcovError as e:
             raise SemcovError(f"map.movingai: {e}") from None
+        _check_cells("map.movingai", *classes.shape, limits)
         where = "map.movingai"
     elif m.image is not None:
         raise SemcovError("map.image: an aerial image needs its segmenter; load this world with semcov.load_world "
                           "(semcov.pipeline.load_world), which segments it")
     else:
         s = m.scene
+        _check_cells("map.scene", s.rows, s.cols, limits)
+        if s.pixels_per_cell > limits.pixels_per_cell:
+            raise SemcovError(f"map.scene.pixels_per_cell: expected at most {limits.pixels_per_cell}, got {s.pixels_per_cell}")
+        pixels = s.rows * s.cols * s.pixels_per_cell**2
+        if pixels > limits.pixels:
+            raise SemcovError(f"map.scene: {s.rows}x{s.cols} cells at {s.pixels_per_cell} pixels per cell render "
+                              f"{pixels} pixels, over the limit of {limits.pixels} (lower pixels_per_cell, or --max-pixels)")
         params = SceneParams.from_dict(s.params)
         seed = spec.seed if s.seed is None else s.seed
         grid, mask = generate_grid(
@@ -337,7 +457,7 @@ def _load_map(spec: WorldSpec, taxonomy: Taxonomy, base_dir: Path) -> tuple[Sema
         classes, where = grid.classes, "map.scene"
     bad = sorted(set(np.unique(classes).tolist()) - taxonomy.ids - {-1})
     if bad:
-        raise SemcovError(f"{where}: class ids {bad} are not in the class table {sorted(taxonomy.ids)} (-1 is unknown)")
+        raise SemcovError(f"{where}: class ids {abbreviate(bad)} are not in the class table {sorted(taxonomy.ids)} (-1 is unknown)")
     if m.mask is not None or m.scene is not None:
         return grid, mask
     return SemanticGrid(classes, cell_size_m=spec.cell_size_m), mask

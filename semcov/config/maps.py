@@ -31,7 +31,9 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from semcov.config.validation import Float, Int, Seed
 
 
 class _Strict(BaseModel):
@@ -42,35 +44,42 @@ class MaskSource(_Strict):
     """`map.mask`: a label image (class id per pixel, 255 unlabelled) aggregated into rows x cols."""
 
     path: str
-    rows: int = Field(gt=0)
-    cols: int = Field(gt=0)
+    rows: Int = Field(gt=0)
+    cols: Int = Field(gt=0)
 
 
 class SceneSource(_Strict):
     """`map.scene`: a seeded synthetic scene (`semcov.scenes`); seed None takes the world's seed."""
 
-    rows: int = Field(ge=2)
-    cols: int = Field(ge=2)
-    seed: int | None = None
-    pixels_per_cell: int = Field(default=8, ge=1)
-    params: dict[str, Any] = Field(default_factory=dict)
+    rows: Int = Field(ge=2)
+    cols: Int = Field(ge=2)
+    seed: Seed | None = None
+    pixels_per_cell: Int = Field(default=8, ge=1)
+    params: dict[str, Any] = Field(default_factory=dict)  # semcov.scenes.SceneParams, validated there
 
 
 class ImageSource(_Strict):
     """`map.image`: an aerial image segmented into a rows x cols grid (see the module docstring)."""
 
     path: str
-    rows: int = Field(gt=0)
-    cols: int = Field(gt=0)
+    rows: Int = Field(gt=0)
+    cols: Int = Field(gt=0)
     segmenter: Literal["unet", "mask", "yolo"] = "unet"
     weights: str | None = None
     mask: str | None = None
     truth: str | None = None
-    device: str = "cpu"
-    gsd_m: float | None = Field(default=None, gt=0)
-    min_confidence: float | None = Field(default=None, ge=0, le=1)
+    device: str = Field(default="cpu", pattern=r"^(cpu|auto|cuda(:[0-9]{1,2})?)$")
+    gsd_m: Float | None = Field(default=None, gt=0, le=1000)
+    min_confidence: Float | None = Field(default=None, ge=0, le=1)
     views: Literal[1, 2, 4] | None = None
-    class_map: dict[int, int] | None = None
+    class_map: dict[Int, Int] | None = None
+
+    @field_validator("views", mode="before")
+    @classmethod
+    def _views_not_bool(cls, value: Any) -> Any:
+        if isinstance(value, bool):
+            raise ValueError("expected 1, 2 or 4 views, not a boolean")
+        return value
 
     @model_validator(mode="after")
     def _options_fit_segmenter(self) -> "ImageSource":
@@ -97,13 +106,13 @@ class MovingAISource(_Strict):
     `semcov.movingai.DEFAULT_SYMBOLS`."""
 
     path: str
-    classes: dict[str, int | str] = Field(default_factory=dict)
+    classes: dict[str, Int | str] = Field(default_factory=dict)
 
 
 class MapSpec(_Strict):
     """`map:`: exactly one source."""
 
-    inline: list[list[int]] | None = None
+    inline: list[list[Int]] | None = None
     npy: str | None = None
     mask: MaskSource | None = None
     scene: SceneSource | None = None

@@ -22,7 +22,11 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from semcov.config.validation import Float, Int, Seed, Share
 from semcov.errors import SemcovError
+
+MAX_TIME_S = 86_400.0
+"""Latest simulated time (s) a world may name: truth event times, faults.until_s, sharing.max_time_s."""
 
 
 class _Strict(BaseModel):
@@ -30,25 +34,25 @@ class _Strict(BaseModel):
 
 
 class HiddenSpec(_Strict):
-    threshold: float = Field(default=0.3, gt=0, le=1)
+    threshold: Float = Field(default=0.3, gt=0, le=1)
     profiles: list[str] | None = None  # capability profiles to test; default: every robot's set
 
 
 class MisclassifiedSpec(_Strict):
-    share: float = Field(ge=0, le=1)
-    seed: int | None = None
+    share: Share
+    seed: Seed | None = None
 
 
 class CellSpec(_Strict):
-    cell: tuple[int, int]
-    cls: int = Field(alias="class", ge=-1, le=254)
+    cell: tuple[Int, Int]
+    cls: Int = Field(alias="class", ge=-1, le=254)
 
 
 class EventSpec(_Strict):
-    t: float = Field(ge=0)
-    cells: list[tuple[int, int]] | None = None
-    region: tuple[int, int, int, int] | None = None  # r0, c0, r1, c1 inclusive
-    cls: int = Field(alias="class", ge=-1, le=254)
+    t: Float = Field(ge=0, le=MAX_TIME_S)
+    cells: list[tuple[Int, Int]] | None = None
+    region: tuple[Int, Int, Int, Int] | None = None  # r0, c0, r1, c1 inclusive
+    cls: Int = Field(alias="class", ge=-1, le=254)
     label: str = ""
 
     @model_validator(mode="after")
@@ -97,34 +101,34 @@ class SharingSpec(_Strict):
 
     transport: Literal["inproc", "zenoh"] = "inproc"
     encoding: Literal["delta", "compact"] = "delta"
-    f_hz: float = Field(default=10.0, gt=0, le=1000)
-    speed_cells_per_s: float = Field(default=1.0, gt=0)
-    sensor_radius: int = Field(default=1, ge=1, le=50)
-    sensor_error: float = Field(default=0.0, ge=0, le=1)
-    sensor_confirmations: int = Field(default=1, ge=1, le=100)
-    heartbeat_s: float = Field(default=1.0, gt=0)
-    rto_s: float = Field(default=1.0, gt=0)
-    max_time_s: float | None = Field(default=None, gt=0)
+    f_hz: Float = Field(default=10.0, ge=0.1, le=1000)
+    speed_cells_per_s: Float = Field(default=1.0, ge=0.01, le=1000)
+    sensor_radius: Int = Field(default=1, ge=1, le=50)
+    sensor_error: Share = 0.0
+    sensor_confirmations: Int = Field(default=1, ge=1, le=100)
+    heartbeat_s: Float = Field(default=1.0, ge=0.001, le=3600)
+    rto_s: Float = Field(default=1.0, ge=0.001, le=3600)
+    max_time_s: Float | None = Field(default=None, gt=0, le=MAX_TIME_S)
     endpoint: str = "tcp/127.0.0.1:7447"
-    hold_bytes: int = Field(default=1 << 20, ge=1024)
-    resync_min_interval_s: float = Field(default=1.0, ge=0)
+    hold_bytes: Int = Field(default=1 << 20, ge=1024, le=1 << 30)
+    resync_min_interval_s: Float = Field(default=1.0, ge=0, le=3600)
     auth: AuthSpec | None = None
 
 
 class LinkFaultSpec(_Strict):
-    loss: float = Field(default=0.0, ge=0, le=1)
-    delay_s: float = Field(default=0.0, ge=0)
-    jitter_s: float = Field(default=0.0, ge=0)
-    reorder: float = Field(default=0.0, ge=0, le=1)
-    reorder_s: float = Field(default=0.2, ge=0)
-    duplicate: float = Field(default=0.0, ge=0, le=1)
+    loss: Share = 0.0
+    delay_s: Float = Field(default=0.0, ge=0, le=3600)
+    jitter_s: Float = Field(default=0.0, ge=0, le=3600)
+    reorder: Share = 0.0
+    reorder_s: Float = Field(default=0.2, ge=0, le=3600)
+    duplicate: Share = 0.0
 
 
 class FaultsSpec(_Strict):
     default: LinkFaultSpec = LinkFaultSpec()
     links: dict[str, LinkFaultSpec] = Field(default_factory=dict)
-    until_s: float | None = Field(default=None, ge=0)
-    seed: int = 0
+    until_s: Float | None = Field(default=None, ge=0, le=MAX_TIME_S)
+    seed: Seed = 0
 
 
 def check_mission(truth: TruthSpec | None, faults: FaultsSpec | None, shape: tuple[int, int], class_ids, robot_names,

@@ -13,13 +13,18 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from semcov.config.validation import field_errors
+from semcov.config.validation import Float, Int, Seed, field_errors
 from semcov.errors import SemcovError
 from semcov.team import Robot
+
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "dynamics" / "models"
+"""Where `QuadrupedMotion.model` files live (dynamics/models/ of the source tree)."""
 
 
 class _Strict(BaseModel):
@@ -44,10 +49,10 @@ class PlannerSettings(_Strict):
     """
 
     planner: Literal["auto", "RRT", "KPIECE1", "EST"] = "auto"
-    time_budget_s: float = Field(default=1.0, gt=0, le=60)
-    goal_tolerance_m: float = Field(default=0.35, gt=0)
-    propagation_step_s: float = Field(default=0.1, gt=0, le=1)
-    max_control_steps: int = Field(default=8, ge=1, le=100)
+    time_budget_s: Float = Field(default=1.0, gt=0, le=60)
+    goal_tolerance_m: Float = Field(default=0.35, gt=0)
+    propagation_step_s: Float = Field(default=0.1, gt=0, le=1)
+    max_control_steps: Int = Field(default=8, ge=1, le=100)
 
 
 class QuadrupedMotion(_Strict):
@@ -66,20 +71,23 @@ class QuadrupedMotion(_Strict):
     model: URDF of the Drake model, relative to dynamics/models/.
     """
 
-    max_speed_mps: float = Field(default=1.0, gt=0, le=10)
-    max_accel_mps2: float = Field(default=1.5, gt=0, le=20)
-    max_yaw_rate_rps: float = Field(default=1.5, gt=0, le=10)
-    body_length_m: float = Field(default=0.60, gt=0.05, le=3)
-    body_width_m: float = Field(default=0.30, gt=0.05, le=3)
-    max_step_height_m: float = Field(default=0.15, ge=0, le=1)
-    max_slope_deg: float = Field(default=25.0, ge=0, lt=80)
-    wall_height_m: float = Field(default=0.40, gt=0, le=5)
-    swing_clearance_m: float = Field(default=0.04, ge=0, le=0.3)
-    model: str = "quadruped.urdf"
+    max_speed_mps: Float = Field(default=1.0, gt=0, le=10)
+    max_accel_mps2: Float = Field(default=1.5, gt=0, le=20)
+    max_yaw_rate_rps: Float = Field(default=1.5, gt=0, le=10)
+    body_length_m: Float = Field(default=0.60, gt=0.05, le=3)
+    body_width_m: Float = Field(default=0.30, gt=0.05, le=3)
+    max_step_height_m: Float = Field(default=0.15, ge=0, le=1)
+    max_slope_deg: Float = Field(default=25.0, ge=0, lt=80)
+    wall_height_m: Float = Field(default=0.40, gt=0, le=5)
+    swing_clearance_m: Float = Field(default=0.04, ge=0, le=0.3)
+    model: str = Field(default="quadruped.urdf", pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,100}\.urdf$")
     planner: PlannerSettings = PlannerSettings()
 
     @model_validator(mode="after")
     def _consistent(self) -> "QuadrupedMotion":
+        if not (MODELS_DIR / self.model).is_file():
+            shipped = sorted(p.name for p in MODELS_DIR.glob("*.urdf")) if MODELS_DIR.is_dir() else []
+            raise ValueError(f"model: no URDF {self.model!r} in dynamics/models/; expected one of {shipped}")
         if self.wall_height_m <= self.max_step_height_m:
             raise ValueError(
                 f"wall_height_m ({self.wall_height_m}) must exceed max_step_height_m ({self.max_step_height_m})"
@@ -113,23 +121,23 @@ class UAVMotion(_Strict):
     saturation_tolerance_s: longest time rotor commands may stay outside [0, max thrust].
     """
 
-    mass_kg: float = Field(default=0.775, gt=0, le=50)
-    arm_length_m: float = Field(default=0.15, gt=0, le=2)
-    max_thrust_per_rotor_n: float = Field(default=4.0, gt=0, le=500)
-    flight_altitude_m: float = Field(default=20.0, gt=0, le=500)
-    max_altitude_m: float | None = Field(default=None, gt=0, le=1000)
-    clearance_m: float = Field(default=2.0, ge=0, le=100)
-    radius_m: float = Field(default=0.3, ge=0, le=5)
-    cruise_speed_mps: float = Field(default=2.0, gt=0, le=30)
-    segment_time_factor: float = Field(default=3.0, ge=1, le=20)
-    max_speed_mps: float = Field(default=5.0, gt=0, le=50)
-    max_climb_rate_mps: float = Field(default=4.0, gt=0, le=50)
-    max_tilt_deg: float = Field(default=20.0, gt=0, lt=80)
-    velocity_gain_per_s: float = Field(default=1.5, gt=0, le=20)
-    vertical_gain_per_s: float = Field(default=3.0, gt=0, le=20)
-    thrust_margin: float = Field(default=0.2, ge=0, lt=0.5)
-    tracking_tolerance_m: float = Field(default=0.35, gt=0, le=10)
-    saturation_tolerance_s: float = Field(default=0.05, ge=0, le=10)
+    mass_kg: Float = Field(default=0.775, gt=0, le=50)
+    arm_length_m: Float = Field(default=0.15, gt=0, le=2)
+    max_thrust_per_rotor_n: Float = Field(default=4.0, gt=0, le=500)
+    flight_altitude_m: Float = Field(default=20.0, gt=0, le=500)
+    max_altitude_m: Float | None = Field(default=None, gt=0, le=1000)
+    clearance_m: Float = Field(default=2.0, ge=0, le=100)
+    radius_m: Float = Field(default=0.3, ge=0, le=5)
+    cruise_speed_mps: Float = Field(default=2.0, gt=0, le=30)
+    segment_time_factor: Float = Field(default=3.0, ge=1, le=20)
+    max_speed_mps: Float = Field(default=5.0, gt=0, le=50)
+    max_climb_rate_mps: Float = Field(default=4.0, gt=0, le=50)
+    max_tilt_deg: Float = Field(default=20.0, gt=0, lt=80)
+    velocity_gain_per_s: Float = Field(default=1.5, gt=0, le=20)
+    vertical_gain_per_s: Float = Field(default=3.0, gt=0, le=20)
+    thrust_margin: Float = Field(default=0.2, ge=0, lt=0.5)
+    tracking_tolerance_m: Float = Field(default=0.35, gt=0, le=10)
+    saturation_tolerance_s: Float = Field(default=0.05, ge=0, le=10)
     planner: PlannerSettings = PlannerSettings(time_budget_s=2.0, goal_tolerance_m=0.35, propagation_step_s=0.1)
 
     @model_validator(mode="after")
@@ -168,10 +176,10 @@ class UAVMotion(_Strict):
 class HeightDist(_Strict):
     """A truncated normal distribution of heights in metres."""
 
-    mean: float = Field(ge=0)
-    std: float = Field(default=0.0, ge=0)
-    min: float = Field(default=0.0, ge=0)
-    max: float = Field(default=math.inf, gt=0)
+    mean: Float = Field(ge=0)
+    std: Float = Field(default=0.0, ge=0)
+    min: Float = Field(default=0.0, ge=0)
+    max: Float = Field(default=math.inf, gt=0)
 
     @model_validator(mode="after")
     def _order(self) -> "HeightDist":
@@ -183,8 +191,8 @@ class HeightDist(_Strict):
 class DebrisSpec(_Strict):
     """Debris on blocked roads: pieces per cell (Poisson mean), piece edge length range and heights."""
 
-    pieces_per_cell: float = Field(default=4.0, ge=0, le=100)
-    size_m: tuple[float, float] = (0.2, 0.7)
+    pieces_per_cell: Float = Field(default=4.0, ge=0, le=100)
+    size_m: tuple[Float, Float] = (0.2, 0.7)
     height_m: HeightDist = HeightDist(mean=0.10, std=0.06, min=0.02, max=0.35)
 
     @model_validator(mode="after")
@@ -198,8 +206,8 @@ class TreeSpec(_Strict):
     """Trees: canopy top height, canopy base height and trunk radius (metres)."""
 
     canopy_height_m: HeightDist = HeightDist(mean=7.0, std=1.5, min=3.0, max=15.0)
-    canopy_base_m: float = Field(default=2.0, gt=0)
-    trunk_radius_m: float = Field(default=0.15, gt=0, le=2)
+    canopy_base_m: Float = Field(default=2.0, gt=0)
+    trunk_radius_m: Float = Field(default=0.15, gt=0, le=2)
 
 
 class BoxObstacle(_Strict):
@@ -210,10 +218,10 @@ class BoxObstacle(_Strict):
     trunk fits (a canopy, a beam, a slab resting on rubble).
     """
 
-    center_m: tuple[float, float]
-    size_m: tuple[float, float]
-    height_m: float = Field(gt=0)
-    bottom_m: float = Field(default=0.0, ge=0)
+    center_m: tuple[Float, Float]
+    size_m: tuple[Float, Float]
+    height_m: Float = Field(gt=0)
+    bottom_m: Float = Field(default=0.0, ge=0)
 
     @model_validator(mode="after")
     def _positive(self) -> "BoxObstacle":
@@ -234,8 +242,8 @@ class GeometrySpec(_Strict):
     nearest 0.1 m that divides the cell. `seed` defaults to the world's seed.
     """
 
-    resolution_m: float | None = Field(default=None, gt=0.01, le=1.0)
-    seed: int | None = None
+    resolution_m: Float | None = Field(default=None, gt=0.01, le=1.0)
+    seed: Seed | None = None
     building_no_damage: HeightDist = HeightDist(mean=9.0, std=2.0, min=3.0, max=25.0)
     building_medium_damage: HeightDist = HeightDist(mean=7.0, std=2.0, min=2.5, max=20.0)
     building_major_damage: HeightDist = HeightDist(mean=4.0, std=1.5, min=1.0, max=12.0)
@@ -243,9 +251,21 @@ class GeometrySpec(_Strict):
     vehicle: HeightDist = HeightDist(mean=1.6, std=0.2, min=1.2, max=3.5)
     debris: DebrisSpec = DebrisSpec()
     tree: TreeSpec = TreeSpec()
-    water_depth_m: float = Field(default=1.0, ge=0)
-    elevation_m: list[list[float]] | None = None
-    boxes: list[BoxObstacle] = Field(default_factory=list)
+    water_depth_m: Float = Field(default=1.0, ge=0)
+    elevation_m: list[list[Float]] | None = None
+    boxes: list[BoxObstacle] = Field(default_factory=list, max_length=10_000)
+
+    @model_validator(mode="after")
+    def _rectangular(self) -> "GeometrySpec":
+        e = self.elevation_m
+        if e is not None:
+            widths = {len(row) for row in e}
+            if not e or len(widths) != 1 or 0 in widths:
+                raise ValueError("elevation_m: expected a non-empty rectangular list of rows (one height per cell), "
+                                 f"got {len(e)} rows of lengths {sorted(widths)[:6]}")
+            if any(abs(v) > 10_000 for row in e for v in row):
+                raise ValueError("elevation_m: expected heights within +-10000 m")
+        return self
 
 
 class GroundingSpec(_Strict):
