@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from test_export_mcap import read_back
+from test_export_mcap import read_back, replans_within_a_cell
 
 ROOT = Path(__file__).resolve().parents[1]
 WORLD = ROOT / "worlds/default_truth.yaml"
@@ -70,6 +70,11 @@ def _check_routes(out: Path) -> None:
             assert len(path.poses) == len(e["route"])
             got = [(p.pose.position.x, p.pose.position.y) for p in path.poses]
             assert got == pytest.approx([((c + 0.5) * cell, (n_rows - r - 0.5) * cell) for r, c in e["route"]])
+    # one clock: each replan's first pose is within one cell of the robot's pose at its stamp, and
+    # the export's replay of the executed moves met every logged replan on its cell
+    dist = replans_within_a_cell(msgs, cell)
+    assert len(dist) == len(log) and max(dist) <= cell
+    assert all(" 0 replans off the replayed cell" in part for part in meta["semcov"]["executed_timeline"].split(";"))
     # the duplicates are splice_route's: a detour into a cell that became blocked and back leaves
     # the cell before it twice in a row (the robot waits one move there); never more than a few
     assert stays <= len(log)

@@ -384,3 +384,35 @@ def test_run_replay_without_grounding_fails_and_leaves_no_output(tmp_path, capsy
     assert run_main([str(ROOT / "worlds/default.yaml"), "--no-dynamics", "--no-figures", "--replay", "--out", str(out)]) == 2
     assert "no grounded trajectory" in capsys.readouterr().err
     assert not out.exists()
+
+
+def _camera(cmds):
+    """(eye in frame map, near, far) of the page's camera: the viewer's camera object lives in a
+    y-up frame, (x, y, z) there is map (x, -z, y)."""
+    props = {c["property"]: c["value"] for c in cmds if c["type"] == "set_property" and c["path"] == "/Cameras/default/rotated/<object>"}
+    x, y, z = props["position"]
+    return np.array([x, -z, y]), props["near"], props["far"]
+
+
+@pytest.mark.parametrize("side_cells", [20, 75, 256])  # 40 m, 150 m and 512 m maps of 2 m cells
+def test_camera_sees_the_whole_scene(side_cells):
+    """The far plane lies beyond the farthest corner of the scene's box (ground, buildings, robots)
+    from the eye, the near plane in front of it and close enough for the robots, on small and large
+    maps (the viewer's default far plane is 100 m)."""
+    from semcov.export.replay import replay_html
+
+    doc = _plan()
+    doc["grid"]["classes"] = [[6] * side_cells for _ in range(side_cells)]
+    side = side_cells * CELL
+    xs = np.linspace(0.0, side, 11)
+    gx, gy = np.meshgrid(xs, xs)
+    verts = np.column_stack([gx.ravel(), gy.ravel(), np.where(gx.ravel() > side / 2, 12.0, -1.5)])  # a 12 m block, a 1.5 m pool
+    idx = np.arange(121).reshape(11, 11)
+    faces = np.concatenate([np.column_stack([idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[:-1, 1:].ravel()]),
+                            np.column_stack([idx[:-1, 1:].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel()])])
+    page, _ = replay_html(doc, verts, faces, np.full((121, 3), 0.5))
+    eye, near, far = _camera(commands(page))
+    corners = np.array([[x, y, z] for x in (0, side) for y in (0, side) for z in (-1.5, 12.0)])
+    assert far > np.linalg.norm(corners - eye, axis=1).max()
+    closest = float(np.linalg.norm(eye - np.array([side / 2, side / 2, 0.0])))
+    assert 0 < near < 0.1 * closest and near <= 0.1 and far / near <= 1e6

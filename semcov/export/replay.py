@@ -24,6 +24,10 @@ corner, as plan.json's `dynamics` section and `semcov.export.ros2`):
                                `dynamics.removed_cells`, just above the cell's highest surface,
                                one layer per robot; the page's legend lists the reasons.
 
+Camera. The viewer's camera looks at the map's centre from south-south-east and above, its near
+and far planes fitted to the scene (`camera_fit`): far beyond the farthest corner of the scene's
+box, so a 512 m map is drawn whole (the viewer's default far plane is 100 m).
+
 Time. Each robot's track is its grounded trajectory on its own clock (the grounded steps one after
 another from t = 0, `semcov.export.ros2.trajectory_samples`, the clock of the MCAP export's poses).
 A sample at t seconds is keyframe round(t * fps) of the animation (default fps 64, a power of two,
@@ -53,6 +57,25 @@ MIN_BODY_CELLS = 0.35  # robots are drawn at least this many cells wide
 SLAB_M = 0.15  # thickness of a refused-cell slab (m)
 TAB10 = [(0.122, 0.467, 0.706), (1.0, 0.498, 0.055), (0.173, 0.627, 0.173), (0.839, 0.153, 0.157), (0.580, 0.404, 0.741),
          (0.549, 0.337, 0.294), (0.890, 0.467, 0.761), (0.498, 0.498, 0.498), (0.737, 0.741, 0.133), (0.090, 0.745, 0.812)]
+
+
+CAMERA_PATH = "/Cameras/default/rotated/<object>"  # the viewer's perspective camera (three.js)
+
+
+def camera_fit(vertices: np.ndarray, extent: np.ndarray, top_m: float) -> tuple[float, float, list[float]]:
+    """(near m, far m, eye position m in frame map) of a camera looking at the map's centre that
+    sees the whole scene: the eye 1.08 "reaches" from the centre (reach: the map's longer side, or
+    1.2 x the highest surface or robot if that is more), south-south-east and above; far: the
+    eye's distance to the farthest corner of the scene's bounding box (map extent, lowest and
+    highest z) times 1.5; near: far / 10^5, at most 0.1 m (three.js depth precision)."""
+    reach = max(float(extent.max()), 1.2 * top_m, 1e-3)
+    centre = np.array([extent[0] / 2, extent[1] / 2, 0.0])
+    eye = centre + np.array([0.2, -0.8, 0.7]) * reach
+    z_lo = min(float(vertices[:, 2].min(initial=0.0)), 0.0)
+    z_hi = max(float(vertices[:, 2].max(initial=0.0)), top_m)
+    corners = np.array([[x, y, z] for x in (0.0, extent[0]) for y in (0.0, extent[1]) for z in (z_lo, z_hi)])
+    far = 1.5 * float(np.linalg.norm(corners - eye, axis=1).max())
+    return min(0.1, far * 1e-5), far, eye.tolist()
 
 
 def keyframe(t_s: float, fps: float = FPS) -> int:
@@ -200,8 +223,10 @@ def replay_html(doc: dict[str, Any], vertices: np.ndarray, faces: np.ndarray, co
         extent = np.array([n_cols * cell_m, n_rows * cell_m])
         target = [extent[0] / 2, extent[1] / 2, 0.0]
         heights = [float(vertices[:, 2].max(initial=0.0))] + [max(p[2] for _, p, _ in keys) for keys in tracks.values()]
-        reach = max(float(extent.max()), 1.2 * max(heights))  # the whole map and the highest robot in view
-        meshcat.SetCameraPose([target[0] + 0.2 * reach, target[1] - 0.8 * reach, 0.7 * reach], target)
+        near, far, eye = camera_fit(vertices, extent, max(heights))
+        meshcat.SetCameraPose(eye, target)
+        meshcat.SetProperty(CAMERA_PATH, "near", near)
+        meshcat.SetProperty(CAMERA_PATH, "far", far)
 
         meshcat.StartRecording(fps, False)
         for name, keys in tracks.items():
