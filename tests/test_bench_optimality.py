@@ -267,11 +267,14 @@ def test_instances_are_seeded_small_and_mixed():
 
 
 def test_the_benchmark_proves_and_scores_each_instance(tmp_path, capsys):
-    assert optimality.main(_args("--instances", "3", "--workers", "1", "--closed", "--out", str(tmp_path))) == 0
+    assert optimality.main(_args("--instances", "3", "--workers", "1", "--closed", "--splits", "--out", str(tmp_path))) == 0
     text = capsys.readouterr().out
     assert "3 of 3 instances proven optimal" in text and "| balanced_steps |" in text and "closed tours" in text
+    assert "split walked optimally" in text
     data = json.loads((tmp_path / "optimality.json").read_text())
     for rec in data["records"]:
+        bs = rec["planners"]["balanced_steps"]
+        assert rec["open"]["optimum"] <= bs["split_moves"] <= bs["moves"]
         for mode, key in (("open", "moves"), ("closed", "closed_moves")):
             assert rec[mode]["status"] == "optimal"
             for p in rec["planners"].values():

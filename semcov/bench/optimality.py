@@ -100,8 +100,10 @@ def split_optimum(admitted: np.ndarray, starts: list[tuple[int, int]], paths: li
     return worst
 
 
-def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s: float, closed: bool) -> dict:
-    """Plan instance `index` with every planner, then prove its optimum; one JSON-able record."""
+def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s: float, closed: bool, splits: bool = False) -> dict:
+    """Plan instance `index` with every planner, then prove its optimum; one JSON-able record.
+    With `splits`, also balanced_steps' split walked optimally (`split_optimum`) where its plan
+    is above the optimum ("split_moves"; its makespan where it is optimal)."""
     from semcov.bench.exact import check_walks, solve_min_makespan
     from semcov.planners import make_plan
     from semcov.team import admitted_masks
@@ -109,10 +111,12 @@ def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s:
     grid, team = small_instance(index, seed)
     admitted = admitted_masks(grid, team)
     starts = [r.start for r in team]
+    walks = {}
     rec: dict = {"index": index, "shape": list(grid.shape), "robots": [r.name for r in team],
                  "starts": [list(s) for s in starts], "classes": grid.classes.tolist(), "planners": {}}
     for name in planners:
         plan = make_plan(grid, team, name, seed=seed)
+        walks[name] = plan.paths
         try:
             moves = check_walks(admitted, starts, plan.paths)
             valid, why = True, ""
@@ -126,6 +130,10 @@ def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s:
         res = solve_min_makespan(admitted, starts, closed=mode == "closed", upper_bound=ub, time_limit_s=time_limit_s, seed=seed)
         rec[mode] = {"status": res.status, "optimum": res.makespan, "lower": res.lower, "upper": res.upper,
                      "solver_s": res.wall_s, "solves": [list(s) for s in res.solves]}
+    if splits and "balanced_steps" in planners and rec["open"]["status"] == "optimal":
+        bs = rec["planners"]["balanced_steps"]
+        bs["split_moves"] = bs["moves"] if bs["moves"] == rec["open"]["optimum"] else \
+            split_optimum(admitted, starts, walks["balanced_steps"], time_limit_s, seed)
     return rec
 
 
@@ -152,6 +160,20 @@ def summarise(records: list[dict], planners: tuple[str, ...], mode: str = "open"
     return out
 
 
+def split_lines(records: list[dict]) -> list[str]:
+    """Where balanced_steps' excess over the proven optimum comes from (records of `--splits`)."""
+    rows = [(r["open"]["optimum"], r["planners"]["balanced_steps"]["moves"], r["planners"]["balanced_steps"].get("split_moves"))
+            for r in records if r["open"]["status"] == "optimal" and r["open"]["optimum"]]
+    known = [(o, b, s) for o, b, s in rows if s is not None]
+    missed = [(o, b, s) for o, b, s in known if b > o]
+    ratio = np.array([s / o for o, _, s in known])
+    return [f"balanced_steps' split walked optimally (--splits; {len(rows) - len(known)} split proofs unfinished): misses the optimum "
+            f"on {len(missed)} of {len(known)}; excess {sum(b - o for o, b, _ in known)} moves, of which the split "
+            f"{sum(s - o for o, _, s in known)} and the walk ordering {sum(b - s for _, b, s in known)}; on "
+            f"{sum(s < b for _, b, s in missed)} instances the ordering loses moves, on {sum(s == b for _, b, s in missed)} only the split; "
+            f"split walked optimally / optimum: mean {ratio.mean():.3f}, p90 {np.percentile(ratio, 90):.3f}, max {ratio.max():.3f}"]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--instances", type=int, default=200, help="seeded instances (default 200)")
     parser.add_argument("--seed", type=int, default=0, help="sweep seed (default 0)")
@@ -159,6 +181,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2); CP-SAT runs one search worker in each")
     parser.add_argument("--time-limit", type=float, default=20.0, help="seconds per CP-SAT decision solve (default 20)")
     parser.add_argument("--closed", action="store_true", help="also prove closed-tour optima (planner walks closed by a shortest return)")
+    parser.add_argument("--splits", action="store_true",
+                        help="also walk balanced_steps' split optimally on every instance it misses: how much of its excess "
+                             "over the optimum is the split and how much the walk ordering")
     parser.add_argument("--worst", type=int, default=5, help="list this many instances where balanced_steps is furthest above the optimum")
     parser.add_argument("--out", type=Path, default=None, help="also write optimality.json (every instance) here")
 
@@ -196,7 +221,7 @@ def main(args: argparse.Namespace) -> int:
     if not args.time_limit > 0:
         raise SemcovError(f"--time-limit: expected a positive number of seconds, got {args.time_limit}")
     t0 = time.perf_counter()
-    jobs = [(k, args.seed, planners, float(args.time_limit), bool(args.closed)) for k in range(args.instances)]
+    jobs = [(k, args.seed, planners, float(args.time_limit), bool(args.closed), bool(args.splits)) for k in range(args.instances)]
     if args.workers == 1:
         records = [run_instance(*job) for job in jobs]
     else:
@@ -217,11 +242,12 @@ def main(args: argparse.Namespace) -> int:
         print("balanced_steps furthest above the optimum (instance: size, robots, optimum, balanced_steps, its split walked "
               "optimally, proposed):")
         for r in scored[: args.worst]:
-            split = _split_of(r, args)
-            r["balanced_steps_split_optimum"] = split
+            split = r["planners"]["balanced_steps"]["split_moves"] if args.splits else _split_of(r, args)
             print(f"  #{r['index']}: {r['shape'][0]}x{r['shape'][1]}, {','.join(r['robots'])}, optimum {r['open']['optimum']}, "
                   f"balanced_steps {r['planners']['balanced_steps']['moves']}, split walked optimally "
                   f"{'unproven' if split is None else split}, proposed {r['planners'].get('proposed', {}).get('moves', '-')}")
+    if args.splits and "balanced_steps" in planners:
+        print("\n".join(split_lines(records)))
     unproven = [r["index"] for r in records if any(r[m]["status"] != "optimal" for m in summaries)]
     if unproven:
         print(f"unproven (time limit {args.time_limit} s per solve): instances {unproven}")
