@@ -155,7 +155,7 @@ def test_train_evaluate_segment_end_to_end_on_a_rescuenet_folder(tmp_path, capsy
     write_dataset(tmp_path / "train", "rescuenet", n=3, seed0=0)
     write_dataset(tmp_path / "val", "rescuenet", n=2, seed0=50)
     w1 = tmp_path / "w1.pt"
-    common = ["--format", "rescuenet", "--steps", "3", "--batch", "2", "--crop", "64", "--threads", "1"]
+    common = ["--format", "rescuenet", "--steps", "3", "--batch", "2", "--crop", "64", "--threads", "1", "--rehearsal-images", "2"]
     assert perception_main(["train", "--data", str(tmp_path / "train"), *common, "--out", str(w1),
                             "--eval-data", str(tmp_path / "val"), "--augment"]) == 0
     out = capsys.readouterr().out
@@ -171,7 +171,9 @@ def test_train_evaluate_segment_end_to_end_on_a_rescuenet_folder(tmp_path, capsy
                             "--threads", "1", "--json", str(report)]) == 0
     doc = json.loads(report.read_text())
     assert doc["images"] == 2 and set(doc["metrics"]["iou"]) >= {"water", "clear_road"}
-    assert set(doc["unsafe_admissions"]) == {"ground", "uav"} and doc["min_confidence"] == 0.0
+    from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE as default  # evaluate scores as segment does
+
+    assert set(doc["unsafe_admissions"]) == {"ground", "uav"} and doc["min_confidence"] == default == 0.6
     assert perception_main(["segment", str(tmp_path / "val" / "train-org-img" / "0000.png"), str(tmp_path / "p.png"),
                             "--weights", str(w2), "--gsd", "0.125"]) == 0
     assert read_label_mask(tmp_path / "p.png").shape == (64, 64)

@@ -1,13 +1,18 @@
-"""python -m semcov.perception {train, evaluate, render, segment, speed, confidence, calibrate, loso, convert} ...
+"""python -m semcov.perception {train, evaluate, render, segment, speed, confidence, calibrate, loso, ood, convert} ...
 
   train     train the U-Net on rendered scenes (--styles: style families), or with --data DIR
             --format F on a labelled folder (optionally from --init WEIGHTS; --checkpoint /
             --resume), and write the weights with a provenance JSON (command, seed, data, metrics,
             calibration) to --out (default a new file under out/perception/; the shipped weights
-            only with --overwrite-shipped); rendered training calibrates the temperature
+            only with --overwrite-shipped). With --data, rendered scenes of every style family are
+            mixed into each batch (rehearsal: one rendered crop per crop of your images; --styles
+            picks the families, --no-rehearsal turns it off), a share of the folder is held out to
+            re-fit the temperature, and the JSON records what the temperature was fitted on.
+            Fine-tuning 30 images: --init semcov/perception/weights/unet_semcov.pt --steps 300 --lr 1e-3
   evaluate  pixel precision / recall / micro-F1 / per-class IoU of weights on held-out renders
             (--style F: a style family through the camera model), or with --data DIR --format F
-            on a labelled folder
+            on a labelled folder, at the confidence threshold of segment and world runs (0.6;
+            --min-confidence 0 for the argmax)
   render    write rendered images and their label masks (PNG) to a folder
   segment   segment an image file into a label mask PNG (--gsd m/px; --min-confidence, default 0.6:
             less confident pixels are unlabelled, 255)
@@ -16,6 +21,8 @@
             held-out renders (how DEFAULT_MIN_CONFIDENCE was chosen; --styles for style families)
   calibrate fit the softmax temperature of weights on held-out renders or a labelled folder
   loso      leave-one-style-out: per style family, train without it and score on it
+  ood       out-of-distribution statistics (unknown share, mean predictive entropy) of held-out
+            renders per style family, which set the warning limits, and of image files
   convert   map a RescueNet / FloodNet / satellite label mask onto the 10-class taxonomy and print
             the class histogram (--labels: {source id: class id or null})
 
@@ -44,14 +51,15 @@ def _machine() -> str:
 
 
 def evaluate_model(model, seeds, size: int = 384, device: str = "cpu", progress: bool = False, gsd_m: float | None = None,
-                   water_style: str = "muddy", warp_m: float = 0.0, degrade: bool = False, views: int = 1):
+                   water_style: str = "muddy", warp_m: float = 0.0, degrade: bool = False, views: int = 1,
+                   min_confidence: float = 0.0):
     """Render the held-out samples `seeds`, segment each, and return (SegmentationMetrics, seconds per image).
 
     With `gsd_m` the scenes use the scene generator's default densities rendered at that ground
     sampling distance (metres per pixel) instead of the sampled training-style settings.
     `water_style`, `warp_m` (metres) and `degrade` (blur 0.7 px + JPEG 60) render styles the
     training renders never had (`render.render_scene`, `confidence.degrade`); `views` test-time
-    views (`infer.predict_mask`).
+    views (`infer.predict_mask`); pixels below `min_confidence` (0..1) are unlabelled, so misses.
     """
     from semcov.perception.confidence import degrade as camera
     from semcov.perception.data import render_sample
@@ -74,7 +82,7 @@ def evaluate_model(model, seeds, size: int = 384, device: str = "cpu", progress:
         if degrade:
             image = camera(image, s)
         t0 = time.perf_counter()
-        pred = predict_mask(model, image, device=device, views=views)
+        pred = predict_mask(model, image, device=device, views=views, min_confidence=min_confidence)
         elapsed += time.perf_counter() - t0
         c = confusion(mask, pred)
         cm = c if cm is None else cm + c
@@ -166,21 +174,61 @@ def _train(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     init = load_weights(args.init) if args.init is not None else None
     t0 = time.perf_counter()
+    rehearsal = None
+    cal_images: list = []
+    cal_masks: list = []
+    cal_pairs: list = []
     if args.data is not None:
         from semcov.perception.datasets import load_dataset
+        from semcov.perception.styles import FAMILIES
 
-        if args.styles is not None:
-            raise SemcovError("train: --styles chooses rendered style families; it cannot apply with --data")
+        if args.no_rehearsal and args.styles is not None:
+            raise SemcovError("train --styles: with --data it picks the rehearsal families; it cannot apply with --no-rehearsal")
+        if args.clean_water or args.warp_max:
+            raise SemcovError("train: --clean-water and --warp-max restyle grid renders; they cannot apply with --data")
+        if not 0.0 <= args.calibration_share < 1.0:
+            raise SemcovError(f"train --calibration-share: expected a share of the --data images in [0, 1), got {args.calibration_share}")
         labels = _load_labels_arg(args.labels)
         images, masks, pairs = load_dataset(args.data, args.format, labels, gsd_m=args.gsd, max_images=args.images if args.images_given else None)
+        n_cal = int(round(args.calibration_share * len(images)))
+        if n_cal >= len(images):
+            n_cal = len(images) - 1
+        if n_cal > 0:  # held out of training for the temperature fit (seeded pick)
+            pick = set(np.random.default_rng([args.seed, 0xCA1]).choice(len(images), n_cal, replace=False).tolist())
+            cal_images = [im for i, im in enumerate(images) if i in pick]
+            cal_masks = [m for i, m in enumerate(masks) if i in pick]
+            cal_pairs = [p for i, p in enumerate(pairs) if i in pick]
+            images = [im for i, im in enumerate(images) if i not in pick]
+            masks = [m for i, m in enumerate(masks) if i not in pick]
+            pairs = [p for i, p in enumerate(pairs) if i not in pick]
         labelled = sum(int((m >= 0).sum()) for m in masks)
         total = sum(m.size for m in masks)
-        print(f"read {len(images)} labelled images from {args.data} ({args.format}); {labelled / max(total, 1):.1%} of pixels labelled, "
-              "the rest ignored in the loss")
+        print(f"read {len(images) + n_cal} labelled images from {args.data} ({args.format}): {len(images)} to train on, "
+              f"{n_cal} held out for calibration; {labelled / max(total, 1):.1%} of the training pixels labelled, the rest ignored in the loss")
         data_doc: dict = {"folder": str(args.data), "format": args.format, "images": len(images),
+                          "train_images": [str(p.image) for p in pairs],
+                          "calibration_images": [str(p.image) for p in cal_pairs],
                           "labels": str(args.labels) if args.labels else None, "gsd_m": args.gsd,
                           "labelled_pixel_share": labelled / max(total, 1)}
         unlabelled = "ignore"
+        if not args.no_rehearsal:
+            families = check_families(args.styles.split(",")) if args.styles is not None else FAMILIES
+            seeds = range(REHEARSAL_SEED0, REHEARSAL_SEED0 + args.rehearsal_images)
+            r_images, r_masks, r_names = render_family_set(seeds, args.size, families, progress=True)
+            rehearsal = (r_images, r_masks)
+            from semcov.perception.train import rehearsal_split
+
+            user_crops, rendered_crops = rehearsal_split(args.batch, args.rehearsal_ratio)
+            print(f"rehearsal: {len(r_images)} renders {args.size}x{args.size} of {', '.join(families)} "
+                  f"(seeds {seeds.start}-{seeds.stop - 1}, the shipped weights' training seeds); each batch "
+                  f"{user_crops} crops of your images + {rendered_crops} rendered")
+            data_doc["rehearsal"] = {"style_families": list(families), "seeds": [seeds.start, seeds.stop], "size_px": args.size,
+                                     "ratio_rendered_per_user_crop": args.rehearsal_ratio,
+                                     "crops_per_batch": {"user": user_crops, "rendered": rendered_crops},
+                                     "per_family": {f: r_names.count(f) for f in families}}
+        else:
+            print("rehearsal off (--no-rehearsal): the model may forget the looks it knew (README: fine-tuning without forgetting)")
+            data_doc["rehearsal"] = None
     else:
         seeds = range(TRAIN_SEED0 + args.seed * 100_000, TRAIN_SEED0 + args.seed * 100_000 + args.images)
         families = check_families((args.styles or "grid").split(","))
@@ -206,27 +254,52 @@ def _train(args: argparse.Namespace) -> int:
         unlabelled = "no_terrain"
     cfg = TrainConfig(steps=args.steps, batch=args.batch, crop=args.crop, lr=args.lr, seed=args.seed,
                       threads=args.threads, max_seconds=60 * args.max_minutes, unlabelled=unlabelled,
-                      device=args.device, augment=args.augment, checkpoint_every=args.checkpoint_every)
+                      device=args.device, augment=args.augment, checkpoint_every=args.checkpoint_every,
+                      rehearsal_ratio=args.rehearsal_ratio if rehearsal is not None else 0.0,
+                      freeze_norm_stats=args.freeze_norm_stats)
     print(f"training {cfg.steps} steps" + (f" from {args.init}" if args.init else ""))
     model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True),
-                                         init=init, progress=args.progress, checkpoint=args.checkpoint, resume=args.resume)
+                                         init=init, progress=args.progress, checkpoint=args.checkpoint, resume=args.resume,
+                                         rehearsal=rehearsal)
     print(f"trained {summary['steps_run']} steps in {summary['seconds']:.0f} s")
-    calibration = None
-    if args.data is None:  # calibrate on renders of the training families that neither training nor the test used
-        from semcov.perception.calibrate import calibrate
+    if summary["stopped_by_time"]:
+        print(f"warning: --max-minutes {args.max_minutes:g} stopped training early: {summary['steps_run']} of "
+              f"{summary['steps_planned']} planned steps done (the learning-rate schedule was compressed to fit); "
+              "raise --max-minutes, or resume with --checkpoint / --resume", file=sys.stderr)
+    from semcov.perception.calibrate import calibrate
 
+    if args.data is None:  # calibrate on renders of the training families that neither training nor the test used
         cal_images, cal_masks, _ = render_family_set(range(CALIBRATION_SEED0, CALIBRATION_SEED0 + 24), args.size, families, camera=True)
         calibration = calibrate(model, cal_images, cal_masks, unlabelled="no_terrain", seed=args.seed)
-        print(f"temperature {calibration['temperature']:.3f} (ECE {calibration['ece_before']:.3f} -> {calibration['ece_after']:.3f} "
-              f"on 24 calibration renders)")
+        calibration["data"] = f"24 calibration renders of {', '.join(families)} through the camera model (seeds {CALIBRATION_SEED0}-{CALIBRATION_SEED0 + 23})"
+    elif cal_images:  # the user's images held out of training
+        calibration = calibrate(model, cal_images, cal_masks, unlabelled="ignore", seed=args.seed)
+        calibration["data"] = f"{len(cal_images)} images of {args.data} held out of training: {', '.join(p.image.name for p in cal_pairs)}"
+    elif rehearsal is not None:  # too few user images to hold any out: the rehearsal families' calibration renders
+        cal_images, cal_masks, _ = render_family_set(range(CALIBRATION_SEED0, CALIBRATION_SEED0 + 24), args.size,
+                                                     data_doc["rehearsal"]["style_families"], camera=True)
+        calibration = calibrate(model, cal_images, cal_masks, unlabelled="no_terrain", seed=args.seed)
+        calibration["data"] = (f"24 calibration renders of the rehearsal families through the camera model (seeds "
+                               f"{CALIBRATION_SEED0}-{CALIBRATION_SEED0 + 23}): too few --data images to hold any out")
     else:
-        print("not calibrated: run `python -m semcov.perception calibrate --weights OUT --data VAL_DIR` on held-out labelled images")
+        calibration = {"temperature": float(model.temperature), "fitted": False,
+                       "data": "not fitted: too few --data images to hold any out and no rehearsal renders; the temperature "
+                               + (f"is that of --init {args.init}" if args.init else "is the fresh model's 1.0")
+                               + " (calibrate it with `python -m semcov.perception calibrate --weights OUT --data VAL_DIR`)"}
+    if calibration.get("fitted", True):
+        calibration["fitted"] = True
+        print(f"temperature {calibration['temperature']:.3f} (ECE {calibration['ece_before']:.3f} -> {calibration['ece_after']:.3f} "
+              f"on {calibration['data']})")
+    else:
+        print(f"warning: {calibration['data']}", file=sys.stderr)
     if args.data is not None:
         if args.eval_data is not None:
+            from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
             from semcov.perception.segmenters import UNetSegmenter
 
-            seg = UNetSegmenter.from_model(model, gsd_m=args.gsd)
+            seg = UNetSegmenter.from_model(model, gsd_m=args.gsd, min_confidence=DEFAULT_MIN_CONFIDENCE)
             metrics, per_image, n, _ = score_folder(seg, args.eval_data, args.format, labels, progress=True)
+            data_doc["eval_min_confidence"] = DEFAULT_MIN_CONFIDENCE
             what = f"{n} images of {args.eval_data}"
             data_doc["eval_folder"] = str(args.eval_data)
         else:
@@ -261,6 +334,10 @@ def _train(args: argparse.Namespace) -> int:
 
 
 CALIBRATION_SEED0 = 2_500_000  # rendered calibration images: outside the training and test seed ranges
+REHEARSAL_SEED0 = 200_000
+"""First seed of `train --data`'s rehearsal renders: the shipped weights' last training run drew
+its renders from seeds 200000-200599 (its JSON's data.train_seeds), so rehearsal replays images
+the shipped model was trained on."""
 
 
 def _calibrate(args: argparse.Namespace) -> int:
@@ -301,12 +378,19 @@ def _calibrate(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     import torch
 
+    from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
     from semcov.perception.data import TEST_SEED0
     from semcov.perception.evaluate import format_metrics, unsafe_admissions
     from semcov.perception.infer import DEFAULT_VIEWS
     from semcov.perception.model import load_weights
 
     torch.set_num_threads(args.threads)
+    if args.min_confidence is None:
+        args.min_confidence = DEFAULT_MIN_CONFIDENCE
+    if not 0.0 <= args.min_confidence <= 1.0:
+        raise SemcovError(f"evaluate --min-confidence: expected a softmax probability in 0..1, got {args.min_confidence}")
+    print(f"scoring at confidence threshold {args.min_confidence:g} (pixels below it are unlabelled and count as misses; "
+          "--min-confidence 0 for the plain argmax)")
     if args.data is not None:
         from semcov.perception.segmenters import UNetSegmenter
 
@@ -323,6 +407,8 @@ def _evaluate(args: argparse.Namespace) -> int:
                                              "unsafe_admissions": unsafe, "seconds_per_image": per_image}, indent=1))
         return 0
     model = load_weights(args.weights)
+    if args.styles is not None:
+        return _evaluate_styles(args, model)
     if args.style is not None:
         from semcov.perception.loso import TEST_SEED0 as STYLE_SEED0
         from semcov.perception.loso import score
@@ -338,21 +424,55 @@ def _evaluate(args: argparse.Namespace) -> int:
         print(format_metrics(metrics_from_confusion(cm), f"{args.images} {args.style} renders {args.size}px through the camera model"))
         print(f"ground robot: {scores.ground_unsafe_pct:.2f} % of the pixels it may not enter predicted enterable")
         if args.json:
-            args.json.write_text(json.dumps({"style": args.style, "scores": scores.__dict__,
+            args.json.write_text(json.dumps({"style": args.style, "min_confidence": args.min_confidence, "scores": scores.__dict__,
                                              "metrics": metrics_from_confusion(cm).as_dict()}, indent=1))
         return 0
     seed0 = TEST_SEED0 if args.seed0 is None else args.seed0
     seeds = range(seed0, seed0 + args.images)
     metrics, per_image = evaluate_model(model, seeds, args.size, device=args.device, progress=True, gsd_m=args.gsd,
                                         water_style=args.water, warp_m=args.warp, degrade=args.degrade,
-                                        views=DEFAULT_VIEWS if args.views is None else args.views)
+                                        views=DEFAULT_VIEWS if args.views is None else args.views, min_confidence=args.min_confidence)
     what = f"{args.images} renders {args.size}px" + (f" @{args.gsd} m/px" if args.gsd else "")
     what += (f", {args.water} water" if args.water != "muddy" else "") + (f", warp {args.warp} m" if args.warp else "")
     what += ", blur+JPEG" if args.degrade else ""
     print(format_metrics(metrics, what))
     print(f"inference {per_image:.3f} s per {args.size}x{args.size} image ({_machine()}, {args.threads} threads)")
     if args.json:
-        args.json.write_text(json.dumps({"metrics": metrics.as_dict(), "seconds_per_image": per_image}, indent=1))
+        args.json.write_text(json.dumps({"min_confidence": args.min_confidence, "metrics": metrics.as_dict(),
+                                         "seconds_per_image": per_image}, indent=1))
+    return 0
+
+
+def _evaluate_styles(args: argparse.Namespace, model) -> int:
+    """`evaluate --styles A,B,...`: one row per family and the pooled micro-F1 over all their
+    held-out renders (through the camera model), at `args.min_confidence`."""
+    from semcov.perception.evaluate import metrics_from_confusion
+    from semcov.perception.infer import DEFAULT_VIEWS
+    from semcov.perception.loso import TEST_SEED0 as STYLE_SEED0
+    from semcov.perception.loso import score
+    from semcov.perception.styles import check_families
+
+    if args.style is not None or args.gsd or args.water != "muddy" or args.warp or args.degrade:
+        raise SemcovError("evaluate --styles: --style, --gsd, --water, --warp and --degrade cannot apply; "
+                          "each style family draws its own settings and camera model")
+    families = check_families(args.styles.split(","))
+    seed0 = STYLE_SEED0 if args.seed0 is None else args.seed0
+    views = DEFAULT_VIEWS if args.views is None else args.views
+    total, rows = None, {}
+    print(f"{'family':<12}{'micro-F1':>9}{'ground unsafe %':>17}   ({args.images} renders {args.size}px each, seeds {seed0}-{seed0 + args.images - 1})")
+    for family in families:
+        scores, cm = score(model, range(seed0, seed0 + args.images), args.size, family, args.min_confidence, views=views)
+        total = cm if total is None else total + cm
+        rows[family] = scores.__dict__
+        print(f"{family:<12}{scores.micro_f1:>9.3f}{scores.ground_unsafe_pct:>17.2f}", flush=True)
+    assert total is not None
+    pooled = metrics_from_confusion(total)
+    print(f"{'pooled':<12}{pooled.micro_f1:>9.3f}   (micro-F1 over all {len(families) * args.images} renders)")
+    if args.json:
+        args.json.write_text(json.dumps({"styles": list(families), "min_confidence": args.min_confidence, "views": views,
+                                         "images_per_family": args.images, "size_px": args.size, "seed0": seed0,
+                                         "families": rows, "pooled_micro_f1": pooled.micro_f1,
+                                         "pooled_metrics": pooled.as_dict()}, indent=1))
     return 0
 
 
@@ -360,10 +480,21 @@ def _render(args: argparse.Namespace) -> int:
     import cv2
 
     from semcov.perception.data import render_sample
+    from semcov.perception.looks import render_look
+    from semcov.perception.styles import render_family
 
+    if args.style is not None and args.look is not None:
+        raise SemcovError("render: --style and --look each choose what to draw; give one")
+    if args.images < 1:
+        raise SemcovError(f"render --images: expected at least 1, got {args.images}")
     args.out.mkdir(parents=True, exist_ok=True)
     for s in range(args.seed0, args.seed0 + args.images):
-        image, mask = render_sample(s, (args.height, args.width))
+        if args.look is not None:
+            image, mask = render_look(s, (args.height, args.width), args.look)
+        elif args.style is not None:
+            image, mask = render_family(s, (args.height, args.width), args.style, camera=True)
+        else:
+            image, mask = render_sample(s, (args.height, args.width))
         cv2.imwrite(str(args.out / f"scene_{s}.png"), image[:, :, ::-1])
         cv2.imwrite(str(args.out / f"scene_{s}_mask.png"), np.where(mask < 0, 255, mask).astype(np.uint8))
     print(f"wrote {args.images} image/mask pairs to {args.out} (mask PNG: class id, 255 unlabelled)")
@@ -387,7 +518,14 @@ def _segment(args: argparse.Namespace) -> int:
     seg = get_segmenter(args.segmenter, weights=args.weights, device=args.device, gsd_m=args.gsd, min_confidence=args.min_confidence,
                         views=args.views)
     t0 = time.perf_counter()
-    mask = seg.segment(image)
+    ood_verdict = None
+    if args.segmenter == "unet":
+        from semcov.perception.ood import verdict
+
+        mask, stats = seg.segment_with_statistics(image, covered)
+        ood_verdict = verdict(stats)
+    else:
+        mask = seg.segment(image)
     dt = time.perf_counter() - t0
     if covered is not None:  # transparent no-data outside the survey
         mask = np.where(covered, mask, -1).astype(mask.dtype)
@@ -400,6 +538,14 @@ def _segment(args: argparse.Namespace) -> int:
     if args.figure is not None:
         write_segmentation_figure(image, mask, args.figure, f"{args.image.name}: {seg.name}")
         print(f"figure -> {args.figure}")
+    if ood_verdict is not None:
+        from semcov.perception.ood import warning_line
+
+        print(f"out-of-distribution check: {100 * ood_verdict['unknown_share']:.1f} % unknown at the default threshold "
+              f"(limit {100 * ood_verdict['unknown_share_limit']:.0f} %), mean predictive entropy {ood_verdict['mean_entropy']:.3f} "
+              f"(limit {ood_verdict['entropy_limit']:.2f})")
+        if ood_verdict["out_of_distribution"]:
+            print(warning_line(ood_verdict, str(args.image), str(args.weights) if args.weights else None), file=sys.stderr)
     return 0
 
 
@@ -516,6 +662,52 @@ def _confidence(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ood(args: argparse.Namespace) -> int:
+    """`ood`: the out-of-distribution statistics of held-out renders per style family (what sets
+    `ood.UNKNOWN_SHARE_LIMIT` and `ood.ENTROPY_LIMIT`) and of any image files given."""
+    import torch
+
+    from semcov.perception.model import load_weights
+    from semcov.perception.ood import ENTROPY_LIMIT, UNKNOWN_SHARE_LIMIT, measure, verdict
+    from semcov.perception.segmenters import UNetSegmenter, read_aerial
+    from semcov.perception.styles import FAMILIES, check_families
+
+    torch.set_num_threads(args.threads)
+    if args.images < 0:
+        raise SemcovError(f"ood --images: expected 0 or more renders per family, got {args.images}")
+    families = check_families(args.styles.split(",")) if args.styles else FAMILIES
+    model = load_weights(args.weights)
+    doc: dict = {"command": _command(args), "machine": _machine(), "limits": {"unknown_share": UNKNOWN_SHARE_LIMIT,
+                                                                              "mean_entropy": ENTROPY_LIMIT}}
+    print(f"{'images':<34}{'n':>4}{'unknown max':>13}{'unknown p95':>13}{'entropy max':>13}{'entropy p95':>13}{'flagged':>9}")
+    if args.images > 0:
+        seeds = range(args.seed0, args.seed0 + args.images)
+        rows = measure(model, families, seeds, args.size, views=args.views)
+        doc["families"] = {"seeds": [seeds.start, seeds.stop], "size_px": args.size, "values": rows}
+        for family, r in rows.items():
+            u, e = np.array(r["unknown_share"]), np.array(r["mean_entropy"])
+            flagged = sum(verdict({"unknown_share": a, "mean_entropy": b, "pixels": 1})["out_of_distribution"] for a, b in zip(u, e))
+            print(f"{family + ' (held-out renders)':<34}{len(u):>4}{u.max():>13.3f}{np.percentile(u, 95):>13.3f}"
+                  f"{e.max():>13.3f}{np.percentile(e, 95):>13.3f}{flagged:>9}", flush=True)
+        allu = np.concatenate([r["unknown_share"] for r in rows.values()])
+        alle = np.concatenate([r["mean_entropy"] for r in rows.values()])
+        print(f"{'all families':<34}{len(allu):>4}{allu.max():>13.3f}{np.percentile(allu, 95):>13.3f}"
+              f"{alle.max():>13.3f}{np.percentile(alle, 95):>13.3f}")
+    seg = UNetSegmenter.from_model(model, views=2 if args.views is None else args.views) if args.files else None
+    doc["files"] = {}
+    for f in args.files:
+        image, covered = read_aerial(f)
+        assert seg is not None
+        _, stats = seg.segment_with_statistics(image, covered)
+        v = verdict(stats)
+        doc["files"][str(f)] = v
+        print(f"{f.name:<34}{1:>4}{v['unknown_share']:>13.3f}{'':>13}{v['mean_entropy']:>13.3f}{'':>13}"
+              f"{int(v['out_of_distribution']):>9}", flush=True)
+    if args.json:
+        args.json.write_text(json.dumps(doc, indent=1))
+    return 0
+
+
 def _convert(args: argparse.Namespace) -> int:
     from semcov.perception.convert import convert_file
 
@@ -553,7 +745,9 @@ def _loso(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
     from semcov.perception.datasets import FORMATS
+    from semcov.perception.looks import LOOKS
     from semcov.perception.styles import FAMILIES
 
     p = argparse.ArgumentParser(prog="python -m semcov.perception", description=__doc__.split("\n\n")[0])
@@ -569,18 +763,33 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--augment", action="store_true", help="photometric augmentation: blur, JPEG, haze, colour, noise")
     t.add_argument("--progress", action="store_true", help="show a progress bar")
     t.add_argument("--styles", default=None,
-                   help="renders: comma-separated style families to draw from (grid, organic, riverside; default grid)")
+                   help="comma-separated style families (" + ", ".join(FAMILIES) + "): renders to train on (default grid), "
+                        "or with --data the rehearsal families mixed in (default all)")
+    t.add_argument("--no-rehearsal", action="store_true",
+                   help="with --data: do not mix rendered scenes into the batches (the model may forget the looks it knew)")
+    t.add_argument("--rehearsal-ratio", type=float, default=1.0,
+                   help="with --data: rendered crops per crop of your images in each batch (default 1: half of every batch)")
+    t.add_argument("--rehearsal-images", type=int, default=120,
+                   help="with --data: rendered scenes to rehearse on (default 120, drawn evenly from the --styles families)")
+    t.add_argument("--freeze-norm-stats", action="store_true",
+                   help="keep the --init weights' batch-norm running statistics while fine-tuning")
+    t.add_argument("--calibration-share", type=float, default=0.2,
+                   help="with --data: share of its images held out of training to fit the temperature (default 0.2, seeded)")
     t.add_argument("--clean-water", type=float, default=0.0, help="renders: share of samples with clean blue-green water (default 0)")
     t.add_argument("--warp-max", type=float, default=0.0, help="renders: bend layouts by up to this many metres (curved roads; default 0)")
     t.add_argument("--images", type=int, default=None, help="training images to render (default 320); with --data: read at most this many")
     t.add_argument("--size", type=int, default=256, help="training image edge in pixels (default 256)")
     t.add_argument("--crop", type=int, default=128)
     t.add_argument("--batch", type=int, default=16)
-    t.add_argument("--steps", type=int, default=2500)
-    t.add_argument("--lr", type=float, default=3e-3)
+    t.add_argument("--steps", type=int, default=2500,
+                   help="optimiser steps (default 2500, for a fresh model); fine-tuning from --init on about 30 images: "
+                        "300 (README: fine-tuning without forgetting)")
+    t.add_argument("--lr", type=float, default=3e-3,
+                   help="peak learning rate (default 3e-3, for a fresh model); fine-tuning from --init: 1e-3")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--threads", type=int, default=2)
-    t.add_argument("--max-minutes", type=float, default=10.0, help="stop training after this long")
+    t.add_argument("--max-minutes", type=float, default=10.0,
+                   help="stop training after this long (default 10; a warning says how many of the planned steps ran)")
     t.add_argument("--eval-images", type=int, default=24)
     t.add_argument("--eval-size", type=int, default=384)
     t.add_argument("--checkpoint", type=Path, default=None,
@@ -594,8 +803,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--data", type=Path, default=None, help="labelled dataset folder to score (default: held-out renders)")
     e.add_argument("--format", choices=FORMATS, default="semcov", help="what the --data masks' values mean")
     e.add_argument("--labels", type=Path, default=None, help="labels JSON for --data masks: {source id: class id 0..9 or null}")
-    e.add_argument("--min-confidence", type=float, default=0.0,
-                   help="--data: pixels below this softmax probability count as unlabelled (misses); default 0 (argmax)")
+    e.add_argument("--min-confidence", type=float, default=None,
+                   help="pixels below this calibrated softmax probability count as unlabelled (misses); default "
+                        f"{DEFAULT_MIN_CONFIDENCE} (confidence.DEFAULT_MIN_CONFIDENCE, as segment and world runs); 0 = argmax")
     e.add_argument("--views", type=int, choices=(1, 2, 4), default=None,
                    help="test-time views averaged: 1, 2 (also turned 180 degrees), 4 (also mirrored); default DEFAULT_VIEWS")
     e.add_argument("--images", type=int, default=48)
@@ -608,6 +818,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--degrade", action="store_true", help="renders: blur 0.7 px and JPEG quality 60")
     e.add_argument("--style", choices=FAMILIES, default=None,
                    help="renders: held-out scenes of this style family through a seeded camera model (semcov.perception.styles)")
+    e.add_argument("--styles", default=None,
+                   help="renders: comma-separated style families, one row each and the pooled micro-F1 (e.g. to see forgetting)")
     e.add_argument("--device", default="cpu")
     e.add_argument("--threads", type=int, default=2)
     e.add_argument("--json", type=Path, default=None)
@@ -640,6 +852,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--height", type=int, default=512)
     r.add_argument("--width", type=int, default=512)
     r.add_argument("--seed0", type=int, default=2_000_000)
+    r.add_argument("--style", choices=FAMILIES, default=None, help="scenes of this style family through the camera model")
+    r.add_argument("--look", choices=LOOKS, default=None,
+                   help="a look the shipped weights never saw (semcov.perception.looks), e.g. to measure fine-tuning")
     s = sub.add_parser("segment", help="segment an image into a label mask PNG")
     s.add_argument("image", type=Path)
     s.add_argument("out", type=Path)
@@ -648,7 +863,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--device", default="cpu")
     s.add_argument("--gsd", type=float, default=None, help="unet: the image's ground sampling distance in m/px (resampled to 0.25)")
     s.add_argument("--min-confidence", type=float, default=None,
-                   help="unet: pixels with top softmax probability below this are unlabelled (255); default 0.6, 0 = argmax")
+                   help="unet: pixels with top softmax probability below this are unlabelled (255); default "
+                        f"{DEFAULT_MIN_CONFIDENCE} (confidence.DEFAULT_MIN_CONFIDENCE), 0 = argmax")
     s.add_argument("--views", type=int, choices=(1, 2, 4), default=None,
                    help="unet: test-time views averaged: 1, 2 (also turned 180 degrees), 4 (also mirrored); default DEFAULT_VIEWS")
     s.add_argument("--figure", type=Path, default=None, help="also write a PNG of the image beside its classes")
@@ -671,6 +887,16 @@ def build_parser() -> argparse.ArgumentParser:
     k.add_argument("--threads", type=int, default=2)
     k.add_argument("--views", type=int, choices=(1, 2, 4), default=None, help="test-time views (default DEFAULT_VIEWS)")
     k.add_argument("--json", type=Path, default=None)
+    d = sub.add_parser("ood", help="out-of-distribution statistics of held-out renders and image files (semcov.perception.ood)")
+    d.add_argument("files", type=Path, nargs="*", help="image files to score too (e.g. real photographs)")
+    d.add_argument("--weights", type=Path, default=None)
+    d.add_argument("--styles", default=None, help="comma-separated style families (default all)")
+    d.add_argument("--images", type=int, default=24, help="held-out renders per family (default 24; 0: only the files)")
+    d.add_argument("--size", type=int, default=512)
+    d.add_argument("--seed0", type=int, default=4_000_200, help="first held-out seed (default inside the style test range)")
+    d.add_argument("--views", type=int, choices=(1, 2, 4), default=None, help="test-time views (default DEFAULT_VIEWS)")
+    d.add_argument("--threads", type=int, default=2)
+    d.add_argument("--json", type=Path, default=None)
     c = sub.add_parser("convert", help="map a source dataset's label masks onto the taxonomy")
     c.add_argument("dataset", help="rescuenet | floodnet | satellite")
     c.add_argument("src", type=Path, help="a label mask image or a folder of them")
@@ -689,7 +915,7 @@ def main(argv: list[str] | None = None) -> int:
         args.images = 320 if args.images is None else args.images
     try:
         return {"train": _train, "evaluate": _evaluate, "render": _render, "segment": _segment, "speed": _speed, "convert": _convert,
-                "confidence": _confidence, "loso": _loso, "calibrate": _calibrate}[args.cmd](args)
+                "confidence": _confidence, "loso": _loso, "calibrate": _calibrate, "ood": _ood}[args.cmd](args)
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -21,20 +21,11 @@ from torch.nn import functional as F
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from semcov.errors import SemcovError
+from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE  # the one default, re-exported here
 from semcov.perception.model import UNet
 
-
-DEFAULT_MIN_CONFIDENCE = 0.6
-"""Default calibrated softmax-confidence threshold of the U-Net segmenter (`UNetSegmenter`, `segment`,
-world files): pixels below it become unknown. Measured on the shipped weights with `python -m
-semcov.perception confidence --styles grid,organic,riverside,rural,downtown,settlement --images 8
---size 384 --seed0 4000100` (held-out renders through the camera model, two test-time views;
-docs/engineering/issue-14.md): from the plain argmax to 0.6 the ground robot's unsafe cells go 1.15
--> 0.81 % of known cells (grid), 0.15 -> 0.13 % (organic), 0.24 -> 0.15 % (riverside), 0.20 -> 0.17
-% (rural), 0.57 -> 0.37 % (downtown), 1.22 -> 0.63 % (settlement), keeping 90 / 92 / 96 / 94 / 81 /
-89 % of its truly reachable cells; 0.7 gives 0.59 / 0.13 / 0.11 / 0.13 / 0.13 / 0.28 % at 85 / 89 /
-94 / 92 / 77 / 85 %: below 90 % kept in four families. `predict_mask` itself defaults to 0 (plain
-argmax), as the pixel metrics of `evaluate` do."""
+__all__ = ["DEFAULT_MIN_CONFIDENCE", "DEFAULT_VIEWS", "VIEW_FLIPS", "image_tensor", "inference_network", "predict_mask",
+           "resolve_device"]
 
 
 def inference_network(model: UNet) -> UNet:
@@ -110,10 +101,11 @@ def _calibrated_softmax(logits: torch.Tensor, temperature: float) -> torch.Tenso
     return e.div_(e.sum(1, keepdim=True))
 
 
-def _view_top(net: UNet, crop: torch.Tensor, flips) -> tuple[torch.Tensor, torch.Tensor]:
-    """(top, labels), each (h, w): the largest mean calibrated softmax probability (logits /
+def _view_top(net: UNet, crop: torch.Tensor, flips, entropy: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """(top, labels, entropy), each (h, w): the largest mean calibrated softmax probability (logits /
     `net.temperature`) over the flipped views of `crop` (1, 3, h, w), each turned back before
-    averaging, and its class index."""
+    averaging, its class index and, when `entropy`, the predictive entropy of the mean probabilities
+    divided by log(number of outputs) (0 certain .. 1 uniform; None otherwise)."""
     total = None
     with torch.inference_mode():
         for dims in flips:
@@ -122,8 +114,12 @@ def _view_top(net: UNet, crop: torch.Tensor, flips) -> tuple[torch.Tensor, torch
             probs = probs.flip(dims) if dims else probs
             total = probs if total is None else total.add_(probs)
         assert total is not None
-        top, labels = total[0].max(0)
-        return top.div_(len(flips)), labels
+        mean = total[0].div_(len(flips))
+        h = None
+        if entropy:
+            h = -(mean * mean.clamp_min(1e-12).log()).sum(0) / math.log(mean.shape[0])
+        top, labels = mean.max(0)
+        return top, labels, h
 
 
 def image_tensor(image: np.ndarray) -> torch.Tensor:
@@ -148,7 +144,8 @@ def predict_mask(
     min_confidence: float = 0.0,
     return_confidence: bool = False,
     views: int = 1,
-) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    return_entropy: bool = False,
+) -> np.ndarray | tuple[np.ndarray, ...]:
     """Segment an RGB image.
 
     Args:
@@ -167,9 +164,13 @@ def predict_mask(
             (also mirrored left-right and top-bottom); the calibrated softmax probabilities of the
             views, each turned back, are averaged before the argmax and the confidence. Each view
             is one more network pass plus a softmax (`DEFAULT_VIEWS` has the times).
+        return_entropy: also return the (H, W) float32 normalised predictive entropy of the mean
+            calibrated probabilities (0 certain .. 1 uniform over the K classes and "no terrain"),
+            the statistic of `semcov.perception.ood`.
     Returns:
         (H, W) int16 class ids; -1 where the model sees no terrain (occlusion / background) or is
-        less confident than `min_confidence`; with `return_confidence`, (labels, confidence).
+        less confident than `min_confidence`; with `return_confidence`, (labels, confidence); with
+        `return_entropy` the entropy map is appended: (labels, entropy) or (labels, confidence, entropy).
     """
     if not 0.0 <= min_confidence <= 1.0:
         raise SemcovError(f"segmenter.min_confidence: expected a softmax probability in 0..1, got {min_confidence}")
@@ -198,15 +199,17 @@ def predict_mask(
         out = torch.empty((h, w), dtype=torch.int16)
         want_conf = min_confidence > 0 or return_confidence
         conf = torch.empty((h, w) if want_conf else (0, 0), dtype=torch.float32)
+        ent = torch.empty((h, w) if return_entropy else (0, 0), dtype=torch.float32)
         no_terrain = net.config.num_classes
         for r0, r1, k0, k1 in rows:
             for c0, c1, q0, q1 in cols:
                 crop = x[None, :, r0:r1, c0:c1].to(dev)
-                if views == 1 and not want_conf:  # the argmax of the logits is the argmax of the softmax
+                e = None
+                if views == 1 and not want_conf and not return_entropy:  # the argmax of the logits is the argmax of the softmax
                     with torch.inference_mode():
                         labels, p = net(crop.contiguous(memory_format=torch.channels_last))[0].argmax(0), None
                 else:
-                    top, labels = _view_top(net, crop, VIEW_FLIPS[views])
+                    top, labels, e = _view_top(net, crop, VIEW_FLIPS[views], entropy=return_entropy)
                     p = top.to("cpu") if want_conf else None
                 labels = labels.to("cpu", torch.int16)
                 k1c, q1c = min(k1, h), min(q1, w)
@@ -214,9 +217,12 @@ def predict_mask(
                     out[k0:k1c, q0:q1c] = labels[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
                     if p is not None:
                         conf[k0:k1c, q0:q1c] = p[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
+                    if e is not None:
+                        ent[k0:k1c, q0:q1c] = e.to("cpu")[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
         out[out == no_terrain] = -1
         if min_confidence > 0:
             out[conf < min_confidence] = -1
-        return (out.numpy(), conf.numpy()) if return_confidence else out.numpy()
+        result = (out.numpy(),) + ((conf.numpy(),) if return_confidence else ()) + ((ent.numpy(),) if return_entropy else ())
+        return result if len(result) > 1 else result[0]
     finally:
         torch.set_num_threads(old_threads)

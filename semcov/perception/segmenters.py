@@ -122,7 +122,7 @@ class UNetSegmenter:
     the image to `MODEL_GSD_M` first (and the labels back to the image size), so imagery much finer
     or coarser than the training data is segmented at the scale the model knows.
 
-    `min_confidence` (0..1, default `infer.DEFAULT_MIN_CONFIDENCE` = 0.6): pixels whose top softmax
+    `min_confidence` (0..1, default `confidence.DEFAULT_MIN_CONFIDENCE` = 0.6): pixels whose top softmax
     probability is below it are unlabelled (-1), so no low-confidence pixel is counted as terrain a
     robot may enter; 0 keeps the plain argmax.
 
@@ -135,7 +135,8 @@ class UNetSegmenter:
     def __init__(self, weights: str | Path | None = None, device: str = "cpu", tile: int = 2048,
                  threads: int | None = None, gsd_m: float | None = None, min_confidence: float | None = None,
                  views: int | None = None):
-        from semcov.perception.infer import DEFAULT_MIN_CONFIDENCE, DEFAULT_VIEWS, VIEW_FLIPS, resolve_device
+        from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
+        from semcov.perception.infer import DEFAULT_VIEWS, VIEW_FLIPS, resolve_device
         from semcov.perception.model import load_weights
 
         if gsd_m is not None and not gsd_m > 0:
@@ -178,6 +179,32 @@ class UNetSegmenter:
                               min_confidence=self.min_confidence, views=self.views)
         return cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
 
+    def segment_with_statistics(self, image: np.ndarray, covered: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
+        """`segment(image)` and the image's out-of-distribution statistics (`ood.image_statistics`:
+        unknown share at the default threshold and mean predictive entropy, over the `covered`
+        pixels, (H, W) bool, default all), from one pass of the network. With `gsd_m` the statistics
+        are those of the image resampled to `MODEL_GSD_M`, as the network saw it."""
+        from semcov.perception.infer import predict_mask
+        from semcov.perception.ood import image_statistics
+
+        refuse_grey(image)
+        h, w = image.shape[:2]
+        scale = 1.0 if self.gsd_m is None else self.gsd_m / MODEL_GSD_M
+        small, cov = image, covered
+        if abs(scale - 1.0) >= 0.05:
+            size = (max(8, round(w * scale)), max(8, round(h * scale)))
+            small = cv2.resize(image, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
+            if covered is not None:
+                cov = cv2.resize(covered.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
+        labels, conf, ent = predict_mask(self.model, small, tile=self.tile, device=self.device, num_threads=self.threads,
+                                         return_confidence=True, return_entropy=True, views=self.views)
+        stats = image_statistics(labels, conf, ent, cov)
+        if self.min_confidence > 0:
+            labels = np.where(conf < self.min_confidence, -1, labels).astype(np.int16)
+        if small is not image:
+            labels = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
+        return labels, stats
+
 
 class MaskSegmenter:
     """Returns a label mask computed elsewhere (a file or an array), checked against the image size."""
@@ -201,7 +228,7 @@ class MaskSegmenter:
 def get_segmenter(name: str, **options) -> Segmenter:
     """Build the segmenter `name` ('unet', 'mask' or 'yolo') from keyword options.
 
-    unet: weights=None, device='cpu', tile=2048, threads=None, gsd_m=None, min_confidence=None (0.6),
+    unet: weights=None, device='cpu', tile=2048, threads=None, gsd_m=None, min_confidence=None (confidence.DEFAULT_MIN_CONFIDENCE),
     views=None (infer.DEFAULT_VIEWS); mask: mask=<path or array>;
     yolo: weights=<path>, device='cpu', class_map=None, conf=0.25, imgsz=None.
     Options that are None are dropped, so callers may pass every field of a world's map.image.

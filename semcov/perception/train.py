@@ -48,9 +48,23 @@ class TrainConfig:
     device: str = "cpu"  # "cpu" | "cuda" | "auto"; CUDA runs with float16 autocast
     augment: bool = False  # photometric augmentation (semcov.perception.augment) on every batch
     checkpoint_every: int = 200  # steps between checkpoints, when train_model is given a checkpoint path
+    rehearsal_ratio: float = 1.0  # rendered crops per user crop in each batch, when train_model is given rehearsal data
+    freeze_norm_stats: bool = False  # keep the batch norms' running statistics of `init` (fine-tuning; see train_model)
 
 
-RESUME_MUST_MATCH = ("steps", "batch", "crop", "lr", "weight_decay", "seed", "unlabelled", "augment")
+RESUME_MUST_MATCH = ("steps", "batch", "crop", "lr", "weight_decay", "seed", "unlabelled", "augment", "rehearsal_ratio",
+                     "freeze_norm_stats")
+
+
+def rehearsal_split(batch: int, ratio: float) -> tuple[int, int]:
+    """(user crops, rendered crops) of a batch of `batch` crops at `ratio` rendered crops per user
+    crop (rounded; at least one of each when both sets are used): ratio 1 halves the batch."""
+    if not ratio >= 0:
+        raise SemcovError(f"train.rehearsal_ratio: expected rendered crops per user crop >= 0, got {ratio}")
+    rendered = int(round(batch * ratio / (1.0 + ratio)))
+    if ratio > 0:
+        rendered = min(max(rendered, 1), batch - 1)
+    return batch - rendered, rendered
 
 
 IGNORE = -100  # torch's cross-entropy ignore_index
@@ -91,9 +105,11 @@ def _learning_rate(peak: float, progress: float) -> float:
     return peak * (0.01 + 0.99 * 0.5 * (1 + np.cos(np.pi * t)))
 
 
-def _batch(images, targets, rng: np.random.Generator, batch: int, crop: int, augment: bool = False):
-    """A random batch of crops: x (B, 3, crop, crop) float in [0, 1], y (B, crop, crop) int64."""
-    idx = rng.integers(0, len(targets), batch)
+def _batch(images, targets, rng: np.random.Generator, batch: int, crop: int, augment: bool = False, idx=None):
+    """A random batch of crops: x (B, 3, crop, crop) float in [0, 1], y (B, crop, crop) int64, of the
+    images `idx` (default `batch` drawn uniformly)."""
+    if idx is None:
+        idx = rng.integers(0, len(targets), batch)
     shapes = np.array([targets[i].shape for i in idx])
     if (shapes == shapes[0]).all():  # the same draws as for a stacked set (reproduces earlier runs)
         h, w = shapes[0]
@@ -130,6 +146,7 @@ def train_model(
     progress: bool = False,
     checkpoint: Path | None = None,
     resume: bool = False,
+    rehearsal: tuple[list, list] | None = None,
 ) -> tuple[UNet, list[float], dict]:
     """Train a UNet on RGB images and label masks (-1 unlabelled, see `TrainConfig.unlabelled`).
 
@@ -145,7 +162,15 @@ def train_model(
         resume: continue from `checkpoint` (which must exist, and have been written with the same
             data and the settings of `RESUME_MUST_MATCH`): the run then goes on exactly where it
             stopped, with the same batches as an uninterrupted run.
-    Returns (model in eval mode on the CPU, per-step losses, summary dict with steps run and seconds).
+        rehearsal: (images, masks) of rendered scenes (-1 taught as "no terrain") mixed into every
+            batch at `config.rehearsal_ratio` rendered crops per crop of `images`
+            (`rehearsal_split`), so fine-tuning on a user's folder keeps what the model knew.
+            With `config.freeze_norm_stats` the batch norms keep their running statistics (they
+            normalise as `init` did; their scale and shift still learn), so batches of a new look
+            do not shift how every image is normalised.
+    Returns (model in eval mode on the CPU, per-step losses, summary dict: `steps_run` (optimiser
+    steps, all runs of a resumed training), `steps_planned`, `stopped_by_time` (the
+    `max_seconds` cap ended training before `steps`), `seconds`).
     """
     from semcov.perception.infer import resolve_device
 
@@ -155,6 +180,17 @@ def train_model(
     images, masks = list(images), list(masks)
     if not images or len(images) != len(masks):
         raise SemcovError(f"train: expected as many masks as images (at least one), got {len(images)} and {len(masks)}")
+    n_user = len(images)
+    split = None
+    if rehearsal is not None:
+        r_images, r_masks = list(rehearsal[0]), list(rehearsal[1])
+        if not r_images or len(r_images) != len(r_masks):
+            raise SemcovError(f"train: expected as many rehearsal masks as images (at least one), got {len(r_images)} and {len(r_masks)}")
+        split = rehearsal_split(config.batch, config.rehearsal_ratio)
+        if split[1] == 0:
+            split = None
+        else:
+            images, masks = images + r_images, masks + r_masks
     for i, (im, m) in enumerate(zip(images, masks)):
         if im.ndim != 3 or im.shape[2] != 3 or im.shape[:2] != m.shape:
             raise SemcovError(f"train: image {i} is {im.shape} but its mask is {m.shape}; expected (H, W, 3) and (H, W)")
@@ -168,7 +204,11 @@ def train_model(
     model = UNet(model_config) if init is None else init
     k = model.config.num_classes
     model.to(dev).train()
-    targets = [targets_for(m, k, config.unlabelled) for m in masks]
+    if config.freeze_norm_stats:
+        for module in model.modules():
+            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                module.eval()
+    targets = [targets_for(m, k, config.unlabelled if i < n_user else "no_terrain") for i, m in enumerate(masks)]
     weights = class_weights(targets, k + 1).to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     amp = dev.type == "cuda"
@@ -186,14 +226,19 @@ def train_model(
 
         bar = tqdm(total=config.steps, initial=first, desc="train", unit="step")
     t0 = time.perf_counter() - elapsed0
+    stopped_by_time = False
     try:
         for step in range(first, config.steps):
             progress_ = max(step / config.steps, (time.perf_counter() - t0) / max(config.max_seconds, 1e-9))
             if progress_ >= 1.0:
+                stopped_by_time = True
                 break
             for group in opt.param_groups:
                 group["lr"] = _learning_rate(config.lr, progress_)
-            x, y = _batch(images, targets, rng, config.batch, config.crop, config.augment)
+            idx = None
+            if split is not None:
+                idx = np.concatenate([rng.integers(0, n_user, split[0]), n_user + rng.integers(0, len(targets) - n_user, split[1])])
+            x, y = _batch(images, targets, rng, config.batch, config.crop, config.augment, idx=idx)
             x, y = x.to(dev), y.to(dev)
             if (y == IGNORE).all():
                 continue  # a batch of unlabelled crops teaches nothing
@@ -217,7 +262,8 @@ def train_model(
         if bar is not None:
             bar.close()
     model.to("cpu").eval()
-    return model, losses, {"steps_run": len(losses), "seconds": time.perf_counter() - t0}
+    return model, losses, {"steps_run": len(losses), "steps_planned": config.steps, "stopped_by_time": stopped_by_time,
+                           "seconds": time.perf_counter() - t0}
 
 
 def _data_fingerprint(masks) -> str:
