@@ -55,7 +55,7 @@ def test_forged_deltas_as_another_robot_are_rejected_and_its_real_ones_accepted(
         net.inject(("up", 1), seal(ATTACKER, up_key("sim", "r1"), m), 2.0)
     for s in range(1, 31):  # robot 0 (holds only its own key) forges robot 1's header on its own key
         m = wire.encode_delta(1, s, [s % 64], [4], 64, version=2, epoch=net.robots[1].epoch)
-        net.inject(("up", 0), net.security.seal_up(0, m), 2.0)
+        net.inject(("up", 0), net.mission_security.seal_up(0, m), 2.0)
     _run(net, 2.0, 3.0)
     rej = net.server.stats.rejections
     assert rej["bad_tag"] == 30 and rej["sender_mismatch"] == 30 and net.server.stats.accepted == 0
@@ -75,7 +75,7 @@ def test_forged_snapshot_on_the_broadcast_key_is_rejected(tmp_path):
     forged = wire.encode_snapshot(255, 30000, np.full((8, 8), 4, np.int16), version=2, epoch=epoch + 5)
     net.inject(("bcast", None), seal(ATTACKER, bcast_key("sim"), forged), 2.0)
     # the same with a copy of a robot's own key (an insider) on the broadcast key: wrong key too
-    net.inject(("bcast", None), seal(net.keyring.robot("r0"), bcast_key("sim"), forged), 2.0)
+    net.inject(("bcast", None), seal(net.mission_security.keyring.robot("r0"), bcast_key("sim"), forged), 2.0)
     _run(net, 2.0, 3.0)
     for ep in net.robots:
         assert ep.stats.rejections["bad_tag"] == 2 and ep.server_epoch == epoch and (ep.view == 6).all()
@@ -92,8 +92,8 @@ def test_insider_cannot_forge_unicast_snapshot_or_ack_for_another_robot(tmp_path
     snap = wire.encode_snapshot(255, 500, np.full((8, 8), 4, np.int16), version=2, epoch=e)
     ack = wire.encode_ack(0, [(1, 40, net.robots[1].epoch, 1)], version=2, epoch=e)
     for m in (snap, ack):
-        net.inject(("to", 1), seal(net.keyring.server, to_key("sim", "r1"), m), 2.0)  # broadcast key on r1's key
-        net.inject(("to", 1), seal(net.keyring.robot("r0"), to_key("sim", "r1"), m), 2.0)  # r0's key
+        net.inject(("to", 1), seal(net.mission_security.keyring.server, to_key("sim", "r1"), m), 2.0)  # broadcast key on r1's key
+        net.inject(("to", 1), seal(net.mission_security.keyring.robot("r0"), to_key("sim", "r1"), m), 2.0)  # r0's key
     net.correct(1, [9], [3], 2.0)
     _run(net, 2.0, 2.1)
     r1 = net.robots[1]
@@ -179,7 +179,7 @@ def test_v1_downgrade_and_oversize_are_rejected(tmp_path):
     net = _net(tmp_path)
     v1 = wire.encode_delta(0, 1, [3], [4], 64)
     net.inject(("up", 0), v1, 2.0)
-    v1_signed = seal(net.keyring.robot("r0"), up_key("sim", "r0"), v1)  # a v1 body under a valid tag
+    v1_signed = seal(net.mission_security.keyring.robot("r0"), up_key("sim", "r0"), v1)  # a v1 body under a valid tag
     net.inject(("up", 0), v1_signed, 2.0)
     net.inject(("up", 0), bytes(net.codec.max_bytes + 1), 2.0)
     _run(net, 2.0, 3.0)

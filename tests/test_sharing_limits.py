@@ -28,7 +28,7 @@ def _peak(fn) -> int:
 
 def test_longest_valid_message_per_type_and_one_byte_more():
     shape, k = (20, 20), 10
-    assert [wire.max_message_bytes(t, shape, k, 2) for t in sorted(wire.TYPE_NAMES)] == [1224, 2024, 428, 24, 2064, 674, 24]
+    assert [wire.max_message_bytes(t, shape, k, 2) for t in sorted(wire.TYPE_NAMES)] == [1224, 2024, 428, 24, 2064, 674, 24, 40, 56]
     rng = np.random.default_rng(0)
     cells, cls = rng.permutation(400), rng.integers(-1, 10, 400)
     for v in (1, 2):

@@ -136,10 +136,15 @@ def test_server_that_lost_its_state_is_detected(tmp_path):
     (tmp_path / "s.sqlite").unlink()
     for p in tmp_path.glob("s.sqlite-*"):
         p.unlink()
-    net.start_server(epoch_floor=100)  # a wiped state file: new mission, yet a newer epoch
-    for _ in net.ticks(10.0, 20.0):
+    old = net.robots[0].mission_id
+    net.start_server(epoch_floor=100)  # a wiped state file: a new mission (new mission id), a newer epoch
+    assert net.server.mission_id != old
+    for _ in net.ticks(10.0, 25.0):
         pass
-    assert any("acknowledges correction 0" in s for s in net.robots[0].state_lost)
+    # the robots hear nothing they can verify, ask HELLO again, learn of the other mission, report it
+    assert all(any("now runs mission" in s for s in ep.state_lost) for ep in net.robots)
+    # and resend every correction they hold into the new mission, which converges
+    assert all(ep.mission_id == net.server.mission_id for ep in net.robots) and net.converged()
     net.close()
 
 
@@ -164,6 +169,7 @@ def test_state_file_checks(tmp_path):
     # a relay counter that disagrees with the log is refused
     copy = tmp_path / "c.sqlite"
     shutil.copy(tmp_path / "s.sqlite", copy)
+    shutil.copy(tmp_path / "s.sqlite.head", tmp_path / "c.sqlite.head")
     st = ServerStore(copy, fp)
     st.db.execute("UPDATE meta SET v = '7' WHERE k = 'seq'")
     with pytest.raises(StateError, match="relay counter 7 disagrees"):
@@ -250,8 +256,10 @@ def test_relays_overtaking_the_awaited_snapshot_are_not_taken_for_lost_state(tmp
     They must wait for the snapshot rather than run ahead of it and make it look behind, which would
     read as a server that lost state (the agent would exit 4)."""
     net = SecureNet((5, 5), 2, tmp_path / "s.sqlite", seed=5)
+    net.handshake(0)
+    net.handshake(1)
     ep = net.robots[1]
-    assert net.server.seq == 0 and ep.down == 0
+    assert net.server.seq == 0 and ep.down == 0 and ep.mission_id == net.server.mission_id
     snap = net.server.snapshot(1)  # the answer to robot 1's request, taken at relay 0
     now = 0.5
     delta = net.correct(0, [3], [(int(net.server.map.reshape(-1)[3]) + 1) % 10], now)

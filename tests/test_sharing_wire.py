@@ -177,7 +177,7 @@ def test_sparse_class_table_is_enforced():
         (lambda: wire.encode_ack(1, [(1, 2, 3, 4)], version=2), "out of range"),
         (lambda: wire.encode_compact(0, 1, [1], [3], 16, 300), "num_classes <= 255"),
         (lambda: wire.compact_widths(16, 256), "num_classes <= 255"),
-        (lambda: wire.max_message_bytes(9, (2, 2)), "unknown message type 9"),
+        (lambda: wire.max_message_bytes(10, (2, 2)), "unknown message type 10"),
         (lambda: wire.encode_done(0, 1, epoch=0), "epoch 0 out of range"),
         (lambda: wire._header(wire.DONE, 0, 1, 1), "does not exist in version 1"),
     ],

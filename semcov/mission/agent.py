@@ -181,13 +181,14 @@ def main(argv: list[str] | None = None) -> int:
         code = EXIT_UNCONVERGED
         reason = (f"not converged after {args.max_wall_s:g} s wall: route left {len(mr.route)} cells, "
                   f"{len(ep.pending)} corrections unacknowledged, robots not flagged done {not_done}, "
-                  f"server epoch {ep.server_epoch or 'never heard'}, rejected {dict(ep.stats.rejections)}")
+                  f"server epoch {ep.server_epoch or 'never heard'}, mission {ep.mission_id.hex()[:8] if ep.mission_id else 'never learned'}, rejected {dict(ep.stats.rejections)}")
     doc = {
         "robot": args.robot,
         "exit_code": code,
         "exit_reason": reason,
         "epoch": ep.epoch,
         "server_epoch": ep.server_epoch,
+        "mission": None if ep.mission_id is None else ep.mission_id.hex(),
         "map": ep.local.tolist(),
         "view_equals_local": bool(np.array_equal(ep.local, ep.view)),
         "server_seq_seen": ep.down,

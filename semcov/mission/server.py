@@ -9,7 +9,9 @@ corrections accepted and no valid message arrived for --idle-s seconds, after --
 SIGTERM/SIGINT, and then writes FILE (JSON: final map, counters, rejections by reason, bytes).
 
 Exit status: 0 the mission converged (every robot done); 2 bad arguments, world or keys; 3 it ended
-before every robot was done (the reason is printed); 4 the state file is unreadable or inconsistent.
+before every robot was done (the reason is printed); 4 the state file is unreadable, inconsistent
+or damaged (the first bad entry is named; --recover-to-last-good resumes from the entries before
+it); 5 another server holds the state file (its pid and host are named).
 """
 
 from __future__ import annotations
@@ -24,13 +26,13 @@ from pathlib import Path
 from semcov.errors import SemcovError
 from semcov.mission.loop import fault_plan_from_spec
 from semcov.sharing.auth import Security, keyring_for_world
-from semcov.sharing.store import ServerStore, StateError, fingerprint
+from semcov.sharing.store import ServerStore, StateBusyError, StateError, fingerprint, state_key
 from semcov.sharing.sync import MapServer, world_codec
 from semcov.sharing.transport import bytes_by_kind
 from semcov.sharing.zenoh_transport import SERVER, ZenohTransport
 from semcov.pipeline import load_world
 
-EXIT_OK, EXIT_USAGE, EXIT_UNCONVERGED, EXIT_STATE = 0, 2, 3, 4
+EXIT_OK, EXIT_USAGE, EXIT_UNCONVERGED, EXIT_STATE, EXIT_BUSY = 0, 2, 3, 4, 5
 NO_KEYS = ("no keys: the v2 protocol authenticates every message; give --keys FILE or sharing.auth in the world "
            "(write one with: python -m semcov.sharing.auth WORLD --out keys.json)")
 
@@ -43,6 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--keys", type=Path, help="key file (default: the world's sharing.auth)")
     p.add_argument("--state", type=Path, help="SQLite state file (default: out/sharing/<key>.sqlite)")
     p.add_argument("--fresh", action="store_true", help="start a new mission even if the state file holds an unfinished one")
+    p.add_argument("--recover-to-last-good", action="store_true",
+                   help="a damaged state file: resume from the log entries before the first bad one (default: refuse, exit 4)")
     p.add_argument("--durability", choices=["full", "normal"], default="full",
                    help="full: fsync every commit (survives power loss); normal: survives a crash of the process")
     p.add_argument("--no-zenoh-auth", action="store_true", help="no Zenoh user/password and ACL (wire tags still checked)")
@@ -71,17 +75,23 @@ def main(argv: list[str] | None = None) -> int:
         codec = world_codec(world, version=2)
         state_path = args.state or Path("out/sharing") / f"{args.key}.sqlite"
         fp = fingerprint(world.grid.classes, world.taxonomy.ids, names, codec.encoding)
-        store = ServerStore(state_path, fp, fresh=args.fresh, synchronous=args.durability.upper())
+        store = ServerStore(state_path, fp, fresh=args.fresh, synchronous=args.durability.upper(), mac_key=state_key(keyring),
+                            n_robots=len(names), classes=world.taxonomy.ids, repair=args.recover_to_last_good)
         server = MapServer(world.grid.classes, codec, range(len(names)), hold_bytes=world.sharing.hold_bytes,
                            security=Security(keyring, args.key, names), store=store,
                            resync_min_interval_s=world.sharing.resync_min_interval_s)
         faults = None if args.no_faults else fault_plan_from_spec(world.faults)
         bus = ZenohTransport(SERVER, args.key, args.endpoint or world.sharing.endpoint, faults, names,
                              max_message_bytes=codec.max_bytes, keyring=keyring, zenoh_auth=not args.no_zenoh_auth)
+    except StateBusyError as e:
+        if store is not None:
+            store.close()
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_BUSY
     except StateError as e:
         if store is not None:
             store.close()
-        print(f"error: state lost or inconsistent: {e}", file=sys.stderr)
+        print(f"error: state lost, inconsistent or damaged: {e}", file=sys.stderr)
         return EXIT_STATE
     except SemcovError as e:
         if store is not None:
@@ -89,8 +99,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_USAGE
     how = f"resumed {len(server.log)} accepted corrections, relay seq {server.seq}" if server.resumed else "new mission"
+    for note in server.repaired:
+        print(f"server: --recover-to-last-good: {note}", flush=True)
     print(f"server: listening on {args.endpoint or world.sharing.endpoint}, key {args.key}, {len(names)} robots, "
-          f"epoch {server.epoch}, state {state_path} ({how})", flush=True)
+          f"epoch {server.epoch}, mission {server.mission_id.hex()[:8]}, state {state_path} ({how})", flush=True)
     t0 = time.monotonic()
     last_rx = t0
     next_hb = 0.0
@@ -121,13 +133,22 @@ def main(argv: list[str] | None = None) -> int:
             if wall - t0 >= args.max_wall_s:
                 break
             time.sleep(0.002)
+    except StateBusyError as e:
+        ended = f"busy: {e}"
     except StateError as e:
         ended = f"state: {e}"
     finally:
         bus.close()
     if ended == "converged":
         code, reason = EXIT_OK, "every robot announced DONE and all its corrections are accepted"
-        store.mark_complete()
+        try:
+            store.mark_complete()
+        except StateBusyError as e:
+            code, reason = EXIT_BUSY, f"converged, but the state file could not be marked complete: {e}"
+        except StateError as e:
+            code, reason = EXIT_STATE, f"converged, but the state file could not be marked complete: {e}"
+    elif ended.startswith("busy: "):
+        code, reason = EXIT_BUSY, ended[6:]
     elif ended.startswith("state: "):
         code, reason = EXIT_STATE, f"state file failed: {ended[7:]}"
     else:
@@ -141,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
         "exit_reason": reason,
         "epoch": server.epoch,
         "resumed": server.resumed,
+        "mission": server.mission_id.hex(),
+        "repaired": server.repaired,
         "map": server.map.tolist(),
         "seq": server.seq,
         "accepted": server.stats.accepted,

@@ -210,21 +210,57 @@ def keyring_for_world(world, key_file: str | Path | None = None) -> Keyring | No
     return None
 
 
+_MISSION_KDF = b"semcov mission key\x00"
+_HELLO_DOMAIN = b"semcov/2 hello\x00"
+
+
+def mission_key(key: bytes, mission_id: bytes) -> bytes:
+    """The key of one mission derived from a long-term key: HMAC-SHA-256(key, "semcov mission key"
+    0x00 || mission id), 32 bytes. Every tag of a mission's messages (except HELLO and MISSION) is
+    made under such keys, so no message of another mission verifies."""
+    if not isinstance(mission_id, (bytes, bytearray)) or len(mission_id) != 16:
+        raise SemcovError(f"auth: mission id must be 16 bytes, got {mission_id!r}")
+    return hmac.digest(key, _MISSION_KDF + bytes(mission_id), "sha256")
+
+
+def mission_keyring(ring: Keyring, mission_id: bytes) -> Keyring:
+    """`ring` with every key replaced by its `mission_key` for `mission_id`."""
+    return Keyring(mission_key(ring.server, mission_id), {n: mission_key(k, mission_id) for n, k in ring.robots.items()})
+
+
+def _hello_tag(key: bytes, context: str, msg) -> bytes:
+    return hmac.digest(key, _HELLO_DOMAIN + context.encode("utf-8") + b"\x00" + bytes(msg), "sha256")[:TAG_BYTES]
+
+
 class Security:
     """Seals and checks the v2 messages of one mission (key prefix `mission`, team `names`).
 
     Robots are addressed by their index in `names`; the key expression of each link is bound into
-    every tag (`up_key`, `to_key`, `bcast_key`).
+    every tag (`up_key`, `to_key`, `bcast_key`). With `mission_id` (16 bytes) every tag is made
+    under the mission's derived keys (`mission_keyring`); without one only the handshake
+    (`seal_hello` .. `verify_mission`, under the long-term per-robot keys, tag domain
+    "semcov/2 hello") is available, and `for_mission` gives the mission-bound copy.
     """
 
-    def __init__(self, keyring: Keyring, mission: str, names: Sequence[str]):
-        self.keyring, self.mission, self.names = keyring, str(mission), list(names)
+    def __init__(self, keyring: Keyring, mission: str, names: Sequence[str], mission_id: bytes | None = None):
+        self.base, self.mission, self.names = keyring, str(mission), list(names)
+        self.mission_id = None if mission_id is None else bytes(mission_id)
+        self.keyring = None if mission_id is None else mission_keyring(keyring, mission_id)
 
-    def _robot(self, robot: int) -> tuple[str, bytes]:
+    def for_mission(self, mission_id: bytes) -> "Security":
+        """The same team and keys, bound to mission `mission_id` (16 bytes)."""
+        return Security(self.base, self.mission, self.names, mission_id)
+
+    def _robot(self, robot: int, base: bool = False) -> tuple[str, bytes]:
         if not 0 <= robot < len(self.names):
             raise SemcovError(f"auth: no robot with index {robot}")
         name = self.names[robot]
-        return name, self.keyring.robot(name)
+        return name, (self.base if base else self._ring()).robot(name)
+
+    def _ring(self) -> Keyring:
+        if self.keyring is None:
+            raise SemcovError("auth: no mission id yet (a robot learns it with HELLO); only the handshake can be sealed")
+        return self.keyring
 
     def seal_up(self, robot: int, msg: bytes) -> bytes:
         """Seal a message of robot `robot` to the server."""
@@ -239,22 +275,52 @@ class Security:
     def seal_down(self, robot: int | None, msg: bytes) -> bytes:
         """Seal a server message to robot `robot` (None: the broadcast key)."""
         if robot is None:
-            return seal(self.keyring.server, bcast_key(self.mission), msg)
+            return seal(self._ring().server, bcast_key(self.mission), msg)
         name, key = self._robot(robot)
         return seal(key, to_key(self.mission, name), msg)
 
-    def verify_down(self, robot: int, data: bytes, broadcast: bool | None = None) -> None:
+    def verify_down(self, robot: int, data: bytes, broadcast: bool | None = None) -> bool:
         """Check a server message received by robot `robot` on its own key (broadcast False), the
-        broadcast key (True) or either (None)."""
+        broadcast key (True) or either (None); returns True if it verified under the broadcast
+        key, False under the robot's own key (SemcovError if under neither)."""
         if broadcast is not True:
             name, key = self._robot(robot)
             try:
                 verify(key, to_key(self.mission, name), data)
-                return
+                return False
             except SemcovError:
                 if broadcast is False:
                     raise
-        verify(self.keyring.server, bcast_key(self.mission), data)
+        verify(self._ring().server, bcast_key(self.mission), data)
+        return True
+
+    # ---- handshake: the long-term per-robot key, its own tag domain --------------------------------
+    def seal_hello(self, robot: int, msg: bytes) -> bytes:
+        """Seal robot `robot`'s HELLO (on its up key, under its long-term key)."""
+        name, key = self._robot(robot, base=True)
+        return bytes(msg) + _hello_tag(key, up_key(self.mission, name), msg)
+
+    def seal_mission(self, robot: int, msg: bytes) -> bytes:
+        """Seal the server's MISSION answer to robot `robot` (on its to key, under its long-term key)."""
+        name, key = self._robot(robot, base=True)
+        return bytes(msg) + _hello_tag(key, to_key(self.mission, name), msg)
+
+    def _verify_hs(self, robot: int, data: bytes, context) -> None:
+        name, key = self._robot(robot, base=True)
+        if len(data) < TAG_BYTES + 1:
+            raise SemcovError(f"auth: byte 0: message of {len(data)} bytes cannot hold a {TAG_BYTES}-byte tag")
+        view = memoryview(data)
+        ctx = context(self.mission, name)
+        if not hmac.compare_digest(_hello_tag(key, ctx, view[: len(data) - TAG_BYTES]), bytes(view[len(data) - TAG_BYTES :])):
+            raise SemcovError(f"auth: byte {len(data) - TAG_BYTES}: handshake tag does not match the key of {ctx}")
+
+    def verify_hello(self, robot: int, data: bytes) -> None:
+        """Check a HELLO that arrived on robot `robot`'s up key."""
+        self._verify_hs(robot, data, up_key)
+
+    def verify_mission(self, robot: int, data: bytes) -> None:
+        """Check a MISSION answer received by robot `robot` on its own to key."""
+        self._verify_hs(robot, data, to_key)
 
 
 def main(argv: list[str] | None = None) -> int:

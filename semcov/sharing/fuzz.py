@@ -80,20 +80,20 @@ def oracle_decode(data: bytes, shape: tuple[int, int], table: tuple[int, ...] | 
     kind, ver = data[0] // 16, data[0] % 16
     if ver not in (1, 2):
         raise OracleReject(0, "version")
-    if kind not in ((1, 2, 3, 4, 5, 6) if ver == 1 else (1, 2, 3, 4, 5, 6, 7)):
+    if kind not in ((1, 2, 3, 4, 5, 6) if ver == 1 else (1, 2, 3, 4, 5, 6, 7, 8, 9)):
         raise OracleReject(0, "type")
     h, t = (4, 0) if ver == 1 else (8, 16)
-    if kind not in (4, 7) and size > oracle_max_len(kind, n, k, ver):
+    if kind not in (4, 7, 8, 9) and size > oracle_max_len(kind, n, k, ver):
         raise OracleReject(oracle_max_len(kind, n, k, ver), "too long")
     if size < h + t:
         raise OracleReject(size, "truncated header or tag")
     sender, seq = data[1], _be(data[2:4])
     epoch = _be(data[4:8]) if ver == 2 else 0
-    if ver == 2 and epoch == 0 and kind != 4:
+    if ver == 2 and epoch == 0 and kind not in (4, 8):
         raise OracleReject(4, "epoch 0")
-    if kind in (3, 5) and sender != 255:
+    if kind in (3, 5, 9) and sender != 255:
         raise OracleReject(1, "sender")
-    if kind in (4, 7) and sender == 255:
+    if kind in (4, 7, 8) and sender == 255:
         raise OracleReject(1, "sender")
     body = data[h : size - t]
     out = {"kind": kind, "version": ver, "sender": sender, "seq": seq, "epoch": epoch, "tag": data[size - t :] if t else b""}
@@ -171,6 +171,11 @@ def oracle_decode(data: bytes, shape: tuple[int, int], table: tuple[int, ...] | 
         if body:
             raise OracleReject(h, "body")
         return out
+    if kind in (8, 9):  # HELLO: a 16-byte nonce; MISSION: nonce and 16-byte mission id
+        want = 16 if kind == 8 else 32
+        if len(body) != want:
+            raise OracleReject(h + min(len(body), want), "fixed body length")
+        return {**out, "nonce": bytes(body[:16]), "mission": bytes(body[16:])}
     rl = 3 if ver == 1 else 8
     if len(body) % rl:
         raise OracleReject(h + (len(body) // rl) * rl, "truncated ack")
@@ -222,6 +227,8 @@ def compare(data: bytes, shape, table, k: int) -> str:
         assert got.cells.tolist() == want["cells"] and got.classes.tolist() == want["classes"]
     elif got.kind == wire.SNAPSHOT:
         assert got.classes.shape == tuple(shape) and got.classes.ravel().tolist() == want["map"]
+    elif got.kind in (wire.HELLO, wire.MISSION):
+        assert (got.nonce, got.mission) == (want["nonce"], want["mission"])
     elif got.kind == wire.ACK:
         recs = [(r, s, e, f) for (r, s), e, f in zip(got.acks, got.ack_epochs or [0] * len(got.acks), got.ack_flags or [0] * len(got.acks))]
         assert recs == want["acks"], (recs, want["acks"])
@@ -262,6 +269,8 @@ def corpus(rng: np.random.Generator, shape, k: int, table) -> list[bytes]:
             out.append(wire.encode_ack(seq, [(int(r), int(rng.integers(65536)), int(rng.integers(1 << 32)), int(rng.integers(2))) for r in recs],
                                        **kw) + tag)
             out.append(wire.encode_done(int(rng.integers(255)), seq, epoch=kw["epoch"]) + tag)
+            out.append(wire.encode_hello(int(rng.integers(255)), rng.bytes(16), epoch=int(rng.integers(2)) * kw["epoch"]) + tag)
+            out.append(wire.encode_mission(seq, rng.bytes(16), rng.bytes(16), epoch=kw["epoch"]) + tag)
     return out
 
 
@@ -283,7 +292,7 @@ def mutate(rng: np.random.Generator, base: bytes, others: list[bytes]) -> bytes:
         cut = int(rng.integers(len(data) + 1))
         data = data[:cut] + other[int(rng.integers(len(other) + 1)) :]
     elif op == 5 and data:  # rewrite the type / version nibble
-        data[0] = (int(rng.integers(9)) << 4) | int(rng.choice([1, 2, 0, 3, 15]))
+        data[0] = (int(rng.integers(11)) << 4) | int(rng.choice([1, 2, 0, 3, 15]))
     elif op == 6 and len(data) > 1:  # rewrite the sender
         data[1] = int(rng.choice([0, 1, 254, 255]))
     elif op == 7:  # extend past the longest valid message

@@ -26,7 +26,7 @@ import numpy as np
 from semcov.sharing import wire
 from semcov.sharing.auth import FORMAT, Keyring, Security
 from semcov.sharing.faults import FaultGate, FaultPlan
-from semcov.sharing.store import ServerStore
+from semcov.sharing.store import ServerStore, state_key
 from semcov.sharing.sync import Codec, MapServer, RobotEndpoint
 
 
@@ -79,9 +79,12 @@ class SecureNet:
             self.start_robot(i, epoch=1)
 
     # ---- nodes ----------------------------------------------------------------------------------
-    def start_server(self, epoch_floor: int | None = 0, fresh: bool = False) -> MapServer:
-        """Start a server on the state file (epoch_floor 0: the stored epoch + 1)."""
-        store = ServerStore(self.state_path, "simnet", fresh=fresh, synchronous="NORMAL")
+    def start_server(self, epoch_floor: int | None = 0, fresh: bool = False, repair: bool = False) -> MapServer:
+        """Start a server on the state file (epoch_floor 0: the stored epoch + 1; `repair`: resume a
+        damaged file from its last good entry)."""
+        store = ServerStore(self.state_path, "simnet", fresh=fresh, synchronous="NORMAL", mac_key=state_key(self.keyring),
+                            n_robots=len(self.names), classes=range(self.codec.num_classes) if self.codec.classes is None else self.codec.classes,
+                            repair=repair)
         self.server = MapServer(self.base, self.codec, range(len(self.names)), security=self.security, store=store,
                                 hold_bytes=self.hold_bytes, epoch_floor=epoch_floor)
         self.epochs_seen.append(self.server.epoch)
@@ -98,7 +101,7 @@ class SecureNet:
 
     def _die(self) -> None:
         if self.server is not None and self.server.store is not None:
-            self.server.store.db.close()  # no commit: SQLite rolls the open transaction back
+            self.server.store.release()  # no commit: SQLite rolls the open transaction back; the lock goes with the process
         self.server = None
         self._queue = []
 
@@ -110,6 +113,13 @@ class SecureNet:
         self.robots[i].history = {}
         self._queue = [m for m in self._queue if m[4] != ("down", i)]
         return self.robots[i]
+
+    def handshake(self, i: int, now: float = 0.0) -> None:
+        """Robot i's HELLO and the server's MISSION answer exchanged at once, without the queue
+        (for tests that drive the endpoints by hand)."""
+        ep = self.robots[i]
+        for _, out in self.server.handle(ep.hello_message(now), None, origin=i):
+            ep.receive(out, now, broadcast=False)
 
     def kill_robot(self, i: int) -> None:
         """SIGKILL robot i: its state is gone; messages to it are lost."""
@@ -231,6 +241,12 @@ class SecureNet:
         """Close the server's state file."""
         if self.server is not None and self.server.store is not None:
             self.server.store.close()
+
+    @property
+    def mission_security(self) -> Security:
+        """The running server's mission-bound keys (what an insider robot holds for its own key)."""
+        assert self.server is not None
+        return self.server.security
 
 
 __all__ = ["SecureNet", "seeded_keyring", "wire"]

@@ -33,6 +33,7 @@ Version 2 (`Codec(version=2)`, with a `semcov.sharing.auth.Security`) adds, per 
 
 from __future__ import annotations
 
+import secrets
 from collections import Counter
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -143,11 +144,14 @@ class MapServer:
             `now` passed to `handle`; without `now` no rate limit applies).
         epoch: server epoch when there is no store (v2).
         epoch_floor: with a store, the least new epoch (default: UNIX seconds; see `ServerStore.recover`).
+        mission_id: v2, the 16-byte mission id when there is no store (default: 16 random bytes);
+            with a store, the one its mission recorded. Every message but HELLO / MISSION is
+            authenticated under keys derived from it (`semcov.sharing.auth.mission_keyring`).
     """
 
     def __init__(self, classes: np.ndarray, codec: Codec, robots: Iterable[int], hold_limit: int = 4096,
                  hold_bytes: int = 1 << 20, security=None, store=None, resync_min_interval_s: float = 1.0, epoch: int = 1,
-                 epoch_floor: int | None = None):
+                 epoch_floor: int | None = None, mission_id: bytes | None = None):
         self.map = np.array(classes, dtype=np.int16, copy=True)
         if self.map.shape != tuple(codec.shape):
             raise SemcovError(f"server: map shape {self.map.shape} differs from the codec's {codec.shape}")
@@ -155,7 +159,9 @@ class MapServer:
             raise SemcovError("server: wire version 2 needs keys (sharing.auth or --keys)")
         self.codec = codec
         self.v2 = codec.version == 2
+        self.base_security = security
         self.security = security
+        self.mission_id = mission_id
         self.store = store
         self.seq = 0  # unwrapped server sequence number of the last relayed change
         self.expected = {int(r): 1 for r in robots}  # next uplink seq per robot (in its epoch)
@@ -166,13 +172,19 @@ class MapServer:
         self.hold_limit, self.hold_bytes = hold_limit, hold_bytes
         self.resync_min_interval_s = resync_min_interval_s
         self.last_snapshot = {r: -np.inf for r in self.expected}
+        self.last_hello = {r: -np.inf for r in self.expected}
         self.log: list[tuple[int, int, int, np.ndarray, np.ndarray, int]] = []
         self._index: dict[tuple[int, int, int], int] = {}  # (robot, robot epoch, seq) -> position in log
         self.stats = ServerStats()
         self.epoch = epoch
         self.resumed = False
+        self.repaired: list[str] = []  # what the store's repair dropped or rebuilt
         if store is not None:
             self._recover(store.recover(self.map.size, epoch_floor))
+        if self.v2:
+            if self.mission_id is None:
+                self.mission_id = secrets.token_bytes(16)
+            self.security = security.for_mission(self.mission_id)
 
     def _recover(self, state) -> None:
         flat = self.map.reshape(-1)
@@ -183,6 +195,8 @@ class MapServer:
         self.seq = state.seq
         self.epoch = state.epoch
         self.resumed = state.resumed
+        self.repaired = list(state.repaired)
+        self.mission_id = state.mission_id
         for r, (ep, acc, done) in state.robots.items():
             if r in self.expected:
                 self.robot_epoch[r], self.expected[r], self.done_seq[r] = ep, acc + 1, done
@@ -264,6 +278,8 @@ class MapServer:
         if self.v2:
             if origin is None or origin not in self.expected:
                 return self._reject("unknown_origin")
+            if len(data) and data[0] == (wire.HELLO << 4) | 2:
+                return self._hello(data, now, origin)
             try:
                 self.security.verify_up(origin, data)
             except SemcovError:
@@ -331,6 +347,26 @@ class MapServer:
         out.append((robot, self._ack(robot)))
         return out
 
+    def _hello(self, data: bytes, now: float | None, origin: int) -> list[tuple[int | None, bytes]]:
+        """HELLO under the robot's long-term key: answer MISSION (nonce echoed, the mission id),
+        at most once per `resync_min_interval_s` per robot. Nothing of the mission's state changes."""
+        try:
+            self.base_security.verify_hello(origin, data)
+        except SemcovError:
+            return self._reject("bad_tag")
+        try:
+            msg = self.codec.decode(data)
+        except SemcovError:
+            return self._reject("malformed")
+        if msg.sender != origin:
+            return self._reject("sender_mismatch")
+        if now is not None and now - self.last_hello[origin] < self.resync_min_interval_s:
+            return self._reject("rate_limited")
+        if now is not None:
+            self.last_hello[origin] = now
+        answer = wire.encode_mission(self.seq & 0xFFFF, msg.nonce, self.mission_id, epoch=self.epoch)
+        return [(origin, self.base_security.seal_mission(origin, answer))]
+
     def _reused(self, robot: int, seq: int, msg: wire.Message) -> bool:
         k = self._index.get((robot, self.robot_epoch[robot], seq))
         if k is None:
@@ -385,6 +421,8 @@ class RobotStats:
     rejected: int = 0
     epoch_changes: int = 0
     server_epochs: int = 0
+    hellos: int = 0
+    missions: int = 0
     rejections: Counter = field(default_factory=Counter)
 
 
@@ -414,6 +452,11 @@ class RobotEndpoint:
             RESYNC of epoch 0) and take the epoch after the one it records; corrections made
             before the answer are sent once it arrives.
         hold_bytes: bytes of early relays held.
+        mission_id: v2, the mission's 16-byte id if known; None (default): learn it with HELLO
+            (sent every `resync_interval_s` until a MISSION answer echoes its nonce; corrections
+            made before are sent once it arrives).
+        silence_s: v2, after this many seconds without a verified server message the robot asks
+            HELLO again (a server that started another mission is detected so: `state_lost`).
     """
 
     def __init__(
@@ -427,6 +470,8 @@ class RobotEndpoint:
         security=None,
         epoch: int = 1,
         hold_bytes: int = 1 << 20,
+        mission_id: bytes | None = None,
+        silence_s: float = 5.0,
     ):
         if not 0 <= robot_id <= 254:
             raise SemcovError(f"robot id {robot_id} out of range; expected 0..254 (255 is the server)")
@@ -439,7 +484,13 @@ class RobotEndpoint:
         self.id = robot_id
         self.codec = codec
         self.v2 = codec.version == 2
-        self.security = security
+        self.base_security = security
+        self.security = None if not self.v2 else (security.for_mission(mission_id) if mission_id is not None else None)
+        self.mission_id = None if mission_id is None else bytes(mission_id)
+        self.nonces: list[bytes] = []  # HELLO nonces not answered yet (newest last)
+        self.last_hello = -np.inf
+        self.last_heard: float | None = None  # time of the last verified server message
+        self.silence_s = silence_s
         self.epoch = 0 if epoch is None else int(epoch)  # 0: not known yet (asked with RESYNC)
         self.view = np.array(classes, dtype=np.int16, copy=True)
         self.local = self.view.copy()
@@ -469,6 +520,19 @@ class RobotEndpoint:
     def _up(self, msg: bytes) -> bytes:
         return self.security.seal_up(self.id, msg) if self.v2 else msg
 
+    @property
+    def ready(self) -> bool:
+        """Can send corrections: v1, or v2 with a mission id and an epoch."""
+        return not self.v2 or (self.security is not None and self.epoch != 0)
+
+    def hello_message(self, now: float) -> bytes:
+        """A HELLO now (v2): asks the server for its mission id with a fresh nonce."""
+        nonce = secrets.token_bytes(wire.NONCE_BYTES)
+        self.nonces = (self.nonces + [nonce])[-4:]
+        self.last_hello = now
+        self.stats.hellos += 1
+        return self.base_security.seal_hello(self.id, wire.encode_hello(self.id, nonce, epoch=self.epoch))
+
     def _reject(self, reason: str) -> np.ndarray:
         self.stats.rejected += 1
         self.stats.rejections[reason] += 1
@@ -476,8 +540,8 @@ class RobotEndpoint:
 
     # ---- outgoing -----------------------------------------------------------------------------
     def _delta(self, seq: int, cells: np.ndarray, classes: np.ndarray) -> bytes:
-        if self.v2 and self.epoch == 0:
-            return b""  # no epoch yet: kept pending, sent once the server's answer gives one
+        if not self.ready:
+            return b""  # no mission id or epoch yet: kept pending, sent once the server's answers give them
         if self.history is not None:
             self.history[(self.epoch, seq)] = (cells, classes)
         return self._up(self.codec.delta(self.id, seq, cells, classes, self.epoch))
@@ -489,7 +553,7 @@ class RobotEndpoint:
         classes = np.asarray(classes, dtype=np.int16)
         seq = self.next_seq
         self.next_seq += 1
-        self.pending[seq] = _Pending(cells.copy(), classes.copy(), now if self.epoch or not self.v2 else -np.inf, self.rto_s)
+        self.pending[seq] = _Pending(cells.copy(), classes.copy(), now if self.ready else -np.inf, self.rto_s)
         self.local.reshape(-1)[cells] = classes
         self.stats.corrections += 1
         self.stats.cells_corrected += int(cells.size)
@@ -499,7 +563,7 @@ class RobotEndpoint:
         """DONE (v2): this robot finished; carries its last correction number in this epoch."""
         if not self.v2:
             raise SemcovError("robot: DONE exists in wire version 2 only")
-        if self.epoch == 0:
+        if not self.ready:
             return b""
         return self._up(wire.encode_done(self.id, (self.next_seq - 1) & 0xFFFF, epoch=self.epoch))
 
@@ -515,6 +579,12 @@ class RobotEndpoint:
         gap has lasted longer than the gap timeout (v2: or a snapshot is needed after a new
         incarnation or server epoch)."""
         out = []
+        if self.v2:
+            silent = self.last_heard is not None and now - self.last_heard >= self.silence_s
+            if (self.security is None or silent) and now - self.last_hello >= self.resync_interval_s:
+                out.append(self.hello_message(now))
+            if self.security is None:
+                return out
         for seq, p in self.pending.items():
             if self.v2 and self.epoch == 0:
                 break
@@ -538,9 +608,14 @@ class RobotEndpoint:
         or either (None); the tag is checked under that key before anything is decoded."""
         if len(data) > self.codec.max_bytes:
             return self._reject("too_long")
+        via_bcast = False
         if self.v2:
+            if len(data) and data[0] == (wire.MISSION << 4) | 2:
+                return self._on_mission(data, now, broadcast)
+            if self.security is None:
+                return self._reject("no_mission")
             try:
-                self.security.verify_down(self.id, data, broadcast)
+                via_bcast = self.security.verify_down(self.id, data, broadcast)
             except SemcovError:
                 return self._reject("bad_tag")
         try:
@@ -551,7 +626,12 @@ class RobotEndpoint:
             return self._reject("not_from_server")
         if msg.kind not in wire.DELTA_TYPES and msg.kind not in (wire.SNAPSHOT, wire.ACK):
             return self._reject("not_for_robot")
+        if via_bcast and msg.kind == wire.SNAPSHOT:
+            # the server sends snapshots under the recipient's own key only: one under the
+            # broadcast key, which every robot holds, can only be a robot's forgery
+            return self._reject("snapshot_on_broadcast")
         if self.v2:
+            self.last_heard = now
             if msg.epoch < self.server_epoch:
                 return self._reject("stale_epoch")
             if msg.epoch > self.server_epoch:
@@ -584,6 +664,9 @@ class RobotEndpoint:
                 self.need_snapshot = False
                 self.view = msg.classes.astype(np.int16).copy()
                 self.down = seq
+                # the snapshot is the server's word on its head: a newer head claimed by a
+                # broadcast heartbeat (forgeable by any robot) is believed again only when repeated
+                self.server_ahead = min(self.server_ahead, seq)
                 for s in [s for s in self.held if s <= seq]:
                     self._pop_held(s)
                 while self.down + 1 in self.held:
@@ -592,7 +675,7 @@ class RobotEndpoint:
                     self.down += 1
                 touched.append(np.arange(self.codec.n_cells))
         else:  # ACK
-            self._on_ack(msg)
+            self._on_ack(msg, unicast=not via_bcast)
         # gap bookkeeping
         if self.held or self.server_ahead > self.down:
             if self.gap_since is None:
@@ -611,13 +694,16 @@ class RobotEndpoint:
         self.held_bytes -= m.cells.nbytes + m.classes.nbytes + 256
         return m
 
-    def _on_ack(self, msg: wire.Message) -> None:
+    def _on_ack(self, msg: wire.Message, unicast: bool = True) -> None:
+        """An ACK: the server's head, every robot's done flag; this robot's own record only from a
+        unicast ACK (v2: under this robot's own key, which no other robot holds), so that no robot
+        can acknowledge another's corrections with a forged heartbeat."""
         head = unwrap(msg.seq, self.down)
         self.server_ahead = max(self.server_ahead, head)
         for k, (robot, acked16) in enumerate(msg.acks):
             if self.v2:
                 self.team_done[robot] = bool(msg.ack_flags[k] & wire.ACK_DONE)
-            if robot != self.id:
+            if robot != self.id or (self.v2 and not unicast):
                 continue
             if self.v2:
                 r_epoch = msg.ack_epochs[k]
@@ -649,6 +735,45 @@ class RobotEndpoint:
             for s, p in self.pending.items():
                 if s <= self.acked:
                     p.acked = True
+
+    def _on_mission(self, data: bytes, now: float, broadcast: bool | None) -> np.ndarray:
+        """MISSION: the server's answer to one of our HELLOs (its nonce), under this robot's
+        long-term key on its own key expression. A first answer binds the endpoint to the mission;
+        one naming another mission than the bound one means the server lost this mission
+        (`state_lost` if it had acknowledged anything): every correction is sent again in the new
+        one."""
+        if broadcast is True:
+            return self._reject("bad_tag")
+        try:
+            self.base_security.verify_mission(self.id, data)
+            msg = self.codec.decode(data)
+        except SemcovError:
+            return self._reject("bad_tag")
+        if msg.nonce not in self.nonces:
+            return self._reject("stale_mission")  # an answer to a HELLO we did not send now: a replay
+        self.nonces = []
+        self.last_heard = now
+        if msg.mission == self.mission_id:
+            return np.zeros(0, dtype=np.int64)
+        if self.mission_id is not None:
+            if self.acked or self.confirmed or any(p.acked for p in self.pending.values()):
+                self.state_lost.append(f"the server now runs mission {msg.mission.hex()[:8]}, not {self.mission_id.hex()[:8]}: "
+                                       f"the corrections it acknowledged in that mission are gone")
+            redo = [(c, k) for _, c, k in self.confirmed] + [(self.pending[s].cells, self.pending[s].classes) for s in sorted(self.pending)]
+            self.pending = {j + 1: _Pending(c, k, -np.inf, self.rto_s) for j, (c, k) in enumerate(redo)}
+            self.next_seq = len(self.pending) + 1
+            self.confirmed, self.barriers, self.acked, self.acked_server_epoch = [], [], 0, 0
+            self.server_epoch, self.server_ahead = 0, 0
+            for s in list(self.held):
+                self._pop_held(s)
+        self.mission_id = msg.mission
+        self.security = self.base_security.for_mission(msg.mission)
+        self.stats.missions += 1
+        self.need_snapshot = True
+        self.last_resync = -np.inf
+        for p in self.pending.values():
+            p.sent_at, p.rto = -np.inf, self.rto_s
+        return np.zeros(0, dtype=np.int64)
 
     def _new_server_epoch(self, epoch: int, now: float) -> None:
         """The server restarted (or this is the first message from it): drop early relays, ask for
@@ -730,7 +855,8 @@ class RobotEndpoint:
     @property
     def settled(self) -> bool:
         """No correction in flight, no gap: local equals the server's map as received."""
-        return not self.pending and not self.confirmed and not self.held and self.server_ahead <= self.down and not (self.v2 and self.need_snapshot)
+        return (not self.pending and not self.confirmed and not self.held and self.server_ahead <= self.down
+                and not (self.v2 and (self.need_snapshot or self.security is None)))
 
     def team_finished(self, robots: Iterable[int]) -> bool:
         """v2: the latest heartbeat flags every robot of `robots` done."""

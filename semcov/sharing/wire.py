@@ -19,6 +19,8 @@ Bodies (the same in both versions unless noted):
                        v2: n >= 0 records of (uint8 robot, uint32 robot epoch, uint16 seq, uint8 flags)
     DELTA_COMPACT (6)  n >= 1 bit-packed records of (cell index, class), see `encode_compact`
     DONE (7, v2 only)  empty; seq = the robot's last correction number in its epoch
+    HELLO (8, v2 only) 16-byte nonce: a robot asks for the mission id (epoch may be 0)
+    MISSION (9, v2)    16-byte nonce (the HELLO's) + 16-byte mission id: the server's answer
 
 A cell index is row * cols + col (row-major, row 0 at the top). A class byte is a class id 0..254;
 255 means unknown (-1). Decoding never raises anything but SemcovError, whose message names the
@@ -49,7 +51,9 @@ ACK_DONE = 0x01  # v2 ACK record flag: the robot announced DONE and all its corr
 MAX_ROBOTS = 255  # robot ids 0..254
 CHUNK = 4096  # records validated per step (bounds the decoder's working set)
 
-DELTA, DELTA_WIDE, SNAPSHOT, RESYNC, ACK, DELTA_COMPACT, DONE = 1, 2, 3, 4, 5, 6, 7
+DELTA, DELTA_WIDE, SNAPSHOT, RESYNC, ACK, DELTA_COMPACT, DONE, HELLO, MISSION = 1, 2, 3, 4, 5, 6, 7, 8, 9
+NONCE_BYTES = MISSION_ID_BYTES = 16
+FIXED_BODY = {RESYNC: 0, DONE: 0, HELLO: NONCE_BYTES, MISSION: NONCE_BYTES + MISSION_ID_BYTES}  # bytes
 TYPE_NAMES = {
     DELTA: "DELTA",
     DELTA_WIDE: "DELTA_WIDE",
@@ -58,6 +62,8 @@ TYPE_NAMES = {
     ACK: "ACK",
     DELTA_COMPACT: "DELTA_COMPACT",
     DONE: "DONE",
+    HELLO: "HELLO",
+    MISSION: "MISSION",
 }
 TYPES_BY_VERSION = {1: (DELTA, DELTA_WIDE, SNAPSHOT, RESYNC, ACK, DELTA_COMPACT), 2: tuple(TYPE_NAMES)}
 DELTA_TYPES = (DELTA, DELTA_WIDE, DELTA_COMPACT)
@@ -92,6 +98,8 @@ class Message:
         epoch: v2 sender epoch (0 for v1).
         ack_epochs, ack_flags: for a v2 ACK, each record's robot epoch and flags (empty for v1).
         tag: v2 authentication tag (16 bytes; b"" for v1); checked by `semcov.sharing.auth`.
+        nonce: for HELLO and MISSION, the robot's 16-byte challenge (b"" otherwise).
+        mission: for MISSION, the 16-byte mission id (b"" otherwise).
     """
 
     kind: int
@@ -105,6 +113,8 @@ class Message:
     ack_epochs: tuple[int, ...] = ()
     ack_flags: tuple[int, ...] = ()
     tag: bytes = b""
+    nonce: bytes = b""
+    mission: bytes = b""
 
     @property
     def type_name(self) -> str:
@@ -210,7 +220,7 @@ def _header(kind: int, sender, seq, version: int = VERSION, epoch=0) -> bytes:
     head = bytes(((kind << 4) | version, sender)) + seq.to_bytes(2, "big")
     if version == 2:
         epoch = _int(epoch, "epoch")
-        low = 0 if kind == RESYNC else 1  # a RESYNC of epoch 0 asks the server for the robot's epoch
+        low = 0 if kind in (RESYNC, HELLO) else 1  # epoch 0: a robot that asks the server for its epoch
         if not low <= epoch <= 0xFFFFFFFF:
             raise SemcovError(f"wire: epoch {epoch} out of range; expected {low}..4294967295")
         head += epoch.to_bytes(4, "big")
@@ -298,6 +308,25 @@ def encode_done(sender: int, last_seq: int, *, epoch: int) -> bytes:
     return _header(DONE, sender, last_seq, 2, epoch)
 
 
+def _fixed(value, what: str) -> bytes:
+    if not isinstance(value, (bytes, bytearray)) or len(value) != NONCE_BYTES:
+        raise SemcovError(f"wire: {what} must be {NONCE_BYTES} bytes, got {type(value).__name__} of length {len(value) if hasattr(value, '__len__') else '?'}")
+    return bytes(value)
+
+
+def encode_hello(sender: int, nonce: bytes, *, epoch: int) -> bytes:
+    """HELLO (v2): robot `sender` (in `epoch`, 0 if it has none yet) asks which mission the server
+    runs; `nonce` is 16 fresh random bytes the answer must echo."""
+    return _header(HELLO, sender, 0, 2, epoch) + _fixed(nonce, "HELLO nonce")
+
+
+def encode_mission(seq: int, nonce: bytes, mission: bytes, *, epoch: int) -> bytes:
+    """MISSION (v2) from the server: the answer to a HELLO with nonce `nonce`, naming the 16-byte
+    mission id under which every other message of the mission is authenticated; seq is the
+    server's latest relay number, epoch the server epoch."""
+    return _header(MISSION, SERVER_ID, seq, 2, epoch) + _fixed(nonce, "MISSION nonce") + _fixed(mission, "mission id")
+
+
 def encode_ack(seq: int, acks: Iterable[tuple], sender: int = SERVER_ID, *, version: int = VERSION, epoch: int = 0) -> bytes:
     """ACK / heartbeat from the server: seq is its latest sequence number; acks are
     (robot id, highest in-order accepted seq) pairs (v1) or (robot id, seq, robot epoch, flags)
@@ -371,8 +400,8 @@ def _max_bytes(kind: int, rows: int, cols: int, num_classes: int, version: int) 
         return h + 4 + n + t
     if kind == ACK:
         return h + ACK_RECORD[version] * MAX_ROBOTS + t
-    if kind in (RESYNC, DONE):
-        return h + t
+    if kind in FIXED_BODY:
+        return h + FIXED_BODY[kind] + t
     raise SemcovError(f"wire: unknown message type {kind}")
 
 
@@ -430,7 +459,7 @@ def decode(
     if accept is not None and ver != accept:
         raise _fail(0, f"version {ver} not accepted by this receiver; expected {accept}")
     h, t = header_bytes(ver), trailer_bytes(ver)
-    if grid is not None and kind not in (RESYNC, DONE):  # those have a fixed length, checked below
+    if grid is not None and kind not in FIXED_BODY:  # those have a fixed length, checked below
         limit = _max_bytes(kind, grid[0], grid[1], check_num_classes(num_classes), ver)
         if size > limit:
             raise _fail(limit, f"{TYPE_NAMES[kind]} of {size} bytes is longer than the longest valid one ({limit} bytes) on a {grid[0]}x{grid[1]} grid")
@@ -441,11 +470,11 @@ def decode(
     epoch = 0
     if ver == 2:
         epoch = int.from_bytes(view[4:8], "big")
-        if epoch == 0 and kind != RESYNC:
-            raise _fail(4, "epoch 0; expected 1..4294967295 (0 only in RESYNC)")
-    if kind in (SNAPSHOT, ACK) and sender != SERVER_ID:
+        if epoch == 0 and kind not in (RESYNC, HELLO):
+            raise _fail(4, "epoch 0; expected 1..4294967295 (0 only in RESYNC and HELLO)")
+    if kind in (SNAPSHOT, ACK, MISSION) and sender != SERVER_ID:
         raise _fail(1, f"{TYPE_NAMES[kind]} from sender {sender}; only the server (255) sends it")
-    if kind in (RESYNC, DONE) and sender == SERVER_ID:
+    if kind in (RESYNC, DONE, HELLO) and sender == SERVER_ID:
         raise _fail(1, f"{TYPE_NAMES[kind]} from sender 255; only robots (0..254) send it")
     body = view[h : size - t]
     tag = bytes(view[size - t :]) if t else b""
@@ -551,6 +580,12 @@ def decode(
         if len(body):
             raise _fail(h, f"{TYPE_NAMES[kind]} has no body; got {len(body)} trailing bytes")
         return Message(kind, sender, seq, **common)
+    if kind in (HELLO, MISSION):
+        want = FIXED_BODY[kind]
+        if len(body) != want:
+            raise _fail(h + min(len(body), want), f"{TYPE_NAMES[kind]} body of {len(body)} bytes; expected {want}")
+        raw = bytes(body)
+        return Message(kind, sender, seq, nonce=raw[:NONCE_BYTES], mission=raw[NONCE_BYTES:], **common)
 
     # ACK
     rl = ACK_RECORD[ver]
