@@ -144,10 +144,10 @@ def write_nav2(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict[s
     try:
         for name, v in zip(names, values):
             for target, data in ((out_dir / f"{name}.pgm", pgm_bytes(v)), (out_dir / f"{name}.yaml", nav2_yaml(f"{name}.pgm", cell_m).encode())):
-                fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=out_dir)
+                fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", dir=out_dir)
                 with os.fdopen(fd, "wb") as f:
                     f.write(data)
-                staged.append((Path(tmp), target))
+                staged.append((Path(tmp_name), target))
             summary[name] = {"free": int((v == FREE).sum()), "not_admitted": int((v == NOT_ADMITTED).sum()),
                              "unknown": int((v == UNKNOWN).sum())}
     except OSError as e:

@@ -319,14 +319,17 @@ def run_records(doc: dict[str, Any], wire_rows: list[dict[str, Any]] | None = No
     statics: list[dict[str, Any]] = []
     for name, tl in robot_poses(doc).items():
         ns = ns_of.get(name, ros_name(name))
-        info = next((r for r in robots if r["name"] == name), {"platform": "other", "start": tl.moves[0].a if tl.moves else (0, 0)})
+        info: dict[str, Any] = next((r for r in robots if r["name"] == name), {})
         platform = str(info.get("platform", "other"))
         urdf = robot_model.robot_urdf(ns, platform, (spec_robots.get(name) or {}).get("motion"))
         add(Record(f"/semcov/{ns}/robot_description", "std_msgs/msg/String", 0, {"data": urdf}, latched=True))
-        x0, y0 = cell_center(int(info["start"][0]), int(info["start"][1]), n_rows, cell_m)
+        if "start" in info:
+            x0, y0 = cell_center(int(info["start"][0]), int(info["start"][1]), n_rows, cell_m)
+        else:  # a grounded robot plan.json's team does not list: odom where its first pose is
+            x0, y0 = tl.poses[0][1][0], tl.poses[0][1][1]
         statics.append(transform(0, FRAME, f"{ns}/odom", (x0, y0, 0.0), yaw_quaternion(0.0)))
         for parent, child, rot, xyz in robot_model.static_transforms(ns, urdf, platform):
-            statics.append(transform(0, parent, child, tuple(float(v) for v in xyz), robot_model.quaternion(rot)))
+            statics.append(transform(0, parent, child, (float(xyz[0]), float(xyz[1]), float(xyz[2])), robot_model.quaternion(rot)))
         poses = []
         for t_s, (x, y, z), yaw in tl.poses:
             t_ns = to_ns(t_s)

@@ -14,8 +14,10 @@ Poses. During move k the robot travels from its cell to the next over [t_k, t_k 
 (the simulator's period of one move): along the grounded trajectory of that step where
 plan.json's `dynamics` section has one (`from`/`to` the same cells, accepted), re-timed linearly
 onto the move's period (the grounded shape and heading; the grounded durations are not the
-executed ones and are not used), else along the straight line between the cell centres, sampled
-every `SAMPLE_S`. So at a replan's stamp the robot is on the way into, or standing on, the cell the
+executed ones and are not used) and shifted to run from cell centre to cell centre (a grounded
+step starts and ends within its goal tolerance of them: the shift blends linearly from the start
+offset to the end offset), else along the straight line between the cell centres, sampled every
+`SAMPLE_S`. So at a replan's stamp the robot is on the way into, or standing on, the cell the
 replan starts from: within one cell of it. Where a replan's first cell is not where this replay
 put the robot (the simulator re-routed it without a log entry), the robot is placed on that cell
 at the replan's stamp and the mismatch is counted (`Timeline.mismatches`).
@@ -229,7 +231,10 @@ def robot_poses(doc: dict[str, Any], heights: Heights | None = None) -> dict[str
                 traj = steps.get((mv.a, mv.b))
                 if traj is not None:
                     t = np.asarray(traj["t"], dtype=np.float64)
-                    xyz = np.asarray(traj["xyz"], dtype=np.float64)
+                    xyz = np.asarray(traj["xyz"], dtype=np.float64).copy()
+                    f = (t / t[-1])[:, None]
+                    ca, cb = np.array(cell_center(*mv.a, n_rows, cell_m)), np.array(cell_center(*mv.b, n_rows, cell_m))
+                    xyz[:, :2] += (1.0 - f) * (ca - xyz[0, :2]) + f * (cb - xyz[-1, :2])  # from centre to centre
                     yaws = traj.get("yaw") or [None] * len(t)
                     for tt, p, yw in zip(t, xyz, yaws):
                         raw.append((mv.t_s + mv.duration_s * float(tt) / float(t[-1]), (float(p[0]), float(p[1]), float(p[2])),
