@@ -153,8 +153,8 @@ def generate_mask(
             if rng.random() > params.building_fill:
                 continue
             bh, bw = (rng.uniform(0.5, 0.95, 2) * pitch).astype(int) + 1
-            y0 = int(ly + rng.uniform(0, pitch - bh))
-            x0 = int(lx + rng.uniform(0, pitch - bw))
+            y0 = int(ly + rng.uniform(0, max(0.0, pitch - bh)))  # bh may exceed the pitch at 1 pixel per cell
+            x0 = int(lx + rng.uniform(0, max(0.0, pitch - bw)))
             foot = (slice(y0, min(h, y0 + bh)), slice(x0, min(w, x0 + bw)))
             lot = ~road[foot] & (mask[foot] != TREE)
             if lot.sum() < 0.5 * lot.size or lot.size == 0:
