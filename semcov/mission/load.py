@@ -161,7 +161,7 @@ def worker(argv: list[str]) -> int:
         def cb(sample):
             now = time.monotonic()
             data = bytes(sample.payload.to_bytes())
-            if not data or data[0] >> 4 != wire.ACK:
+            if not data or data[0] >> 4 not in (wire.ACK, wire.MISSION):
                 return
             with lock:
                 eps[i].receive(data, now, broadcast=False)
@@ -178,8 +178,15 @@ def worker(argv: list[str]) -> int:
         pubs[i] = sess.declare_publisher(up_key("load", names[i]))
     rng = np.random.default_rng(a.first)
     period = 1.0 / a.rate
-    while time.time() < a.start_at:
-        time.sleep(0.01)
+    # the handshake: each robot asks HELLO until the server's MISSION answer binds it to the mission
+    while time.time() < a.start_at or any(eps[i].mission_id is None for i in ids):
+        now = time.monotonic()
+        for i in ids:
+            with lock:
+                hello = eps[i].due(now) if eps[i].mission_id is None else []
+            for m in hello:
+                pubs[i].put(m)
+        time.sleep(0.05)
     t0 = time.monotonic()
     n_ticks = int(round(a.duration * a.rate))
     offsets = (np.arange(len(ids)) / len(ids)) * period

@@ -349,6 +349,8 @@ class ServerStore:
             seq = max((e[0] for e in log), default=0)
             self._set("seq", seq)
         else:
+            if not self._fresh:
+                self._check_new(stored is not None and complete, repair, notes)
             self._exec("DELETE FROM robots")
             self._exec("DELETE FROM log")
             self.mission_id = secrets.token_bytes(16)
@@ -364,6 +366,20 @@ class ServerStore:
         self._head_dirty = True
         self.commit()
         return RecoveredState(epoch, seq, robots, log, resume, self.mission_id, notes)
+
+    def _check_new(self, complete: bool, repair: bool, notes: list[str]) -> None:
+        """Before a new mission replaces what the file holds: a head file that records entries of a
+        mission the file does not hold as complete means the file lost that mission (its WAL
+        deleted or truncated, or an older copy)."""
+        head = self._read_head()
+        if head is None or head["entries"] == 0 or (complete and head["mission"] == (self._meta("mission") or "")):
+            return
+        what = (f"its head file records {head['entries']} committed entries of mission {head['mission'][:8]}, which the file "
+                "no longer holds (a deleted or truncated WAL file, or an older copy)")
+        if not repair:
+            raise DamagedStateError(f"state {self.path}: {what}. Restore the file, or start the server with "
+                                    "--recover-to-last-good (nothing of that mission is left: a new mission starts) or --fresh", entry=1)
+        notes.append(f"{what}; started a new mission")
 
     def _check(self, n_cells: int, repair: bool):
         """Check every log entry, the robot rows and the head file (module docstring)."""
