@@ -602,7 +602,9 @@ def test_real_grounded_run(tmp_path):
         expect = _expected_samples(rd["transitions"])
         poses = msgs[f"/semcov/{rd['name']}/pose"]
         assert len(poses) == len(expect) > 0
-        assert [_xyz(p.pose) for _, p in poses] == pytest.approx([e[1] for e in expect])
+        assert [_xyz(p.pose)[:2] for _, p in poses] == pytest.approx([e[1][:2] for e in expect])
+        if rd["platform"] == "uav":  # a UAV keeps its grounded altitude; a ground robot's height follows the terrain
+            assert [_xyz(p.pose)[2] for _, p in poses] == pytest.approx([e[1][2] for e in expect])
     ((_, arr),) = msgs["/semcov/refused_cells"]
     assert len(arr.markers) == 2 * len(doc["dynamics"]["removed_cells"])
     assert len(msgs["/tf"]) == sum(len(v) for k, v in msgs.items() if k.endswith("/pose"))
