@@ -32,7 +32,8 @@ def test_scene_is_seeded_and_exports_glb(tmp_path):
     assert (a.top >= a.ground).all()
     path = a.export_glb(tmp_path / "scene.glb", stride=2)
     mesh = trimesh.load(path, force="mesh")
-    assert len(mesh.faces) == 2 * 79 * 79 and mesh.bounds[1][2] == pytest.approx(float(a.top[::2, ::2].max()), abs=1e-4)
+    # glTF is y-up: loaded with its root node applied, the heights lie along +y (issue 29)
+    assert len(mesh.faces) == 2 * 79 * 79 and mesh.bounds[1][1] == pytest.approx(float(a.top[::2, ::2].max()), abs=1e-4)
 
 
 def test_class_geometry_follows_the_parameters():
