@@ -43,6 +43,8 @@ walls a UAV may fly over:
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 from typing import Mapping
 
@@ -55,6 +57,9 @@ DEFAULT_SYMBOLS: dict[str, int] = {".": 6, "G": 6, "S": 6, "@": UNKNOWN, "O": UN
 """MovingAI symbol -> class id of the default taxonomy (see the module docstring)."""
 
 HEADER_KEYS = ("type", "height", "width")
+
+MAX_MAP_BYTES = 64 << 20
+"""Largest `.map` file `read_map` reads, bytes (a world run bounds it further by its cell budget)."""
 
 
 def parse_map(text: str, where: str = "map") -> np.ndarray:
@@ -106,11 +111,16 @@ def read_map(path: str | Path) -> np.ndarray:
     """The symbol array of the `.map` file at `path` (see `parse_map`)."""
     path = Path(path)
     try:
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):  # a FIFO blocks, /dev/zero never ends
+            raise SemcovError(f"{path}: a MovingAI map must be a regular file, not a directory, FIFO or device")
+        if st.st_size > MAX_MAP_BYTES:
+            raise SemcovError(f"{path}: a MovingAI map of {st.st_size} bytes, over the limit of {MAX_MAP_BYTES}")
         text = path.read_text(encoding="ascii")
     except FileNotFoundError:
         raise SemcovError(f"{path}: MovingAI map not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SemcovError(f"{path}: cannot read a MovingAI map ({e})") from None
+    except (OSError, UnicodeDecodeError, ValueError) as e:  # ValueError: a NUL byte in the path
+        raise SemcovError(f"{path}: cannot read a MovingAI map ({str(e)[:200]})") from None
     return parse_map(text, str(path))
 
 

@@ -11,6 +11,7 @@ A mask is (H, W) int16 with class ids of the taxonomy and -1 where there is no t
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Callable, Protocol
 
@@ -40,8 +41,13 @@ def read_aerial(path: str | Path, where: str = "image") -> tuple[np.ndarray, np.
     16-bit PNG or TIFF is scaled to 8 bits over its full range (value / 257) only when it uses that
     range: one whose largest value is below 4096 (12-bit or less sensor data in a 16-bit file) would
     come out nearly black, and is refused with the stretch to do; floating-point images are refused.
-    JPEGs are read as the camera meant them (EXIF orientation applied).
+    JPEGs are read as the camera meant them (EXIF orientation applied). A path that exists is first
+    checked as a regular file whose header declares a bounded image (`semcov.config.loading.check_image`).
     """
+    if os.path.lexists(os.fspath(path)):
+        from semcov.config.loading import check_image
+
+        check_image(path, where)
     if Path(path).suffix.lower() in (".jpg", ".jpeg"):
         bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if bgr is None:

@@ -35,8 +35,6 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
-import yaml
-
 from semcov.errors import SemcovError
 
 TAG_BYTES = 16
@@ -129,13 +127,10 @@ class Keyring:
     @classmethod
     def load(cls, path: str | Path) -> "Keyring":
         """Read a key file (JSON or YAML)."""
+        from semcov.config.loading import load_yaml_file
+
         path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text())
-        except FileNotFoundError:
-            raise SemcovError(f"{path}: key file not found") from None
-        except (OSError, yaml.YAMLError) as e:
-            raise SemcovError(f"{path}: cannot read key file: {e}") from None
+        doc = load_yaml_file(path, str(path), what="key file")  # a regular file of bounded size, strict YAML
         return cls.from_doc(doc, str(path))
 
     def robot(self, name: str) -> bytes:
