@@ -29,7 +29,7 @@ from semcov.planners import get_planner
 from semcov.plans import PlannerFailure
 from semcov.report import plan_document, staged_directory, write_json
 from semcov.taxonomy import Taxonomy
-from semcov.world import World, read_world
+from semcov.world import World, check_height_field, read_world
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -142,7 +142,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if "\x00" in str(args.world) or (args.out is not None and "\x00" in str(args.out)):
             raise SemcovError("world/--out: a path contains a NUL byte")
-        world = load_checked(args.world, args.seed, args.planner, limits_from_args(args))
+        limits = limits_from_args(args)
+        world = load_checked(args.world, args.seed, args.planner, limits)
+        if not args.no_dynamics:
+            check_height_field(world, limits)
         figures = figures and world.figures
         out = args.out or world.output_dir or Path("out") / args.world.stem
         planned = plan_world(world, planner=args.planner, dynamics=not args.no_dynamics)

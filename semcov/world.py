@@ -318,12 +318,23 @@ def load_world(path: str | Path, seed: int | None = None) -> World:
     return build_world(wd, *load_map(wd))
 
 
+def check_height_field(world: World, limits: Limits = DEFAULT_LIMITS) -> None:
+    """SemcovError unless the grounding stage's height field of `world` (cells x (cell_size_m /
+    resolution_m)^2 samples, the default resolution about 0.1 m) stays within `limits.pixels`; for
+    runs with motion grounding (`semcov.run` without --no-dynamics)."""
+    rows, cols = world.grid.shape
+    res = world.geometry.resolution_m or 0.1
+    samples = rows * cols * (world.grid.cell_size_m / res) ** 2
+    if samples > limits.pixels:
+        raise SemcovError(f"{_label(world.source)}: cell_size_m: {world.grid.cell_size_m} m cells at a {res} m height-field "
+                          f"resolution give {samples:.3g} height samples for {rows}x{cols} cells, over the limit of "
+                          f"{limits.pixels} (raise geometry.resolution_m, run with --no-dynamics, or --max-pixels)")
+
+
 def check_budgets(spec: WorldSpec, shape: tuple[int, int], limits: Limits = DEFAULT_LIMITS) -> None:
     """Check what a world would make later stages allocate or simulate, against `limits`:
 
     - `geometry.elevation_m` has the grid's shape (rows x cols heights);
-    - the grounding stage's height field (cells x (cell_size_m / resolution_m)^2 samples, the
-      default resolution 0.1 m) stays within `limits.pixels`;
     - a closed-loop mission (a `truth:` section) runs at most `limits.mission_ticks` ticks: its
       longest possible simulated time (sharing.max_time_s, else the loop's cap of three times the
       grid's cells at speed_cells_per_s plus the last truth event, faults.until_s and 60 s) times
@@ -335,12 +346,6 @@ def check_budgets(spec: WorldSpec, shape: tuple[int, int], limits: Limits = DEFA
     if geo.elevation_m is not None and (len(geo.elevation_m), len(geo.elevation_m[0])) != (rows, cols):
         raise SemcovError(f"geometry.elevation_m: expected {rows} rows of {cols} heights (the grid's shape), got "
                           f"{len(geo.elevation_m)} rows of {len(geo.elevation_m[0])}")
-    per_side = spec.cell_size_m / (geo.resolution_m or 0.1)
-    samples = rows * cols * per_side**2
-    if samples > limits.pixels:
-        raise SemcovError(f"cell_size_m: {spec.cell_size_m} m cells at a {geo.resolution_m or 0.1} m height-field "
-                          f"resolution give {samples:.3g} height samples for {rows}x{cols} cells, over the limit of "
-                          f"{limits.pixels} (raise geometry.resolution_m, or --max-pixels)")
     if spec.truth is not None:
         sh = spec.sharing
         last = max([e.t for e in spec.truth.events], default=0.0)

@@ -68,7 +68,7 @@ class Limits:
     world_bytes: int = 4 << 20
     file_bytes: int = 512 << 20
     cells: int = 250_000
-    pixels: int = 32_000_000
+    pixels: int = 16_000_000
     pixels_per_cell: int = 64
     yaml_depth: int = 64
     yaml_aliases: int = 100
