@@ -222,11 +222,12 @@ def test_agent_sigkilled_and_restarted(mission):
     origin = f"{time.time():.3f}"
     server = m.server()
     hawk = m.agent("hawk")
-    spot = m.agent("spot", "spot1", 180, "--clock-origin", origin)
-    spot.wait_for("connected")
-    time.sleep(float(rng.uniform(0.5, 2.0)))
-    spot.p.send_signal(signal.SIGKILL)
+    # killed mid-route, whatever the load: a kill after a wall-clock pause (the earlier version of
+    # this test) came after spot's route and DONE on a loaded machine in 6 of 43 runs, the server
+    # then ended the mission and the restarted agent found no server (exit 2)
+    spot = m.agent("spot", "spot1", 180, "--clock-origin", origin, "--crash-after-moves", str(int(rng.integers(5, 40))))
     assert spot.wait() == -signal.SIGKILL
+    assert "crashing after move" in spot.log and "route finished" not in spot.log, spot.log
     epoch1 = int(spot.log.split("epoch ")[1].split(",")[0])
     spot2 = m.agent("spot", "spot2", 180, "--clock-origin", origin)
     s, (h, sp) = _converged(m, "s", ["hawk", "spot2"], [server, hawk, spot2])
@@ -239,11 +240,8 @@ def test_agent_restarted_without_state_file_asks_the_server(mission):
     m = mission()
     server = m.server()
     hawk = m.agent("hawk")
-    spot = m.agent("spot", "spot1")
-    spot.wait_for("connected")
-    time.sleep(1.0)
-    spot.p.send_signal(signal.SIGKILL)
-    spot.wait()
+    spot = m.agent("spot", "spot1", 180, "--crash-after-moves", "10")  # mid-route, whatever the load
+    assert spot.wait() == -signal.SIGKILL and "route finished" not in spot.log
     spot2 = m.agent("spot", "spot2", 180, "--no-state")
     s, (_, sp) = _converged(m, "s", ["hawk", "spot2"], [server, hawk, spot2])
     assert s["robot_epochs"]["spot"] == sp["epoch"] and s["accepted_through"]["spot"] == sp["corrections"]

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -88,6 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-faults", action="store_true")
     p.add_argument("--no-dynamics", action="store_true", help="plan and replan without motion grounding (faster start)")
     p.add_argument("--wire-log", type=Path, help="write every message this process sent (CSV, hex)")
+    p.add_argument("--crash-after-moves", type=int, metavar="N",
+                   help="fault injection for restart tests: SIGKILL this process right after its N-th move along its route")
     p.add_argument("--out", type=Path)
     return p
 
@@ -137,6 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     next_move = (int(((time.monotonic() - t0) * args.speedup) / move_dt) + 1) * move_dt
     next_done, settled_since = 0.0, None
     corrections = 0
+    moves, finished = 0, False
     converged = False
     print(f"agent {args.robot}: epoch {epoch or 'from the server'}, connected to {args.endpoint or world.sharing.endpoint}", flush=True)
     try:
@@ -156,7 +160,14 @@ def main(argv: list[str] | None = None) -> int:
             if now >= next_move:
                 mr.step(truth.classes)
                 next_move += move_dt
+                moves += 1
+                if args.crash_after_moves is not None and moves >= args.crash_after_moves and mr.route.size:
+                    print(f"agent {args.robot}: crashing after move {moves} (--crash-after-moves)", flush=True)
+                    os.kill(os.getpid(), signal.SIGKILL)
             if mr.route.size == 0 and now >= last_event:
+                if not finished:
+                    finished = True
+                    print(f"agent {args.robot}: route finished after {moves} moves, announcing DONE", flush=True)
                 if now >= next_done:
                     done = ep.done_message()
                     if done:
