@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from semcov.bench import optimality
-from semcov.bench.exact import check_walks, lower_bound_moves, solve_min_makespan
+from semcov.bench.exact import check_walks, lower_bound_moves, solve_min_makespan, solve_min_time
+from semcov.planners_balanced import StepCost
 from semcov.errors import SemcovError
 from semcov.taxonomy import DEFAULT_PROFILES
 
@@ -83,6 +84,53 @@ def brute_force_optimum(ok: np.ndarray, starts: list[tuple[int, int]], closed: b
     if targets is not None:
         union = int(sum(1 << k for k in np.flatnonzero(targets.ravel())))
     return int(g[union])
+
+
+def brute_force_min_time(ok: np.ndarray, starts: list[tuple[int, int]], costs: list[StepCost]) -> float:
+    """Least mission time (s) of open walks visiting every cell some robot can visit, each move
+    costing move_s and each heading change between consecutive moves turn90_s / turn180_s: per
+    robot Dijkstra over (cell, heading, visited set), then the best split as above."""
+    import heapq
+
+    n_rows, n_cols = ok.shape[1:]
+    n = n_rows * n_cols
+    dirs = ((-1, 0), (1, 0), (0, -1), (0, 1))
+    tables, union = [], 0
+    for i, (sr, sc) in enumerate(starts):
+        c = costs[i]
+        best: dict[tuple[int, int, int], float] = {}
+        s0 = (sr * n_cols + sc, 4, 1 << (sr * n_cols + sc))
+        heap = [(0.0, s0)]
+        while heap:
+            d, state = heapq.heappop(heap)
+            if state in best:
+                continue
+            best[state] = d
+            pos, head, mask = state
+            r, col = divmod(pos, n_cols)
+            for k, (dr, dc) in enumerate(dirs):
+                rr, cc = r + dr, col + dc
+                if 0 <= rr < n_rows and 0 <= cc < n_cols and ok[i, rr, cc]:
+                    turn = 0.0 if head in (4, k) else (c.turn180_s if (dirs[head][0] + dr, dirs[head][1] + dc) == (0, 0) else c.turn90_s)
+                    nxt = (rr * n_cols + cc, k, mask | (1 << (rr * n_cols + cc)))
+                    if nxt not in best:
+                        heapq.heappush(heap, (d + c.move_s + turn, nxt))
+        f = np.full(1 << n, np.inf)
+        for (_, _, mask), d in best.items():
+            f[mask] = min(f[mask], d)
+        union |= int(np.bitwise_or.reduce(np.nonzero(np.isfinite(f))[0]))
+        tables.append(f)
+    masks = np.arange(1 << n)
+    g = tables[-1].copy()
+    for b in range(n):
+        lo = masks[(masks >> b) & 1 == 0]
+        g[lo] = np.minimum(g[lo], g[lo | (1 << b)])
+    for f in reversed(tables[:-1]):
+        nxt_g = np.full(1 << n, np.inf)
+        for s in np.nonzero(np.isfinite(f))[0]:
+            nxt_g = np.minimum(nxt_g, np.maximum(f[s], g[masks & ~s]))
+        g = nxt_g
+    return float(g[union])
 
 
 def _seeded(seed: int, rows: int, cols: int, n_robots: int):
@@ -203,6 +251,41 @@ def test_a_plans_split_walked_optimally_lies_between_the_optimum_and_the_plan():
         assert best is not None and split is not None and best <= split <= moves
 
 
+QUAD = StepCost(1.0, np.pi / 3, 2 * np.pi / 3)  # the default quadruped: 1 m/s, 1.5 rad/s yaw, 1 m cells
+DRONE = StepCost(0.5, 0.5596, 0.5596)  # about the default UAV: 2 m/s, stop and go on a turn
+
+
+def test_seconds_hand_worked():
+    # 2 x 3 road, one robot in a corner: 5 moves and 2 turns (a path with one turn covers 4 cells)
+    for cost in (QUAD, DRONE):
+        res = solve_min_time(_road(2, 3, 1), [(0, 0)], [cost], upper_bound_s=20.0)
+        assert res.status == "optimal"
+        assert res.seconds == pytest.approx(5 * cost.move_s + 2 * cost.turn90_s, abs=1e-9)
+        assert res.lower_s <= res.seconds and res.tolerance_s < 1e-2
+    # 1 x 4 road from (0, 1): left, then a reversal and 3 moves right, or the other way round
+    res = solve_min_time(_road(1, 4, 1), [(0, 1)], [QUAD], upper_bound_s=20.0)
+    assert res.seconds == pytest.approx(4 + QUAD.turn180_s, abs=1e-9)
+    # a quick robot with costly turns and a slow one that turns for free share a 2 x 3 grid
+    slow_free = StepCost(2.0, 0.0, 0.0)
+    res = solve_min_time(_road(2, 3, 2), [(0, 0), (1, 2)], [QUAD, slow_free], upper_bound_s=30.0)
+    assert res.seconds == pytest.approx(brute_force_min_time(_road(2, 3, 2), [(0, 0), (1, 2)], [QUAD, slow_free]), abs=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_seconds_match_the_brute_force_on_3x3(seed):
+    ok, starts = _seeded(40 + seed, 3, 3, 2)
+    costs = [QUAD, DRONE]
+    want = brute_force_min_time(ok, starts, costs)
+    res = solve_min_time(ok, starts, costs, upper_bound_s=want + 5.0)
+    assert res.status == "optimal"
+    assert want - 1e-9 <= res.seconds <= want + res.tolerance_s
+    assert res.lower_s <= want + 1e-9
+    check_walks(ok, starts, res.paths)
+    # an upper bound below the optimum leaves walks out of reach: never called optimal
+    low = solve_min_time(ok, starts, costs, upper_bound_s=max(want - 1.0, 0.1))
+    assert low.status == "unproven" and (low.seconds is None or low.seconds >= want - 1e-9)
+
+
 def test_an_unfinished_proof_is_never_called_optimal():
     grid, team = optimality.small_instance(2, 0)  # 7 x 5, three robots: the proof takes ~1 s
     from semcov.team import admitted_masks
@@ -239,6 +322,10 @@ def test_check_walks_refuses_each_kind_of_bad_walk():
         solve_min_makespan(ok, [(0, 2)])
     with pytest.raises(SemcovError, match="upper_bound must be a non-negative"):
         solve_min_makespan(ok, [(0, 0)], upper_bound=-1)
+    with pytest.raises(SemcovError, match="costs has 2 entries for 1 robots"):
+        solve_min_time(ok, [(0, 0)], [QUAD, QUAD], upper_bound_s=5.0)
+    with pytest.raises(SemcovError, match="upper_bound_s and resolution_s must be positive"):
+        solve_min_time(ok, [(0, 0)], [QUAD], upper_bound_s=0.0)
 
 
 # ---- the benchmark ----------------------------------------------------------------------------
@@ -295,8 +382,20 @@ def test_unproven_instances_are_left_out_of_the_ratios():
     (("--instances", "0"), "--instances: expected at least 1, got 0"),
     (("--workers", "0"), "--workers: expected at least 1, got 0"),
     (("--time-limit", "0"), "--time-limit: expected a positive number of seconds"),
+    (("--seconds-time-limit", "-1"), "--seconds-time-limit: expected a positive number of seconds"),
     (("--planners", "proposed,astar"), r"--planners: unknown \['astar'\]"),
 ])
 def test_bad_options_name_the_flag(argv, message):
     with pytest.raises(SemcovError, match=message):
         optimality.main(_args(*argv))
+
+
+@pytest.mark.slow
+def test_the_benchmark_in_seconds(tmp_path, capsys):
+    """--seconds on one instance (~5-25 s on the loaded 2-core machine)."""
+    assert optimality.main(_args("--instances", "1", "--workers", "1", "--seconds", "--worst", "0", "--out", str(tmp_path))) == 0
+    assert "mission time in seconds" in capsys.readouterr().out
+    rec = json.loads((tmp_path / "optimality.json").read_text())["records"][0]
+    assert rec["seconds"]["status"] == "optimal"
+    for p in rec["planners"].values():
+        assert p["seconds"] >= rec["seconds"]["optimum"] - rec["seconds"]["tolerance_s"]

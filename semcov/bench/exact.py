@@ -299,3 +299,179 @@ def solve_min_makespan(admitted: np.ndarray, starts: Sequence[tuple[int, int]], 
             status = "unproven"
             break
     return ExactResult(status, hi if status == "optimal" else None, lo, hi, best, solves, time.perf_counter() - t0)
+
+
+@dataclass
+class ExactTimeResult:
+    """The outcome of `solve_min_time`.
+
+    Attributes:
+        status: "optimal" (CP-SAT proved the least mission time for the step costs rounded to
+            `resolution_s`) or "unproven" (the limit was reached; only the bounds hold).
+        seconds: mission time of the returned walks under the exact step costs (the longest
+            robot's; an upper bound on the optimum), None without walks. With status "optimal" the
+            true optimum lies within `tolerance_s` below it.
+        lower_s: CP-SAT's bound on the rounded mission time less the rounding (seconds); a lower
+            bound on the optimum where status is "optimal".
+        tolerance_s: the most the rounding of step costs can shift a walk's time (seconds).
+        paths: per robot an (L, 2) int64 walk, None without one.
+        wall_s: wall time in seconds.
+    """
+
+    status: str
+    seconds: float | None
+    lower_s: float
+    tolerance_s: float
+    paths: list[np.ndarray] | None
+    wall_s: float = 0.0
+
+
+_DIRS = ((-1, 0), (1, 0), (0, -1), (0, 1))  # north, south, west, east
+
+
+def solve_min_time(admitted: np.ndarray, starts: Sequence[tuple[int, int]], costs: Sequence[Any], *, upper_bound_s: float,
+                   time_limit_s: float = 60.0, seed: int = 0, resolution_s: float = 1e-4) -> ExactTimeResult:
+    """The least mission time in seconds of open walks from `starts` that together visit every
+    cell some robot reaches, under the balanced planner's cost model: robot i's walk takes
+    costs[i].move_s per move, plus costs[i].turn90_s per change of heading by 90 degrees and
+    costs[i].turn180_s per reversal between consecutive moves (`semcov.planners_balanced.StepCost`,
+    `walk_time_s`); the mission time is the longest robot's.
+
+    Model: as `solve_min_makespan`'s, with robot i's horizon the most moves that fit in
+    `upper_bound_s` (floor(upper_bound_s / move_s)), a "done" state a robot enters once and keeps
+    (it stops; its later steps cost nothing), one move variable per step and heading, turn
+    indicators between consecutive moves, and the makespan in units of `resolution_s` minimised.
+    Step costs are rounded to `resolution_s`, so a walk of L moves may differ by up to
+    L * resolution_s / 2 per cost term from its exact time: `tolerance_s` reports the bound.
+
+    Args:
+        admitted, starts: as for `solve_min_makespan`.
+        costs: per robot an object with move_s, turn90_s, turn180_s (seconds).
+        upper_bound_s: a mission time known to be achievable (e.g. a planner's), seconds; it
+            bounds the horizons. Where the best walks found take longer (the value was not
+            achievable), the result is "unproven".
+        time_limit_s: wall-clock limit of the solve, seconds.
+        seed: CP-SAT's random seed (one search worker).
+        resolution_s: the unit step costs are rounded to, seconds.
+    """
+    from ortools.sat.python import cp_model
+
+    t0 = time.perf_counter()
+    admitted = _check_inputs(admitted, starts)
+    if len(costs) != admitted.shape[0]:
+        raise SemcovError(f"exact: costs has {len(costs)} entries for {admitted.shape[0]} robots; expected one per robot")
+    if not upper_bound_s > 0 or not resolution_s > 0:
+        raise SemcovError(f"exact: upper_bound_s and resolution_s must be positive seconds, got {upper_bound_s}, {resolution_s}")
+    dist = reach_distances(admitted, starts)
+    reach = dist >= 0
+    targets = reach.any(axis=0)
+    n, n_rows, n_cols = admitted.shape
+    units = [(int(round(c.move_s / resolution_s)), int(round(c.turn90_s / resolution_s)), int(round(c.turn180_s / resolution_s)))
+             for c in costs]
+    model = cp_model.CpModel()
+    big = 2 * int(math.ceil(upper_bound_s / resolution_s)) + 10**6
+    makespan = model.new_int_var(0, big, "makespan")
+    cover: dict[tuple[int, int], list] = {}
+    layers_of: list[list[dict[tuple[int, int], Any]]] = []
+    max_moves = []
+    for i, (sr, sc) in enumerate(starts):
+        horizon = int(math.floor(upper_bound_s / costs[i].move_s + 1e-9)) if costs[i].move_s > 0 else 0
+        cells = [tuple(int(v) for v in rc) for rc in np.argwhere(reach[i])]
+        max_moves.append(horizon)
+        layers: list[dict[tuple[int, int], Any]] = []
+        for t in range(horizon + 1):
+            layer: dict[tuple[int, int], Any] = {}
+            for (r, c) in cells:
+                d = int(dist[i, r, c])
+                if d <= t and (d - t) % 2 == 0:
+                    layer[(r, c)] = model.new_bool_var(f"x{i}_{t}_{r}_{c}")
+            layers.append(layer)
+        done = [model.new_constant(0)] + [model.new_bool_var(f"done{i}_{t}") for t in range(1, horizon + 1)]
+        for t in range(horizon + 1):
+            model.add_exactly_one([*layers[t].values(), done[t]])
+            if t:
+                model.add_implication(done[t - 1], done[t])
+        heading: list[list[Any]] = []
+        for t in range(horizon):
+            moves: dict[tuple[int, int], list] = {}
+            per_dir: list[list] = [[] for _ in _DIRS]
+            outgoing: dict[tuple[int, int], list] = {}
+            for (r, c), here in layers[t].items():
+                for k, (dr, dc) in enumerate(_DIRS):
+                    there = layers[t + 1].get((r + dr, c + dc))
+                    if there is None:
+                        continue
+                    e = model.new_bool_var(f"e{i}_{t}_{r}_{c}_{k}")
+                    model.add_implication(e, here)
+                    model.add_implication(e, there)
+                    moves.setdefault((r + dr, c + dc), []).append(e)
+                    outgoing.setdefault((r, c), []).append(e)
+                    per_dir[k].append(e)
+            for rc, var in layers[t + 1].items():
+                model.add_bool_or(moves.get(rc, [])).only_enforce_if(var)
+            for rc, var in layers[t].items():
+                model.add_bool_or([*outgoing.get(rc, []), done[t + 1]]).only_enforce_if(var)
+            model.add(sum(sum(es) for es in per_dir) + done[t + 1] == 1)
+            hd = []
+            for k in range(len(_DIRS)):
+                h = model.new_bool_var(f"h{i}_{t}_{k}")
+                model.add(sum(per_dir[k]) == h)
+                hd.append(h)
+            heading.append(hd)
+        turn90, turn180 = [], []
+        for t in range(horizon - 1):
+            a90, a180 = model.new_bool_var(f"t90_{i}_{t}"), model.new_bool_var(f"t180_{i}_{t}")
+            for k, (dr, dc) in enumerate(_DIRS):
+                for k2, (dr2, dc2) in enumerate(_DIRS):
+                    dot = dr * dr2 + dc * dc2
+                    if dot == 0:
+                        model.add_bool_or([heading[t][k].Not(), heading[t + 1][k2].Not(), a90])
+                    elif dot < 0:
+                        model.add_bool_or([heading[t][k].Not(), heading[t + 1][k2].Not(), a180])
+            turn90.append(a90)
+            turn180.append(a180)
+        move_u, t90_u, t180_u = units[i]
+        model.add(move_u * sum(1 - done[t] for t in range(1, horizon + 1)) + t90_u * sum(turn90) + t180_u * sum(turn180) <= makespan)
+        for t in range(horizon + 1):
+            for rc, var in layers[t].items():
+                cover.setdefault(rc, []).append(var)
+        layers_of.append(layers)
+    infeasible = False
+    for rc in map(tuple, np.argwhere(targets)):
+        key = (int(rc[0]), int(rc[1]))
+        if key not in cover:
+            infeasible = True
+            break
+        model.add_bool_or(cover[key])
+    # per walk of L moves: L move and at most L - 1 turn terms, each rounded by at most half a unit,
+    # so a walk's rounded time is within L * resolution_s of its exact time; twice that separates the
+    # returned walks' exact time from the true optimum's
+    tolerance = 2 * resolution_s * max(max_moves, default=0)
+    if infeasible:
+        return ExactTimeResult("unproven", None, 0.0, tolerance, None, time.perf_counter() - t0)
+    model.minimize(makespan)
+    solver = cp_model.CpSolver()
+    solver.parameters.num_workers = 1
+    solver.parameters.random_seed = int(seed)
+    solver.parameters.max_time_in_seconds = float(time_limit_s)
+    code = solver.solve(model)
+    if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        return ExactTimeResult("unproven", None, 0.0, tolerance, None, time.perf_counter() - t0)
+    from semcov.planners_balanced import walk_time_s
+
+    walks = []
+    for layers in layers_of:
+        walk = []
+        for layer in layers:
+            here = [rc for rc, var in layer.items() if solver.value(var)]
+            if not here:
+                break
+            walk.append(here[0])
+        walks.append(np.array(walk, dtype=np.int64).reshape(-1, 2))
+    check_walks(admitted, starts, walks)
+    seconds = max(walk_time_s(w, c) for w, c in zip(walks, costs))
+    lower = max(0.0, solver.best_objective_bound * resolution_s - tolerance / 2)
+    # the horizons admit every walk of at most upper_bound_s: a proof holds only if the optimum
+    # found is within it (a better plan outside the horizons would take longer than upper_bound_s)
+    status = "optimal" if code == cp_model.OPTIMAL and seconds <= upper_bound_s + 1e-9 else "unproven"
+    return ExactTimeResult(status, seconds, lower, tolerance, walks, time.perf_counter() - t0)

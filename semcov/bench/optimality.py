@@ -14,9 +14,13 @@ which it re-derives itself, and proves the optimum; an instance whose proof hit 
 counted as unproven and left out of every ratio. With `--closed` the solver proves the closed-tour
 optimum too, against each planner's walk closed by a shortest return to its start through the
 robot's admitted cells (the planners plan open walks: this measures what closing them costs, not
-a tours mode).
+a tours mode). With `--seconds` it proves the least mission time in seconds under the balanced
+planner's cost model too (`semcov.bench.exact.solve_min_time`: speeds and turn costs of
+`semcov.planners_balanced.step_cost`), against each planner's mission time. With `--splits` it
+walks balanced_steps' split of the cells optimally (`split_optimum`), which separates what its
+split loses from what its walk ordering loses.
 
-    python -m semcov.bench optimality [--instances 200] [--seed 0] [--workers 2] [--closed] [--out DIR]
+    python -m semcov.bench optimality [--instances 200] [--seed 0] [--workers 2] [--closed] [--seconds] [--splits] [--out DIR]
 """
 
 from __future__ import annotations
@@ -100,12 +104,16 @@ def split_optimum(admitted: np.ndarray, starts: list[tuple[int, int]], paths: li
     return worst
 
 
-def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s: float, closed: bool, splits: bool = False) -> dict:
+def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s: float, closed: bool, splits: bool = False,
+                 seconds_limit_s: float | None = None) -> dict:
     """Plan instance `index` with every planner, then prove its optimum; one JSON-able record.
     With `splits`, also balanced_steps' split walked optimally (`split_optimum`) where its plan
-    is above the optimum ("split_moves"; its makespan where it is optimal)."""
-    from semcov.bench.exact import check_walks, solve_min_makespan
+    is above the optimum ("split_moves"; its makespan where it is optimal). With
+    `seconds_limit_s`, also the least mission time in seconds under the balanced cost model
+    (`semcov.bench.exact.solve_min_time`, that wall limit)."""
+    from semcov.bench.exact import check_walks, solve_min_makespan, solve_min_time
     from semcov.planners import make_plan
+    from semcov.planners_balanced import mission_time_s, team_step_costs
     from semcov.team import admitted_masks
 
     grid, team = small_instance(index, seed)
@@ -123,13 +131,24 @@ def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s:
         except SemcovError as e:
             moves, valid, why = max(len(p) - 1 for p in plan.paths), False, str(e)
         rec["planners"][name] = {"moves": moves, "valid": valid, "why": why, "planning_s": plan.runtime_s,
-                                 "closed_moves": closed_makespan(admitted, plan.paths)}
+                                 "closed_moves": closed_makespan(admitted, plan.paths),
+                                 "seconds": mission_time_s(grid, team, plan)}
     for mode in ("open", "closed") if closed else ("open",):
         key = "moves" if mode == "open" else "closed_moves"
         ub = min((p[key] for p in rec["planners"].values() if p["valid"]), default=None)
         res = solve_min_makespan(admitted, starts, closed=mode == "closed", upper_bound=ub, time_limit_s=time_limit_s, seed=seed)
         rec[mode] = {"status": res.status, "optimum": res.makespan, "lower": res.lower, "upper": res.upper,
                      "solver_s": res.wall_s, "solves": [list(s) for s in res.solves]}
+    if seconds_limit_s is not None:
+        ub_s = min((p["seconds"] for p in rec["planners"].values() if p["valid"]), default=None)
+        if ub_s is None or ub_s <= 0:
+            rec["seconds"] = {"status": "unproven", "optimum": None, "lower_s": 0.0, "tolerance_s": 0.0, "solver_s": 0.0}
+        else:
+            tres = solve_min_time(admitted, starts, team_step_costs(grid, team), upper_bound_s=ub_s,
+                                  time_limit_s=seconds_limit_s, seed=seed)
+            rec["seconds"] = {"status": tres.status, "optimum": tres.seconds if tres.status == "optimal" else None,
+                              "upper_s": tres.seconds, "lower_s": tres.lower_s, "tolerance_s": tres.tolerance_s,
+                              "solver_s": tres.wall_s}
     if splits and "balanced_steps" in planners and rec["open"]["status"] == "optimal":
         bs = rec["planners"]["balanced_steps"]
         bs["split_moves"] = bs["moves"] if bs["moves"] == rec["open"]["optimum"] else \
@@ -140,8 +159,9 @@ def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s:
 def summarise(records: list[dict], planners: tuple[str, ...], mode: str = "open") -> dict:
     """Per planner over the proven instances: mean, 90th percentile (numpy's linear interpolation)
     and maximum of planner makespan / optimum, and how many are optimal; instances with optimum 0
-    count as ratio 1 when the planner also needs 0 moves."""
-    key = "moves" if mode == "open" else "closed_moves"
+    count as ratio 1 when the planner also needs 0 moves. In mode "seconds" a ratio within 1e-6 of
+    1 or below (the optimum is proven for step costs rounded to 0.1 ms) counts as optimal."""
+    key = {"open": "moves", "closed": "closed_moves", "seconds": "seconds"}[mode]
     proven = [r for r in records if r[mode]["status"] == "optimal"]
     out: dict = {"instances": len(records), "proven": len(proven), "planners": {},
                  "solver_s_median": float(np.median([r[mode]["solver_s"] for r in records])) if records else 0.0,
@@ -155,7 +175,7 @@ def summarise(records: list[dict], planners: tuple[str, ...], mode: str = "open"
             "mean": float(ratios.mean()) if len(rows) else float("nan"),
             "p90": float(np.percentile(ratios, 90)) if len(rows) else float("nan"),
             "max": float(ratios.max()) if len(rows) else float("nan"),
-            "optimal": int((ratios == 1.0).sum()),
+            "optimal": int((ratios <= 1.0 + 1e-6).sum()),
         }
     return out
 
@@ -184,6 +204,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--splits", action="store_true",
                         help="also walk balanced_steps' split optimally on every instance it misses: how much of its excess "
                              "over the optimum is the split and how much the walk ordering")
+    parser.add_argument("--seconds", action="store_true",
+                        help="also prove the least mission time in seconds under the balanced cost model (slow: "
+                             "~5-30 s per instance; try --instances 30)")
+    parser.add_argument("--seconds-time-limit", type=float, default=120.0, help="wall seconds per seconds-mode solve (default 120)")
     parser.add_argument("--worst", type=int, default=5, help="list this many instances where balanced_steps is furthest above the optimum")
     parser.add_argument("--out", type=Path, default=None, help="also write optimality.json (every instance) here")
 
@@ -218,10 +242,13 @@ def main(args: argparse.Namespace) -> int:
     for flag, value, least in (("--instances", args.instances, 1), ("--workers", args.workers, 1)):
         if value < least:
             raise SemcovError(f"{flag}: expected at least {least}, got {value}")
-    if not args.time_limit > 0:
-        raise SemcovError(f"--time-limit: expected a positive number of seconds, got {args.time_limit}")
+    for flag, value in (("--time-limit", args.time_limit), ("--seconds-time-limit", args.seconds_time_limit)):
+        if not value > 0:
+            raise SemcovError(f"{flag}: expected a positive number of seconds, got {value}")
     t0 = time.perf_counter()
-    jobs = [(k, args.seed, planners, float(args.time_limit), bool(args.closed), bool(args.splits)) for k in range(args.instances)]
+    seconds_limit = float(args.seconds_time_limit) if args.seconds else None
+    jobs = [(k, args.seed, planners, float(args.time_limit), bool(args.closed), bool(args.splits), seconds_limit)
+            for k in range(args.instances)]
     if args.workers == 1:
         records = [run_instance(*job) for job in jobs]
     else:
@@ -236,6 +263,10 @@ def main(args: argparse.Namespace) -> int:
     if args.closed:
         summaries["closed"] = summarise(records, planners, "closed")
         print("\n".join(_table(summaries["closed"], planners, "closed tours (walk + shortest return) / proven closed optimum")))
+    if args.seconds:
+        summaries["seconds"] = summarise(records, planners, "seconds")
+        print("\n".join(_table(summaries["seconds"], planners, "mission time in seconds (balanced cost model) / proven optimum "
+                                                                "(step costs rounded to 0.1 ms)")))
     if "balanced_steps" in planners and args.worst > 0:
         scored = [r for r in records if r["open"]["status"] == "optimal" and r["open"]["optimum"]]
         scored.sort(key=lambda r: (-r["planners"]["balanced_steps"]["moves"] / r["open"]["optimum"], r["index"]))
