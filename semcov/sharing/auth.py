@@ -5,7 +5,10 @@ Every v2 message ends with a 16-byte tag
     tag = HMAC-SHA-256(key, b"semcov/2" 0x00 || key expression (UTF-8) || 0x00 || header || body)[:16]
 
 so it binds the sender id, sequence number and epoch (all in the header) and the Zenoh key
-expression the message travels on (a message cannot be replayed onto another robot's key). Keys:
+expression the message travels on (a message cannot be replayed onto another robot's key). `key` is
+the mission key `mission_key(long-term key, mission id)`, so no message verifies in another mission
+than its own; only HELLO and MISSION, the handshake by which a robot learns the mission id, are
+tagged under the long-term keys (tag domain "semcov/2 hello"). Keys:
 
     robot -> server   semcov/K/up/<robot>    the robot's own key            (server and that robot hold it)
     server -> robot   semcov/K/to/<robot>    the same per-robot key
@@ -18,8 +21,9 @@ its own and the server's. `python -m semcov.sharing.auth WORLD --out keys.json` 
 replaces an existing file without `--force` (exit 2), and writes mode 0600.
 
 Limit (documented in docs/wire_format.md): HMAC is symmetric, so a robot that holds the broadcast
-key could forge broadcast relays and heartbeats for the other robots; it cannot forge another robot's
-uplink, nor the server's messages to another robot, which use that robot's own key.
+key could forge broadcast relays and heartbeat done flags for the other robots; it cannot forge
+another robot's uplink, nor the server's messages to another robot, which use that robot's own key
+(robots take snapshots and their own acknowledgements only from those, `semcov.sharing.sync`).
 """
 
 from __future__ import annotations

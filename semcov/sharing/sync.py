@@ -25,6 +25,9 @@ Version 2 (`Codec(version=2)`, with a `semcov.sharing.auth.Security`) adds, per 
   that sees a new server epoch drops held relays, asks for a snapshot and retransmits at once.
 - authentication: a message is decoded only after its tag checks under the key of the link it came
   on, and its header sender must be that link's robot; every rejection is counted with its reason.
+- mission identity: keys are derived per mission id (`semcov.sharing.auth.mission_keyring`); a
+  robot learns the id with HELLO (a fresh nonce), answered by MISSION on its own key; it accepts a
+  SNAPSHOT, and its own ACK record, only under its own key, never the broadcast key.
 - bounds: a message longer than the longest valid one for the grid is dropped before anything else;
   early deltas and relays are held up to `hold_bytes` per robot; RESYNC is answered at most once per
   `resync_min_interval_s` per robot; DONE carries the robot's last correction number, and a robot is
