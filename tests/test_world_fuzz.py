@@ -247,6 +247,30 @@ def doc_mutation(rng: random.Random, doc: dict, d: Path) -> str:
     return f"bool/range {choice}"
 
 
+def benign_mutation(rng: random.Random, text: str, doc: dict) -> tuple[str, bytes]:
+    """A change a user expects to be accepted (the run must succeed): another seed, a Unicode name,
+    a date-like name, figures off, CRLF line ends, a BOM, comments; (label, file bytes)."""
+    kind = rng.choice(["seed", "name", "date_name", "figures", "crlf", "bom", "comment", "cell_size"])
+    if kind in ("crlf", "bom", "comment"):
+        data = text.encode()
+        if kind == "crlf":
+            return "benign crlf", data.replace(b"\n", b"\r\n")
+        if kind == "bom":
+            return "benign bom", b"\xef\xbb\xbf" + data
+        return "benign comment", b"# \xc3\xbcber: a comment\n" + data + b"\n# trailing comment\n"
+    if kind == "seed":
+        doc["seed"] = rng.randrange(2**63)
+    elif kind == "name":
+        doc["name"] = "\u00dcberschwemmung \u6d2a\u6c34 " + str(rng.randrange(1000))
+    elif kind == "date_name":
+        doc["name"] = "2024-01-01"
+    elif kind == "figures":
+        doc.setdefault("output", {})["figures"] = False
+    else:
+        doc["cell_size_m"] = rng.choice([0.5, 2, 3.25, 10])
+    return f"benign {kind}", yaml.safe_dump(doc, sort_keys=False, allow_unicode=True).encode()
+
+
 def _get(doc: Any, path: tuple) -> Any:
     for p in path:
         doc = doc[p]
@@ -266,7 +290,10 @@ def make_mutant(seed: int, d: Path, worlds: tuple[str, ...] = BASE_WORLDS) -> tu
     text = (WORLDS / name).read_text()
     doc = yaml.safe_load(text)
     world = d / "world.yaml"
-    if rng.random() < 0.3:
+    draw = rng.random()
+    if draw < 0.15:
+        label, data = benign_mutation(rng, text, doc)
+    elif draw < 0.4:
         label, data = text_mutation(rng, text, doc)
     else:
         label = doc_mutation(rng, doc, d)
@@ -296,8 +323,11 @@ def run_in_process(world: Path, out: Path) -> tuple[int, str, float]:
 
 
 def check_outcome(label: str, rc: int, stderr: str, seconds: float, out: Path, budget_s: float) -> None:
-    """The contract of one mutant's run (module docstring); AssertionError naming the mutant."""
+    """The contract of one mutant's run (module docstring), and success for a benign mutant;
+    AssertionError naming the mutant."""
     assert rc in (0, 2, 3, 4), f"{label}: exit {rc}\n{stderr[-2000:]}"
+    if "benign" in label:
+        assert rc in (0, 4), f"{label}: a change a user expects accepted was refused: exit {rc}\n{stderr[-2000:]}"
     assert seconds < budget_s, f"{label}: {seconds:.1f} s"
     assert "Traceback" not in stderr, f"{label}: traceback\n{stderr[-2000:]}"
     if rc == 2:
@@ -321,7 +351,7 @@ def test_mutants_exit_2_with_one_short_message_or_succeed(tmp_path, block):
         statuses.append(rc)
     # the generator produces both refusals and runs that succeed (a fuzzer that never passes
     # validation tests nothing beyond it)
-    assert statuses.count(2) > 20 and statuses.count(0) + statuses.count(4) >= 3
+    assert statuses.count(2) > 20 and statuses.count(0) + statuses.count(4) >= 5
 
 
 def test_generator_is_seeded(tmp_path):
