@@ -28,11 +28,15 @@ class SemanticGrid:
             against rows).
         pixel_counts: optional (R, C, K) labelled-pixel histogram the grid was aggregated from;
             needed for the fidelity metrics (impurity, hidden non-traversable fraction).
+        posterior: optional (R, C, K) float32 class probabilities per cell (each cell's row sums
+            to 1), e.g. a segmenter's calibrated posterior; the closed loop's entry rule starts its
+            belief from it (`semcov.mission.safety`). None: the classes are all the map says.
     """
 
     classes: np.ndarray
     cell_size_m: float = 1.0
     pixel_counts: np.ndarray | None = None
+    posterior: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         arr = np.asarray(self.classes)
@@ -45,6 +49,13 @@ class SemanticGrid:
         object.__setattr__(self, "classes", arr.astype(np.int16, copy=False))
         if self.cell_size_m <= 0:
             raise SemcovError(f"grid: cell_size_m must be positive, got {self.cell_size_m}")
+        if self.posterior is not None:
+            post = np.asarray(self.posterior, dtype=np.float32)
+            if post.ndim != 3 or post.shape[:2] != arr.shape:
+                raise SemcovError(f"grid: expected an (R, C, K) posterior for a {arr.shape} grid, got shape {post.shape}")
+            if not np.isfinite(post).all() or post.min() < 0 or not np.allclose(post.sum(axis=2), 1.0, atol=1e-3):
+                raise SemcovError("grid: the posterior must hold finite probabilities that sum to 1 per cell")
+            object.__setattr__(self, "posterior", post)
 
     @property
     def shape(self) -> tuple[int, int]:

@@ -192,14 +192,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"dynamics: not grounded ({planned.note})")
     if world.perception:
         print(perception_line(world.perception, world.taxonomy))
+        if (world.perception.get("out_of_distribution") or {}).get("warning"):  # the segmented image is unlike the training data
+            print(world.perception["out_of_distribution"]["warning"], file=sys.stderr)
     if mission:
         print(mission_lines(mission))
     print(f"wrote {out}/plan.json")
     if mission and not mission["mission"]["converged"]:
         m = mission["mission"]
         print(f"error: the closed loop did not converge: stopped at {m['duration_s']:.0f} s simulated with "
-              f"{m['coverage_of_all_reachable_truth_pct']:.1f} % of the truly reachable cells covered "
-              f"(plan.json has the mission's figures)", file=sys.stderr)
+              f"{m['coverage_of_all_reachable_truth_pct']:.1f} % of the truly reachable cells covered: "
+              f"{'; '.join(m['end']['reasons'])} (plan.json has the mission's figures)", file=sys.stderr)
         return EXIT_UNCONVERGED
     return 0
 

@@ -156,8 +156,8 @@ def test_dynamics_refusals_are_never_driven(world):
     visits = []
     orig = robot_mod.MissionRobot.step
 
-    def spy(self, truth_classes):
-        moved = orig(self, truth_classes)
+    def spy(self, truth_classes, t=0.0):
+        moved = orig(self, truth_classes, t)
         if moved and self.index == 0:
             visits.append(self.pos)
         return moved

@@ -102,7 +102,10 @@ def test_more_confirmations_keep_misreadings_out_of_the_shared_map(runs):
     # two viewpoints misreading one cell as the same wrong class: about 0.05^2 / 9 per pair of looks
     assert two["falsely_corrected_cells"] <= 0.1 * one["falsely_corrected_cells"]
     assert two["server_map_wrong_cells"] <= one["server_map_wrong_cells"]
-    assert runs[2]["converged"] and not runs[1]["converged"]  # single readings flip cells back and forth
+    # single readings flip cells back and forth (the mission does not converge); with two the map
+    # settles (what the entry rule left unconfirmed is reported, tests/test_mission_safety.py)
+    assert not runs[1]["converged"] and runs[1]["end"]["reasons"] and runs[2]["end"]["status"] != "out of time"
+    assert runs[2]["coverage_of_all_reachable_truth_pct"] >= 99.0 and runs[2]["violations"] == 0
     perfect = runs[0]
     assert perfect["converged"] and perfect["sensor"]["falsely_corrected_cells"] == 0 and perfect["sensor"]["server_map_wrong_cells"] == 0
 

@@ -7,22 +7,28 @@ delivered (server first reacts, robots integrate what the server relays); the se
 heartbeat when due; each robot retransmits what is due, observes the cells within
 `sensor_radius` (Chebyshev) of its cell, sends one delta with every contradiction it sees, updates
 its local map and replans if its route or region is affected; then robots whose move is due take
-one step. The mission ends when every route is done, every event has fired and every robot's map
-equals the server's, or at `max_time_s`.
+one step (a robot under the entry rule of `semcov.mission.safety` may hold instead). The mission
+settles when every route is done, every event has fired and every robot's map equals the server's,
+or stops at `max_time_s`. It is converged only if it settled with every truly reachable cell
+covered and no robot stranded; otherwise its figures say why not (`end`: out of time, stranded,
+cells never confirmed enterable, cut off, mapped off-limits).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Sequence
 
 import numpy as np
 
 from semcov.errors import SemcovError
+from semcov.gridsearch import bfs_distance
 from semcov.grid import SemanticGrid
 from semcov.mission.replan import dynamics_path_check
 from semcov.mission.replan import regional_route, splice_route
-from semcov.mission.robot import MissionRobot, Replan, capability_lut, ownership
+from semcov.mission.robot import Hold, MissionRobot, Replan, capability_lut, ownership
+from semcov.mission.safety import EntryRule, TeamBelief
+from semcov.mission.scouting import ScoutBoard
 from semcov.mission.sensing import SensorModel
 from semcov.mission.truth import Truth, world_truth
 from semcov.plans import Plan
@@ -62,6 +68,9 @@ class MissionConfig:
     max_time_s: float | None = None
     record_every_s: float = 0.5
     use_dynamics: bool = True
+    safety: EntryRule | None = None  # the entry rule (semcov.mission.safety; its confirmations are the sensor's); None: off
+    scout: bool = False  # UAVs read ahead of the ground robots (semcov.mission.scouting); needs `safety`
+    scout_horizon: int = 8  # route steps of a ground robot that scouting looks ahead
 
     @classmethod
     def from_world(cls, world, **overrides) -> "MissionConfig":
@@ -78,6 +87,9 @@ class MissionConfig:
             rto_s=s.rto_s,
             encoding=s.encoding,
             max_time_s=s.max_time_s,
+            safety=EntryRule(world.safety.entry_threshold, world.safety.map_prior) if world.safety.enabled else None,
+            scout=world.safety.enabled and world.safety.scout,
+            scout_horizon=world.safety.scout_horizon,
         )
         return replace(base, **overrides)
 
@@ -100,7 +112,9 @@ class MissionResult:
 
     Time series are sampled every `record_every_s`: `times` (s), `inconsistency` (T, N) the most
     cells in which robot i's map differed from the server's during the interval ending at that time,
-    `coverage_curve` (T,) percentage of known cells covered so far.
+    `coverage_curve` (T,) percentage of known cells covered so far. `converged` is True only for a
+    mission that settled with every truly reachable cell covered and no robot stranded
+    (`figures["end"]` gives the reasons otherwise); `holds` are the entry rule's decisions.
     """
 
     duration_s: float
@@ -115,6 +129,7 @@ class MissionResult:
     wire_log: list
     server_map: np.ndarray
     robot_maps: list[np.ndarray]
+    holds: list[Hold] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready headline figures."""
@@ -193,13 +208,17 @@ def run_mission(
     dyn_ok = check.cell_ok() if check is not None and hasattr(check, "cell_ok") else None
     robots = []
     sensor = config.sensor()
+    rule = None if config.safety is None else replace(config.safety, confirmations=sensor.confirmations)
+    belief = TeamBelief(grid.classes, lut, sensor.error, rule, getattr(grid, "posterior", None)) if rule is not None else None
+    scouts = belief is not None and config.scout and any(r.platform == "uav" for r in team)
+    board = ScoutBoard(config.scout_horizon, move_every * dt) if scouts else None
     for i, robot in enumerate(team):
         ep = RobotEndpoint(i, grid.classes, codec, config.rto_s, config.gap_timeout_s, config.resync_interval_s)
         path = np.asarray(plan.paths[i], dtype=np.int64).reshape(-1, 2)
         mr = MissionRobot(
             i, robot, ep, path[1:].copy(), owner0.copy(), lut, tuple(robot.start),
             np.zeros(shape, dtype=bool), np.zeros(shape, dtype=bool), path_check=check, dyn_ok=dyn_ok,
-            sensor=sensor,
+            sensor=sensor, belief=belief, board=board,
         )
         if check is not None:
             _ground_initial_route(mr, ownership(grid.classes, owner0, lut, starts, dyn_ok) if dyn_ok is not None else None)
@@ -236,6 +255,10 @@ def run_mission(
         t = tick * dt
         for e in truth.advance(t):
             events_log.append((t, e.label or f"{e.cells.size} cells -> class {e.cls}"))
+            for mr in robots:  # the world changed under a robot: standing where it may not is a violation
+                if mr._flat(mr.pos) in set(e.cells.tolist()) and not lut[mr.index, truth.classes[mr.pos] + 1]:
+                    mr.violations += 1
+        origins = np.array([mr.pos for mr in robots], dtype=np.int64)
         delivered = bus.deliver(t)
         dirty = bool(delivered)
         for dst, data in delivered:
@@ -247,7 +270,7 @@ def run_mission(
             else:
                 j = names.index(dst)
                 changed = robots[j].endpoint.receive(data, t)
-                robots[j].integrate(changed, owner0, starts, t, "relay")
+                robots[j].integrate(changed, owner0, origins, t, "relay")
         if t >= next_heartbeat:
             hb = server.heartbeat()
             for name in names:
@@ -256,7 +279,12 @@ def run_mission(
         for mr in robots:
             for out in mr.endpoint.due(t):
                 bus.send(names[mr.index], SERVER, out, t)
-            seen = mr.observe(truth.classes, t, owner0, starts)
+            seen = mr.observe(truth.classes, t, owner0, origins)
+            if board is not None and mr.index in board.errands:
+                cell = board.errands[mr.index].cell
+                if belief is not None and belief.read_from(mr.index, mr._flat(mr.pos), cell):
+                    board.resolve(cell, mr.index, t)
+                    mr._reroute(t, "scouted")
             meter.observe(mr.index, mr.endpoint.next_seq - 1, mr.endpoint.local, no_change if seen is None else seen[1])
             if seen is not None:
                 msg, cells, cls = seen
@@ -270,8 +298,11 @@ def run_mission(
                 delta_model_bytes += cells.size * 3 + 4
                 dirty = True
         if tick % move_every == 0:
+            if board is not None:
+                board.post_ahead([mr for mr in robots if not mr.is_scout], t)
             for mr in robots:
-                mr.step(truth.classes)
+                if not mr.step(truth.classes, t) and mr.has_work():
+                    mr.waited_moves += 1
         if dirty:  # maps change only when a message arrives or a robot corrects itself
             current = np.array([int((mr.endpoint.local != server.map).sum()) for mr in robots])
             peak = np.maximum(peak, current)
@@ -282,14 +313,15 @@ def run_mission(
             cov_curve.append(100.0 * _covered_any(robots).sum() / max(1, known_true))
             next_record += config.record_every_s
         done = (
-            all(mr.route.size == 0 for mr in robots)
+            not any(mr.has_work() for mr in robots)
+            and (board is None or not board.errands)
             and t >= last_event
             and t >= until
             and bus.in_flight == 0
             and all(mr.endpoint.settled and np.array_equal(mr.endpoint.local, server.map) for mr in robots)
         )
         if done:
-            converged = True
+            converged = True  # settled; whether it covered what it should is judged below
             break
         if config.max_time_s is None:
             for mr in robots:
@@ -306,6 +338,15 @@ def run_mission(
     figures = _figures(grid, team, plan, truth, robots, server, bus, conflicts, corrections, updates_per_robot,
                        delta_model_bytes, t, converged, config, check is not None, n_cells, meter)
     figures["dynamics_note"] = dyn_note
+    figures["end"] = _ending(truth.final(), server.map, team, robots, converged, t, max_time)
+    converged = figures["converged"] = figures["end"]["status"] == "complete"
+    holds = [h for mr in robots for h in mr.holds]
+    figures["safety"] = {"entry_rule": None if rule is None else asdict(rule),
+                         "holds": len(holds), "decisions": {d: sum(h.decision == d for h in holds) for d in sorted({h.decision for h in holds})},
+                         "waiting_s": float(sum(mr.waited_moves for mr in robots) * move_every * dt),
+                         "cells_entered": int(sum(mr.entered for mr in robots)),
+                         "violations_per_1000_entered": 1000.0 * sum(mr.violations for mr in robots) / max(1, sum(mr.entered for mr in robots))}
+    figures["scouting"] = None if board is None else _scouting_figures(board)
     final = truth.classes.reshape(-1)
     figures["sensor"] = {"radius": sensor.radius, "error": sensor.error, "confirmations": sensor.confirmations,
                          "readings": sum(mr.reader.readings for mr in robots),
@@ -325,6 +366,7 @@ def run_mission(
         wire_log=bus.log,
         server_map=server.map.copy(),
         robot_maps=[mr.endpoint.local.copy() for mr in robots],
+        holds=holds,
     )
 
 
@@ -344,6 +386,65 @@ def _ground_initial_route(mr: MissionRobot, owner: np.ndarray | None) -> None:
     mr.route = mr.grounded(route, allowed)
 
 
+def _ending(final_truth: np.ndarray, final_map: np.ndarray, team, robots: list[MissionRobot], settled: bool, t: float,
+            max_time: float) -> dict[str, Any]:
+    """How a mission ended, judged against the true world `final_truth` (R, C) and the server's
+    `final_map` (R, C): status "complete" (settled, every truly reachable cell covered, nobody
+    stranded), "out of time" (stopped at `max_time` s before it settled) or "incomplete", with one
+    reason per cause and the uncovered truly reachable cells by cause: never confirmed enterable
+    (the entry rule kept them out), mapped off-limits or unknown on the final map, cut off (mapped
+    enterable, but no robot can reach them from where it stands), other."""
+    lut = robots[0].lut
+    dyn_ok = robots[0].dyn_ok
+    shape = final_truth.shape
+    uncovered = _reachable_truth(final_truth, team, lut, dyn_ok, [mr.pos for mr in robots]) & ~_covered_any(robots)
+    flat = np.flatnonzero(uncovered.reshape(-1))
+    deferred = set().union(*(mr.deferred | mr.unconfirmed for mr in robots))
+    unconfirmed = np.array([c in deferred for c in flat.tolist()], dtype=bool)
+    admits = lut[:, final_map.reshape(-1) + 1]  # (N, R*C) the final map admits robot i
+    if dyn_ok is not None:
+        admits &= dyn_ok.reshape(len(robots), -1)
+    reach_map, reach_safe = np.zeros_like(admits), np.zeros_like(admits)
+    for i, mr in enumerate(robots):
+        for reach, avoid in ((reach_map, ()), (reach_safe, mr.deferred | mr.unconfirmed)):
+            ok = admits[i].copy()
+            ok[list(avoid)] = False
+            ok = np.ascontiguousarray(ok.reshape(shape))
+            ok[mr.pos] = True
+            reach[i] = (bfs_distance(ok, *mr.pos) >= 0).reshape(-1) & admits[i]
+    off_map = ~admits[:, flat].any(axis=0) & ~unconfirmed
+    cut_off = ~reach_map[:, flat].any(axis=0) & ~off_map & ~unconfirmed
+    behind = ~reach_safe[:, flat].any(axis=0) & ~cut_off & ~off_map & ~unconfirmed
+    other = ~unconfirmed & ~off_map & ~cut_off & ~behind
+    stranded = [mr.robot.name for mr in robots if not lut[mr.index, final_truth[mr.pos] + 1]]
+    reasons = []
+    if not settled:
+        reasons.append(f"out of time: stopped at {t:.1f} s (budget {max_time:.1f} s) before every robot was done")
+    reasons += [f"{name} stranded on a cell it may not occupy" for name in stranded]
+    for n, why in ((unconfirmed.sum(), "never confirmed enterable by the entry rule"),
+                   (behind.sum(), "reachable only through cells never confirmed enterable"),
+                   (off_map.sum(), "mapped off-limits or unknown on the final shared map"),
+                   (cut_off.sum(), "cut off: mapped enterable, but no robot can reach them from where it stands"),
+                   (other.sum(), "left uncovered although a robot could reach them")):
+        if n:
+            reasons.append(f"{int(n)} truly reachable cells {why}")
+    status = "out of time" if not settled else ("complete" if not reasons else "incomplete")
+    return {"status": status, "reasons": reasons, "uncovered_reachable_cells": int(flat.size),
+            "unconfirmed_cells": int(unconfirmed.sum()), "behind_unconfirmed_cells": int(behind.sum()),
+            "off_map_cells": int(off_map.sum()),
+            "cut_off_cells": int(cut_off.sum()), "other_uncovered_cells": int(other.sum()), "stranded": stranded}
+
+
+def _scouting_figures(board: ScoutBoard) -> dict[str, Any]:
+    """Served scouting requests: counts, lead times (s) of ahead requests and the waiting (s) that
+    waiting requests ended."""
+    lead = [s.lead_s for s in board.served if s.lead_s is not None]
+    waited = [s.waited_s for s in board.served if s.waited_s is not None]
+    return {"served_ahead": len(lead), "served_waiting": len(waited), "dropped_waiting": board.dropped,
+            "lead_s_median": float(np.median(lead)) if lead else None, "lead_s_min": float(min(lead)) if lead else None,
+            "waiting_ended_s_total": float(sum(waited))}
+
+
 def _covered_any(robots: list[MissionRobot]) -> np.ndarray:
     out = np.zeros_like(robots[0].covered)
     for mr in robots:
@@ -351,14 +452,17 @@ def _covered_any(robots: list[MissionRobot]) -> np.ndarray:
     return out
 
 
-def _reachable_truth(truth_map: np.ndarray, team, lut, dyn_ok=None) -> np.ndarray:
-    from semcov.gridsearch import bfs_distance
-
+def _reachable_truth(truth_map: np.ndarray, team, lut, dyn_ok=None, positions=()) -> np.ndarray:
+    """(R, C) truly admitted cells of `truth_map` some robot can reach from its start, or from
+    its cell in `positions` ((row, col) per robot: where it ended), through cells the truth (and
+    motion grounding, `dyn_ok`) admits it."""
     reach = np.zeros(truth_map.shape, dtype=bool)
     for i, robot in enumerate(team):
         allowed = lut[i][truth_map + 1] & (True if dyn_ok is None else dyn_ok[i])
-        allowed[robot.start] = True
-        reach |= bfs_distance(np.ascontiguousarray(allowed), *robot.start) >= 0
+        for origin in {tuple(robot.start), *([tuple(positions[i])] if len(positions) else [])}:
+            ok = np.ascontiguousarray(allowed.copy())
+            ok[origin] = True
+            reach |= (bfs_distance(ok, *origin) >= 0) & allowed
     return reach & (truth_map >= 0)
 
 
@@ -371,7 +475,7 @@ def _figures(grid, team, plan, truth, robots, server, bus, conflicts, correction
     final_truth = truth.final()
     known_true = final_truth >= 0
     covered = _covered_any(robots)
-    reach = _reachable_truth(final_truth, team, lut, robots[0].dyn_ok)
+    reach = _reachable_truth(final_truth, team, lut, robots[0].dyn_ok, [mr.pos for mr in robots])
     promised = 100.0 * n_assigned / max(1, int(known.sum()))
     lost = assigned & ~reach  # assigned cells the truth made unreachable for every robot
     # measured over the cells the perceived map knows (the plan's denominator)

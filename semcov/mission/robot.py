@@ -1,10 +1,20 @@
 """One robot of a closed-loop mission: its route, what it has covered, its sharing endpoint, and
 the rules that decide when it replans.
 
-Ownership after a correction is a pure function of the map, so every robot whose map agrees
-computes the same answer without extra messages: a cell stays with its planned owner while the
-owner can still reach it from its start through cells its capability set admits; otherwise it goes
-to the robot with the shortest such geodesic distance (ties: team order), or to nobody.
+Ownership after a correction is a function of the map and of where the robots stand: a cell stays
+with its planned owner while the owner can still reach it from its current cell through cells its
+capability set admits; otherwise it goes to the robot with the shortest such geodesic distance from
+its current cell (ties: team order), or to nobody.
+
+With a `TeamBelief` (`semcov.mission.safety`) a robot steps onto a cell it has not stood on before
+only when the belief that the cell admits it passes the entry threshold (a cell it has stood on,
+and its map still admits, it may go back over). Otherwise it holds: the cell is deferred (routed
+around, kept as a target), the robot takes its next target, and once nothing else is left it goes
+to a cell from which it has not yet read the deferred one (a new viewpoint); a deferred cell that
+no new viewpoint can settle is given up and reported, unless a scout (a UAV, `semcov.mission.scouting`)
+can read it: then the robot waits for that reading. Each hold is logged (`Hold`). A robot whose
+map says that it stands on a cell it may not occupy takes the shortest way out over cells it may
+enter, or holds and reports itself stranded when there is none.
 """
 
 from __future__ import annotations
@@ -13,9 +23,12 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.ndimage import label
 
-from semcov.gridsearch import bfs_distance
+from semcov.gridsearch import astar_path, bfs_distance
 from semcov.mission.replan import regional_route, splice_route
+from semcov.mission.safety import TeamBelief
+from semcov.mission.scouting import ScoutBoard
 from semcov.mission.sensing import CellReader, SensorModel
 from semcov.sharing.sync import RobotEndpoint
 from semcov.team import Robot
@@ -31,14 +44,16 @@ def capability_lut(team, num_classes: int) -> np.ndarray:
     return lut
 
 
-def ownership(local: np.ndarray, owner0: np.ndarray, lut: np.ndarray, starts: np.ndarray, dyn_ok: np.ndarray | None = None) -> np.ndarray:
+def ownership(local: np.ndarray, owner0: np.ndarray, lut: np.ndarray, origins: np.ndarray, dyn_ok: np.ndarray | None = None) -> np.ndarray:
     """(R*C,) owner per cell on the map `local` (R, C) under the ownership rule (module docstring).
 
     Args:
         local: (R, C) current classes; owner0: (R*C,) planned owner (-1 none); lut: capability_lut;
-        starts: (N, 2) start cells (row, col).
+        origins: (N, 2) cells (row, col) each robot's search starts from: where it stands now (its
+            start cell before the mission moves it).
         dyn_ok: optional (N, R, C) bool, False where motion grounding refused a cell for a robot.
     """
+    starts = origins
     n = lut.shape[0]
     dist = np.empty((n, local.size), dtype=np.int64)
     for i in range(n):
@@ -75,6 +90,21 @@ class Replan:
 
 
 @dataclass
+class Hold:
+    """One time a robot did not step onto the next cell of its route: time (s), robot, the cell
+    (row, col), its admission probability then, and what the robot did: "detour" (took its next
+    target), "viewpoint" (went to read a deferred cell from a new cell), "wait" (for a scout to read
+    it), "give up" (no viewpoint left: the deferred cells it owned are reported unconfirmed),
+    "escape" (left a cell it may not occupy) or "stranded" (on such a cell with no way out)."""
+
+    t: float
+    robot: int
+    cell: tuple[int, int]
+    admission: float
+    decision: str
+
+
+@dataclass
 class MissionRobot:
     """Execution state of robot `index`."""
 
@@ -94,31 +124,64 @@ class MissionRobot:
     dynamics_rejections: int = 0
     dyn_ok: np.ndarray | None = None  # (N, R, C) cells motion grounding did not refuse, shared by the team
     sensor: SensorModel = SensorModel()
+    belief: TeamBelief | None = None  # the entry rule's belief (None: the robot enters what its map admits)
+    board: ScoutBoard | None = None  # the team's scouting requests (None: no scouting)
 
     def __post_init__(self) -> None:
         self.dyn_refused: set = set()  # cells a replanned route's step check refused (this robot only)
         self._seen = self.endpoint.local.reshape(-1).astype(np.int64).copy()  # classes the ownership was computed on
         self.reader = CellReader(self.sensor, self.index, self.covered.shape, self.lut.shape[1] - 1)
+        self.holds: list[Hold] = []
+        self.deferred: set[int] = set()  # flat cells the entry rule keeps it out of for now
+        self.unconfirmed: set[int] = set()  # deferred cells no new viewpoint could settle
+        self.stranded = False
+        self.entered = 0  # steps taken (cells entered)
+        self.waited_moves = 0  # move slots it had work but did not move (held or waited)
+        self.is_scout = self.robot.platform == "uav"
+        self.waiting_for: set[int] = set()  # deferred cells it waits for a scout to read
+        self.asked: set[int] = set()  # deferred cells it has asked a scout to read (once each)
 
-    def observe(self, truth_classes: np.ndarray, t: float, owner0: np.ndarray, starts: np.ndarray):
-        """Read the cells around the robot (`self.sensor`, `semcov.mission.sensing`); on confirmed
-        contradictions of its map record the correction, replan if affected and return (delta bytes,
-        cells, classes), else None."""
-        cells, cls = self.reader.contradictions(truth_classes, self.pos, self.endpoint.local)
+    def observe(self, truth_classes: np.ndarray, t: float, owner0: np.ndarray, origins: np.ndarray):
+        """Read the cells around the robot (`self.sensor`, `semcov.mission.sensing`), add the
+        readings to the team's belief (deferred cells that now pass the entry rule are routed
+        again); on confirmed contradictions of its map record the correction, replan if affected
+        and return (delta bytes, cells, classes), else None. `origins`: (N, 2) the team's cells."""
+        cells, read = self.reader.read(truth_classes, self.pos)
+        if self.belief is not None:
+            self.belief.add(self.index, self._flat(self.pos), cells, read)
+            cleared = [c for c in self.deferred.intersection(cells.tolist()) if self.may_enter(c)]
+            if cleared:
+                self.deferred.difference_update(cleared)
+                self.unconfirmed.difference_update(cleared)
+                self._reroute(t, "confirmed")
+        cells, cls = self.reader.confirmed(cells, read, self.pos, self.endpoint.local)
         if cells.size == 0:
             return None
         cls = cls.astype(truth_classes.dtype)
         msg = self.endpoint.correct(cells, cls, t)
-        self.integrate(cells, owner0, starts, t, "observation")
+        self.integrate(cells, owner0, origins, t, "observation")
         return msg, cells, cls
 
-    def step(self, truth_classes: np.ndarray) -> bool:
+    def step(self, truth_classes: np.ndarray, t: float = 0.0) -> bool:
         """Move one cell along the route (if any); returns whether it moved. Entering a cell the
-        truth does not admit counts as a violation; coverage counts only admitted cells."""
-        if self.route.size == 0:
+        truth does not admit counts as a violation; coverage counts only admitted cells. With a
+        belief, a next cell that fails the entry rule is not entered (`hold`); with an empty
+        route the robot leaves a cell its map forbids, or goes to read a deferred cell anew."""
+        if self.board is not None and self.is_scout:
+            errand = self.board.errand(self, t)
+            if errand is not None:
+                self.route = errand
+            if errand is not None and errand.size:
+                self.replans.append(Replan(t, self.index, "scout", 0.0, len(errand), "scout request",
+                                           route=[[int(v) for v in self.pos]] + errand.tolist()))
+        if self.route.size == 0 and not self._idle(t):
             return False
         nxt = (int(self.route[0, 0]), int(self.route[0, 1]))
+        if self.belief is not None and not self.visited[nxt] and not self.may_enter(self._flat(nxt)):
+            self.hold(nxt, t)
+            return False
         self.route = self.route[1:]
+        self.entered += 1
         ok = bool(self.lut[self.index, truth_classes[nxt] + 1])
         self.violations += 0 if ok else 1
         self.pos = nxt
@@ -126,25 +189,176 @@ class MissionRobot:
         self.covered[nxt] |= ok
         return True
 
+    def hold(self, cell: tuple[int, int], t: float) -> None:
+        """Do not step onto `cell`: defer it and take the next target (or a new viewpoint); logged."""
+        flat = self._flat(cell)
+        p = float(self.belief.admission(self.index, np.array([flat]))[0]) if self.belief is not None else 0.0
+        self.deferred.add(flat)
+        if self.board is not None:
+            self.board.drop(self.index)  # a scout that holds drops its errand (the request stays)
+        self._reroute(t, "hold")
+        decision = "detour"
+        if self.route.size == 0:
+            decision = "viewpoint" if self._to_viewpoint() else self._wait_or_give_up(flat, t)
+        self.holds.append(Hold(t, self.index, cell, p, decision))
+
+    def _wait_or_give_up(self, flat: int, t: float) -> str:
+        """With no detour and no viewpoint of its own: wait for a scout to read `flat` and the other
+        deferred cells without a viewpoint (each asked for once), or give them up."""
+        self.unconfirmed.add(flat)
+        if self.board is None or self.is_scout:
+            return "give up"
+        ask = (self.unconfirmed & self.deferred) - self.asked
+        for c in sorted(ask):
+            self.board.post_waiting(c, self.index, t)
+        self.asked |= ask
+        self.waiting_for |= ask
+        return "wait" if self.waiting() else "give up"
+
+    def has_work(self) -> bool:
+        """Whether the robot still has something to do: a route, a scout's reading to wait for, a
+        deferred cell to read anew, or a cell its map forbids to leave."""
+        if self.route.size or self.waiting():
+            return True
+        if self.belief is not None and self.deferred - self.unconfirmed:
+            return True
+        return not self.allowed()[self.pos] and not self.stranded
+
+    def waiting(self) -> bool:
+        """Whether the robot waits for a scout's reading that a scout may still bring."""
+        if self.board is not None:
+            failed = {c for c in self.waiting_for if self.board.failed(c)}
+            self.unconfirmed |= failed & self.deferred
+            self.waiting_for -= failed
+        self.waiting_for &= self.deferred
+        return bool(self.waiting_for)
+
+    def _idle(self, t: float) -> bool:
+        """With nothing left on the route: leave a cell the map forbids, else go to read a deferred
+        target from a new viewpoint; True when that gave the robot a route."""
+        allowed = self.allowed()
+        if not allowed[self.pos] and not self.stranded:
+            out = self._way_out(allowed)
+            self.holds.append(Hold(t, self.index, self.pos, 0.0, "escape" if out else "stranded"))
+            self.stranded = not out
+            return out
+        if self.belief is None or not self.deferred or self.waiting():
+            return False
+        if self._to_viewpoint():
+            self.holds.append(Hold(t, self.index, self.pos, 0.0, "viewpoint"))
+            return True
+        if self.board is not None and (self.unconfirmed & self.deferred) - self.asked:
+            if self._wait_or_give_up(next(iter(self.unconfirmed & self.deferred - self.asked)), t) == "wait":
+                self.holds.append(Hold(t, self.index, self.pos, 0.0, "wait"))
+        return False
+
+    def _way_out(self, allowed: np.ndarray) -> bool:
+        """Route to the nearest `allowed` cell over allowed cells, preferring the connected piece of
+        allowed cells that holds most of its targets (else the largest piece), so that it does not
+        escape into a pocket; False if there is no way out."""
+        ok = np.ascontiguousarray(allowed.copy())
+        ok[self.pos] = True
+        dist = bfs_distance(ok, *self.pos)
+        dist[self.pos] = -1
+        if (dist < 0).all():
+            return False
+        pieces, n = label(allowed)  # 4-connected pieces of the cells it may enter
+        targets = self.targets() & allowed
+        weight = np.bincount(pieces[targets], minlength=n + 1) * (allowed.size + 1) + np.bincount(pieces.reshape(-1), minlength=n + 1)
+        weight[0] = -1
+        near = np.unique(pieces[dist > 0])
+        best = near[np.argmax(weight[near])]
+        goal = np.unravel_index(int(np.argmin(np.where((dist > 0) & (pieces == best), dist, np.iinfo(np.int64).max))), dist.shape)
+        self.route = self._path_to(ok, (int(goal[0]), int(goal[1])))
+        return self.route.size > 0
+
+    def _to_viewpoint(self) -> bool:
+        """Route to the nearest reachable cell from which this robot has not yet read one of its
+        deferred cells; deferred cells without one are marked `unconfirmed` (waiting for a scout
+        or given up)."""
+        assert self.belief is not None
+        shape = self.covered.shape
+        pending = [c for c in sorted(self.deferred) if c not in self.unconfirmed]
+        if not pending:
+            return False
+        allowed = self.allowed()
+        ok = np.ascontiguousarray(allowed.copy())
+        ok[self.pos] = True
+        dist = bfs_distance(ok, *self.pos).reshape(-1)
+        best, best_d = -1, np.iinfo(np.int64).max
+        for c in pending:
+            found = False
+            for v in self.reader.window((c // shape[1], c % shape[1])).tolist():
+                if v == c or dist[v] <= 0 or self.belief.read_from(self.index, v, c):
+                    continue
+                if not self.may_enter(v) and not self.visited.reshape(-1)[v]:
+                    continue
+                found = True
+                if dist[v] < best_d:
+                    best, best_d = v, int(dist[v])
+            if not found:
+                self.unconfirmed.add(c)
+        if best < 0:
+            return False
+        self.route = self._path_to(ok, (best // shape[1], best % shape[1]))
+        return self.route.size > 0
+
+    def _path_to(self, ok: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
+        """(L, 2) cells after the robot's cell to `goal` through `ok` (A*)."""
+        n_cols = ok.shape[1]
+        link = astar_path(np.ascontiguousarray(ok), self.pos[0], self.pos[1], goal[0], goal[1])
+        return np.stack([link[1:] // n_cols, link[1:] % n_cols], axis=1).astype(np.int64)
+
+    def _reroute(self, t: float, trigger: str) -> None:
+        """Re-order the robot's remaining targets around its deferred cells (a "safety" replan)."""
+        t0 = time.perf_counter()
+        allowed = self.allowed()
+        route, missed = regional_route(allowed, self.targets(), self.pos)
+        self._note_missed(missed)
+        self.route = self.grounded(route, allowed)
+        self.replans.append(Replan(t, self.index, "safety", time.perf_counter() - t0, len(self.route), trigger,
+                                   route=[[int(v) for v in self.pos]] + self.route.tolist()))
+
+    def _note_missed(self, missed: np.ndarray) -> None:
+        """Record targets a route could not reach, except deferred ones (they are retried)."""
+        n_cols = self.covered.shape[1]
+        self.unreachable.update(tuple(m) for m in missed.tolist() if m[0] * n_cols + m[1] not in self.deferred)
+
+    def may_enter(self, flat: int) -> bool:
+        """Whether the entry rule lets this robot step onto the flat cell (True without a belief)."""
+        if self.belief is None:
+            return True
+        return bool(self.belief.may_enter(self.index, np.array([flat]), self.endpoint.local.reshape(-1)[[flat]])[0])
+
+    def _flat(self, cell: tuple[int, int]) -> int:
+        return int(cell[0]) * self.covered.shape[1] + int(cell[1])
+
     def allowed(self) -> np.ndarray:
-        """(R, C) cells this robot may occupy on its local map."""
+        """(R, C) cells this robot may occupy on its local map (deferred cells excepted)."""
         allowed = self.lut[self.index][self.endpoint.local + 1]
-        return allowed if self.dyn_ok is None else allowed & self.dyn_ok[self.index]
+        allowed = allowed if self.dyn_ok is None else allowed & self.dyn_ok[self.index]
+        if self.deferred:
+            allowed = allowed.copy()
+            allowed.reshape(-1)[list(self.deferred)] = False
+        return allowed
 
     def targets(self) -> np.ndarray:
         """(R, C) cells it owns and has not yet visited."""
         shape = self.covered.shape
         return (self.owner.reshape(shape) == self.index) & ~self.visited
 
-    def integrate(self, changed: np.ndarray, owner0: np.ndarray, starts: np.ndarray, t: float, trigger: str) -> Replan | None:
-        """React to local-map changes at flat `changed` cells: update ownership, replan if this
+    def integrate(self, changed: np.ndarray, owner0: np.ndarray, origins: np.ndarray, t: float, trigger: str) -> Replan | None:
+        """React to local-map changes at flat `changed` cells: update ownership (searched from
+        `origins`, (N, 2) the team's cells, this robot's own cell in its row), replan if this
         robot's route or region is affected (else nothing)."""
         if changed.size == 0:
             return None
         gained = False
         if (self.lut[:, self._seen[changed] + 1] != self.lut[:, self.endpoint.local.reshape(-1)[changed] + 1]).any():
             before = self.owner
-            self.owner = ownership(self.endpoint.local, owner0, self.lut, starts, self.dyn_ok)
+            origins = np.array(origins, dtype=np.int64)
+            origins[self.index] = self.pos
+            self.owner = ownership(self.endpoint.local, owner0, self.lut, origins, self.dyn_ok)
             gained = bool(np.any((self.owner == self.index) & (before != self.index) & ~self.visited.reshape(-1)))
         self._seen[changed] = self.endpoint.local.reshape(-1)[changed]
         allowed = self.allowed()
@@ -170,7 +384,7 @@ class MissionRobot:
         if route is None:
             kind = "regional"
             route, missed = regional_route(allowed, self.targets(), self.pos)
-            self.unreachable.update(map(tuple, missed.tolist()))
+            self._note_missed(missed)
         route = self.grounded(route, allowed)
         self.route = route
         rp = Replan(t, self.index, kind, time.perf_counter() - t0, len(route), trigger, route=[[int(v) for v in self.pos]] + route.tolist())
@@ -194,5 +408,5 @@ class MissionRobot:
             allowed[bad[:, 0], bad[:, 1]] = False
             self.dyn_refused.update(map(tuple, bad.tolist()))
             route, missed = regional_route(allowed, self.targets(), self.pos)
-            self.unreachable.update(map(tuple, missed.tolist()))
+            self._note_missed(missed)
         return route

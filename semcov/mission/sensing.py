@@ -95,6 +95,11 @@ class CellReader:
         """(cells, classes) whose reading from `pos`, confirmed by `confirmations` consecutive
         viewpoints, differs from the map `local` (R, C)."""
         cells, read = self.read(truth_classes, pos)
+        return self.confirmed(cells, read, pos, local)
+
+    def confirmed(self, cells: np.ndarray, read: np.ndarray, pos: tuple[int, int], local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(cells, classes) of the readings `read` of flat `cells` from `pos` (as `read` returned
+        them) that, confirmed by `confirmations` consecutive viewpoints, differ from the map `local`."""
         if self.model.perfect:
             wrong = read != local.reshape(-1)[cells]
             return cells[wrong], read[wrong]
