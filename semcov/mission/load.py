@@ -63,6 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of sending")
     parser.add_argument("--procs", type=int, default=4, help="worker processes hosting the agents")
     parser.add_argument("--durability", choices=["full", "normal"], default="full", help="server state commits (see the server)")
+    parser.add_argument("--zenoh-auth", choices=["on", "off"], default="on",
+                        help="Zenoh user/password login and access control (off: wire tags only, for comparison)")
     parser.add_argument("--out", type=Path, default=Path("out/bench"))
 
 
@@ -81,6 +83,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         server = subprocess.Popen([py, "-m", "semcov.mission.server", str(world), "--endpoint", ep, "--key", "load", "--idle-s", "3",
                                    "--keys", str(keys), "--state", str(tmp / "state.sqlite"), "--durability", args.durability,
+                                   *(["--no-zenoh-auth"] if args.zenoh_auth == "off" else []),
                                    "--max-wall-s", str(args.duration + 120), "--out", str(tmp / "server.json")])
         procs.append(server)
         time.sleep(2.0)
@@ -90,6 +93,7 @@ def main(args: argparse.Namespace) -> int:
             procs.append(subprocess.Popen([py, "-m", "semcov.mission.load", "--worker", str(world), "--endpoint", ep,
                                            "--first", str(chunk[0]), "--count", str(len(chunk)), "--rate", str(args.rate),
                                            "--duration", str(args.duration), "--start-at", str(start_at), "--keys", str(keys),
+                                           "--zenoh-auth", args.zenoh_auth,
                                            "--out", str(tmp / f"w{k}.json")]))
         for p in procs[1:]:
             p.wait(timeout=args.duration + 180)
@@ -115,6 +119,7 @@ def main(args: argparse.Namespace) -> int:
         "latency_ms": {q: float(1e3 * np.percentile(lat, p)) for q, p in (("median", 50), ("p95", 95), ("p99", 99), ("max", 100))},
         "acked": int(lat.size), "server_duplicates": s["duplicates"], "server_rejections": s["rejections"],
         "bytes_per_delta": workers[0]["bytes_per_delta"], "wire_version": 2, "authenticated": True,
+        "zenoh_login": args.zenoh_auth == "on", "mission_bound_tags": True,
         "server_durability": args.durability, "server_exit_code": server.returncode,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end",
     }
@@ -134,6 +139,7 @@ def worker(argv: list[str]) -> int:
     p.add_argument("--duration", type=float, required=True)
     p.add_argument("--start-at", type=float, required=True)
     p.add_argument("--keys", type=Path, required=True)
+    p.add_argument("--zenoh-auth", choices=["on", "off"], default="on")
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
     import threading
@@ -171,7 +177,8 @@ def worker(argv: list[str]) -> int:
         return cb
 
     for i in ids:
-        sess = open_session("client", connect=[a.endpoint], wait_s=15.0, user=(names[i], zenoh_password(ring.robot(names[i]))),
+        user = (names[i], zenoh_password(ring.robot(names[i]))) if a.zenoh_auth == "on" else None
+        sess = open_session("client", connect=[a.endpoint], wait_s=15.0, user=user,
                             max_message_bytes=codec.max_bytes + ZENOH_MARGIN)
         sessions.append(sess)
         subs.append(sess.declare_subscriber(to_key("load", names[i]), on_ack(i)))
