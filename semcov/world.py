@@ -84,7 +84,7 @@ class WorldSpec(_Strict):
     map: MapSpec
     classes: list[ClassSpec] | None = Field(default=None, min_length=1, max_length=255)
     profiles: dict[str, list[Int]] = Field(default_factory=dict)
-    robots: list[RobotSpec] = Field(min_length=1, max_length=1000)
+    robots: list[RobotSpec] = Field(min_length=1, max_length=100)
     planner: PlannerSpec = PlannerSpec()
     output: OutputSpec = OutputSpec()
     truth: TruthSpec | None = None

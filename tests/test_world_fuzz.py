@@ -9,7 +9,8 @@ one message of at most 2 kB and an untouched output directory, or a run that end
 
 The generator is also a benchmark that runs each mutant in its own process (memory measured):
 
-    python tests/test_world_fuzz.py --mutants 400 --seed 31
+    python tests/test_world_fuzz.py --mutants 60 --seed 1000                 # a process per mutant
+    python tests/test_world_fuzz.py --mutants 600 --seed 1000 --in-process   # faster, no memory figure
 """
 
 from __future__ import annotations
@@ -367,6 +368,36 @@ def test_generator_is_seeded(tmp_path):
 # ----------------------------------------------------------------------------------- the benchmark
 
 
+def _bench_in_process(n: int, seed0: int, worlds: tuple[str, ...], budget_s: float) -> dict:
+    """Run `n` mutants (seeds seed0..) in this process (`run_in_process`); tally exit statuses
+    (an escaping exception counts as "1"), the slowest run and the longest message."""
+    import tempfile
+
+    tally: dict[str, int] = {}
+    worst = {"seconds": 0.0, "message_bytes": 0}
+    failures: list[str] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for seed in range(seed0, seed0 + n):
+            d = Path(tmp) / f"m{seed}"
+            d.mkdir()
+            label, world = make_mutant(seed, d, worlds)
+            t0 = time.perf_counter()
+            try:
+                rc, err, seconds = run_in_process(world, d / "out")
+            except Exception as e:  # noqa: BLE001 - an escaping exception is what the benchmark counts
+                rc, err, seconds = 1, f"{type(e).__name__}: {e}", time.perf_counter() - t0
+            tally[str(rc)] = tally.get(str(rc), 0) + 1
+            worst["seconds"] = max(worst["seconds"], seconds)
+            if rc == 2:
+                worst["message_bytes"] = max(worst["message_bytes"], len(err.encode()))
+            try:
+                check_outcome(f"mutant {seed} ({label})", rc, err, seconds, d / "out", budget_s)
+            except AssertionError as e:
+                failures.append(str(e)[:400])
+            shutil.rmtree(d, ignore_errors=True)
+    return {"mutants": n, "seed0": seed0, "mode": "in-process", "exit": tally, "worst": worst, "failures": failures}
+
+
 def _bench(n: int, seed0: int, worlds: tuple[str, ...], budget_s: float) -> dict:
     """Run `n` mutants (seeds seed0..seed0+n-1), each in its own process with an address-space cap
     of 4 GB; tally exit statuses, the slowest run, the largest peak RSS and the longest message."""
@@ -421,6 +452,8 @@ if __name__ == "__main__":
     parser.add_argument("--seed", type=int, default=31, help="first mutant seed")
     parser.add_argument("--all-worlds", action="store_true", help="include the aerial-image worlds (segmentation)")
     parser.add_argument("--budget-s", type=float, default=30.0)
+    parser.add_argument("--in-process", action="store_true", help="run every mutant in this process (no memory figure)")
     a = parser.parse_args()
-    result = _bench(a.mutants, a.seed, ALL_WORLDS if a.all_worlds else BASE_WORLDS, a.budget_s)
+    bench = _bench_in_process if a.in_process else _bench
+    result = bench(a.mutants, a.seed, ALL_WORLDS if a.all_worlds else BASE_WORLDS, a.budget_s)
     print(json.dumps(result, indent=1))

@@ -67,8 +67,13 @@ def test_alias_budget_and_expanded_size():
     with pytest.raises(SemcovError, match="more than 3 aliases"):
         safe_yaml("a: &x [1]\nb: [*x, *x, *x, *x]", "w", limits)
     bomb = "a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
-    with pytest.raises(SemcovError, match="more than 100 values once aliases are expanded"):
+    with pytest.raises(SemcovError, match="more than 100 values .*once aliases are expanded"):
         safe_yaml(bomb, "w", replace(limits, yaml_aliases=100))
+    # a long string aliased a few times counts by its length (16 characters a value)
+    text = 'a: &s "' + "x" * 480 + '"\nb: [*s, *s]'
+    assert len(safe_yaml(text, "w", replace(limits, yaml_nodes=100))["b"]) == 2  # 3 x 31 + 4 = 97 values: inside
+    with pytest.raises(SemcovError, match="more than 100 values"):
+        safe_yaml(text.replace("[*s, *s]", "[*s, *s, *s]"), "w", replace(limits, yaml_nodes=100))
     # the default budget refuses a nine-level bomb before anything is expanded
     lines = ["l0: &l0 [x, x, x, x, x, x, x, x, x, x]"] + [
         f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 10) + "]" for i in range(1, 9)]

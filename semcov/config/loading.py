@@ -58,7 +58,7 @@ class Limits:
         pixels_per_cell: largest `map.scene.pixels_per_cell`.
         yaml_depth: deepest nesting of YAML collections.
         yaml_aliases: most alias uses (`*name`) in one YAML document.
-        yaml_nodes: most YAML nodes once aliases are expanded.
+        yaml_nodes: most YAML nodes once aliases are expanded (16 characters of text count as one).
         mission_ticks: most observation periods (ticks of 1 / sharing.f_hz) a closed-loop
             mission may run: its longest possible simulated time (the loop's cap: three times
             the cells at sharing.speed_cells_per_s plus the last truth event, faults.until_s and
@@ -279,8 +279,9 @@ def _strict_loader(limits: Limits) -> type:
 
 
 def _expanded_nodes(root: Any, limit: int) -> int:
-    """Number of nodes of the document with every alias expanded (shared subtrees counted once
-    per use), stopping early past `limit`; iterative, memoised on node identity."""
+    """Size of the document with every alias expanded (shared subtrees counted once per use), in
+    nodes plus one per 16 characters of scalar text (a long string aliased many times is as large
+    as many values), saturating past `limit`; iterative, memoised on node identity."""
     size: dict[int, int] = {}
     stack: list[tuple[Any, bool]] = [(root, False)]
     while stack:
@@ -290,7 +291,8 @@ def _expanded_nodes(root: Any, limit: int) -> int:
         children = ([] if isinstance(node, yaml.ScalarNode) else
                     [c for kv in node.value for c in kv] if isinstance(node, yaml.MappingNode) else list(node.value))
         if done:
-            total = 1 + sum(size[id(c)] for c in children)
+            own = 1 + (len(node.value) // 16 if isinstance(node, yaml.ScalarNode) else 0)
+            total = own + sum(size[id(c)] for c in children)
             size[id(node)] = min(total, limit + 1)
             continue
         stack.append((node, True))
@@ -308,7 +310,8 @@ def safe_yaml(text: str, where: str, limits: Limits = DEFAULT_LIMITS) -> Any:
             return None
         n = _expanded_nodes(node, limits.yaml_nodes)
         if n > limits.yaml_nodes:
-            raise _Refused(f"more than {limits.yaml_nodes} values once aliases are expanded (an alias bomb?)")
+            raise _Refused(f"more than {limits.yaml_nodes} values (16 characters of text count as one) once aliases "
+                           "are expanded (an alias bomb?)")
         return loader.construct_document(node)
     except _Refused as e:
         raise SemcovError(f"{where}: not accepted as YAML: {e}") from None
@@ -332,9 +335,9 @@ def load_yaml_file(path: str | Path, where: str, limits: Limits = DEFAULT_LIMITS
 
 
 def image_size(path: str | Path, where: str) -> tuple[int, int] | None:
-    """(height, width) in pixels from the header of a PNG, TIFF or BMP file (the pixels are not
-    read), or None for a format whose header is not parsed here (JPEG and others are left to the
-    decoder, which bounds its own allocation). SemcovError for a truncated or malformed header."""
+    """(height, width) in pixels from the header of a PNG, TIFF, BMP or JPEG file (the pixels are
+    not read), or None for a format whose header is not parsed here (left to the decoder).
+    SemcovError for a truncated or malformed header."""
     try:
         with open(os.fspath(path), "rb") as f:
             head = f.read(64)
@@ -350,10 +353,34 @@ def image_size(path: str | Path, where: str) -> tuple[int, int] | None:
                 return _tiff_size(f, head[:2] == b"II", where, path)
             if head[:4] in (b"II+\x00", b"MM\x00+"):
                 raise SemcovError(f"{where}: {_path_text(path)} is a BigTIFF; expected PNG, TIFF or BMP")
+            if head[:2] == b"\xff\xd8":
+                return _jpeg_size(f, where, path)
     except OSError as e:
         raise SemcovError(f"{where}: cannot read image file {_path_text(path)} ({e.strerror})") from None
     except struct.error:
         raise SemcovError(f"{where}: {_path_text(path)} has a truncated image header") from None
+    return None
+
+
+def _jpeg_size(f: Any, where: str, path: str | Path) -> tuple[int, int] | None:
+    """(height, width) from a JPEG's start-of-frame segment (walking at most 256 segments)."""
+    f.seek(2)
+    for _ in range(256):
+        byte = f.read(1)
+        while byte == b"\xff":  # fill bytes before a marker
+            byte = f.read(1)
+        if not byte:
+            return None
+        marker = byte[0]
+        if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:  # markers without a length
+            continue
+        (length,) = struct.unpack(">H", f.read(2))
+        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+            _precision, h, w = struct.unpack(">BHH", f.read(5))
+            return int(h), int(w)
+        if marker == 0xDA or length < 2:  # scan data before any frame header: leave it to the decoder
+            return None
+        f.seek(length - 2, os.SEEK_CUR)
     return None
 
 
@@ -377,7 +404,7 @@ def _tiff_size(f: Any, little: bool, where: str, path: str | Path) -> tuple[int,
 
 def check_image(path: str | Path, where: str, limits: Limits = DEFAULT_LIMITS, what: str = "image file") -> None:
     """Check an image file before it is decoded: a regular file within `limits.file_bytes` whose
-    header (PNG, TIFF, BMP) declares at most `limits.pixels` pixels, none of its sides zero."""
+    header (PNG, TIFF, BMP, JPEG) declares at most `limits.pixels` pixels, none of its sides zero."""
     check_file(path, where, limits.file_bytes, what)
     hw = image_size(path, where)
     if hw is None:

@@ -43,7 +43,7 @@ class _Strict(BaseModel):
 class MaskSource(_Strict):
     """`map.mask`: a label image (class id per pixel, 255 unlabelled) aggregated into rows x cols."""
 
-    path: str
+    path: str = Field(min_length=1, max_length=4096)
     rows: Int = Field(gt=0)
     cols: Int = Field(gt=0)
 
@@ -61,13 +61,13 @@ class SceneSource(_Strict):
 class ImageSource(_Strict):
     """`map.image`: an aerial image segmented into a rows x cols grid (see the module docstring)."""
 
-    path: str
+    path: str = Field(min_length=1, max_length=4096)
     rows: Int = Field(gt=0)
     cols: Int = Field(gt=0)
     segmenter: Literal["unet", "mask", "yolo"] = "unet"
-    weights: str | None = None
-    mask: str | None = None
-    truth: str | None = None
+    weights: str | None = Field(default=None, min_length=1, max_length=4096)
+    mask: str | None = Field(default=None, min_length=1, max_length=4096)
+    truth: str | None = Field(default=None, min_length=1, max_length=4096)
     device: str = Field(default="cpu", pattern=r"^(cpu|auto|cuda(:[0-9]{1,2})?)$")
     gsd_m: Float | None = Field(default=None, gt=0, le=1000)
     min_confidence: Float | None = Field(default=None, ge=0, le=1)
@@ -105,7 +105,7 @@ class MovingAISource(_Strict):
     overrides (symbol -> class id, class name or "unknown"), applied over
     `semcov.movingai.DEFAULT_SYMBOLS`."""
 
-    path: str
+    path: str = Field(min_length=1, max_length=4096)
     classes: dict[str, Int | str] = Field(default_factory=dict)
 
 
@@ -113,7 +113,7 @@ class MapSpec(_Strict):
     """`map:`: exactly one source."""
 
     inline: list[list[Int]] | None = None
-    npy: str | None = None
+    npy: str | None = Field(default=None, min_length=1, max_length=4096)
     mask: MaskSource | None = None
     scene: SceneSource | None = None
     image: ImageSource | None = None

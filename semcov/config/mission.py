@@ -53,7 +53,7 @@ class EventSpec(_Strict):
     cells: list[tuple[Int, Int]] | None = None
     region: tuple[Int, Int, Int, Int] | None = None  # r0, c0, r1, c1 inclusive
     cls: Int = Field(alias="class", ge=-1, le=254)
-    label: str = ""
+    label: str = Field(default="", max_length=500)
 
     @model_validator(mode="after")
     def _one_of(self) -> "EventSpec":
@@ -72,8 +72,8 @@ class TruthSpec(_Strict):
 class KeysSpec(_Strict):
     """Inline keys (hex): for demo worlds only; real deployments use `key_file`."""
 
-    format: str = "semcov-keys/1"
-    server: str
+    format: str = Field(default="semcov-keys/1", max_length=100)
+    server: str = Field(max_length=1000)
     robots: dict[str, str] = Field(default_factory=dict)
 
 
@@ -81,7 +81,7 @@ class AuthSpec(_Strict):
     """Where the server and agents find their HMAC keys (`semcov.sharing.auth`): a key file
     (relative to the world file) or, for demo worlds, inline `keys`."""
 
-    key_file: str | None = None
+    key_file: str | None = Field(default=None, min_length=1, max_length=4096)
     keys: KeysSpec | None = None
 
     @model_validator(mode="after")
@@ -109,7 +109,7 @@ class SharingSpec(_Strict):
     heartbeat_s: Float = Field(default=1.0, ge=0.001, le=3600)
     rto_s: Float = Field(default=1.0, ge=0.001, le=3600)
     max_time_s: Float | None = Field(default=None, gt=0, le=MAX_TIME_S)
-    endpoint: str = "tcp/127.0.0.1:7447"
+    endpoint: str = Field(default="tcp/127.0.0.1:7447", max_length=500)
     hold_bytes: Int = Field(default=1 << 20, ge=1024, le=1 << 30)
     resync_min_interval_s: Float = Field(default=1.0, ge=0, le=3600)
     auth: AuthSpec | None = None
