@@ -7,12 +7,14 @@ told apart by hue alone; spot's trajectory runs along the map's south-west to no
 just above the ground, hawk's along the other diagonal at 10 m. A line is taken as drawn when
 pixels of its robot's hue (matplotlib tab10 blue, orange) spread over more than a quarter of the
 ground's width on screen (a robot body alone is far smaller). The page's legend is removed first
-(it holds squares of the robot colours). Skipped when no headless Chromium is installed
-(Debian: `apt-get install chromium-headless-shell`).
+(it holds squares of the robot colours). And scene.glb loaded by a glTF loader (three.js's, in
+the browser) stands upright. Skipped when no headless Chromium is installed (Debian:
+`apt-get install chromium-headless-shell`).
 """
 
 from __future__ import annotations
 
+import math
 import re
 import shutil
 import subprocess
@@ -89,3 +91,92 @@ def test_browser_draws_the_ground_and_both_paths(side_cells, tmp_path):
         assert line.sum() > 30, f"{name}: {line.sum()} pixels of its colour"
         xs = np.nonzero(line.any(axis=0))[0]
         assert xs.max() - xs.min() > 0.25 * ground_width, f"{name}: its colour spans {xs.max() - xs.min()} of {ground_width} px"
+
+
+def _embedded_gltf(glb, out):
+    """A .gltf (JSON, its one buffer as a base64 data URI) of a .glb file: Drake's Meshcat loads .gltf."""
+    import base64
+    import json
+    import struct
+
+    data = glb.read_bytes()
+    json_len, _ = struct.unpack_from("<II", data, 12)
+    doc = json.loads(data[20:20 + json_len])
+    bin_len, _ = struct.unpack_from("<II", data, 20 + json_len)
+    doc["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(data[28 + json_len:28 + json_len + bin_len]).decode()
+    out.write_text(json.dumps(doc))
+    return out
+
+
+def _project(points, eye, target, fov_deg=75.0):
+    """Pixel (x, y) of world points (z up) in a WIDTH x HEIGHT perspective view from `eye` to
+    `target` with a vertical field of view `fov_deg` (the viewer's camera: three.js, 75 degrees)."""
+    f = (target - eye) / np.linalg.norm(target - eye)
+    r = np.cross(f, [0.0, 0.0, 1.0])
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    d = points - eye
+    xc, yc, zc = d @ r, d @ u, d @ f
+    t = math.tan(math.radians(fov_deg) / 2)
+    return np.column_stack([(xc / (zc * t * WIDTH / HEIGHT) + 1) / 2 * WIDTH, (1 - yc / (zc * t)) / 2 * HEIGHT])
+
+
+@pytest.mark.slow
+@pytest.mark.drake
+def test_a_gltf_loader_shows_scene_glb_upright(tmp_path):
+    """scene.glb loaded by three.js's GLTFLoader in the browser (through Drake's Meshcat, which
+    turns glTF's y-up into its z-up world) lies where frame map puts it: every pixel the mesh
+    covers falls inside the projection of its map-frame vertices, and the flat ground's projection
+    is covered. The old z-up file, loaded the same way, stands on its side and fails the check."""
+    from matplotlib.path import Path as MPath
+    from PIL import Image
+    from pydrake.geometry import Mesh, Meshcat, MeshcatParams
+    from scipy.spatial import ConvexHull
+
+    from dynamics.scene3d import build_scene
+    from semcov.config.motion import geometry_spec
+    from semcov.grid import SemanticGrid
+
+    browser = _browser()
+    scene = build_scene(SemanticGrid(np.array([[6] * 10 + [1] * 2] * 8), 2.0), geometry_spec(None), seed=5)  # buildings on the east side
+    scene.export_glb(tmp_path / "scene.glb", stride=4)
+    mesh = scene.to_mesh("top", 4)
+    mesh.export(tmp_path / "old.glb", file_type="glb")  # the former file: z-up vertices, no root node
+    eye, target = np.array([12.0, -20.0, 18.0]), np.array([12.0, 8.0, 0.0])
+
+    def shot(name, path):
+        meshcat = Meshcat(MeshcatParams(host="localhost"))
+        try:
+            for hide in ("/Grid", "/Axes"):
+                meshcat.SetProperty(hide, "visible", False)
+            if path is not None:
+                meshcat.SetObject("/scene", Mesh(str(_embedded_gltf(path, tmp_path / f"{name}.gltf"))))
+            meshcat.SetCameraPose(eye.tolist(), target.tolist())
+            page = meshcat.StaticHtml()
+        finally:
+            del meshcat
+        (tmp_path / f"{name}.html").write_text(page)
+        png = tmp_path / f"{name}.png"
+        res = subprocess.run([browser, "--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                              f"--window-size={WIDTH},{HEIGHT}", "--virtual-time-budget=8000", f"--screenshot={png}",
+                              (tmp_path / f"{name}.html").as_uri()], capture_output=True, text=True, timeout=180)
+        assert res.returncode == 0 and png.is_file(), res.stderr[-2000:]
+        return np.asarray(Image.open(png).convert("RGB"), dtype=np.float64)
+
+    background = shot("background", None)
+    yy, xx = np.mgrid[0:HEIGHT, 0:WIDTH]
+    pixels = np.column_stack([xx.ravel() + 0.5, yy.ravel() + 0.5])
+
+    def region(points):
+        p = _project(points, eye, target)
+        return MPath(p[ConvexHull(p).vertices]).contains_points(pixels).reshape(HEIGHT, WIDTH)
+
+    everything, ground = region(mesh.vertices), region(mesh.vertices[mesh.vertices[:, 2] < 0.5])
+    result = {}
+    for name in ("scene", "old"):
+        drawn = np.abs(shot(name, tmp_path / f"{name}.glb") - background).max(axis=2) > 30
+        drawn[:30] = False  # the viewer's "Open Controls" bar
+        result[name] = ((drawn & everything).sum() / drawn.sum(), (drawn & ground).sum() / ground.sum())
+    inside, covered = result["scene"]
+    assert inside > 0.98 and covered > 0.95, result
+    assert result["old"][0] < 0.9, result  # the check tells a file on its side apart
