@@ -362,3 +362,11 @@ def test_example_worlds_still_load():
     for name in ("default.yaml", "default_truth.yaml", "default_truth_faults.yaml", "river_crossing.yaml",
                  "dynamics_rubble_gap.yaml"):
         assert load_world(Path(__file__).resolve().parents[1] / "worlds" / name).grid.shape[0] > 0
+
+
+def test_inline_keys_are_hex_of_16_to_64_bytes():
+    keys = {"server": "ab" * 16, "robots": {"spot": "cd" * 64}}
+    assert world_from_dict(doc(sharing={"auth": {"keys": keys}})).sharing.auth.keys.server == "ab" * 16
+    for bad in ("zz" * 16, "ab" * 15, "ab" * 65, "abc"):
+        with pytest.raises(SemcovError, match="sharing.auth.keys.server"):
+            world_from_dict(doc(sharing={"auth": {"keys": {"server": bad}}}))

@@ -18,7 +18,7 @@ Validation against the grid (cells on the grid, classes in the table) is done by
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -69,12 +69,16 @@ class TruthSpec(_Strict):
     events: list[EventSpec] = Field(default_factory=list)
 
 
+HexKey = Annotated[str, Field(pattern=r"^([0-9a-fA-F]{2}){16,64}$")]
+"""An HMAC key written as hex: 16 to 64 bytes (`semcov.sharing.auth`)."""
+
+
 class KeysSpec(_Strict):
     """Inline keys (hex): for demo worlds only; real deployments use `key_file`."""
 
     format: str = Field(default="semcov-keys/1", max_length=100)
-    server: str = Field(max_length=1000)
-    robots: dict[str, str] = Field(default_factory=dict)
+    server: HexKey
+    robots: dict[str, HexKey] = Field(default_factory=dict)
 
 
 class AuthSpec(_Strict):
