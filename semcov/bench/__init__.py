@@ -18,5 +18,6 @@ SUBCOMMANDS: dict[str, str] = {
     "warm": "semcov.bench.warm",
     "city": "semcov.bench.city",
     "perception-worlds": "semcov.bench.perception_worlds",
+    "safety": "semcov.bench.safety",
     "optimality": "semcov.bench.optimality",
 }

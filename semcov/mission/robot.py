@@ -192,7 +192,7 @@ class MissionRobot:
     def hold(self, cell: tuple[int, int], t: float) -> None:
         """Do not step onto `cell`: defer it and take the next target (or a new viewpoint); logged."""
         flat = self._flat(cell)
-        p = float(self.belief.admission(self.index, np.array([flat]))[0]) if self.belief is not None else 0.0
+        p = float(self.belief.admission(self.index, np.array([flat]), self.endpoint.local.reshape(-1)[[flat]])[0]) if self.belief is not None else 0.0
         self.deferred.add(flat)
         if self.board is not None:
             self.board.drop(self.index)  # a scout that holds drops its errand (the request stays)

@@ -5,7 +5,9 @@ The belief about a cell is a distribution over the K classes of the taxonomy:
 
 - a prior from the map: the perceived grid's per-cell class posterior where the segmenter gave one
   (`SemanticGrid.posterior`), else `map_prior` on the mapped class and the rest spread evenly over
-  the other K - 1 classes (a cell the map leaves unknown starts uniform);
+  the other K - 1 classes (a cell the map leaves unknown starts uniform); where the robot's map has
+  been corrected since (the class it holds now is not the perceived one), `map_prior` on the
+  corrected class;
 - times the likelihood of each reading from a distinct (robot, viewpoint) pair under the sensing
   model of `semcov.mission.sensing`: right with probability 1 - p, else one of the other K - 1
   classes uniformly. Readings from one viewpoint repeat its mistake, so each pair counts once.
@@ -86,6 +88,7 @@ class TeamBelief:
             prior[np.flatnonzero(known), flat[known]] = self.rule.map_prior
             prior[~known] = 1.0 / k
         self._prior = np.log(prior / prior.sum(axis=1, keepdims=True))
+        self._perceived = flat
         self._loglik = np.zeros_like(self._prior)
         self._unknown = np.zeros(flat.size, dtype=bool)
         self._run = np.zeros((flat.size, 2), dtype=np.int64)  # (class, viewpoints) of the readings kept
@@ -111,17 +114,33 @@ class TeamBelief:
             self._loglik[c] += self._log_wrong
             self._loglik[c, r] += self._log_right - self._log_wrong
 
-    def belief(self, cells: np.ndarray) -> np.ndarray:
-        """(len(cells), K) class probabilities of the flat `cells`."""
-        log = self._prior[cells] + self._loglik[cells]
+    def _prior_of(self, cells: np.ndarray, mapped: np.ndarray | None) -> np.ndarray:
+        """(len(cells), K) log prior of the flat `cells`, for a map holding `mapped` there (None:
+        the perceived map)."""
+        prior = self._prior[cells]
+        if mapped is None:
+            return prior
+        mapped = np.asarray(mapped, dtype=np.int64).reshape(-1)
+        moved = np.flatnonzero((mapped != self._perceived[cells]) & (mapped >= 0))
+        if moved.size:
+            k = prior.shape[1]
+            prior = prior.copy()
+            prior[moved] = np.log((1.0 - self.rule.map_prior) / max(1, k - 1))
+            prior[moved, mapped[moved]] = np.log(self.rule.map_prior)
+        return prior
+
+    def belief(self, cells: np.ndarray, mapped: np.ndarray | None = None) -> np.ndarray:
+        """(len(cells), K) class probabilities of the flat `cells` (on a map holding `mapped` there)."""
+        log = self._prior_of(cells, mapped) + self._loglik[cells]
         log -= log.max(axis=1, keepdims=True)
         b = np.exp(log)
         return b / b.sum(axis=1, keepdims=True)
 
-    def admission(self, robot: int, cells: np.ndarray) -> np.ndarray:
-        """(len(cells),) probability 0..1 that each flat cell admits robot `robot` (0 where read unknown)."""
+    def admission(self, robot: int, cells: np.ndarray, mapped: np.ndarray | None = None) -> np.ndarray:
+        """(len(cells),) probability 0..1 that each flat cell admits robot `robot` (0 where read
+        unknown), on a map that holds `mapped` at those cells (None: the perceived map)."""
         cells = np.asarray(cells, dtype=np.int64).reshape(-1)
-        p = self.belief(cells) @ self.lut[robot, 1:].astype(np.float64)
+        p = self.belief(cells, mapped) @ self.lut[robot, 1:].astype(np.float64)
         return np.where(self._unknown[cells], 0.0, p)
 
     def may_enter(self, robot: int, cells: np.ndarray, mapped: np.ndarray) -> np.ndarray:
@@ -130,7 +149,7 @@ class TeamBelief:
         cells = np.asarray(cells, dtype=np.int64).reshape(-1)
         run = self._run[cells]
         agrees = (run[:, 1] == 0) | (run[:, 0] == np.asarray(mapped).reshape(-1)) | (run[:, 1] >= self.rule.confirmations)
-        return (self.admission(robot, cells) >= self.rule.entry_threshold) & agrees
+        return (self.admission(robot, cells, mapped) >= self.rule.entry_threshold) & agrees
 
     def one_look_enough(self, robot: int, cells: np.ndarray, mapped: np.ndarray) -> np.ndarray:
         """(len(cells),) bool: whether one more reading naming the mapped class would let robot
@@ -140,7 +159,7 @@ class TeamBelief:
         mapped = np.asarray(mapped, dtype=np.int64).reshape(-1)
         run = self._run[cells]
         keep = (run[:, 1] > 0) & (run[:, 0] == mapped)
-        log = self._prior[cells] + np.where(keep[:, None], self._loglik[cells], 0.0) + self._log_wrong
+        log = self._prior_of(cells, mapped) + np.where(keep[:, None], self._loglik[cells], 0.0) + self._log_wrong
         known = mapped >= 0
         log[np.flatnonzero(known), mapped[known]] += self._log_right - self._log_wrong
         log -= log.max(axis=1, keepdims=True)
