@@ -310,6 +310,28 @@ def test_missing_head_file_is_refused_unless_recovering(tmp_path):
     st.close()
 
 
+def test_damaged_head_file_or_meta_is_refused_without_a_traceback(tmp_path):
+    p = tmp_path / "s.sqlite"
+    _write_entries(p, ENTRIES)
+    head = p.with_name(p.name + ".head")
+    raw = bytearray(head.read_bytes())
+    raw[2] ^= 0x01  # '"format"' -> damaged JSON
+    head.write_bytes(bytes(raw))
+    with pytest.raises(DamagedStateError, match="head file .* is unreadable, so lost entries cannot be ruled out"):
+        _store(p).recover(100, epoch_floor=0)
+    st = _store(p)
+    assert len(st.recover(100, epoch_floor=0, repair=True).log) == 3  # entries intact, head rewritten
+    st.close()
+    import sqlite3
+
+    db = sqlite3.connect(p)
+    db.execute("UPDATE meta SET v = 'x7' WHERE k = 'epoch'")
+    db.commit()
+    db.close()
+    with pytest.raises(DamagedStateError, match="stored epoch 'x7' is not a number"):
+        _store(p).recover(100, epoch_floor=0)
+
+
 def test_the_state_key_makes_entries_unforgeable_without_the_team_keys(tmp_path):
     """A file written under one team's state key does not verify under another's."""
     from semcov.sharing.simnet import seeded_keyring

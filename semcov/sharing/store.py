@@ -334,7 +334,12 @@ class ServerStore:
             raise StateError(f"state {self.path}: belongs to another mission (world, class table, team or encoding differ); "
                              "pass --fresh to start a new mission in it, or another --state file")
         floor = int(time.time()) if epoch_floor is None else int(epoch_floor)
-        epoch = max(int(self._meta("epoch") or 0) + 1, floor)  # epochs never repeat, even across missions
+        try:
+            stored_epoch = int(self._meta("epoch") or 0)
+        except ValueError:
+            raise DamagedStateError(f"state {self.path}: its stored epoch {self._meta('epoch')!r} is not a number; restore the file, "
+                                    "or start a new mission in it with --fresh") from None
+        epoch = max(stored_epoch + 1, floor)  # epochs never repeat, even across missions
         if epoch > 0xFFFFFFFF:
             raise StateError(f"state {self.path}: epoch space exhausted")
         notes: list[str] = []
@@ -371,7 +376,13 @@ class ServerStore:
         """Before a new mission replaces what the file holds: a head file that records entries of a
         mission the file does not hold as complete means the file lost that mission (its WAL
         deleted or truncated, or an older copy)."""
-        head = self._read_head()
+        try:
+            head = self._read_head()
+        except DamagedStateError as e:
+            if not repair:
+                raise DamagedStateError(f"{e}; restore it, or start with --recover-to-last-good or --fresh", entry=1) from None
+            notes.append(f"{e}; started a new mission")
+            return
         if head is None or head["entries"] == 0 or (complete and head["mission"] == (self._meta("mission") or "")):
             return
         what = (f"its head file records {head['entries']} committed entries of mission {head['mission'][:8]}, which the file "
@@ -456,7 +467,10 @@ class ServerStore:
         return None
 
     def _check_head(self, n: int, macs: list[bytes]) -> tuple[int, str] | None:
-        head = self._read_head()
+        try:
+            head = self._read_head()
+        except DamagedStateError as e:
+            return (n + 1, f"{e}".split(": ", 1)[1] + ", so lost entries cannot be ruled out")
         if head is None:
             if n == 0:
                 return None
