@@ -69,7 +69,20 @@ def mission_lines(section: dict[str, Any] | None) -> str:
             f"(all protocol messages {b['all_protocol_messages_on_wire']})",
         ]
         + ([sensor_line(m["sensor"])] if _imperfect(m.get("sensor")) else [])
+        + [safety_line(m)]
     )
+
+
+def safety_line(m: dict[str, Any]) -> str:
+    """One line on the entry rule and how the mission ended (`semcov.mission.safety`, `loop._ending`)."""
+    s, end = m["safety"], m["end"]
+    rule = ("entry rule off" if s["entry_rule"] is None else
+            f"entry rule {s['entry_rule']['entry_threshold']:g}: {s['holds']} holds "
+            f"({', '.join(f'{k} {v}' for k, v in s['decisions'].items()) or 'none'}), waiting {s['waiting_s']:.0f} s")
+    scouting = m.get("scouting")
+    if scouting:
+        rule += f", scouted {scouting['served_ahead']} ahead / {scouting['served_waiting']} for a waiting robot"
+    return f"safety: {rule}; mission {end['status']}" + (f": {'; '.join(end['reasons'])}" if end["reasons"] else "")
 
 
 def _imperfect(sensor: dict[str, Any] | None) -> bool:
