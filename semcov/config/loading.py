@@ -73,7 +73,7 @@ class Limits:
     yaml_depth: int = 64
     yaml_aliases: int = 100
     yaml_nodes: int = 1_000_000
-    mission_ticks: int = 150_000
+    mission_ticks: int = 30_000
 
 
 DEFAULT_LIMITS = Limits()
