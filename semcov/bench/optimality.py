@@ -279,9 +279,11 @@ def main(args: argparse.Namespace) -> int:
                   f"{'unproven' if split is None else split}, proposed {r['planners'].get('proposed', {}).get('moves', '-')}")
     if args.splits and "balanced_steps" in planners:
         print("\n".join(split_lines(records)))
-    unproven = [r["index"] for r in records if any(r[m]["status"] != "optimal" for m in summaries)]
-    if unproven:
-        print(f"unproven (time limit {args.time_limit} s per solve): instances {unproven}")
+    for mode in summaries:
+        unproven = [r["index"] for r in records if r[mode]["status"] != "optimal"]
+        limit = f"{args.seconds_time_limit} s per solve" if mode == "seconds" else f"{args.time_limit} s per decision solve"
+        if unproven:
+            print(f"unproven ({mode}, time limit {limit}; left out of the ratios): instances {unproven}")
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "optimality.json").write_text(json.dumps({"instances": args.instances, "seed": args.seed, "planners": planners,
