@@ -29,6 +29,10 @@ walks of the best solution are returned and checked by `check_walks`.
 Lower bound (`lower_bound_moves`): every cell of U needs a robot that reaches it, so T >= max over
 U of the least distance from an admitting robot's start (closed: twice that); a walk of T moves
 visits at most T + 1 cells (closed: max(T, 1)), so N (T + 1) >= |U|.
+
+In seconds (`solve_min_time`): the mission time under the balanced planner's cost model (moves at
+each robot's speed, turn costs between consecutive moves), minimised by one CP-SAT model whose
+horizons come from a known achievable time; see its docstring for the rounding of step costs.
 """
 
 from __future__ import annotations
