@@ -124,8 +124,8 @@ def test_mcap_occupancy_matches_the_nav2_files(run_dir):
     msgs = read_back(path)[0]
     write_nav2(run_dir)
     for name, expect in (("spot", SPOT), ("hawk_1", HAWK)):
-        ((_, grid),) = msgs[f"/semcov/{name}/map"]
-        assert grid.header.frame_id == "map" and grid.info.resolution == 2.0
+        t0, grid = msgs[f"/semcov/{name}/map"][0]
+        assert t0 == 0 and grid.header.frame_id == "map" and grid.info.resolution == 2.0
         assert as_semcov(grid.data, 3, 4).tolist() == expect
         assert as_semcov(grid.data, 3, 4).tolist() == as_semcov(load_map(run_dir / "nav2" / f"{name}.yaml")["data"], 3, 4).tolist()
     # the semantic grid keeps the class ids, its legend on its own topic
@@ -134,6 +134,21 @@ def test_mcap_occupancy_matches_the_nav2_files(run_dir):
     ((_, legend),) = msgs["/semcov/semantic_legend"]
     classes = json.loads(legend.data)["classes"]
     assert classes["200"] == {"name": "crater", "rgb": [10, 20, 30], "hex": "#0a141e"} and classes["255"]["name"] == "unknown"
+
+
+def test_occupancy_follows_the_servers_corrections(run_dir):
+    """The closed loop's relays (test_export_mcap: (1, 1) -> 6 at 1.2 s; (0, 0) -> 0 and (2, 3) -> 200
+    at 2.7 s) republish each robot's occupancy: a corrected cell by its new class, the rest as planned."""
+    msgs = read_back(export_run(run_dir)[0])[0]
+    spot = [(t / 1e9, as_semcov(g.data, 3, 4).tolist()) for t, g in msgs["/semcov/spot/map"]]
+    hawk = [(t / 1e9, as_semcov(g.data, 3, 4).tolist()) for t, g in msgs["/semcov/hawk_1/map"]]
+    assert [t for t, _ in spot] == pytest.approx([0.0, 1.2, 2.7]) == [t for t, _ in hawk]
+    after1 = np.array(SPOT)
+    after1[1, 1] = 0  # now clear road: spot may go there
+    after2 = after1.copy()
+    after2[2, 3] = 100  # now a crater: spot may not; (0, 0) water stays closed to it
+    assert spot[1][1] == after1.tolist() and spot[2][1] == after2.tolist()
+    assert hawk[1][1] == hawk[2][1] == HAWK  # hawk-1 may occupy all three classes
 
 
 def test_without_dynamics_the_capability_set_is_the_mask(run_dir):
@@ -189,6 +204,7 @@ def test_real_run_grids_are_the_planners_admitted_masks(tmp_path):
         m = load_map(out / "nav2" / f"{robot.name}.yaml")
         assert m["resolution"] == world.grid.cell_size_m and (m["width"], m["height"]) == (n_cols, n_rows)
         assert (as_semcov(m["data"], n_rows, n_cols) == expect).all(), robot.name
-        ((_, grid),) = msgs[f"/semcov/{robot.name}/map"]
-        assert (as_semcov(grid.data, n_rows, n_cols) == expect).all(), robot.name
+        t0, grid = msgs[f"/semcov/{robot.name}/map"][0]  # the plan's; later ones follow the corrections
+        assert t0 == 0 and (as_semcov(grid.data, n_rows, n_cols) == expect).all(), robot.name
+        assert len(msgs[f"/semcov/{robot.name}/map"]) == len(msgs["/semcov/server/map"])
         assert (expect == 0).any() and (expect == 100).any()

@@ -101,6 +101,21 @@ def occupancy_values(doc: dict[str, Any]) -> np.ndarray:
     return np.where(masks, FREE, np.where(grid >= 0, NOT_ADMITTED, UNKNOWN)).astype(np.int8)
 
 
+def corrected_values(doc: dict[str, Any], planned: np.ndarray, classes: np.ndarray, changed: np.ndarray) -> np.ndarray:
+    """(N, R, C) occupancy values after the closed loop corrected the map: `planned` (from
+    `occupancy_values`) on cells the corrections never touched; on the `changed` cells (R, C)
+    bool, the capability set on their class now in `classes` (R, C): 0 where it admits the robot,
+    100 known and not admitted, -1 unknown. Grounding verdicts of a corrected cell are not in
+    plan.json (the mission judges replanned routes, not cells), so class admission decides there."""
+    out = planned.copy()
+    classes = np.asarray(classes, dtype=np.int64)
+    for i, robot in enumerate(doc["robots"]):
+        admitted = np.isin(classes, robot["capabilities"]) & (classes >= 0)
+        now = np.where(admitted, FREE, np.where(classes >= 0, NOT_ADMITTED, UNKNOWN))
+        out[i][changed] = now[changed]
+    return out
+
+
 def pgm_bytes(values: np.ndarray) -> bytes:
     """A binary PGM (P5, maxval 255) of one robot's occupancy values (R, C), semcov row order:
     the first PGM row is semcov row 0 (north, the map's top), as map_server expects."""

@@ -12,8 +12,9 @@ class id, ids 0..127 as they are, ids 128..254 as their two's complement (read `
 get the id back), unknown (-1) as -1, i.e. 255 as uint8; its legend (class id -> name and colour)
 is `/semcov/semantic_legend` (std_msgs/String, JSON) and `/semcov/class_table`. Occupancy for
 navigation is per robot, `/semcov/R/map`: 0 where the plan admits robot R (free for it), 100 on
-known cells it may not occupy, -1 unknown (`semcov.export.occupancy`; the same grids as the Nav2
-files of `python -m semcov.export nav2`). A robot's region grid holds 100 on its cells, 0 on the
+known cells it may not occupy, -1 unknown (`semcov.export.occupancy`; at t = 0 the same grids as
+the Nav2 files of `python -m semcov.export nav2`; in a closed loop again after every accepted
+correction, `occupancy.corrected_values`). A robot's region grid holds 100 on its cells, 0 on the
 other known cells and -1 on unknown cells.
 
 Time: one clock (`semcov.export.timeline`). Stamps are seconds since the start of the run (a file
@@ -38,7 +39,8 @@ Topics (R = a robot's name made a ROS name by `ros_name`):
     /semcov/class_table          vision_msgs/msg/LabelInfo      latched, class id -> class name
     /semcov/map_cells            visualization_msgs/msg/MarkerArray  latched, one CUBE_LIST per class
                                                                 in the class colour
-    /semcov/R/map                nav_msgs/msg/OccupancyGrid     latched, R's occupancy (0/100/-1)
+    /semcov/R/map                nav_msgs/msg/OccupancyGrid     latched, R's occupancy (0/100/-1) at
+                                                                t=0 and after each server map change
     /semcov/R/region             nav_msgs/msg/OccupancyGrid     latched, the robot's region
     /semcov/R/coverage_path      nav_msgs/msg/Path              latched, cell centres of its path, z 0
     /semcov/R/robot_description  std_msgs/msg/String            latched, its URDF
@@ -367,11 +369,16 @@ def run_records(doc: dict[str, Any], wire_rows: list[dict[str, Any]] | None = No
         add(Record("/semcov/server/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(server, cell_m, 0), latched=True))
         if wire_rows is not None:
             ids = [c.id for c in table]
+            changed = np.zeros(grid.shape, dtype=bool)
             for t_s, _seq, cells, cls in server_relays(wire_rows, (n_rows, n_cols), ids, max(ids) + 1):
                 t_ns = to_ns(t_s)
                 server.reshape(-1)[cells] = cls
+                changed.reshape(-1)[cells] = True
                 add(Record("/semcov/server/map_updates", "map_msgs/msg/OccupancyGridUpdate", t_ns, grid_update(server, cells, t_ns)))
                 add(Record("/semcov/server/map", "nav_msgs/msg/OccupancyGrid", t_ns, occupancy_grid(server, cell_m, t_ns), latched=True))
+                now = occupancy.corrected_values(doc, occ, server, changed)
+                for i, ns in enumerate(names):
+                    add(Record(f"/semcov/{ns}/map", "nav_msgs/msg/OccupancyGrid", t_ns, occupancy_grid(now[i], cell_m, t_ns), latched=True))
         for rp in mission.get("replan_log", []):
             t_ns = to_ns(float(rp["t_s"]))
             ns = ns_of.get(rp["robot"], ros_name(rp["robot"]))
