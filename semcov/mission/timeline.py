@@ -1,5 +1,6 @@
-"""Timeline figure of a closed-loop mission: corrections and replans per robot, truth events, map
-inconsistency against the server, coverage and bytes on the wire over time."""
+"""Timeline figure of a closed-loop mission: corrections, replans and the entry rule's holds per
+robot, truth events, map inconsistency against the server, coverage and bytes on the wire over
+time, and how the mission ended."""
 
 from __future__ import annotations
 
@@ -25,10 +26,14 @@ def plot_timeline(result, names: list[str], path: Path | None = None):
         ax.scatter(ct, np.full(len(ct), i + 0.12), marker="v", s=18, color="tab:red", label="delta sent" if i == 0 else None)
         rt = [rp.t for rp in result.replans if rp.robot == i]
         ax.scatter(rt, np.full(len(rt), i - 0.12), marker="o", s=14, color="tab:blue", label="local replan" if i == 0 else None)
+        ht = [h.t for h in result.holds if h.robot == i]
+        ax.scatter(ht, np.full(len(ht), i), marker="x", s=18, color="tab:orange", label="held (entry rule)" if i == 0 else None)
     ax.set_yticks(range(len(names)), names)
     ax.set_ylim(-0.6, len(names) - 0.2)
     ax.legend(fontsize=7, loc="lower right")
-    ax.set_title("closed loop: corrections and replans")
+    end = result.figures.get("end", {})
+    ax.set_title(f"closed loop: corrections, replans and holds; mission {end.get('status', '?')}"
+                 + (f" ({len(end['reasons'])} reason(s) in plan.json)" if end.get("reasons") else ""), fontsize=9)
     ax = axes[1]
     for i, name in enumerate(names):
         ax.step(result.times, result.inconsistency[:, i], where="post", label=name)
