@@ -31,6 +31,7 @@ import os
 import platform
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -81,7 +82,7 @@ def run_world(path: Path, settings: list[tuple[float, int]]) -> list[dict]:
     out = []
     for error, confirmations in settings:
         for policy in ("on", "off"):
-            extra = {} if policy == "on" else {"safety": None, "scout": False}
+            extra: dict[str, Any] = {} if policy == "on" else {"safety": None, "scout": False}
             m = run_world_mission(world, plan, use_dynamics=False, sensor_error=error, sensor_confirmations=confirmations,
                                   **extra).summary()
             out.append({"world": path.name, "error": error, "confirmations": confirmations, "policy": policy,

@@ -128,7 +128,7 @@ class ScoutBoard:
         taken = {r.cell for r in self.errands.values()}
         dist = bfs_distance(ok, *scout.pos).reshape(-1)
         best = None
-        for req in sorted(self.waiting.values(), key=lambda r: r.t) + sorted(self.ahead.values(), key=lambda r: r.deadline):
+        for req in sorted(self.waiting.values(), key=lambda r: r.t) + sorted(self.ahead.values(), key=lambda r: r.deadline or 0.0):
             if req.cell in taken:
                 continue
             views = [v for v in scout.reader.window((req.cell // shape[1], req.cell % shape[1])).tolist()
