@@ -260,9 +260,9 @@ def test_late_subscriber_gets_latched_topics(synthetic_run):
             proc.kill()
         lis.close()
 
-    latched_topics = {t for t in expected if t in ("/semcov/map", "/semcov/class_table", "/semcov/map_cells",
-                                                   "/semcov/refused_cells", "/semcov/server/map")
-                      or t.endswith(("/region", "/coverage_path", "/trajectory"))}
+    latched_topics = {t for t in expected if t in ("/semcov/map", "/semcov/class_table", "/semcov/map_cells", "/semcov/semantic_legend",
+                                                   "/semcov/refused_cells", "/semcov/server/map", "/tf_static")
+                      or t.endswith(("/region", "/coverage_path", "/trajectory", "/map", "/robot_description"))}
     topics = Counter("/" + "/".join(k.split("/")[1:-2]) for k in late)
     assert set(topics) == latched_topics, topics
     assert all(n == 1 for n in topics.values())  # the last one only (cache depth 1)
