@@ -608,3 +608,24 @@ def test_real_grounded_run(tmp_path):
     ((_, arr),) = msgs["/semcov/refused_cells"]
     assert len(arr.markers) == 2 * len(doc["dynamics"]["removed_cells"])
     assert len(msgs["/tf"]) == sum(len(v) for k, v in msgs.items() if k.endswith("/pose"))
+
+
+def test_a_hold_takes_no_step_and_an_unreplayable_cell_is_counted():
+    """The replay of the simulator's moves (10 Hz, a move each second): a "hold" replan on a move
+    tick is the entry rule keeping the robot where it is for that tick; a replan that finds the robot
+    elsewhere than replayed is counted, and the robot placed on its cell at the replan's time."""
+    from semcov.export.timeline import Move, executed_moves
+
+    doc = _plan_doc()
+    del doc["dynamics"]
+    doc["mission"]["replan_log"] = [
+        {"t_s": 1.0, "robot": "spot", "kind": "safety", "trigger": "hold", "route": [[2, 2], [1, 2], [1, 3]]},
+        {"t_s": 2.5, "robot": "hawk-1", "kind": "regional", "trigger": "observation", "route": [[0, 1], [0, 0]]},
+    ]
+    tl = executed_moves(doc)
+    assert tl["spot"].moves == [Move(0.0, 1.0, (2, 1), (2, 2)), Move(2.0, 1.0, (2, 2), (1, 2)), Move(3.0, 1.0, (1, 2), (1, 3))]
+    assert tl["spot"].mismatches == 0
+    # hawk-1 replayed: (0,2)->(0,3) at 0 s, (0,3)->(1,3) at 1 s, then done; the replan at 2.5 s says (0, 1)
+    assert tl["hawk-1"].moves == [Move(0.0, 1.0, (0, 2), (0, 3)), Move(1.0, 1.0, (0, 3), (1, 3)), Move(2.5, 0.0, (0, 1), (0, 1)),
+                                  Move(3.0, 1.0, (0, 1), (0, 0))]
+    assert tl["hawk-1"].mismatches == 1

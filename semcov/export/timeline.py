@@ -7,7 +7,11 @@ ticks at `sharing.f_hz`; on every tick that is a multiple of P = round(f_hz /
 speed_cells_per_s) (tick 0 included) every robot moves one cell along its route, after that
 tick's replans. A robot's route is plan.json's coverage path (after its start) until its first
 replan, then the route each replan logged (`route[0]` the cell it stood on, then the cells left to
-visit), and it stands still when its route is done. `executed_moves` replays that: move k of a
+visit), and it stands still when its route is done. A replan logged with trigger "hold" on a move
+tick is the entry rule keeping the robot off its next cell (`semcov.mission.robot.MissionRobot
+.hold`): it takes no step on that tick. Route changes the mission does not log (a way out of a
+forbidden cell, a walk to a new viewpoint with an empty route) cannot be replayed: the next logged
+replan then finds the robot elsewhere (a mismatch, below). `executed_moves` replays that: move k of a
 robot starts at t_k = k P / f_hz seconds, from its cell to the next one.
 
 Poses. During move k the robot travels from its cell to the next over [t_k, t_k + P / f_hz]
@@ -114,9 +118,11 @@ def executed_moves(doc: dict[str, Any]) -> dict[str, Timeline]:
         j = 0
         tick = 0
         while tick <= last_tick:
+            held = False
             while j < len(mine) and mine[j][0] <= tick:
                 e = mine[j][1]
                 j += 1
+                held = held or (mine[j - 1][0] == tick and e.get("trigger") == "hold")
                 if not e.get("route"):
                     tl.replans_without_route += 1
                     continue
@@ -126,7 +132,9 @@ def executed_moves(doc: dict[str, Any]) -> dict[str, Timeline]:
                     pos = cells[0]
                     tl.moves.append(Move(float(e["t_s"]), 0.0, pos, pos))  # placed there at the replan
                 route = cells[1:]
-            if route:
+            if held:  # the entry rule kept it off its next cell: it rerouted in place of this move
+                pass
+            elif route:
                 nxt = route.pop(0)
                 tl.moves.append(Move(tick / f_hz, move_s, pos, nxt))
                 pos = nxt
