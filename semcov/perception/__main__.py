@@ -21,8 +21,9 @@
             held-out renders (how DEFAULT_MIN_CONFIDENCE was chosen; --styles for style families)
   calibrate fit the softmax temperature of weights on held-out renders or a labelled folder
   loso      leave-one-style-out: per style family, train without it and score on it
-  ood       out-of-distribution statistics (unknown share, mean predictive entropy) of held-out
-            renders per style family, which set the warning limits, and of image files
+  ood       out-of-distribution statistics (share of pixels of no sure kind of terrain, mean kind
+            entropy: semcov.perception.ood) of held-out renders per style family, which set the
+            warning limits, and of image files
   convert   map a RescueNet / FloodNet / satellite label mask onto the 10-class taxonomy and print
             the class histogram (--labels: {source id: class id or null})
 
@@ -541,9 +542,9 @@ def _segment(args: argparse.Namespace) -> int:
     if ood_verdict is not None:
         from semcov.perception.ood import warning_line
 
-        print(f"out-of-distribution check: {100 * ood_verdict['unknown_share']:.1f} % unknown at the default threshold "
-              f"(limit {100 * ood_verdict['unknown_share_limit']:.0f} %), mean predictive entropy {ood_verdict['mean_entropy']:.3f} "
-              f"(limit {ood_verdict['entropy_limit']:.2f})")
+        print(f"out-of-distribution check: {100 * ood_verdict['unknown_kind_share']:.1f} % of the pixels of no sure kind of terrain "
+              f"(limit {100 * ood_verdict['unknown_kind_share_limit']:.0f} %), mean kind entropy {ood_verdict['mean_kind_entropy']:.3f} "
+              f"(limit {ood_verdict['kind_entropy_limit']:.3f})")
         if ood_verdict["out_of_distribution"]:
             print(warning_line(ood_verdict, str(args.image), str(args.weights) if args.weights else None), file=sys.stderr)
     return 0
@@ -664,11 +665,11 @@ def _confidence(args: argparse.Namespace) -> int:
 
 def _ood(args: argparse.Namespace) -> int:
     """`ood`: the out-of-distribution statistics of held-out renders per style family (what sets
-    `ood.UNKNOWN_SHARE_LIMIT` and `ood.ENTROPY_LIMIT`) and of any image files given."""
+    `ood.UNKNOWN_KIND_SHARE_LIMIT` and `ood.KIND_ENTROPY_LIMIT`) and of any image files given."""
     import torch
 
     from semcov.perception.model import load_weights
-    from semcov.perception.ood import ENTROPY_LIMIT, UNKNOWN_SHARE_LIMIT, measure, verdict
+    from semcov.perception.ood import KIND_ENTROPY_LIMIT, UNKNOWN_KIND_SHARE_LIMIT, measure, verdict
     from semcov.perception.segmenters import UNetSegmenter, read_aerial
     from semcov.perception.styles import FAMILIES, check_families
 
@@ -677,32 +678,35 @@ def _ood(args: argparse.Namespace) -> int:
         raise SemcovError(f"ood --images: expected 0 or more renders per family, got {args.images}")
     families = check_families(args.styles.split(",")) if args.styles else FAMILIES
     model = load_weights(args.weights)
-    doc: dict = {"command": _command(args), "machine": _machine(), "limits": {"unknown_share": UNKNOWN_SHARE_LIMIT,
-                                                                              "mean_entropy": ENTROPY_LIMIT}}
-    print(f"{'images':<34}{'n':>4}{'unknown max':>13}{'unknown p95':>13}{'entropy max':>13}{'entropy p95':>13}{'flagged':>9}")
+    doc: dict = {"command": _command(args), "machine": _machine(),
+                 "limits": {"unknown_kind_share": UNKNOWN_KIND_SHARE_LIMIT, "mean_kind_entropy": KIND_ENTROPY_LIMIT}}
+    print(f"limits: unknown kind share {UNKNOWN_KIND_SHARE_LIMIT}, mean kind entropy {KIND_ENTROPY_LIMIT} "
+          "(largest and p95 per set; the class-level unknown share for comparison)")
+    print(f"{'images':<34}{'n':>4}{'unknown kind max':>18}{'p95':>7}{'kind entropy max':>18}{'p95':>7}"
+          f"{'unknown (classes) max':>23}{'flagged':>9}")
+
+    def row(name: str, vals: dict) -> str:
+        u, e, c = (np.asarray(vals[k], float) for k in ("unknown_kind_share", "mean_kind_entropy", "unknown_share"))
+        flagged = sum(verdict({"unknown_kind_share": a, "mean_kind_entropy": b, "unknown_share": 0.0, "pixels": 1})["out_of_distribution"]
+                      for a, b in zip(u, e))
+        return (f"{name:<34}{len(u):>4}{u.max():>18.3f}{np.percentile(u, 95):>7.3f}{e.max():>18.3f}{np.percentile(e, 95):>7.3f}"
+                f"{c.max():>23.3f}{flagged:>9}")
+
     if args.images > 0:
         seeds = range(args.seed0, args.seed0 + args.images)
         rows = measure(model, families, seeds, args.size, views=args.views)
         doc["families"] = {"seeds": [seeds.start, seeds.stop], "size_px": args.size, "values": rows}
         for family, r in rows.items():
-            u, e = np.array(r["unknown_share"]), np.array(r["mean_entropy"])
-            flagged = sum(verdict({"unknown_share": a, "mean_entropy": b, "pixels": 1})["out_of_distribution"] for a, b in zip(u, e))
-            print(f"{family + ' (held-out renders)':<34}{len(u):>4}{u.max():>13.3f}{np.percentile(u, 95):>13.3f}"
-                  f"{e.max():>13.3f}{np.percentile(e, 95):>13.3f}{flagged:>9}", flush=True)
-        allu = np.concatenate([r["unknown_share"] for r in rows.values()])
-        alle = np.concatenate([r["mean_entropy"] for r in rows.values()])
-        print(f"{'all families':<34}{len(allu):>4}{allu.max():>13.3f}{np.percentile(allu, 95):>13.3f}"
-              f"{alle.max():>13.3f}{np.percentile(alle, 95):>13.3f}")
+            print(row(f"{family} (held-out renders)", r), flush=True)
+        print(row("all families", {k: np.concatenate([r[k] for r in rows.values()]) for k in next(iter(rows.values()))}))
     seg = UNetSegmenter.from_model(model, views=2 if args.views is None else args.views) if args.files else None
     doc["files"] = {}
     for f in args.files:
         image, covered = read_aerial(f)
         assert seg is not None
         _, stats = seg.segment_with_statistics(image, covered)
-        v = verdict(stats)
-        doc["files"][str(f)] = v
-        print(f"{f.name:<34}{1:>4}{v['unknown_share']:>13.3f}{'':>13}{v['mean_entropy']:>13.3f}{'':>13}"
-              f"{int(v['out_of_distribution']):>9}", flush=True)
+        doc["files"][str(f)] = verdict(stats)
+        print(row(f.name, {k: [stats[k]] for k in ("unknown_kind_share", "mean_kind_entropy", "unknown_share")}), flush=True)
     if args.json:
         args.json.write_text(json.dumps(doc, indent=1))
     return 0

@@ -101,11 +101,13 @@ def _calibrated_softmax(logits: torch.Tensor, temperature: float) -> torch.Tenso
     return e.div_(e.sum(1, keepdim=True))
 
 
-def _view_top(net: UNet, crop: torch.Tensor, flips, entropy: bool = False) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-    """(top, labels, entropy), each (h, w): the largest mean calibrated softmax probability (logits /
-    `net.temperature`) over the flipped views of `crop` (1, 3, h, w), each turned back before
-    averaging, its class index and, when `entropy`, the predictive entropy of the mean probabilities
-    divided by log(number of outputs) (0 certain .. 1 uniform; None otherwise)."""
+def _view_top(net: UNet, crop: torch.Tensor, flips, kinds=None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
+    """(top, labels, kind), top and labels (h, w): the largest mean calibrated softmax probability
+    (logits / `net.temperature`) over the flipped views of `crop` (1, 3, h, w), each turned back
+    before averaging, and its class index; with `kinds` (groups of output indices that together
+    cover every output) `kind` is (2, h, w): the largest summed probability of a group, and the
+    entropy of the groups' probabilities divided by log(number of groups) (0 certain .. 1 uniform);
+    None otherwise."""
     total = None
     with torch.inference_mode():
         for dims in flips:
@@ -115,11 +117,13 @@ def _view_top(net: UNet, crop: torch.Tensor, flips, entropy: bool = False) -> tu
             total = probs if total is None else total.add_(probs)
         assert total is not None
         mean = total[0].div_(len(flips))
-        h = None
-        if entropy:
-            h = -(mean * mean.clamp_min(1e-12).log()).sum(0) / math.log(mean.shape[0])
+        kind = None
+        if kinds is not None:
+            g = torch.stack([mean[list(ids)].sum(0) for ids in kinds])
+            h = -(g * g.clamp_min(1e-12).log()).sum(0) / math.log(len(kinds))
+            kind = torch.stack([g.max(0).values, h])
         top, labels = mean.max(0)
-        return top, labels, h
+        return top, labels, kind
 
 
 def image_tensor(image: np.ndarray) -> torch.Tensor:
@@ -144,7 +148,7 @@ def predict_mask(
     min_confidence: float = 0.0,
     return_confidence: bool = False,
     views: int = 1,
-    return_entropy: bool = False,
+    kinds=None,
 ) -> np.ndarray | tuple[np.ndarray, ...]:
     """Segment an RGB image.
 
@@ -164,13 +168,15 @@ def predict_mask(
             (also mirrored left-right and top-bottom); the calibrated softmax probabilities of the
             views, each turned back, are averaged before the argmax and the confidence. Each view
             is one more network pass plus a softmax (`DEFAULT_VIEWS` has the times).
-        return_entropy: also return the (H, W) float32 normalised predictive entropy of the mean
-            calibrated probabilities (0 certain .. 1 uniform over the K classes and "no terrain"),
-            the statistic of `semcov.perception.ood`.
+        kinds: groups of output indices (0..K, K = "no terrain") that together cover every
+            output, e.g. `ood.TERRAIN_KINDS`: also return a (2, H, W) float32 map of, per pixel, the
+            largest summed mean calibrated probability of a group and the entropy of the groups'
+            probabilities over log(number of groups) (0 certain .. 1 uniform): the statistics of
+            `semcov.perception.ood`.
     Returns:
         (H, W) int16 class ids; -1 where the model sees no terrain (occlusion / background) or is
         less confident than `min_confidence`; with `return_confidence`, (labels, confidence); with
-        `return_entropy` the entropy map is appended: (labels, entropy) or (labels, confidence, entropy).
+        `kinds` that map is appended: (labels, kind) or (labels, confidence, kind).
     """
     if not 0.0 <= min_confidence <= 1.0:
         raise SemcovError(f"segmenter.min_confidence: expected a softmax probability in 0..1, got {min_confidence}")
@@ -199,17 +205,21 @@ def predict_mask(
         out = torch.empty((h, w), dtype=torch.int16)
         want_conf = min_confidence > 0 or return_confidence
         conf = torch.empty((h, w) if want_conf else (0, 0), dtype=torch.float32)
-        ent = torch.empty((h, w) if return_entropy else (0, 0), dtype=torch.float32)
+        if kinds is not None:
+            covered_outputs = sorted(i for ids in kinds for i in ids)
+            if covered_outputs != list(range(net.config.num_classes + 1)):
+                raise SemcovError(f"segmenter: kinds must split the outputs 0..{net.config.num_classes} once each, got {kinds}")
+        ent = torch.empty((2, h, w) if kinds is not None else (0, 0), dtype=torch.float32)
         no_terrain = net.config.num_classes
         for r0, r1, k0, k1 in rows:
             for c0, c1, q0, q1 in cols:
                 crop = x[None, :, r0:r1, c0:c1].to(dev)
                 e = None
-                if views == 1 and not want_conf and not return_entropy:  # the argmax of the logits is the argmax of the softmax
+                if views == 1 and not want_conf and kinds is None:  # the argmax of the logits is the argmax of the softmax
                     with torch.inference_mode():
                         labels, p = net(crop.contiguous(memory_format=torch.channels_last))[0].argmax(0), None
                 else:
-                    top, labels, e = _view_top(net, crop, VIEW_FLIPS[views], entropy=return_entropy)
+                    top, labels, e = _view_top(net, crop, VIEW_FLIPS[views], kinds=kinds)
                     p = top.to("cpu") if want_conf else None
                 labels = labels.to("cpu", torch.int16)
                 k1c, q1c = min(k1, h), min(q1, w)
@@ -218,11 +228,11 @@ def predict_mask(
                     if p is not None:
                         conf[k0:k1c, q0:q1c] = p[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
                     if e is not None:
-                        ent[k0:k1c, q0:q1c] = e.to("cpu")[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
+                        ent[:, k0:k1c, q0:q1c] = e.to("cpu")[:, k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
         out[out == no_terrain] = -1
         if min_confidence > 0:
             out[conf < min_confidence] = -1
-        result = (out.numpy(),) + ((conf.numpy(),) if return_confidence else ()) + ((ent.numpy(),) if return_entropy else ())
+        result = (out.numpy(),) + ((conf.numpy(),) if return_confidence else ()) + ((ent.numpy(),) if kinds is not None else ())
         return result if len(result) > 1 else result[0]
     finally:
         torch.set_num_threads(old_threads)

@@ -187,11 +187,11 @@ class UNetSegmenter:
 
     def segment_with_statistics(self, image: np.ndarray, covered: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
         """`segment(image)` and the image's out-of-distribution statistics (`ood.image_statistics`:
-        unknown share at the default threshold and mean predictive entropy, over the `covered`
-        pixels, (H, W) bool, default all), from one pass of the network. With `gsd_m` the statistics
+        shares of pixels unknown and of no sure kind of terrain, and the mean kind entropy, over the
+        `covered` pixels, (H, W) bool, default all), from one pass of the network. With `gsd_m` the statistics
         are those of the image resampled to `MODEL_GSD_M`, as the network saw it."""
         from semcov.perception.infer import predict_mask
-        from semcov.perception.ood import image_statistics
+        from semcov.perception.ood import TERRAIN_KINDS, image_statistics
 
         refuse_grey(image)
         h, w = image.shape[:2]
@@ -202,9 +202,9 @@ class UNetSegmenter:
             small = cv2.resize(image, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
             if covered is not None:
                 cov = cv2.resize(covered.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
-        labels, conf, ent = predict_mask(self.model, small, tile=self.tile, device=self.device, num_threads=self.threads,
-                                         return_confidence=True, return_entropy=True, views=self.views)
-        stats = image_statistics(labels, conf, ent, cov)
+        labels, conf, kind = predict_mask(self.model, small, tile=self.tile, device=self.device, num_threads=self.threads,
+                                          return_confidence=True, kinds=TERRAIN_KINDS, views=self.views)
+        stats = image_statistics(labels, conf, kind, cov)
         if self.min_confidence > 0:
             labels = np.where(conf < self.min_confidence, -1, labels).astype(np.int16)
         if small is not image:

@@ -11,8 +11,11 @@ unknown and no robot is assigned it. A PNG or TIFF image with an alpha channel (
 outside is transparent) has its transparent pixels unlabelled whatever the segmenter said there, and
 the same rule makes cells mostly outside the survey unknown (`segmenters.read_aerial`).
 
-With a truth mask, the info dict (`World.perception`, printed by `semcov.run` and written into
-plan.json) holds under "truth" the cell agreement, pixel metrics and, per robot of the world
+With the unet segmenter the info dict (`World.perception`, printed by `semcov.run` and written into
+plan.json) holds under "out_of_distribution" the image's share of pixels of no sure kind of terrain
+and mean kind entropy against the limits of `semcov.perception.ood` and, when either passes, the one warning line
+`semcov.run` prints ("warning", else null); both are cached with the mask. With a truth mask, the
+info dict holds under "truth" the cell agreement, pixel metrics and, per robot of the world
 (`truth_admission_figures`, called once the team is known), the cells the truth forbids the robot
 that the predicted grid admits ("unsafe admissions"), and the truly reachable cells the predicted
 grid still admits. The figures that need the plan (infeasible allocation against the truth, unsafe
@@ -34,21 +37,20 @@ import numpy as np
 from semcov.config.maps import ImageSource
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, check_label_values, grid_from_mask
+from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
 from semcov.team import resolve_start_cells
 
 
-WORLD_DEFAULT_MIN_CONFIDENCE = 0.6
+WORLD_DEFAULT_MIN_CONFIDENCE = DEFAULT_MIN_CONFIDENCE
 """Confidence threshold (softmax probability, 0..1) of a world's unet segmenter when
-`map.image.min_confidence` is not given; the same 0.6 as the segmenter's and the `segment` command's
-(`semcov.perception.infer.DEFAULT_MIN_CONFIDENCE`).
+`map.image.min_confidence` is not given: `semcov.perception.confidence.DEFAULT_MIN_CONFIDENCE`
+itself (the same constant as `segment` and `evaluate`; the measurement is in its docstring).
 
-Chosen from `python -m semcov.perception confidence` (the measurement is in the docstring of
-`DEFAULT_MIN_CONFIDENCE` and in docs/engineering/issue-14.md). Pixels below it are unknown and a cell
-whose dominant class has fewer pixels than its unknown pixels is unknown (`confident_grid`), which
-no robot enters; a robot's start cell left unknown, or segmented as a class the robot may not
-occupy, takes the robot's most-seen admissible class (it stands there;
-`semcov.team.resolve_start_cells`), and a start that has none is refused when the world loads. Set
-`min_confidence: 0` in a world for the plain argmax.
+Pixels below it are unknown and a cell whose dominant class has fewer pixels than its unknown
+pixels is unknown (`confident_grid`), which no robot enters; a robot's start cell left unknown, or
+segmented as a class the robot may not occupy, takes the robot's most-seen admissible class (it
+stands there; `semcov.team.resolve_start_cells`), and a start that has none is refused when the
+world loads. Set `min_confidence: 0` in a world for the plain argmax.
 """
 
 
@@ -231,6 +233,37 @@ def _segment_cached(cache: Path | None, key: str, segment) -> tuple[np.ndarray, 
     return mask, False
 
 
+def _segment_unet_cached(cache: Path | None, key: str, make_segmenter, image: np.ndarray,
+                         covered: np.ndarray | None) -> tuple[np.ndarray, dict, bool]:
+    """(mask, out-of-distribution statistics, whether from the cache) of the unet segmenter that
+    `make_segmenter()` builds. The mask and its statistics (`UNetSegmenter.segment_with_statistics`,
+    one network pass) are kept side by side in `cache` (`{key}.npy`, `{key}.ood.json`, each written
+    to a temporary file and renamed); an entry missing either, or damaged, is recomputed."""
+    import json
+
+    if cache is not None:
+        try:
+            mask = np.load(cache / f"{key}.npy", allow_pickle=False)
+            stats = json.loads((cache / f"{key}.ood.json").read_text())
+            if isinstance(stats, dict) and {"unknown_kind_share", "mean_kind_entropy", "unknown_share", "pixels"} <= set(stats):
+                return mask, stats, True
+        except (OSError, ValueError):
+            pass  # absent or damaged: recomputed and replaced
+    mask, stats = make_segmenter().segment_with_statistics(image, covered)
+    if cache is not None:
+        try:
+            cache.mkdir(parents=True, exist_ok=True)
+            for name, write in ((f"{key}.npy", lambda f: np.save(f, mask, allow_pickle=False)),
+                                (f"{key}.ood.json", lambda f: f.write(json.dumps(stats).encode()))):
+                tmp = cache / f".{name}.{os.getpid()}.tmp"
+                with open(tmp, "wb") as f:
+                    write(f)
+                os.replace(tmp, cache / name)
+        except OSError:
+            pass
+    return mask, stats, False
+
+
 def load_image_map(
     source: ImageSource, base_dir: Path, num_classes: int, cell_size_m: float, cache: Path | None | str = "default",
     starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]] = (),
@@ -272,14 +305,18 @@ def load_image_map(
         if source.views is not None:
             options["views"] = source.views
     t0 = time.perf_counter()
+    ood_stats = None
     if source.segmenter == "mask":  # reading a precomputed mask: nothing to keep
         mask, cached = get_segmenter("mask", **options).segment(image), False
         check_label_values(mask, range(num_classes), f"map.image.mask {base_dir / source.mask}")
     else:
         where = segmentation_cache_dir() if cache == "default" else cache
+        folder = Path(where) if where is not None else None
         key = _segmentation_key(base_dir / source.path, source.segmenter, options)
-        mask, cached = _segment_cached(Path(where) if where is not None else None, key,
-                                       lambda: get_segmenter(source.segmenter, **options).segment(image))
+        if source.segmenter == "unet":  # the out-of-distribution statistics come from the same pass
+            mask, ood_stats, cached = _segment_unet_cached(folder, key, lambda: get_segmenter("unet", **options), image, covered)
+        else:
+            mask, cached = _segment_cached(folder, key, lambda: get_segmenter(source.segmenter, **options).segment(image))
     seconds = time.perf_counter() - t0
     if covered is not None:  # transparent no-data outside the survey: unlabelled, whatever was segmented there
         mask = np.where(covered, mask, -1).astype(mask.dtype)
@@ -294,9 +331,15 @@ def load_image_map(
     if covered is not None:
         info["no_data_pixel_share"] = float((~covered).mean())
     if source.segmenter == "unet":
+        from semcov.perception.ood import verdict, warning_line
+
         info["min_confidence"] = threshold
         info["unknown_pixel_share"] = float((mask < 0).mean())
         info["unknown_cells"] = int((~grid.known).sum())
+        if ood_stats is not None:
+            ood = verdict(ood_stats)
+            ood["warning"] = warning_line(ood, str(base_dir / source.path), options.get("weights")) if ood["out_of_distribution"] else None
+            info["out_of_distribution"] = ood
     if source.truth is not None:
         from semcov.perception.evaluate import segmentation_metrics
 
