@@ -76,9 +76,11 @@ def ownership(local: np.ndarray, owner0: np.ndarray, lut: np.ndarray, origins: n
 
 @dataclass
 class Replan:
-    """One local replan: time (s), robot, kind ("splice", "regional", or "dynamics" when a changed cell
-    still admitted by class failed the dynamics check), duration (s), route length, trigger, and the
-    route: [row, col] cells from the robot's cell at replan time, then the cells still to visit."""
+    """One local replan: time (s), robot, kind ("splice", "regional", "dynamics" when a changed cell
+    still admitted by class failed the dynamics check, or "safety" for the entry rule's routes: its
+    trigger "hold", "confirmed", "viewpoint", "way out", "scout request" or "scouted"), duration
+    (s), route length, trigger, and the route: [row, col] cells from the robot's cell at replan
+    time, then the cells still to visit. Every change of a robot's route is one."""
 
     t: float
     robot: int
@@ -169,11 +171,10 @@ class MissionRobot:
         route the robot leaves a cell its map forbids, or goes to read a deferred cell anew."""
         if self.board is not None and self.is_scout:
             errand = self.board.errand(self, t)
-            if errand is not None:
-                self.route = errand
             if errand is not None and errand.size:
-                self.replans.append(Replan(t, self.index, "scout", 0.0, len(errand), "scout request",
-                                           route=[[int(v) for v in self.pos]] + errand.tolist()))
+                self._set_route(errand, t, "scout request")
+            elif errand is not None:
+                self.route = errand  # at the viewpoint: the next reading serves the request
         if self.route.size == 0 and not self._idle(t):
             return False
         nxt = (int(self.route[0, 0]), int(self.route[0, 1]))
@@ -199,7 +200,7 @@ class MissionRobot:
         self._reroute(t, "hold")
         decision = "detour"
         if self.route.size == 0:
-            decision = "viewpoint" if self._to_viewpoint() else self._wait_or_give_up(flat, t)
+            decision = "viewpoint" if self._to_viewpoint(t) else self._wait_or_give_up(flat, t)
         self.holds.append(Hold(t, self.index, cell, p, decision))
 
     def _wait_or_give_up(self, flat: int, t: float) -> str:
@@ -238,13 +239,13 @@ class MissionRobot:
         target from a new viewpoint; True when that gave the robot a route."""
         allowed = self.allowed()
         if not allowed[self.pos] and not self.stranded:
-            out = self._way_out(allowed)
+            out = self._way_out(allowed, t)
             self.holds.append(Hold(t, self.index, self.pos, 0.0, "escape" if out else "stranded"))
             self.stranded = not out
             return out
         if self.belief is None or not self.deferred or self.waiting():
             return False
-        if self._to_viewpoint():
+        if self._to_viewpoint(t):
             self.holds.append(Hold(t, self.index, self.pos, 0.0, "viewpoint"))
             return True
         if self.board is not None and (self.unconfirmed & self.deferred) - self.asked:
@@ -252,7 +253,7 @@ class MissionRobot:
                 self.holds.append(Hold(t, self.index, self.pos, 0.0, "wait"))
         return False
 
-    def _way_out(self, allowed: np.ndarray) -> bool:
+    def _way_out(self, allowed: np.ndarray, t: float) -> bool:
         """Route to the nearest `allowed` cell over allowed cells, preferring the connected piece of
         allowed cells that holds most of its targets (else the largest piece), so that it does not
         escape into a pocket; False if there is no way out."""
@@ -269,10 +270,10 @@ class MissionRobot:
         near = np.unique(pieces[dist > 0])
         best = near[np.argmax(weight[near])]
         goal = np.unravel_index(int(np.argmin(np.where((dist > 0) & (pieces == best), dist, np.iinfo(np.int64).max))), dist.shape)
-        self.route = self._path_to(ok, (int(goal[0]), int(goal[1])))
+        self._set_route(self._path_to(ok, (int(goal[0]), int(goal[1]))), t, "way out")
         return self.route.size > 0
 
-    def _to_viewpoint(self) -> bool:
+    def _to_viewpoint(self, t: float) -> bool:
         """Route to the nearest reachable cell from which this robot has not yet read one of its
         deferred cells; deferred cells without one are marked `unconfirmed` (waiting for a scout
         or given up)."""
@@ -300,8 +301,14 @@ class MissionRobot:
                 self.unconfirmed.add(c)
         if best < 0:
             return False
-        self.route = self._path_to(ok, (best // shape[1], best % shape[1]))
+        self._set_route(self._path_to(ok, (best // shape[1], best % shape[1])), t, "viewpoint")
         return self.route.size > 0
+
+    def _set_route(self, route: np.ndarray, t: float, trigger: str) -> None:
+        """Take `route` and log it as a "safety" replan (its `trigger` says why)."""
+        self.route = route
+        self.replans.append(Replan(t, self.index, "safety", 0.0, len(route), trigger,
+                                   route=[[int(v) for v in self.pos]] + route.tolist()))
 
     def _path_to(self, ok: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
         """(L, 2) cells after the robot's cell to `goal` through `ok` (A*)."""
