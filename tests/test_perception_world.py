@@ -86,7 +86,8 @@ def test_shipped_aerial_world_runs_end_to_end(tmp_path, capsys):
     assert world.perception["truth"]["agreement_known"] > 0.85
     out = tmp_path / "run"
     assert run_main([str(src), "--out", str(out), "--no-figures", "--no-dynamics"]) == 0
-    text = capsys.readouterr().out
+    captured = capsys.readouterr()
+    text = captured.out
     assert "segmentation: unet" in text and "cell agreement" in text
     doc = json.loads((out / "plan.json").read_text())
     assert doc["perception"]["segmentation_s"] > 0
@@ -101,6 +102,8 @@ def test_shipped_aerial_world_runs_end_to_end(tmp_path, capsys):
 
     assert "min_confidence" not in yaml.safe_load(src.read_text())["map"]["image"]
     assert doc["perception"]["min_confidence"] == WORLD_DEFAULT_MIN_CONFIDENCE == 0.6
+    ood = doc["perception"]["out_of_distribution"]  # an in-style render: no out-of-distribution warning
+    assert ood["out_of_distribution"] is False and ood["warning"] is None and "looks unlike" not in captured.err
     unknown = np.array(doc["grid"]["classes"]) == -1
     assert unknown.sum() == doc["perception"]["unknown_cells"] > 0
     assert (np.array(doc["assignment"])[unknown] == -1).all()

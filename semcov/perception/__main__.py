@@ -505,7 +505,7 @@ def _render(args: argparse.Namespace) -> int:
 def _segment(args: argparse.Namespace) -> int:
     import cv2
 
-    from semcov.perception.segmenters import get_segmenter, read_aerial, refuse_grey
+    from semcov.perception.segmenters import UNetSegmenter, get_segmenter, read_aerial, refuse_grey
 
     image, covered = read_aerial(args.image)
     if args.segmenter == "unet":
@@ -520,7 +520,7 @@ def _segment(args: argparse.Namespace) -> int:
                         views=args.views)
     t0 = time.perf_counter()
     ood_verdict = None
-    if args.segmenter == "unet":
+    if isinstance(seg, UNetSegmenter):
         from semcov.perception.ood import verdict
 
         mask, stats = seg.segment_with_statistics(image, covered)
