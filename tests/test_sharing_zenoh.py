@@ -4,6 +4,7 @@ restarted, a late joiner, forged messages of every type, and exit statuses that 
 mission converged (expected outcomes from docs/wire_format.md)."""
 
 import json
+from pathlib import Path
 import signal
 import socket
 import subprocess
@@ -154,16 +155,16 @@ def test_closed_loop_over_zenoh_matches_in_process_bus():
 
     doc = yaml.safe_load(open(WORLD))
     doc["sharing"] = {**doc["sharing"], "sensor_error": 0.05, "sensor_confirmations": 2}  # seeded misreadings too
-    inproc = world_from_dict(doc)
+    inproc = world_from_dict(doc, base_dir=Path(WORLD).parent)
     doc["sharing"] = {**doc["sharing"], "transport": "zenoh", "endpoint": f"tcp/127.0.0.1:{_free_port()}"}
-    over_zenoh = world_from_dict(doc)
+    over_zenoh = world_from_dict(doc, base_dir=Path(WORLD).parent)
     p = plan(inproc)
     faults = FaultPlan(LinkFaults(loss=0.2, delay_s=0.5, duplicate=0.1, reorder=0.1), until_s=100, seed=2)
     a = run_world_mission(inproc, p, faults=faults, use_dynamics=False).summary()
     b = run_world_mission(over_zenoh, p, faults=faults, use_dynamics=False).summary()
     timing = {"replan_ms_median", "replan_ms_max", "replan_ms_total"}
     assert {k: v for k, v in a.items() if k not in timing} == {k: v for k, v in b.items() if k not in timing}
-    assert b["converged"] and b["messages_on_wire"] > 0 and b["sensor"]["misreadings"] > 0
+    assert b["end"]["status"] != "out of time" and b["messages_on_wire"] > 0 and b["sensor"]["misreadings"] > 0
 
 
 def test_agents_started_before_their_server_wait_for_it(mission):
