@@ -80,10 +80,19 @@ def test_fine_tuning_rehearses_the_families_and_records_the_temperature_it_fitte
     assert prov["data"]["images"] == 4 and len(prov["data"]["calibration_images"]) == 1
     assert prov["data"]["calibration_images"][0] not in prov["data"]["train_images"]
     assert prov["data"]["calibration_images"][0].split("/")[-1] in cal["data"]
-    # no rehearsal: recorded as such; --styles then picks nothing and is refused
+    # fine-tuning keeps the batch norms' running statistics by default: they are the init's, exactly
+    assert prov["train"]["freeze_norm_stats"] is True
+
+    def running_means(path):
+        return [m.running_mean.clone() for m in load_weights(path).modules() if isinstance(m, torch.nn.BatchNorm2d)]
+
+    assert all(torch.equal(a, b) for a, b in zip(running_means(w), running_means(DEFAULT_WEIGHTS)))
+    # no rehearsal: recorded as such; --styles then picks nothing and is refused; the statistics may move
     w2 = tmp_path / "ft2.pt"
-    assert perception_main(["train", *common, "--no-rehearsal", "--out", str(w2)]) == 0
+    assert perception_main(["train", *common, "--no-rehearsal", "--no-freeze-norm-stats", "--out", str(w2)]) == 0
     assert json.loads(w2.with_suffix(".json").read_text())["data"]["rehearsal"] is None
+    assert json.loads(w2.with_suffix(".json").read_text())["train"]["freeze_norm_stats"] is False
+    assert not all(torch.equal(a, b) for a, b in zip(running_means(w2), running_means(DEFAULT_WEIGHTS)))
     capsys.readouterr()
     assert perception_main(["train", *common, "--no-rehearsal", "--styles", "grid", "--out", str(tmp_path / "x.pt")]) == 2
     assert "--styles" in capsys.readouterr().err and not (tmp_path / "x.pt").exists()

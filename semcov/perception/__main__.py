@@ -8,7 +8,7 @@
             mixed into each batch (rehearsal: one rendered crop per crop of your images; --styles
             picks the families, --no-rehearsal turns it off), a share of the folder is held out to
             re-fit the temperature, and the JSON records what the temperature was fitted on.
-            Fine-tuning 30 images: --init semcov/perception/weights/unet_semcov.pt --steps 300 --lr 1e-3
+            Fine-tuning 30 images: --init semcov/perception/weights/unet_semcov.pt --steps 600 --lr 1e-3
   evaluate  pixel precision / recall / micro-F1 / per-class IoU of weights on held-out renders
             (--style F: a style family through the camera model), or with --data DIR --format F
             on a labelled folder, at the confidence threshold of segment and world runs (0.6;
@@ -257,8 +257,10 @@ def _train(args: argparse.Namespace) -> int:
                       threads=args.threads, max_seconds=60 * args.max_minutes, unlabelled=unlabelled,
                       device=args.device, augment=args.augment, checkpoint_every=args.checkpoint_every,
                       rehearsal_ratio=args.rehearsal_ratio if rehearsal is not None else 0.0,
-                      freeze_norm_stats=args.freeze_norm_stats)
-    print(f"training {cfg.steps} steps" + (f" from {args.init}" if args.init else ""))
+                      freeze_norm_stats=bool(args.data is not None and args.init is not None) if args.freeze_norm_stats is None
+                      else args.freeze_norm_stats)
+    print(f"training {cfg.steps} steps" + (f" from {args.init}" if args.init else "")
+          + (" (batch-norm running statistics kept: --no-freeze-norm-stats to let them move)" if cfg.freeze_norm_stats else ""))
     model, losses, summary = train_model(images, masks, cfg, report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True),
                                          init=init, progress=args.progress, checkpoint=args.checkpoint, resume=args.resume,
                                          rehearsal=rehearsal)
@@ -775,8 +777,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --data: rendered crops per crop of your images in each batch (default 1: half of every batch)")
     t.add_argument("--rehearsal-images", type=int, default=120,
                    help="with --data: rendered scenes to rehearse on (default 120, drawn evenly from the --styles families)")
-    t.add_argument("--freeze-norm-stats", action="store_true",
-                   help="keep the --init weights' batch-norm running statistics while fine-tuning")
+    t.add_argument("--freeze-norm-stats", action=argparse.BooleanOptionalAction, default=None,
+                   help="keep the --init weights' batch-norm running statistics while training (default: on when "
+                        "fine-tuning, --data with --init; off otherwise)")
     t.add_argument("--calibration-share", type=float, default=0.2,
                    help="with --data: share of its images held out of training to fit the temperature (default 0.2, seeded)")
     t.add_argument("--clean-water", type=float, default=0.0, help="renders: share of samples with clean blue-green water (default 0)")
@@ -787,7 +790,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--batch", type=int, default=16)
     t.add_argument("--steps", type=int, default=2500,
                    help="optimiser steps (default 2500, for a fresh model); fine-tuning from --init on about 30 images: "
-                        "300 (README: fine-tuning without forgetting)")
+                        "600 (README: fine-tuning without forgetting)")
     t.add_argument("--lr", type=float, default=3e-3,
                    help="peak learning rate (default 3e-3, for a fresh model); fine-tuning from --init: 1e-3")
     t.add_argument("--seed", type=int, default=0)

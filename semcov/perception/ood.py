@@ -53,7 +53,7 @@ style families reach at most 0.258 (rural), the two real photographs 0.296 (aero
 (aero1) (module docstring command)."""
 
 FINE_TUNE_COMMAND = ("python -m semcov.perception train --data YOUR_LABELLED_DIR --init {weights} "
-                     "--steps 300 --lr 1e-3 --augment --out out/perception/unet_yours.pt")
+                     "--steps 600 --lr 1e-3 --augment --out out/perception/unet_yours.pt")
 """The fine-tuning command a warning suggests (README: "Fine-tuning without forgetting")."""
 
 
