@@ -13,7 +13,7 @@ from semcov.errors import SemcovError
 from semcov.mission.agent import next_epoch
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.sharing.simnet import SecureNet
-from semcov.sharing.store import ServerStore, StateError, fingerprint
+from semcov.sharing.store import DamagedStateError, ServerStore, StateError, fingerprint
 
 FAULTS = LinkFaults(loss=0.3, delay_s=0.3, jitter_s=0.3, reorder=0.1, duplicate=0.1)
 
@@ -136,6 +136,9 @@ def test_server_that_lost_its_state_is_detected(tmp_path):
     (tmp_path / "s.sqlite").unlink()
     for p in tmp_path.glob("s.sqlite-*"):
         p.unlink()
+    with pytest.raises(DamagedStateError, match="records .* committed entries of mission"):
+        net.start_server(epoch_floor=100)  # the head file beside it remembers the lost mission
+    (tmp_path / "s.sqlite.head").unlink()  # the whole folder lost, head included
     old = net.robots[0].mission_id
     net.start_server(epoch_floor=100)  # a wiped state file: a new mission (new mission id), a newer epoch
     assert net.server.mission_id != old
