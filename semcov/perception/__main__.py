@@ -372,7 +372,7 @@ def _calibrate(args: argparse.Namespace) -> int:
           f"ECE {result['ece_before']:.3f} -> {result['ece_after']:.3f}, NLL {result['nll_before']:.3f} -> {result['nll_after']:.3f}")
     prov_path = Path(args.weights if args.weights is not None else DEFAULT_WEIGHTS).with_suffix(".json")
     provenance = json.loads(prov_path.read_text()) if prov_path.is_file() else {}
-    provenance["calibration"] = {**result, "data": what, "command": _command(args)}
+    provenance["calibration"] = {**result, "data": what, "fitted": True, "command": _command(args)}
     save_weights(model, out, provenance)
     print(f"wrote {out}")
     return 0
