@@ -300,9 +300,14 @@ def run_mission(
         if tick % move_every == 0:
             if board is not None:
                 board.post_ahead([mr for mr in robots if not mr.is_scout], t)
+            gave_up = sum(len(mr.unconfirmed) for mr in robots)
             for mr in robots:
                 if not mr.step(truth.classes, t) and mr.has_work():
                     mr.waited_moves += 1
+            if sum(len(mr.unconfirmed) for mr in robots) != gave_up:  # cells behind them go to who can reach them
+                positions = np.array([mr.pos for mr in robots], dtype=np.int64)
+                for mr in robots:
+                    mr.reassign(owner0, positions, t)
         if dirty:  # maps change only when a message arrives or a robot corrects itself
             current = np.array([int((mr.endpoint.local != server.map).sum()) for mr in robots])
             peak = np.maximum(peak, current)

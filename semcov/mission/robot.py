@@ -135,13 +135,16 @@ class MissionRobot:
         self.reader = CellReader(self.sensor, self.index, self.covered.shape, self.lut.shape[1] - 1)
         self.holds: list[Hold] = []
         self.deferred: set[int] = set()  # flat cells the entry rule keeps it out of for now
-        self.unconfirmed: set[int] = set()  # deferred cells no new viewpoint could settle
+        # deferred cells no new viewpoint could settle (shared with the team's belief: ownership
+        # hands the cells behind them to robots that can reach them)
+        self.unconfirmed: set[int] = self.belief.gave_up[self.index] if self.belief is not None else set()
         self.stranded = False
         self.entered = 0  # steps taken (cells entered)
         self.waited_moves = 0  # move slots it had work but did not move (held or waited)
         self.is_scout = self.robot.platform == "uav"
         self.waiting_for: set[int] = set()  # deferred cells it waits for a scout to read
         self.asked: set[int] = set()  # deferred cells it has asked a scout to read (once each)
+        self.checked: set[int] = set()  # suspects (see `suspects`) it found no new viewpoint for
 
     def observe(self, truth_classes: np.ndarray, t: float, owner0: np.ndarray, origins: np.ndarray):
         """Read the cells around the robot (`self.sensor`, `semcov.mission.sensing`), add the
@@ -221,9 +224,21 @@ class MissionRobot:
         deferred cell to read anew, or a cell its map forbids to leave."""
         if self.route.size or self.waiting():
             return True
-        if self.belief is not None and self.deferred - self.unconfirmed:
+        if self.belief is not None and (self.deferred - self.unconfirmed or self.suspects()):
             return True
         return not self.allowed()[self.pos] and not self.stranded
+
+    def suspects(self) -> set[int]:
+        """Flat cells its map forbids it that its own latest reading says it may enter, not yet
+        confirmed by enough viewpoints to correct the map (a way the map may have closed wrongly),
+        less those it found no new viewpoint for; empty with one confirmation (readings correct
+        the map at once)."""
+        k = self.reader.model.confirmations
+        if k == 1:
+            return set()
+        last, agree = self.reader._last, self.reader._agree
+        cand = (last >= 0) & (agree < k) & self.lut[self.index][np.maximum(last, -1) + 1] & ~self.allowed().reshape(-1)
+        return set(np.flatnonzero(cand).tolist()) - self.checked - self.deferred
 
     def waiting(self) -> bool:
         """Whether the robot waits for a scout's reading that a scout may still bring."""
@@ -243,7 +258,7 @@ class MissionRobot:
             self.holds.append(Hold(t, self.index, self.pos, 0.0, "escape" if out else "stranded"))
             self.stranded = not out
             return out
-        if self.belief is None or not self.deferred or self.waiting():
+        if self.belief is None or self.waiting():
             return False
         if self._to_viewpoint(t):
             self.holds.append(Hold(t, self.index, self.pos, 0.0, "viewpoint"))
@@ -275,11 +290,12 @@ class MissionRobot:
 
     def _to_viewpoint(self, t: float) -> bool:
         """Route to the nearest reachable cell from which this robot has not yet read one of its
-        deferred cells; deferred cells without one are marked `unconfirmed` (waiting for a scout
-        or given up)."""
+        deferred cells or suspects (`suspects`); deferred cells without one are marked
+        `unconfirmed` (waiting for a scout or given up), suspects without one `checked`."""
         assert self.belief is not None
         shape = self.covered.shape
-        pending = [c for c in sorted(self.deferred) if c not in self.unconfirmed]
+        deferred = [c for c in sorted(self.deferred) if c not in self.unconfirmed]
+        pending = deferred + sorted(self.suspects())
         if not pending:
             return False
         allowed = self.allowed()
@@ -298,7 +314,7 @@ class MissionRobot:
                 if dist[v] < best_d:
                     best, best_d = v, int(dist[v])
             if not found:
-                self.unconfirmed.add(c)
+                (self.unconfirmed if c in self.deferred else self.checked).add(c)
         if best < 0:
             return False
         self._set_route(self._path_to(ok, (best // shape[1], best % shape[1])), t, "viewpoint")
@@ -330,6 +346,21 @@ class MissionRobot:
         """Record targets a route could not reach, except deferred ones (they are retried)."""
         n_cols = self.covered.shape[1]
         self.unreachable.update(tuple(m) for m in missed.tolist() if m[0] * n_cols + m[1] not in self.deferred)
+
+    def _may_own(self) -> np.ndarray | None:
+        """(N, R, C) cells each robot may own (motion grounding and the entry rule's give-ups), or None."""
+        return self.dyn_ok if self.belief is None else self.belief.reachable_mask(self.dyn_ok, self.covered.shape)
+
+    def reassign(self, owner0: np.ndarray, origins: np.ndarray, t: float) -> None:
+        """Recompute ownership after a robot of the team gave cells up; replan if this robot
+        gained targets or lost some on its route."""
+        origins = np.array(origins, dtype=np.int64)
+        origins[self.index] = self.pos
+        before = self.owner
+        self.owner = ownership(self.endpoint.local, owner0, self.lut, origins, self._may_own())
+        mine, was = self.owner == self.index, before == self.index
+        if np.any((mine != was) & ~self.visited.reshape(-1)):
+            self._reroute(t, "handover")
 
     def may_enter(self, flat: int) -> bool:
         """Whether the entry rule lets this robot step onto the flat cell (True without a belief)."""
@@ -365,7 +396,7 @@ class MissionRobot:
             before = self.owner
             origins = np.array(origins, dtype=np.int64)
             origins[self.index] = self.pos
-            self.owner = ownership(self.endpoint.local, owner0, self.lut, origins, self.dyn_ok)
+            self.owner = ownership(self.endpoint.local, owner0, self.lut, origins, self._may_own())
             gained = bool(np.any((self.owner == self.index) & (before != self.index) & ~self.visited.reshape(-1)))
         self._seen[changed] = self.endpoint.local.reshape(-1)[changed]
         allowed = self.allowed()

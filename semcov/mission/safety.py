@@ -74,6 +74,7 @@ class TeamBelief:
     _unknown: np.ndarray = field(init=False, repr=False)
     _run: np.ndarray = field(init=False, repr=False)
     _seen: dict = field(init=False, repr=False)
+    gave_up: list = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         k = self.lut.shape[1] - 1
@@ -93,6 +94,7 @@ class TeamBelief:
         self._unknown = np.zeros(flat.size, dtype=bool)
         self._run = np.zeros((flat.size, 2), dtype=np.int64)  # (class, viewpoints) of the readings kept
         self._seen = {}  # (cell, robot, viewpoint) -> class last read from there
+        self.gave_up = [set() for _ in range(self.lut.shape[0])]  # per robot: flat cells it could not confirm
         p = min(max(self.error, FLOOR), 1.0 - FLOOR)
         self._log_right, self._log_wrong = np.log1p(-p), np.log(p / max(1, k - 1))
 
@@ -166,6 +168,16 @@ class TeamBelief:
         b = np.exp(log)
         p = (b / b.sum(axis=1, keepdims=True)) @ self.lut[robot, 1:].astype(np.float64)
         return known & (p >= self.rule.entry_threshold)
+
+    def reachable_mask(self, dyn_ok: np.ndarray | None, shape: tuple[int, int]) -> np.ndarray | None:
+        """(N, R, C) cells each robot may be given: `dyn_ok` (None: all) less the cells it gave up
+        (None when there are neither)."""
+        if not any(self.gave_up):
+            return dyn_ok
+        ok = np.ones((len(self.gave_up), *shape), dtype=bool) if dyn_ok is None else dyn_ok.copy()
+        for i, cells in enumerate(self.gave_up):
+            ok[i].reshape(-1)[list(cells)] = False
+        return ok
 
     def read_from(self, robot: int, view: int, cell: int) -> bool:
         """Whether robot `robot` has read the flat `cell` from the flat cell `view`."""
