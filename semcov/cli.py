@@ -39,6 +39,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "run": ("semcov.run", "plan a world file: plan.json, figures, summary (python -m semcov.run)"),
     "bench": ("semcov.bench.__main__", "run a registered benchmark (python -m semcov.bench)"),
     "perception": ("semcov.perception.__main__", "render, train, evaluate, segment, speed, convert (python -m semcov.perception)"),
+    "export": ("semcov.export.__main__", "a run for robotics tools: mcap, replay, live, nav2, layout (python -m semcov.export)"),
 }
 
 

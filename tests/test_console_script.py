@@ -44,7 +44,7 @@ def test_exit_status_mapping(capsys):
 
 def test_version_usage_and_unknown_command(capsys):
     assert main(["--version"]) == 0 and capsys.readouterr().out == f"semcov {semcov.__version__}\n"
-    assert main(["--help"]) == 0 and "usage: semcov {run,bench,perception}" in capsys.readouterr().out
+    assert main(["--help"]) == 0 and "usage: semcov {run,bench,perception,export}" in capsys.readouterr().out
     assert main([]) == 2 and "usage: semcov" in capsys.readouterr().err
     assert main(["plan"]) == 2 and "unknown command 'plan'" in capsys.readouterr().err
 
@@ -100,3 +100,11 @@ def test_perception_forwards(tmp_path, capsys):
     assert sorted(p.name for p in (tmp_path / "r").iterdir()) == ["scene_2000000.png", "scene_2000000_mask.png"]
     assert main(["perception", "segment", str(tmp_path / "absent.png"), str(tmp_path / "m.png")]) == 2
     assert "cannot read image file" in capsys.readouterr().err
+
+
+def test_export_forwards_to_semcov_export(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", str(ROOT / "worlds" / "default.yaml"), "--out", str(out), "--no-dynamics", "--no-figures"]) == 0
+    assert main(["export", "nav2", str(out), "--out", str(tmp_path / "nav2")]) == 0
+    assert sorted(p.name for p in (tmp_path / "nav2").iterdir()) == ["hawk.pgm", "hawk.yaml", "spot.pgm", "spot.yaml"]
+    assert main(["export", "nav2", str(tmp_path / "missing")]) == 2

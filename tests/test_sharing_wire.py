@@ -1,5 +1,7 @@
 """Wire codec: paper encoding byte by byte, round trips, malformed input rejected (hypothesis fuzz)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -147,7 +149,7 @@ def test_sparse_class_table_is_enforced():
     doc["profiles"] = {"g": [0, 1], "u": [0, 1, 2, 200]}
     doc["robots"] = [{"name": "a", "start": [0, 0], "capabilities": "g"}, {"name": "b", "start": [0, 1], "capabilities": "u"}]
     doc.pop("truth")
-    codec = world_codec(world_from_dict(doc))
+    codec = world_codec(world_from_dict(doc, base_dir=Path("worlds")))  # its key file is relative to the world
     assert codec.classes == frozenset({0, 1, 2, 200}) and codec.num_classes == 201
     assert codec.decode(wire.encode_delta(0, 1, [3], [200], 4)).classes.tolist() == [200]
     for k in (3, 150, 199):
