@@ -112,12 +112,13 @@ def test_without_images_to_hold_out_or_renders_the_inherited_temperature_is_reco
 
 
 def test_one_confidence_default_for_evaluate_segment_and_world_runs(tmp_path):
-    from semcov.perception import confidence, infer, source
+    from semcov.perception import confidence, infer, ood, source, thresholds
     from semcov.perception.__main__ import build_parser
     from semcov.perception.segmenters import UNetSegmenter
 
-    default = confidence.DEFAULT_MIN_CONFIDENCE
-    assert infer.DEFAULT_MIN_CONFIDENCE is default and source.WORLD_DEFAULT_MIN_CONFIDENCE is default
+    default = thresholds.DEFAULT_MIN_CONFIDENCE
+    assert confidence.DEFAULT_MIN_CONFIDENCE is default and infer.DEFAULT_MIN_CONFIDENCE is default
+    assert source.WORLD_DEFAULT_MIN_CONFIDENCE is default and ood.DEFAULT_MIN_CONFIDENCE is default
     assert UNetSegmenter().min_confidence == default
     p = build_parser()
     assert p.parse_args(["evaluate"]).min_confidence is None  # resolved to the default when run

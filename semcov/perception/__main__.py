@@ -297,7 +297,7 @@ def _train(args: argparse.Namespace) -> int:
         print(f"warning: {calibration['data']}", file=sys.stderr)
     if args.data is not None:
         if args.eval_data is not None:
-            from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
+            from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
             from semcov.perception.segmenters import UNetSegmenter
 
             seg = UNetSegmenter.from_model(model, gsd_m=args.gsd, min_confidence=DEFAULT_MIN_CONFIDENCE)
@@ -381,7 +381,7 @@ def _calibrate(args: argparse.Namespace) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     import torch
 
-    from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
+    from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
     from semcov.perception.data import TEST_SEED0
     from semcov.perception.evaluate import format_metrics, unsafe_admissions
     from semcov.perception.infer import DEFAULT_VIEWS
@@ -751,7 +751,7 @@ def _loso(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
+    from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
     from semcov.perception.datasets import FORMATS
     from semcov.perception.looks import LOOKS
     from semcov.perception.styles import FAMILIES

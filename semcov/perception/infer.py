@@ -21,7 +21,7 @@ from torch.nn import functional as F
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
 from semcov.errors import SemcovError
-from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE  # the one default, re-exported here
+from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE  # the one default, re-exported here
 from semcov.perception.model import UNet
 
 __all__ = ["DEFAULT_MIN_CONFIDENCE", "DEFAULT_VIEWS", "VIEW_FLIPS", "image_tensor", "inference_network", "predict_mask",

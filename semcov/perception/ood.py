@@ -6,7 +6,7 @@ pixels (transparent no-data pixels of an orthomosaic are left out), taken on the
 its classes) rather than on the ten classes:
 
 - `unknown_kind_share`: share of pixels whose most probable kind has a probability below
-  `confidence.DEFAULT_MIN_CONFIDENCE` (0.6);
+  `thresholds.DEFAULT_MIN_CONFIDENCE` (0.6);
 - `mean_kind_entropy`: mean entropy of the kinds' probabilities, over log(6) (0 certain .. 1
   uniform), of the averaged test-time views.
 
@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
+from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
 
 TERRAIN_KINDS: tuple[tuple[int, ...], ...] = ((0, 9), (1, 2, 3, 4), (5,), (6, 7), (8,), (10,))
 """Output indices of the shipped taxonomy grouped into kinds of terrain: water (water, pool),

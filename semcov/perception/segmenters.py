@@ -128,7 +128,7 @@ class UNetSegmenter:
     the image to `MODEL_GSD_M` first (and the labels back to the image size), so imagery much finer
     or coarser than the training data is segmented at the scale the model knows.
 
-    `min_confidence` (0..1, default `confidence.DEFAULT_MIN_CONFIDENCE` = 0.6): pixels whose top softmax
+    `min_confidence` (0..1, default `thresholds.DEFAULT_MIN_CONFIDENCE` = 0.6): pixels whose top softmax
     probability is below it are unlabelled (-1), so no low-confidence pixel is counted as terrain a
     robot may enter; 0 keeps the plain argmax.
 
@@ -141,7 +141,7 @@ class UNetSegmenter:
     def __init__(self, weights: str | Path | None = None, device: str = "cpu", tile: int = 2048,
                  threads: int | None = None, gsd_m: float | None = None, min_confidence: float | None = None,
                  views: int | None = None):
-        from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
+        from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
         from semcov.perception.infer import DEFAULT_VIEWS, VIEW_FLIPS, resolve_device
         from semcov.perception.model import load_weights
 

@@ -37,7 +37,7 @@ import numpy as np
 from semcov.config.maps import ImageSource
 from semcov.errors import SemcovError
 from semcov.grid import SemanticGrid, check_label_values, grid_from_mask
-from semcov.perception.confidence import DEFAULT_MIN_CONFIDENCE
+from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
 from semcov.team import resolve_start_cells
 
 
