@@ -53,7 +53,6 @@ def ownership(local: np.ndarray, owner0: np.ndarray, lut: np.ndarray, origins: n
             start cell before the mission moves it).
         dyn_ok: optional (N, R, C) bool, False where motion grounding refused a cell for a robot.
     """
-    starts = origins
     n = lut.shape[0]
     dist = np.empty((n, local.size), dtype=np.int64)
     for i in range(n):
@@ -61,8 +60,8 @@ def ownership(local: np.ndarray, owner0: np.ndarray, lut: np.ndarray, origins: n
         if dyn_ok is not None:
             allowed = allowed & dyn_ok[i]
         allowed = np.ascontiguousarray(allowed)
-        allowed[tuple(starts[i])] = True
-        dist[i] = bfs_distance(allowed, int(starts[i, 0]), int(starts[i, 1])).reshape(-1)
+        allowed[tuple(origins[i])] = True
+        dist[i] = bfs_distance(allowed, int(origins[i, 0]), int(origins[i, 1])).reshape(-1)
     big = np.iinfo(np.int64).max
     d = np.where(dist < 0, big, dist)
     best = np.argmin(d, axis=0)
@@ -196,7 +195,9 @@ class MissionRobot:
     def hold(self, cell: tuple[int, int], t: float) -> None:
         """Do not step onto `cell`: defer it and take the next target (or a new viewpoint); logged."""
         flat = self._flat(cell)
-        p = float(self.belief.admission(self.index, np.array([flat]), self.endpoint.local.reshape(-1)[[flat]])[0]) if self.belief is not None else 0.0
+        p = 0.0
+        if self.belief is not None:
+            p = float(self.belief.admission(self.index, np.array([flat]), self.endpoint.local.reshape(-1)[[flat]])[0])
         self.deferred.add(flat)
         if self.board is not None:
             self.board.drop(self.index)  # a scout that holds drops its errand (the request stays)
@@ -320,10 +321,10 @@ class MissionRobot:
         self._set_route(self._path_to(ok, (best // shape[1], best % shape[1])), t, "viewpoint")
         return self.route.size > 0
 
-    def _set_route(self, route: np.ndarray, t: float, trigger: str) -> None:
-        """Take `route` and log it as a "safety" replan (its `trigger` says why)."""
+    def _set_route(self, route: np.ndarray, t: float, trigger: str, seconds: float = 0.0) -> None:
+        """Take `route` and log it as a "safety" replan (its `trigger` says why; `seconds` it took)."""
         self.route = route
-        self.replans.append(Replan(t, self.index, "safety", 0.0, len(route), trigger,
+        self.replans.append(Replan(t, self.index, "safety", seconds, len(route), trigger,
                                    route=[[int(v) for v in self.pos]] + route.tolist()))
 
     def _path_to(self, ok: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
@@ -338,9 +339,7 @@ class MissionRobot:
         allowed = self.allowed()
         route, missed = regional_route(allowed, self.targets(), self.pos)
         self._note_missed(missed)
-        self.route = self.grounded(route, allowed)
-        self.replans.append(Replan(t, self.index, "safety", time.perf_counter() - t0, len(self.route), trigger,
-                                   route=[[int(v) for v in self.pos]] + self.route.tolist()))
+        self._set_route(self.grounded(route, allowed), t, trigger, time.perf_counter() - t0)
 
     def _note_missed(self, missed: np.ndarray) -> None:
         """Record targets a route could not reach, except deferred ones (they are retried)."""
