@@ -50,7 +50,7 @@ def resolve_world(wd: WorldDocument) -> World:
     try:
         starts = [(r.name, r.start, r.capabilities) for r in build_team(wd)]
         grid, mask, perception = load_image_map(image, wd.base_dir, wd.taxonomy.num_classes, wd.spec.cell_size_m,
-                                                starts=starts)
+                                                starts=starts, limits=wd.limits)
     except SemcovError as e:
         raise SemcovError(f"{wd.label}: {e}") from None
     return build_world(wd, grid, mask, perception)

@@ -370,3 +370,14 @@ def test_inline_keys_are_hex_of_16_to_64_bytes():
     for bad in ("zz" * 16, "ab" * 15, "ab" * 65, "abc"):
         with pytest.raises(SemcovError, match="sharing.auth.keys.server"):
             world_from_dict(doc(sharing={"auth": {"keys": {"server": bad}}}))
+
+
+def test_the_pixel_budget_reaches_the_aerial_image_read_of_a_world():
+    """--max-pixels applies where map.image is segmented too (aero1_480.jpg: 480 x 360 = 172,800 px)."""
+    from semcov.config.loading import Limits
+    from semcov.perception.segmenters import read_aerial
+
+    photo = Path(__file__).parent / "data" / "real_photos" / "aero1_480.jpg"
+    assert read_aerial(photo, "map.image.path", Limits(pixels=480 * 360))[0].shape == (360, 480, 3)
+    with pytest.raises(SemcovError, match="map.image.path"):
+        read_aerial(photo, "map.image.path", Limits(pixels=480 * 360 - 1))

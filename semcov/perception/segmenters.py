@@ -32,7 +32,7 @@ class Segmenter(Protocol):
         ...
 
 
-def read_aerial(path: str | Path, where: str = "image") -> tuple[np.ndarray, np.ndarray | None]:
+def read_aerial(path: str | Path, where: str = "image", limits=None) -> tuple[np.ndarray, np.ndarray | None]:
     """Read an aerial image file as (H, W, 3) uint8 RGB and its survey coverage.
 
     The coverage is the (H, W) bool of pixels that an alpha channel marks covered (alpha > 0: an
@@ -42,12 +42,13 @@ def read_aerial(path: str | Path, where: str = "image") -> tuple[np.ndarray, np.
     range: one whose largest value is below 4096 (12-bit or less sensor data in a 16-bit file) would
     come out nearly black, and is refused with the stretch to do; floating-point images are refused.
     JPEGs are read as the camera meant them (EXIF orientation applied). A path that exists is first
-    checked as a regular file whose header declares a bounded image (`semcov.config.loading.check_image`).
+    checked as a regular file whose header declares a bounded image (`semcov.config.loading.check_image`,
+    under `limits`, a `semcov.config.loading.Limits`; None: the defaults).
     """
     if os.path.lexists(os.fspath(path)):
-        from semcov.config.loading import check_image
+        from semcov.config.loading import DEFAULT_LIMITS, check_image
 
-        check_image(path, where)
+        check_image(path, where, DEFAULT_LIMITS if limits is None else limits)
     if Path(path).suffix.lower() in (".jpg", ".jpeg"):
         bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
         if bgr is None:

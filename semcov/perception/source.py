@@ -266,7 +266,7 @@ def _segment_unet_cached(cache: Path | None, key: str, make_segmenter, image: np
 
 def load_image_map(
     source: ImageSource, base_dir: Path, num_classes: int, cell_size_m: float, cache: Path | None | str = "default",
-    starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]] = (),
+    starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]] = (), limits=None,
 ) -> tuple[SemanticGrid, np.ndarray, dict]:
     """Segment the source image and aggregate it into its rows x cols grid.
 
@@ -283,7 +283,7 @@ def load_image_map(
     """
     from semcov.perception.segmenters import get_segmenter, read_aerial, read_label_mask, refuse_grey
 
-    image, covered = read_aerial(base_dir / source.path, "map.image.path")
+    image, covered = read_aerial(base_dir / source.path, "map.image.path", limits)
     if source.segmenter == "unet":
         refuse_grey(image, f"map.image.path {base_dir / source.path}")
     h, w = image.shape[:2]
