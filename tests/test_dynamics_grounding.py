@@ -126,9 +126,8 @@ def test_bad_geometry_names_the_field():
     with pytest.raises(SemcovError, match=r"geometry\.debris\.height_m\.mean"):
         world_from_dict(doc)
     doc["geometry"] = {"elevation_m": [[0, 1]]}
-    w = world_from_dict(doc)
     with pytest.raises(SemcovError, match=r"geometry\.elevation_m: expected 2 rows of 4"):
-        build_scene(w.grid, w.geometry)
+        world_from_dict(doc)  # refused when the world loads, before any scene is built
 
 
 def test_cli_records_verdicts_and_no_dynamics_skips(tmp_path):
