@@ -34,7 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def read_pgm(path: Path) -> tuple[int, int, int, np.ndarray]:
     """(width, height, maxval, pixels (height, width)) of a binary PGM (P5), comments allowed in the header."""
     data = path.read_bytes()
-    tokens, i = [], 0
+    tokens: list[str] = []
+    i = 0
     while len(tokens) < 4:
         while data[i : i + 1].isspace():
             i += 1

@@ -82,6 +82,7 @@ def _forger(m, stop, counts, login: bool):
         for d in list(got):
             if d[0] >> 4 == wire.MISSION and wire.decode(d).nonce == nonce:
                 mission_id = wire.decode(d).mission
+    assert mission_id is not None, "the server never answered HELLO with its mission"
     ring = auth.mission_keyring(m.ring, mission_id)
     k = 0
     while not stop.is_set():
