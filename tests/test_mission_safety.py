@@ -216,3 +216,23 @@ output: {figures: false}
     assert on["scouting"]["served_ahead"] >= 1 and on["scouting"]["lead_s_min"] > 0
     assert off["scouting"] is None
     assert on["violations"] == off["violations"] == 0
+
+
+def test_a_robot_with_no_second_viewpoint_enters_what_is_probable_enough(tmp_path):
+    # a UAV in a 1x5 corridor the map calls buildings (class 1) and the truth road (6), both of
+    # which a UAV may enter; with two confirmations needed and no second viewpoint to be had in a
+    # corridor, each reading of road contradicts the map unconfirmed; its probability (perfect
+    # sensing) is 1, so the robot enters on it rather than giving the corridor up
+    text = """name: corridor-uav
+map: {inline: [[6, 1, 1, 1, 1]]}
+robots: [{name: hawk, platform: uav, start: [0, 0], capabilities: uav}]
+truth:
+  cells: [{cell: [0, 1], class: 6}, {cell: [0, 2], class: 6}, {cell: [0, 3], class: 6}, {cell: [0, 4], class: 6}]
+sharing: {sensor_confirmations: 2}
+output: {figures: false}
+"""
+    (tmp_path / "c.yaml").write_text(text)
+    world = load_world(tmp_path / "c.yaml")
+    s = run_world_mission(world, plan(world), use_dynamics=False).summary()
+    assert s["violations"] == 0 and s["coverage_of_all_reachable_truth_pct"] == 100.0 and s["converged"]
+    assert s["safety"]["decisions"].get("accept", 0) >= 1

@@ -11,8 +11,10 @@ only when the belief that the cell admits it passes the entry threshold (a cell 
 and its map still admits, it may go back over). Otherwise it holds: the cell is deferred (routed
 around, kept as a target), the robot takes its next target, and once nothing else is left it goes
 to a cell from which it has not yet read the deferred one (a new viewpoint); a deferred cell that
-no new viewpoint can settle is given up and reported, unless a scout (a UAV, `semcov.mission.scouting`)
-can read it: then the robot waits for that reading. Each hold is logged (`Hold`). A robot whose
+no new viewpoint can settle waits for a scout (a UAV, `semcov.mission.scouting`) to read it; with
+none to come, a cell whose admission probability passes the threshold (held only because a
+surprising reading lacked its confirming viewpoints) is entered on the probability alone, and the
+rest is given up and reported. Each hold is logged (`Hold`). A robot whose
 map says that it stands on a cell it may not occupy takes the shortest way out over cells it may
 enter, or holds and reports itself stranded when there is none.
 """
@@ -95,7 +97,8 @@ class Hold:
     """One time a robot did not step onto the next cell of its route: time (s), robot, the cell
     (row, col), its admission probability then, and what the robot did: "detour" (took its next
     target), "viewpoint" (went to read a deferred cell from a new cell), "wait" (for a scout to read
-    it), "give up" (no viewpoint left: the deferred cells it owned are reported unconfirmed),
+    it), "accept" (no viewpoint and no scout: cells whose probability passes the threshold are
+    entered on it alone), "give up" (no viewpoint left: the deferred cells it owned are reported unconfirmed),
     "escape" (left a cell it may not occupy) or "stranded" (on such a cell with no way out)."""
 
     t: float
@@ -144,6 +147,7 @@ class MissionRobot:
         self.waiting_for: set[int] = set()  # deferred cells it waits for a scout to read
         self.asked: set[int] = set()  # deferred cells it has asked a scout to read (once each)
         self.checked: set[int] = set()  # suspects (see `suspects`) it found no new viewpoint for
+        self.accepted: set[int] = set()  # cells it may enter on their probability alone (`_accept_probable`)
 
     def observe(self, truth_classes: np.ndarray, t: float, owner0: np.ndarray, origins: np.ndarray):
         """Read the cells around the robot (`self.sensor`, `semcov.mission.sensing`), add the
@@ -205,7 +209,28 @@ class MissionRobot:
         decision = "detour"
         if self.route.size == 0:
             decision = "viewpoint" if self._to_viewpoint(t) else self._wait_or_give_up(flat, t)
+        if decision == "give up" and self._accept_probable(t):
+            decision = "accept"
         self.holds.append(Hold(t, self.index, cell, p, decision))
+
+    def _accept_probable(self, t: float) -> bool:
+        """Last resort before giving cells up: deferred cells whose admission probability reaches
+        the entry threshold, held only because a surprising reading lacked its confirming
+        viewpoints, are accepted on the probability alone (the risk per entry stays below
+        1 - threshold); True when that gave the robot a route."""
+        assert self.belief is not None
+        cells = np.array(sorted(self.deferred), dtype=np.int64)
+        if cells.size == 0:
+            return False
+        p = self.belief.admission(self.index, cells, self.endpoint.local.reshape(-1)[cells])
+        accept = set(cells[p >= self.belief.rule.entry_threshold].tolist())
+        if not accept:
+            return False
+        self.accepted |= accept
+        self.deferred -= accept
+        self.unconfirmed -= accept
+        self._reroute(t, "accept")
+        return self.route.size > 0
 
     def _wait_or_give_up(self, flat: int, t: float) -> str:
         """With no detour and no viewpoint of its own: wait for a scout to read `flat` and the other
@@ -267,6 +292,10 @@ class MissionRobot:
         if self.board is not None and (self.unconfirmed & self.deferred) - self.asked:
             if self._wait_or_give_up(next(iter(self.unconfirmed & self.deferred - self.asked)), t) == "wait":
                 self.holds.append(Hold(t, self.index, self.pos, 0.0, "wait"))
+                return False
+        if self._accept_probable(t):
+            self.holds.append(Hold(t, self.index, self.pos, 0.0, "accept"))
+            return True
         return False
 
     def _way_out(self, allowed: np.ndarray, t: float) -> bool:
@@ -362,10 +391,14 @@ class MissionRobot:
             self._reroute(t, "handover")
 
     def may_enter(self, flat: int) -> bool:
-        """Whether the entry rule lets this robot step onto the flat cell (True without a belief)."""
+        """Whether the entry rule lets this robot step onto the flat cell (True without a belief;
+        an accepted cell needs its probability only)."""
         if self.belief is None:
             return True
-        return bool(self.belief.may_enter(self.index, np.array([flat]), self.endpoint.local.reshape(-1)[[flat]])[0])
+        cells, mapped = np.array([flat]), self.endpoint.local.reshape(-1)[[flat]]
+        if flat in self.accepted:
+            return bool(self.belief.admission(self.index, cells, mapped)[0] >= self.belief.rule.entry_threshold)
+        return bool(self.belief.may_enter(self.index, cells, mapped)[0])
 
     def _flat(self, cell: tuple[int, int]) -> int:
         return int(cell[0]) * self.covered.shape[1] + int(cell[1])
