@@ -14,10 +14,10 @@ reach; `semcov.pipeline` re-decomposes with them. Motion limits, model parameter
     uav           Drake QuadrotorPlant closed-loop tracking with rotor-thrust limits
     walk          crawl-gait contact simulation of a quadruped trajectory
     feasibility   Verdict, cell / edge / step grounders, the cache, GroundingSession and its report
-    execute       walk / re-fly a grounding's accepted steps (the CLI is `semcov.execute`)
+    execute       walk / re-fly a grounding's accepted steps (the CLI is `semcov.run.execute`)
     cases         validation worlds with truths from physics; validation: judging and running them
     viz           verdict maps
 
-Frames: x east, y north, z up, metres, origin at the grid's bottom-left corner (`semcov.frames`). Heavy imports
+Frames: x east, y north, z up, metres, origin at the grid's bottom-left corner (`semcov.core.frames`). Heavy imports
 (pydrake, ompl) happen inside the functions that need them.
 """

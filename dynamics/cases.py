@@ -1,6 +1,6 @@
 """Validation worlds whose truth is known from physics and the documented limits (issue 10, item 5).
 
-Each `Case` is a tiny world document (the schema of worlds/*.yaml, `semcov.world`), the question to
+Each `Case` is a tiny world document (the schema of worlds/*.yaml, `semcov.config.world`), the question to
 judge and the true verdict, written from the physics before any grounding code ran:
 
     what  ("cell", (r, c))       can the robot stand / hover at the cell's waypoint?

@@ -9,7 +9,7 @@ flight does not reuse what the planner knew). Rows report per step whether the r
 within tolerance and by how much.
 
 `execute_grounding` runs a grounding's accepted steps; the command line that grounds a world file
-first is `python -m semcov.execute world.yaml` (planning lives above this package). Frames: world
+first is `python -m semcov.run.execute world.yaml` (planning lives above this package). Frames: world
 x east, y north, z up, metres; times in seconds.
 """
 
@@ -21,7 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 
 
@@ -94,7 +94,8 @@ _WORKER: dict = {}  # per worker process: the grounding and its grounders
 
 
 def _init_worker(team, seed: int, grounding) -> None:
-    from dynamics.feasibility import GroundingCache, grounders_for
+    from dynamics.cache import GroundingCache
+    from dynamics.grounders import grounders_for
 
     _WORKER["state"] = grounding, grounders_for(team, grounding.scene, GroundingCache(), seed=seed)
 
@@ -115,7 +116,8 @@ def execute_grounding(grounding, team, seed: int = 0, robots: list[str] | None =
     in Drake: all of them, or `max_steps` drawn evenly along each robot's path (every robot keeps
     its share; `sample_seed` only breaks ties). `progress` is called with (done, total, row) after
     each step. Returns {"steps", "executed", "failures", "by_reason", "wall_s", "rows"}."""
-    from dynamics.feasibility import GroundingCache, grounders_for
+    from dynamics.cache import GroundingCache
+    from dynamics.grounders import grounders_for
 
     t0 = time.perf_counter()
     steps = accepted_steps(grounding, robots)

@@ -28,10 +28,10 @@ import numpy as np
 from scipy import ndimage
 
 from semcov.config.motion import GeometrySpec, HeightDist
-from semcov.errors import SemcovError
-from semcov.frames import centre_m
-from semcov.grid import SemanticGrid
-from semcov.taxonomy import DEFAULT_CLASSES, Taxonomy
+from semcov.core.errors import SemcovError
+from semcov.core.frames import centre_m
+from semcov.core.grid import SemanticGrid
+from semcov.core.taxonomy import DEFAULT_CLASSES, Taxonomy
 
 # glTF is y-up: the root node of scene.glb rotates frame map (z up) by -90 degrees about x
 MAP_TO_GLTF = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])

@@ -34,7 +34,7 @@ import numpy as np
 from scipy import ndimage
 
 from dynamics.scene3d import Scene3D, _class_ground, _class_overhead, _overhead
-from semcov.frames import centre_m
+from semcov.core.frames import centre_m
 
 YAW_BINS = 8
 """Heading bins of the quadruped C-space over [0, pi) (the footprint is symmetric under a half turn)."""

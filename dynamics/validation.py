@@ -18,9 +18,11 @@ from typing import Any
 import numpy as np
 
 from dynamics.cases import ALL_CASES, Case
-from dynamics.feasibility import GroundingCache, Verdict, grounders_for
+from dynamics.cache import GroundingCache
+from dynamics.verdicts import Verdict
+from dynamics.grounders import grounders_for
 from dynamics.scene3d import build_scene
-from semcov.world import world_from_dict
+from semcov.maps.sources import world_from_dict
 
 
 def judge(case: Case, cache: GroundingCache | None = None) -> Verdict:

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dynamics.quadruped import FOOT_RADIUS, LEGS, MODELS, HeightFn, QuadrupedModel
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 ORDER = ("RL", "FL", "RR", "FR")  # crawl sequence walking forwards
 ORDER_BACKWARDS = ("FL", "RL", "FR", "RR")  # its mirror image, front and hind swapped

@@ -7,7 +7,7 @@
     semcov.plot_paths(world.grid, world.taxonomy, plan, world.team)
 
 The names below are loaded on first use, so that importing one module of the package (say
-`semcov.errors`) does not import every layer of it.
+`semcov.core.errors`) does not import every layer of it.
 """
 
 from __future__ import annotations
@@ -18,16 +18,16 @@ from typing import Any
 __version__ = "0.2.0"  # the one version source: pyproject.toml reads it (tool.setuptools.dynamic)
 
 _PUBLIC = {
-    "SemcovError": "semcov.errors",
-    "World": "semcov.world",
-    "evaluate": "semcov.api",
-    "load_world": "semcov.api",
-    "plan": "semcov.api",
-    "plan_world": "semcov.api",
-    "planner_names": "semcov.planners",
-    "plot_partition": "semcov.viz",
-    "plot_paths": "semcov.viz",
-    "plot_semantic": "semcov.viz",
+    "SemcovError": "semcov.core.errors",
+    "World": "semcov.config.world",
+    "evaluate": "semcov.pipeline.api",
+    "load_world": "semcov.pipeline.api",
+    "plan": "semcov.pipeline.api",
+    "plan_world": "semcov.pipeline.api",
+    "planner_names": "semcov.planning.registry",
+    "plot_partition": "semcov.planning.viz",
+    "plot_paths": "semcov.planning.viz",
+    "plot_semantic": "semcov.planning.viz",
 }
 __all__ = ["SemcovError", "World", "evaluate", "load_world", "plan", "plan_world", "planner_names", "plot_partition",
            "plot_paths", "plot_semantic"]

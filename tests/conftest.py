@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from hypothesis import strategies as st
 
-from semcov.grid import SemanticGrid
-from semcov.taxonomy import DEFAULT_PROFILES
-from semcov.team import Robot
+from semcov.core.grid import SemanticGrid
+from semcov.core.taxonomy import DEFAULT_PROFILES
+from semcov.core.team import Robot
 
 
 def reference_bfs(allowed: np.ndarray, start: tuple[int, int]) -> np.ndarray:

@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from semcov.baselines.boustrophedon import column_bands, plan_boustrophedon, sweep_order
+from semcov.planning.baselines.boustrophedon import column_bands, plan_boustrophedon, sweep_order
 from semcov.bench.configs import make_config
-from semcov.grid import SemanticGrid
-from semcov.team import Robot
+from semcov.core.grid import SemanticGrid
+from semcov.core.team import Robot
 
 
 def test_bands_equal_and_contiguous():

@@ -5,12 +5,12 @@ import itertools
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from semcov.baselines.common import label_components
-from semcov.baselines.estc import estc_cost, estc_tour
-from semcov.baselines.lsmcpp import articulation, half_cell_plan, half_cell_search, plan_lsmcpp
-from semcov.baselines.mfc import plan_mfc
+from semcov.planning.baselines.common import label_components
+from semcov.planning.baselines.estc import estc_cost, estc_tour
+from semcov.planning.baselines.lsmcpp import articulation, half_cell_plan, half_cell_search, plan_lsmcpp
+from semcov.planning.baselines.mfc import plan_mfc
 from semcov.bench.configs import make_config
-from semcov.metrics import evaluate
+from semcov.planning.metrics import evaluate
 
 
 @settings(max_examples=40, deadline=None)
@@ -48,7 +48,7 @@ def test_lsmcpp_never_worse_than_mfc_and_covers():
 
 
 def test_same_seed_same_plans():
-    from semcov.planners import make_plan
+    from semcov.planning.registry import make_plan
 
     cfg = make_config(2, 0)
     for name in ("darp", "boustrophedon", "mfc", "lsmcpp"):
@@ -61,7 +61,7 @@ def test_same_seed_same_plans():
 def test_sampling_modes_and_bad_parameters():
     import pytest
 
-    from semcov.plans import PlannerFailure
+    from semcov.core.plans import PlannerFailure
 
     cfg = make_config(4, 0)
     team = list(cfg.team)
@@ -125,8 +125,8 @@ def _check_walk(path, start, graph):
 
 
 def test_half_mode_never_worse_than_mfc_covers_every_subvertex_and_walks_are_valid():
-    from semcov.baselines.common import roots, rooted_part, terrain_graph
-    from semcov.baselines.mfc import rooted_tree_cover
+    from semcov.planning.baselines.common import roots, rooted_part, terrain_graph
+    from semcov.planning.baselines.mfc import rooted_tree_cover
 
     improved = 0
     split = 0

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from semcov.baselines.common import label_components
-from semcov.baselines.mfc import plan_mfc, rooted_tree_cover, split_tree
+from semcov.planning.baselines.common import label_components
+from semcov.planning.baselines.mfc import plan_mfc, rooted_tree_cover, split_tree
 from semcov.bench.configs import make_config
-from semcov.grid import SemanticGrid
-from semcov.plans import PlannerFailure
-from semcov.team import Robot
+from semcov.core.grid import SemanticGrid
+from semcov.core.plans import PlannerFailure
+from semcov.core.team import Robot
 
 ANY = frozenset(range(10))
 

@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from semcov.baselines.common import label_components
-from semcov.baselines.lsmcpp import plan_lsmcpp
-from semcov.baselines.mfc import plan_mfc
-from semcov.baselines.subcell import build_terrain, weighted_tree_cover
+from semcov.planning.baselines.common import label_components
+from semcov.planning.baselines.lsmcpp import plan_lsmcpp
+from semcov.planning.baselines.mfc import plan_mfc
+from semcov.planning.baselines.subcell import build_terrain, weighted_tree_cover
 from semcov.bench.configs import make_config
-from semcov.grid import SemanticGrid
-from semcov.metrics import evaluate
-from semcov.plans import PlannerFailure
-from semcov.team import Robot
+from semcov.core.grid import SemanticGrid
+from semcov.planning.metrics import evaluate
+from semcov.core.plans import PlannerFailure
+from semcov.core.team import Robot
 
 ANY = frozenset(range(10))
 

@@ -3,8 +3,8 @@
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from semcov.baselines.common import label_components
-from semcov.baselines.stc import kruskal_tree, stc_path, tree_component
+from semcov.planning.baselines.common import label_components
+from semcov.planning.baselines.stc import kruskal_tree, stc_path, tree_component
 
 
 def _region(seed: int, rows: int, cols: int, density: float) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from semcov.bench import city
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 
 def test_city_map_blocks_roads_and_seed():

@@ -15,9 +15,9 @@ import pytest
 
 from semcov.bench import optimality
 from semcov.bench.exact import check_walks, lower_bound_moves, solve_min_makespan, solve_min_time
-from semcov.planners_balanced import StepCost
-from semcov.errors import SemcovError
-from semcov.taxonomy import DEFAULT_PROFILES
+from semcov.planning.balanced.cost import StepCost
+from semcov.core.errors import SemcovError
+from semcov.core.taxonomy import DEFAULT_PROFILES
 
 GROUND, UAV = DEFAULT_PROFILES["ground"], DEFAULT_PROFILES["uav"]
 
@@ -238,8 +238,8 @@ def test_targets_hand_worked_and_refused():
 
 
 def test_a_plans_split_walked_optimally_lies_between_the_optimum_and_the_plan():
-    from semcov.planners import make_plan
-    from semcov.team import admitted_masks
+    from semcov.planning.registry import make_plan
+    from semcov.core.team import admitted_masks
 
     for k in (0, 1):
         grid, team = optimality.small_instance(k, 0)
@@ -288,7 +288,7 @@ def test_seconds_match_the_brute_force_on_3x3(seed):
 
 def test_an_unfinished_proof_is_never_called_optimal():
     grid, team = optimality.small_instance(2, 0)  # 7 x 5, three robots: the proof takes ~1 s
-    from semcov.team import admitted_masks
+    from semcov.core.team import admitted_masks
 
     ok, starts = admitted_masks(grid, team), [r.start for r in team]
     res = solve_min_makespan(ok, starts, time_limit_s=1e-4)

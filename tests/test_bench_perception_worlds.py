@@ -8,8 +8,8 @@ import pytest
 
 from semcov.bench.__main__ import main as bench_main
 from semcov.bench.perception_worlds import GRID_CELLS, _starts
-from semcov.grid import cell_histogram
-from semcov.taxonomy import DEFAULT_PROFILES
+from semcov.core.grid import cell_histogram
+from semcov.core.taxonomy import DEFAULT_PROFILES
 
 
 def test_starts_are_chosen_on_the_truth():

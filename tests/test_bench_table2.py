@@ -66,7 +66,7 @@ def test_sweep_resumes_without_recomputing(tmp_path, monkeypatch):
 
 
 def test_resume_refuses_other_settings(tmp_path):
-    from semcov.errors import SemcovError
+    from semcov.core.errors import SemcovError
 
     assert table2.main(_args(tmp_path, 1)) == 0
     with pytest.raises(SemcovError, match="other settings"):

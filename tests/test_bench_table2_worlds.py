@@ -18,8 +18,8 @@ import yaml
 
 from semcov.bench import table2
 from semcov.bench.__main__ import main as bench_main
-from semcov.planners import make_plan
-from semcov.world import load_world
+from semcov.planning.registry import make_plan
+from semcov.maps.sources import load_world
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "tests" / "data" / "table2_worlds"

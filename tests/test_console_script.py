@@ -1,4 +1,4 @@
-"""The `semcov` console script (semcov/cli.py): forwarding to the tools and the exit statuses
+"""The `semcov` console script (semcov/__main__.py): forwarding to the tools and the exit statuses
 0 success, 2 bad input, 3 the planner cannot plan this instance, 4 (run) a closed-loop mission that did not
 converge, 1 anything else."""
 
@@ -7,9 +7,9 @@ import textwrap
 from pathlib import Path
 
 import semcov
-from semcov.cli import EXIT_BAD_INPUT, EXIT_ERROR, EXIT_OK, EXIT_PLANNER_FAILURE, exit_status, main
-from semcov.errors import SemcovError
-from semcov.plans import PlannerFailure
+from semcov.__main__ import EXIT_BAD_INPUT, EXIT_ERROR, EXIT_OK, EXIT_PLANNER_FAILURE, exit_status, main
+from semcov.core.errors import SemcovError
+from semcov.core.plans import PlannerFailure
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -72,8 +72,8 @@ def test_run_exits_3_when_the_planner_cannot_plan(tmp_path, capsys):
 def test_bench_forwards_and_maps_planner_failure(tmp_path, monkeypatch, capsys):
     (tmp_path / "semcov_fake_bench.py").write_text(textwrap.dedent('''\
         """a benchmark that fails the way a planner does"""
-        from semcov.errors import SemcovError
-        from semcov.plans import PlannerFailure
+        from semcov.core.errors import SemcovError
+        from semcov.core.plans import PlannerFailure
 
         def add_arguments(parser):
             parser.add_argument("--fail", choices=["planner", "input", "none"], default="none")

@@ -2,12 +2,12 @@ import numpy as np
 from hypothesis import given, settings
 
 from conftest import grids_and_teams, reference_bfs, reference_coverage
-from semcov.coverage import coverage_path
-from semcov.gridsearch import astar_path
-from semcov.grid import SemanticGrid
-from semcov.metrics import evaluate
-from semcov.planners import make_plan
-from semcov.team import Robot
+from semcov.planning.proposed.coverage import coverage_path
+from semcov.core.gridsearch import astar_path
+from semcov.core.grid import SemanticGrid
+from semcov.planning.metrics import evaluate
+from semcov.planning.registry import make_plan
+from semcov.core.team import Robot
 
 UAV = frozenset({0, 1, 2, 3, 4, 5, 6, 7, 9})
 

@@ -1,6 +1,6 @@
 """Issue 16: the near-linear greedy coverage walk is the quadratic one, cell for cell.
 
-The reference below is the implementation of `semcov.gridsearch.greedy_coverage` before issue 16
+The reference below is the implementation of `semcov.core.gridsearch.greedy_coverage` before issue 16
 (a scan of every pending target per step, then a fresh A* per target), kept verbatim apart from the
 names. Every case compares the new walk and its unreachable list with it exactly.
 """
@@ -12,12 +12,12 @@ from hypothesis import given, seed, settings
 from hypothesis import strategies as st
 from numba import njit
 
-from semcov.coverage import coverage_path
-from semcov.decompose import geodesic_voronoi
-from semcov.grid import SemanticGrid
-from semcov.gridsearch import _nearest_pending, _pyramid_build, _pyramid_remove, greedy_coverage
-from semcov.taxonomy import DEFAULT_PROFILES
-from semcov.team import Robot, admitted_masks
+from semcov.planning.proposed.coverage import coverage_path
+from semcov.planning.proposed.decompose import geodesic_voronoi
+from semcov.core.grid import SemanticGrid
+from semcov.core.gridsearch import _nearest_pending, _pyramid_build, _pyramid_remove, greedy_coverage
+from semcov.core.taxonomy import DEFAULT_PROFILES
+from semcov.core.team import Robot, admitted_masks
 
 _DR = np.array([-1, 1, 0, 0], dtype=np.int64)
 _DC = np.array([0, 0, -1, 1], dtype=np.int64)

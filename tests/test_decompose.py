@@ -2,9 +2,9 @@ import numpy as np
 from hypothesis import given, settings
 
 from conftest import grids_and_teams, reference_bfs
-from semcov.decompose import distance_maps, geodesic_voronoi
-from semcov.grid import SemanticGrid
-from semcov.team import Robot
+from semcov.planning.proposed.decompose import distance_maps, geodesic_voronoi
+from semcov.core.grid import SemanticGrid
+from semcov.core.team import Robot
 
 GROUND = frozenset({6, 7, 8})
 UAV = frozenset({0, 1, 2, 3, 4, 5, 6, 7, 9})

@@ -10,12 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from dynamics import kinodynamic as kd
-from dynamics.feasibility import GroundingCache, grounders_for
+from dynamics.cache import GroundingCache
+from dynamics.grounders import grounders_for
 from semcov.config.motion import PlannerSettings, QuadrupedMotion
 from dynamics.scene3d import build_scene
 from dynamics.terrain import FootprintLimits, extract_patch, quadruped_cspace, support_maps
-from semcov.grid import SemanticGrid
-from semcov.world import world_from_dict
+from semcov.core.grid import SemanticGrid
+from semcov.maps.sources import world_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,4 +1,4 @@
-"""Executing a grounded plan's accepted steps in Drake (python -m semcov.execute)."""
+"""Executing a grounded plan's accepted steps in Drake (python -m semcov.run.execute)."""
 
 import json
 import subprocess
@@ -8,14 +8,14 @@ from pathlib import Path
 import pytest
 
 from dynamics.execute import _spread
-from semcov.execute import main
+from semcov.run.execute import main
 
 ROOT = Path(__file__).resolve().parents[1]
 WORLD = ROOT / "worlds" / "dynamics_rubble_gap.yaml"
 
 
 def test_cli_walks_and_flies_accepted_steps_and_writes_a_report(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "semcov.execute", str(WORLD), "--max-steps", "2", "--out", str(tmp_path)],
+    proc = subprocess.run([sys.executable, "-m", "semcov.run.execute", str(WORLD), "--max-steps", "2", "--out", str(tmp_path)],
                           cwd=ROOT, capture_output=True, text=True, timeout=600)
     report = json.loads((tmp_path / "execution.json").read_text())
     # exit status 1 exactly when an executed step left the tolerance

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 import yaml
 
-from dynamics.feasibility import GroundingCache, grounders_for
+from dynamics.cache import GroundingCache
+from dynamics.grounders import grounders_for
 from dynamics.scene3d import build_scene
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.pipeline import plan_world
-from semcov.world import world_from_dict
+from semcov.maps.sources import world_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,7 +48,7 @@ def test_refused_cells_go_to_another_capable_robot():
     assert not g.admitted[0, 0, 2] and g.admitted[1, 0, 2]
     assert g.stats["refused_steps_left"] == 0 and g.stats["undecided_steps_left"] == 0
     # without grounding the quadruped would have been given a slab cell
-    from semcov.planners import plan_capability_aware
+    from semcov.planning.registry import plan_capability_aware
 
     assert (plan_capability_aware(w.grid, w.team).assignment()[0, 2:] == 0).any()
     # every step of the final paths is a checked, feasible transition
@@ -74,7 +75,7 @@ def test_a_search_out_of_budget_is_undecided_and_never_covered():
     # the UAV keeps its start cell and the other is not counted as covered
     assert [(c["cell"], c["status"], c["reason"]) for c in g.removed_cells()] == [([0, 1], "undecided", "undecided")]
     assert g.admitted[0].tolist() == [[True, False]] and g.robots[0].transitions == []
-    from semcov.api import evaluate
+    from semcov.pipeline.api import evaluate
 
     assert evaluate(w, g.plan).coverage_pct == 50.0
     # the optimistic opt-in keeps the cell (the step still reported as undecided)

@@ -5,9 +5,10 @@ from pathlib import Path
 
 import pytest
 
-from dynamics.feasibility import GroundingCache, grounders_for
+from dynamics.cache import GroundingCache
+from dynamics.grounders import grounders_for
 from semcov.pipeline import plan_world
-from semcov.world import load_world
+from semcov.maps.sources import load_world
 
 WORLDS = Path(__file__).parent / "worlds"
 

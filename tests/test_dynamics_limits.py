@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from dynamics import cases as K
 from dynamics.cases import Case, at_spacing, rotated, scaled_obstacles
-from dynamics.feasibility import GroundingCache
+from dynamics.cache import GroundingCache
 from dynamics.validation import judge
 
 CACHE = GroundingCache()  # shares the Drake models between cases (verdicts are keyed by geometry)

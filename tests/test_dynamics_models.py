@@ -13,8 +13,8 @@ from dynamics.quadruped import LEGS, QuadrupedModel, simulate_stance
 from dynamics.scene3d import build_scene
 from dynamics.terrain import extract_patch
 from dynamics.uav import UAVModel, climb_time_lower_bound
-from semcov.grid import SemanticGrid
-from semcov.scenes import generate_grid
+from semcov.core.grid import SemanticGrid
+from semcov.maps.scenes import generate_grid
 
 
 @pytest.fixture(scope="module")
@@ -137,7 +137,7 @@ def test_stance_simulation_holds_the_robot_and_fails_with_weak_joints(quad):
 def test_uav_reach_maximum_equals_the_plain_disc_filter(reach, res):
     from scipy import ndimage
 
-    from dynamics.feasibility import _max_over, _reach_kernel
+    from dynamics.grounders import _max_over, _reach_kernel
 
     field = np.random.default_rng(1).random((60, 45)).astype(np.float32) * 20
     kernel = _reach_kernel(reach, res)

@@ -10,7 +10,7 @@ from semcov.config.motion import QuadrupedMotion
 from dynamics.scene3d import build_scene
 from dynamics.shortcut import DubinsPieces, retime, shortcut
 from dynamics.terrain import YAW_BINS, FootprintLimits, extract_patch, quadruped_cspace, support_maps
-from semcov.grid import SemanticGrid
+from semcov.core.grid import SemanticGrid
 
 LIM = QuadrupedMotion()
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dynamics.cases import ALL_CASES
-from dynamics.feasibility import GroundingCache
+from dynamics.cache import GroundingCache
 from dynamics.validation import judge, run_suite, simulate_accepted
 
 CACHE = GroundingCache()  # shares the Drake models between cases; verdicts are keyed by geometry

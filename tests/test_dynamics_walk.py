@@ -6,7 +6,7 @@ import pytest
 from semcov.config.motion import QuadrupedMotion
 from dynamics.quadruped import LEGS, QuadrupedModel
 from dynamics.walk import LegIK, simulate_walk
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 
 @pytest.fixture(scope="module")

@@ -131,7 +131,7 @@ def _debris_doc() -> dict:
 def test_quadruped_stands_on_the_debris_under_its_feet(tmp_path):
     from dynamics.scene3d import build_scene
     from semcov.config.motion import geometry_spec
-    from semcov.grid import SemanticGrid
+    from semcov.core.grid import SemanticGrid
 
     doc = _debris_doc()
     run = tmp_path / "run"

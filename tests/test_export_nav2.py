@@ -7,7 +7,7 @@ YAML; `resolution` metres per pixel; `origin` [x, y, yaw] of the lower-left pixe
 reads a pixel's shade s = value / maxval as occupancy occ = 1 - s (negate 1: occ = s); in mode
 `trinary` a cell is 100 when occ > occupied_thresh, 0 when occ < free_thresh, -1 otherwise; image
 row y (0 at the top) becomes OccupancyGrid row height - 1 - y. The truth the grids are compared with
-is the planner's own admitted masks (`semcov.team.admitted_masks` of the world loaded again), or,
+is the planner's own admitted masks (`semcov.core.team.admitted_masks` of the world loaded again), or,
 for the synthetic grounded run, the masks worked out by hand below.
 """
 
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import yaml
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.export.__main__ import main as export_main
 from semcov.export.mcap_io import export_run
 from semcov.export.occupancy import write_nav2
@@ -185,9 +185,9 @@ def test_bad_input_names_the_field_and_writes_nothing(run_dir, tmp_path, capsys)
 @pytest.mark.slow
 def test_real_run_grids_are_the_planners_admitted_masks(tmp_path):
     """The default closed-loop world, capability constraints only (~15 s): each robot's Nav2 map and
-    MCAP occupancy grid equal `semcov.team.admitted_masks` of the world loaded again, cell for cell."""
+    MCAP occupancy grid equal `semcov.core.team.admitted_masks` of the world loaded again, cell for cell."""
     from semcov.pipeline import load_world
-    from semcov.team import admitted_masks
+    from semcov.core.team import admitted_masks
 
     world_path = ROOT / "worlds/default_truth.yaml"
     out = tmp_path / "run"

@@ -25,7 +25,7 @@ import msgpack
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.export.__main__ import main as export_main
 from semcov.export.replay import write_replay
 
@@ -200,7 +200,7 @@ def test_robot_tracks_have_the_keyframes_of_the_plan(page):
 def test_scene_is_the_worlds_surface_and_removed_cells_stand_above_it(page):
     from semcov.config.motion import geometry_spec
     from dynamics.scene3d import build_scene
-    from semcov.grid import SemanticGrid
+    from semcov.core.grid import SemanticGrid
 
     text, summary = page
     objs = objects(commands(text))
@@ -227,7 +227,7 @@ def test_scene_glb_is_read_when_the_run_wrote_one(run_dir):
 
     from semcov.config.motion import geometry_spec
     from dynamics.scene3d import build_scene
-    from semcov.grid import SemanticGrid
+    from semcov.core.grid import SemanticGrid
 
     scene = build_scene(SemanticGrid(np.array(GRID), CELL), geometry_spec(None), seed=5)
     scene.export_glb(run_dir / "scene.glb", stride=4)
@@ -260,7 +260,7 @@ def test_scene_glb_is_y_up(tmp_path):
 
     from semcov.config.motion import geometry_spec
     from dynamics.scene3d import build_scene
-    from semcov.grid import SemanticGrid
+    from semcov.core.grid import SemanticGrid
 
     scene = build_scene(SemanticGrid(np.array(GRID), CELL), geometry_spec(None), seed=5)
     path = scene.export_glb(tmp_path / "scene.glb", stride=4)

@@ -135,7 +135,7 @@ def test_a_gltf_loader_shows_scene_glb_upright(tmp_path):
 
     from dynamics.scene3d import build_scene
     from semcov.config.motion import geometry_spec
-    from semcov.grid import SemanticGrid
+    from semcov.core.grid import SemanticGrid
 
     browser = _browser()
     scene = build_scene(SemanticGrid(np.array([[6] * 10 + [1] * 2] * 8), 2.0), geometry_spec(None), seed=5)  # buildings on the east side

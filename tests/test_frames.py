@@ -1,10 +1,10 @@
-"""The one cell <-> metre conversion (semcov.frames), against centres worked out by hand."""
+"""The one cell <-> metre conversion (semcov.core.frames), against centres worked out by hand."""
 
 import numpy as np
 import pytest
 
-from semcov.frames import cell_at, centre_m
-from semcov.grid import SemanticGrid
+from semcov.core.frames import cell_at, centre_m
+from semcov.core.grid import SemanticGrid
 
 
 @pytest.mark.parametrize("rc, xy", [((0, 0), (1.0, 5.0)), ((2, 0), (1.0, 1.0)), ((0, 3), (7.0, 5.0)), ((1, 2), (5.0, 3.0))])

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from semcov.errors import SemcovError
-from semcov.grid import SemanticGrid, grid_from_mask
+from semcov.core.errors import SemcovError
+from semcov.core.grid import SemanticGrid, grid_from_mask
 
 GROUND = {6, 7, 8}
 

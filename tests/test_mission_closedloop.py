@@ -7,12 +7,12 @@ import sys
 import numpy as np
 import pytest
 
-from semcov.api import plan
-from semcov.errors import SemcovError
+from semcov.pipeline.api import plan
+from semcov.core.errors import SemcovError
 from semcov.mission.loop import run_world_mission
 from semcov.mission.replan import splice_route
 from semcov.sharing.faults import FaultPlan, LinkFaults
-from semcov.world import load_world, world_from_dict
+from semcov.maps.sources import load_world, world_from_dict
 
 WORLD = "worlds/default_truth.yaml"
 
@@ -70,8 +70,8 @@ def test_local_replan_200x200_is_local():
     pass of the blocked cell, and the repair is deterministic. (Its speed is measured by
     `python -m semcov.bench closedloop`, not asserted here.)"""
     from semcov.bench.core import random_team
-    from semcov.planners import plan_capability_aware
-    from semcov.scenes import generate_grid
+    from semcov.planning.registry import plan_capability_aware
+    from semcov.maps.scenes import generate_grid
 
     grid, _ = generate_grid(200, 200, seed=1, pixels_per_cell=2)
     team = random_team(grid, 8, 1)

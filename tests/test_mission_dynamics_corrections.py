@@ -8,9 +8,9 @@ from hypothesis import strategies as st
 from dynamics.feasibility import GroundingSession
 from semcov.config.motion import geometry_spec, motion_limits
 from dynamics.scene3d import build_scene, patch_scene
-from semcov.grid import SemanticGrid
+from semcov.core.grid import SemanticGrid
 from semcov.mission.replan import dynamics_path_check
-from semcov.world import world_from_dict
+from semcov.maps.sources import world_from_dict
 
 WATER, CLEAR, BLOCKED = 0, 6, 7
 
@@ -115,7 +115,7 @@ def test_receding_flood_makes_the_cell_traversable():
 
 
 def test_closed_loop_never_drives_onto_debris_a_receding_flood_left():
-    from semcov.api import plan
+    from semcov.pipeline.api import plan
     from semcov.mission.loop import run_world_mission
 
     step = motion_limits("quadruped", {}).max_step_height_m
@@ -132,7 +132,7 @@ def test_closed_loop_never_drives_onto_debris_a_receding_flood_left():
 
 
 def test_closed_loop_never_drives_onto_debris_on_a_road_the_map_shows_clear():
-    from semcov.api import plan
+    from semcov.pipeline.api import plan
     from semcov.mission.loop import run_world_mission
 
     tall = 2.0 * motion_limits("quadruped", {}).max_step_height_m
@@ -155,7 +155,7 @@ def test_grounders_of_a_corrected_map_judge_every_cell_and_step_as_fresh_ones_wo
     cell, every step both ways and the UAV's required altitudes must equal those of grounders
     built afresh on the same patched scene, which extract and key every verdict's own samples
     (the cache they share is keyed by those samples; a box, slopes and every class)."""
-    from dynamics.feasibility import grounders_for
+    from dynamics.grounders import grounders_for
 
     rng = np.random.default_rng(int(cell_size))
     classes0 = rng.integers(5, 10, (5, 5)).astype(np.int16)  # no buildings, but for one of each damage class

@@ -10,14 +10,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from semcov.api import plan
-from semcov.errors import SemcovError
+from semcov.pipeline.api import plan
+from semcov.core.errors import SemcovError
 from semcov.mission.loop import run_world_mission
 from semcov.mission.robot import capability_lut, ownership
 from semcov.mission.safety import EntryRule, TeamBelief
 from semcov.run import main as run_main
-from semcov.world import load_world, parse_world
-from semcov.taxonomy import DEFAULT_PROFILES
+from semcov.maps.sources import load_world
+from semcov.config.world import parse_world
+from semcov.core.taxonomy import DEFAULT_PROFILES
 
 ROOT = Path(__file__).resolve().parents[1]
 K = 10

@@ -8,13 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from semcov.api import plan
-from semcov.errors import SemcovError
+from semcov.pipeline.api import plan
+from semcov.core.errors import SemcovError
 from semcov.mission.loop import run_world_mission
 from semcov.mission.sensing import CellReader, SensorModel
 from semcov.run import EXIT_UNCONVERGED
 from semcov.run import main as run_main
-from semcov.world import load_world
+from semcov.maps.sources import load_world
 
 ROOT = Path(__file__).resolve().parents[1]
 K = 10

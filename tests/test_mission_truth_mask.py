@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.mission.loop import run_world_mission
 from semcov.perception.segmenters import write_label_mask
 from semcov.pipeline import plan_world, world_from_dict

@@ -1,4 +1,4 @@
-"""MovingAI `.map` files as a world's map source (`map.movingai`, semcov/movingai.py).
+"""MovingAI `.map` files as a world's map source (`map.movingai`, semcov/maps/movingai.py).
 
 The maps in worlds/movingai_*.map are drawn for these tests (not benchmark files)."""
 
@@ -15,10 +15,10 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from semcov.errors import SemcovError
-from semcov.movingai import DEFAULT_SYMBOLS, classes_of, parse_map, read_map, symbol_table, write_map
-from semcov.taxonomy import Taxonomy
-from semcov.world import load_world, world_from_dict
+from semcov.core.errors import SemcovError
+from semcov.maps.movingai import DEFAULT_SYMBOLS, classes_of, parse_map, read_map, symbol_table, write_map
+from semcov.core.taxonomy import Taxonomy
+from semcov.maps.sources import load_world, world_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 WORLDS = ROOT / "worlds"
@@ -176,8 +176,8 @@ def test_no_planner_plans_through_an_out_of_bounds_cell(tmp_path, planner):
     """Every registered planner, the capability-blind baselines included, on maps with `@` and `O`:
     no walk enters one and no allocation holds one; with `@` remapped to a class the UAV admits, the
     same planners do use those cells (so the check can see a walk through a wall)."""
-    from semcov.planners import PLANNERS, make_plan
-    from semcov.plans import PlannerFailure
+    from semcov.planning.registry import PLANNERS, make_plan
+    from semcov.core.plans import PlannerFailure
 
     assert set(PLANNERS) == {"proposed", "balanced", "balanced_steps", "darp", "boustrophedon", "mfc", "lsmcpp"}
     write_map(tmp_path / "walled.map", WALLED)

@@ -107,7 +107,7 @@ def test_wheel_version_and_console_script(wheel):
     assert re.search(r"^Version: (.+)$", metadata, re.M).group(1) == semcov.__version__
     assert Version(semcov.__version__) >= Version("0.2.0")
     entry_points = _dist_info(wheel, "entry_points.txt")
-    assert re.search(r"^\[console_scripts\]\nsemcov = semcov\.cli:main$", entry_points, re.M), entry_points
+    assert re.search(r"^\[console_scripts\]\nsemcov = semcov\.__main__:main$", entry_points, re.M), entry_points
 
 
 def test_wheel_declares_dependencies_the_lock_satisfies(wheel):
@@ -149,7 +149,7 @@ def test_the_installed_wheel_plans_grounds_and_segments_without_the_checkout(whe
     shutil.copytree(ROOT / "worlds", worlds)
     env = {**os.environ, "PYTHONPATH": str(site), "SEMCOV_GROUNDING_CACHE": "off", "SEMCOV_SEGMENTATION_CACHE": "off",
            "MPLBACKEND": "Agg"}
-    run = [sys.executable, "-c", "import sys, semcov.cli; sys.exit(semcov.cli.main(sys.argv[1:]))"]
+    run = [sys.executable, "-c", "import sys, semcov.__main__; sys.exit(semcov.__main__.main(sys.argv[1:]))"]
     where = subprocess.run([sys.executable, "-c", "import semcov, dynamics; print(semcov.__file__); print(dynamics.__file__)"],
                            cwd=tmp_path, env=env, capture_output=True, text=True, timeout=60)
     assert all(line.startswith(str(site)) for line in where.stdout.split()), where.stdout + where.stderr

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 from semcov.perception.__main__ import main as perception_main
 from semcov.perception.segmenters import read_aerial, read_label_mask, write_label_mask

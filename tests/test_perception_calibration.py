@@ -75,7 +75,7 @@ def test_calibrate_command_fits_on_held_out_renders_and_never_overwrites_the_shi
 
 
 def test_training_resumes_exactly_where_it_stopped(tmp_path):
-    from semcov.errors import SemcovError
+    from semcov.core.errors import SemcovError
     from semcov.perception.data import render_set
     from semcov.perception.train import TrainConfig, train_model
 

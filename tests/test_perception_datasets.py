@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.__main__ import main as perception_main
 from semcov.perception.datasets import find_pairs, load_dataset
 from semcov.perception.model import DEFAULT_WEIGHTS, UNetConfig

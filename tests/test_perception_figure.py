@@ -5,7 +5,7 @@ import numpy as np
 
 from semcov.perception.__main__ import UNKNOWN_RGB, label_rgb, label_shares, main
 from semcov.perception.render import render_scene
-from semcov.taxonomy import DEFAULT_CLASSES
+from semcov.core.taxonomy import DEFAULT_CLASSES
 
 
 def test_shares_and_colours_follow_the_mask():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.__main__ import main as perception_main
 from semcov.perception.model import DEFAULT_WEIGHTS, UNetConfig, load_weights
 from semcov.perception.train import TrainConfig, _batch, rehearsal_split, train_model

@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.__main__ import main as perception_main
 from semcov.perception.evaluate import confusion, unsafe_admissions
 from semcov.perception.infer import predict_mask

@@ -4,7 +4,7 @@ buildings, parking lots, plaza or park, collapsed blocks with rubble, flooded st
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.layouts import BLOCKED, CLEAR, TREE, VEHICLE, WATER
 from semcov.perception.layouts_downtown import downtown_layout
 

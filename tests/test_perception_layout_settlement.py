@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.layouts_settlement import settlement_layout
 
 BUILDINGS = (1, 2, 3, 4)

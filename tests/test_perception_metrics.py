@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.evaluate import confusion, format_metrics, metrics_from_confusion, segmentation_metrics
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.data import TEST_SEED0, render_sample, render_set
 from semcov.perception.evaluate import segmentation_metrics
 from semcov.perception.infer import _spans, predict_mask

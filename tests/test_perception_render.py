@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.data import render_sample, sample_settings, training_target
 from semcov.perception.render import render_aerial, render_scene
-from semcov.scenes import SceneParams, generate_mask
+from semcov.maps.scenes import SceneParams, generate_mask
 
 
 def test_same_seed_same_image_and_labels_are_the_scene():

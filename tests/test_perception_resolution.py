@@ -6,7 +6,7 @@ import json
 import pytest
 
 from semcov.bench import resolution
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 
 def _args(tmp_path, **kw):

@@ -4,14 +4,14 @@ augmentation, and the evaluate command on those styles."""
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.__main__ import main as perception_main
 from semcov.perception.augment import photometric, rotate
 from semcov.perception.data import render_sample, render_set, sample_style
 from semcov.perception.render import WATER, render_scene
 from semcov.perception.train import IGNORE, TrainConfig, _batch, targets_for, train_model
 from semcov.perception.model import UNetConfig
-from semcov.scenes import SceneParams
+from semcov.maps.scenes import SceneParams
 
 FLOODED = SceneParams(flood_share=0.25)
 

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.__main__ import main as perception_main
 from semcov.perception.layouts import CLEAR, TREE, WATER, organic_layout, riverside_layout, rural_layout
 from semcov.perception.render import render_aerial

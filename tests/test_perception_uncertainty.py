@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from semcov.errors import SemcovError
-from semcov.grid import grid_from_mask
+from semcov.core.errors import SemcovError
+from semcov.core.grid import grid_from_mask
 from semcov.perception.__main__ import main as perception_main
 from semcov.perception.confidence import expected_calibration_error
 from semcov.perception.data import TEST_SEED0, render_sample
@@ -16,7 +16,7 @@ from semcov.perception.infer import DEFAULT_MIN_CONFIDENCE, predict_mask
 from semcov.perception.model import UNet, UNetConfig, load_weights
 from semcov.perception.segmenters import UNetSegmenter, get_segmenter, write_label_mask
 from semcov.perception.source import confident_grid, plan_truth_figures, truth_admission_figures
-from semcov.plans import Plan
+from semcov.core.plans import Plan
 from semcov.pipeline import world_from_dict
 
 

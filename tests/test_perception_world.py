@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
-from semcov.grid import grid_from_mask
+from semcov.core.errors import SemcovError
+from semcov.core.grid import grid_from_mask
 from semcov.perception.render import render_scene
 from semcov.perception.segmenters import write_label_mask
 from semcov.run import main as run_main
@@ -114,7 +114,7 @@ def test_shipped_aerial_world_starts_the_quadruped_on_truly_enterable_ground():
     """The start is judged on the truth label PNG, not on the model: the dominant true class of
     each robot's start cell is one the robot may enter (the old quadruped start [19, 0] was truly
     an intact building that the argmax called clear road)."""
-    from semcov.grid import cell_histogram
+    from semcov.core.grid import cell_histogram
     from semcov.perception.segmenters import read_label_mask
 
     world = load_world(WORLDS / "aerial_block.yaml")

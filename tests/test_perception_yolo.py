@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.yolo import compose_instances, export_dataset, mask_to_instances
 
 

@@ -14,23 +14,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from semcov.bench import table2
-from semcov.grid import SemanticGrid
-from semcov.metrics import evaluate
-from semcov.planners import get_planner, make_plan, plan_capability_aware, planner_names
-from semcov.errors import SemcovError
-from semcov.planners_balanced import (
-    StepCost,
-    line_cover_number,
-    lower_bound,
-    mission_time_s,
-    plan_balanced,
-    plan_balanced_steps,
-    step_cost,
-    walk_counts,
-    walk_time_s,
-)
-from semcov.taxonomy import DEFAULT_PROFILES
-from semcov.team import Robot, admitted_masks
+from semcov.core.grid import SemanticGrid
+from semcov.planning.metrics import evaluate
+from semcov.planning.registry import get_planner, make_plan, plan_capability_aware, planner_names
+from semcov.core.errors import SemcovError
+from semcov.planning.balanced.cost import StepCost, mission_time_s, step_cost, walk_counts, walk_time_s
+from semcov.planning.balanced.bound import line_cover_number, lower_bound
+from semcov.planning.balanced.search import plan_balanced, plan_balanced_steps
+from semcov.core.taxonomy import DEFAULT_PROFILES
+from semcov.core.team import Robot, admitted_masks
 
 GROUND, UAV = DEFAULT_PROFILES["ground"], DEFAULT_PROFILES["uav"]
 CLASSES = np.array([-1, 0, 1, 6, 6, 6, 7, 8, 8, 9], dtype=np.int16)  # ground-only 8, UAV-only 0/1/9
@@ -260,8 +252,13 @@ def test_distance_rows_and_cached_walks_match_fresh_bfs(seed):
     """The per-robot distance rows (kept across walks for speed) hold plain-BFS distances, from
     blocked cells too, and the 2-opt and run-by-run walks built on them are the walks the kernels
     that run their own BFS on every call build."""
-    from semcov.planners_balanced import (_fill_rows, _segment_walk, _segment_walk_cached, _tour_walk,
-                                          _tour_walk_cached)
+    from semcov.planning.balanced.walks import (
+        _fill_rows,
+        _segment_walk,
+        _segment_walk_cached,
+        _tour_walk,
+        _tour_walk_cached,
+    )
 
     rng = np.random.default_rng(seed)
     rows, cols = int(rng.integers(1, 9)), int(rng.integers(1, 9))
@@ -296,7 +293,7 @@ def test_lane_walk_follows_its_rule_on_an_open_grid():
     """On an open 3 x 4 grid from the north-west corner the lane rule walks row 0 east, steps down,
     walks row 1 west (reversing the previous lane after a shift), steps down, walks row 2 east: a
     boustrophedon of 12 cells and 11 moves; with a blocked cell in row 1 it routes round it by BFS."""
-    from semcov.planners_balanced import _lane_walk
+    from semcov.planning.balanced.walks import _lane_walk
 
     allowed = np.ones((3, 4), dtype=bool)
     walk = _lane_walk(allowed, allowed.copy(), 0, 0, 0)
@@ -502,7 +499,7 @@ def test_turn_bound_uses_the_cheaper_turn():
 
 
 def team_step_costs_of(grid, team):
-    from semcov.planners_balanced import team_step_costs
+    from semcov.planning.balanced.cost import team_step_costs
 
     return team_step_costs(grid, team)
 

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
-from semcov.scenes import SceneParams, generate_grid, generate_mask
+from semcov.core.errors import SemcovError
+from semcov.maps.scenes import SceneParams, generate_grid, generate_mask
 
 
 def test_same_seed_same_scene_other_seed_other_scene():

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.sharing import auth, wire
 from semcov.sharing.auth import Keyring, Security, bcast_key, seal, to_key, up_key
 from semcov.sharing.simnet import SecureNet, seeded_keyring
@@ -214,7 +214,7 @@ def test_keyring_validation(tmp_path):
 def test_keys_from_the_world_file(tmp_path):
     import yaml
 
-    from semcov.world import load_world
+    from semcov.maps.sources import load_world
 
     doc = yaml.safe_load(open("worlds/default_truth.yaml"))
     names = [r["name"] for r in doc["robots"]]
@@ -254,7 +254,7 @@ def test_processes_refuse_to_run_without_keys(tmp_path, capsys):
 def test_example_worlds_name_demo_keys_for_their_team(world):
     """The shipped closed-loop worlds name their own (public, demo) key file: the server and every
     robot of the team find a distinct key there, so the processes start without --keys."""
-    from semcov.world import load_world
+    from semcov.maps.sources import load_world
 
     w = load_world(world)
     assert w.sharing.auth is not None and w.sharing.auth.key_file.endswith(".keys.json")

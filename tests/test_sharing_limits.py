@@ -7,7 +7,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.sharing import wire
 from semcov.sharing.sync import Codec, MapServer, RobotEndpoint
 

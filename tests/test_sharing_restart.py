@@ -9,7 +9,7 @@ import shutil
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.mission.agent import next_epoch
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.sharing.simnet import SecureNet

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.sharing import wire
 
 
@@ -141,7 +141,7 @@ def test_sparse_class_table_is_enforced():
     import yaml
 
     from semcov.sharing.sync import world_codec
-    from semcov.world import world_from_dict
+    from semcov.maps.sources import world_from_dict
 
     doc = yaml.safe_load(open("worlds/default_truth.yaml"))
     doc["map"] = {"inline": [[0, 1], [2, 200]]}

@@ -148,10 +148,10 @@ def test_server_and_two_agents_over_loopback_with_faults(tmp_path):
 def test_closed_loop_over_zenoh_matches_in_process_bus():
     import yaml
 
-    from semcov.api import plan
+    from semcov.pipeline.api import plan
     from semcov.mission.loop import run_world_mission
     from semcov.sharing.faults import FaultPlan, LinkFaults
-    from semcov.world import world_from_dict
+    from semcov.maps.sources import world_from_dict
 
     doc = yaml.safe_load(open(WORLD))
     doc["sharing"] = {**doc["sharing"], "sensor_error": 0.05, "sensor_confirmations": 2}  # seeded misreadings too

@@ -1,5 +1,5 @@
 """A start cell a segmentation leaves unknown, or gives a class its robot may not occupy, takes a
-class the robot may occupy (semcov.team.resolve_start_cells).
+class the robot may occupy (semcov.core.team.resolve_start_cells).
 
 Expected outcomes are written from the rule by hand: the robot stands on its start cell, so the cell
 holds a class every robot starting there may occupy; the one with the most labelled pixels."""
@@ -7,9 +7,9 @@ holds a class every robot starting there may occupy; the one with the most label
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
-from semcov.grid import SemanticGrid
-from semcov.team import Robot, check_team, resolve_start_cells
+from semcov.core.errors import SemcovError
+from semcov.core.grid import SemanticGrid
+from semcov.core.team import Robot, check_team, resolve_start_cells
 
 GROUND = frozenset({6, 7, 8})  # clear road, blocked road, open land
 UAV = frozenset(range(10))

@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from semcov.errors import SemcovError
-from semcov.world import load_world, world_from_dict
+from semcov.core.errors import SemcovError
+from semcov.maps.sources import load_world, world_from_dict
 
 ROBOTS = [
     {"name": "spot", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"},

@@ -18,11 +18,12 @@ import pytest
 import yaml
 
 from semcov.config.loading import DEFAULT_LIMITS, check_file, image_size, safe_yaml
-from semcov.errors import SemcovError
-from semcov.planners import PLANNERS, get_planner
+from semcov.core.errors import SemcovError
+from semcov.planning.registry import PLANNERS, get_planner
 from semcov.run import main
-from semcov.scenes import SceneParams
-from semcov.world import load_world, read_world, world_from_dict
+from semcov.maps.scenes import SceneParams
+from semcov.maps.sources import load_world, world_from_dict
+from semcov.config.world import read_world
 
 ROBOTS = [{"name": "spot", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"},
           {"name": "hawk", "platform": "uav", "start": [1, 1], "capabilities": "uav"}]
@@ -278,7 +279,8 @@ def test_declared_grid_sizes(tmp_path):
     with pytest.raises(SemcovError, match="map.scene.pixels_per_cell: expected at most 64, got 1000"):
         world_from_dict(doc(map={"scene": {"rows": 20, "cols": 20, "pixels_per_cell": 1000}}))
     with pytest.raises(SemcovError, match="render 25600000 pixels"):  # 20x20 cells at 64 ppc is inside, 2000 x 2000 at 8 not
-        from semcov.world import parse_world, load_map
+        from semcov.config.world import parse_world
+        from semcov.maps.sources import load_map
 
         load_map(parse_world(doc(map={"scene": {"rows": 400, "cols": 250, "pixels_per_cell": 16}}),
                              limits=replace(DEFAULT_LIMITS, pixels=25_599_999)))

@@ -1,6 +1,6 @@
 """python -m semcov.bench NAME [options]: dispatch to a registered benchmark.
 
-Exit statuses as for the `semcov` command (semcov/cli.py): 0 success, 2 bad input (SemcovError),
+Exit statuses as for the `semcov` command (semcov/__main__.py): 0 success, 2 bad input (SemcovError),
 3 a planner cannot plan an instance the benchmark needs (PlannerFailure), 1 anything else.
 """
 
@@ -11,8 +11,8 @@ import importlib
 import sys
 
 from semcov.bench import SUBCOMMANDS
-from semcov.errors import SemcovError
-from semcov.plans import PlannerFailure
+from semcov.core.errors import SemcovError
+from semcov.core.plans import PlannerFailure
 
 
 def main(argv: list[str] | None = None) -> int:

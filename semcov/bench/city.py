@@ -5,8 +5,8 @@ cells every 20 cells (classes 0-3, which only UAVs may enter), and 3 % of the re
 blocked (class 8, ground robots only), seeded. The team (`semcov.bench.core.random_team`)
 alternates quadruped and UAV robots, each started on a random cell its own set admits. Each
 selected planner plans it once; the table gives mission time (s, the cost model of
-`semcov.planners_balanced`), makespan (moves), both over the instance's lower bound
-(`semcov.planners_balanced.lower_bound`), coverage, infeasible allocation and planning time.
+`semcov.planning.balanced`), makespan (moves), both over the instance's lower bound
+(`semcov.planning.balanced.bound.lower_bound`), coverage, infeasible allocation and planning time.
 
     python -m semcov.bench city [--size 256] [--robots 100] [--seed 0] [--planners proposed,balanced] [--out DIR]
 """
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.grid import SemanticGrid
+from semcov.core.errors import SemcovError
+from semcov.core.grid import SemanticGrid
 
 
 def city_grid(size: int, seed: int) -> SemanticGrid:
@@ -50,10 +50,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from semcov.bench.core import random_team
-    from semcov.metrics import evaluate
-    from semcov.planners import make_plan, planner_names
-    from semcov.planners_balanced import lower_bound, mission_time_s
-    from semcov.team import admitted_masks
+    from semcov.planning.metrics import evaluate
+    from semcov.planning.registry import make_plan, planner_names
+    from semcov.planning.balanced.bound import lower_bound
+    from semcov.planning.balanced.cost import mission_time_s
+    from semcov.core.team import admitted_masks
 
     names = [p.strip() for p in args.planners.split(",") if p.strip()]
     unknown = sorted(set(names) - set(planner_names()))

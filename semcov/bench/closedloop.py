@@ -19,8 +19,8 @@ import numpy as np
 from semcov.bench.core import random_team
 from semcov.mission.loop import MissionConfig, run_mission
 from semcov.mission.truth import build_truth
-from semcov.planners import plan_capability_aware
-from semcov.scenes import generate_grid
+from semcov.planning.registry import plan_capability_aware
+from semcov.maps.scenes import generate_grid
 from semcov.config.mission import TruthSpec
 
 

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from semcov.grid import SemanticGrid
-from semcov.scenes import SceneParams, generate_grid
-from semcov.taxonomy import DEFAULT_PROFILES
-from semcov.team import Robot
+from semcov.core.grid import SemanticGrid
+from semcov.maps.scenes import SceneParams, generate_grid
+from semcov.core.taxonomy import DEFAULT_PROFILES
+from semcov.core.team import Robot
 
 GRID_SIZE = 20
 BENCH_SCENE = SceneParams(

@@ -26,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from semcov.decompose import geodesic_voronoi
-from semcov.grid import SemanticGrid, grid_from_mask
-from semcov.planners import plan_capability_aware
-from semcov.scenes import generate_grid, generate_mask
-from semcov.taxonomy import DEFAULT_PROFILES
-from semcov.team import Robot
+from semcov.planning.proposed.decompose import geodesic_voronoi
+from semcov.core.grid import SemanticGrid, grid_from_mask
+from semcov.planning.registry import plan_capability_aware
+from semcov.maps.scenes import generate_grid, generate_mask
+from semcov.core.taxonomy import DEFAULT_PROFILES
+from semcov.core.team import Robot
 
 
 def random_team(grid, n_robots: int, seed: int) -> list[Robot]:

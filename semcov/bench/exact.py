@@ -1,7 +1,7 @@
 """Exact min-makespan multi-robot coverage on small grids (benchmarks and tests only, never planning).
 
 The problem: robots r = 0..N-1 start on cells s_r of an R x C grid; robot r may occupy only its
-admitted cells A_r (an (N, R, C) bool mask, e.g. `semcov.team.admitted_masks`), and moves to a
+admitted cells A_r (an (N, R, C) bool mask, e.g. `semcov.core.team.admitted_masks`), and moves to a
 4-adjacent cell per step. The cells to cover are U, every cell some robot reaches from its start
 through its own admitted cells (the set the capability-aware planners cover). A plan is one walk
 per robot from its start (a walk may revisit cells, robots may share cells); it is feasible when the
@@ -44,8 +44,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.gridsearch import bfs_distance
+from semcov.core.errors import SemcovError
+from semcov.core.gridsearch import bfs_distance
 
 STATUSES = ("optimal", "unproven")
 
@@ -338,7 +338,7 @@ def solve_min_time(admitted: np.ndarray, starts: Sequence[tuple[int, int]], cost
     """The least mission time in seconds of open walks from `starts` that together visit every
     cell some robot reaches, under the balanced planner's cost model: robot i's walk takes
     costs[i].move_s per move, plus costs[i].turn90_s per change of heading by 90 degrees and
-    costs[i].turn180_s per reversal between consecutive moves (`semcov.planners_balanced.StepCost`,
+    costs[i].turn180_s per reversal between consecutive moves (`semcov.planning.balanced.cost.StepCost`,
     `walk_time_s`); the mission time is the longest robot's.
 
     Model: as `solve_min_makespan`'s, with robot i's horizon the most moves that fit in
@@ -461,7 +461,7 @@ def solve_min_time(admitted: np.ndarray, starts: Sequence[tuple[int, int]], cost
     code = solver.solve(model)
     if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         return ExactTimeResult("unproven", None, 0.0, tolerance, None, time.perf_counter() - t0)
-    from semcov.planners_balanced import walk_time_s
+    from semcov.planning.balanced.cost import walk_time_s
 
     walks = []
     for layers in layers_of:

@@ -2,7 +2,7 @@
 
     python -m semcov.bench execution [--world W ...] [--max-steps 40] [--workers 2] [--out out/bench]
 
-For each world, `semcov.execute.execute_world` grounds the plan (with the verdict cache) and
+For each world, `semcov.run.execute.execute_world` grounds the plan (with the verdict cache) and
 executes its accepted steps: the quadruped walks each OMPL trajectory with the crawl gait in a
 Drake contact simulation, the UAV re-flies each recorded trajectory closed-loop. Also executed:
 the validation suite's accepted trajectories. Reported per platform: steps executed, how many
@@ -20,7 +20,7 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
-from semcov.execute import execute_world
+from semcov.run.execute import execute_world
 from dynamics.validation import run_suite
 
 DEFAULT_WORLDS = (Path("worlds/dynamics_rubble_gap.yaml"), Path("worlds/default.yaml"))

@@ -1,7 +1,7 @@
 """Run benchmark configurations on a local process pool or on Ray, with identical results.
 
 A job is one configuration: `evaluate_config(index, seed, planners, params)` builds it, runs every
-planner on it and scores every plan with `semcov.metrics.evaluate`, so the record depends only on
+planner on it and scores every plan with `semcov.planning.metrics.evaluate`, so the record depends only on
 its arguments (apart from the measured runtimes). A `WorldJob` is the same for a user's world file
 (`table2 --worlds`): it carries the grid and team the driver loaded, so a worker needs no access to
 the world's files. Executors only decide where jobs run; both yield records as they complete, in
@@ -17,13 +17,14 @@ from typing import Iterable, Iterator, Sequence
 import numpy as np
 
 from semcov.bench.configs import NoStartCell, make_config
-from semcov.grid import SemanticGrid
-from semcov.gridsearch import bfs_distance
-from semcov.metrics import evaluate
-from semcov.plans import PlannerFailure
-from semcov.planners import make_plan
-from semcov.planners_balanced import lower_bound, mission_time_s, team_step_costs
-from semcov.team import Robot, admitted_masks
+from semcov.core.grid import SemanticGrid
+from semcov.core.gridsearch import bfs_distance
+from semcov.planning.metrics import evaluate
+from semcov.core.plans import PlannerFailure
+from semcov.planning.registry import make_plan
+from semcov.planning.balanced.bound import lower_bound
+from semcov.planning.balanced.cost import mission_time_s, team_step_costs
+from semcov.core.team import Robot, admitted_masks
 
 
 def strict_coverage_pct(grid, team, allocation: np.ndarray) -> float:
@@ -91,7 +92,7 @@ class WorldJob:
     Attributes:
         name: the world file's name (e.g. ``rooms.yaml``), the row label and resume key.
         sha256: hex digest identifying the world's content (see `semcov.bench.table2.world_digest`).
-        grid: the world's semantic grid (`semcov.world.World.grid`).
+        grid: the world's semantic grid (`semcov.config.world.World.grid`).
         team: the world's robots, in world-file order.
         seed: the seed every planner gets (the world's `seed`, as `python -m semcov.run` uses it).
         planners: planner names, in table order.

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dynamics.feasibility import GroundingCache
+from dynamics.cache import GroundingCache
 from dynamics.validation import run_suite, suite_table
 from semcov.pipeline import plan_world
 from semcov.pipeline import load_world

@@ -16,7 +16,7 @@ optimum too, against each planner's walk closed by a shortest return to its star
 robot's admitted cells (the planners plan open walks: this measures what closing them costs, not
 a tours mode). With `--seconds` it proves the least mission time in seconds under the balanced
 planner's cost model too (`semcov.bench.exact.solve_min_time`: speeds and turn costs of
-`semcov.planners_balanced.step_cost`), against each planner's mission time. With `--splits` it
+`semcov.planning.balanced.cost.step_cost`), against each planner's mission time. With `--splits` it
 walks balanced_steps' split of the cells optimally (`split_optimum`), which separates what its
 split loses from what its walk ordering loses.
 
@@ -35,9 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.grid import SemanticGrid
-from semcov.team import Robot
+from semcov.core.errors import SemcovError
+from semcov.core.grid import SemanticGrid
+from semcov.core.team import Robot
 
 DEFAULT_PLANNERS = ("proposed", "balanced_steps", "balanced")
 CLASS_DRAW = ((6, 0.55), (7, 0.07), (8, 0.13), (0, 0.08), (1, 0.03), (2, 0.03), (3, 0.03), (4, 0.03), (-1, 0.05))
@@ -47,7 +47,7 @@ SIDES = (5, 7)  # least and largest rows / columns, inclusive
 
 def small_instance(index: int, seed: int = 0) -> tuple[SemanticGrid, list[Robot]]:
     """Instance `index` of the sweep seeded `seed` (module docstring): the grid and the team."""
-    from semcov.taxonomy import DEFAULT_PROFILES
+    from semcov.core.taxonomy import DEFAULT_PROFILES
 
     rng = np.random.default_rng([int(seed), int(index)])
     rows, cols = (int(v) for v in rng.integers(SIDES[0], SIDES[1] + 1, size=2))
@@ -73,7 +73,7 @@ def small_instance(index: int, seed: int = 0) -> tuple[SemanticGrid, list[Robot]
 def closed_makespan(admitted: np.ndarray, paths: list[np.ndarray]) -> int:
     """Most moves over robots of the walk plus a shortest return from its end to its start through
     the robot's admitted cells (`admitted` (N, R, C) bool)."""
-    from semcov.gridsearch import bfs_distance
+    from semcov.core.gridsearch import bfs_distance
 
     worst = 0
     for i, path in enumerate(paths):
@@ -112,9 +112,9 @@ def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s:
     `seconds_limit_s`, also the least mission time in seconds under the balanced cost model
     (`semcov.bench.exact.solve_min_time`, that wall limit)."""
     from semcov.bench.exact import check_walks, solve_min_makespan, solve_min_time
-    from semcov.planners import make_plan
-    from semcov.planners_balanced import mission_time_s, team_step_costs
-    from semcov.team import admitted_masks
+    from semcov.planning.registry import make_plan
+    from semcov.planning.balanced.cost import mission_time_s, team_step_costs
+    from semcov.core.team import admitted_masks
 
     grid, team = small_instance(index, seed)
     admitted = admitted_masks(grid, team)
@@ -224,8 +224,8 @@ def _table(summary: dict, planners: tuple[str, ...], title: str) -> list[str]:
 
 def _split_of(rec: dict, args: argparse.Namespace) -> int | None:
     """`split_optimum` of instance `rec`'s balanced_steps plan (re-planned: records keep no walks)."""
-    from semcov.planners import make_plan
-    from semcov.team import admitted_masks
+    from semcov.planning.registry import make_plan
+    from semcov.core.team import admitted_masks
 
     grid, team = small_instance(rec["index"], args.seed)
     plan = make_plan(grid, team, "balanced_steps", seed=args.seed)
@@ -233,7 +233,7 @@ def _split_of(rec: dict, args: argparse.Namespace) -> int | None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from semcov.planners import planner_names
+    from semcov.planning.registry import planner_names
 
     planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
     unknown = sorted(set(planners) - set(planner_names()))

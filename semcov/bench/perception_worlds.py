@@ -12,7 +12,7 @@ is judged against the truth grid (`semcov.perception.source.plan_truth_figures`)
 - unsafe cells: cells assigned to a robot the truth forbids there, as a share of all cells;
 - truly reachable covered: cells some robot may truly enter that were assigned to such a robot;
 - starts resolved: start cells the segmentation left unknown or gave a class the robot may not
-  occupy, which took the robot's most-seen admissible class (`semcov.team.resolve_start_cells`);
+  occupy, which took the robot's most-seen admissible class (`semcov.core.team.resolve_start_cells`);
 - refused: a world the pipeline refuses (a start cell without a pixel of a class its robot may
   occupy) plans nothing and is reported as refused, its coverage counted as 0.
 
@@ -48,7 +48,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 GRID_CELLS = 20
 
@@ -60,8 +60,8 @@ def _starts(truth: np.ndarray) -> tuple[list[int], list[int]]:
     terrain (the most UAV-admitted cell if there is none). Unlabelled pixels (occluders, "no
     terrain") count against a cell: an operator does not start a robot where the image shows no
     ground, and a segmenter is right to call a cell that is mostly occluded unknown."""
-    from semcov.grid import cell_histogram
-    from semcov.taxonomy import DEFAULT_PROFILES
+    from semcov.core.grid import cell_histogram
+    from semcov.core.taxonomy import DEFAULT_PROFILES
 
     hist = cell_histogram(truth, GRID_CELLS, GRID_CELLS, 10)  # (rows, cols, classes) pixel counts
     spot = np.unravel_index(int(np.argmax(hist[..., 6])), hist.shape[:2])

@@ -27,11 +27,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.grid import grid_from_mask
-from semcov.planners import plan_capability_aware
-from semcov.scenes import SceneParams, generate_mask
-from semcov.taxonomy import DEFAULT_PROFILES
+from semcov.core.errors import SemcovError
+from semcov.core.grid import grid_from_mask
+from semcov.planning.registry import plan_capability_aware
+from semcov.maps.scenes import SceneParams, generate_mask
+from semcov.core.taxonomy import DEFAULT_PROFILES
 
 PRESETS: dict[str, dict] = {
     "paper": {"layout_cells": 10, "params": SceneParams()},
@@ -64,7 +64,7 @@ def parse_sizes(text: str) -> list[int]:
 
 
 def _random_team(grid, seed: int):
-    from semcov.team import Robot
+    from semcov.core.team import Robot
 
     rng = np.random.default_rng(seed)
     team = []

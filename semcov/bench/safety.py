@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 
 def _settings(text: str) -> list[tuple[float, int]]:

@@ -6,7 +6,7 @@ skips finished configurations), then summarises the common set (configurations w
 produced a plan): mean coverage as the paper defines it, strict coverage (also reachable by the
 robot through its own admitted cells), capability-infeasible allocation, makespan, and median
 runtime per planner, mean mission time in seconds and the mean ratios of mission time and makespan
-to a per-configuration lower bound (`semcov.planners_balanced.lower_bound`: the simple one, and
+to a per-configuration lower bound (`semcov.planning.balanced.bound.lower_bound`: the simple one, and
 for mission time also the turn-aware one, "seconds_turns"), with the exclusions counted by planner
 and reason; records written before a column existed show nan there. Writes table2.md,
 results.csv, results.json and table2.png into --out and prints the table beside the paper's.
@@ -15,7 +15,7 @@ results.csv, results.json and table2.png into --out and prints the table beside 
                                   [--executor local|ray] [--address ADDR] [--out DIR]
 
 Users' own maps: `--worlds DIR` runs the selected planners on every world file (`*.yaml`, `*.yml`)
-in DIR instead of the seeded configurations, each loaded with `semcov.world.load_world` (any map
+in DIR instead of the seeded configurations, each loaded with `semcov.maps.sources.load_world` (any map
 source a world may name: inline, npy, mask, scene, image, movingai), planned on the world's grid
 and team with the world's `seed`, and writes the same files, with one row per world named by its
 file; the paper's columns are left out. Only the map, team and seed of a world are used: its
@@ -43,7 +43,7 @@ import numpy as np
 
 from semcov.bench.configs import BENCH_SCENE, GRID_SIZE
 from semcov.bench.executors import WorldJob, run_jobs
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 PLANNERS = ("proposed", "balanced", "balanced_steps", "darp", "boustrophedon", "lsmcpp", "mfc")
 LABELS = {"proposed": "Proposed (capability-aware)", "balanced": "Balanced (capability-aware, mission time)",
@@ -331,15 +331,15 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
               "cell a sub-vertex, the 2x2 contraction as terrain graph) is mapping=\"subcell\" of plan_mfc / plan_lsmcpp."]
     lines += ["", "Coverage: known cells allocated to a robot whose capability set admits them (the paper's definition); "
               "strict: such cells the robot also reaches from its start through admitted cells.",
-              "Mission time: the longest robot's walk in seconds under the cost model of semcov.planners_balanced (moves at "
+              "Mission time: the longest robot's walk in seconds under the cost model of semcov.planning.balanced (moves at "
               "each robot's speed, by default its platform's: quadruped 1.0 m/s, UAV 2.0 m/s, plus turn costs); bound: per configuration, "
               "the larger of each robot's forced work (cells only it reaches) and the team's reachable cells over its "
-              "combined speed (semcov.planners_balanced.lower_bound, turns left out); bound with turns: the same work plus the "
+              "combined speed (semcov.planning.balanced.bound.lower_bound, turns left out); bound with turns: the same work plus the "
               "turns forced by the fewest straight stretches of reached cells covering each robot's exclusive cells and all reachable cells "
               "(a linear program; lower_bound's seconds_turns); ratios are means of per-configuration ratios.",
               "Balanced minimises the mission time in seconds (it gives the faster UAVs more cells); balanced_steps runs the "
               "same search minimising the makespan in moves (every move 1, turns 0); neither can minimise both.",
-              "Runtime: planning time per instance measured around the planner call (semcov.planners.make_plan), so it "
+              "Runtime: planning time per instance measured around the planner call (semcov.planning.registry.make_plan), so it "
               "includes numba's compilation of the planners' kernels wherever their on-disk cache is cold (the first "
               "instance per worker process after a fresh install or a source change, seconds); `make setup` warms the "
               "cache (python -m semcov.bench warm), after which no instance compiles.",
@@ -424,7 +424,7 @@ def per_world_rows(records: dict[str, dict], planners: list[str]) -> list[dict]:
 
 def main(args: argparse.Namespace) -> int:
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
-    from semcov.planners import planner_names
+    from semcov.planning.registry import planner_names
 
     unknown = sorted(set(planners) - set(planner_names()))
     if unknown:

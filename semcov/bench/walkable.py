@@ -19,7 +19,7 @@ import platform
 from pathlib import Path
 
 from dynamics.validation import measure_walked_step_limit
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 MODEL_FILE = Path(__file__).resolve().parents[2] / "dynamics" / "models" / "quadruped.walked.json"
 

@@ -20,7 +20,7 @@ import argparse
 import os
 import time
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -54,7 +54,7 @@ def warm(planners: list[str], max_configs: int = 20) -> dict[str, float]:
 
 
 def main(args: argparse.Namespace) -> int:
-    from semcov.planners import planner_names
+    from semcov.planning.registry import planner_names
 
     names = planner_names() if args.planners is None else [p.strip() for p in args.planners.split(",") if p.strip()]
     unknown = sorted(set(names) - set(planner_names()))

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 __all__ = ["Limits", "DEFAULT_LIMITS", "check_file", "read_bytes", "read_text", "safe_yaml", "load_yaml_file",
            "image_size", "shorten", "check_image", "npy_header", "load_npy", "abbreviate", "native_stderr", "NativeOutput"]

@@ -4,8 +4,8 @@
       inline: [[6, 6, 0], [6, 1, 0]]       # class ids, one list per row (row 0 = north)
       npy: maps/area.npy                   # a 2-D integer array of class ids
       mask: {path: labels.png, rows: 20, cols: 20}   # a label image aggregated into rows x cols
-      scene: {rows: 20, cols: 20, seed: 3} # a seeded synthetic scene (semcov.scenes)
-      movingai: {path: maps/den009d.map, classes: {T: tree}}   # a MovingAI .map (semcov.movingai)
+      scene: {rows: 20, cols: 20, seed: 3} # a seeded synthetic scene (semcov.maps.scenes)
+      movingai: {path: maps/den009d.map, classes: {T: tree}}   # a MovingAI .map (semcov.maps.movingai)
       image:                               # an aerial image and a segmenter (semcov.perception)
         path: assets/block_aerial.png   # RGB aerial image (relative to the world file); a PNG/TIFF
                                         # alpha channel marks the survey: transparent = no data
@@ -23,7 +23,7 @@
         views: null                     # unet: test-time views averaged, 1 | 2 | 4 (null: infer.DEFAULT_VIEWS)
         class_map: null                 # yolo: {model class index: taxonomy class id}
 
-Paths are relative to the world file. Reading these sources is `semcov.world`'s job except for
+Paths are relative to the world file. Reading these sources is `semcov.maps.sources`' job except for
 `image`, which needs a segmenter: the pipeline resolves it (`semcov.pipeline.load_world`).
 """
 
@@ -49,13 +49,13 @@ class MaskSource(_Strict):
 
 
 class SceneSource(_Strict):
-    """`map.scene`: a seeded synthetic scene (`semcov.scenes`); seed None takes the world's seed."""
+    """`map.scene`: a seeded synthetic scene (`semcov.maps.scenes`); seed None takes the world's seed."""
 
     rows: Int = Field(ge=2)
     cols: Int = Field(ge=2)
     seed: Seed | None = None
     pixels_per_cell: Int = Field(default=8, ge=1)
-    params: dict[str, Any] = Field(default_factory=dict)  # semcov.scenes.SceneParams, validated there
+    params: dict[str, Any] = Field(default_factory=dict)  # semcov.maps.scenes.SceneParams, validated there
 
 
 class ImageSource(_Strict):
@@ -103,7 +103,7 @@ class ImageSource(_Strict):
 class MovingAISource(_Strict):
     """`map.movingai` of a world file: the `.map` file (relative to the world file) and symbol
     overrides (symbol -> class id, class name or "unknown"), applied over
-    `semcov.movingai.DEFAULT_SYMBOLS`."""
+    `semcov.maps.movingai.DEFAULT_SYMBOLS`."""
 
     path: str = Field(min_length=1, max_length=4096)
     classes: dict[str, Int | str] = Field(default_factory=dict)
@@ -117,7 +117,7 @@ class MapSpec(_Strict):
     mask: MaskSource | None = None
     scene: SceneSource | None = None
     image: ImageSource | None = None
-    movingai: MovingAISource | None = None  # MovingAI .map file (semcov.movingai)
+    movingai: MovingAISource | None = None  # MovingAI .map file (semcov.maps.movingai)
 
     @model_validator(mode="after")
     def _exactly_one(self) -> "MapSpec":

@@ -23,7 +23,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from semcov.config.validation import Float, Int, Seed, Share
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 MAX_TIME_S = 86_400.0
 """Latest simulated time (s) a world may name: truth event times, faults.until_s, sharing.max_time_s."""

@@ -2,7 +2,7 @@
 
 A robot's `motion:` mapping in the world file is validated here against its platform's schema
 (`QuadrupedMotion` or `UAVMotion`), the world's optional `geometry:` mapping against `GeometrySpec`
-and `grounding:` against `GroundingSpec`, once, when the world is read (`semcov.world`). Every
+and `grounding:` against `GroundingSpec`, once, when the world is read (`semcov.config.world`). Every
 field has a default (a ~13 kg Go1-class quadruped, a 0.775 kg quadrotor), so a world may give
 none, some or all. SI units throughout: metres, seconds, radians unless a field name
 says `_deg`, kilograms, newtons. Bad values raise SemcovError naming the field.
@@ -19,8 +19,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from semcov.config.validation import Float, Int, Seed, field_errors
-from semcov.errors import SemcovError
-from semcov.team import Robot
+from semcov.core.errors import SemcovError
+from semcov.core.team import Robot
 
 
 MODELS_DIR = Path(__file__).resolve().parents[2] / "dynamics" / "models"

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -19,7 +19,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 TAB10_HEX = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf"]
 MAX_DIVISIONS = 200

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.export import msgdefs
 from semcov.export.ros2 import Record, load_run, run_records
 

@@ -15,7 +15,7 @@ import json
 from pathlib import Path
 from typing import Any, Iterable
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.export import msgdefs
 from semcov.export.ros2 import Record, class_table, load_run, run_records
 

@@ -13,7 +13,7 @@ import re
 from functools import lru_cache
 from pathlib import Path
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 MSG_DIR = Path(__file__).with_name("msg")
 SEPARATOR = "=" * 80

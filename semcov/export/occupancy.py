@@ -5,7 +5,7 @@ values of `nav_msgs/OccupancyGrid`: 0 free for that robot, 100 not admitted, -1 
 cell has no class). The admitted mask of robot i is:
 
   - its capability set: the known cells whose class id is in plan.json's `robots[i].capabilities`
-    (`semcov.grid.SemanticGrid.admitted`, `semcov.team.admitted_masks`);
+    (`semcov.core.grid.SemanticGrid.admitted`, `semcov.core.team.admitted_masks`);
   - in a grounded run (plan.json has a `dynamics` section and the robot is `grounded`), what the
     grounding kept of that (`dynamics.feasibility.GroundingSession.admitted`): the capability
     cells 4-connected to the robot's start through capability cells, less the cells grounding
@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 FREE, NOT_ADMITTED, UNKNOWN = 0, 100, -1
 PGM_FREE, PGM_OCCUPIED, PGM_UNKNOWN = 254, 0, 205
@@ -54,7 +54,7 @@ def _grid(doc: dict[str, Any]) -> np.ndarray:
 def _connected(mask: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     """(R, C) bool: cells of `mask` 4-connected to `start` through `mask` cells (the start counts
     as in the mask, as the robot stands there)."""
-    from semcov.gridsearch import bfs_distance
+    from semcov.core.gridsearch import bfs_distance
 
     ok = mask.copy()
     ok[start] = True

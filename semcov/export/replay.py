@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.export.ros2 import REFUSED_RGBA, UNDECIDED_RGBA, class_table, load_run, trajectory_samples
 
 FPS = 64.0
@@ -120,7 +120,7 @@ def scene_mesh(run_dir: Path | None, doc: dict[str, Any], scene=None) -> tuple[n
     else:
         from semcov.config.motion import geometry_spec
         from dynamics.scene3d import build_scene
-        from semcov.grid import SemanticGrid
+        from semcov.core.grid import SemanticGrid
 
         spec = (doc.get("world") or {}).get("spec") or {}
         grid = SemanticGrid(np.asarray(doc["grid"]["classes"], dtype=np.int16), float(doc["grid"]["cell_size_m"]))
@@ -134,7 +134,7 @@ def scene_mesh(run_dir: Path | None, doc: dict[str, Any], scene=None) -> tuple[n
 
 def _taxonomy(table):
     """A Taxonomy of the run's class table (colours and class names only: no profiles)."""
-    from semcov.taxonomy import Taxonomy
+    from semcov.core.taxonomy import Taxonomy
 
     return Taxonomy(classes=tuple(table), profiles={})
 

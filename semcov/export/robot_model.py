@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 OTHER_BOX_M = (0.4, 0.3, 0.2)
 UAV_BODY_M = (0.1, 0.1, 0.05)

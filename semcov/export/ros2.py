@@ -2,7 +2,7 @@
 
 Frames and units. Grids, paths, poses and markers are in frame `map`: x east, y north, z up, metres, origin at the
 grid's south-west corner, as in plan.json's `dynamics` section. Grid cells are (row, col) with row 0
-at the NORTH edge (plan.json, `semcov.grid`); a `nav_msgs/OccupancyGrid` lists its rows from the
+at the NORTH edge (plan.json, `semcov.core.grid`); a `nav_msgs/OccupancyGrid` lists its rows from the
 SOUTH edge (`data[0]` is the cell at the map origin, row index grows with y). So semcov cell
 (r, c) of an R-row grid is OccupancyGrid cell (x=c, y=R-1-r), `data[(R-1-r)*C + c]`.
 `info.origin` is the identity pose at (0, 0, 0); `info.resolution` is `cell_size_m`.
@@ -71,8 +71,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.frames import centre_m
+from semcov.core.errors import SemcovError
+from semcov.core.frames import centre_m
 from semcov.export.runfiles import _travel_headings, class_table, load_run, read_wire_log, ros_name, trajectory_samples  # noqa: F401 (re-exported)
 
 FRAME = "map"

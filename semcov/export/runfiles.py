@@ -3,7 +3,7 @@
 `load_run` reads a `python -m semcov.run` output directory (plan.json, wire_log.csv);
 `class_table` its class table; `ros_name` a robot name made a ROS name token;
 `trajectory_samples` a robot's grounded steps on the grounded clock (one after another from
-t = 0). Frames: `map`, x east, y north, z up, metres (`semcov.frames`).
+t = 0). Frames: `map`, x east, y north, z up, metres (`semcov.core.frames`).
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ import re
 from pathlib import Path
 from typing import Any
 
-from semcov.errors import SemcovError
-from semcov.taxonomy import DEFAULT_CLASSES, TerrainClass
+from semcov.core.errors import SemcovError
+from semcov.core.taxonomy import DEFAULT_CLASSES, TerrainClass
 
 
 def ros_name(name: str) -> str:

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 SAMPLE_S = 0.2  # pose spacing (s) on a step without a grounded trajectory
 DEFAULT_FLIGHT_ALTITUDE_M = 20.0
@@ -150,8 +150,8 @@ def rebuild_scene(doc: dict[str, Any]):
     from dynamics.scene3d import build_scene
     from semcov.config.motion import geometry_spec
     from semcov.export.runfiles import class_table
-    from semcov.grid import SemanticGrid
-    from semcov.taxonomy import Taxonomy
+    from semcov.core.grid import SemanticGrid
+    from semcov.core.taxonomy import Taxonomy
 
     spec = (doc.get("world") or {}).get("spec") or {}
     grid = SemanticGrid(np.asarray(doc["grid"]["classes"], dtype=np.int16), float(doc["grid"]["cell_size_m"]))
@@ -210,7 +210,7 @@ def _grounded_steps(rd: dict[str, Any] | None) -> dict[tuple[tuple[int, int], tu
 def robot_poses(doc: dict[str, Any], heights: Heights | None = None) -> dict[str, Timeline]:
     """Per robot name with any pose: its timeline, poses on the run's one clock (module docstring)."""
     from semcov.export.runfiles import _travel_headings, trajectory_samples
-    from semcov.frames import centre_m as cell_center
+    from semcov.core.frames import centre_m as cell_center
 
     n_rows = len(doc["grid"]["classes"])
     cell_m = float(doc["grid"]["cell_size_m"])

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.mission.loop import MissionConfig, fault_plan_from_spec, world_path_check
 from semcov.mission.robot import MissionRobot, capability_lut
 from semcov.mission.truth import world_truth

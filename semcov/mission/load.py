@@ -40,8 +40,8 @@ def _free_port() -> int:
 
 def write_world(path: Path, n_robots: int, seed: int = 0) -> None:
     """A 256x256 scene world with n UAV robots at distinct admitted cells."""
-    from semcov.scenes import generate_grid
-    from semcov.taxonomy import DEFAULT_PROFILES
+    from semcov.maps.scenes import generate_grid
+    from semcov.core.taxonomy import DEFAULT_PROFILES
 
     grid, _ = generate_grid(SIZE, SIZE, seed=seed, pixels_per_cell=2)
     cells = np.argwhere(grid.admitted(DEFAULT_PROFILES["uav"]))

@@ -21,9 +21,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.gridsearch import bfs_distance
-from semcov.grid import SemanticGrid
+from semcov.core.errors import SemcovError
+from semcov.core.gridsearch import bfs_distance
+from semcov.core.grid import SemanticGrid
 from semcov.mission.replan import dynamics_path_check
 from semcov.mission.replan import regional_route, splice_route
 from semcov.mission.robot import Hold, MissionRobot, Replan, capability_lut, ownership
@@ -31,13 +31,13 @@ from semcov.mission.safety import EntryRule, TeamBelief
 from semcov.mission.scouting import ScoutBoard
 from semcov.mission.sensing import SensorModel
 from semcov.mission.truth import Truth, world_truth
-from semcov.plans import Plan
+from semcov.core.plans import Plan
 from semcov.sharing import wire
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.sharing.policies import EventDeltaPolicy, EventFullMapPolicy, PeriodicFullMapPolicy, PolicyMeter, RawImagePolicy
 from semcov.sharing.sync import Codec, MapServer, RobotEndpoint
 from semcov.sharing.transport import InProcessBus, Transport, bytes_by_kind
-from semcov.team import Robot
+from semcov.core.team import Robot
 
 SERVER = "server"
 

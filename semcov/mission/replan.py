@@ -18,8 +18,8 @@ from typing import Callable
 
 import numpy as np
 
-from semcov.coverage import coverage_path
-from semcov.gridsearch import astar_path
+from semcov.planning.proposed.coverage import coverage_path
+from semcov.core.gridsearch import astar_path
 
 PathCheck = Callable[[int, object, np.ndarray, np.ndarray], np.ndarray]
 

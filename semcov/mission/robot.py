@@ -27,13 +27,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.ndimage import label
 
-from semcov.gridsearch import astar_path, bfs_distance
+from semcov.core.gridsearch import astar_path, bfs_distance
 from semcov.mission.replan import regional_route, splice_route
 from semcov.mission.safety import TeamBelief
 from semcov.mission.scouting import ScoutBoard
 from semcov.mission.sensing import CellReader, SensorModel
 from semcov.sharing.sync import RobotEndpoint
-from semcov.team import Robot
+from semcov.core.team import Robot
 
 
 def capability_lut(team, num_classes: int) -> np.ndarray:

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from semcov.gridsearch import bfs_distance
+from semcov.core.gridsearch import bfs_distance
 
 
 @dataclass(frozen=True)

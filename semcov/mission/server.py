@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.mission.loop import fault_plan_from_spec
 from semcov.sharing.auth import Security, keyring_for_world
 from semcov.sharing.store import ServerStore, StateBusyError, StateError, fingerprint, state_key

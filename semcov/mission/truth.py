@@ -8,8 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.grid import SemanticGrid
+from semcov.core.errors import SemcovError
+from semcov.core.grid import SemanticGrid
 from semcov.config.mission import TruthSpec
 
 
@@ -145,7 +145,7 @@ def build_truth(
 
 
 def world_truth(world) -> Truth:
-    """The true world of a loaded world's mission (`semcov.world.World`): its `truth` section over
+    """The true world of a loaded world's mission (`semcov.config.world.World`): its `truth` section over
     the cell grid of its map.image truth mask where it has one (`World.perception.truth_grid`),
     else over the perceived grid; seeded with the world's seed."""
     truth_grid = getattr(world.perception, "truth_grid", None)

@@ -27,7 +27,7 @@
   convert   map a RescueNet / FloodNet / satellite label mask onto the 10-class taxonomy and print
             the class histogram (--labels: {source id: class id or null})
 
-Exit statuses as for the `semcov` command (semcov/cli.py): 0 success, 2 bad input (SemcovError),
+Exit statuses as for the `semcov` command (semcov/__main__.py): 0 success, 2 bad input (SemcovError),
 1 anything else. No perception command plans, so none exits 3.
 """
 
@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 
 def _machine() -> str:
@@ -244,7 +244,7 @@ def _train(args: argparse.Namespace) -> int:
         print(f"rendered {len(images)} images {args.size}x{args.size} in {time.perf_counter() - t0:.0f} s "
               f"({', '.join(f'{f} {names.count(f)}' for f in families)})")
         data_doc = {
-            "generator": "semcov.perception.styles.render_family (semcov.perception.layouts / semcov.scenes + semcov.perception.render)",
+            "generator": "semcov.perception.styles.render_family (semcov.perception.layouts / semcov.maps.scenes + semcov.perception.render)",
             "style_families": list(families),
             "train_seeds": [seeds.start, seeds.stop],
             "train_size_px": args.size,
@@ -559,7 +559,7 @@ UNKNOWN_RGB = (0, 0, 0)
 def label_shares(mask: np.ndarray) -> dict[str, float]:
     """Percent of the pixels of a label mask (class ids of the default taxonomy, -1 unlabelled)
     per class name, then "unknown"; the values sum to 100."""
-    from semcov.taxonomy import DEFAULT_CLASSES
+    from semcov.core.taxonomy import DEFAULT_CLASSES
 
     n = mask.size
     out = {c.name: 100.0 * int((mask == c.id).sum()) / n for c in DEFAULT_CLASSES}
@@ -568,9 +568,9 @@ def label_shares(mask: np.ndarray) -> dict[str, float]:
 
 
 def label_rgb(mask: np.ndarray) -> np.ndarray:
-    """(H, W, 3) uint8: each pixel in its class's display colour (`semcov.taxonomy`), unlabelled
+    """(H, W, 3) uint8: each pixel in its class's display colour (`semcov.core.taxonomy`), unlabelled
     pixels UNKNOWN_RGB."""
-    from semcov.taxonomy import DEFAULT_CLASSES
+    from semcov.core.taxonomy import DEFAULT_CLASSES
 
     lut = np.zeros((256, 3), dtype=np.uint8)
     lut[255] = UNKNOWN_RGB
@@ -588,7 +588,7 @@ def write_segmentation_figure(image: np.ndarray, mask: np.ndarray, path: Path, t
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
-    from semcov.taxonomy import DEFAULT_CLASSES
+    from semcov.core.taxonomy import DEFAULT_CLASSES
 
     shares = label_shares(mask)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2 * image.shape[0] / image.shape[1] + 1.2))

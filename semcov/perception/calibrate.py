@@ -16,7 +16,7 @@ import math
 import numpy as np
 import torch
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.confidence import expected_calibration_error
 
 T_RANGE = (0.05, 20.0)

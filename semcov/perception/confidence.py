@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE  # the one default, measured by this module
-from semcov.taxonomy import DEFAULT_PROFILES
+from semcov.core.taxonomy import DEFAULT_PROFILES
 
 THRESHOLDS = (0.0, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 
@@ -46,7 +46,7 @@ def expected_calibration_error(correct: np.ndarray, confidence: np.ndarray, bins
 def _cell_figures(cells, thr: float, cell_px: int) -> dict:
     """Cell-level figures for the ground profile: unsafe cells (admitted by the prediction, not by the
     truth) over known truth cells, and truly reachable cells still admitted over truly reachable cells."""
-    from semcov.grid import grid_from_mask
+    from semcov.core.grid import grid_from_mask
     from semcov.perception.source import confident_grid
 
     ground = DEFAULT_PROFILES["ground"]

@@ -41,8 +41,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.grid import check_lossless_label_file
+from semcov.core.errors import SemcovError
+from semcov.core.grid import check_lossless_label_file
 
 RESCUENET: dict[int, int | None] = {
     0: None,  # background
@@ -234,7 +234,7 @@ def convert_mask(mask: np.ndarray, dataset: str, labels: dict | None = None) -> 
 
 def read_raw_mask(path: Path) -> np.ndarray:
     """A label mask file as stored: (H, W) integers, or (H, W, 3) RGB for colour-coded masks; a JPEG
-    is refused (`semcov.grid.check_lossless_label_file`)."""
+    is refused (`semcov.core.grid.check_lossless_label_file`)."""
     check_lossless_label_file(path, "data")
     raw = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if raw is None:
@@ -286,7 +286,7 @@ def convert_file(dataset: str, src: Path, out: Path, labels: Path | None = None)
 
 def format_histogram(hist: dict[int, int]) -> str:
     """Lines 'class id name pixels share' of a converted histogram (-1 = ignored)."""
-    from semcov.taxonomy import DEFAULT_CLASSES
+    from semcov.core.taxonomy import DEFAULT_CLASSES
 
     names = {c.id: c.name for c in DEFAULT_CLASSES}
     total = max(sum(hist.values()), 1)

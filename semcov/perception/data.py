@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from semcov.perception.render import render_scene
-from semcov.scenes import SceneParams
+from semcov.maps.scenes import SceneParams
 
 TRAIN_SEED0 = 0
 TEST_SEED0 = 1_000_000

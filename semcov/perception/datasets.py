@@ -30,7 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 FORMATS = ("semcov", "rescuenet", "floodnet", "satellite")
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp")

@@ -11,8 +11,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.taxonomy import DEFAULT_CLASSES
+from semcov.core.errors import SemcovError
+from semcov.core.taxonomy import DEFAULT_CLASSES
 
 PAPER_METRICS = {"precision": 0.883, "recall": 0.837, "micro_f1": 0.859}
 """The reference paper's pixel metrics on its 523 real test images (for side-by-side reports)."""
@@ -103,8 +103,8 @@ def unsafe_admissions(cm: np.ndarray, profiles: dict[str, frozenset[int]] | None
     """Per capability profile, the share (0..1) of labelled pixels the profile may not enter (true
     class outside the set) that were predicted as a class inside it: terrain a robot would be sent
     onto wrongly. `cm` is a (K, K + 1) matrix from `confusion`; unlabelled predictions are never
-    admissions. Default profiles: `semcov.taxonomy.DEFAULT_PROFILES`."""
-    from semcov.taxonomy import DEFAULT_PROFILES
+    admissions. Default profiles: `semcov.core.taxonomy.DEFAULT_PROFILES`."""
+    from semcov.core.taxonomy import DEFAULT_PROFILES
 
     k = cm.shape[0]
     out = {}

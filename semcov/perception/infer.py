@@ -20,7 +20,7 @@ from torch import nn
 from torch.nn import functional as F
 from torch.nn.utils.fusion import fuse_conv_bn_eval
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE  # the one default, re-exported here
 from semcov.perception.model import UNet
 
@@ -86,7 +86,7 @@ DEFAULT_VIEWS = 2
 files) averages by default: the image and the image turned 180 degrees. On the leave-one-style-out
 models of the three first families (`python -m semcov.perception evaluate --style F --weights
 unet_without_F.pt --images 12 --size 384 --views N`, held-out renders through the camera model;
-docs/engineering/issue-14.md) micro-F1 went 0.721 -> 0.738 (grid), 0.842 -> 0.850 (organic),
+docs/adr/0010-uncertain-pixels-become-unknown.md) micro-F1 went 0.721 -> 0.738 (grid), 0.842 -> 0.850 (organic),
 0.908 -> 0.911 (riverside) with 2 views, and 0.742 / 0.850 / 0.916 with 4. A 1920 x 1080 frame
 on two cores (`python -m semcov.perception speed [--views 1]`, 2026-12-18, load 0.7-1.2): 1.03 and
 1.26 s median in two runs with 2 views, 0.36 s with 1 (one view needs only the argmax of the

@@ -1,6 +1,6 @@
 """Scene layouts drawn as vector shapes, for the renderer's style families beyond the street grid.
 
-`semcov.scenes.generate_mask` lays a scene out on a lattice (straight road grid, axis-aligned lots).
+`semcov.maps.scenes.generate_mask` lays a scene out on a lattice (straight road grid, axis-aligned lots).
 The layouts here are drawn at pixel resolution with OpenCV instead, with lengths in metres converted
 by the ground sampling distance (GSD, metres per pixel):
 
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 WATER, B_NONE, B_MEDIUM, B_MAJOR, B_TOTAL, VEHICLE, CLEAR, BLOCKED, TREE, POOL = range(10)
 

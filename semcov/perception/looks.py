@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 LOOKS = ("low-drone",)
 LOW_DRONE_GSD_M = 0.08

@@ -10,7 +10,7 @@ so one scene renders consistently at any resolution. `materials="real"` swaps th
 for realistic roof and road materials (`layouts` supplies the layouts that go with it). The label
 of every pixel is the mask's label: shadows and noise change the appearance, never the class.
 
-`render_scene(height, width, seed=, gsd_m=)` draws a scene with `semcov.scenes.generate_mask` at a
+`render_scene(height, width, seed=, gsd_m=)` draws a scene with `semcov.maps.scenes.generate_mask` at a
 layout scale of `cell_m` metres per scene cell and renders it. Two style options widen the look
 beyond the training renders (issue 14): `water_style="clean"` paints water blue-green and bright
 with glints instead of muddy olive, and `warp_m > 0` bends the whole layout with a smooth
@@ -25,8 +25,8 @@ import math
 import cv2
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.scenes import SceneParams, generate_mask
+from semcov.core.errors import SemcovError
+from semcov.maps.scenes import SceneParams, generate_mask
 
 WATER, B_NONE, B_MEDIUM, B_MAJOR, B_TOTAL, VEHICLE, CLEAR, BLOCKED, TREE, POOL = range(10)
 BUILDINGS = (B_NONE, B_MEDIUM, B_MAJOR, B_TOTAL)
@@ -409,7 +409,7 @@ def render_scene(
         gsd_m: ground sampling distance, metres per pixel.
         cell_m: metres per scene-generator cell; the scene's lengths (road width, building lot
             pitch, vehicle size) are given in these cells, so 4 m makes a car about 2 m x 4 m.
-        params: scene content densities (`semcov.scenes.SceneParams`).
+        params: scene content densities (`semcov.maps.scenes.SceneParams`).
         water_style: "muddy" or "clean" water (`render_aerial`).
         warp_m: amplitude in metres of a smooth displacement field (correlation length 25 m) that
             bends the layout before rendering; 0 keeps the straight grid. 4-8 m gives curved roads.

@@ -1,5 +1,5 @@
 """Pluggable segmenters: anything with `segment(image) -> label mask` turns an aerial image into
-pixel labels that `semcov.grid.grid_from_mask` aggregates into a grid.
+pixel labels that `semcov.core.grid.grid_from_mask` aggregates into a grid.
 
     unet   the project's U-Net (`semcov/perception/weights/unet_semcov.pt` unless `weights` is given)
     mask   a precomputed label mask (PNG of class ids, 255 or any id outside the table = unlabelled)
@@ -18,8 +18,8 @@ from typing import Callable, Protocol
 import cv2
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.grid import check_lossless_label_file
+from semcov.core.errors import SemcovError
+from semcov.core.grid import check_lossless_label_file
 from semcov.perception.yolo import YoloSegmenter
 
 class Segmenter(Protocol):
@@ -99,7 +99,7 @@ def refuse_grey(image: np.ndarray, where: str = "image") -> None:
 
 def read_label_mask(path: str | Path, where: str = "mask") -> np.ndarray:
     """Read a single-channel label image as (H, W) int16; values 255 (and any above 254) become -1.
-    A JPEG is refused (`semcov.grid.check_lossless_label_file`)."""
+    A JPEG is refused (`semcov.core.grid.check_lossless_label_file`)."""
     check_lossless_label_file(path, where)
     mask = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if mask is None:

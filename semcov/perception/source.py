@@ -35,10 +35,10 @@ from typing import Sequence
 import numpy as np
 
 from semcov.config.maps import ImageSource
-from semcov.errors import SemcovError
-from semcov.grid import SemanticGrid, check_label_values, grid_from_mask
+from semcov.core.errors import SemcovError
+from semcov.core.grid import SemanticGrid, check_label_values, grid_from_mask
 from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
-from semcov.team import resolve_start_cells
+from semcov.core.team import resolve_start_cells
 
 
 WORLD_DEFAULT_MIN_CONFIDENCE = DEFAULT_MIN_CONFIDENCE
@@ -49,7 +49,7 @@ itself (the same constant as `segment` and `evaluate`; the measurement is in its
 Pixels below it are unknown and a cell whose dominant class has fewer pixels than its unknown
 pixels is unknown (`confident_grid`), which no robot enters; a robot's start cell left unknown, or
 segmented as a class the robot may not occupy, takes the robot's most-seen admissible class (it
-stands there; `semcov.team.resolve_start_cells`), and a start that has none is refused when the
+stands there; `semcov.core.team.resolve_start_cells`), and a start that has none is refused when the
 world loads. Set `min_confidence: 0` in a world for the plain argmax.
 """
 
@@ -141,11 +141,11 @@ def truth_admission_figures(pred: SemanticGrid, truth: SemanticGrid, capabilitie
 
 
 def plan_truth_figures(world, plan, truth_grid: SemanticGrid | None = None) -> dict:
-    """A plan's figures against the truth grid, beside `semcov.metrics` on the predicted grid.
+    """A plan's figures against the truth grid, beside `semcov.planning.metrics` on the predicted grid.
 
     Args:
-        world: the `semcov.world.World` (its team; its perception info's truth grid unless given).
-        plan: the `semcov.plans.Plan` made on the predicted grid.
+        world: the `semcov.config.world.World` (its team; its perception info's truth grid unless given).
+        plan: the `semcov.core.plans.Plan` made on the predicted grid.
         truth_grid: the truth grid (default `world.perception.truth_grid`).
     Returns {} without a truth grid; else `infeasible_allocation_truth_pct` (allocation pairs whose
     true class is outside the robot's set, or unknown in truth, over all pairs, 0..100),
@@ -272,7 +272,7 @@ def load_image_map(
 
     `starts` ((robot name, start cell, capability set) per robot): a start cell the segmentation
     leaves unknown, or gives a class the robot may not occupy, takes the robot's most-seen
-    admissible class (`semcov.team.resolve_start_cells`), since the robot stands there;
+    admissible class (`semcov.core.team.resolve_start_cells`), since the robot stands there;
     info["starts_resolved"] lists those cells.
 
     Returns (grid, predicted pixel mask, info) where info holds the segmenter, image size,
@@ -349,7 +349,7 @@ def load_image_map(
             raise SemcovError(f"map.image.truth: truth mask is {truth.shape[1]}x{truth.shape[0]}, image is {w}x{h}; expected the same size")
         truth_grid = grid_from_mask(truth, source.rows, source.cols, num_classes, cell_size_m)
         m = segmentation_metrics(truth, mask, num_classes)
-        from semcov.taxonomy import DEFAULT_PROFILES
+        from semcov.core.taxonomy import DEFAULT_PROFILES
 
         profiles = {k: v for k, v in DEFAULT_PROFILES.items() if max(v) < num_classes}
         info.truth_grid = truth_grid

@@ -2,7 +2,7 @@
 
 A style family is a way of drawing scenes that a model can be trained on or held out from:
 
-- "grid": `semcov.scenes` lattice layouts (straight road grid, axis-aligned lots) with the
+- "grid": `semcov.maps.scenes` lattice layouts (straight road grid, axis-aligned lots) with the
   tile-map materials and muddy flood water (what the first shipped weights saw);
 - "organic": curved roads and houses rotated along them (`layouts.organic_layout`), realistic
   roof and road materials, clean or muddy water;
@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 FAMILIES = ("grid", "organic", "riverside", "rural", "downtown", "settlement")
 GSD_RANGE_M = (0.15, 0.4)

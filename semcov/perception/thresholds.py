@@ -11,7 +11,7 @@ null): pixels below it become unknown. Every caller imports this constant (`conf
 `segmenters`, `source`, `ood` and the command line re-export or read it; `tests/test_perception_finetune.py`
 checks they agree). Measured on the shipped weights with `python -m semcov.perception confidence
 --styles grid,organic,riverside,rural,downtown,settlement --images 8 --size 384 --seed0 4000100`
-(held-out renders through the camera model, two test-time views; docs/engineering/issue-14.md):
+(held-out renders through the camera model, two test-time views; docs/adr/0010-uncertain-pixels-become-unknown.md):
 from the plain argmax to 0.6 the ground robot's unsafe cells go 1.15 -> 0.81 % of known cells
 (grid), 0.15 -> 0.13 % (organic), 0.24 -> 0.15 % (riverside), 0.20 -> 0.17 % (rural), 0.57 ->
 0.37 % (downtown), 1.22 -> 0.63 % (settlement), keeping 90 / 92 / 96 / 94 / 81 / 89 % of its truly

@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.perception.data import training_target
 from semcov.perception.model import UNet, UNetConfig
 

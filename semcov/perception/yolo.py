@@ -29,8 +29,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from semcov.errors import SemcovError
-from semcov.taxonomy import DEFAULT_CLASSES
+from semcov.core.errors import SemcovError
+from semcov.core.taxonomy import DEFAULT_CLASSES
 
 INSTALL_HINT = (
     "segmenter 'yolo' needs the optional ultralytics extra in its own environment: "
@@ -166,7 +166,7 @@ def selftest(out: Path, epochs: int = 1, n_train: int = 32, size: int = 256, thr
     import torch
     from ultralytics import YOLO
 
-    from semcov.grid import grid_from_mask
+    from semcov.core.grid import grid_from_mask
     from semcov.perception.data import TEST_SEED0, render_sample
     from semcov.perception.evaluate import segmentation_metrics
 

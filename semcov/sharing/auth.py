@@ -39,7 +39,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 TAG_BYTES = 16
 KEY_MIN, KEY_MAX, KEY_DEFAULT = 16, 64, 32  # bytes
@@ -332,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--force", action="store_true", help="replace an existing --out file (its keys stop working)")
     a = p.parse_args(argv)
     try:
-        from semcov.world import read_world
+        from semcov.config.world import read_world
 
         names = [r.name for r in read_world(a.world).spec.robots]
         doc = json.loads(json.dumps(generate(names, a.bytes))) if a.source is None else None

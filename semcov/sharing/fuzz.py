@@ -205,7 +205,7 @@ _OFFSET = re.compile(r"^wire: byte (\d+): ")
 def compare(data: bytes, shape, table, k: int) -> str:
     """Decode with both decoders; raise AssertionError on any disagreement. Returns "ok" or
     "rejected"."""
-    from semcov.errors import SemcovError
+    from semcov.core.errors import SemcovError
     from semcov.sharing import wire
 
     try:
@@ -322,7 +322,7 @@ def oracle_fuzz(runs: int, seed: int) -> dict:
 
 
 def _check(data: bytes, shape) -> None:
-    from semcov.errors import SemcovError
+    from semcov.core.errors import SemcovError
     from semcov.sharing import wire
 
     try:

@@ -50,7 +50,7 @@ from typing import Iterable
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 FORMAT = "semcov-server-state/2"
 MAC_BYTES = 16

@@ -44,7 +44,7 @@ from typing import Iterable
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.sharing import wire
 
 

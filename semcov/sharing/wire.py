@@ -37,7 +37,7 @@ from typing import Iterable
 
 import numpy as np
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 
 VERSION = 1  # the version `encode_*` writes unless told otherwise (the in-process loop's)
 VERSIONS = (1, 2)

@@ -30,7 +30,7 @@ import threading
 import time
 from collections import deque
 
-from semcov.errors import SemcovError
+from semcov.core.errors import SemcovError
 from semcov.sharing.auth import Keyring, bcast_key, to_key, up_key
 from semcov.sharing.faults import FaultGate, FaultPlan
 from semcov.sharing.transport import WireRecord, message_kind

@@ -1,0 +1,361 @@
+"""The balanced planner's partition search: offsets, boundary editing and walk sharing (`plan_balanced`, `plan_balanced_steps`).
+
+The method is described in `semcov.planning.balanced`: start from the proposed partition, raise
+robots' offsets, hand border cells between regions, share cells another walk passes, and never
+return a plan slower than the proposed one. Deterministic: bounded by cells walked, not the clock.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict
+from typing import Sequence
+
+import numpy as np
+
+from semcov.core.errors import SemcovError
+from semcov.core.grid import SemanticGrid
+from semcov.core.plans import Plan
+from semcov.core.team import Robot, admitted_masks
+from semcov.planning.balanced.cost import OBJECTIVES, StepCost, reach_masks, team_step_costs, walk_time_s
+from semcov.planning.balanced.bound import lower_bound
+from semcov.planning.balanced.orderings import (
+    DIST_ROWS_MAX_ENTRIES, PROPOSED_ORDERING, SCORED, SCORED_ORDERINGS, WALK_ORDERINGS, _DistRows, _best_ordering,
+    best_walk, ordered_walk,
+)
+
+
+class _Scorer:
+    """Best walk times over SCORED_ORDERINGS for candidate regions, cached per (robot, region)."""
+
+    def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost], budget: list[int]):
+        self.admitted = [np.ascontiguousarray(a, dtype=bool) for a in admitted]
+        self.team = team
+        self.costs = costs
+        self.cache: dict[tuple[int, bytes], float] = {}
+        self.walks = 0
+        self.budget = budget  # [grid cells still to walk over]; shared with `_Walks`
+
+    def time(self, i: int, region: np.ndarray) -> float:
+        key = (i, np.packbits(region).tobytes())
+        hit = self.cache.get(key)
+        if hit is None:
+            _, hit = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start, self.costs[i],
+                                    SCORED_ORDERINGS)
+            self.cache[key] = hit
+            self.walks += SCORED
+            self.budget[0] -= SCORED * region.size
+        return hit
+
+    def times(self, owner: np.ndarray) -> np.ndarray:
+        return np.array([self.time(i, owner == i) for i in range(len(self.team))])
+
+
+def _objective(times: np.ndarray) -> tuple[float, ...]:
+    return tuple(np.round(np.sort(times)[::-1], 9))
+
+
+def _offset_owner(dist: np.ndarray, reach: np.ndarray, offsets: np.ndarray, fixed_owner: np.ndarray) -> np.ndarray:
+    """(R, C) int16 owner: fixed cells keep theirs, shared cells go to argmin d_i + b_i (ties: lowest i)."""
+    key = np.where(reach, dist + offsets[:, None, None], np.inf)
+    owner = np.argmin(key, axis=0).astype(np.int16)
+    owner[~reach.any(axis=0)] = -1
+    return np.where(fixed_owner >= 0, fixed_owner, owner).astype(np.int16)
+
+
+def _boundary_edit(owner, times, shared, reach, dist, costs, time_of, max_edits, budget):
+    """Step 4: hand shared cells of the longest robot m on the border of a shorter robot j's
+    region to j, the cells most distant from m relative to j first, in chunks sized by the time
+    gap and halved until max(new t_m, new t_j) < t_m. Returns (owner, times, accepted edits)."""
+    n = len(times)
+    edits = 0
+    while edits < max_edits and n > 1 and budget[0] > 0:
+        m = int(np.argmax(times))
+        mine = shared & (owner == m)
+        moved = False
+        for j in np.argsort(times):
+            j = int(j)
+            if j == m or times[j] >= times[m]:
+                continue
+            oj = owner == j
+            nb = np.zeros_like(mine)
+            nb[1:] |= oj[:-1]
+            nb[:-1] |= oj[1:]
+            nb[:, 1:] |= oj[:, :-1]
+            nb[:, :-1] |= oj[:, 1:]
+            cells = np.argwhere(mine & reach[j] & nb)
+            if len(cells) == 0:
+                continue
+            dm, dj = dist[m][cells[:, 0], cells[:, 1]], dist[j][cells[:, 0], cells[:, 1]]
+            cells = cells[np.lexsort((-dm, dj - dm))]
+            gap = (times[m] - times[j]) / (costs[m].move_s + costs[j].move_s)
+            k = int(min(len(cells), max(1, math.floor(gap))))
+            while k >= 1:
+                o = owner.copy()
+                o[cells[:k, 0], cells[:k, 1]] = j
+                tm, tj = time_of(m, o == m), time_of(j, o == j)
+                if max(tm, tj) < times[m] - 1e-9:
+                    owner, times = o, times.copy()
+                    times[m], times[j] = tm, tj
+                    moved = True
+                    break
+                k //= 2
+            if moved:
+                break
+        if not moved:
+            break
+        edits += 1
+    return owner, times, edits
+
+
+class _Walks:
+    """The robots' current walks and times; `trial` scores a region with SCORED_ORDERINGS and
+    remembers the walk, `commit` adopts the remembered walks of a new partition."""
+
+    def __init__(self, admitted, team, costs, owner, budget, dist=None):
+        self.admitted, self.team, self.costs, self.budget = admitted, team, costs, budget
+        self.dist = dist if dist is not None else [None] * len(team)  # per robot `_DistRows` or None
+        found = [best_walk(admitted[i], owner == i, r.start, costs[i], WALK_ORDERINGS, tour=True, dist=self.dist[i])
+                 for i, r in enumerate(team)]
+        self.paths = [p for p, _ in found]
+        self.times = np.array([t for _, t in found])
+        self.owner = owner.copy()
+        self.tried: dict[tuple[int, bytes], tuple[tuple, float]] = {}
+
+    def trial(self, i: int, region: np.ndarray) -> float:
+        key = (i, np.packbits(region).tobytes())
+        if key not in self.tried:  # the best ordering only; `commit` walks it for the regions it adopts
+            self.tried[key] = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start,
+                                             self.costs[i], SCORED_ORDERINGS)
+            self.budget[0] -= SCORED * region.size
+        return self.tried[key][1]
+
+    def commit(self, owner: np.ndarray, times: np.ndarray) -> None:
+        for i in range(len(self.team)):
+            region = owner == i
+            if (region != (self.owner == i)).any():
+                ordering, t = self.tried[(i, np.packbits(region).tobytes())]
+                self.paths[i] = ordered_walk(self.admitted[i], region, self.team[i].start, ordering)
+                self.times[i] = t
+        assert np.allclose(self.times, times)
+        self.owner = owner.copy()
+        self.tried.clear()
+
+    def share(self, owner: np.ndarray, shared: np.ndarray) -> int:
+        """Step 6: a shared cell of robot m that another robot's walk already passes goes to the
+        fastest such robot (whose walk stays as it is), if m's walk over the rest is faster.
+        Edits `owner` in place; returns the number of robots whose time fell."""
+        gained = 0
+        for m in np.argsort(-self.times):
+            m = int(m)
+            passed = np.full(owner.shape, -1, dtype=np.int16)
+            for j in np.argsort(-self.times):  # written slowest first: the fastest passer wins
+                if int(j) != m:
+                    passed[self.paths[j][:, 0], self.paths[j][:, 1]] = j
+            give = (owner == m) & (passed >= 0) & shared
+            if not give.any():
+                continue
+            path, t = best_walk(self.admitted[m], (owner == m) & ~give, self.team[m].start, self.costs[m],
+                                WALK_ORDERINGS, tour=True, dist=self.dist[m])
+            if t < self.times[m] - 1e-9:
+                owner[give] = passed[give]
+                self.paths[m], self.times[m] = path, t
+                gained += 1
+        self.owner = owner.copy()
+        return gained
+
+
+def plan_balanced(
+    grid: SemanticGrid,
+    team: Sequence[Robot],
+    *,
+    seed: int = 0,
+    admitted: np.ndarray | None = None,
+    step_costs: Sequence[StepCost] | None = None,
+    objective: str = "time",
+    max_rounds: int = 60,
+    breakpoints_per_round: int = 12,
+    max_edits: int = 200,
+    walk_budget_cells: int = 20_000_000,
+) -> Plan:
+    """Capability-aware coverage plan minimising mission time (see the module docstring).
+
+    Args:
+        grid: the semantic map (its cell_size_m, metres, scales the move times).
+        team: robots; their `motion` limits give the speeds and turn costs.
+        seed: unused (the method is deterministic); accepted for a uniform planner signature.
+        admitted: optional (N, R, C) bool override of the cells each robot may occupy (as for the
+            proposed planner; motion grounding passes the dynamically reachable cells).
+        step_costs: optional per-robot `StepCost` (seconds) replacing the motion-limit model (only
+            with objective="time").
+        objective: "time" (default) minimises the mission time in seconds under the cost model;
+            "steps" minimises the makespan in moves (every move costs 1, turns 0, for every robot,
+            whatever its speed), i.e. the same search with `StepCost(1.0)` for each robot.
+        max_rounds: offset-search rounds at most (step 3).
+        breakpoints_per_round: offsets tried per round for the longest robot (step 3).
+        max_edits: accepted boundary transfers at most (step 4, and per round of step 6).
+        walk_budget_cells: search effort: steps 3, 4 and 6 stop trying partitions once the walks
+            they scored add up to this many grid cells (a deterministic budget; it binds from about
+            200 x 200 cells up, below that the other limits end the search first).
+    Returns:
+        Plan "balanced"; info holds the objective, the robot times (s), the mission time (s), the
+        lower bound (`lower_bound`, with `step_costs` where given), the proposed plan's value of the
+        objective (the proposed partition in the proposed ordering: "proposed_partition_mission_time_s"
+        in seconds, or with objective="steps" "proposed_partition_makespan_moves"), whether the search
+        fell back to the proposed partition, and the walks scored. With objective="steps" it also
+        holds "robot_moves" and "makespan_moves"; its robot and mission times are those of the same
+        walks under the motion-limit cost model.
+    Raises:
+        SemcovError: an unknown `objective`, or `step_costs` with objective="steps" (there every
+            move costs 1 and turns nothing, so step costs cannot apply).
+    """
+    del seed
+    if objective not in OBJECTIVES:
+        raise SemcovError(f"balanced planner: objective {objective!r} unknown; expected one of {list(OBJECTIVES)}")
+    if objective == "steps" and step_costs is not None:
+        raise SemcovError("balanced planner: step_costs cannot apply with objective='steps' (every move costs 1 and "
+                          "turns nothing there); drop step_costs, or use objective='time'")
+    t0 = time.perf_counter()
+    n = len(team)
+    if admitted is None:
+        admitted = admitted_masks(grid, team)
+    admitted = np.asarray(admitted, dtype=bool)
+    if objective == "steps":
+        costs = [StepCost(1.0)] * n
+    else:
+        costs = list(team_step_costs(grid, team) if step_costs is None else step_costs)
+    dist, reach = reach_masks(team, admitted)
+    count = reach.sum(axis=0)
+    fixed_owner = np.full(grid.shape, -1, dtype=np.int16)
+    single = count == 1
+    fixed_owner[single] = np.argmax(reach, axis=0)[single]
+    for i in reversed(range(n)):  # a start cell is its own robot's (the first listed, if shared)
+        if reach[i][team[i].start]:  # (not where `admitted` excludes it)
+            fixed_owner[team[i].start] = i
+    shared = (count > 1) & (fixed_owner < 0)
+    budget = [int(walk_budget_cells)]
+    scorer = _Scorer(admitted, team, costs, budget)
+
+    # step 2-3: offset search from the proposed partition (zero offsets)
+    offsets = np.zeros(n)
+    owner = _offset_owner(dist, reach, offsets, fixed_owner)
+    times = scorer.times(owner)
+    proposed_owner = owner.copy()
+    best = _objective(times)
+    distf = dist.astype(float)
+    for _ in range(max_rounds if shared.any() and n > 1 else 0):
+        if budget[0] <= 0:
+            break
+        m = int(np.argmax(times))
+        mine = shared & (owner == m)
+        if not mine.any():
+            break
+        # margin of each of m's shared cells to its next-best reaching robot
+        other = np.where(reach, distf + offsets[:, None, None], np.inf)
+        other[m] = np.inf
+        margin = other.min(axis=0) - (distf[m] + offsets[m])
+        levels = np.unique(margin[mine & np.isfinite(margin)])
+        if len(levels) == 0:
+            break
+        picks = levels[: breakpoints_per_round] if len(levels) <= breakpoints_per_round else \
+            levels[np.unique(np.linspace(0, len(levels) - 1, breakpoints_per_round).round().astype(int))]
+        cand = None
+        for lv in picks:
+            trial = offsets.copy()
+            trial[m] += lv + 0.5  # past the breakpoint, off any tie
+            o = _offset_owner(dist, reach, trial, fixed_owner)
+            t = scorer.times(o)
+            obj = _objective(t)
+            if obj < best and (cand is None or obj < cand[0]):
+                cand = (obj, trial, o, t)
+        if cand is None:
+            break
+        best, offsets, owner, times = cand
+
+    # step 4: boundary editing between the longest robot and a shorter neighbour
+    owner, times, edits = _boundary_edit(owner, times, shared, reach, dist, costs, scorer.time, max_edits, budget)
+
+    # step 5: ordering, the fastest of WALK_ORDERINGS (and the run-by-run and 2-opt walks) per robot
+    # one `_DistRows` per robot (two frames of n x n int32 rows) while they fit DIST_ROWS_MAX_ENTRIES
+    cells = int(np.prod(grid.shape))
+    dist_rows = [_DistRows(cells) for _ in range(n)] if 2 * n * cells * cells <= DIST_ROWS_MAX_ENTRIES else None
+    walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
+    # step 6: walk sharing, then boundary editing on the walks, until neither helps
+    shares = 0
+    for _ in range(max_rounds if n > 1 and shared.any() else 0):
+        gained = walks.share(owner, shared)
+        shares += gained
+        owner, new_times, more = _boundary_edit(owner, walks.times.copy(), shared, reach, dist, costs, walks.trial, max_edits, budget)
+        edits += more
+        walks.commit(owner, new_times)
+        if (not gained and not more) or budget[0] <= 0:
+            break
+    # the proposed plan (its partition, its ordering): never end above it; the partition search
+    # scores with SCORED_ORDERINGS, which do not hold the proposed ordering, so check, and where the
+    # search ended above it, keep the proposed partition with its own fastest walks instead
+    proposed_times = np.array([
+        _best_ordering(walks.admitted[i], (proposed_owner == i) & walks.admitted[i], r.start, costs[i], (PROPOSED_ORDERING,))[1]
+        for i, r in enumerate(team)])
+    fell_back = bool(n and walks.times.max() > proposed_times.max() + 1e-9)
+    if fell_back:
+        owner = proposed_owner
+        walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
+    paths, final = walks.paths, walks.times
+    allocation = owner[None, :, :] == np.arange(n)[:, None, None]
+    if objective == "steps":
+        seconds = team_step_costs(grid, team)
+        times_s = [walk_time_s(p, c) for p, c in zip(paths, seconds)]
+        head = {"objective": objective, "robot_moves": [int(t) for t in final], "makespan_moves": int(max(final, default=0)),
+                "robot_times_s": times_s, "mission_time_s": float(max(times_s, default=0.0)),
+                "proposed_partition_makespan_moves": int(proposed_times.max()),
+                "lower_bound": lower_bound(grid, team, admitted, seconds)}
+    else:
+        head = {"objective": objective, "robot_times_s": [float(t) for t in final],
+                "mission_time_s": float(max(final, default=0.0)),
+                "proposed_partition_mission_time_s": float(proposed_times.max()),
+                "lower_bound": lower_bound(grid, team, admitted, costs)}
+    info = {
+        **head,
+        "offsets": [float(b) for b in offsets],
+        "boundary_edits": edits,
+        "walk_shares": shares,
+        "walks_scored": scorer.walks,
+        "fell_back_to_proposed_partition": fell_back,
+        "step_costs": [asdict(c) for c in costs],
+    }
+    return Plan("balanced", allocation, paths, time.perf_counter() - t0, info)
+
+
+def plan_balanced_steps(
+    grid: SemanticGrid,
+    team: Sequence[Robot],
+    *,
+    seed: int = 0,
+    admitted: np.ndarray | None = None,
+    max_rounds: int = 60,
+    breakpoints_per_round: int = 12,
+    max_edits: int = 200,
+    walk_budget_cells: int = 20_000_000,
+    objective: str | None = None,
+    step_costs: Sequence[StepCost] | None = None,
+) -> Plan:
+    """The `balanced_steps` planner: `plan_balanced` with objective="steps", i.e. the same guarantees
+    and search minimising the makespan in moves (every move of every robot costs 1, turns 0) instead
+    of the mission time in seconds. The other arguments are `plan_balanced`'s. Plan
+    "balanced_steps", so that motion grounding's re-decomposition (which re-runs the plan's planner
+    by name with `admitted=`) stays in steps.
+
+    Raises:
+        SemcovError: `objective` or `step_costs` given (the objective is fixed to moves here, where
+            step costs cannot apply; the `balanced` planner takes both).
+    """
+    given = [k for k, v in (("objective", objective), ("step_costs", step_costs)) if v is not None]
+    if given:
+        raise SemcovError(f"balanced_steps planner: {' and '.join(given)} cannot apply (it minimises the makespan in "
+                          "moves, every move costing 1 and turns nothing); use the 'balanced' planner for those")
+    plan = plan_balanced(grid, team, seed=seed, admitted=admitted, objective="steps", max_rounds=max_rounds,
+                         breakpoints_per_round=breakpoints_per_round, max_edits=max_edits,
+                         walk_budget_cells=walk_budget_cells)
+    plan.planner = "balanced_steps"
+    return plan

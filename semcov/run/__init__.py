@@ -1,0 +1,210 @@
+"""python -m semcov.run world.yaml [--out DIR] [--planner NAME] [--seed N] [--no-figures] [--no-dynamics] [--mcap] [--replay]
+                                  [--max-cells N] [--max-pixels N] [--max-file-mb N] [--max-mission-ticks N]
+
+Loads the world, plans coverage, grounds it in the robots' dynamics (semcov.pipeline), evaluates it
+and writes plan.json plus PNG figures into the output directory (default: the world's output.dir,
+else out/<world file stem>). Exit statuses: 0 success; 2 bad input (the message names the field);
+3 the planner cannot plan this instance; 4 the world's closed-loop mission ended unconverged
+(everything is written); 1 anything else. On failure the output directory is left untouched.
+
+The world and every file it names are read under size budgets (`semcov.config.loading.Limits`:
+grid cells, image pixels, file bytes, closed-loop ticks); the --max-* flags raise them for a
+machine that has the memory and the time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from semcov.pipeline.api import evaluate
+from semcov.config.loading import DEFAULT_LIMITS, Limits, native_stderr
+from semcov.config.validation import bounded_message
+from semcov.core.errors import SemcovError
+from semcov.mission.report import closed_loop_section, mission_lines
+from semcov.pipeline import plan_world, resolve_world
+from semcov.planning.registry import get_planner
+from semcov.core.plans import PlannerFailure
+from semcov.run.report import plan_document, staged_directory, write_json
+from semcov.core.taxonomy import Taxonomy
+from semcov.config.world import World, check_height_field, read_world
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m semcov.run", description=__doc__.split("\n\n")[1])
+    parser.add_argument("world", type=Path, help="world file (YAML)")
+    parser.add_argument("--out", type=Path, help="output directory (replaced on success)")
+    parser.add_argument("--planner", help="planner name (default: the world's planner)")
+    parser.add_argument("--seed", type=int, help="override the world's seed")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--no-dynamics", action="store_true", help="skip motion grounding (OMPL + Drake verdicts)")
+    parser.add_argument("--mcap", action="store_true", help="also write mission.mcap (ROS 2 messages for Foxglove and ros2 bag)")
+    parser.add_argument("--replay", action="store_true", help="also write replay.html (3D replay of the grounded run, Drake's Meshcat)")
+    d = DEFAULT_LIMITS
+    parser.add_argument("--max-cells", type=int, default=d.cells, metavar="N",
+                        help=f"most grid cells of the map source (default {d.cells})")
+    parser.add_argument("--max-pixels", type=int, default=d.pixels, metavar="N",
+                        help=f"most pixels of a label mask, aerial image, rendered scene or height field (default {d.pixels})")
+    parser.add_argument("--max-file-mb", type=float, default=d.file_bytes / 2**20, metavar="MB",
+                        help=f"largest data file read (.npy, image, .map, weights), MiB (default {d.file_bytes >> 20})")
+    parser.add_argument("--max-mission-ticks", type=int, default=d.mission_ticks, metavar="N",
+                        help=f"most ticks (1 / sharing.f_hz) a closed-loop mission may run (default {d.mission_ticks})")
+    return parser
+
+
+def limits_from_args(args: argparse.Namespace) -> Limits:
+    """The size budgets of a run: `DEFAULT_LIMITS` with the --max-* flags applied; SemcovError for
+    a flag that is not positive."""
+    for flag, value in (("--max-cells", args.max_cells), ("--max-pixels", args.max_pixels),
+                        ("--max-file-mb", args.max_file_mb), ("--max-mission-ticks", args.max_mission_ticks)):
+        if not value > 0 or value != value or value == float("inf"):
+            raise SemcovError(f"{flag}: expected a positive finite number, got {value}")
+    return replace(DEFAULT_LIMITS, cells=args.max_cells, pixels=args.max_pixels,
+                   file_bytes=int(args.max_file_mb * 2**20), mission_ticks=args.max_mission_ticks)
+
+
+def load_checked(path: Path, seed: int | None, planner: str | None, limits: Limits) -> World:
+    """Read, validate and resolve the world in `path` under `limits`, and check the planner that
+    will run (`planner`, else the world's) and the world's `planner.params` against its declared
+    parameters. What native image libraries print meanwhile is kept off stderr and, when loading
+    fails, folded into the one SemcovError message."""
+    with native_stderr() as said:
+        try:
+            world = resolve_world(read_world(path, seed=seed, limits=limits))
+            name = planner or world.planner
+            entry = get_planner(name)
+            entry.check_params(world.planner_params if name == world.planner else {}, code=False)
+        except SemcovError as e:
+            failure = e
+        else:
+            failure = None
+    if failure is not None:
+        raise SemcovError(bounded_message(str(failure) + said.note())) from None
+    leftover = said.other_lines()
+    if leftover:  # not image-library noise: pass it on
+        sys.stderr.write(leftover)
+    return world
+
+
+def summary_table(world, result, metrics) -> str:
+    """A short plain-text summary of a plan."""
+    lines = [
+        f"world {world.name!r}: grid {world.grid.shape[0]}x{world.grid.shape[1]}, planner {result.planner}",
+        f"coverage {metrics.coverage_pct:.1f} %  infeasible allocation {metrics.infeasible_allocation_pct:.1f} %  "
+        f"assigned {metrics.assigned_cells}/{metrics.known_cells} known cells  makespan {metrics.makespan} steps  "
+        f"planning {1e3 * metrics.runtime_s:.2f} ms",
+        f"{'robot':<14}{'platform':<11}{'start':<11}{'cells':>7}{'path':>7}{'revisits':>10}",
+    ]
+    for i, robot in enumerate(world.team):
+        start = f"{robot.start[0]},{robot.start[1]}"
+        lines.append(
+            f"{robot.name:<14}{robot.platform:<11}{start:<11}{int(result.allocation[i].sum()):>7}"
+            f"{metrics.path_lengths[i]:>7}{metrics.revisits[i]:>10}"
+        )
+    return "\n".join(lines)
+
+
+def perception_line(info: dict, taxonomy: Taxonomy | None = None) -> str:
+    """One line on the map.image segmentation: segmenter, time, start cells it resolved (classes
+    named from `taxonomy` when given) and, with a truth mask, cell agreement."""
+    names = {c.id: c.name for c in taxonomy.classes} if taxonomy is not None else {}
+
+    def cls(i: int) -> str:
+        return f"class {i} ({names[i]})" if i in names else f"class {i}"
+
+    w, h = info["image_px"]
+    line = f"segmentation: {info['segmenter']} on a {w}x{h} image in {info['segmentation_s']:.2f} s"
+    for r in info.get("starts_resolved", ()):
+        was = "unknown" if r["segmented_class"] < 0 else f"{cls(r['segmented_class'])}, which {', '.join(r['robots'])} may not occupy"
+        line += (f"; start cell {r['cell']} of {', '.join(r['robots'])} was {was}: taken as {cls(r['class'])} "
+                 f"({r['pixels']} of its {r['labelled_pixels']} labelled pixels)")
+    truth = info.get("truth")
+    if truth:
+        line += (
+            f"; vs truth: cell agreement {100 * truth['agreement_known']:.1f} % of {truth['known_truth_cells']} known cells, "
+            f"pixel micro-F1 {truth['pixel_micro_f1']:.3f}"
+        )
+        if "infeasible_allocation_truth_pct" in truth:
+            line += (f"; against the truth: infeasible allocation {truth['infeasible_allocation_truth_pct']:.1f} %, "
+                     f"{truth['unsafe_assigned_cells']} cells assigned to a robot that may not enter them")
+    return line
+
+
+EXIT_UNCONVERGED = 4
+"""Exit status of a run whose closed-loop mission ended before it converged (everything is written)."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    figures = not args.no_figures
+    try:
+        if "\x00" in str(args.world) or (args.out is not None and "\x00" in str(args.out)):
+            raise SemcovError("world/--out: a path contains a NUL byte")
+        limits = limits_from_args(args)
+        world = load_checked(args.world, args.seed, args.planner, limits)
+        if not args.no_dynamics:
+            check_height_field(world, limits)
+        figures = figures and world.figures
+        out = args.out or world.output_dir or Path("out") / args.world.stem
+        planned = plan_world(world, planner=args.planner, dynamics=not args.no_dynamics)
+        result, grounding = planned.plan, planned.grounding  # re-decomposed without dynamically unreachable cells
+        metrics = evaluate(world, result)
+        if world.perception and world.perception.get("truth"):  # the plan judged on the truth grid too
+            from semcov.perception.source import plan_truth_figures
+
+            world.perception["truth"].update(plan_truth_figures(world, result))
+        with staged_directory(out) as stage:
+            extra = {}
+            if world.perception:
+                extra["perception"] = world.perception
+            if grounding is not None:
+                extra["dynamics"] = grounding.to_json()
+            mission = closed_loop_section(world, result, stage, figures, session=planned.session, dynamics=not args.no_dynamics)
+            extra.update(mission or {})
+            write_json(stage / "plan.json", plan_document(world, result, metrics, extra=extra))
+            if args.mcap:
+                from semcov.export.mcap_io import export_run
+
+                export_run(stage, stage / "mission.mcap")
+            if args.replay:
+                from semcov.export.replay import write_replay
+
+                write_replay(stage, stage / "replay.html", scene=grounding.scene if grounding is not None else None)
+            if figures:
+                from semcov.planning.viz import save_figures  # matplotlib: imported only when figures are drawn
+
+                save_figures(world.grid, world.taxonomy, result, world.team, stage)
+                if grounding is not None:
+                    grounding.save_figure(stage / "dynamics.png", world.grid)
+                    grounding.scene.export_glb(stage / "scene.glb", taxonomy=world.taxonomy)
+    except PlannerFailure as e:
+        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
+        return 3
+    except SemcovError as e:
+        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
+        return 2
+    print(summary_table(world, result, metrics))
+    if grounding is not None:
+        print(grounding.summary())
+    else:
+        print(f"dynamics: not grounded ({planned.note})")
+    if world.perception:
+        print(perception_line(world.perception, world.taxonomy))
+        if (world.perception.get("out_of_distribution") or {}).get("warning"):  # the segmented image is unlike the training data
+            print(world.perception["out_of_distribution"]["warning"], file=sys.stderr)
+    if mission:
+        print(mission_lines(mission))
+    print(f"wrote {out}/plan.json")
+    if mission and not mission["mission"]["converged"]:
+        m = mission["mission"]
+        print(f"error: the closed loop did not converge: stopped at {m['duration_s']:.0f} s simulated with "
+              f"{m['coverage_of_all_reachable_truth_pct']:.1f} % of the truly reachable cells covered: "
+              f"{'; '.join(m['end']['reasons'])} (plan.json has the mission's figures)", file=sys.stderr)
+        return EXIT_UNCONVERGED
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
