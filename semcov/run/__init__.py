@@ -204,7 +204,3 @@ def main(argv: list[str] | None = None) -> int:
               f"{'; '.join(m['end']['reasons'])} (plan.json has the mission's figures)", file=sys.stderr)
         return EXIT_UNCONVERGED
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
