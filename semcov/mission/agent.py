@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from semcov.core.errors import SemcovError
-from semcov.mission.loop import MissionConfig, fault_plan_from_spec, world_path_check
+from semcov.mission.loop import MissionConfig, fault_plan_from_spec, team_belief, world_path_check
 from semcov.mission.robot import MissionRobot, capability_lut
 from semcov.mission.truth import world_truth
 from semcov.pipeline import plan_world
@@ -129,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     mr = MissionRobot(i, team[i], ep, path[1:].copy(), owner0.copy(), lut, tuple(team[i].start),
                       np.zeros(world.grid.shape, bool), np.zeros(world.grid.shape, bool),
                       path_check=None if args.no_dynamics else world_path_check(world, planned.session)[0],
-                      sensor=cfg.sensor())
+                      sensor=cfg.sensor(), belief=team_belief(world.grid, lut, cfg))
     mr.visited[team[i].start] = True
     last_event = max([e.t_s for e in truth.events], default=0.0)
     dt = 1.0 / cfg.f_hz
@@ -158,13 +158,13 @@ def main(argv: list[str] | None = None) -> int:
                     bus.send(args.robot, SERVER, seen[0], now)
                 corrections += 1
             if now >= next_move:
-                mr.step(truth.classes)
+                mr.step(truth.classes, now)
                 next_move += move_dt
                 moves += 1
                 if args.crash_after_moves is not None and moves >= args.crash_after_moves and mr.route.size:
                     print(f"agent {args.robot}: crashing after move {moves} (--crash-after-moves)", flush=True)
                     os.kill(os.getpid(), signal.SIGKILL)
-            if mr.route.size == 0 and now >= last_event:
+            if not mr.has_work() and now >= last_event:
                 if not finished:
                     finished = True
                     print(f"agent {args.robot}: route finished after {moves} moves, announcing DONE", flush=True)

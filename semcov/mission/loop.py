@@ -98,6 +98,17 @@ class MissionConfig:
         return SensorModel(self.sensor_radius, self.sensor_error, self.sensor_confirmations, self.sensor_seed)
 
 
+def team_belief(grid: SemanticGrid, lut: np.ndarray, config: MissionConfig) -> TeamBelief | None:
+    """The entry rule's belief (`semcov.mission.safety`) over the perceived `grid` for the
+    capability table `lut` under `config` (its sensing's error and confirmations); None when
+    `config.safety` is off. The in-process loop shares one among its robots; an agent process
+    keeps its own."""
+    if config.safety is None:
+        return None
+    rule = replace(config.safety, confirmations=config.sensor_confirmations)
+    return TeamBelief(grid.classes, lut, config.sensor_error, rule, grid.posterior)
+
+
 def fault_plan_from_spec(spec) -> FaultPlan | None:
     """FaultPlan from a world's `faults` section (None stays None)."""
     if spec is None:
@@ -208,8 +219,8 @@ def run_mission(
     dyn_ok = check.cell_ok() if check is not None and hasattr(check, "cell_ok") else None
     robots = []
     sensor = config.sensor()
-    rule = None if config.safety is None else replace(config.safety, confirmations=sensor.confirmations)
-    belief = TeamBelief(grid.classes, lut, sensor.error, rule, getattr(grid, "posterior", None)) if rule is not None else None
+    belief = team_belief(grid, lut, config)
+    rule = None if belief is None else belief.rule
     scouts = belief is not None and config.scout and any(r.platform == "uav" for r in team)
     board = ScoutBoard(config.scout_horizon, move_every * dt) if scouts else None
     for i, robot in enumerate(team):

@@ -28,7 +28,8 @@ is the truth and the probability is 1 or (to rounding) 0, so the rule never stop
 truth admits.
 
 In the in-process loop the robots pool their readings in one `TeamBelief` (a robot's reading
-reaches its team at once); an agent process of the Zenoh mission keeps its own.
+reaches its team at once); an agent process of the Zenoh mission keeps its own (its own readings
+only: the wire carries corrections, not agreeing readings).
 """
 
 from __future__ import annotations
