@@ -349,7 +349,7 @@ def check_budgets(spec: WorldSpec, shape: tuple[int, int], limits: Limits = DEFA
 
 def _taxonomy(spec: WorldSpec) -> Taxonomy:
     classes = (
-        tuple(TerrainClass(c.id, c.name, c.description, tuple(c.color)) for c in spec.classes)
+        tuple(TerrainClass(c.id, c.name, c.description, (c.color[0], c.color[1], c.color[2])) for c in spec.classes)
         if spec.classes
         else DEFAULT_CLASSES
     )

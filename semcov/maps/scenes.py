@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import cv2
 import numpy as np
@@ -47,7 +48,7 @@ class SceneParams:
         unknown = sorted(str(k)[:60] for k in set(values) - set(names))
         if unknown:
             raise SemcovError(f"map.scene.params: unknown scene parameters {unknown[:6]}; expected some of {sorted(names)}")
-        out = {}
+        out: dict[str, Any] = {}
         for key, value in values.items():
             where = f"map.scene.params.{key}"
             if key == "damage_weights":
@@ -168,11 +169,10 @@ def generate_mask(
     ys, xs = np.nonzero(road)
     for _ in range(count(params.debris_segments_per_100_cells) if len(ys) else 0):
         k = rng.integers(len(ys))
-        length = rng.uniform(1.0, 4.0) * ppc
+        seg_len = rng.uniform(1.0, 4.0) * ppc
         horizontal = rng.random() < 0.5
-        dy, dx = (params.road_width * ppc, length) if horizontal else (length, params.road_width * ppc)
-        seg = (slice(int(ys[k] - dy / 2), int(ys[k] + dy / 2)), slice(int(xs[k] - dx / 2), int(xs[k] + dx / 2)))
-        seg = tuple(slice(max(s.start, 0), s.stop) for s in seg)
+        dy, dx = (params.road_width * ppc, seg_len) if horizontal else (seg_len, params.road_width * ppc)
+        seg = (slice(max(int(ys[k] - dy / 2), 0), int(ys[k] + dy / 2)), slice(max(int(xs[k] - dx / 2), 0), int(xs[k] + dx / 2)))
         mask[seg][road[seg]] = BLOCKED
 
     for _ in range(count(params.pools_per_100_cells)):

@@ -97,13 +97,15 @@ def _load_map(spec: WorldSpec, taxonomy: Taxonomy, base_dir: Path,
             classes = load_movingai(base_dir / m.movingai.path, m.movingai.classes, taxonomy)
         except SemcovError as e:
             raise SemcovError(f"map.movingai: {e}") from None
-        _check_cells("map.movingai", *classes.shape, limits)
+        n_rows, n_cols = classes.shape
+        _check_cells("map.movingai", n_rows, n_cols, limits)
         where = "map.movingai"
     elif m.image is not None:
         raise SemcovError("map.image: an aerial image needs its segmenter; load this world with semcov.load_world "
                           "(semcov.pipeline.load_world), which segments it")
     else:
         s = m.scene
+        assert s is not None  # the schema requires one map source
         _check_cells("map.scene", s.rows, s.cols, limits)
         if s.pixels_per_cell > limits.pixels_per_cell:
             raise SemcovError(f"map.scene.pixels_per_cell: expected at most {limits.pixels_per_cell}, got {s.pixels_per_cell}")
