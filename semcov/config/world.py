@@ -39,7 +39,7 @@ from semcov.config.motion import GeometrySpec, GroundingSpec, motion_limits
 from semcov.config.safety import SafetySpec
 from semcov.config.validation import Bool, Channel, Float, Int, Seed, bounded_message, field_errors
 from semcov.core.errors import SemcovError
-from semcov.core.grid import SemanticGrid
+from semcov.core.grid import DEFAULT_CELL_SIZE_M, SemanticGrid
 from semcov.core.taxonomy import DEFAULT_CLASSES, DEFAULT_PROFILES, TerrainClass, Taxonomy
 from semcov.core.team import PLATFORMS, Robot, check_team
 
@@ -76,7 +76,7 @@ class OutputSpec(_Strict):
 class WorldSpec(_Strict):
     name: str = Field(default="world", max_length=1000)
     seed: Seed = 0
-    cell_size_m: Float = Field(default=1.0, gt=0, le=10_000)
+    cell_size_m: Float = Field(default=DEFAULT_CELL_SIZE_M, gt=0, le=10_000)
     map: MapSpec
     classes: list[ClassSpec] | None = Field(default=None, min_length=1, max_length=255)
     profiles: dict[str, list[Int]] = Field(default_factory=dict)

@@ -17,6 +17,9 @@ from semcov.core.errors import SemcovError
 from semcov.core.frames import centre_m
 from semcov.core.taxonomy import UNKNOWN
 
+DEFAULT_CELL_SIZE_M = 1.0
+"""Edge of a cell in metres where a world or a caller gives none (the one place this default is written)."""
+
 
 @dataclass(frozen=True)
 class SemanticGrid:
@@ -34,7 +37,7 @@ class SemanticGrid:
     """
 
     classes: np.ndarray
-    cell_size_m: float = 1.0
+    cell_size_m: float = DEFAULT_CELL_SIZE_M
     pixel_counts: np.ndarray | None = None
     posterior: np.ndarray | None = None
 
@@ -185,7 +188,7 @@ def cell_histogram(mask: np.ndarray, rows: int, cols: int, num_classes: int) -> 
 
 
 def grid_from_mask(
-    mask: np.ndarray, rows: int, cols: int, num_classes: int = 10, cell_size_m: float = 1.0
+    mask: np.ndarray, rows: int, cols: int, num_classes: int = 10, cell_size_m: float = DEFAULT_CELL_SIZE_M
 ) -> SemanticGrid:
     """Aggregate a pixel label mask into an R x C SemanticGrid by dominant class per cell.
 

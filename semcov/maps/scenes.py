@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from semcov.core.errors import SemcovError
-from semcov.core.grid import SemanticGrid, grid_from_mask
+from semcov.core.grid import DEFAULT_CELL_SIZE_M, SemanticGrid, grid_from_mask
 
 WATER, B_NONE, B_MEDIUM, B_MAJOR, B_TOTAL, VEHICLE, CLEAR, BLOCKED, TREE, POOL = range(10)
 UNLABELLED = -1
@@ -210,7 +210,7 @@ def generate_grid(
     seed: int,
     pixels_per_cell: int = 8,
     params: SceneParams = SceneParams(),
-    cell_size_m: float = 1.0,
+    cell_size_m: float = DEFAULT_CELL_SIZE_M,
 ) -> tuple[SemanticGrid, np.ndarray]:
     """A scene aggregated into a rows x cols SemanticGrid; returns (grid, pixel mask)."""
     mask = generate_mask(rows, cols, seed=seed, pixels_per_cell=pixels_per_cell, params=params)

@@ -14,7 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from semcov.core.grid import SemanticGrid
+from semcov.core.grid import DEFAULT_CELL_SIZE_M, SemanticGrid
 from semcov.core.gridsearch import bfs_distance
 from semcov.core.plans import Plan
 from semcov.core.team import Robot
@@ -35,7 +35,7 @@ class StepCost:
     turn180_s: float = 0.0
 
 
-def step_cost(robot: Robot, cell_size_m: float = 1.0) -> StepCost:
+def step_cost(robot: Robot, cell_size_m: float = DEFAULT_CELL_SIZE_M) -> StepCost:
     """The cost model of the module docstring for one robot on cells of `cell_size_m` metres."""
     from semcov.config.motion import QuadrupedMotion, UAVMotion, motion_of
 
