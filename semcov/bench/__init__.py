@@ -20,4 +20,5 @@ SUBCOMMANDS: dict[str, str] = {
     "perception-worlds": "semcov.bench.perception_worlds",
     "safety": "semcov.bench.safety",
     "optimality": "semcov.bench.optimality",
+    "deconfliction": "semcov.bench.deconfliction",
 }
