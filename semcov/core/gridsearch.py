@@ -1,8 +1,15 @@
 """Compiled grid searches on 4-connected occupancy masks: BFS wavefronts, A*, greedy coverage.
 
 All functions take an (R, C) bool mask `allowed` of cells the robot may occupy and cells as
-(row, col). Neighbours are visited in the fixed order up, down, left, right. They are compiled with
-numba (cached on disk), so the first call in a fresh environment pays a one-off compile.
+(row, col). They are compiled with numba (cached on disk), so the first call in a fresh environment
+pays a one-off compile.
+
+Neighbour order: every search of the package visits the 4-neighbours of a cell in ONE order, up
+(row - 1), down (row + 1), left (col - 1), right (col + 1): `NEIGHBOUR_DR`, `NEIGHBOUR_DC`.
+
+One breadth-first search: `bfs_fill` is the BFS of the package (grid distances, connected
+components, connectivity tests); the planners' kernels (`semcov.planning.baselines`, the balanced
+planner) call it rather than keep their own queue loops.
 """
 
 from __future__ import annotations
@@ -10,8 +17,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-_DR = np.array([-1, 1, 0, 0], dtype=np.int64)
-_DC = np.array([0, 0, -1, 1], dtype=np.int64)
+NEIGHBOUR_DR = np.array([-1, 1, 0, 0], dtype=np.int64)  # row offsets: up, down, left, right
+NEIGHBOUR_DC = np.array([0, 0, -1, 1], dtype=np.int64)  # column offsets, same order
+_DR = NEIGHBOUR_DR
+_DC = NEIGHBOUR_DC
 
 
 @njit(cache=True)
@@ -31,11 +40,18 @@ def bfs_distance(allowed, start_r, start_c):
 
 @njit(cache=True)
 def bfs_fill(ok, n_rows, n_cols, src, dist, queue):
-    """The one breadth-first search of the grid kernels: grid steps from the flat cell `src`
-    (counted 0 whether or not it is `ok`) to every flat cell of an n_rows x n_cols grid through
-    4-neighbours whose flat `ok` is True, written into the flat int32 `dist` (which must hold -1
-    everywhere); `queue` is int64 scratch of n_rows * n_cols entries (callers that run many
-    searches reuse both)."""
+    """The one breadth-first search of the package (module docstring): grid steps from the flat
+    cell `src` (counted 0 whether or not it is `ok`) to every flat cell of an n_rows x n_cols grid
+    through 4-neighbours whose flat `ok` is True, written into the flat int32 `dist` (which must
+    hold -1 everywhere); `queue` is int64 scratch of n_rows * n_cols entries (callers that run many
+    searches reuse both).
+
+    Neighbours in the order `NEIGHBOUR_DR` / `NEIGHBOUR_DC` (up, down, left, right). Returns the
+    number of cells reached, `src` included; `queue[:count]` holds them in the order visited (by
+    nondecreasing distance), so the reached set is the 4-connected component of `src` in `ok`.
+
+    Example: a 1 x 3 row with all cells ok from cell 0 gives dist [0, 1, 2] and returns 3.
+    """
     dist[src] = 0
     queue[0] = src
     head = 0
@@ -54,6 +70,7 @@ def bfs_fill(ok, n_rows, n_cols, src, dist, queue):
                     dist[nb] = dist[idx] + 1
                     queue[tail] = nb
                     tail += 1
+    return tail
 
 
 @njit(cache=True)
@@ -375,26 +392,12 @@ def _descend(allowed, src, dst, out):
 @njit(cache=True)
 def _label_component(allowed, seed, label, comp, queue):
     """Write `label` into `comp` for every allowed cell 4-connected to allowed cell `seed` through
-    allowed cells (flat indices); `queue` is a workspace of R*C entries."""
+    allowed cells (flat indices; `bfs_fill`); `queue` is a workspace of R*C entries."""
     n_rows, n_cols = allowed.shape
-    comp[seed] = label
-    queue[0] = seed
-    head = 0
-    tail = 1
-    while head < tail:
-        idx = queue[head]
-        head += 1
-        r = idx // n_cols
-        c = idx % n_cols
-        for k in range(4):
-            rr = r + _DR[k]
-            cc = c + _DC[k]
-            if 0 <= rr < n_rows and 0 <= cc < n_cols and allowed[rr, cc]:
-                nb = rr * n_cols + cc
-                if comp[nb] == 0:
-                    comp[nb] = label
-                    queue[tail] = nb
-                    tail += 1
+    dist = np.full(n_rows * n_cols, -1, dtype=np.int32)
+    count = bfs_fill(allowed.ravel(), n_rows, n_cols, seed, dist, queue)
+    for q in range(count):
+        comp[queue[q]] = label
 
 
 @njit(cache=True)

@@ -41,6 +41,7 @@ from numba import njit
 from semcov.planning.baselines.common import label_components, require_distinct_roots, roots, terrain_graph, walk_plan
 from semcov.planning.baselines.stc import stc_path
 from semcov.core.grid import SemanticGrid
+from semcov.core.gridsearch import bfs_fill
 from semcov.core.plans import Plan, PlannerFailure
 from semcov.core.team import Robot
 
@@ -98,29 +99,14 @@ def edt(inside):
 
 
 @njit(cache=True)
-def _label_from(mask, r0, c0, lab):
-    """Flood-fill the 4-connected component of `mask` holding (r0, c0) into `lab` (set to 1);
-    returns its size."""
+def _component_of(mask, r0, c0):
+    """(R, C) bool 4-connected component of `mask` holding (r0, c0), and its size
+    (`semcov.core.gridsearch.bfs_fill`)."""
     n_rows, n_cols = mask.shape
-    stack = np.empty(n_rows * n_cols, dtype=np.int64)
-    stack[0] = r0 * n_cols + c0
-    lab[r0, c0] = 1
-    top = 1
-    size = 0
-    while top > 0:
-        top -= 1
-        idx = stack[top]
-        size += 1
-        r = idx // n_cols
-        c = idx % n_cols
-        for k in range(4):
-            rr = r + (-1 if k == 0 else (1 if k == 1 else 0))
-            cc = c + (-1 if k == 2 else (1 if k == 3 else 0))
-            if 0 <= rr < n_rows and 0 <= cc < n_cols and mask[rr, cc] and lab[rr, cc] == 0:
-                lab[rr, cc] = 1
-                stack[top] = rr * n_cols + cc
-                top += 1
-    return size
+    dist = np.full(n_rows * n_cols, -1, dtype=np.int32)
+    queue = np.empty(n_rows * n_cols, dtype=np.int64)
+    size = bfs_fill(mask.ravel(), n_rows, n_cols, r0 * n_cols + c0, dist, queue)
+    return (dist >= 0).reshape(n_rows, n_cols), size
 
 
 @njit(cache=True)
@@ -215,13 +201,11 @@ def darp_divide(free, starts, portions, max_iter, cc_variation, random_level, dc
             # 2. connectivity
             for i in range(n):
                 region = A == i
-                lab = np.zeros((n_rows, n_cols), dtype=np.int64)
-                size = _label_from(region, starts[i, 0], starts[i, 1], lab)
+                own, size = _component_of(region, starts[i, 0], starts[i, 1])
                 connected[i] = size == counts[i] + 1
                 if connected[i]:
                     mult[i, :, :] = 1.0
                 else:
-                    own = lab == 1
                     other = region & ~own
                     d_own = _normalised(edt(own), True)
                     d_other = _normalised(edt(other), False)

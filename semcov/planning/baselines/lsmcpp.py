@@ -54,6 +54,7 @@ from semcov.planning.baselines.estc import estc_cost, estc_tour, tour_cells
 from semcov.planning.baselines.mfc import MAPPINGS, cover_plan, rooted_tree_cover
 from semcov.planning.baselines.subcell import build_terrain, subcell_tours, weighted_tree_cover
 from semcov.core.grid import SemanticGrid
+from semcov.core.gridsearch import NEIGHBOUR_DC, NEIGHBOUR_DR, bfs_fill
 from semcov.core.plans import Plan, PlannerFailure
 from semcov.core.team import Robot
 
@@ -63,7 +64,8 @@ NAME = "lsmcpp"
 @njit(cache=True)
 def articulation(mask, root_r, root_c):
     """(R, C) bool articulation vertices of the 4-connected subgraph induced by `mask`, within the
-    component holding the root (iterative Tarjan). Removing any other vertex of that component keeps
+    component holding the root (iterative Tarjan, neighbours in the order of
+    `semcov.core.gridsearch.NEIGHBOUR_DR`). Removing any other vertex of that component keeps
     it connected."""
     n_rows, n_cols = mask.shape
     n = n_rows * n_cols
@@ -90,8 +92,8 @@ def articulation(mask, root_r, root_c):
         if nxt[v] < 4:
             k = nxt[v]
             nxt[v] += 1
-            rr = r + (-1 if k == 0 else (1 if k == 1 else 0))
-            cc = c + (-1 if k == 2 else (1 if k == 3 else 0))
+            rr = r + NEIGHBOUR_DR[k]
+            cc = c + NEIGHBOUR_DC[k]
             if 0 <= rr < n_rows and 0 <= cc < n_cols and mask[rr, cc]:
                 u = rr * n_cols + cc
                 if disc[u] < 0:
@@ -334,26 +336,11 @@ def _removable_pair(sub, cnt, p, n_cols, sy, sx):
 
 @njit(cache=True)
 def _connected(sub, sy, sx, total, queue, seen):
-    """True if the 4-connected component of (sy, sx) in `sub` holds all `total` sub-vertices."""
+    """True if the 4-connected component of (sy, sx) in `sub` holds all `total` sub-vertices
+    (`semcov.core.gridsearch.bfs_fill`; `queue` int64 and `seen` int32 scratch of sub.size)."""
     h, w = sub.shape
-    seen[:, :] = False
-    seen[sy, sx] = True
-    queue[0] = sy * w + sx
-    head = 0
-    tail = 1
-    while head < tail:
-        v = queue[head]
-        head += 1
-        y = v // w
-        x = v % w
-        for d in range(4):
-            yy = y + (-1 if d == 0 else (1 if d == 1 else 0))
-            xx = x + (-1 if d == 2 else (1 if d == 3 else 0))
-            if 0 <= yy < h and 0 <= xx < w and sub[yy, xx] and not seen[yy, xx]:
-                seen[yy, xx] = True
-                queue[tail] = yy * w + xx
-                tail += 1
-    return tail == total
+    seen[:] = -1
+    return bfs_fill(sub.ravel(), h, w, sy * w + sx, seen, queue) == total
 
 
 @njit(cache=True)
@@ -528,7 +515,7 @@ def _search(sets, graph, full, starts, half, unit, iterations, dedup_every, t0, 
     if not half:
         costs = 2.0 * (sizes - 1)
     queue = np.empty(h * w, dtype=np.int64)
-    seen = np.zeros((h, w), dtype=np.bool_)
+    seen = np.empty(h * w, dtype=np.int32)
     cap = n * n * (4 if half else 1) * n_rows * n_cols + 1
     op_i = np.empty((3, cap), dtype=np.int64)
     op_j = np.empty((3, cap), dtype=np.int64)
