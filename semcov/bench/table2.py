@@ -38,6 +38,7 @@ import platform
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -204,7 +205,7 @@ def _drop_partial_line(path: Path) -> None:
         path.write_bytes(data[: data.rfind(b"\n") + 1])
 
 
-def summarise(records: dict[int, dict], planners: list[str]) -> dict:
+def summarise(records: Mapping[Any, dict], planners: list[str]) -> dict:
     """Common set, exclusions by planner and reason, and per-planner means/medians."""
     skipped = [k for k, r in records.items() if "skipped" in r]
     exclusions: Counter = Counter()
@@ -212,10 +213,10 @@ def summarise(records: dict[int, dict], planners: list[str]) -> dict:
     for k, rec in records.items():
         if "skipped" in rec:
             continue
-        rows = {row["planner"]: row for row in rec["rows"]}
-        failed = [p for p in planners if not rows.get(p, {}).get("ok")]
+        by_planner = {row["planner"]: row for row in rec["rows"]}
+        failed = [p for p in planners if not by_planner.get(p, {}).get("ok")]
         for p in failed:
-            exclusions[(p, rows.get(p, {}).get("reason") or "missing")] += 1
+            exclusions[(p, by_planner.get(p, {}).get("reason") or "missing")] += 1
         if not failed:
             common.append(k)
     table = {}
@@ -254,13 +255,13 @@ def summarise(records: dict[int, dict], planners: list[str]) -> dict:
 def _mean_of(rows: list[dict], key: str) -> float:
     """Mean of `key` over rows (nan if any row lacks it, e.g. records from before it was recorded)."""
     vals = [r.get(key) for r in rows]
-    return float(np.mean(vals)) if vals and None not in vals else float("nan")
+    return float(np.mean([float(v) for v in vals if v is not None])) if vals and None not in vals else float("nan")
 
 
 def _mean_ratio(rows: list[dict], bounds: list[dict | None], key: str, bound_key: str) -> float:
     """Mean over rows of row[key] / bound[bound_key] (nan if any is missing or a bound is 0)."""
     vals = [r.get(key) / b[bound_key] if b and b.get(bound_key) and r.get(key) is not None else None for r, b in zip(rows, bounds)]
-    return float(np.mean(vals)) if vals and None not in vals else float("nan")
+    return float(np.mean([float(v) for v in vals if v is not None])) if vals and None not in vals else float("nan")
 
 
 def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | None) -> str:
@@ -351,7 +352,7 @@ def markdown(summary: dict, planners: list[str], machine: str, wall_s: float | N
 BOUND_COLUMNS = {"lower_bound_steps": "steps", "lower_bound_s": "seconds", "lower_bound_turns_s": "seconds_turns"}
 
 
-def write_csv(path: Path, records: dict[int, dict]) -> None:
+def write_csv(path: Path, records: Mapping[Any, dict]) -> None:
     """One row per (configuration, planner), or per (world file, planner) for `--worlds` records;
     the configuration's lower bounds (moves, seconds, seconds with turns) repeated on each of its
     rows (nan in records written before a bound was recorded)."""
@@ -370,7 +371,7 @@ def write_csv(path: Path, records: dict[int, dict]) -> None:
                 w.writerow({**head, **row})
 
 
-def figure(path: Path, records: dict[int, dict], summary: dict, planners: list[str]) -> None:
+def figure(path: Path, records: Mapping[Any, dict], summary: dict, planners: list[str]) -> None:
     """Mean coverage / strict coverage / infeasible allocation per planner beside the paper's, and
     per-configuration distributions on the common set."""
     import matplotlib
@@ -406,7 +407,7 @@ def figure(path: Path, records: dict[int, dict], summary: dict, planners: list[s
     plt.close(fig)
 
 
-def per_world_rows(records: dict[str, dict], planners: list[str]) -> list[dict]:
+def per_world_rows(records: Mapping[Any, dict], planners: list[str]) -> list[dict]:
     """One row per (world, planner) of `--worlds` records, in world order then `planners` order."""
     out = []
     for name, rec in records.items():
@@ -448,6 +449,7 @@ def main(args: argparse.Namespace) -> int:
             raise SemcovError(f"--configs: expected a positive count, got {args.configs}")
     params = {"lsmcpp": {"iterations": args.lsmcpp_iterations}} if "lsmcpp" in planners else {}
     t0 = time.perf_counter()
+    records: Mapping[Any, dict]
     if worlds is not None:
         jobs = load_world_jobs(worlds, planners, params)
         have = load_records(args.out / RESULTS, worlds_meta(planners, params))
