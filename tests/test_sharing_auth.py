@@ -12,6 +12,7 @@ from semcov.core.errors import SemcovError
 from semcov.sharing import auth, wire
 from semcov.sharing.auth import Keyring, Security, bcast_key, seal, to_key, up_key
 from semcov.sharing.simnet import SecureNet, seeded_keyring
+from semcov.pipeline.sharing import keyring_for_world
 
 ATTACKER = np.random.default_rng(99).bytes(32)  # a key the attacker made up
 
@@ -222,14 +223,14 @@ def test_keys_from_the_world_file(tmp_path):
     auth.write_keys(keys, tmp_path / "keys.json")
     doc["sharing"] = {**doc["sharing"], "auth": {"key_file": "keys.json"}}
     (tmp_path / "w.yaml").write_text(yaml.safe_dump(doc))
-    ring = auth.keyring_for_world(load_world(tmp_path / "w.yaml"))
+    ring = keyring_for_world(load_world(tmp_path / "w.yaml"))
     assert ring.robot("spot") == bytes.fromhex(keys["robots"]["spot"])
     doc["sharing"]["auth"] = {"keys": keys}  # inline: demo worlds only
     (tmp_path / "w2.yaml").write_text(yaml.safe_dump(doc))
-    assert auth.keyring_for_world(load_world(tmp_path / "w2.yaml")).server == bytes.fromhex(keys["server"])
+    assert keyring_for_world(load_world(tmp_path / "w2.yaml")).server == bytes.fromhex(keys["server"])
     del doc["sharing"]["auth"]
     (tmp_path / "w0.yaml").write_text(yaml.safe_dump(doc))
-    assert auth.keyring_for_world(load_world(tmp_path / "w0.yaml")) is None
+    assert keyring_for_world(load_world(tmp_path / "w0.yaml")) is None
     doc["sharing"]["auth"] = {"key_file": "k", "keys": keys}
     (tmp_path / "w3.yaml").write_text(yaml.safe_dump(doc))
     with pytest.raises(SemcovError, match="exactly one of key_file, keys"):
@@ -258,7 +259,7 @@ def test_example_worlds_name_demo_keys_for_their_team(world):
 
     w = load_world(world)
     assert w.sharing.auth is not None and w.sharing.auth.key_file.endswith(".keys.json")
-    ring = auth.keyring_for_world(w)
+    ring = keyring_for_world(w)
     names = [r.name for r in w.team]
     ring.require(names)
     assert set(ring.robots) == set(names) and len({ring.server, *ring.robots.values()}) == len(names) + 1

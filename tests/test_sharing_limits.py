@@ -9,7 +9,7 @@ import pytest
 
 from semcov.core.errors import SemcovError
 from semcov.sharing import wire
-from semcov.sharing.sync import Codec, MapServer, RobotEndpoint
+from semcov.sharing.sync import Codec, EndpointConfig, MapServer, RobotEndpoint, ServerConfig
 
 WORKING_SET = 256 * 1024  # bytes: the decoder's fixed working set (chunks of records)
 
@@ -85,7 +85,7 @@ def test_server_rejects_oversize_before_decoding(monkeypatch):
 
 def test_server_holds_early_deltas_within_a_byte_budget():
     codec = Codec((100, 100))
-    server = MapServer(np.full((100, 100), 6, np.int16), codec, [0, 1], hold_bytes=4096)
+    server = MapServer(np.full((100, 100), 6, np.int16), codec, [0, 1], ServerConfig(hold_bytes=4096))
     big = np.arange(100)  # a 304-byte delta (+256 bookkeeping = 560 bytes held each)
     for s in range(2, 40):
         server.handle(codec.delta(0, s, big + s, np.full(100, 4)))
@@ -99,7 +99,7 @@ def test_server_holds_early_deltas_within_a_byte_budget():
 
 def test_robot_holds_early_relays_within_a_byte_budget():
     codec = Codec((100, 100))
-    ep = RobotEndpoint(0, np.full((100, 100), 6, np.int16), codec, hold_bytes=4096)
+    ep = RobotEndpoint(0, np.full((100, 100), 6, np.int16), codec, EndpointConfig(hold_bytes=4096))
     for s in range(2, 40):
         ep.receive(codec.delta(wire.SERVER_ID, s, np.arange(100) + s, np.full(100, 4)), 0.0)
     assert ep.held_bytes <= 4096 and ep.stats.rejections["hold_full"] > 0
@@ -109,7 +109,7 @@ def test_robot_holds_early_relays_within_a_byte_budget():
 
 def test_resync_is_rate_limited_per_robot():
     codec = Codec((4, 4))
-    server = MapServer(np.full((4, 4), 6, np.int16), codec, [0, 1], resync_min_interval_s=1.0)
+    server = MapServer(np.full((4, 4), 6, np.int16), codec, [0, 1], ServerConfig(resync_min_interval_s=1.0))
     r0, r1 = wire.encode_resync(0, 0), wire.encode_resync(1, 0)
     answered = [len(server.handle(r0, now=t)) > 0 for t in (0.0, 0.2, 0.9, 1.0, 1.5, 2.1)]
     assert answered == [True, False, False, True, False, True]

@@ -5,7 +5,7 @@ from hypothesis import given, settings, strategies as st
 
 from semcov.sharing import wire
 from semcov.sharing.faults import FaultPlan, LinkFaults
-from semcov.sharing.sync import Codec, MapServer, RobotEndpoint
+from semcov.sharing.sync import Codec, EndpointConfig, MapServer, RobotEndpoint
 from semcov.sharing.transport import InProcessBus
 
 
@@ -27,7 +27,7 @@ def _simulate(faults: FaultPlan, n_robots: int, seed: int, t_end: float = 120.0)
     base = np.full((10, 10), 6, np.int16)
     bus = InProcessBus(faults)
     server = MapServer(base, codec, range(n_robots))
-    eps = [RobotEndpoint(i, base, codec, rto_s=0.5, gap_timeout_s=0.3, resync_interval_s=1.0) for i in range(n_robots)]
+    eps = [RobotEndpoint(i, base, codec, EndpointConfig(rto_s=0.5, gap_timeout_s=0.3, resync_interval_s=1.0)) for i in range(n_robots)]
     names = [f"r{i}" for i in range(n_robots)]
     sent = []
     for k in range(int(t_end / 0.1)):
@@ -69,7 +69,7 @@ def test_converges_after_faults_stop(loss, delay, seed):
 def test_gap_triggers_resync_with_snapshot():
     codec = Codec((3, 3))
     base = np.full((3, 3), 6, np.int16)
-    ep = RobotEndpoint(0, base, codec, gap_timeout_s=0.5)
+    ep = RobotEndpoint(0, base, codec, EndpointConfig(gap_timeout_s=0.5))
     ep.receive(codec.delta(wire.SERVER_ID, 2, np.array([1]), np.array([4])), 0.0)  # seq 1 missing
     assert ep.local.reshape(-1)[1] == 6 and ep.due(0.1) == []
     out = ep.due(0.6)

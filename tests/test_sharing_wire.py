@@ -140,7 +140,7 @@ def test_sparse_class_table_is_enforced():
     """Issue: a world with classes {0, 1, 2, 200} let ids 3..199 through (codec got classes=None)."""
     import yaml
 
-    from semcov.sharing.sync import world_codec
+    from semcov.pipeline.sharing import world_codec
     from semcov.maps.sources import world_from_dict
 
     doc = yaml.safe_load(open("worlds/default_truth.yaml"))

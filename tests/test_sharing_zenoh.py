@@ -100,8 +100,8 @@ class Mission:
                 n.p.wait()
 
 
-@pytest.fixture
-def mission(tmp_path):
+def missions(tmp_path):
+    """Yields a maker of `Mission`s in tmp_path; every process they started is killed after."""
     made = []
 
     def make(**kw):
@@ -111,6 +111,11 @@ def mission(tmp_path):
     yield make
     for m in made:
         m.close()
+
+
+@pytest.fixture
+def mission(tmp_path):
+    yield from missions(tmp_path)
 
 
 def _converged(m, server_tag, agent_tags, nodes):

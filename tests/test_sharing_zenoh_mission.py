@@ -14,20 +14,12 @@ import pytest
 pytest.importorskip("zenoh")
 
 from semcov.sharing import auth, wire  # noqa: E402
-from test_sharing_zenoh import NAMES, WORLD, Mission, _converged  # noqa: E402
+from test_sharing_zenoh import NAMES, WORLD, _converged, missions  # noqa: E402
 
 
 @pytest.fixture
 def mission(tmp_path):
-    made = []
-
-    def make(**kw):
-        made.append(Mission(tmp_path, **kw))
-        return made[-1]
-
-    yield make
-    for m in made:
-        m.close()
+    yield from missions(tmp_path)
 
 
 def _logged(path):
@@ -163,11 +155,11 @@ def test_damaged_state_file_exits_4_without_traceback_and_recovers_on_request(tm
     exit 4 naming the entry, and --recover-to-last-good resumes from the entries before it."""
     from semcov.pipeline import load_world
     from semcov.sharing.store import ServerStore, fingerprint, state_key
-    from semcov.sharing.sync import world_codec
+    from semcov.pipeline.sharing import keyring_for_world, world_codec
 
     world = load_world(WORLD)
     names = [r.name for r in world.team]
-    ring = auth.keyring_for_world(world)
+    ring = keyring_for_world(world)
     fp = fingerprint(world.grid.classes, world.taxonomy.ids, names, world_codec(world, 2).encoding)
     path = tmp_path / "s.sqlite"
     st = ServerStore(path, fp, mac_key=state_key(ring), n_robots=2, classes=world.taxonomy.ids)

@@ -146,9 +146,10 @@ def worker(argv: list[str]) -> int:
 
     from semcov.sharing import wire
     from semcov.sharing.auth import Keyring, Security, to_key, up_key
-    from semcov.sharing.sync import RobotEndpoint, world_codec
-    from semcov.sharing.zenoh_transport import ZENOH_MARGIN, open_session, zenoh_password
     from semcov.pipeline import load_world
+    from semcov.pipeline.sharing import world_codec
+    from semcov.sharing.sync import EndpointConfig, RobotEndpoint
+    from semcov.sharing.zenoh_transport import ZENOH_MARGIN, open_session, zenoh_password
 
     world = load_world(a.world)
     names = [r.name for r in world.team]
@@ -157,7 +158,7 @@ def worker(argv: list[str]) -> int:
     codec = world_codec(world, version=2)
     base = np.full((SIZE, SIZE), 6, dtype=np.int16)
     ids = list(range(a.first, a.first + a.count))
-    eps = {i: RobotEndpoint(i, base, codec, rto_s=2.0, security=sec, epoch=1) for i in ids}
+    eps = {i: RobotEndpoint(i, base, codec, EndpointConfig(rto_s=2.0), security=sec, epoch=1) for i in ids}
     sent_at: dict[int, dict[int, float]] = {i: {} for i in ids}
     latency: list[float] = []
     lock = threading.Lock()

@@ -35,7 +35,7 @@ from semcov.core.plans import Plan
 from semcov.sharing import wire
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.sharing.policies import EventDeltaPolicy, EventFullMapPolicy, PeriodicFullMapPolicy, PolicyMeter, RawImagePolicy
-from semcov.sharing.sync import Codec, MapServer, RobotEndpoint
+from semcov.sharing.sync import Codec, EndpointConfig, MapServer, RobotEndpoint
 from semcov.sharing.transport import InProcessBus, Transport, bytes_by_kind
 from semcov.core.team import Robot
 
@@ -224,7 +224,7 @@ def run_mission(
     scouts = belief is not None and config.scout and any(r.platform == "uav" for r in team)
     board = ScoutBoard(config.scout_horizon, move_every * dt) if scouts else None
     for i, robot in enumerate(team):
-        ep = RobotEndpoint(i, grid.classes, codec, config.rto_s, config.gap_timeout_s, config.resync_interval_s)
+        ep = RobotEndpoint(i, grid.classes, codec, EndpointConfig(config.rto_s, config.gap_timeout_s, config.resync_interval_s))
         path = np.asarray(plan.paths[i], dtype=np.int64).reshape(-1, 2)
         mr = MissionRobot(
             i, robot, ep, path[1:].copy(), owner0.copy(), lut, tuple(robot.start),

@@ -21,16 +21,20 @@ import json
 import signal
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from semcov.core.errors import SemcovError
 from semcov.mission.loop import fault_plan_from_spec
-from semcov.sharing.auth import Security, keyring_for_world
-from semcov.sharing.store import ServerStore, StateBusyError, StateError, fingerprint, state_key
-from semcov.sharing.sync import MapServer, world_codec
-from semcov.sharing.transport import bytes_by_kind
-from semcov.sharing.zenoh_transport import SERVER, ZenohTransport
+from semcov.config.world import World
 from semcov.pipeline import load_world
+from semcov.pipeline.sharing import keyring_for_world, world_codec
+from semcov.sharing.auth import Security
+from semcov.sharing.store import ServerStore, StateBusyError, StateError, fingerprint, state_key
+from semcov.sharing.sync import MapServer, ServerConfig
+from semcov.sharing.transport import bytes_by_kind
+from semcov.sharing.zenoh_transport import SERVER, ZenohOptions, ZenohTransport
 
 EXIT_OK, EXIT_USAGE, EXIT_UNCONVERGED, EXIT_STATE, EXIT_BUSY = 0, 2, 3, 4, 5
 NO_KEYS = ("no keys: the v2 protocol authenticates every message; give --keys FILE or sharing.auth in the world "
@@ -50,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--durability", choices=["full", "normal"], default="full",
                    help="full: fsync every commit (survives power loss); normal: survives a crash of the process")
     p.add_argument("--no-zenoh-auth", action="store_true", help="no Zenoh user/password and ACL (wire tags still checked)")
+    p.add_argument("--operator", action="append", default=[], metavar="NAME", help="a participant that is no robot, e.g. the ROS 2 "
+                   "bridge (python -m semcov.export bridge): its key robots.NAME in the key file, its corrections applied like a robot's")
     p.add_argument("--speedup", type=float, default=1.0, help="mission seconds per wall second")
     p.add_argument("--idle-s", type=float, default=2.0, help="wall seconds of silence after all robots are done")
     p.add_argument("--max-wall-s", type=float, default=600.0)
@@ -59,110 +65,125 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    stop = {"signal": None}
-    signal.signal(signal.SIGTERM, lambda *_: stop.update(signal="SIGTERM"))
-    signal.signal(signal.SIGINT, lambda *_: stop.update(signal="SIGINT"))
-    store = None
+@dataclass
+class ServerNode:
+    """A started server process: its world, team names, state file, `MapServer` and Zenoh bus."""
+
+    world: World
+    names: list[str]
+    state_path: Path
+    store: ServerStore
+    server: MapServer
+    bus: ZenohTransport
+    t0: float = field(default_factory=time.monotonic)
+    rx_bytes: int = 0
+
+
+def open_server(args: argparse.Namespace) -> ServerNode:
+    """Load the world and keys, open (and lock) the state file, resume its mission and open the Zenoh
+    router. Raises StateBusyError, StateError or SemcovError; nothing stays open when it does."""
+    world = load_world(args.world)
+    names = [r.name for r in world.team] + list(getattr(args, "operator", []))  # operators after the team
+    if len(set(names)) != len(names):
+        raise SemcovError(f"--operator: {names[len(world.team):]} repeats a name or takes one of the team's")
+    keyring = keyring_for_world(world, args.keys)
+    if keyring is None:
+        raise SemcovError(NO_KEYS)
+    keyring.require(names)
+    codec = world_codec(world, version=2)
+    state_path = args.state or Path("out/sharing") / f"{args.key}.sqlite"
+    fp = fingerprint(world.grid.classes, world.taxonomy.ids, names, codec.encoding)
+    store = ServerStore(state_path, fp, fresh=args.fresh, synchronous=args.durability.upper(), mac_key=state_key(keyring),
+                        n_robots=len(names), classes=world.taxonomy.ids, repair=args.recover_to_last_good)
     try:
-        world = load_world(args.world)
-        names = [r.name for r in world.team]
-        keyring = keyring_for_world(world, args.keys)
-        if keyring is None:
-            raise SemcovError(NO_KEYS)
-        keyring.require(names)
-        codec = world_codec(world, version=2)
-        state_path = args.state or Path("out/sharing") / f"{args.key}.sqlite"
-        fp = fingerprint(world.grid.classes, world.taxonomy.ids, names, codec.encoding)
-        store = ServerStore(state_path, fp, fresh=args.fresh, synchronous=args.durability.upper(), mac_key=state_key(keyring),
-                            n_robots=len(names), classes=world.taxonomy.ids, repair=args.recover_to_last_good)
-        server = MapServer(world.grid.classes, codec, range(len(names)), hold_bytes=world.sharing.hold_bytes,
-                           security=Security(keyring, args.key, names), store=store,
-                           resync_min_interval_s=world.sharing.resync_min_interval_s)
+        config = ServerConfig(hold_bytes=world.sharing.hold_bytes, resync_min_interval_s=world.sharing.resync_min_interval_s)
+        server = MapServer(world.grid.classes, codec, range(len(names)), config, security=Security(keyring, args.key, names), store=store)
         faults = None if args.no_faults else fault_plan_from_spec(world.faults)
-        bus = ZenohTransport(SERVER, args.key, args.endpoint or world.sharing.endpoint, faults, names,
-                             max_message_bytes=codec.max_bytes, keyring=keyring, zenoh_auth=not args.no_zenoh_auth)
-    except StateBusyError as e:
-        if store is not None:
-            store.close()
-        print(f"error: {e}", file=sys.stderr)
-        return EXIT_BUSY
-    except StateError as e:
-        if store is not None:
-            store.close()
-        print(f"error: state lost, inconsistent or damaged: {e}", file=sys.stderr)
-        return EXIT_STATE
-    except SemcovError as e:
-        if store is not None:
-            store.close()
-        print(f"error: {e}", file=sys.stderr)
-        return EXIT_USAGE
-    how = f"resumed {len(server.log)} accepted corrections, relay seq {server.seq}" if server.resumed else "new mission"
-    for note in server.repaired:
-        print(f"server: --recover-to-last-good: {note}", flush=True)
-    print(f"server: listening on {args.endpoint or world.sharing.endpoint}, key {args.key}, {len(names)} robots, "
-          f"epoch {server.epoch}, mission {server.mission_id.hex()[:8]}, state {state_path} ({how})", flush=True)
-    t0 = time.monotonic()
-    last_rx = t0
-    next_hb = 0.0
-    rx_bytes = 0
-    ended = "max-wall-s"
+        bus = ZenohTransport(SERVER, args.key, args.endpoint or world.sharing.endpoint, faults, names, keyring=keyring,
+                             options=ZenohOptions(max_message_bytes=codec.max_bytes, zenoh_auth=not args.no_zenoh_auth))
+    except BaseException:
+        store.close()
+        raise
+    return ServerNode(world, names, state_path, store, server, bus)
+
+
+def startup_failure(e: SemcovError) -> tuple[int, str]:
+    """(exit status, message) of a server that could not start: 5 another server holds the state
+    file, 4 the state file is lost, inconsistent or damaged, 2 anything else (arguments, world, keys)."""
+    if isinstance(e, StateBusyError):
+        return EXIT_BUSY, str(e)
+    if isinstance(e, StateError):
+        return EXIT_STATE, f"state lost, inconsistent or damaged: {e}"
+    return EXIT_USAGE, str(e)
+
+
+def serve(node: ServerNode, args: argparse.Namespace, stop: dict[str, str | None]) -> str:
+    """Receive, handle (committed before anything is sent), relay and send heartbeats until the
+    mission converges, --max-wall-s passes, a signal arrives or the state file fails; returns why
+    it ended ("converged", "max-wall-s", the signal's name, "busy: ..." or "state: ...")."""
+    server, bus, names, heartbeat_s = node.server, node.bus, node.names, node.world.sharing.heartbeat_s
+    last_rx, next_hb = node.t0, 0.0
     try:
-        while True:
-            if stop["signal"]:
-                ended = stop["signal"]
-                break
+        while not stop["signal"]:
             wall = time.monotonic()
-            now = (wall - t0) * args.speedup
+            now = (wall - node.t0) * args.speedup
             batch = bus.deliver(now)
             if batch:
                 rejected = server.stats.rejected
                 items = [(names.index(ch) if ch in names else None, data) for ch, data in batch]
-                rx_bytes += sum(len(d) for _, d in batch)
+                node.rx_bytes += sum(len(d) for _, d in batch)
                 for to, out in server.handle_batch(items, now):  # committed before anything is sent
                     bus.send(SERVER, None if to is None else names[to], out, now)
                 if server.stats.rejected - rejected < len(batch):
                     last_rx = wall
             if now >= next_hb:
                 bus.send(SERVER, None, server.heartbeat(), now)
-                next_hb += world.sharing.heartbeat_s
+                next_hb += heartbeat_s
             if server.all_done and wall - last_rx >= args.idle_s:
-                ended = "converged"
-                break
-            if wall - t0 >= args.max_wall_s:
-                break
+                return "converged"
+            if wall - node.t0 >= args.max_wall_s:
+                return "max-wall-s"
             time.sleep(0.002)
+        return str(stop["signal"])
     except StateBusyError as e:
-        ended = f"busy: {e}"
+        return f"busy: {e}"
     except StateError as e:
-        ended = f"state: {e}"
+        return f"state: {e}"
     finally:
         bus.close()
+
+
+def outcome(node: ServerNode, ended: str) -> tuple[int, str]:
+    """(exit status, reason) of a server loop that ended for `ended` (`serve`); a converged
+    mission's state file is marked complete here."""
+    server, names = node.server, node.names
     if ended == "converged":
-        code, reason = EXIT_OK, "every robot announced DONE and all its corrections are accepted"
         try:
-            store.mark_complete()
+            node.store.mark_complete()
         except StateBusyError as e:
-            code, reason = EXIT_BUSY, f"converged, but the state file could not be marked complete: {e}"
+            return EXIT_BUSY, f"converged, but the state file could not be marked complete: {e}"
         except StateError as e:
-            code, reason = EXIT_STATE, f"converged, but the state file could not be marked complete: {e}"
-    elif ended.startswith("busy: "):
-        code, reason = EXIT_BUSY, ended[6:]
-    elif ended.startswith("state: "):
-        code, reason = EXIT_STATE, f"state file failed: {ended[7:]}"
-    else:
-        missing = [f"{names[r]} (accepted {server.accepted_through(r)}, DONE {server.done_seq[r]})" for r in range(len(names)) if not server.is_done(r)]
-        held = {names[r]: len(h) for r, h in server.held.items() if h}
-        code = EXIT_UNCONVERGED
-        reason = f"ended by {ended} before the mission converged: not done: {missing or 'none'}" + (f"; early deltas held: {held}" if held else "")
-    store.close()
-    doc = {
+            return EXIT_STATE, f"converged, but the state file could not be marked complete: {e}"
+        return EXIT_OK, "every robot announced DONE and all its corrections are accepted"
+    if ended.startswith("busy: "):
+        return EXIT_BUSY, ended[6:]
+    if ended.startswith("state: "):
+        return EXIT_STATE, f"state file failed: {ended[7:]}"
+    missing = [f"{names[r]} (accepted {server.accepted_through(r)}, DONE {server.done_seq[r]})" for r in range(len(names)) if not server.is_done(r)]
+    held = {names[r]: len(h) for r, h in server.held.items() if h}
+    return EXIT_UNCONVERGED, (f"ended by {ended} before the mission converged: not done: {missing or 'none'}"
+                              + (f"; early deltas held: {held}" if held else ""))
+
+
+def final_state(node: ServerNode, code: int, reason: str) -> dict[str, Any]:
+    """The --out document: exit status and reason, final map, counters, rejections, bytes."""
+    server, names, bus = node.server, node.names, node.bus
+    return {
         "exit_code": code,
         "exit_reason": reason,
         "epoch": server.epoch,
         "resumed": server.resumed,
-        "mission": server.mission_id.hex(),
+        "mission": (server.mission_id or b"").hex(),
         "repaired": server.repaired,
         "map": server.map.tolist(),
         "seq": server.seq,
@@ -175,21 +196,44 @@ def main(argv: list[str] | None = None) -> int:
         "accepted_through": {names[r]: server.accepted_through(r) for r in range(len(names))},
         "robot_epochs": {names[r]: server.robot_epoch[r] for r in range(len(names))},
         "done": {names[r]: server.is_done(r) for r in range(len(names))},
-        "bytes_received": rx_bytes,
+        "bytes_received": node.rx_bytes,
         "bytes_sent_by_type": bytes_by_kind(bus.log),
         "messages_sent": len(bus.log),
         "messages_dropped_by_faults": bus.gate.dropped,
         "messages_duplicated_by_faults": bus.gate.duplicated,
         "inbox_dropped": bus.inbox_dropped,
         "oversize_dropped": bus.oversize_dropped,
-        "wall_s": time.monotonic() - t0,
+        "wall_s": time.monotonic() - node.t0,
     }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m semcov.mission.server`: see the module docstring for arguments and exit statuses."""
+    args = build_parser().parse_args(argv)
+    stop: dict[str, str | None] = {"signal": None}
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(signal="SIGTERM"))
+    signal.signal(signal.SIGINT, lambda *_: stop.update(signal="SIGINT"))
+    try:
+        node = open_server(args)
+    except SemcovError as e:
+        code, what = startup_failure(e)
+        print(f"error: {what}", file=sys.stderr)
+        return code
+    server = node.server
+    how = f"resumed {len(server.log)} accepted corrections, relay seq {server.seq}" if server.resumed else "new mission"
+    for note in server.repaired:
+        print(f"server: --recover-to-last-good: {note}", flush=True)
+    print(f"server: listening on {args.endpoint or node.world.sharing.endpoint}, key {args.key}, {len(node.names)} robots, "
+          f"epoch {server.epoch}, mission {(server.mission_id or b'').hex()[:8]}, state {node.state_path} ({how})", flush=True)
+    code, reason = outcome(node, serve(node, args, stop))
+    node.store.close()
+    doc = final_state(node, code, reason)
     if args.out:
         args.out.write_text(json.dumps(doc))
     if args.wire_log:
         from semcov.mission.report import write_wire_log
 
-        write_wire_log(bus.log, args.wire_log)
+        write_wire_log(node.bus.log, args.wire_log)
     print(f"server: accepted {server.stats.accepted} corrections, seq {server.seq}, epoch {server.epoch}, "
           f"rejected {dict(server.stats.rejections)}, {doc['wall_s']:.1f} s", flush=True)
     print(f"server: exit {code}: {reason}", file=sys.stderr if code else sys.stdout, flush=True)

@@ -67,7 +67,7 @@ def _prefix(context: str) -> bytes:
     return _DOMAIN + context.encode("utf-8") + b"\x00"
 
 
-def tag(key: bytes, context: str, msg: bytes) -> bytes:
+def tag(key: bytes, context: str, msg: bytes | memoryview) -> bytes:
     """The 16-byte tag of `msg` (header + body) sent on key expression `context`:
     HMAC-SHA-256(key, "semcov/2" 0x00 || context || 0x00 || msg), first 16 bytes."""
     return hmac.digest(key, _prefix(context) + bytes(msg), "sha256")[:TAG_BYTES]
@@ -193,22 +193,6 @@ def write_keys(doc: dict, path: str | Path, force: bool = False) -> None:
         raise SemcovError(f"{path}: cannot write key file: {e.strerror}") from None
 
 
-def keyring_for_world(world, key_file: str | Path | None = None) -> Keyring | None:
-    """The keyring a process uses: `key_file` if given, else the world's `sharing.auth.key_file`
-    (relative to the world file), else its inline `sharing.auth.keys` (demo worlds only), else None."""
-    if key_file is not None:
-        return Keyring.load(key_file)
-    auth = getattr(world.sharing, "auth", None)
-    if auth is None:
-        return None
-    if auth.key_file is not None:
-        base = world.source.parent if world.source is not None else Path(".")
-        return Keyring.load(base / auth.key_file)
-    if auth.keys is not None:
-        return Keyring.from_doc(auth.keys.model_dump(), "sharing.auth.keys")
-    return None
-
-
 _MISSION_KDF = b"semcov mission key\x00"
 _HELLO_DOMAIN = b"semcov/2 hello\x00"
 
@@ -322,7 +306,45 @@ class Security:
         self._verify_hs(robot, data, to_key)
 
 
+def team_names(world_path: str | Path) -> list[str]:
+    """The robots' names of a world file (its `robots[*].name`, in order), read without building
+    the world: only that field is checked (a non-empty string, each name once)."""
+    from semcov.config.loading import load_yaml_file
+
+    doc = load_yaml_file(world_path, str(world_path), what="world file")
+    robots = doc.get("robots") if isinstance(doc, Mapping) else None
+    if not isinstance(robots, list) or not robots:
+        raise SemcovError(f"{world_path}: robots: expected a non-empty list of robots with a name each")
+    names: list[str] = []
+    for k, r in enumerate(robots):
+        name = r.get("name") if isinstance(r, Mapping) else None
+        if not isinstance(name, str) or not name:
+            raise SemcovError(f"{world_path}: robots[{k}].name: expected a non-empty string, got {name!r}")
+        if name in names:
+            raise SemcovError(f"{world_path}: robots[{k}].name: {name!r} names two robots; expected each name once")
+        names.append(name)
+    return names
+
+
+def key_document(names: Sequence[str], source: str | Path | None = None, only: str | None = None,
+                 nbytes: int = KEY_DEFAULT) -> dict:
+    """The key document the key CLI writes for robots `names`: fresh keys, or those of the key
+    file `source` (which must hold every name); `only`: the server's key and that robot's alone."""
+    if source is None:
+        doc = generate(names, nbytes)
+    else:
+        ring = Keyring.load(source)
+        ring.require(names)
+        doc = {"format": FORMAT, "server": ring.server.hex(), "robots": {n: ring.robot(n).hex() for n in names}}
+    if only is not None:
+        if only not in names:
+            raise SemcovError(f"--only: {only!r} is not in the world's team {list(names)}")
+        doc["robots"] = {only: doc["robots"][only]}
+    return doc
+
+
 def main(argv: list[str] | None = None) -> int:
+    """`python -m semcov.sharing.auth WORLD --out FILE`: exit 0 written, 2 bad input (nothing written)."""
     p = argparse.ArgumentParser(prog="python -m semcov.sharing.auth", description="Write fresh per-robot keys for a world's team.")
     p.add_argument("world", type=Path)
     p.add_argument("--out", type=Path, required=True, help="key file to write (mode 0600)")
@@ -332,18 +354,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--force", action="store_true", help="replace an existing --out file (its keys stop working)")
     a = p.parse_args(argv)
     try:
-        from semcov.config.world import read_world
-
-        names = [r.name for r in read_world(a.world).spec.robots]
-        doc = json.loads(json.dumps(generate(names, a.bytes))) if a.source is None else None
-        if a.source is not None:
-            ring = Keyring.load(a.source)
-            ring.require(names)
-            doc = {"format": FORMAT, "server": ring.server.hex(), "robots": {n: ring.robot(n).hex() for n in names}}
-        if a.only is not None:
-            if a.only not in names:
-                raise SemcovError(f"--only: {a.only!r} is not in the world's team {names}")
-            doc["robots"] = {a.only: doc["robots"][a.only]}
+        doc = key_document(team_names(a.world), a.source, a.only, a.bytes)
         write_keys(doc, a.out, force=a.force)
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -21,6 +21,8 @@ import re
 import sys
 import time
 
+from typing import Any
+
 import numpy as np
 
 SHAPES = [(20, 20), (1, 1), (3, 7), (256, 256), (300, 300), (2, 65535), (16, 16), (23, 23)]
@@ -208,6 +210,7 @@ def compare(data: bytes, shape, table, k: int) -> str:
     from semcov.core.errors import SemcovError
     from semcov.sharing import wire
 
+    want: dict[str, Any] | OracleReject
     try:
         want = oracle_decode(data, shape, table, k)
     except OracleReject as e:
@@ -262,11 +265,11 @@ def corpus(rng: np.random.Generator, shape, k: int, table) -> list[bytes]:
         if n <= 1 << 17:
             out.append(wire.encode_snapshot(255, seq, rng.choice(ids + [-1], size=shape), **kw) + tag)
         out.append(wire.encode_resync(int(rng.integers(255)), seq, **kw) + tag)
-        recs = rng.choice(255, size=int(rng.integers(0, 6)), replace=False)
+        acked = rng.choice(255, size=int(rng.integers(0, 6)), replace=False)
         if ver == 1:
-            out.append(wire.encode_ack(seq, [(int(r), int(rng.integers(65536))) for r in recs], **kw))
+            out.append(wire.encode_ack(seq, [(int(r), int(rng.integers(65536))) for r in acked], **kw))
         else:
-            out.append(wire.encode_ack(seq, [(int(r), int(rng.integers(65536)), int(rng.integers(1 << 32)), int(rng.integers(2))) for r in recs],
+            out.append(wire.encode_ack(seq, [(int(r), int(rng.integers(65536)), int(rng.integers(1 << 32)), int(rng.integers(2))) for r in acked],
                                        **kw) + tag)
             out.append(wire.encode_done(int(rng.integers(255)), seq, epoch=kw["epoch"]) + tag)
             out.append(wire.encode_hello(int(rng.integers(255)), rng.bytes(16), epoch=int(rng.integers(2)) * kw["epoch"]) + tag)

@@ -27,7 +27,15 @@ from semcov.sharing import wire
 
 @dataclass(frozen=True)
 class PayloadAssumptions:
-    """Inputs of the payload model (bytes, Hz, cells)."""
+    """Inputs of the payload model.
+
+    Attributes:
+        rows, cols: the grid (cells); f_hz: semantic observations per second per robot (Hz);
+        q: probability that an observation changes the map (0..1); n_bar: mean changed cells of
+        a non-empty update (cells); robots: robots sending; image_width, image_height,
+        image_channels: one raw frame (pixels, pixels, bytes per pixel); full_map_header: header
+        bytes of a full-map message; num_classes: class-table size K.
+    """
 
     rows: int = 20
     cols: int = 20

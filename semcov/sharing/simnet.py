@@ -18,16 +18,18 @@ injected on any key. Times are simulated seconds.
 from __future__ import annotations
 
 import heapq
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
 
+from semcov.core.errors import SemcovError
 from semcov.sharing import wire
 from semcov.sharing.auth import FORMAT, Keyring, Security
 from semcov.sharing.faults import FaultGate, FaultPlan
 from semcov.sharing.store import ServerStore, state_key
-from semcov.sharing.sync import Codec, MapServer, RobotEndpoint
+from semcov.sharing.sync import Codec, EndpointConfig, MapServer, RobotEndpoint, ServerConfig
 
 
 def seeded_keyring(names, seed: int) -> Keyring:
@@ -38,34 +40,57 @@ def seeded_keyring(names, seed: int) -> Keyring:
     return Keyring.from_doc(doc)
 
 
+@dataclass(frozen=True)
+class NetConfig:
+    """The grid, keys and timing of a `SecureNet`.
+
+    Attributes:
+        mission: key-expression prefix of the mission (`semcov.sharing.auth.up_key` ...).
+        num_classes, classes, encoding: the codec's class table and delta encoding.
+        base_class: the class of every cell of the initial map.
+        tick_s: simulated seconds per step; heartbeat_s, rto_s, gap_timeout_s, resync_interval_s:
+            protocol timing (s); hold_bytes: early deltas and relays held per robot (bytes).
+    """
+
+    mission: str = "sim"
+    num_classes: int = 10
+    classes: frozenset[int] | None = None
+    encoding: str = "delta"
+    base_class: int = 6
+    tick_s: float = 0.1
+    heartbeat_s: float = 1.0
+    rto_s: float = 0.5
+    gap_timeout_s: float = 0.3
+    resync_interval_s: float = 1.0
+    hold_bytes: int = 1 << 20
+
+
 class SecureNet:
     """See the module docstring.
 
     Args:
-        shape: grid (rows, cols); the initial map is all class `base_class`.
+        shape: grid (rows, cols); the initial map is all class `config.base_class`.
         n_robots: robots r0..r{n-1}.
         state_path: the server's SQLite file.
         seed: seeds the keys, the corrections and the faults.
         faults: per-link faults (links "rI->server", "server->rI").
-        tick_s: simulated seconds per step; heartbeat_s, rto_s, gap_timeout_s, resync_interval_s:
-            protocol timing (s).
+        config: grid, keys and timing (`NetConfig`; default: its defaults).
     """
 
-    def __init__(self, shape, n_robots: int, state_path: str | Path, seed: int = 0, faults: FaultPlan | None = None,
-                 mission: str = "sim", num_classes: int = 10, classes=None, encoding: str = "delta", base_class: int = 6,
-                 tick_s: float = 0.1, heartbeat_s: float = 1.0, rto_s: float = 0.5, gap_timeout_s: float = 0.3,
-                 resync_interval_s: float = 1.0, hold_bytes: int = 1 << 20):
+    def __init__(self, shape: tuple[int, int], n_robots: int, state_path: str | Path, seed: int = 0,
+                 faults: FaultPlan | None = None, config: NetConfig | None = None):
+        c = config or NetConfig()
         self.names = [f"r{i}" for i in range(n_robots)]
         self.keyring = seeded_keyring(self.names, seed)
-        self.security = Security(self.keyring, mission, self.names)
-        self.codec = Codec(tuple(shape), num_classes, None if classes is None else frozenset(classes), encoding, 2)
-        self.base = np.full(tuple(shape), base_class, dtype=np.int16)
+        self.security = Security(self.keyring, c.mission, self.names)
+        self.codec = Codec((int(shape[0]), int(shape[1])), c.num_classes, None if c.classes is None else frozenset(c.classes), c.encoding, 2)
+        self.base = np.full(tuple(shape), c.base_class, dtype=np.int16)
         self.state_path = Path(state_path)
         self.rng = np.random.default_rng([seed, 1])
         self.gate = FaultGate(faults)
-        self.tick_s, self.heartbeat_s = tick_s, heartbeat_s
-        self.timing = (rto_s, gap_timeout_s, resync_interval_s)
-        self.hold_bytes = hold_bytes
+        self.tick_s, self.heartbeat_s = c.tick_s, c.heartbeat_s
+        self.endpoint_config = EndpointConfig(c.rto_s, c.gap_timeout_s, c.resync_interval_s, hold_bytes=c.hold_bytes)
+        self.hold_bytes = c.hold_bytes
         self._queue: list = []
         self._count = 0
         self.server: MapServer | None = None
@@ -85,8 +110,8 @@ class SecureNet:
         store = ServerStore(self.state_path, "simnet", fresh=fresh, synchronous="NORMAL", mac_key=state_key(self.keyring),
                             n_robots=len(self.names), classes=range(self.codec.num_classes) if self.codec.classes is None else self.codec.classes,
                             repair=repair)
-        self.server = MapServer(self.base, self.codec, range(len(self.names)), security=self.security, store=store,
-                                hold_bytes=self.hold_bytes, epoch_floor=epoch_floor)
+        self.server = MapServer(self.base, self.codec, range(len(self.names)), ServerConfig(hold_bytes=self.hold_bytes, epoch_floor=epoch_floor),
+                                security=self.security, store=store)
         self.epochs_seen.append(self.server.epoch)
         return self.server
 
@@ -107,18 +132,29 @@ class SecureNet:
 
     def start_robot(self, i: int, epoch: int | None = None) -> RobotEndpoint:
         """(Re)start robot i with `epoch` (from its state file), or None: ask the server."""
-        rto, gap, rs = self.timing
-        self.robots[i] = RobotEndpoint(i, self.base, self.codec, rto, gap, rs, security=self.security, epoch=epoch,
-                                       hold_bytes=self.hold_bytes)
-        self.robots[i].history = {}
+        ep = self.robots[i] = RobotEndpoint(i, self.base, self.codec, self.endpoint_config, security=self.security, epoch=epoch)
+        ep.history = {}
         self._queue = [m for m in self._queue if m[4] != ("down", i)]
-        return self.robots[i]
+        return ep
+
+    def live_server(self) -> MapServer:
+        """The running server (SemcovError when it is down)."""
+        if self.server is None:
+            raise SemcovError("simnet: the server is down")
+        return self.server
+
+    def robot(self, i: int) -> RobotEndpoint:
+        """Live robot i (SemcovError when it is down)."""
+        ep = self.robots[i]
+        if ep is None:
+            raise SemcovError(f"simnet: robot {i} is down")
+        return ep
 
     def handshake(self, i: int, now: float = 0.0) -> None:
         """Robot i's HELLO and the server's MISSION answer exchanged at once, without the queue
         (for tests that drive the endpoints by hand)."""
-        ep = self.robots[i]
-        for _, out in self.server.handle(ep.hello_message(now), None, origin=i):
+        ep = self.robot(i)
+        for _, out in self.live_server().handle(ep.hello_message(now), None, origin=i):
             ep.receive(out, now, broadcast=False)
 
     def kill_robot(self, i: int) -> None:
@@ -148,7 +184,7 @@ class SecureNet:
 
     def correct(self, i: int, cells, classes, now: float) -> bytes:
         """Robot i corrects `cells` to `classes` and sends the delta; returns its bytes."""
-        ep = self.robots[i]
+        ep = self.robot(i)
         msg = ep.correct(np.asarray(cells), np.asarray(classes), now)
         self.sent.append((i, ep.epoch, ep.next_seq - 1))
         if msg:  # b"": the robot still waits for its epoch
@@ -211,7 +247,7 @@ class SecureNet:
 
     def accepted_keys(self) -> set[tuple[int, int, int]]:
         """(robot, robot epoch, seq) of every correction in the server's log."""
-        return {(e[1], e[5], e[2]) for e in self.server.log}
+        return {(e[1], e[5], e[2]) for e in self.live_server().log}
 
     def acknowledged(self) -> set[tuple[int, int, int]]:
         """(robot, robot epoch, seq) of every correction the live robots have seen acknowledged."""
@@ -220,19 +256,21 @@ class SecureNet:
     def every_correction_accepted(self) -> bool:
         """The log names no correction twice, and every correction of each live robot's current
         incarnation (1 .. its last number) is in it with the content the robot sent."""
-        log = {(e[1], e[5], e[2]): e for e in self.server.log}
-        if len(log) != len(self.server.log):
+        server = self.live_server()
+        log = {(e[1], e[5], e[2]): e for e in server.log}
+        if len(log) != len(server.log):
             return False
         for i, ep in enumerate(self.robots):
             if ep is None:
                 continue
-            if self.server.robot_epoch[i] != ep.epoch and ep.next_seq > 1:
+            if server.robot_epoch[i] != ep.epoch and ep.next_seq > 1:
                 return False
+            history = ep.history or {}
             for s in range(1, ep.next_seq):
                 e = log.get((i, ep.epoch, s))
-                if e is None:
+                if e is None or (ep.epoch, s) not in history:
                     return False
-                cells, classes = ep.history[(ep.epoch, s)]
+                cells, classes = history[(ep.epoch, s)]
                 if not (np.array_equal(e[3], cells) and np.array_equal(e[4], classes)):
                     return False
         return True
@@ -245,8 +283,10 @@ class SecureNet:
     @property
     def mission_security(self) -> Security:
         """The running server's mission-bound keys (what an insider robot holds for its own key)."""
-        assert self.server is not None
-        return self.server.security
+        sec = self.live_server().security
+        if sec is None:
+            raise SemcovError("simnet: the server has no keys")
+        return sec
 
 
-__all__ = ["SecureNet", "seeded_keyring", "wire"]
+__all__ = ["NetConfig", "SecureNet", "seeded_keyring", "wire"]

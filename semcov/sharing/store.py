@@ -46,7 +46,7 @@ import struct
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, NamedTuple
 
 import numpy as np
 
@@ -117,6 +117,17 @@ def _holder_text(path: Path) -> str:
         return f"pid {doc['pid']} on host {doc['host']} (since {doc['since']})"
     except (ValueError, KeyError, TypeError):
         return f"unknown holder ({text[:80]!r})"
+
+
+class _LogRow(NamedTuple):
+    """One row of the log table as read (before it is checked)."""
+
+    server_seq: int
+    robot: int
+    robot_epoch: int
+    robot_seq: int
+    cells: bytes
+    classes: bytes
 
 
 class ServerStore:
@@ -411,7 +422,7 @@ class ServerStore:
             elif not hmac.compare_digest(self._entry_mac(prev, eid, server_seq, robot, r_epoch, r_seq, cells, classes), mac):
                 what = "its MAC does not match its content (a changed bit, or an entry edited, inserted or reordered)"
             else:
-                what = self._entry_fields(n_cells, server_seq, last_server_seq, robot, r_epoch, r_seq, cells, classes, chains)
+                what = self._entry_fields(n_cells, _LogRow(server_seq, robot, r_epoch, r_seq, cells, classes), last_server_seq, chains)
             if what is not None:
                 bad = (k, f"log entry {k} (server seq {server_seq}, robot {robot}, robot epoch {r_epoch}, robot seq {r_seq}): {what}")
                 break
@@ -441,7 +452,10 @@ class ServerStore:
         robots = self._check_robots(log, repair, notes)
         return log, robots, notes
 
-    def _entry_fields(self, n_cells, server_seq, last_server_seq, robot, r_epoch, r_seq, cells, classes, chains) -> str | None:
+    def _entry_fields(self, n_cells: int, row: _LogRow, last_server_seq: int, chains: dict[int, tuple[int, int]]) -> str | None:
+        """What is wrong with log entry `row` (None: nothing) on a grid of `n_cells` cells, after an
+        entry of server seq `last_server_seq`, given each robot's (epoch, last seq) in `chains`."""
+        server_seq, robot, r_epoch, r_seq, cells, classes = row
         if len(cells) % 4 or len(classes) % 2 or len(cells) // 4 != len(classes) // 2 or not cells:
             return f"{len(cells)} cell bytes and {len(classes)} class bytes; expected 4 and 2 bytes per cell, at least one cell"
         c = np.frombuffer(cells, dtype="<u4")

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
@@ -418,8 +418,35 @@ def _fail(offset: int, what: str) -> SemcovError:
     return SemcovError(f"wire: byte {offset}: {what}")
 
 
+@dataclass(frozen=True)
+class _Frame:
+    """A message whose header checked out: its header fields and the receiver's grid and table.
+
+    h: header bytes; size: message bytes; body: the bytes between header and tag; n_cells: cells
+    of the receiver's grid (None: unknown); valid: the class table as a 256-entry mask;
+    cls_dtype: the dtype of decoded class ids."""
+
+    kind: int
+    sender: int
+    seq: int
+    version: int
+    epoch: int
+    tag: bytes
+    h: int
+    size: int
+    body: memoryview
+    n_cells: int | None
+    valid: np.ndarray
+    cls_dtype: type
+    num_classes: int
+
+    def message(self, **fields: Any) -> Message:
+        """The decoded message: this frame's header fields and the body's `fields`."""
+        return Message(self.kind, self.sender, self.seq, version=self.version, epoch=self.epoch, tag=self.tag, **fields)
+
+
 def decode(
-    data: bytes,
+    data: bytes | bytearray | memoryview,
     shape: tuple[int, int] | None = None,
     classes: Iterable[int] | None = None,
     num_classes: int = 10,
@@ -448,6 +475,21 @@ def decode(
                                        and shape[0] * shape[1] <= WIDE_LIMIT else check_shape(shape))
     valid = class_table(classes, num_classes)
     accept = None if version is None else _check_version(version)
+    frame = _frame(view, grid, valid, num_classes, accept)
+    if frame.kind in (DELTA, DELTA_WIDE):
+        return _decode_delta(frame)
+    if frame.kind == DELTA_COMPACT:
+        return _decode_compact(frame)
+    if frame.kind == SNAPSHOT:
+        return _decode_snapshot(frame, grid)
+    if frame.kind in FIXED_BODY:
+        return _decode_fixed(frame)
+    return _decode_ack(frame)
+
+
+def _frame(view: memoryview, grid: tuple[int, int] | None, valid: np.ndarray, num_classes: int, accept: int | None) -> _Frame:
+    """Check the header (type, version, length limits, epoch, who may send the type) and cut the
+    message into header, body and tag."""
     size = len(view)
     if size < 1:
         raise _fail(0, "empty message; a header needs at least 4 bytes")
@@ -476,124 +518,140 @@ def decode(
         raise _fail(1, f"{TYPE_NAMES[kind]} from sender {sender}; only the server (255) sends it")
     if kind in (RESYNC, DONE, HELLO) and sender == SERVER_ID:
         raise _fail(1, f"{TYPE_NAMES[kind]} from sender 255; only robots (0..254) send it")
-    body = view[h : size - t]
-    tag = bytes(view[size - t :]) if t else b""
-    n_cells = None if grid is None else grid[0] * grid[1]
-    cls_dtype = np.int8 if not valid[127:255].any() else np.int16
-    common = dict(version=ver, epoch=epoch, tag=tag)
+    return _Frame(kind, sender, seq, ver, epoch, bytes(view[size - t :]) if t else b"", h, size, view[h : size - t],
+                  None if grid is None else grid[0] * grid[1], valid,
+                  np.int8 if not valid[127:255].any() else np.int16, num_classes)
 
-    if kind in (DELTA, DELTA_WIDE):
-        width = 2 if kind == DELTA else 4
-        rec_len = width + 1
-        if len(body) == 0:
-            raise _fail(h, f"{TYPE_NAMES[kind]} without records; expected at least one {rec_len}-byte record")
-        if len(body) % rec_len:
-            cut = h + (len(body) // rec_len) * rec_len
-            raise _fail(cut, f"truncated record: {len(body) % rec_len} of {rec_len} bytes")
-        rec = np.frombuffer(body, dtype=[("i", f">u{width}"), ("c", "u1")])
-        limit = n_cells if n_cells is not None else (NARROW_LIMIT if kind == DELTA else WIDE_LIMIT)
 
-        def fields(a, b):
-            c, k = rec["i"][a:b], rec["c"][a:b]
-            return c, k, (c >= limit, ~valid[k])
+def _decode_delta(f: _Frame) -> Message:
+    """DELTA / DELTA_WIDE: (uint16 or uint32 cell index, uint8 class) records."""
+    h, body, valid, kind = f.h, f.body, f.valid, f.kind
+    width = 2 if kind == DELTA else 4
+    rec_len = width + 1
+    if len(body) == 0:
+        raise _fail(h, f"{TYPE_NAMES[kind]} without records; expected at least one {rec_len}-byte record")
+    if len(body) % rec_len:
+        cut = h + (len(body) // rec_len) * rec_len
+        raise _fail(cut, f"truncated record: {len(body) % rec_len} of {rec_len} bytes")
+    rec = np.frombuffer(body, dtype=[("i", f">u{width}"), ("c", "u1")])
+    limit = f.n_cells if f.n_cells is not None else (NARROW_LIMIT if kind == DELTA else WIDE_LIMIT)
 
-        def where(j, f):
-            return h + j * rec_len + (width if f == 1 else 0)
+    def fields(a: int, b: int) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        c, k = rec["i"][a:b], rec["c"][a:b]
+        return c, k, (c >= limit, ~valid[k])
 
-        def what(j, f):
-            if f == 0:
-                return f"record {j}: cell index {int(rec['i'][j])} out of range; expected 0..{limit - 1}"
-            return f"record {j}: unknown class {int(rec['c'][j])}; expected one of {_valid_list(valid)}"
+    def where(j: int, fld: int) -> int:
+        return h + j * rec_len + (width if fld == 1 else 0)
 
-        cells, cls = _records(rec.size, limit, size, cls_dtype, fields, where, what, CHUNK)
-        return Message(kind, sender, seq, cells, cls, **common)
+    def what(j: int, fld: int) -> str:
+        if fld == 0:
+            return f"record {j}: cell index {int(rec['i'][j])} out of range; expected 0..{limit - 1}"
+        return f"record {j}: unknown class {int(rec['c'][j])}; expected one of {_valid_list(valid)}"
 
-    if kind == DELTA_COMPACT:
-        if n_cells is None:
-            raise SemcovError("wire: DELTA_COMPACT can only be decoded with the receiver's grid shape")
-        k_classes = check_num_classes(num_classes)
-        ib, cb, wb = compact_widths(n_cells, k_classes)
-        if len(body) == 0:
-            raise _fail(h, "DELTA_COMPACT without records; expected at least one record")
-        n = (8 * len(body)) // wb
-        if len(body) != (n * wb + 7) // 8:
-            raise _fail(h + len(body) - 1, f"body of {len(body)} bytes is not a whole number of {wb}-bit records")
-        raw = np.frombuffer(body, dtype=np.uint8)
-        pb = wb - ib - cb
-        lanes = np.arange(8, dtype=np.uint64)
-        got: dict = {}
+    cells, cls = _records(rec.size, limit, f.size, f.cls_dtype, fields, where, what, CHUNK)
+    return f.message(cells=cells, classes=cls)
 
-        def fields(a, b):
-            values = _bit_fields(raw, np.arange(a, b, dtype=np.uint64) * np.uint64(wb), wb, lanes)
-            idx = values >> np.uint64(wb - ib)
-            cval = (values >> np.uint64(pb)) & np.uint64((1 << cb) - 1)
-            cbyte = np.where(cval == k_classes, UNKNOWN_BYTE, np.minimum(cval, 254)).astype(np.uint8)
-            got.update(a=a, idx=idx, cval=cval)
-            return idx, cbyte, (idx >= np.uint64(n_cells), (cval > k_classes) | ~valid[cbyte], (values & np.uint64((1 << pb) - 1)) != 0)
 
-        def where(j, f):
-            return h + (j * wb + (0, ib, ib + cb)[f]) // 8
+def _decode_compact(f: _Frame) -> Message:
+    """DELTA_COMPACT: bit-packed (cell index, class, zero padding) records, see `encode_compact`."""
+    h, body, valid, n_cells = f.h, f.body, f.valid, f.n_cells
+    if n_cells is None:
+        raise SemcovError("wire: DELTA_COMPACT can only be decoded with the receiver's grid shape")
+    k_classes = check_num_classes(f.num_classes)
+    ib, cb, wb = compact_widths(n_cells, k_classes)
+    if len(body) == 0:
+        raise _fail(h, "DELTA_COMPACT without records; expected at least one record")
+    n = (8 * len(body)) // wb
+    if len(body) != (n * wb + 7) // 8:
+        raise _fail(h + len(body) - 1, f"body of {len(body)} bytes is not a whole number of {wb}-bit records")
+    raw = np.frombuffer(body, dtype=np.uint8)
+    pb = wb - ib - cb
+    lanes = np.arange(8, dtype=np.uint64)
+    got: dict[str, Any] = {}
 
-        def what(j, f):
-            if f == 0:
-                return f"record {j}: cell index {int(got['idx'][j - got['a']])} out of range; expected 0..{n_cells - 1}"
-            if f == 1:
-                v = int(got["cval"][j - got["a"]])
-                if v > k_classes:
-                    return f"record {j}: class value {v} above {k_classes} (unknown)"
-                return f"record {j}: unknown class {v}; expected one of {_valid_list(valid)}"
-            return f"record {j}: non-zero padding bits after the class field (the low {pb} bits of the record)"
+    def fields(a: int, b: int) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        values = _bit_fields(raw, np.arange(a, b, dtype=np.uint64) * np.uint64(wb), wb, lanes)
+        idx = values >> np.uint64(wb - ib)
+        cval = (values >> np.uint64(pb)) & np.uint64((1 << cb) - 1)
+        cbyte = np.where(cval == k_classes, UNKNOWN_BYTE, np.minimum(cval, 254)).astype(np.uint8)
+        got.update(a=a, idx=idx, cval=cval)
+        return idx, cbyte, (idx >= np.uint64(n_cells), (cval > k_classes) | ~valid[cbyte], (values & np.uint64((1 << pb) - 1)) != 0)
 
-        cells, cls = _records(n, n_cells, size, cls_dtype, fields, where, what, CHUNK // 4)
-        tail_bits = len(body) * 8 - n * wb
-        if tail_bits and int(raw[-1]) & ((1 << tail_bits) - 1):
-            raise _fail(h + (n * wb) // 8, "non-zero padding bits after the last record")
-        return Message(kind, sender, seq, cells, cls, **common)
+    def where(j: int, fld: int) -> int:
+        return h + (j * wb + (0, ib, ib + cb)[fld]) // 8
 
-    if kind == SNAPSHOT:
-        if len(body) < 4:
-            raise _fail(size - t, "truncated snapshot: needs 2-byte rows and 2-byte cols after the header")
-        rows, cols = int.from_bytes(body[0:2], "big"), int.from_bytes(body[2:4], "big")
-        if rows == 0:
-            raise _fail(h, "snapshot rows is 0; expected >= 1")
-        if cols == 0:
-            raise _fail(h + 2, "snapshot cols is 0; expected >= 1")
-        if grid is not None and (rows, cols) != grid:
-            raise _fail(h, f"snapshot of {rows}x{cols} cells; the receiver's grid is {grid[0]}x{grid[1]}")
-        payload = body[4:]
-        if len(payload) != rows * cols:
-            at = h + 4 + min(len(payload), rows * cols)
-            what = "truncated" if len(payload) < rows * cols else "trailing bytes in"
-            raise _fail(at, f"{what} snapshot: {len(payload)} class bytes, expected {rows}x{cols} = {rows * cols}")
-        raw = np.frombuffer(payload, dtype=np.uint8)
-        out = np.empty(raw.size, dtype=cls_dtype)
-        for a in range(0, raw.size, 16 * CHUNK):
-            k = raw[a : a + 16 * CHUNK]
-            bad = ~valid[k]
-            if bad.any():
-                j = a + int(np.argmax(bad))
-                raise _fail(h + 4 + j, f"unknown class {int(raw[j])} for cell {j}; expected one of {_valid_list(valid)}")
-            out[a : a + 16 * CHUNK] = _class_values(k, cls_dtype)
-        return Message(kind, sender, seq, classes=out.reshape(rows, cols), **common)
+    def what(j: int, fld: int) -> str:
+        if fld == 0:
+            return f"record {j}: cell index {int(got['idx'][j - got['a']])} out of range; expected 0..{n_cells - 1}"
+        if fld == 1:
+            v = int(got["cval"][j - got["a"]])
+            if v > k_classes:
+                return f"record {j}: class value {v} above {k_classes} (unknown)"
+            return f"record {j}: unknown class {v}; expected one of {_valid_list(valid)}"
+        return f"record {j}: non-zero padding bits after the class field (the low {pb} bits of the record)"
 
-    if kind in (RESYNC, DONE):
+    cells, cls = _records(n, n_cells, f.size, f.cls_dtype, fields, where, what, CHUNK // 4)
+    tail_bits = len(body) * 8 - n * wb
+    if tail_bits and int(raw[-1]) & ((1 << tail_bits) - 1):
+        raise _fail(h + (n * wb) // 8, "non-zero padding bits after the last record")
+    return f.message(cells=cells, classes=cls)
+
+
+def _decode_snapshot(f: _Frame, grid: tuple[int, int] | None) -> Message:
+    """SNAPSHOT: uint16 rows, uint16 cols, then rows*cols class bytes (row-major)."""
+    h, body, valid, t = f.h, f.body, f.valid, trailer_bytes(f.version)
+    if len(body) < 4:
+        raise _fail(f.size - t, "truncated snapshot: needs 2-byte rows and 2-byte cols after the header")
+    rows, cols = int.from_bytes(body[0:2], "big"), int.from_bytes(body[2:4], "big")
+    if rows == 0:
+        raise _fail(h, "snapshot rows is 0; expected >= 1")
+    if cols == 0:
+        raise _fail(h + 2, "snapshot cols is 0; expected >= 1")
+    if grid is not None and (rows, cols) != grid:
+        raise _fail(h, f"snapshot of {rows}x{cols} cells; the receiver's grid is {grid[0]}x{grid[1]}")
+    payload = body[4:]
+    if len(payload) != rows * cols:
+        at = h + 4 + min(len(payload), rows * cols)
+        what = "truncated" if len(payload) < rows * cols else "trailing bytes in"
+        raise _fail(at, f"{what} snapshot: {len(payload)} class bytes, expected {rows}x{cols} = {rows * cols}")
+    raw = np.frombuffer(payload, dtype=np.uint8)
+    out: np.ndarray = np.empty(raw.size, dtype=f.cls_dtype)
+    for a in range(0, raw.size, 16 * CHUNK):
+        k = raw[a : a + 16 * CHUNK]
+        bad = ~valid[k]
+        if bad.any():
+            j = a + int(np.argmax(bad))
+            raise _fail(h + 4 + j, f"unknown class {int(raw[j])} for cell {j}; expected one of {_valid_list(valid)}")
+        out[a : a + 16 * CHUNK] = _class_values(k, f.cls_dtype)
+    return f.message(classes=out.reshape(rows, cols))
+
+
+def _decode_fixed(f: _Frame) -> Message:
+    """RESYNC and DONE (no body), HELLO (a nonce) and MISSION (the nonce and the mission id)."""
+    h, body = f.h, f.body
+    if f.kind in (RESYNC, DONE):
         if len(body):
-            raise _fail(h, f"{TYPE_NAMES[kind]} has no body; got {len(body)} trailing bytes")
-        return Message(kind, sender, seq, **common)
-    if kind in (HELLO, MISSION):
-        want = FIXED_BODY[kind]
-        if len(body) != want:
-            raise _fail(h + min(len(body), want), f"{TYPE_NAMES[kind]} body of {len(body)} bytes; expected {want}")
-        raw = bytes(body)
-        return Message(kind, sender, seq, nonce=raw[:NONCE_BYTES], mission=raw[NONCE_BYTES:], **common)
+            raise _fail(h, f"{TYPE_NAMES[f.kind]} has no body; got {len(body)} trailing bytes")
+        return f.message()
+    want = FIXED_BODY[f.kind]
+    if len(body) != want:
+        raise _fail(h + min(len(body), want), f"{TYPE_NAMES[f.kind]} body of {len(body)} bytes; expected {want}")
+    raw = bytes(body)
+    return f.message(nonce=raw[:NONCE_BYTES], mission=raw[NONCE_BYTES:])
 
-    # ACK
+
+def _decode_ack(f: _Frame) -> Message:
+    """ACK: v1 (uint8 robot, uint16 seq) records; v2 (uint8 robot, uint32 epoch, uint16 seq, uint8 flags)."""
+    h, body, ver = f.h, f.body, f.version
     rl = ACK_RECORD[ver]
     if len(body) % rl:
         raise _fail(h + (len(body) // rl) * rl, f"truncated ack record: {len(body) % rl} of {rl} bytes")
     if len(body) // rl > MAX_ROBOTS:
         raise _fail(h + MAX_ROBOTS * rl, f"ack with {len(body) // rl} records; at most {MAX_ROBOTS} robots")
-    acks, epochs, flags, seen = [], [], [], set()
+    acks: list[tuple[int, int]] = []
+    epochs: list[int] = []
+    flags: list[int] = []
+    seen: set[int] = set()
     for j in range(len(body) // rl):
         o = j * rl
         robot = body[o]
@@ -611,7 +669,7 @@ def decode(
             acks.append((robot, int.from_bytes(body[o + 5 : o + 7], "big")))
             epochs.append(int.from_bytes(body[o + 1 : o + 5], "big"))
             flags.append(fl)
-    return Message(kind, sender, seq, acks=tuple(acks), ack_epochs=tuple(epochs), ack_flags=tuple(flags), **common)
+    return f.message(acks=tuple(acks), ack_epochs=tuple(epochs), ack_flags=tuple(flags))
 
 
 def _bit_fields(raw: np.ndarray, offsets: np.ndarray, wb: int, lanes: np.ndarray) -> np.ndarray:

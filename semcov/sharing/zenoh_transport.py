@@ -29,6 +29,8 @@ import tempfile
 import threading
 import time
 from collections import deque
+from dataclasses import dataclass
+from typing import Any, Sequence
 
 from semcov.core.errors import SemcovError
 from semcov.sharing.auth import Keyring, bcast_key, to_key, up_key
@@ -122,6 +124,25 @@ def open_session(mode: str, listen: list[str] | None = None, connect: list[str] 
             time.sleep(0.2)
 
 
+@dataclass(frozen=True)
+class ZenohOptions:
+    """Connection and size limits of a `ZenohTransport`.
+
+    Attributes:
+        connect_wait_s: how long an agent keeps trying to reach a server that is not up yet (s).
+        max_message_bytes: longest wire message accepted (bytes); longer ones are dropped by Zenoh
+            and, should one get through, by the transport; None: Zenoh's default.
+        zenoh_auth: with a keyring, Zenoh user/password login and the access-control list.
+        inbox_bytes: received bytes buffered between `deliver` calls; beyond it messages are
+            dropped and counted in `inbox_dropped`.
+    """
+
+    connect_wait_s: float = 15.0
+    max_message_bytes: int | None = None
+    zenoh_auth: bool = True
+    inbox_bytes: int = 64 << 20
+
+
 class ZenohTransport:
     """One node's view of the Zenoh bus, with the same send/deliver/log surface as InProcessBus.
 
@@ -135,17 +156,14 @@ class ZenohTransport:
         endpoint: locator the server listens on and agents connect to.
         faults: FaultPlan applied to what this node sends.
         robots: robot names (the server sends per-robot messages to them).
-        connect_wait_s: how long an agent keeps trying to reach a server that is not up yet (s).
-        max_message_bytes: longest wire message accepted (bytes); longer ones are dropped by Zenoh
-            and, should one get through, by this transport.
-        keyring: with keys and `zenoh_auth`, Zenoh user/password authentication and the ACL.
-        inbox_bytes: received bytes buffered between `deliver` calls; beyond it messages are
-            dropped and counted in `inbox_dropped`.
+        keyring: with keys and `options.zenoh_auth`, Zenoh user/password authentication and the ACL.
+        options: connection wait, size limits, login (`ZenohOptions`; default: its defaults).
     """
 
-    def __init__(self, node: str, key: str, endpoint: str, faults: FaultPlan | None = None, robots=(),
-                 connect_wait_s: float = 15.0, max_message_bytes: int | None = None, keyring: Keyring | None = None,
-                 zenoh_auth: bool = True, inbox_bytes: int = 64 << 20):
+    def __init__(self, node: str, key: str, endpoint: str, faults: FaultPlan | None = None, robots: Sequence[str] = (),
+                 keyring: Keyring | None = None, options: ZenohOptions | None = None):
+        opts = options or ZenohOptions()
+        connect_wait_s, max_message_bytes, inbox_bytes = opts.connect_wait_s, opts.max_message_bytes, opts.inbox_bytes
         self.node, self.key = node, key
         self.gate = FaultGate(faults)
         self.log: list[WireRecord] = []
@@ -163,8 +181,8 @@ class ZenohTransport:
         robots = list(robots)
         check_names(robots if server else [node])
         zlimit = None if max_message_bytes is None else int(max_message_bytes) + ZENOH_MARGIN
-        kw: dict = {"max_message_bytes": zlimit}
-        if keyring is not None and zenoh_auth:
+        kw: dict[str, Any] = {"max_message_bytes": zlimit}
+        if keyring is not None and opts.zenoh_auth:
             if server:
                 keyring.require(robots)
                 self._tmp = tempfile.mkdtemp(prefix="semcov-zenoh-")
@@ -183,14 +201,14 @@ class ZenohTransport:
         except Exception as e:  # zenoh raises its own ZError
             self._cleanup()
             raise SemcovError(f"sharing: cannot open a Zenoh session on {endpoint}: {e}") from None
-        self._subs = []
+        self._subs: list[Any] = []
         if server:
             for n in robots:  # one subscriber per robot: the ACL matches exact key expressions
                 self._subs.append(self.session.declare_subscriber(up_key(key, n), self._receiver(n)))
         else:
             self._subs.append(self.session.declare_subscriber(to_key(key, node), self._receiver("to")))
             self._subs.append(self.session.declare_subscriber(bcast_key(key), self._receiver("bcast")))
-        self._pubs: dict[str, object] = {}
+        self._pubs: dict[str, Any] = {}
 
     def _receiver(self, channel: str):
         def cb(sample) -> None:
@@ -275,11 +293,11 @@ class ZenohBus:
         self.log: list[WireRecord] = []
         self._queue: list[tuple[float, int, str, str, bytes]] = []
         self._count = 0
-        self._inbox: deque[tuple[str, bytes]] = deque()
+        self._inbox: deque[tuple[int, str, bytes]] = deque()
         self._probes: set[str] = set()
         self._put = 0
-        self.sessions: dict[str, object] = {}
-        self._subs = []
+        self.sessions: dict[str, Any] = {}
+        self._subs: list[Any] = []
         try:
             self.sessions[SERVER] = zenoh.open(zenoh_config("router", listen=[endpoint]))
             for name in names:
@@ -334,7 +352,7 @@ class ZenohBus:
             # sessions are handed over in the order they were due, as on the in-process bus
             self._pubs[(src, dst)].put(data, attachment=str(sent).encode())
             sent += 1
-        out = []
+        out: list[tuple[int, str, bytes]] = []
         deadline = time.monotonic() + self.timeout_s
         while len(out) < sent:
             while self._inbox:
