@@ -7,7 +7,7 @@ from hypothesis import given, settings, strategies as st
 
 from semcov.planning.baselines.common import label_components
 from semcov.planning.baselines.estc import estc_cost, estc_tour
-from semcov.planning.baselines.lsmcpp import articulation, half_cell_plan, half_cell_search, plan_lsmcpp
+from semcov.planning.baselines.lsmcpp import SearchParams, articulation, half_cell_plan, half_cell_search, plan_lsmcpp
 from semcov.planning.baselines.mfc import plan_mfc
 from semcov.bench.configs import make_config
 from semcov.planning.metrics import evaluate
@@ -136,8 +136,8 @@ def test_half_mode_never_worse_than_mfc_covers_every_subvertex_and_walks_are_val
         graph = rooted_part(terrain_graph(cfg.grid), team)
         starts = roots(team)
         cover, _ = rooted_tree_cover(graph, starts)
-        subs, info = half_cell_search(cover, graph, starts, iterations=600, forced_dedup_every=100, t0=1.0,
-                                      t_final=0.1, gamma=0.01, seed=k)
+        subs, info = half_cell_search(cover, graph, starts, SearchParams(iterations=600, forced_dedup_every=100, t0=1.0,
+                                                                         t_final=0.1, gamma=0.01, seed=k))
         mfc = plan_mfc(cfg.grid, team)
         # the objective (ESTC tour length in half-cell moves) never exceeds MFC's STC tours
         assert info["initial_makespan"] == max(mfc.info["subcell_tour_moves"])

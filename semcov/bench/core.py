@@ -23,6 +23,7 @@ import platform
 import statistics
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -165,7 +166,7 @@ def main(args: argparse.Namespace) -> int:
         ok = med < target
         print(f"{name:<40}{_fmt(med):>12}{_fmt(min(samples)):>12}{_fmt(max(samples)):>12}{_fmt(target):>10}  {'yes' if ok else 'NO'}")
         rows_out.append({"case": name, "median_s": med, "min_s": min(samples), "max_s": max(samples), "runs": len(samples), "target_s": target, "ok": ok})
-    result = {"machine": machine, "cases": rows_out}
+    result: dict[str, Any] = {"machine": machine, "cases": rows_out}
     if args.growth_max_side >= min(GROWTH_SIDES):
         load_before = os.getloadavg()
         print(f"growth: 85 %-open random grids, decomposition + coverage, median of {args.growth_repeats}")

@@ -45,10 +45,10 @@ def sweep_order(targets: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     """(K, 2) target cells of the (R, C) bool mask `targets` in the alternating row-wise sweep whose
     first cell is nearest `start` (see the module docstring)."""
     rows = [r for r in range(targets.shape[0]) if targets[r].any()]
-    best = None
+    best: tuple[int, list[tuple[int, int]]] | None = None
     for top_first in (True, False):
         for left_first in (True, False):
-            order = []
+            order: list[tuple[int, int]] = []
             ordered_rows = rows if top_first else rows[::-1]
             for k, r in enumerate(ordered_rows):
                 cols = np.flatnonzero(targets[r])
@@ -59,6 +59,7 @@ def sweep_order(targets: np.ndarray, start: tuple[int, int]) -> np.ndarray:
             d = abs(order[0][0] - start[0]) + abs(order[0][1] - start[1])
             if best is None or d < best[0]:
                 best = (d, order)
+    assert best is not None  # rows is not empty here (an empty order returned above)
     return np.array(best[1], dtype=np.int64)
 
 

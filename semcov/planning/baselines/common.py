@@ -34,7 +34,7 @@ def require_distinct_roots(planner: str, team: Sequence[Robot]) -> None:
     planners need one root vertex per robot."""
     seen: dict[tuple[int, int], str] = {}
     for robot in team:
-        start = tuple(int(v) for v in robot.start)
+        start = (int(robot.start[0]), int(robot.start[1]))
         if start in seen:
             raise PlannerFailure(
                 planner,

@@ -67,7 +67,8 @@ def contracted_bfs_forest(graph: np.ndarray, starts: np.ndarray) -> tuple[np.nda
     n_rows, n_cols = graph.shape
     parent = np.full(n_rows * n_cols, -1, dtype=np.int64)
     owner = np.full(n_rows * n_cols, -1, dtype=np.int64)
-    queue, order = deque(), []
+    queue: deque[int] = deque()
+    order: list[int] = []
     for i, (r, c) in enumerate(starts):
         f = int(r) * n_cols + int(c)
         owner[f] = i
