@@ -368,7 +368,7 @@ def test_balanced_steps_registered_and_accepts_admitted():
 
     assert "balanced_steps" in planner_names() and "balanced_steps" in table2.PLANNERS
     entry = get_planner("balanced_steps")
-    assert entry.capability_aware and entry.takes_admitted
+    assert entry.capability_aware
     assert "admitted" in inspect.signature(entry.plan).parameters
     grid, team = corridor()
     admitted = admitted_masks(grid, team)

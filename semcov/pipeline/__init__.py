@@ -86,7 +86,7 @@ class PlannedWorld:
 
 def takes_grounding_feedback(planner: str) -> bool:
     """Whether the named planner accepts an `admitted=` override (needed to re-decompose)."""
-    return get_planner(planner).takes_admitted
+    return get_planner(planner).capability_aware
 
 
 def repair_paths(session: GroundingSession, plan: Plan, admitted: np.ndarray) -> None:
@@ -147,7 +147,7 @@ def plan_world(world, planner: str | None = None, *, dynamics: bool = True, cach
     if not dynamics:
         return PlannedWorld(plan, None, None, "motion grounding switched off")
     if not takes_grounding_feedback(plan.planner):
-        takers = [name for name, p in PLANNERS.items() if p.takes_admitted]
+        takers = [name for name, p in PLANNERS.items() if p.capability_aware]
         return PlannedWorld(plan, None, None, f"planner {plan.planner!r} takes no grounding feedback (only {takers} do)")
     path = default_cache_path() if cache is None else None
     if cache is None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol, Sequence
+from typing import Any, Callable, Literal, Protocol, Sequence
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -25,18 +25,51 @@ from semcov.planning.proposed.coverage import coverage_path
 from semcov.planning.proposed.decompose import geodesic_voronoi
 from semcov.core.errors import SemcovError
 from semcov.core.grid import SemanticGrid
-from semcov.core.plans import Plan
+from semcov.core.plans import Plan, PlannerFailure
 from semcov.planning.balanced.search import plan_balanced, plan_balanced_steps
 from semcov.core.team import Robot, admitted_masks, check_team
 
 
 
 class Planner(Protocol):
-    """A coverage planner. `seed` seeds any randomness; a planner's own options (the world's
-    `planner.params`) are further keyword arguments with defaults. Planners that take grounding
-    feedback also accept `admitted=`: an (N, R, C) bool override of the cells each robot may occupy."""
+    """A coverage planner. `seed` seeds any randomness; `admitted` is an (N, R, C) bool override of
+    the cells each robot may occupy (grounding feedback; None: its capability set on the grid); a
+    planner's own options (the world's `planner.params`, code-only arguments) are further keyword
+    arguments (`params`)."""
 
-    def __call__(self, grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0) -> Plan: ...
+    def __call__(self, grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0,
+                 admitted: np.ndarray | None = None, **params: Any) -> Plan: ...
+
+
+@dataclass(frozen=True)
+class PlannerFunction:
+    """One planner function (typed keyword options of its own) as a `Planner`.
+
+    A capability-aware function receives `admitted` as it is; a capability-blind one (the
+    baselines ignore capability sets, so grounding feedback means nothing to them) takes none, and
+    a call that passes one fails with PlannerFailure("bad_parameters"). `inspect.signature` of an
+    instance is that of the function (`__wrapped__`).
+
+    Attributes:
+        function: the planner function, `function(grid, team, *, seed, [admitted,] **options)`.
+        capability_aware: whether `function` honours capability sets and takes `admitted`.
+    """
+
+    function: Callable[..., Plan]
+    capability_aware: bool
+
+    @property
+    def __wrapped__(self) -> Callable[..., Plan]:
+        return self.function
+
+    def __call__(self, grid: SemanticGrid, team: Sequence[Robot], *, seed: int = 0,
+                 admitted: np.ndarray | None = None, **params: Any) -> Plan:
+        if self.capability_aware:
+            return self.function(grid, team, seed=seed, admitted=admitted, **params)
+        if admitted is not None:
+            name = getattr(self.function, "__name__", "planner")
+            raise PlannerFailure(name, "bad_parameters", "a capability-blind planner takes no admitted cells")
+        return self.function(grid, team, seed=seed, **params)
 
 
 def plan_capability_aware(
@@ -124,9 +157,9 @@ class RegisteredPlanner:
 
     Attributes:
         name: the `--planner` name, also `Plan.planner` of its plans.
-        plan: the planner.
-        capability_aware: whether it honours each robot's capability set (the baselines do not).
-        takes_admitted: whether it accepts `admitted=` (motion grounding re-decomposes with it).
+        function: the planner function (`plan` is it as a `Planner`).
+        capability_aware: whether it honours each robot's capability set and so takes `admitted=`
+            (motion grounding re-decomposes with it); the baselines do neither.
         params: its declared parameters (a strict pydantic model): what a world's
             `planner.params` may set, with types and ranges.
         code_params: keyword arguments only code passes (arrays, cost objects; never read from a
@@ -134,11 +167,15 @@ class RegisteredPlanner:
     """
 
     name: str
-    plan: Planner
+    function: Callable[..., Plan]
     capability_aware: bool
-    takes_admitted: bool
     params: type[NoParams] = NoParams
     code_params: frozenset[str] = field(default_factory=frozenset)
+
+    @property
+    def plan(self) -> Planner:
+        """The planner behind the `Planner` protocol (`PlannerFunction`)."""
+        return PlannerFunction(self.function, self.capability_aware)
 
     def check_params(self, params: dict[str, Any], where: str = "planner.params", code: bool = True) -> dict[str, Any]:
         """`params` validated against the declared parameters (`params`), values coerced (an
@@ -162,16 +199,16 @@ class RegisteredPlanner:
 PLANNERS: dict[str, RegisteredPlanner] = {
     p.name: p
     for p in (
-        RegisteredPlanner("proposed", plan_capability_aware, capability_aware=True, takes_admitted=True,
+        RegisteredPlanner("proposed", plan_capability_aware, capability_aware=True,
                           code_params=frozenset({"admitted"})),
-        RegisteredPlanner("balanced", plan_balanced, capability_aware=True, takes_admitted=True,
+        RegisteredPlanner("balanced", plan_balanced, capability_aware=True,
                           params=BalancedParams, code_params=frozenset({"admitted", "step_costs"})),
-        RegisteredPlanner("balanced_steps", plan_balanced_steps, capability_aware=True, takes_admitted=True,
+        RegisteredPlanner("balanced_steps", plan_balanced_steps, capability_aware=True,
                           params=BalancedStepsParams, code_params=frozenset({"admitted", "step_costs", "objective"})),
-        RegisteredPlanner("darp", plan_darp, capability_aware=False, takes_admitted=False, params=DarpParams),
-        RegisteredPlanner("boustrophedon", plan_boustrophedon, capability_aware=False, takes_admitted=False),
-        RegisteredPlanner("mfc", plan_mfc, capability_aware=False, takes_admitted=False, params=MfcParams),
-        RegisteredPlanner("lsmcpp", plan_lsmcpp, capability_aware=False, takes_admitted=False, params=LsmcppParams),
+        RegisteredPlanner("darp", plan_darp, capability_aware=False, params=DarpParams),
+        RegisteredPlanner("boustrophedon", plan_boustrophedon, capability_aware=False),
+        RegisteredPlanner("mfc", plan_mfc, capability_aware=False, params=MfcParams),
+        RegisteredPlanner("lsmcpp", plan_lsmcpp, capability_aware=False, params=LsmcppParams),
     )
 }
 
