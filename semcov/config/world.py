@@ -36,6 +36,7 @@ from semcov.config.loading import DEFAULT_LIMITS, Limits, abbreviate, check_file
 from semcov.config.maps import MapSpec
 from semcov.config.mission import FaultsSpec, SharingSpec, TruthSpec, check_mission
 from semcov.config.motion import GeometrySpec, GroundingSpec, motion_limits
+from semcov.config.operations import OperationsSpec, check_operations
 from semcov.config.safety import SafetySpec
 from semcov.config.validation import Bool, Channel, Float, Int, Seed, bounded_message, field_errors
 from semcov.core.errors import SemcovError
@@ -89,6 +90,7 @@ class WorldSpec(_Strict):
     safety: SafetySpec = SafetySpec()  # the closed loop's entry rule (semcov.config.safety)
     geometry: GeometrySpec = GeometrySpec()  # per-class 3D geometry of the grounding stage
     grounding: GroundingSpec = GroundingSpec()  # treatment of undecided verdicts
+    operations: OperationsSpec = OperationsSpec()  # deconfliction and dropout (semcov.config.operations)
 
 
 @dataclass(frozen=True)
@@ -113,6 +115,7 @@ class World:
         perception: for a map.image source, the segmenter, image size, segmentation seconds and,
             with a truth mask, cell-level agreement (`semcov.perception.source`); else None.
         geometry, grounding: the world's `geometry:` and `grounding:` sections (`semcov.config.motion`).
+        operations: deconfliction and dropout (`semcov.config.operations`).
         Each robot's `motion:` is validated into `Robot.motion` (QuadrupedMotion, UAVMotion or None).
     """
 
@@ -135,6 +138,7 @@ class World:
     perception: dict[str, Any] | None = None  # map.image: segmenter, timing, truth agreement
     geometry: GeometrySpec = field(default_factory=GeometrySpec)
     grounding: GroundingSpec = field(default_factory=GroundingSpec)
+    operations: OperationsSpec = field(default_factory=OperationsSpec)
 
 
 @dataclass(frozen=True)
@@ -279,6 +283,7 @@ def build_world(wd: WorldDocument, grid: SemanticGrid, mask: np.ndarray | None =
         check_mission(spec.truth, spec.faults, grid.shape, wd.taxonomy.ids, [r.name for r in team],
                       labelled_truth=getattr(perception, "truth_grid", None) is not None)
         check_budgets(spec, grid.shape, wd.limits)
+        check_operations(spec.operations, [r.name for r in team])
     except SemcovError as e:
         raise SemcovError(bounded_message(f"{wd.label}: {e}")) from None
     out = spec.output.dir
@@ -302,6 +307,7 @@ def build_world(wd: WorldDocument, grid: SemanticGrid, mask: np.ndarray | None =
         perception=perception,
         geometry=spec.geometry,
         grounding=spec.grounding,
+        operations=spec.operations,
     )
 
 
