@@ -333,6 +333,70 @@ class ExactTimeResult:
 _DIRS = ((-1, 0), (1, 0), (0, -1), (0, 1))  # north, south, west, east
 
 
+def _timed_walk_model(model: Any, i: int, dist: np.ndarray, horizon: int, units: tuple[int, int, int],
+                      makespan: Any) -> list[dict[tuple[int, int], Any]]:
+    """Robot i's part of `solve_min_time`'s CP-SAT model: its positions over `horizon` steps (one
+    Bool per step and cell it may be on, from `dist`, its (R, C) grid-step distances, -1 unreached),
+    its "done" state, its moves, headings and turns, and its time in `units` (move, 90 degree turn,
+    reversal, each in resolution units) bounded by `makespan`. Returns its position layers."""
+    cells = [tuple(int(v) for v in rc) for rc in np.argwhere(dist >= 0)]
+    layers: list[dict[tuple[int, int], Any]] = []
+    for t in range(horizon + 1):
+        layer: dict[tuple[int, int], Any] = {}
+        for (r, c) in cells:
+            d = int(dist[r, c])
+            if d <= t and (d - t) % 2 == 0:
+                layer[(r, c)] = model.new_bool_var(f"x{i}_{t}_{r}_{c}")
+        layers.append(layer)
+    done = [model.new_constant(0)] + [model.new_bool_var(f"done{i}_{t}") for t in range(1, horizon + 1)]
+    for t in range(horizon + 1):
+        model.add_exactly_one([*layers[t].values(), done[t]])
+        if t:
+            model.add_implication(done[t - 1], done[t])
+    heading: list[list[Any]] = []
+    for t in range(horizon):
+        moves: dict[tuple[int, int], list] = {}
+        per_dir: list[list] = [[] for _ in _DIRS]
+        outgoing: dict[tuple[int, int], list] = {}
+        for (r, c), here in layers[t].items():
+            for k, (dr, dc) in enumerate(_DIRS):
+                there = layers[t + 1].get((r + dr, c + dc))
+                if there is None:
+                    continue
+                e = model.new_bool_var(f"e{i}_{t}_{r}_{c}_{k}")
+                model.add_implication(e, here)
+                model.add_implication(e, there)
+                moves.setdefault((r + dr, c + dc), []).append(e)
+                outgoing.setdefault((r, c), []).append(e)
+                per_dir[k].append(e)
+        for rc, var in layers[t + 1].items():
+            model.add_bool_or(moves.get(rc, [])).only_enforce_if(var)
+        for rc, var in layers[t].items():
+            model.add_bool_or([*outgoing.get(rc, []), done[t + 1]]).only_enforce_if(var)
+        model.add(sum(sum(es) for es in per_dir) + done[t + 1] == 1)
+        hd = []
+        for k in range(len(_DIRS)):
+            h = model.new_bool_var(f"h{i}_{t}_{k}")
+            model.add(sum(per_dir[k]) == h)
+            hd.append(h)
+        heading.append(hd)
+    turn90, turn180 = [], []
+    for t in range(horizon - 1):
+        a90, a180 = model.new_bool_var(f"t90_{i}_{t}"), model.new_bool_var(f"t180_{i}_{t}")
+        for k, (dr, dc) in enumerate(_DIRS):
+            for k2, (dr2, dc2) in enumerate(_DIRS):
+                dot = dr * dr2 + dc * dc2
+                if dot == 0:
+                    model.add_bool_or([heading[t][k].Not(), heading[t + 1][k2].Not(), a90])
+                elif dot < 0:
+                    model.add_bool_or([heading[t][k].Not(), heading[t + 1][k2].Not(), a180])
+        turn90.append(a90)
+        turn180.append(a180)
+    move_u, t90_u, t180_u = units
+    model.add(move_u * sum(1 - done[t] for t in range(1, horizon + 1)) + t90_u * sum(turn90) + t180_u * sum(turn180) <= makespan)
+    return layers
+
+
 def solve_min_time(admitted: np.ndarray, starts: Sequence[tuple[int, int]], costs: Sequence[Any], *, upper_bound_s: float,
                    time_limit_s: float = 60.0, seed: int = 0, resolution_s: float = 1e-4) -> ExactTimeResult:
     """The least mission time in seconds of open walks from `starts` that together visit every
@@ -378,64 +442,10 @@ def solve_min_time(admitted: np.ndarray, starts: Sequence[tuple[int, int]], cost
     cover: dict[tuple[int, int], list] = {}
     layers_of: list[list[dict[tuple[int, int], Any]]] = []
     max_moves = []
-    for i, (sr, sc) in enumerate(starts):
+    for i in range(n):
         horizon = int(math.floor(upper_bound_s / costs[i].move_s + 1e-9)) if costs[i].move_s > 0 else 0
-        cells = [tuple(int(v) for v in rc) for rc in np.argwhere(reach[i])]
         max_moves.append(horizon)
-        layers: list[dict[tuple[int, int], Any]] = []
-        for t in range(horizon + 1):
-            layer: dict[tuple[int, int], Any] = {}
-            for (r, c) in cells:
-                d = int(dist[i, r, c])
-                if d <= t and (d - t) % 2 == 0:
-                    layer[(r, c)] = model.new_bool_var(f"x{i}_{t}_{r}_{c}")
-            layers.append(layer)
-        done = [model.new_constant(0)] + [model.new_bool_var(f"done{i}_{t}") for t in range(1, horizon + 1)]
-        for t in range(horizon + 1):
-            model.add_exactly_one([*layers[t].values(), done[t]])
-            if t:
-                model.add_implication(done[t - 1], done[t])
-        heading: list[list[Any]] = []
-        for t in range(horizon):
-            moves: dict[tuple[int, int], list] = {}
-            per_dir: list[list] = [[] for _ in _DIRS]
-            outgoing: dict[tuple[int, int], list] = {}
-            for (r, c), here in layers[t].items():
-                for k, (dr, dc) in enumerate(_DIRS):
-                    there = layers[t + 1].get((r + dr, c + dc))
-                    if there is None:
-                        continue
-                    e = model.new_bool_var(f"e{i}_{t}_{r}_{c}_{k}")
-                    model.add_implication(e, here)
-                    model.add_implication(e, there)
-                    moves.setdefault((r + dr, c + dc), []).append(e)
-                    outgoing.setdefault((r, c), []).append(e)
-                    per_dir[k].append(e)
-            for rc, var in layers[t + 1].items():
-                model.add_bool_or(moves.get(rc, [])).only_enforce_if(var)
-            for rc, var in layers[t].items():
-                model.add_bool_or([*outgoing.get(rc, []), done[t + 1]]).only_enforce_if(var)
-            model.add(sum(sum(es) for es in per_dir) + done[t + 1] == 1)
-            hd = []
-            for k in range(len(_DIRS)):
-                h = model.new_bool_var(f"h{i}_{t}_{k}")
-                model.add(sum(per_dir[k]) == h)
-                hd.append(h)
-            heading.append(hd)
-        turn90, turn180 = [], []
-        for t in range(horizon - 1):
-            a90, a180 = model.new_bool_var(f"t90_{i}_{t}"), model.new_bool_var(f"t180_{i}_{t}")
-            for k, (dr, dc) in enumerate(_DIRS):
-                for k2, (dr2, dc2) in enumerate(_DIRS):
-                    dot = dr * dr2 + dc * dc2
-                    if dot == 0:
-                        model.add_bool_or([heading[t][k].Not(), heading[t + 1][k2].Not(), a90])
-                    elif dot < 0:
-                        model.add_bool_or([heading[t][k].Not(), heading[t + 1][k2].Not(), a180])
-            turn90.append(a90)
-            turn180.append(a180)
-        move_u, t90_u, t180_u = units[i]
-        model.add(move_u * sum(1 - done[t] for t in range(1, horizon + 1)) + t90_u * sum(turn90) + t180_u * sum(turn180) <= makespan)
+        layers = _timed_walk_model(model, i, dist[i], horizon, units[i], makespan)
         for t in range(horizon + 1):
             for rc, var in layers[t].items():
                 cover.setdefault(rc, []).append(var)

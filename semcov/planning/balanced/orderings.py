@@ -45,16 +45,8 @@ def ordered_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int]
     the project's greedy coverage ordering ("greedy") or `_lane_walk` ("lanes"), run on the grid
     transposed and/or mirrored as the entry says (which changes their tie-breaks), mapped back."""
     kernel, transpose, flip_r, flip_c = ordering
-    a, g = allowed, region
-    r, c = int(start[0]), int(start[1])
-    if transpose:
-        a, g, r, c = a.T, g.T, c, r
+    a, g, r, c = _frame(allowed, region, start, transpose, flip_r, flip_c)
     rows, cols = a.shape
-    if flip_r:
-        a, g, r = a[::-1], g[::-1], rows - 1 - r
-    if flip_c:
-        a, g, c = a[:, ::-1], g[:, ::-1], cols - 1 - c
-    a, g = np.ascontiguousarray(a), np.ascontiguousarray(g & a)
     if kernel == "greedy":
         path, missed = coverage_path(a, g, (r, c))
         assert len(missed) == 0, "balanced: a region cell the robot cannot reach"
@@ -141,12 +133,17 @@ class _DistRows:
 
 
 @njit(cache=True)
-def _orderings_kernel(allowed, region, start_r, start_c, kinds, syms, skips, move_s, turn90_s, turn180_s):
-    """(index of the fastest ordering that covers `region`, its seconds): ordering o runs kernel
-    kinds[o] (0: `greedy_coverage`, 1: `_lane_walk` with skips[o]) on the frame syms[o] = 4 transpose
-    + 2 flip rows + flip cols of the grid (`_frame`, built once per frame), scored by `_flat_score`;
-    the first strictly faster one (by more than 1e-9 s) wins, as in `_best_ordering`. (-1, inf)
-    when none covers the region."""
+def _orderings_kernel(allowed, region, start_r, start_c, table, cost):
+    """(index of the fastest ordering that covers `region`, its seconds): ordering o, a row
+    table[o] = (kind, sym, skip) of `_ordering_table`, runs kernel kind (0: `greedy_coverage`, 1:
+    `_lane_walk` with `skip`) on the frame sym = 4 transpose + 2 flip rows + flip cols of the grid
+    (`_frame`, built once per frame), scored by `_flat_score` with cost = (move_s, turn90_s,
+    turn180_s) seconds; the first strictly faster one (by more than 1e-9 s) wins, as in
+    `_best_ordering`. (-1, inf) when none covers the region."""
+    kinds = table[:, 0]
+    syms = table[:, 1]
+    skips = table[:, 2]
+    move_s, turn90_s, turn180_s = cost[0], cost[1], cost[2]
     n_rows, n_cols = allowed.shape
     n = n_rows * n_cols
     fa = np.zeros((8, n), dtype=np.bool_)
@@ -192,7 +189,14 @@ def _orderings_kernel(allowed, region, start_r, start_c, kinds, syms, skips, mov
     return best, best_t
 
 
-_ORDERING_ARRAYS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+def _ordering_table(orderings: tuple) -> np.ndarray:
+    """(O, 3) int64 rows (kind: 0 greedy, 1 lanes; sym: 4 transpose + 2 flip rows + flip cols;
+    cells a lane may skip) of `orderings`, for `_orderings_kernel`."""
+    return np.array([(0 if o[0] == "greedy" else 1, 4 * bool(o[1]) + 2 * bool(o[2]) + bool(o[3]),
+                      0 if o[0] == "greedy" else SKIP[o[0]]) for o in orderings], dtype=np.int64).reshape(-1, 3)
+
+
+_ORDERING_TABLES: dict[tuple, np.ndarray] = {}
 
 
 def _best_ordering(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
@@ -201,15 +205,12 @@ def _best_ordering(allowed: np.ndarray, region: np.ndarray, start: tuple[int, in
     `cost`), scored in each ordering's own frame (moves and turns do not change under mirroring or
     transposing) by one `_orderings_kernel` call; `ordered_walk` gives its walk."""
     key = tuple(orderings)
-    arrays = _ORDERING_ARRAYS.get(key)
-    if arrays is None:
-        kinds = np.array([0 if o[0] == "greedy" else 1 for o in key], dtype=np.int64)
-        syms = np.array([4 * bool(o[1]) + 2 * bool(o[2]) + bool(o[3]) for o in key], dtype=np.int64)
-        skips = np.array([0 if o[0] == "greedy" else SKIP[o[0]] for o in key], dtype=np.int64)
-        arrays = _ORDERING_ARRAYS[key] = (kinds, syms, skips)
+    table = _ORDERING_TABLES.get(key)
+    if table is None:
+        table = _ORDERING_TABLES[key] = _ordering_table(key)
+    seconds = np.array([cost.move_s, cost.turn90_s, cost.turn180_s], dtype=np.float64)
     best, best_t = _orderings_kernel(np.ascontiguousarray(allowed, dtype=bool), np.ascontiguousarray(region, dtype=bool),
-                                     int(start[0]), int(start[1]), *arrays, float(cost.move_s), float(cost.turn90_s),
-                                     float(cost.turn180_s))
+                                     int(start[0]), int(start[1]), table, seconds)
     assert best >= 0, "balanced: no ordering covers the region"
     return key[best], float(best_t)
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict
-from typing import Sequence
+from dataclasses import asdict, dataclass, fields
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -64,10 +64,66 @@ def _offset_owner(dist: np.ndarray, reach: np.ndarray, offsets: np.ndarray, fixe
     return np.where(fixed_owner >= 0, fixed_owner, owner).astype(np.int16)
 
 
-def _boundary_edit(owner, times, shared, reach, dist, costs, time_of, max_edits, budget):
+@dataclass(frozen=True)
+class SearchLimits:
+    """Search effort of `plan_balanced` (the world file's `planner.params` of the balanced planners).
+
+    Attributes:
+        max_rounds: offset-search rounds at most (step 3), and rounds of step 6 at most.
+        breakpoints_per_round: offsets tried per round for the longest robot (step 3).
+        max_edits: accepted boundary transfers at most (step 4, and per round of step 6).
+        walk_budget_cells: steps 3, 4 and 6 stop trying partitions once the walks they scored add
+            up to this many grid cells (a deterministic budget; it binds from about 200 x 200 cells
+            up, below that the other limits end the search first).
+    """
+
+    max_rounds: int = 60
+    breakpoints_per_round: int = 12
+    max_edits: int = 200
+    walk_budget_cells: int = 20_000_000
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """What the partition search works on (plain values, fixed for one plan).
+
+    Attributes:
+        dist: (N, R, C) int32 grid-step distances of each robot from its start through its
+            admitted cells (-1 unreachable).
+        reach: (N, R, C) bool, dist >= 0.
+        fixed_owner: (R, C) int16: the robot a cell is fixed to (reached by one robot only, or a
+            start cell), -1 for the others.
+        shared: (R, C) bool: reached by several robots and not fixed (what the search hands out).
+        costs: each robot's `StepCost` (seconds, or moves with objective="steps").
+    """
+
+    dist: np.ndarray
+    reach: np.ndarray
+    fixed_owner: np.ndarray
+    shared: np.ndarray
+    costs: Sequence[StepCost]
+
+
+def _problem(team: Sequence[Robot], admitted: np.ndarray, costs: Sequence[StepCost]) -> _Problem:
+    """Step 1: each robot's reach, the fixed cells and the shared ones."""
+    n = len(team)
+    dist, reach = reach_masks(team, admitted)
+    count = reach.sum(axis=0)
+    fixed_owner = np.full(admitted.shape[1:], -1, dtype=np.int16)
+    single = count == 1
+    fixed_owner[single] = np.argmax(reach, axis=0)[single]
+    for i in reversed(range(n)):  # a start cell is its own robot's (the first listed, if shared)
+        if reach[i][team[i].start]:  # (not where `admitted` excludes it)
+            fixed_owner[team[i].start] = i
+    return _Problem(dist, reach, fixed_owner, (count > 1) & (fixed_owner < 0), costs)
+
+
+def _boundary_edit(owner: np.ndarray, times: np.ndarray, problem: _Problem, time_of: Callable[[int, np.ndarray], float],
+                   max_edits: int, budget: list[int]) -> tuple[np.ndarray, np.ndarray, int]:
     """Step 4: hand shared cells of the longest robot m on the border of a shorter robot j's
     region to j, the cells most distant from m relative to j first, in chunks sized by the time
     gap and halved until max(new t_m, new t_j) < t_m. Returns (owner, times, accepted edits)."""
+    shared, reach, dist, costs = problem.shared, problem.reach, problem.dist, problem.costs
     n = len(times)
     edits = 0
     while edits < max_edits and n > 1 and budget[0] > 0:
@@ -109,13 +165,55 @@ def _boundary_edit(owner, times, shared, reach, dist, costs, time_of, max_edits,
     return owner, times, edits
 
 
+def _offset_search(problem: _Problem, scorer: _Scorer, limits: SearchLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps 2-3: from the proposed partition (zero offsets), raise the longest robot's offset to
+    each of its next breakpoints while that lowers the objective. Returns (offsets, owner, times)."""
+    dist, reach, fixed_owner, shared = problem.dist, problem.reach, problem.fixed_owner, problem.shared
+    n = len(dist)
+    offsets = np.zeros(n)
+    owner = _offset_owner(dist, reach, offsets, fixed_owner)
+    times = scorer.times(owner)
+    best = _objective(times)
+    distf = dist.astype(float)
+    for _ in range(limits.max_rounds if shared.any() and n > 1 else 0):
+        if scorer.budget[0] <= 0:
+            break
+        m = int(np.argmax(times))
+        mine = shared & (owner == m)
+        if not mine.any():
+            break
+        # margin of each of m's shared cells to its next-best reaching robot
+        other = np.where(reach, distf + offsets[:, None, None], np.inf)
+        other[m] = np.inf
+        margin = other.min(axis=0) - (distf[m] + offsets[m])
+        levels = np.unique(margin[mine & np.isfinite(margin)])
+        if len(levels) == 0:
+            break
+        per = limits.breakpoints_per_round
+        picks = levels[:per] if len(levels) <= per else levels[np.unique(np.linspace(0, len(levels) - 1, per).round().astype(int))]
+        cand = None
+        for lv in picks:
+            trial = offsets.copy()
+            trial[m] += lv + 0.5  # past the breakpoint, off any tie
+            o = _offset_owner(dist, reach, trial, fixed_owner)
+            t = scorer.times(o)
+            obj = _objective(t)
+            if obj < best and (cand is None or obj < cand[0]):
+                cand = (obj, trial, o, t)
+        if cand is None:
+            break
+        best, offsets, owner, times = cand
+    return offsets, owner, times
+
+
 class _Walks:
     """The robots' current walks and times; `trial` scores a region with SCORED_ORDERINGS and
     remembers the walk, `commit` adopts the remembered walks of a new partition."""
 
-    def __init__(self, admitted, team, costs, owner, budget, dist=None):
+    def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost], owner: np.ndarray,
+                 budget: list[int], dist: Sequence[_DistRows | None] | None = None):
         self.admitted, self.team, self.costs, self.budget = admitted, team, costs, budget
-        self.dist = dist if dist is not None else [None] * len(team)  # per robot `_DistRows` or None
+        self.dist: Sequence[_DistRows | None] = dist if dist is not None else [None] * len(team)  # per robot, or None
         found = [best_walk(admitted[i], owner == i, r.start, costs[i], WALK_ORDERINGS, tour=True, dist=self.dist[i])
                  for i, r in enumerate(team)]
         self.paths = [p for p, _ in found]
@@ -166,6 +264,62 @@ class _Walks:
         return gained
 
 
+def _search_limits(planner: str, limits: dict[str, int]) -> SearchLimits:
+    """`SearchLimits` from keyword arguments; SemcovError naming an unknown one."""
+    known = [f.name for f in fields(SearchLimits)]
+    unknown = sorted(k for k in limits if k not in known)
+    if unknown:
+        raise SemcovError(f"{planner} planner: unknown parameter(s) {unknown}; expected some of {known}")
+    return SearchLimits(**limits)
+
+
+def _dist_rows(shape: tuple[int, ...], n: int) -> list[_DistRows] | None:
+    """One `_DistRows` per robot (two frames of n x n int32 rows) while they fit DIST_ROWS_MAX_ENTRIES."""
+    cells = int(np.prod(shape))
+    return [_DistRows(cells) for _ in range(n)] if 2 * n * cells * cells <= DIST_ROWS_MAX_ENTRIES else None
+
+
+def _share_and_edit(walks: _Walks, owner: np.ndarray, problem: _Problem, limits: SearchLimits) -> tuple[np.ndarray, int, int]:
+    """Step 6: walk sharing, then boundary editing on the walks, until neither helps. Returns
+    (owner, robots whose time fell by sharing, accepted boundary edits)."""
+    shares = edits = 0
+    for _ in range(limits.max_rounds if len(walks.team) > 1 and problem.shared.any() else 0):
+        gained = walks.share(owner, problem.shared)
+        shares += gained
+        owner, new_times, more = _boundary_edit(owner, walks.times.copy(), problem, walks.trial, limits.max_edits,
+                                                walks.budget)
+        edits += more
+        walks.commit(owner, new_times)
+        if (not gained and not more) or walks.budget[0] <= 0:
+            break
+    return owner, shares, edits
+
+
+def _proposed_times(walks: _Walks, proposed_owner: np.ndarray) -> np.ndarray:
+    """Each robot's time walking the proposed partition in the proposed ordering."""
+    return np.array([
+        _best_ordering(walks.admitted[i], (proposed_owner == i) & walks.admitted[i], r.start, walks.costs[i],
+                       (PROPOSED_ORDERING,))[1]
+        for i, r in enumerate(walks.team)])
+
+
+def _objective_info(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray, objective: str, walks: _Walks,
+                    proposed_times: np.ndarray) -> dict:
+    """The objective's part of `Plan.info` (see `plan_balanced`'s Returns)."""
+    paths, final = walks.paths, walks.times
+    if objective == "steps":
+        seconds = team_step_costs(grid, team)
+        times_s = [walk_time_s(p, c) for p, c in zip(paths, seconds)]
+        return {"objective": objective, "robot_moves": [int(t) for t in final], "makespan_moves": int(max(final, default=0)),
+                "robot_times_s": times_s, "mission_time_s": float(max(times_s, default=0.0)),
+                "proposed_partition_makespan_moves": int(proposed_times.max()),
+                "lower_bound": lower_bound(grid, team, admitted, seconds)}
+    return {"objective": objective, "robot_times_s": [float(t) for t in final],
+            "mission_time_s": float(max(final, default=0.0)),
+            "proposed_partition_mission_time_s": float(proposed_times.max()),
+            "lower_bound": lower_bound(grid, team, admitted, walks.costs)}
+
+
 def plan_balanced(
     grid: SemanticGrid,
     team: Sequence[Robot],
@@ -174,10 +328,7 @@ def plan_balanced(
     admitted: np.ndarray | None = None,
     step_costs: Sequence[StepCost] | None = None,
     objective: str = "time",
-    max_rounds: int = 60,
-    breakpoints_per_round: int = 12,
-    max_edits: int = 200,
-    walk_budget_cells: int = 20_000_000,
+    **limits: int,
 ) -> Plan:
     """Capability-aware coverage plan minimising mission time (see the module docstring).
 
@@ -192,12 +343,8 @@ def plan_balanced(
         objective: "time" (default) minimises the mission time in seconds under the cost model;
             "steps" minimises the makespan in moves (every move costs 1, turns 0, for every robot,
             whatever its speed), i.e. the same search with `StepCost(1.0)` for each robot.
-        max_rounds: offset-search rounds at most (step 3).
-        breakpoints_per_round: offsets tried per round for the longest robot (step 3).
-        max_edits: accepted boundary transfers at most (step 4, and per round of step 6).
-        walk_budget_cells: search effort: steps 3, 4 and 6 stop trying partitions once the walks
-            they scored add up to this many grid cells (a deterministic budget; it binds from about
-            200 x 200 cells up, below that the other limits end the search first).
+        **limits: the search effort, fields of `SearchLimits` (max_rounds, breakpoints_per_round,
+            max_edits, walk_budget_cells; their defaults where left out).
     Returns:
         Plan "balanced"; info holds the objective, the robot times (s), the mission time (s), the
         lower bound (`lower_bound`, with `step_costs` where given), the proposed plan's value of the
@@ -207,116 +354,51 @@ def plan_balanced(
         holds "robot_moves" and "makespan_moves"; its robot and mission times are those of the same
         walks under the motion-limit cost model.
     Raises:
-        SemcovError: an unknown `objective`, or `step_costs` with objective="steps" (there every
-            move costs 1 and turns nothing, so step costs cannot apply).
+        SemcovError: an unknown `objective` or search limit, or `step_costs` with objective="steps"
+            (there every move costs 1 and turns nothing, so step costs cannot apply).
     """
     del seed
+    search = _search_limits("balanced", limits)
     if objective not in OBJECTIVES:
         raise SemcovError(f"balanced planner: objective {objective!r} unknown; expected one of {list(OBJECTIVES)}")
     if objective == "steps" and step_costs is not None:
         raise SemcovError("balanced planner: step_costs cannot apply with objective='steps' (every move costs 1 and "
                           "turns nothing there); drop step_costs, or use objective='time'")
+    return _plan(grid, team, admitted, step_costs, objective, search)
+
+
+def _plan(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None, step_costs: Sequence[StepCost] | None,
+          objective: str, search: SearchLimits) -> Plan:
+    """`plan_balanced` on checked arguments: steps 1-6 of the module docstring, then the plan."""
     t0 = time.perf_counter()
     n = len(team)
-    if admitted is None:
-        admitted = admitted_masks(grid, team)
-    admitted = np.asarray(admitted, dtype=bool)
+    admitted = np.asarray(admitted_masks(grid, team) if admitted is None else admitted, dtype=bool)
     if objective == "steps":
         costs = [StepCost(1.0)] * n
     else:
         costs = list(team_step_costs(grid, team) if step_costs is None else step_costs)
-    dist, reach = reach_masks(team, admitted)
-    count = reach.sum(axis=0)
-    fixed_owner = np.full(grid.shape, -1, dtype=np.int16)
-    single = count == 1
-    fixed_owner[single] = np.argmax(reach, axis=0)[single]
-    for i in reversed(range(n)):  # a start cell is its own robot's (the first listed, if shared)
-        if reach[i][team[i].start]:  # (not where `admitted` excludes it)
-            fixed_owner[team[i].start] = i
-    shared = (count > 1) & (fixed_owner < 0)
-    budget = [int(walk_budget_cells)]
+    problem = _problem(team, admitted, costs)
+    budget = [int(search.walk_budget_cells)]
     scorer = _Scorer(admitted, team, costs, budget)
-
-    # step 2-3: offset search from the proposed partition (zero offsets)
-    offsets = np.zeros(n)
-    owner = _offset_owner(dist, reach, offsets, fixed_owner)
-    times = scorer.times(owner)
-    proposed_owner = owner.copy()
-    best = _objective(times)
-    distf = dist.astype(float)
-    for _ in range(max_rounds if shared.any() and n > 1 else 0):
-        if budget[0] <= 0:
-            break
-        m = int(np.argmax(times))
-        mine = shared & (owner == m)
-        if not mine.any():
-            break
-        # margin of each of m's shared cells to its next-best reaching robot
-        other = np.where(reach, distf + offsets[:, None, None], np.inf)
-        other[m] = np.inf
-        margin = other.min(axis=0) - (distf[m] + offsets[m])
-        levels = np.unique(margin[mine & np.isfinite(margin)])
-        if len(levels) == 0:
-            break
-        picks = levels[: breakpoints_per_round] if len(levels) <= breakpoints_per_round else \
-            levels[np.unique(np.linspace(0, len(levels) - 1, breakpoints_per_round).round().astype(int))]
-        cand = None
-        for lv in picks:
-            trial = offsets.copy()
-            trial[m] += lv + 0.5  # past the breakpoint, off any tie
-            o = _offset_owner(dist, reach, trial, fixed_owner)
-            t = scorer.times(o)
-            obj = _objective(t)
-            if obj < best and (cand is None or obj < cand[0]):
-                cand = (obj, trial, o, t)
-        if cand is None:
-            break
-        best, offsets, owner, times = cand
-
-    # step 4: boundary editing between the longest robot and a shorter neighbour
-    owner, times, edits = _boundary_edit(owner, times, shared, reach, dist, costs, scorer.time, max_edits, budget)
-
+    offsets, owner, times = _offset_search(problem, scorer, search)
+    proposed_owner = _offset_owner(problem.dist, problem.reach, np.zeros(n), problem.fixed_owner)
+    owner, times, edits = _boundary_edit(owner, times, problem, scorer.time, search.max_edits, budget)
     # step 5: ordering, the fastest of WALK_ORDERINGS (and the run-by-run and 2-opt walks) per robot
-    # one `_DistRows` per robot (two frames of n x n int32 rows) while they fit DIST_ROWS_MAX_ENTRIES
-    cells = int(np.prod(grid.shape))
-    dist_rows = [_DistRows(cells) for _ in range(n)] if 2 * n * cells * cells <= DIST_ROWS_MAX_ENTRIES else None
+    dist_rows = _dist_rows(grid.shape, n)
     walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
-    # step 6: walk sharing, then boundary editing on the walks, until neither helps
-    shares = 0
-    for _ in range(max_rounds if n > 1 and shared.any() else 0):
-        gained = walks.share(owner, shared)
-        shares += gained
-        owner, new_times, more = _boundary_edit(owner, walks.times.copy(), shared, reach, dist, costs, walks.trial, max_edits, budget)
-        edits += more
-        walks.commit(owner, new_times)
-        if (not gained and not more) or budget[0] <= 0:
-            break
+    owner, shares, more = _share_and_edit(walks, owner, problem, search)
+    edits += more
     # the proposed plan (its partition, its ordering): never end above it; the partition search
     # scores with SCORED_ORDERINGS, which do not hold the proposed ordering, so check, and where the
     # search ended above it, keep the proposed partition with its own fastest walks instead
-    proposed_times = np.array([
-        _best_ordering(walks.admitted[i], (proposed_owner == i) & walks.admitted[i], r.start, costs[i], (PROPOSED_ORDERING,))[1]
-        for i, r in enumerate(team)])
+    proposed_times = _proposed_times(walks, proposed_owner)
     fell_back = bool(n and walks.times.max() > proposed_times.max() + 1e-9)
     if fell_back:
         owner = proposed_owner
         walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
-    paths, final = walks.paths, walks.times
     allocation = owner[None, :, :] == np.arange(n)[:, None, None]
-    if objective == "steps":
-        seconds = team_step_costs(grid, team)
-        times_s = [walk_time_s(p, c) for p, c in zip(paths, seconds)]
-        head = {"objective": objective, "robot_moves": [int(t) for t in final], "makespan_moves": int(max(final, default=0)),
-                "robot_times_s": times_s, "mission_time_s": float(max(times_s, default=0.0)),
-                "proposed_partition_makespan_moves": int(proposed_times.max()),
-                "lower_bound": lower_bound(grid, team, admitted, seconds)}
-    else:
-        head = {"objective": objective, "robot_times_s": [float(t) for t in final],
-                "mission_time_s": float(max(final, default=0.0)),
-                "proposed_partition_mission_time_s": float(proposed_times.max()),
-                "lower_bound": lower_bound(grid, team, admitted, costs)}
     info = {
-        **head,
+        **_objective_info(grid, team, admitted, objective, walks, proposed_times),
         "offsets": [float(b) for b in offsets],
         "boundary_edits": edits,
         "walk_shares": shares,
@@ -324,7 +406,7 @@ def plan_balanced(
         "fell_back_to_proposed_partition": fell_back,
         "step_costs": [asdict(c) for c in costs],
     }
-    return Plan("balanced", allocation, paths, time.perf_counter() - t0, info)
+    return Plan("balanced", allocation, walks.paths, time.perf_counter() - t0, info)
 
 
 def plan_balanced_steps(
@@ -333,12 +415,9 @@ def plan_balanced_steps(
     *,
     seed: int = 0,
     admitted: np.ndarray | None = None,
-    max_rounds: int = 60,
-    breakpoints_per_round: int = 12,
-    max_edits: int = 200,
-    walk_budget_cells: int = 20_000_000,
     objective: str | None = None,
     step_costs: Sequence[StepCost] | None = None,
+    **limits: int,
 ) -> Plan:
     """The `balanced_steps` planner: `plan_balanced` with objective="steps", i.e. the same guarantees
     and search minimising the makespan in moves (every move of every robot costs 1, turns 0) instead
@@ -348,14 +427,13 @@ def plan_balanced_steps(
 
     Raises:
         SemcovError: `objective` or `step_costs` given (the objective is fixed to moves here, where
-            step costs cannot apply; the `balanced` planner takes both).
+            step costs cannot apply; the `balanced` planner takes both), or an unknown search limit.
     """
     given = [k for k, v in (("objective", objective), ("step_costs", step_costs)) if v is not None]
     if given:
         raise SemcovError(f"balanced_steps planner: {' and '.join(given)} cannot apply (it minimises the makespan in "
                           "moves, every move costing 1 and turns nothing); use the 'balanced' planner for those")
-    plan = plan_balanced(grid, team, seed=seed, admitted=admitted, objective="steps", max_rounds=max_rounds,
-                         breakpoints_per_round=breakpoints_per_round, max_edits=max_edits,
-                         walk_budget_cells=walk_budget_cells)
+    del seed
+    plan = _plan(grid, team, admitted, None, "steps", _search_limits("balanced_steps", limits))
     plan.planner = "balanced_steps"
     return plan

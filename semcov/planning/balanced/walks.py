@@ -9,11 +9,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from semcov.core.gridsearch import NEIGHBOUR_DC as _DC
+from semcov.core.gridsearch import NEIGHBOUR_DR as _DR
 from semcov.core.gridsearch import bfs_fill
-
-
-_DR = np.array([-1, 1, 0, 0], dtype=np.int64)
-_DC = np.array([0, 0, -1, 1], dtype=np.int64)
 
 
 @njit(cache=True)
@@ -30,19 +28,8 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
     # work on a copy of the grid with a border of blocked cells (flat index (r + 1) w + c + 1), so
     # that no neighbour needs a bounds test; the walk returned is in the grid's own flat indices
     w = n_cols + 2
-    n = (n_rows + 2) * w
-    pending = np.zeros(n, dtype=np.bool_)
-    ok = np.zeros(n, dtype=np.bool_)
-    fa = allowed.ravel()
-    ft = targets.ravel()
-    remaining = 0
-    for r in range(n_rows):
-        for c in range(n_cols):
-            p = (r + 1) * w + c + 1
-            ok[p] = fa[r * n_cols + c]
-            pending[p] = ft[r * n_cols + c] and ok[p]
-            if pending[p]:
-                remaining += 1
+    ok, pending, remaining = _padded_cells(allowed, targets)
+    n = ok.shape[0]
     step_of = np.array([-w, w, -1, 1], dtype=np.int64)
     cur = (start_r + 1) * w + start_c + 1
     path = np.empty(max(16, 2 * remaining + 1), dtype=np.int64)
@@ -51,77 +38,21 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
     if pending[cur]:
         pending[cur] = False
         remaining -= 1
-    stamp = np.zeros(n, dtype=np.int64)
-    parent = np.empty(n, dtype=np.int64)
-    queue = np.empty(n, dtype=np.int64)
+    scratch = np.zeros((3, n), dtype=np.int64)  # `_route_to_pending`'s stamp, parent and queue
     seg = np.empty(n, dtype=np.int64)
     call = 0
     heading = -1
     last_lane = 3
     while remaining > 0:
-        best_k = -1
-        best_s = 99
-        for k in range(4):
-            if not pending[cur + step_of[k]]:
-                continue
-            if heading >= 2:  # on a row lane
-                s = 0 if k == heading else (1 if k == 1 else (2 if k == 0 else 3))
-            else:  # just shifted (or at the start)
-                if k >= 2:
-                    s = 0 if k != last_lane else 1
-                else:
-                    s = 2 if k == heading else (3 if k == 1 else 4)
-            if s < best_s:
-                best_s = s
-                best_k = k
-        if (best_k < 0 or best_s > 0) and heading >= 2 and skip > 0:
-            # look along the row through allowed non-target cells for a target within `skip` cells
-            d = step_of[heading]
-            for step in range(2, skip + 2):
-                if not ok[cur + (step - 1) * d]:  # (a border cell stops the look before the edge)
-                    break
-                if not ok[cur + step * d]:
-                    break
-                if pending[cur + step * d]:
-                    best_k = heading
-                    best_s = -1
-                    break
+        best_k = _lane_step(ok, pending, cur, heading, last_lane, step_of, skip)
         if best_k >= 0:
-            nxt = cur + step_of[best_k]
             count = 1
-            seg[0] = nxt
+            seg[0] = cur + step_of[best_k]
         else:  # BFS to the nearest pending target
             call += 1
-            stamp[cur] = call
-            parent[cur] = -1
-            head = 0
-            tail = 1
-            queue[0] = cur
-            found = -1
-            while head < tail and found < 0:
-                idx = queue[head]
-                head += 1
-                for k in range(4):
-                    nb = idx + step_of[k]
-                    if ok[nb] and stamp[nb] != call:
-                        stamp[nb] = call
-                        parent[nb] = idx
-                        if pending[nb]:
-                            found = nb
-                            break
-                        queue[tail] = nb
-                        tail += 1
-            if found < 0:  # the rest is unreachable from here
+            count = _route_to_pending(ok, pending, cur, step_of, call, scratch, seg)
+            if count < 0:  # the rest is unreachable from here
                 break
-            count = 0
-            node = found
-            while node != cur:
-                seg[count] = node
-                count += 1
-                node = parent[node]
-            # seg holds the route reversed; flip it in place
-            for i in range(count // 2):
-                seg[i], seg[count - 1 - i] = seg[count - 1 - i], seg[i]
         if length + count > path.shape[0]:
             grown = np.empty(2 * (length + count), dtype=np.int64)
             grown[:length] = path[:length]
@@ -149,6 +80,105 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
     for i in range(length):
         out[i] = (out[i] // w - 1) * n_cols + out[i] % w - 1
     return out
+
+
+@njit(cache=True)
+def _padded_cells(allowed, targets):
+    """(ok, pending, count of pending): `allowed` and `targets & allowed` as flat bool arrays of the
+    grid with a border of blocked cells (flat index (r + 1) (C + 2) + c + 1)."""
+    n_rows, n_cols = allowed.shape
+    w = n_cols + 2
+    n = (n_rows + 2) * w
+    pending = np.zeros(n, dtype=np.bool_)
+    ok = np.zeros(n, dtype=np.bool_)
+    fa = allowed.ravel()
+    ft = targets.ravel()
+    remaining = 0
+    for r in range(n_rows):
+        for c in range(n_cols):
+            p = (r + 1) * w + c + 1
+            ok[p] = fa[r * n_cols + c]
+            pending[p] = ft[r * n_cols + c] and ok[p]
+            if pending[p]:
+                remaining += 1
+    return ok, pending, remaining
+
+
+@njit(cache=True)
+def _lane_step(ok, pending, cur, heading, last_lane, step_of, skip):
+    """`_lane_walk`'s next move from padded cell `cur` (0 up, 1 down, 2 left, 3 right), or -1 for
+    none: the adjacent pending target by the lane preferences (heading: the last move's, -1 at
+    the start; last_lane: the last row move), or on a row lane the heading kept where a pending
+    target lies within `skip` allowed cells ahead."""
+    best_k = -1
+    best_s = 99
+    for k in range(4):
+        if not pending[cur + step_of[k]]:
+            continue
+        if heading >= 2:  # on a row lane
+            s = 0 if k == heading else (1 if k == 1 else (2 if k == 0 else 3))
+        else:  # just shifted (or at the start)
+            if k >= 2:
+                s = 0 if k != last_lane else 1
+            else:
+                s = 2 if k == heading else (3 if k == 1 else 4)
+        if s < best_s:
+            best_s = s
+            best_k = k
+    if (best_k < 0 or best_s > 0) and heading >= 2 and skip > 0:
+        # look along the row through allowed non-target cells for a target within `skip` cells
+        d = step_of[heading]
+        for step in range(2, skip + 2):
+            if not ok[cur + (step - 1) * d]:  # (a border cell stops the look before the edge)
+                break
+            if not ok[cur + step * d]:
+                break
+            if pending[cur + step * d]:
+                return heading
+    return best_k
+
+
+@njit(cache=True)
+def _route_to_pending(ok, pending, cur, step_of, call, scratch, seg):
+    """BFS (neighbour order up, down, left, right) through `ok` padded cells from `cur` to the
+    nearest pending target; writes the route (without `cur`, ending on the target) into seg and
+    returns its length, -1 if no pending target is reachable. scratch[0] (stamp) marks the cells
+    this call (number `call`) visited, 0 before the first call; scratch[1] (parent) and
+    scratch[2] (queue) are work space."""
+    stamp = scratch[0]
+    parent = scratch[1]
+    queue = scratch[2]
+    stamp[cur] = call
+    parent[cur] = -1
+    head = 0
+    tail = 1
+    queue[0] = cur
+    found = -1
+    while head < tail and found < 0:
+        idx = queue[head]
+        head += 1
+        for k in range(4):
+            nb = idx + step_of[k]
+            if ok[nb] and stamp[nb] != call:
+                stamp[nb] = call
+                parent[nb] = idx
+                if pending[nb]:
+                    found = nb
+                    break
+                queue[tail] = nb
+                tail += 1
+    if found < 0:
+        return -1
+    count = 0
+    node = found
+    while node != cur:
+        seg[count] = node
+        count += 1
+        node = parent[node]
+    # seg holds the route reversed; flip it in place
+    for i in range(count // 2):
+        seg[i], seg[count - 1 - i] = seg[count - 1 - i], seg[i]
+    return count
 
 
 @njit(cache=True)
@@ -212,24 +242,29 @@ def _tour_from_rows(n_rows, n_cols, nodes, max_passes, rows, row_of):
         heading = -1
         for s in range(steps):  # descend from the leg's end back to its start
             seg[s] = cur
-            r = cur // n_cols
-            c = cur % n_cols
-            best = -1
-            for t in range(5):
-                q = heading if t == 0 else t - 1
-                if q < 0 or (t > 0 and q == heading):
-                    continue
-                rr = r + _DR[q]
-                cc = c + _DC[q]
-                if 0 <= rr < n_rows and 0 <= cc < n_cols and rows[src, rr * n_cols + cc] == rows[src, cur] - 1:
-                    best = q
-                    break
-            heading = best
-            cur = (r + _DR[best]) * n_cols + (c + _DC[best])
+            cur, heading = _descend(rows[src], cur, heading, n_rows, n_cols)
         for s in range(steps):
             walk[length] = seg[steps - 1 - s]
             length += 1
     return walk[:length]
+
+
+@njit(cache=True)
+def _descend(row, cur, heading, n_rows, n_cols):
+    """(next flat cell, its heading 0 up, 1 down, 2 left, 3 right) one step down the distance
+    row `row` from `cur` (a 4-neighbour one step nearer the row's source): `heading` kept if it
+    leads there, else the first such in that order; (-1, -1) if none does."""
+    r = cur // n_cols
+    c = cur % n_cols
+    for t in range(5):
+        q = heading if t == 0 else t - 1
+        if q < 0 or (t > 0 and q == heading):
+            continue
+        rr = r + _DR[q]
+        cc = c + _DC[q]
+        if 0 <= rr < n_rows and 0 <= cc < n_cols and row[rr * n_cols + cc] == row[cur] - 1:
+            return rr * n_cols + cc, q
+    return -1, -1
 
 
 @njit(cache=True)
@@ -344,20 +379,7 @@ def _segment_from_rows(n_rows, n_cols, ends, max_passes, rows, row_of):
         r = order[p]
         goal = row_of[r, orient[r]]
         while rows[goal, cur] > 0:  # descend towards the run's entry, keeping the heading if possible
-            cr = cur // n_cols
-            cc = cur % n_cols
-            nxt = -1
-            for t in range(5):
-                q = heading if t == 0 else t - 1
-                if q < 0 or (t > 0 and q == heading):
-                    continue
-                rr = cr + _DR[q]
-                c2 = cc + _DC[q]
-                if 0 <= rr < n_rows and 0 <= c2 < n_cols and rows[goal, rr * n_cols + c2] == rows[goal, cur] - 1:
-                    nxt = rr * n_cols + c2
-                    heading = q
-                    break
-            cur = nxt
+            cur, heading = _descend(rows[goal], cur, heading, n_rows, n_cols)
             walk[length] = cur
             length += 1
         step = 1 if orient[r] == 0 else -1
@@ -372,42 +394,16 @@ def _segment_from_rows(n_rows, n_cols, ends, max_passes, rows, row_of):
 @njit(cache=True)
 def _fill_rows(ok, n_rows, n_cols, dist, done, srcs):
     """Distance rows on demand: for each flat cell s of `srcs` whose row is not `done` yet, write
-    into dist[s] the grid steps from s (0 at s, whether or not it is `ok`) to every flat cell
-    through `ok` cells (-1 where unreachable) and mark it done. The same distances as `semcov.core.gridsearch.bfs_fill`,
-    by a BFS on a copy of the grid with a border of blocked cells (no bounds tests), kept here so
-    that a row, once computed, serves every later walk of the same robot and frame."""
-    w = n_cols + 2
-    okp = np.zeros((n_rows + 2) * w, dtype=np.bool_)
-    for r in range(n_rows):
-        for c in range(n_cols):
-            okp[(r + 1) * w + c + 1] = ok[r * n_cols + c]
-    rowp = np.full((n_rows + 2) * w, -1, dtype=np.int32)
-    qp = np.empty((n_rows + 2) * w, dtype=np.int64)
+    into dist[s] (which holds -1 everywhere until then) the grid steps from s (0 at s, whether or
+    not it is `ok`) to every flat cell through `ok` cells (-1 where unreachable), by the package's
+    one BFS (`semcov.core.gridsearch.bfs_fill`), and mark it done; a row, once computed, serves
+    every later walk of the same robot and frame."""
+    queue = np.empty(n_rows * n_cols, dtype=np.int64)
     for p in range(srcs.shape[0]):
         src = srcs[p]
         if done[src]:
             continue
-        sp = (src // n_cols + 1) * w + src % n_cols + 1
-        rowp[sp] = 0
-        qp[0] = sp
-        head = 0
-        tail = 1
-        while head < tail:
-            idx = qp[head]
-            head += 1
-            nd = rowp[idx] + 1
-            for nb in (idx - w, idx + w, idx - 1, idx + 1):
-                if okp[nb] and rowp[nb] < 0:
-                    rowp[nb] = nd
-                    qp[tail] = nb
-                    tail += 1
-        row = dist[src]
-        for r in range(n_rows):
-            base = (r + 1) * w + 1
-            for c in range(n_cols):
-                row[r * n_cols + c] = rowp[base + c]
-        for q in range(tail):  # reset the visited cells for the next source
-            rowp[qp[q]] = -1
+        bfs_fill(ok, n_rows, n_cols, src, dist[src], queue)
         done[src] = True
 
 
