@@ -108,19 +108,20 @@ def test_a_replayed_mission_answer_does_not_bind_a_robot(tmp_path):
 
 def test_robot_forged_snapshot_under_the_broadcast_key_is_rejected(tmp_path):
     """Issue: a robot holds the broadcast key, and robots accepted a SNAPSHOT under it: one forged
-    snapshot made 3,687 corrections and a final map 40 cells wrong. Now a snapshot verifies only
+    snapshot made 3,687 corrections and a final map 40 cells wrong. Now (edition 3) nothing on the
+    broadcast key verifies without the server's Ed25519 signature, and a snapshot verifies only
     under the recipient's own key, which only the server and that robot hold."""
     net = SecureNet((8, 8), 3, tmp_path / "s.sqlite", seed=4)
     _run(net, 0.0, 2.0)
     assert net.converged()
-    insider = net.mission_security  # robot r0's view of the mission's keys includes the broadcast key
+    insider = net.mission_security  # what every robot held in edition 2: the mission's broadcast key
     epoch = net.server.epoch
     for seq in (net.server.seq, net.server.seq + 1, 30000):
         forged = wire.encode_snapshot(255, seq, np.full((8, 8), 4, np.int16), version=2, epoch=epoch)
         net.inject(("bcast", None), seal(insider.keyring.server, bcast_key("sim"), forged), 2.0)
     _run(net, 2.0, 3.0)
     for ep in net.robots:
-        assert ep.stats.rejections["snapshot_on_broadcast"] == 3 and (ep.view == 6).all() and (ep.local == 6).all()
+        assert ep.stats.rejections["bad_tag"] == 3 and (ep.view == 6).all() and (ep.local == 6).all()
     _run(net, 3.0, 12.0, rate=0.2)
     assert net.converged() and net.every_correction_accepted()
     assert net.server.stats.accepted == len(net.server.log) == len(net.sent)  # no correction made from a forged map

@@ -58,7 +58,8 @@ def test_mission_1_replayed_into_mission_2_over_zenoh_is_rejected(mission, tmp_p
 
 def _forger(m, stop, counts, login: bool):
     """Robot hawk turned attacker: learns the mission id with its own HELLO, derives the mission's
-    broadcast key (which every robot holds) and puts forged snapshots on the broadcast key."""
+    broadcast key (which every robot held in edition 2) and puts on the broadcast key, sealed with
+    it, forged snapshots, relays (20 cells of class 4) and heartbeats flagging both robots done."""
     from semcov.sharing.zenoh_transport import open_session, zenoh_password
 
     user = ("hawk", zenoh_password(m.ring.robot("hawk"))) if login else None
@@ -81,39 +82,49 @@ def _forger(m, stop, counts, login: bool):
         k += 1
         for epoch in (1, 0xFFFFFF00):
             for seq in (k, 30000):
-                forged = wire.encode_snapshot(255, seq, np.full((20, 20), 4), version=2, epoch=epoch)
-                sess.put(auth.bcast_key(m.key), auth.seal(ring.server, auth.bcast_key(m.key), forged))
-                counts["snapshots"] = counts.get("snapshots", 0) + 1
+                forged = {"snapshots": wire.encode_snapshot(255, seq, np.full((20, 20), 4), version=2, epoch=epoch),
+                          "relays": wire.encode_delta(255, seq, list(range(20)), [4] * 20, 400, version=2, epoch=epoch),
+                          "heartbeats": wire.encode_ack(seq, [(0, 0, epoch, wire.ACK_DONE), (1, 0, epoch, wire.ACK_DONE)],
+                                                        version=2, epoch=epoch)}
+                for what, msg in forged.items():
+                    sess.put(auth.bcast_key(m.key), auth.seal(ring.server, auth.bcast_key(m.key), msg))
+                    counts[what] = counts.get(what, 0) + 1
         time.sleep(0.05)
     counts["mission_id"] = mission_id
     sess.close()
 
 
 @pytest.mark.parametrize("login", [False, True])
-def test_robot_forged_snapshot_is_rejected_with_login_on_and_off(mission, login):
+def test_robot_forged_broadcasts_are_rejected_with_login_on_and_off(mission, login):
     """Issue: without login, one snapshot forged by a robot under the broadcast key led to 3,687
-    corrections, a mission that never converged and a final map 40 cells wrong. Now robots accept a
-    snapshot only under their own key: without login spot rejects every forged one, with login the
-    router's access rules drop them first; the mission converges on the true map either way."""
+    corrections, a mission that never converged and a final map 40 cells wrong; relays and done
+    flags could be forged the same way. Now (edition 3) a broadcast verifies only under the
+    server's Ed25519 signature, which no robot can make: without login spot rejects every forged
+    snapshot, relay and heartbeat (bad_tag), with login the router's access rules drop them first;
+    the mission converges on the true map either way, no robot stopping early."""
     m = mission(zenoh_auth=login)
     server = m.server()
     server.wait_for("listening", timeout=120)
     stop, counts = threading.Event(), {}
     forger = threading.Thread(target=_forger, args=(m, stop, counts, login), daemon=True)
     forger.start()
-    agents = [m.agent(n) for n in NAMES]
+    shares = {n: m.tmp / f"{n}.keys.json" for n in NAMES}  # each agent holds only its share: no server key
+    for n, path in shares.items():
+        auth.write_keys(auth.key_document(list(NAMES), m.keys, only=n), path)
+    agents = [m.agent(n, n, 180, "--keys", str(shares[n])) for n in NAMES]
     for a in agents:
         a.wait_for("exit", timeout=170)
     stop.set()
     forger.join(timeout=30)
     s, (spot, hawk) = _converged(m, "s", NAMES, [server, *agents])
-    assert counts["snapshots"] > 20 and counts["mission_id"].hex() == s["mission"]
+    assert min(counts["snapshots"], counts["relays"], counts["heartbeats"]) > 20 and counts["mission_id"].hex() == s["mission"]
     assert s["accepted"] == spot["corrections"] + hawk["corrections"] < 200  # no flood of corrections from a forged map
-    forged_seen = spot["rejections"].get("snapshot_on_broadcast", 0)
+    forged_seen = spot["rejections"].get("bad_tag", 0)
     if login:
         assert forged_seen == 0  # the router never let hawk's credentials put on the broadcast key
     else:
-        assert forged_seen > 10
+        assert forged_seen > 30  # snapshots, relays and heartbeats: none verified
+    assert all(s["done"].values())
     truth = _truth_map()
     assert s["map"] == spot["map"] == hawk["map"]
     assert int((np.array(s["map"]) != truth).sum()) <= int((np.array(_initial_map()) != truth).sum())

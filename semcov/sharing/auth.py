@@ -1,6 +1,7 @@
-"""Message authentication for wire format version 2: per-robot keys, HMAC-SHA-256-128 tags.
+"""Message authentication for wire format version 2 (edition 3): per-robot keys with
+HMAC-SHA-256-128 tags, and the server's Ed25519 signature on what it broadcasts.
 
-Every v2 message ends with a 16-byte tag
+Every v2 message but a broadcast ends with a 16-byte tag
 
     tag = HMAC-SHA-256(key, b"semcov/2" 0x00 || key expression (UTF-8) || 0x00 || header || body)[:16]
 
@@ -8,22 +9,28 @@ so it binds the sender id, sequence number and epoch (all in the header) and the
 expression the message travels on (a message cannot be replayed onto another robot's key). `key` is
 the mission key `mission_key(long-term key, mission id)`, so no message verifies in another mission
 than its own; only HELLO and MISSION, the handshake by which a robot learns the mission id, are
-tagged under the long-term keys (tag domain "semcov/2 hello"). Keys:
+tagged under the long-term keys (tag domain "semcov/2 hello"). What the server broadcasts (relays
+and heartbeats, on semcov/K/bcast) ends instead with a 64-byte Ed25519 signature
+
+    signature = Ed25519-Sign(server signing key, "semcov/2 signed" 0x00 || mission id || key expression || 0x00 || header || body)
+
+made with a key derived from the server's secret key (`signing_key`); robots verify it with the
+server's public key and cannot make one. Keys:
 
     robot -> server   semcov/K/up/<robot>    the robot's own key            (server and that robot hold it)
     server -> robot   semcov/K/to/<robot>    the same per-robot key
-    server -> all     semcov/K/bcast         the server's broadcast key     (server and every robot hold it)
+    server -> all     semcov/K/bcast         the server's signature         (only the server can sign; robots verify)
 
-A key file (JSON or YAML) holds {"format": "semcov-keys/1", "server": HEX, "robots": {NAME: HEX}};
-each key is 16..64 random bytes (32 by default). The server needs every robot's key; a robot needs
-its own and the server's. `python -m semcov.sharing.auth WORLD --out keys.json` writes fresh keys
-(`secrets.token_bytes`) for a world's team, `--only NAME` a file with one robot's share; it never
-replaces an existing file without `--force` (exit 2), and writes mode 0600.
+A key file (JSON or YAML) holds {"format": "semcov-keys/2", "server": HEX, "robots": {NAME: HEX}}
+("semcov-keys/1" files are read too); each key is 16..64 random bytes (32 by default). The server
+needs every robot's key and its own; a robot needs its own key and the server's public key: its
+share (`--only NAME`) is {"format", "verify": the server's 32-byte public key (HEX), "robots":
+{NAME: HEX}}, with no server key. `python -m semcov.sharing.auth WORLD --out keys.json` writes
+fresh keys (`secrets.token_bytes`) for a world's team; it never replaces an existing file without
+`--force` (exit 2), and writes mode 0600.
 
-Limit (documented in docs/wire_format.md): HMAC is symmetric, so a robot that holds the broadcast
-key could forge broadcast relays and heartbeat done flags for the other robots; it cannot forge
-another robot's uplink, nor the server's messages to another robot, which use that robot's own key
-(robots take snapshots and their own acknowledgements only from those, `semcov.sharing.sync`).
+A robot therefore cannot forge another robot's uplink, the server's messages to another robot
+(under that robot's key), nor a relay or heartbeat (done flags included) for the others.
 """
 
 from __future__ import annotations
@@ -39,12 +46,20 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from cryptography.exceptions import InvalidSignature
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
+
 from semcov.core.errors import SemcovError
 
 TAG_BYTES = 16
+SIGNATURE_BYTES = 64  # Ed25519, on the server's broadcasts (edition 3)
+PUBLIC_KEY_BYTES = 32
 KEY_MIN, KEY_MAX, KEY_DEFAULT = 16, 64, 32  # bytes
-FORMAT = "semcov-keys/1"
+FORMAT = "semcov-keys/2"  # what is written; "semcov-keys/1" (no "verify") is read too
+FORMATS = ("semcov-keys/1", FORMAT)
 _DOMAIN = b"semcov/2\x00"
+_SIGN_SEED = b"semcov broadcast signing key\x00"
+_SIG_DOMAIN = b"semcov/2 signed\x00"
 
 
 def up_key(mission: str, robot: str) -> str:
@@ -100,33 +115,83 @@ def _key(value, where: str) -> bytes:
     return raw
 
 
+def signing_key(server_key: bytes) -> Ed25519PrivateKey:
+    """The server's Ed25519 key for its broadcasts, derived from its long-term secret key:
+    seed = HMAC-SHA-256(server key, "semcov broadcast signing key" 0x00) (32 bytes)."""
+    return Ed25519PrivateKey.from_private_bytes(hmac.digest(server_key, _SIGN_SEED, "sha256"))
+
+
+def public_key_bytes(server_key: bytes) -> bytes:
+    """The 32-byte Ed25519 public key of `signing_key(server_key)` (what robots verify with)."""
+    from cryptography.hazmat.primitives.serialization import Encoding, PublicFormat
+
+    return signing_key(server_key).public_key().public_bytes(Encoding.Raw, PublicFormat.Raw)
+
+
+def _public_key(value: object, where: str) -> bytes:
+    if not isinstance(value, str):
+        raise SemcovError(f"{where}: expected a hex string of {PUBLIC_KEY_BYTES} bytes, got {type(value).__name__}")
+    try:
+        raw = bytes.fromhex(value)
+    except ValueError:
+        raise SemcovError(f"{where}: not a hex string") from None
+    if len(raw) != PUBLIC_KEY_BYTES:
+        raise SemcovError(f"{where}: public key of {len(raw)} bytes; expected {PUBLIC_KEY_BYTES} (Ed25519)")
+    try:
+        Ed25519PublicKey.from_public_bytes(raw)
+    except ValueError:
+        raise SemcovError(f"{where}: not an Ed25519 public key") from None
+    return raw
+
+
 @dataclass(frozen=True)
 class Keyring:
-    """Keys a node holds: the server's broadcast key and per-robot keys by robot name."""
+    """Keys a node holds: the server's secret key (None on a robot: its share holds only the
+    server's public key), per-robot keys by robot name, and the server's Ed25519 public key
+    (`verify`; None: derived from `server`)."""
 
-    server: bytes
+    server: bytes | None
     robots: Mapping[str, bytes] = field(default_factory=dict)
+    verify: bytes | None = None
 
     @classmethod
-    def from_doc(cls, doc, where: str = "keys") -> "Keyring":
-        """From a parsed key document {"format", "server", "robots"}; SemcovError names the field."""
+    def from_doc(cls, doc: object, where: str = "keys") -> "Keyring":
+        """From a parsed key document {"format", "server", "verify", "robots"} (a robot's share:
+        "verify" without "server"); SemcovError names the field."""
         if not isinstance(doc, Mapping):
-            raise SemcovError(f"{where}: expected a mapping with server and robots keys")
-        extra = set(doc) - {"format", "server", "robots"}
+            raise SemcovError(f"{where}: expected a mapping with server (or verify) and robots keys")
+        extra = set(doc) - {"format", "server", "verify", "robots"}
         if extra:
             raise SemcovError(f"{where}: unknown field(s) {sorted(extra)}")
-        if doc.get("format", FORMAT) != FORMAT:
-            raise SemcovError(f"{where}.format: expected {FORMAT!r}, got {doc.get('format')!r}")
-        if "server" not in doc:
-            raise SemcovError(f"{where}.server: missing (the server's broadcast key)")
+        if doc.get("format", FORMAT) not in FORMATS:
+            raise SemcovError(f"{where}.format: expected one of {list(FORMATS)}, got {doc.get('format')!r}")
+        if "server" not in doc and "verify" not in doc:
+            raise SemcovError(f"{where}.server: missing (the server's key; a robot's share holds the server's public key, verify, instead)")
         robots = doc.get("robots") or {}
         if not isinstance(robots, Mapping):
             raise SemcovError(f"{where}.robots: expected a mapping of robot name to hex key")
-        ring = cls(_key(doc["server"], f"{where}.server"), {str(k): _key(v, f"{where}.robots.{k}") for k, v in robots.items()})
-        everything = [ring.server, *ring.robots.values()]
+        server = _key(doc["server"], f"{where}.server") if "server" in doc else None
+        verify = _public_key(doc["verify"], f"{where}.verify") if "verify" in doc else None
+        if server is not None and verify is not None and public_key_bytes(server) != verify:
+            raise SemcovError(f"{where}.verify: is not the public key of {where}.server")
+        ring = cls(server, {str(k): _key(v, f"{where}.robots.{k}") for k, v in robots.items()}, verify)
+        everything = [*([server] if server is not None else []), *ring.robots.values()]
         if len(set(everything)) != len(everything):
             raise SemcovError(f"{where}: every key must be distinct (a robot key equal to another key would let one impersonate the other)")
         return ring
+
+    def server_key(self) -> bytes:
+        """The server's secret key (SemcovError on a robot's share, which lacks it)."""
+        if self.server is None:
+            raise SemcovError("keys.server: missing: the server needs the team's full key file "
+                              "(a robot's share holds only its own key and the server's public key)")
+        return self.server
+
+    def public_key(self) -> bytes:
+        """The server's 32-byte Ed25519 public key: `verify`, or derived from `server`."""
+        if self.verify is not None:
+            return self.verify
+        return public_key_bytes(self.server_key())
 
     @classmethod
     def load(cls, path: str | Path) -> "Keyring":
@@ -151,7 +216,8 @@ class Keyring:
 
 
 def generate(names: Sequence[str], nbytes: int = KEY_DEFAULT) -> dict:
-    """A fresh key document for robots `names` (keys from `secrets.token_bytes`)."""
+    """A fresh key document for robots `names` (keys from `secrets.token_bytes`; the server's
+    public key is derived from its key, so the full document does not repeat it)."""
     if not KEY_MIN <= nbytes <= KEY_MAX:
         raise SemcovError(f"keys: key length {nbytes} bytes; expected {KEY_MIN}..{KEY_MAX}")
     return {"format": FORMAT, "server": secrets.token_bytes(nbytes).hex(),
@@ -207,8 +273,10 @@ def mission_key(key: bytes, mission_id: bytes) -> bytes:
 
 
 def mission_keyring(ring: Keyring, mission_id: bytes) -> Keyring:
-    """`ring` with every key replaced by its `mission_key` for `mission_id`."""
-    return Keyring(mission_key(ring.server, mission_id), {n: mission_key(k, mission_id) for n, k in ring.robots.items()})
+    """`ring` with every secret key replaced by its `mission_key` for `mission_id` (the server's
+    public key stays: signatures bind the mission id in what they sign)."""
+    server = None if ring.server is None else mission_key(ring.server, mission_id)
+    return Keyring(server, {n: mission_key(k, mission_id) for n, k in ring.robots.items()}, ring.public_key())
 
 
 def _hello_tag(key: bytes, context: str, msg) -> bytes:
@@ -229,6 +297,8 @@ class Security:
         self.base, self.mission, self.names = keyring, str(mission), list(names)
         self.mission_id = None if mission_id is None else bytes(mission_id)
         self.keyring = None if mission_id is None else mission_keyring(keyring, mission_id)
+        self._signer: Ed25519PrivateKey | None = None
+        self._verifier: Ed25519PublicKey | None = None
 
     def for_mission(self, mission_id: bytes) -> "Security":
         """The same team and keys, bound to mission `mission_id` (16 bytes)."""
@@ -255,17 +325,27 @@ class Security:
         name, key = self._robot(robot)
         verify(key, up_key(self.mission, name), data)
 
+    def _signed(self, msg: bytes | memoryview) -> bytes:
+        """What a broadcast signature covers: "semcov/2 signed" 0x00 || mission id || the broadcast
+        key expression || 0x00 || header || body."""
+        self._ring()
+        return _SIG_DOMAIN + bytes(self.mission_id or b"") + bcast_key(self.mission).encode("utf-8") + b"\x00" + bytes(msg)
+
     def seal_down(self, robot: int | None, msg: bytes) -> bytes:
-        """Seal a server message to robot `robot` (None: the broadcast key)."""
+        """Seal a server message to robot `robot`: its tag under that robot's key, or (None, the
+        broadcast key expression) the server's 64-byte Ed25519 signature, which no robot can make."""
         if robot is None:
-            return seal(self._ring().server, bcast_key(self.mission), msg)
+            if self._signer is None:
+                self._signer = signing_key(self.base.server_key())
+            return bytes(msg) + self._signer.sign(self._signed(msg))
         name, key = self._robot(robot)
         return seal(key, to_key(self.mission, name), msg)
 
     def verify_down(self, robot: int, data: bytes, broadcast: bool | None = None) -> bool:
-        """Check a server message received by robot `robot` on its own key (broadcast False), the
-        broadcast key (True) or either (None); returns True if it verified under the broadcast
-        key, False under the robot's own key (SemcovError if under neither)."""
+        """Check a server message received by robot `robot` on its own key (broadcast False: its
+        tag under this robot's key), the broadcast key (True: the server's signature) or either
+        (None); returns True if it carries the server's signature, False if it verified under the
+        robot's own key (SemcovError if neither)."""
         if broadcast is not True:
             name, key = self._robot(robot)
             try:
@@ -274,7 +354,16 @@ class Security:
             except SemcovError:
                 if broadcast is False:
                     raise
-        verify(self._ring().server, bcast_key(self.mission), data)
+        if len(data) < SIGNATURE_BYTES + 1:
+            raise SemcovError(f"auth: byte 0: message of {len(data)} bytes cannot hold a {SIGNATURE_BYTES}-byte signature")
+        if self._verifier is None:
+            self._verifier = Ed25519PublicKey.from_public_bytes(self.base.public_key())
+        view = memoryview(data)
+        cut = len(data) - SIGNATURE_BYTES
+        try:
+            self._verifier.verify(bytes(view[cut:]), self._signed(view[:cut]))
+        except InvalidSignature:
+            raise SemcovError(f"auth: byte {cut}: not signed by the server for {bcast_key(self.mission)}") from None
         return True
 
     # ---- handshake: the long-term per-robot key, its own tag domain --------------------------------
@@ -335,11 +424,12 @@ def key_document(names: Sequence[str], source: str | Path | None = None, only: s
     else:
         ring = Keyring.load(source)
         ring.require(names)
-        doc = {"format": FORMAT, "server": ring.server.hex(), "robots": {n: ring.robot(n).hex() for n in names}}
+        doc = {"format": FORMAT, "server": ring.server_key().hex(), "robots": {n: ring.robot(n).hex() for n in names}}
     if only is not None:
         if only not in names:
             raise SemcovError(f"--only: {only!r} is not in the world's team {list(names)}")
-        doc["robots"] = {only: doc["robots"][only]}
+        verify = public_key_bytes(bytes.fromhex(doc["server"])).hex()
+        doc = {"format": FORMAT, "verify": verify, "robots": {only: doc["robots"][only]}}  # no server key: it signs
     return doc
 
 
@@ -349,7 +439,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("world", type=Path)
     p.add_argument("--out", type=Path, required=True, help="key file to write (mode 0600)")
     p.add_argument("--from", dest="source", type=Path, help="split this existing key file instead of generating one")
-    p.add_argument("--only", help="write only the server key and this robot's key (the share to install on that robot)")
+    p.add_argument("--only", help="write only this robot's key and the server's public key (the share to install on that robot)")
     p.add_argument("--bytes", type=int, default=KEY_DEFAULT)
     p.add_argument("--force", action="store_true", help="replace an existing --out file (its keys stop working)")
     a = p.parse_args(argv)
@@ -359,7 +449,8 @@ def main(argv: list[str] | None = None) -> int:
     except SemcovError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    print(f"wrote {a.out}: server key and {len(doc['robots'])} robot key(s)")
+    what = "server key, its public key" if "server" in doc else "the server's public key"
+    print(f"wrote {a.out}: {what} and {len(doc['robots'])} robot key(s)")
     return 0
 
 

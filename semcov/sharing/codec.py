@@ -52,8 +52,9 @@ class Codec:
 
     @cached_property
     def max_bytes(self) -> int:
-        """Longest valid message of any type on this grid (bytes)."""
-        return wire.max_any_message_bytes(self.shape, self.num_classes, self.version)
+        """Longest valid message of any type on this grid, signed broadcasts included (bytes)."""
+        longest = wire.max_any_message_bytes(self.shape, self.num_classes, self.version)
+        return max(longest, wire.max_signed_bytes(self.shape, self.num_classes)) if self.version == 2 else longest
 
     def delta(self, sender: int, seq: int, cells: np.ndarray, classes: np.ndarray, epoch: int = 0) -> bytes:
         """Encode a delta in the agreed encoding (v2: unsealed, with `epoch` in the header)."""
@@ -69,9 +70,10 @@ class Codec:
                                        version=self.version, epoch=epoch)
         return wire.encode_validated_delta(wire.SERVER_ID, seq & 0xFFFF, cells, classes, self.n_cells, version=self.version, epoch=epoch)
 
-    def decode(self, data: bytes) -> wire.Message:
-        """Decode and validate against the grid, the class table and the version."""
-        return wire.decode(data, self.shape, self.classes, self.num_classes, self.version)
+    def decode(self, data: bytes, signed: bool = False) -> wire.Message:
+        """Decode and validate against the grid, the class table and the version (`signed`: a v2
+        server broadcast, ending in a 64-byte signature instead of the tag)."""
+        return wire.decode(data, self.shape, self.classes, self.num_classes, self.version, signed)
 
 
 class Rejected(Exception):
@@ -82,16 +84,18 @@ class Rejected(Exception):
         self.reason = reason
 
 
-def verified(codec: Codec, data: bytes, verify: Callable[[], object] | None) -> wire.Message:
+def verified(codec: Codec, data: bytes, verify: Callable[[], bool | None] | None) -> wire.Message:
     """`data` decoded by `codec` once `verify()` (None: no check, wire version 1) has accepted it;
-    `verify` raises SemcovError for a tag that does not check. Raises Rejected("bad_tag") or
+    `verify` raises SemcovError for a tag or signature that does not check and returns True for a
+    message that ends in the server's broadcast signature. Raises Rejected("bad_tag") or
     Rejected("malformed")."""
+    signed = False
     if verify is not None:
         try:
-            verify()
+            signed = bool(verify())
         except SemcovError:
             raise Rejected("bad_tag") from None
     try:
-        return codec.decode(data)
+        return codec.decode(data, signed)
     except SemcovError:
         raise Rejected("malformed") from None

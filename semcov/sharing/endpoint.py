@@ -209,31 +209,21 @@ class RobotEndpoint:
         or either (None); the tag is checked under that key before anything is decoded."""
         if len(data) > self.codec.max_bytes:
             return self._reject("too_long")
-        via_bcast = False
         security = self.security
         if self.v2:
             if len(data) and data[0] == (wire.MISSION << 4) | 2:
                 return self._on_mission(data, now, broadcast)
             if security is None:
                 return self._reject("no_mission")
-
-        def check() -> None:
-            nonlocal via_bcast
-            if security is not None:
-                via_bcast = security.verify_down(self.id, data, broadcast)
-
         try:
-            msg = verified(self.codec, data, check if self.v2 else None)
+            msg = verified(self.codec, data, (lambda: security.verify_down(self.id, data, broadcast)) if security is not None else None)
         except Rejected as e:
             return self._reject(e.reason)
+        via_bcast = len(msg.tag) == wire.SIGNATURE_BYTES  # under the server's signature, not this robot's key
         if msg.sender != wire.SERVER_ID:
             return self._reject("not_from_server")
         if msg.kind not in wire.DELTA_TYPES and msg.kind not in (wire.SNAPSHOT, wire.ACK):
             return self._reject("not_for_robot")
-        if via_bcast and msg.kind == wire.SNAPSHOT:
-            # the server sends snapshots under the recipient's own key only: one under the
-            # broadcast key, which every robot holds, can only be a robot's forgery
-            return self._reject("snapshot_on_broadcast")
         if self.v2:
             self.last_heard = now
             if msg.epoch < self.server_epoch:
@@ -268,8 +258,8 @@ class RobotEndpoint:
                 self.need_snapshot = False
                 self.view = msg.classes.astype(np.int16).copy()
                 self.down = seq
-                # the snapshot is the server's word on its head: a newer head claimed by a
-                # broadcast heartbeat (forgeable by any robot) is believed again only when repeated
+                # the snapshot is the server's word on its head: a newer head claimed by an
+                # earlier heartbeat is believed again only when a heartbeat repeats it
                 self.server_ahead = min(self.server_ahead, seq)
                 for s in [s for s in self.held if s <= seq]:
                     self._pop_held(s)

@@ -70,6 +70,61 @@ def oracle_max_len(kind: int, n: int, k: int, ver: int) -> int:
     return h + t
 
 
+def _oracle_compact(body: bytes, h: int, n: int, k: int, ids: set[int]) -> dict[str, list[int]]:
+    """The cells and classes of a DELTA_COMPACT body (bit by bit, as the spec words it)."""
+    ib, cb = max(1, _bitlen(n - 1)), max(1, _bitlen(k))
+    w = max(8, ib + cb)
+    if not body:
+        raise OracleReject(h, "no records")
+    bits = "".join(format(x, "08b") for x in body)
+    count = len(bits) // w
+    if len(body) != -(-(count * w) // 8):
+        raise OracleReject(h + len(body) - 1, "not whole records")
+    cells, classes, seen = [], [], set()
+    for j in range(count):
+        rec = bits[j * w : (j + 1) * w]
+        idx, cv, pad = int(rec[:ib], 2), int(rec[ib : ib + cb], 2), rec[ib + cb :]
+        if idx >= n:
+            raise OracleReject(h + (j * w) // 8, "index")
+        if cv > k or (cv < k and cv not in ids):
+            raise OracleReject(h + (j * w + ib) // 8, "class")
+        if "1" in pad:
+            raise OracleReject(h + (j * w + ib + cb) // 8, "padding in record")
+        if idx in seen:
+            raise OracleReject(h + (j * w) // 8, "repeat")
+        seen.add(idx)
+        cells.append(idx)
+        classes.append(-1 if cv == k else cv)
+    if "1" in bits[count * w :]:
+        raise OracleReject(h + (count * w) // 8, "padding after records")
+    return {"cells": cells, "classes": classes}
+
+
+def _oracle_acks(body: bytes, h: int, ver: int) -> list[tuple[int, int, int, int]]:
+    """The (robot, seq, epoch, flags) records of an ACK body."""
+    rl = 3 if ver == 1 else 8
+    if len(body) % rl:
+        raise OracleReject(h + (len(body) // rl) * rl, "truncated ack")
+    if len(body) // rl > 255:
+        raise OracleReject(h + 255 * rl, "too many acks")
+    acks, seen = [], set()
+    for j in range(len(body) // rl):
+        o = j * rl
+        robot = body[o]
+        if robot == 255:
+            raise OracleReject(h + o, "robot 255")
+        if robot in seen:
+            raise OracleReject(h + o, "robot twice")
+        seen.add(robot)
+        if ver == 1:
+            acks.append((robot, _be(body[o + 1 : o + 3]), 0, 0))
+        else:
+            if body[o + 7] & 0xFE:
+                raise OracleReject(h + o + 7, "flags")
+            acks.append((robot, _be(body[o + 5 : o + 7]), _be(body[o + 1 : o + 5]), body[o + 7]))
+    return acks
+
+
 def oracle_decode(data: bytes, shape: tuple[int, int], table: tuple[int, ...] | None, k: int) -> dict:
     """Decode `data` following docs/wire_format.md step by step (section "Validation"): returns the
     fields of an accepted message, raises OracleReject(offset) for a rejected one."""
@@ -126,32 +181,7 @@ def oracle_decode(data: bytes, shape: tuple[int, int], table: tuple[int, ...] | 
             classes.append(cls_of(c))
         return {**out, "cells": cells, "classes": classes}
     if kind == 6:
-        ib, cb = max(1, _bitlen(n - 1)), max(1, _bitlen(k))
-        w = max(8, ib + cb)
-        if not body:
-            raise OracleReject(h, "no records")
-        bits = "".join(format(x, "08b") for x in body)
-        count = len(bits) // w
-        if len(body) != -(-(count * w) // 8):
-            raise OracleReject(h + len(body) - 1, "not whole records")
-        cells, classes, seen = [], [], set()
-        for j in range(count):
-            rec = bits[j * w : (j + 1) * w]
-            idx, cv, pad = int(rec[:ib], 2), int(rec[ib : ib + cb], 2), rec[ib + cb :]
-            if idx >= n:
-                raise OracleReject(h + (j * w) // 8, "index")
-            if cv > k or (cv < k and cv not in ids):
-                raise OracleReject(h + (j * w + ib) // 8, "class")
-            if "1" in pad:
-                raise OracleReject(h + (j * w + ib + cb) // 8, "padding in record")
-            if idx in seen:
-                raise OracleReject(h + (j * w) // 8, "repeat")
-            seen.add(idx)
-            cells.append(idx)
-            classes.append(-1 if cv == k else cv)
-        if "1" in bits[count * w :]:
-            raise OracleReject(h + (count * w) // 8, "padding after records")
-        return {**out, "cells": cells, "classes": classes}
+        return {**out, **_oracle_compact(body, h, n, k, ids)}
     if kind == 3:
         if len(body) < 4:
             raise OracleReject(size - t, "truncated dims")
@@ -178,27 +208,7 @@ def oracle_decode(data: bytes, shape: tuple[int, int], table: tuple[int, ...] | 
         if len(body) != want:
             raise OracleReject(h + min(len(body), want), "fixed body length")
         return {**out, "nonce": bytes(body[:16]), "mission": bytes(body[16:])}
-    rl = 3 if ver == 1 else 8
-    if len(body) % rl:
-        raise OracleReject(h + (len(body) // rl) * rl, "truncated ack")
-    if len(body) // rl > 255:
-        raise OracleReject(h + 255 * rl, "too many acks")
-    acks, seen = [], set()
-    for j in range(len(body) // rl):
-        o = j * rl
-        robot = body[o]
-        if robot == 255:
-            raise OracleReject(h + o, "robot 255")
-        if robot in seen:
-            raise OracleReject(h + o, "robot twice")
-        seen.add(robot)
-        if ver == 1:
-            acks.append((robot, _be(body[o + 1 : o + 3]), 0, 0))
-        else:
-            if body[o + 7] & 0xFE:
-                raise OracleReject(h + o + 7, "flags")
-            acks.append((robot, _be(body[o + 5 : o + 7]), _be(body[o + 1 : o + 5]), body[o + 7]))
-    return {**out, "acks": acks}
+    return {**out, "acks": _oracle_acks(body, h, ver)}
 
 
 _OFFSET = re.compile(r"^wire: byte (\d+): ")

@@ -132,10 +132,16 @@ class SecureNet:
 
     def start_robot(self, i: int, epoch: int | None = None) -> RobotEndpoint:
         """(Re)start robot i with `epoch` (from its state file), or None: ask the server."""
-        ep = self.robots[i] = RobotEndpoint(i, self.base, self.codec, self.endpoint_config, security=self.security, epoch=epoch)
+        ep = self.robots[i] = RobotEndpoint(i, self.base, self.codec, self.endpoint_config, security=self.robot_security(i), epoch=epoch)
         ep.history = {}
         self._queue = [m for m in self._queue if m[4] != ("down", i)]
         return ep
+
+    def robot_security(self, i: int) -> Security:
+        """What robot i holds: its own key and the server's public key (its share), no server key."""
+        name = self.names[i]
+        share = Keyring(None, {name: self.keyring.robot(name)}, self.keyring.public_key())
+        return Security(share, self.security.mission, self.names)
 
     def live_server(self) -> MapServer:
         """The running server (SemcovError when it is down)."""

@@ -51,6 +51,7 @@ from typing import Iterable, NamedTuple
 import numpy as np
 
 from semcov.core.errors import SemcovError
+from semcov.sharing.auth import Keyring
 
 FORMAT = "semcov-server-state/2"
 MAC_BYTES = 16
@@ -85,10 +86,10 @@ def fingerprint(classes: np.ndarray, class_ids, names, encoding: str) -> str:
     return h.hexdigest()
 
 
-def state_key(keyring) -> bytes:
+def state_key(keyring: Keyring) -> bytes:
     """The key of the state file's MACs, from a `semcov.sharing.auth.Keyring`: SHA-256 over the
     server key and every robot key (by name), which together only the server holds."""
-    h = hashlib.sha256(b"semcov state mac\x00" + keyring.server)
+    h = hashlib.sha256(b"semcov state mac\x00" + keyring.server_key())
     for name in sorted(keyring.robots):
         h.update(name.encode() + b"\x00" + keyring.robots[name])
     return h.digest()

@@ -28,10 +28,11 @@ Version 2 (`Codec(version=2)`, with a `semcov.sharing.auth.Security`) adds, per 
   naming the current epoch, so a robot that restarted without its state file moves past it. A robot
   that sees a new server epoch drops held relays, asks for a snapshot and retransmits at once.
 - authentication: a message is decoded only after its tag checks under the key of the link it came
-  on, and its header sender must be that link's robot; every rejection is counted with its reason.
-- mission identity: keys are derived per mission id (`semcov.sharing.auth.mission_keyring`); a
-  robot learns the id with HELLO (a fresh nonce), answered by MISSION on its own key; it accepts a
-  SNAPSHOT, and its own ACK record, only under its own key, never the broadcast key.
+  on (a broadcast: the server's Ed25519 signature, which no robot can make), and its header sender
+  must be that link's robot; every rejection is counted with its reason.
+- mission identity: keys are derived per mission id (`semcov.sharing.auth.mission_keyring`; the
+  signature covers the mission id); a robot learns the id with HELLO (a fresh nonce), answered by
+  MISSION on its own key; it takes a SNAPSHOT, and its own ACK record, only under its own key.
 - bounds: a message longer than the longest valid one for the grid is dropped before anything else;
   early deltas and relays are held up to `hold_bytes` per robot; RESYNC is answered at most once per
   `resync_min_interval_s` per robot; DONE carries the robot's last correction number, and a robot is

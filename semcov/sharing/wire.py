@@ -38,18 +38,28 @@ from typing import Any, Iterable
 import numpy as np
 
 from semcov.core.errors import SemcovError
+from semcov.sharing.wire_records import (  # noqa: F401  (first_repeat, CHUNK: public names of this module too)
+    CHUNK,
+    NARROW_LIMIT,
+    UNKNOWN_BYTE,
+    _bit_fields,
+    _class_values,
+    _fail,
+    _records,
+    _valid_list,
+    first_repeat,
+)
 
 VERSION = 1  # the version `encode_*` writes unless told otherwise (the in-process loop's)
 VERSIONS = (1, 2)
 SERVER_ID = 255
-UNKNOWN_BYTE = 255
 HEADER_BYTES = 4  # version 1
 HEADER_V2 = 8
 TAG_BYTES = 16  # version 2 trailer
+SIGNATURE_BYTES = 64  # version 2 trailer of the server's broadcasts (edition 3): an Ed25519 signature
 ACK_RECORD = {1: 3, 2: 8}
 ACK_DONE = 0x01  # v2 ACK record flag: the robot announced DONE and all its corrections are accepted
 MAX_ROBOTS = 255  # robot ids 0..254
-CHUNK = 4096  # records validated per step (bounds the decoder's working set)
 
 DELTA, DELTA_WIDE, SNAPSHOT, RESYNC, ACK, DELTA_COMPACT, DONE, HELLO, MISSION = 1, 2, 3, 4, 5, 6, 7, 8, 9
 NONCE_BYTES = MISSION_ID_BYTES = 16
@@ -67,7 +77,7 @@ TYPE_NAMES = {
 }
 TYPES_BY_VERSION = {1: (DELTA, DELTA_WIDE, SNAPSHOT, RESYNC, ACK, DELTA_COMPACT), 2: tuple(TYPE_NAMES)}
 DELTA_TYPES = (DELTA, DELTA_WIDE, DELTA_COMPACT)
-NARROW_LIMIT = 1 << 16  # cells addressable by the 2-byte index
+SIGNED_TYPES = (*DELTA_TYPES, ACK)  # what the server broadcasts, signed: relays and heartbeats
 WIDE_LIMIT = 1 << 32
 
 
@@ -406,16 +416,19 @@ def _max_bytes(kind: int, rows: int, cols: int, num_classes: int, version: int) 
 
 
 def max_any_message_bytes(shape: tuple[int, int], num_classes: int = 10, version: int = 1) -> int:
-    """The longest valid message of any type of `version` on the grid (what a transport may carry)."""
+    """The longest valid tagged message of any type of `version` on the grid (v2: a signed
+    broadcast may be longer, `max_signed_bytes`)."""
     return max(max_message_bytes(k, shape, num_classes, version) for k in TYPES_BY_VERSION[version])
+
+
+def max_signed_bytes(shape: tuple[int, int], num_classes: int = 10) -> int:
+    """The longest valid signed v2 broadcast (a relay or heartbeat ending in a 64-byte signature
+    instead of the 16-byte tag) on the grid (bytes)."""
+    return max(max_message_bytes(k, shape, num_classes, 2) for k in SIGNED_TYPES) + SIGNATURE_BYTES - TAG_BYTES
 
 
 # ---------------------------------------------------------------------------------------------
 # decoding
-
-
-def _fail(offset: int, what: str) -> SemcovError:
-    return SemcovError(f"wire: byte {offset}: {what}")
 
 
 @dataclass(frozen=True)
@@ -451,6 +464,7 @@ def decode(
     classes: Iterable[int] | None = None,
     num_classes: int = 10,
     version: int | None = None,
+    signed: bool = False,
 ) -> Message:
     """Decode one message, validating every field in the order docs/wire_format.md lists.
 
@@ -462,6 +476,9 @@ def decode(
         classes: class ids accepted (default 0..num_classes-1); unknown (255) is always accepted.
         num_classes: class-table size K (1..255), needed by DELTA_COMPACT.
         version: the only header version this receiver accepts (None: 1 or 2).
+        signed: a v2 server broadcast (a relay or heartbeat): it ends in a 64-byte signature
+            instead of the 16-byte tag (checked by `semcov.sharing.auth`), and only those types
+            are accepted.
     Raises:
         SemcovError naming the byte offset for truncated input, bad type or version, a message
         longer than allowed, index out of range, repeated cell, unknown class, trailing bytes or
@@ -475,7 +492,7 @@ def decode(
                                        and shape[0] * shape[1] <= WIDE_LIMIT else check_shape(shape))
     valid = class_table(classes, num_classes)
     accept = None if version is None else _check_version(version)
-    frame = _frame(view, grid, valid, num_classes, accept)
+    frame = _frame(view, grid, valid, num_classes, accept, signed)
     if frame.kind in (DELTA, DELTA_WIDE):
         return _decode_delta(frame)
     if frame.kind == DELTA_COMPACT:
@@ -487,9 +504,10 @@ def decode(
     return _decode_ack(frame)
 
 
-def _frame(view: memoryview, grid: tuple[int, int] | None, valid: np.ndarray, num_classes: int, accept: int | None) -> _Frame:
+def _frame(view: memoryview, grid: tuple[int, int] | None, valid: np.ndarray, num_classes: int, accept: int | None,
+           signed: bool = False) -> _Frame:
     """Check the header (type, version, length limits, epoch, who may send the type) and cut the
-    message into header, body and tag."""
+    message into header, body and tag (`signed`: a v2 broadcast's signature)."""
     size = len(view)
     if size < 1:
         raise _fail(0, "empty message; a header needs at least 4 bytes")
@@ -500,14 +518,16 @@ def _frame(view: memoryview, grid: tuple[int, int] | None, valid: np.ndarray, nu
         raise _fail(0, f"unknown message type {kind} for version {ver}; expected one of {list(TYPES_BY_VERSION[ver])}")
     if accept is not None and ver != accept:
         raise _fail(0, f"version {ver} not accepted by this receiver; expected {accept}")
-    h, t = header_bytes(ver), trailer_bytes(ver)
+    if signed and (ver != 2 or kind not in SIGNED_TYPES):
+        raise _fail(0, f"{TYPE_NAMES[kind]} version {ver} is not a signed broadcast; expected a version 2 relay or heartbeat")
+    h, t = header_bytes(ver), (SIGNATURE_BYTES if signed else trailer_bytes(ver))
     if grid is not None and kind not in FIXED_BODY:  # those have a fixed length, checked below
-        limit = _max_bytes(kind, grid[0], grid[1], check_num_classes(num_classes), ver)
+        limit = _max_bytes(kind, grid[0], grid[1], check_num_classes(num_classes), ver) + t - trailer_bytes(ver)
         if size > limit:
             raise _fail(limit, f"{TYPE_NAMES[kind]} of {size} bytes is longer than the longest valid one ({limit} bytes) on a {grid[0]}x{grid[1]} grid")
     if size < h + t:
-        what = "header" if size < h else "tag"
-        raise _fail(size, f"truncated {what}: message has {size} bytes, a version {ver} header{' and tag' if t else ''} need {h + t}")
+        what = "header" if size < h else ("signature" if signed else "tag")
+        raise _fail(size, f"truncated {what}: message has {size} bytes, a version {ver} header{(' and signature' if signed else ' and tag') if t else ''} need {h + t}")
     sender, seq = view[1], int.from_bytes(view[2:4], "big")
     epoch = 0
     if ver == 2:
@@ -670,127 +690,6 @@ def _decode_ack(f: _Frame) -> Message:
             epochs.append(int.from_bytes(body[o + 1 : o + 5], "big"))
             flags.append(fl)
     return f.message(acks=tuple(acks), ack_epochs=tuple(epochs), ack_flags=tuple(flags))
-
-
-def _bit_fields(raw: np.ndarray, offsets: np.ndarray, wb: int, lanes: np.ndarray) -> np.ndarray:
-    """uint64 values of the wb-bit fields (wb <= 40) starting at bit `offsets` of `raw` (MSB first)."""
-    start = offsets >> np.uint64(3)
-    shift = offsets & np.uint64(7)
-    pos = start[:, None] + lanes[None, :]
-    last = np.uint64(raw.size - 1)
-    got = raw[np.minimum(pos, last).astype(np.int64)].astype(np.uint64)
-    got[pos > last] = 0
-    window = np.zeros(offsets.size, dtype=np.uint64)
-    for j in range(8):
-        window = (window << np.uint64(8)) | got[:, j]
-    return (window >> (np.uint64(64 - wb) - shift)) & np.uint64((1 << wb) - 1)
-
-
-def _records(n: int, limit: int, budget: int, cls_dtype, fields, where, what, chunk: int) -> tuple[np.ndarray, np.ndarray]:
-    """Validate and convert n delta records, `chunk` at a time, in record order.
-
-    fields(a, b) -> (cell indices, class bytes, masks): one boolean mask per field in field order
-    (index, class[, padding]) marking bad records a..b-1. The first failing record is reported:
-    its first bad field, or, if its fields are all valid, a cell named by an earlier record."""
-    cells = np.empty(n, dtype=np.uint16 if limit <= NARROW_LIMIT else np.uint32)
-    cls = np.empty(n, dtype=cls_dtype)
-    rep = _Repeats(n, limit, budget)
-    for a in range(0, n, chunk):
-        b = min(n, a + chunk)
-        c, k, masks = fields(a, b)
-        firsts = [(int(np.argmax(m)), f) for f, m in enumerate(masks) if m.any()]
-        bad = min(firsts) if firsts else None
-        end = b if bad is None else a + bad[0]
-        cells[a:end] = c[: end - a]
-        j = rep.check(a, cells[a:end], cells, bad is not None)
-        if j is not None:
-            raise _fail(where(j, 0), f"record {j}: cell index {int(cells[j])} repeated; a delta names each cell once")
-        if bad is not None:
-            raise _fail(where(a + bad[0], bad[1]), what(a + bad[0], bad[1]))
-        cls[a:b] = _class_values(k, cls_dtype)
-    j = rep.finish(cells)
-    if j is not None:
-        raise _fail(where(j, 0), f"record {j}: cell index {int(cells[j])} repeated; a delta names each cell once")
-    return cells, cls
-
-
-class _Repeats:
-    """Finds the first record whose cell an earlier record named, chunk by chunk: a packed bitmap
-    of the grid (n_cells / 8 bytes) when that is no larger than the message, else one sorted copy
-    of the cells once every record's fields are valid (or up to the first invalid one)."""
-
-    def __init__(self, n: int, n_cells: int, budget: int):
-        self.small = n <= CHUNK
-        self.bits = np.zeros((n_cells + 7) // 8, dtype=np.uint8) if not self.small and (n_cells + 7) // 8 <= budget else None
-
-    def check(self, a: int, chunk: np.ndarray, cells: np.ndarray, stopping: bool) -> int | None:
-        """First repeat among the records before a + len(chunk), absolute index (`stopping`: the
-        next record has an invalid field, so no later chunk follows)."""
-        if self.small:
-            return first_repeat(cells[: a + chunk.size])
-        if self.bits is None:
-            return first_repeat(cells[: a + chunk.size], sort=True) if stopping else None
-        c = chunk.astype(np.int64)
-        byte, bit = c >> 3, (np.uint8(1) << (c & 7).astype(np.uint8))
-        hit = (self.bits[byte] & bit) != 0
-        cand = [x for x in (first_repeat(chunk), int(np.argmax(hit)) if hit.any() else None) if x is not None]
-        np.bitwise_or.at(self.bits, byte, bit)
-        return a + min(cand) if cand else None
-
-    def finish(self, cells: np.ndarray) -> int | None:
-        """After the last chunk: the first repeat of the whole delta (sorted mode only)."""
-        if self.small or self.bits is not None:
-            return None
-        return first_repeat(cells, sort=True)
-
-
-def first_repeat(cells: np.ndarray, sort: bool = False) -> int | None:
-    """Index of the first entry of `cells` equal to an earlier entry, or None (sort=True: with one
-    sorted copy of `cells` and chunked scans instead of np.unique's index arrays)."""
-    n = cells.size
-    if n <= 1:
-        return None
-    if not sort:
-        _, first = np.unique(cells, return_index=True)
-        if first.size == n:
-            return None
-        rep = np.ones(n, dtype=bool)
-        rep[first] = False
-        return int(np.argmax(rep))
-    s = np.sort(cells)
-    dup = []
-    for a in range(0, n - 1, CHUNK):
-        hi, lo = s[a + 1 : a + 1 + CHUNK], s[a : a + CHUNK]
-        eq = hi == lo[: hi.size]
-        if eq.any():
-            dup.append(np.unique(hi[eq]))
-    del s
-    if not dup:
-        return None
-    values = np.unique(np.concatenate(dup))
-    seen: set[int] = set()
-    for a in range(0, n, CHUNK):
-        c = cells[a : a + CHUNK]
-        for k in np.flatnonzero(np.isin(c, values)).tolist():
-            v = int(c[k])
-            if v in seen:
-                return a + k
-            seen.add(v)
-    return None
-
-
-def _class_values(cbytes: np.ndarray, dtype) -> np.ndarray:
-    """Class bytes -> class ids (255 -> -1) in `dtype`."""
-    if dtype == np.int8:
-        return cbytes.view(np.int8)  # 255 reads as -1, ids <= 126 unchanged
-    out = cbytes.astype(np.int16)
-    out[cbytes == UNKNOWN_BYTE] = -1
-    return out
-
-
-def _valid_list(valid: np.ndarray) -> str:
-    ids = [i for i in np.nonzero(valid)[0].tolist() if i != UNKNOWN_BYTE]
-    return f"{ids} or 255 (unknown)"
 
 
 def seq_diff(a: int, b: int) -> int:
