@@ -17,27 +17,25 @@ cells never confirmed enterable, cut off, mapped off-limits).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Sequence
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 
 from semcov.core.errors import SemcovError
-from semcov.core.gridsearch import bfs_distance
 from semcov.core.grid import SemanticGrid
-from semcov.mission.replan import dynamics_path_check
-from semcov.mission.replan import regional_route, splice_route
+from semcov.core.plans import Plan
+from semcov.core.team import Robot
+from semcov.mission.outcome import MissionOutcome, MissionTally, covered_any, mission_ending, mission_figures, scouting_figures
+from semcov.mission.replan import PathCheck, dynamics_path_check, regional_route, splice_route
 from semcov.mission.robot import Hold, MissionRobot, Replan, capability_lut, ownership
 from semcov.mission.safety import EntryRule, TeamBelief
 from semcov.mission.scouting import ScoutBoard
 from semcov.mission.sensing import SensorModel
 from semcov.mission.truth import Truth, world_truth
-from semcov.core.plans import Plan
-from semcov.sharing import wire
 from semcov.sharing.faults import FaultPlan, LinkFaults
 from semcov.sharing.policies import EventDeltaPolicy, EventFullMapPolicy, PeriodicFullMapPolicy, PolicyMeter, RawImagePolicy
 from semcov.sharing.sync import Codec, EndpointConfig, MapServer, RobotEndpoint
-from semcov.sharing.transport import InProcessBus, Transport, bytes_by_kind
-from semcov.core.team import Robot
+from semcov.sharing.transport import InProcessBus, Transport
 
 SERVER = "server"
 
@@ -147,7 +145,7 @@ class MissionResult:
         return dict(self.figures)
 
 
-def world_path_check(world, session=None):
+def world_path_check(world, session=None) -> tuple[PathCheck, str]:
     """(check, note) for replanned paths in `world` (see `semcov.mission.replan.dynamics_path_check`),
     judged by `session` (the run's `dynamics.feasibility.GroundingSession`; a new one for the world
     when None)."""
@@ -168,14 +166,37 @@ def run_world_mission(world, plan: Plan, faults: FaultPlan | None = None, path_c
     if faults is None:
         faults = fault_plan_from_spec(world.faults)
     if world.sharing.transport != "zenoh":
-        return run_mission(world.grid, world.team, plan, truth, config, faults, world.taxonomy.num_classes, path_check=path_check)
+        return run_mission(world.grid, world.team, plan, truth, config, faults, world.taxonomy.num_classes,
+                           MissionHooks(path_check=path_check))
     from semcov.sharing.zenoh_transport import ZenohBus
 
     bus = ZenohBus([r.name for r in world.team], "run", world.sharing.endpoint, faults)
     try:
-        return run_mission(world.grid, world.team, plan, truth, config, faults, world.taxonomy.num_classes, transport=bus, path_check=path_check)
+        return run_mission(world.grid, world.team, plan, truth, config, faults, world.taxonomy.num_classes,
+                           MissionHooks(transport=bus, path_check=path_check))
     finally:
         bus.close()
+
+
+class _Bus(Transport, Protocol):
+    """A transport that says how many messages are still on their way (the loop settles only
+    when none is): the in-process bus and the Zenoh bus."""
+
+    @property
+    def in_flight(self) -> int:
+        """Messages sent but not yet delivered."""
+        ...
+
+
+@dataclass(frozen=True)
+class MissionHooks:
+    """What a mission plugs in besides its settings: `transport` (a `Transport` with `in_flight`;
+    None: a new in-process bus with the run's faults) and `path_check` ((check, note) from
+    `semcov.mission.replan.dynamics_path_check`, applied to every replanned route when
+    `MissionConfig.use_dynamics`; None: capability constraints only)."""
+
+    transport: Transport | None = None
+    path_check: tuple[PathCheck, str] | None = None
 
 
 def run_mission(
@@ -186,8 +207,7 @@ def run_mission(
     config: MissionConfig = MissionConfig(),
     faults: FaultPlan | None = None,
     num_classes: int = 10,
-    transport: Transport | None = None,
-    path_check=None,
+    hooks: MissionHooks = MissionHooks(),
 ) -> MissionResult:
     """Execute `plan` in `truth` with the closed loop (see the module docstring).
 
@@ -196,194 +216,282 @@ def run_mission(
         team, plan: the robots and their initial plan (from any planner).
         truth: the true world (`semcov.mission.truth`), reset before the run.
         config: timing and sensing; faults: per-link faults of the transport.
-        transport: a `Transport` (default: a new InProcessBus with `faults`).
-        path_check: (check, note) from `semcov.mission.replan.dynamics_path_check`, applied to every
-            replanned route when `config.use_dynamics` (None: capability constraints only).
+        num_classes: classes of the taxonomy (the wire codec's and the capability table's size).
+        hooks: the transport and the dynamics check of replanned routes (`MissionHooks`).
     """
     if len(plan.paths) != len(team):
         raise SemcovError(f"mission: plan has {len(plan.paths)} paths for {len(team)} robots")
     if len(team) > 255:
         raise SemcovError("mission: at most 255 robots share one server (1-byte sender id)")
     truth.reset()
-    shape = grid.shape
-    n_cells = shape[0] * shape[1]
-    dt = 1.0 / config.f_hz
-    move_every = max(1, int(round(config.f_hz / config.speed_cells_per_s)))
-    codec = Codec(shape, num_classes, None, config.encoding)
-    bus = transport or InProcessBus(faults)
-    server = MapServer(grid.classes, codec, range(len(team)))
-    lut = capability_lut(team, num_classes)
-    starts = np.array([r.start for r in team], dtype=np.int64)
-    owner0 = plan.assignment().reshape(-1).astype(np.int64)
-    check, dyn_note = path_check if (path_check and config.use_dynamics) else (None, "dynamics check not requested")
-    dyn_ok = check.cell_ok() if check is not None and hasattr(check, "cell_ok") else None
-    robots = []
-    sensor = config.sensor()
-    belief = team_belief(grid, lut, config)
-    rule = None if belief is None else belief.rule
-    scouts = belief is not None and config.scout and any(r.platform == "uav" for r in team)
-    board = ScoutBoard(config.scout_horizon, move_every * dt) if scouts else None
-    for i, robot in enumerate(team):
-        ep = RobotEndpoint(i, grid.classes, codec, EndpointConfig(config.rto_s, config.gap_timeout_s, config.resync_interval_s))
-        path = np.asarray(plan.paths[i], dtype=np.int64).reshape(-1, 2)
-        mr = MissionRobot(
-            i, robot, ep, path[1:].copy(), owner0.copy(), lut, tuple(robot.start),
-            np.zeros(shape, dtype=bool), np.zeros(shape, dtype=bool), path_check=check, dyn_ok=dyn_ok,
-            sensor=sensor, belief=belief, board=board,
-        )
-        if check is not None:
-            _ground_initial_route(mr, ownership(grid.classes, owner0, lut, starts, dyn_ok) if dyn_ok is not None else None)
-        mr.visited[robot.start] = True
-        mr.covered[robot.start] = bool(lut[i, truth.classes[robot.start] + 1])
-        robots.append(mr)
-    names = [r.name for r in team]
-    longest = max(len(p) for p in plan.paths)
-    last_event = max([e.t_s for e in truth.events], default=0.0)
-    until = (faults.until_s or 0.0) if faults else 0.0
-    max_time = config.max_time_s or (3.0 * longest / config.speed_cells_per_s + last_event + until + 60.0)
-    max_time_cap = max(max_time, 3.0 * n_cells / config.speed_cells_per_s + last_event + until + 60.0)
-    replans_seen = [0] * len(robots)  # per robot: replans that already extended the default max_time
+    return _Mission(grid, team, plan, truth, config, faults, num_classes, hooks).run()
 
-    known_true = (truth.final() >= 0).sum()
-    assigned0 = plan.allocation.any(axis=0) & grid.known
-    conflicts: set[int] = set()
-    corrections: list[tuple[float, int, int]] = []
-    false_cells = 0  # cells corrected to a class that was not their truth at the time (misreadings)
-    events_log: list[tuple[float, str]] = []
-    times, incons, cov_curve = [], [], []
-    updates_per_robot = np.zeros(len(team), dtype=np.int64)
-    delta_model_bytes = 0
-    meter = PolicyMeter([RawImagePolicy(), PeriodicFullMapPolicy(), EventFullMapPolicy(), EventDeltaPolicy(config.encoding, num_classes)])
-    no_change = np.zeros(0, dtype=np.int64)
-    next_heartbeat = config.heartbeat_s
-    next_record = 0.0
-    current = np.zeros(len(team), dtype=np.int64)
-    peak = current.copy()
-    tick = 0
-    converged = False
-    t = 0.0
-    while True:
-        t = tick * dt
+
+class _Mission:
+    """One closed-loop run: its fixed parts (set up once) and its state, advanced tick by tick."""
+
+    def __init__(self, grid: SemanticGrid, team: Sequence[Robot], plan: Plan, truth: Truth, config: MissionConfig,
+                 faults: FaultPlan | None, num_classes: int, hooks: MissionHooks) -> None:
+        self.grid, self.team, self.plan, self.truth, self.config = grid, team, plan, truth, config
+        shape = grid.shape
+        self.n_cells = shape[0] * shape[1]
+        self.dt = 1.0 / config.f_hz
+        self.move_every = max(1, int(round(config.f_hz / config.speed_cells_per_s)))
+        self.codec = Codec(shape, num_classes, None, config.encoding)
+        self.bus: _Bus = hooks.transport or InProcessBus(faults)  # type: ignore[assignment]
+        self.server = MapServer(grid.classes, self.codec, range(len(team)))
+        self.lut = capability_lut(team, num_classes)
+        self.owner0 = plan.assignment().reshape(-1).astype(np.int64)
+        self.check: PathCheck | None = None
+        self.dyn_note = "dynamics check not requested"
+        if hooks.path_check and config.use_dynamics:
+            self.check, self.dyn_note = hooks.path_check
+        cell_ok = getattr(self.check, "cell_ok", None)  # a grounding session's check says which cells it admits
+        self.dyn_ok = cell_ok() if cell_ok is not None else None
+        self.sensor = config.sensor()
+        self.belief = team_belief(grid, self.lut, config)
+        self.rule = None if self.belief is None else self.belief.rule
+        scouts = self.belief is not None and config.scout and any(r.platform == "uav" for r in team)
+        self.board = ScoutBoard(config.scout_horizon, self.move_every * self.dt) if scouts else None
+        self.robots = self._make_robots()
+        self.names = [r.name for r in team]
+        self.last_event = max([e.t_s for e in truth.events], default=0.0)
+        self.until = (faults.until_s or 0.0) if faults else 0.0
+        longest = max(len(p) for p in plan.paths)
+        margin = self.last_event + self.until + 60.0
+        self.max_time = config.max_time_s or (3.0 * longest / config.speed_cells_per_s + margin)
+        self.max_time_cap = max(self.max_time, 3.0 * self.n_cells / config.speed_cells_per_s + margin)
+        self.replans_seen = [0] * len(self.robots)  # per robot: replans that already extended the default max_time
+        self.known_true = (truth.final() >= 0).sum()
+        self.assigned0 = plan.allocation.any(axis=0) & grid.known
+        self.tally = MissionTally(set(), [], np.zeros(len(team), dtype=np.int64))
+        self.events_log: list[tuple[float, str]] = []
+        self.times: list[float] = []
+        self.incons: list[list[int]] = []
+        self.cov_curve: list[float] = []
+        self.meter = PolicyMeter([RawImagePolicy(), PeriodicFullMapPolicy(), EventFullMapPolicy(),
+                                  EventDeltaPolicy(config.encoding, num_classes)])
+        self.next_heartbeat = config.heartbeat_s
+        self.next_record = 0.0
+        self.current = np.zeros(len(team), dtype=np.int64)
+        self.peak = self.current.copy()
+
+    def _make_robots(self) -> list[MissionRobot]:
+        """The robots at their start cells, each with its endpoint and planned route (grounded
+        first when a dynamics check is on)."""
+        grid, config, owner0, lut = self.grid, self.config, self.owner0, self.lut
+        shape = grid.shape
+        starts = np.array([r.start for r in self.team], dtype=np.int64)
+        robots = []
+        for i, robot in enumerate(self.team):
+            ep = RobotEndpoint(i, grid.classes, self.codec, EndpointConfig(config.rto_s, config.gap_timeout_s, config.resync_interval_s))
+            path = np.asarray(self.plan.paths[i], dtype=np.int64).reshape(-1, 2)
+            start = (int(robot.start[0]), int(robot.start[1]))
+            mr = MissionRobot(
+                i, robot, ep, path[1:].copy(), owner0.copy(), lut, start,
+                np.zeros(shape, dtype=bool), np.zeros(shape, dtype=bool), path_check=self.check, dyn_ok=self.dyn_ok,
+                sensor=self.sensor, belief=self.belief, board=self.board,
+            )
+            if self.check is not None:
+                dyn_ok = self.dyn_ok
+                _ground_initial_route(mr, ownership(grid.classes, owner0, lut, starts, dyn_ok) if dyn_ok is not None else None)
+            mr.visited[robot.start] = True
+            mr.covered[robot.start] = bool(lut[i, self.truth.classes[robot.start] + 1])
+            robots.append(mr)
+        return robots
+
+    def run(self) -> MissionResult:
+        """Tick until the mission settles or runs out of time; its result."""
+        tick = 0
+        converged = False
+        t = 0.0
+        while True:
+            t = tick * self.dt
+            self._fire_events(t)
+            origins = np.array([mr.pos for mr in self.robots], dtype=np.int64)
+            dirty = self._deliver(t, origins)
+            self._heartbeat(t)
+            dirty = self._observe(t, origins) or dirty
+            if tick % self.move_every == 0:
+                self._move(t)
+            self._record(t, dirty)
+            if self._settled(t):
+                converged = True  # settled; whether it covered what it should is judged in `_result`
+                break
+            self._extend_budget(t)
+            if t >= self.max_time:
+                break
+            tick += 1
+        return self._result(t, converged)
+
+    def _fire_events(self, t: float) -> None:
+        """Apply the truth events due by `t`; a robot the change leaves on a cell it may not occupy
+        counts a violation."""
+        truth, lut = self.truth, self.lut
         for e in truth.advance(t):
-            events_log.append((t, e.label or f"{e.cells.size} cells -> class {e.cls}"))
-            for mr in robots:  # the world changed under a robot: standing where it may not is a violation
+            self.events_log.append((t, e.label or f"{e.cells.size} cells -> class {e.cls}"))
+            for mr in self.robots:  # the world changed under a robot: standing where it may not is a violation
                 if mr._flat(mr.pos) in set(e.cells.tolist()) and not lut[mr.index, truth.classes[mr.pos] + 1]:
                     mr.violations += 1
-        origins = np.array([mr.pos for mr in robots], dtype=np.int64)
-        delivered = bus.deliver(t)
-        dirty = bool(delivered)
+
+    def _deliver(self, t: float, origins: np.ndarray) -> bool:
+        """Deliver the messages due: the server answers (relays, snapshots), robots integrate what
+        it relays. True when any message arrived."""
+        delivered = self.bus.deliver(t)
         for dst, data in delivered:
             if dst == SERVER:
-                for to, out in server.handle(data):
-                    targets = range(len(team)) if to is None else [to]
+                for to, out in self.server.handle(data):
+                    targets = range(len(self.team)) if to is None else [to]
                     for j in targets:
-                        bus.send(SERVER, names[j], out, t)
+                        self.bus.send(SERVER, self.names[j], out, t)
             else:
-                j = names.index(dst)
-                changed = robots[j].endpoint.receive(data, t)
-                robots[j].integrate(changed, owner0, origins, t, "relay")
-        if t >= next_heartbeat:
-            hb = server.heartbeat()
-            for name in names:
-                bus.send(SERVER, name, hb, t)
-            next_heartbeat += config.heartbeat_s
-        for mr in robots:
+                j = self.names.index(dst)
+                changed = self.robots[j].endpoint.receive(data, t)
+                self.robots[j].integrate(changed, self.owner0, origins, t, "relay")
+        return bool(delivered)
+
+    def _heartbeat(self, t: float) -> None:
+        """The server's heartbeat to every robot when due."""
+        if t >= self.next_heartbeat:
+            hb = self.server.heartbeat()
+            for name in self.names:
+                self.bus.send(SERVER, name, hb, t)
+            self.next_heartbeat += self.config.heartbeat_s
+
+    def _observe(self, t: float, origins: np.ndarray) -> bool:
+        """Per robot: retransmit what is due, read the cells around it, serve a scouting errand its
+        reading settled, and send one delta with the contradictions it confirmed. True when a robot
+        corrected its map."""
+        dirty = False
+        board, belief, truth, tally = self.board, self.belief, self.truth, self.tally
+        no_change = np.zeros(0, dtype=np.int64)
+        for mr in self.robots:
+            name = self.names[mr.index]
             for out in mr.endpoint.due(t):
-                bus.send(names[mr.index], SERVER, out, t)
-            seen = mr.observe(truth.classes, t, owner0, origins)
+                self.bus.send(name, SERVER, out, t)
+            seen = mr.observe(truth.classes, t, self.owner0, origins)
             if board is not None and mr.index in board.errands:
                 cell = board.errands[mr.index].cell
                 if belief is not None and belief.read_from(mr.index, mr._flat(mr.pos), cell):
                     board.resolve(cell, mr.index, t)
                     mr._reroute(t, "scouted")
-            meter.observe(mr.index, mr.endpoint.next_seq - 1, mr.endpoint.local, no_change if seen is None else seen[1])
+            self.meter.observe(mr.index, mr.endpoint.next_seq - 1, mr.endpoint.local, no_change if seen is None else seen[1])
             if seen is not None:
                 msg, cells, cls = seen
-                false_cells += int((cls != truth.classes.reshape(-1)[cells]).sum())
-                own = owner0[cells]
-                hit = (own >= 0) & ~lut[np.maximum(own, 0), cls.astype(np.int64) + 1] & assigned0.reshape(-1)[cells]
-                conflicts.update(cells[hit].tolist())
-                bus.send(names[mr.index], SERVER, msg, t)
-                corrections.append((t, mr.index, int(cells.size)))
-                updates_per_robot[mr.index] += 1
-                delta_model_bytes += cells.size * 3 + 4
+                tally.false_cells += int((cls != truth.classes.reshape(-1)[cells]).sum())
+                own = self.owner0[cells]
+                hit = (own >= 0) & ~self.lut[np.maximum(own, 0), cls.astype(np.int64) + 1] & self.assigned0.reshape(-1)[cells]
+                tally.conflicts.update(cells[hit].tolist())
+                self.bus.send(name, SERVER, msg, t)
+                tally.corrections.append((t, mr.index, int(cells.size)))
+                tally.updates_per_robot[mr.index] += 1
+                tally.delta_model_bytes += cells.size * 3 + 4
                 dirty = True
-        if tick % move_every == 0:
-            if board is not None:
-                board.post_ahead([mr for mr in robots if not mr.is_scout], t)
-            gave_up = sum(len(mr.unconfirmed) for mr in robots)
+        return dirty
+
+    def _move(self, t: float) -> None:
+        """Scouting requests, then one step per robot (or a hold); cells given up go to the robots
+        that can reach them."""
+        robots = self.robots
+        if self.board is not None:
+            self.board.post_ahead([mr for mr in robots if not mr.is_scout], t)
+        gave_up = sum(len(mr.unconfirmed) for mr in robots)
+        for mr in robots:
+            if not mr.step(self.truth.classes, t) and mr.has_work():
+                mr.waited_moves += 1
+        if sum(len(mr.unconfirmed) for mr in robots) != gave_up:  # cells behind them go to who can reach them
+            positions = np.array([mr.pos for mr in robots], dtype=np.int64)
             for mr in robots:
-                if not mr.step(truth.classes, t) and mr.has_work():
-                    mr.waited_moves += 1
-            if sum(len(mr.unconfirmed) for mr in robots) != gave_up:  # cells behind them go to who can reach them
-                positions = np.array([mr.pos for mr in robots], dtype=np.int64)
-                for mr in robots:
-                    mr.reassign(owner0, positions, t)
+                mr.reassign(self.owner0, positions, t)
+
+    def _record(self, t: float, dirty: bool) -> None:
+        """Track the worst map inconsistency; sample the time series every `record_every_s`."""
         if dirty:  # maps change only when a message arrives or a robot corrects itself
-            current = np.array([int((mr.endpoint.local != server.map).sum()) for mr in robots])
-            peak = np.maximum(peak, current)
-        if t >= next_record:
-            times.append(t)
-            incons.append(peak.tolist())  # the worst over the interval, not just a sample
-            peak = current.copy()
-            cov_curve.append(100.0 * _covered_any(robots).sum() / max(1, known_true))
-            next_record += config.record_every_s
-        done = (
+            self.current = np.array([int((mr.endpoint.local != self.server.map).sum()) for mr in self.robots])
+            self.peak = np.maximum(self.peak, self.current)
+        if t >= self.next_record:
+            self.times.append(t)
+            self.incons.append(self.peak.tolist())  # the worst over the interval, not just a sample
+            self.peak = self.current.copy()
+            self.cov_curve.append(100.0 * covered_any(self.robots).sum() / max(1, self.known_true))
+            self.next_record += self.config.record_every_s
+
+    def _settled(self, t: float) -> bool:
+        """Every route done, no scouting errand open, every event fired, the faults over, nothing
+        in flight and every robot's map the server's."""
+        robots, server = self.robots, self.server
+        return (
             not any(mr.has_work() for mr in robots)
-            and (board is None or not board.errands)
-            and t >= last_event
-            and t >= until
-            and bus.in_flight == 0
+            and (self.board is None or not self.board.errands)
+            and t >= self.last_event
+            and t >= self.until
+            and self.bus.in_flight == 0
             and all(mr.endpoint.settled and np.array_equal(mr.endpoint.local, server.map) for mr in robots)
         )
-        if done:
-            converged = True  # settled; whether it covered what it should is judged below
-            break
-        if config.max_time_s is None:
-            for mr in robots:
-                if len(mr.replans) > replans_seen[mr.index]:
-                    replans_seen[mr.index] = len(mr.replans)
-                    max_time = min(max_time_cap, max(max_time, t + 3.0 * len(mr.route) / config.speed_cells_per_s + 60.0))
-        if t >= max_time:
-            break
-        tick += 1
-    times.append(t)
-    incons.append([int((mr.endpoint.local != server.map).sum()) for mr in robots])
-    cov_curve.append(100.0 * _covered_any(robots).sum() / max(1, known_true))
 
-    figures = _figures(grid, team, plan, truth, robots, server, bus, conflicts, corrections, updates_per_robot,
-                       delta_model_bytes, t, converged, config, check is not None, n_cells, meter)
-    figures["dynamics_note"] = dyn_note
-    figures["end"] = _ending(truth.final(), server.map, team, robots, converged, t, max_time)
-    converged = figures["converged"] = figures["end"]["status"] == "complete"
-    holds = [h for mr in robots for h in mr.holds]
-    figures["safety"] = {"entry_rule": None if rule is None else asdict(rule),
-                         "holds": len(holds), "decisions": {d: sum(h.decision == d for h in holds) for d in sorted({h.decision for h in holds})},
-                         "waiting_s": float(sum(mr.waited_moves for mr in robots) * move_every * dt),
-                         "cells_entered": int(sum(mr.entered for mr in robots)),
-                         "violations_per_1000_entered": 1000.0 * sum(mr.violations for mr in robots) / max(1, sum(mr.entered for mr in robots))}
-    figures["scouting"] = None if board is None else _scouting_figures(board)
-    final = truth.classes.reshape(-1)
-    figures["sensor"] = {"radius": sensor.radius, "error": sensor.error, "confirmations": sensor.confirmations,
-                         "readings": sum(mr.reader.readings for mr in robots),
-                         "misreadings": sum(mr.reader.misreadings for mr in robots),
-                         "falsely_corrected_cells": false_cells,
-                         "server_map_wrong_cells": int(((server.map.reshape(-1) != final) & (final >= 0)).sum())}
-    return MissionResult(
-        duration_s=t,
-        converged=converged,
-        times=np.array(times),
-        inconsistency=np.array(incons),
-        coverage_curve=np.array(cov_curve),
-        replans=[rp for mr in robots for rp in mr.replans],
-        corrections=corrections,
-        events=events_log,
-        figures=figures,
-        wire_log=bus.log,
-        server_map=server.map.copy(),
-        robot_maps=[mr.endpoint.local.copy() for mr in robots],
-        holds=holds,
-    )
+    def _extend_budget(self, t: float) -> None:
+        """With the default budget, each new replan extends it (see `MissionConfig.max_time_s`)."""
+        if self.config.max_time_s is not None:
+            return
+        for mr in self.robots:
+            if len(mr.replans) > self.replans_seen[mr.index]:
+                self.replans_seen[mr.index] = len(mr.replans)
+                grown = t + 3.0 * len(mr.route) / self.config.speed_cells_per_s + 60.0
+                self.max_time = min(self.max_time_cap, max(self.max_time, grown))
+
+    def _result(self, t: float, converged: bool) -> MissionResult:
+        """The mission's result after it stopped at `t` (`converged`: it settled)."""
+        robots, server = self.robots, self.server
+        self.times.append(t)
+        self.incons.append([int((mr.endpoint.local != server.map).sum()) for mr in robots])
+        self.cov_curve.append(100.0 * covered_any(robots).sum() / max(1, self.known_true))
+        outcome = MissionOutcome(self.grid, self.team, self.plan, self.truth, robots, server, self.bus.log, self.meter,
+                                 self.tally, self.n_cells, self.check is not None)
+        figures = mission_figures(outcome, t, converged)
+        figures["dynamics_note"] = self.dyn_note
+        figures["end"] = mission_ending(self.truth.final(), server.map, self.team, robots, converged, t, self.max_time)
+        converged = figures["converged"] = figures["end"]["status"] == "complete"
+        holds = [h for mr in robots for h in mr.holds]
+        figures["safety"] = self._safety_figures(holds)
+        figures["scouting"] = None if self.board is None else scouting_figures(self.board)
+        figures["sensor"] = self._sensor_figures()
+        return MissionResult(
+            duration_s=t,
+            converged=converged,
+            times=np.array(self.times),
+            inconsistency=np.array(self.incons),
+            coverage_curve=np.array(self.cov_curve),
+            replans=[rp for mr in robots for rp in mr.replans],
+            corrections=self.tally.corrections,
+            events=self.events_log,
+            figures=figures,
+            wire_log=self.bus.log,
+            server_map=server.map.copy(),
+            robot_maps=[mr.endpoint.local.copy() for mr in robots],
+            holds=holds,
+        )
+
+    def _safety_figures(self, holds: list[Hold]) -> dict[str, Any]:
+        """The entry rule, its holds by decision, the waiting (s), cells entered and violations per
+        1,000 cells entered."""
+        robots = self.robots
+        entered = sum(mr.entered for mr in robots)
+        return {"entry_rule": None if self.rule is None else asdict(self.rule),
+                "holds": len(holds), "decisions": {d: sum(h.decision == d for h in holds) for d in sorted({h.decision for h in holds})},
+                "waiting_s": float(sum(mr.waited_moves for mr in robots) * self.move_every * self.dt),
+                "cells_entered": int(entered),
+                "violations_per_1000_entered": 1000.0 * sum(mr.violations for mr in robots) / max(1, entered)}
+
+    def _sensor_figures(self) -> dict[str, Any]:
+        """The sensing model, readings, misreadings, cells corrected to a wrong class and the server
+        map's wrong cells at the end."""
+        robots, sensor = self.robots, self.sensor
+        final = self.truth.classes.reshape(-1)
+        return {"radius": sensor.radius, "error": sensor.error, "confirmations": sensor.confirmations,
+                "readings": sum(mr.reader.readings for mr in robots),
+                "misreadings": sum(mr.reader.misreadings for mr in robots),
+                "falsely_corrected_cells": self.tally.false_cells,
+                "server_map_wrong_cells": int(((self.server.map.reshape(-1) != final) & (final >= 0)).sum())}
 
 
 def _ground_initial_route(mr: MissionRobot, owner: np.ndarray | None) -> None:
@@ -400,174 +508,3 @@ def _ground_initial_route(mr: MissionRobot, owner: np.ndarray | None) -> None:
         route, missed = regional_route(allowed, mr.targets(), mr.pos)
         mr.unreachable.update(map(tuple, missed.tolist()))
     mr.route = mr.grounded(route, allowed)
-
-
-def _ending(final_truth: np.ndarray, final_map: np.ndarray, team, robots: list[MissionRobot], settled: bool, t: float,
-            max_time: float) -> dict[str, Any]:
-    """How a mission ended, judged against the true world `final_truth` (R, C) and the server's
-    `final_map` (R, C): status "complete" (settled, every truly reachable cell covered, nobody
-    stranded), "out of time" (stopped at `max_time` s before it settled) or "incomplete", with one
-    reason per cause and the uncovered truly reachable cells by cause: never confirmed enterable
-    (the entry rule kept them out), mapped off-limits or unknown on the final map, cut off (mapped
-    enterable, but no robot can reach them from where it stands), other."""
-    lut = robots[0].lut
-    dyn_ok = robots[0].dyn_ok
-    shape = final_truth.shape
-    uncovered = _reachable_truth(final_truth, team, lut, dyn_ok, [mr.pos for mr in robots]) & ~_covered_any(robots)
-    flat = np.flatnonzero(uncovered.reshape(-1))
-    deferred = set().union(*(mr.deferred | mr.unconfirmed for mr in robots))
-    unconfirmed = np.array([c in deferred for c in flat.tolist()], dtype=bool)
-    admits = lut[:, final_map.reshape(-1) + 1]  # (N, R*C) the final map admits robot i
-    if dyn_ok is not None:
-        admits &= dyn_ok.reshape(len(robots), -1)
-    reach_map, reach_safe = np.zeros_like(admits), np.zeros_like(admits)
-    for i, mr in enumerate(robots):
-        for reach, avoid in ((reach_map, ()), (reach_safe, mr.deferred | mr.unconfirmed)):
-            ok = admits[i].copy()
-            ok[list(avoid)] = False
-            ok = np.ascontiguousarray(ok.reshape(shape))
-            ok[mr.pos] = True
-            reach[i] = (bfs_distance(ok, *mr.pos) >= 0).reshape(-1) & admits[i]
-    off_map = ~admits[:, flat].any(axis=0) & ~unconfirmed
-    cut_off = ~reach_map[:, flat].any(axis=0) & ~off_map & ~unconfirmed
-    behind = ~reach_safe[:, flat].any(axis=0) & ~cut_off & ~off_map & ~unconfirmed
-    other = ~unconfirmed & ~off_map & ~cut_off & ~behind
-    stranded = [mr.robot.name for mr in robots if not lut[mr.index, final_truth[mr.pos] + 1]]
-    reasons = []
-    if not settled:
-        reasons.append(f"out of time: stopped at {t:.1f} s (budget {max_time:.1f} s) before every robot was done")
-    reasons += [f"{name} stranded on a cell it may not occupy" for name in stranded]
-    for n, why in ((unconfirmed.sum(), "never confirmed enterable by the entry rule"),
-                   (behind.sum(), "reachable only through cells never confirmed enterable"),
-                   (off_map.sum(), "mapped off-limits or unknown on the final shared map"),
-                   (cut_off.sum(), "cut off: mapped enterable, but no robot can reach them from where it stands"),
-                   (other.sum(), "left uncovered although a robot could reach them")):
-        if n:
-            reasons.append(f"{int(n)} truly reachable cells {why}")
-    status = "out of time" if not settled else ("complete" if not reasons else "incomplete")
-    return {"status": status, "reasons": reasons, "uncovered_reachable_cells": int(flat.size),
-            "unconfirmed_cells": int(unconfirmed.sum()), "behind_unconfirmed_cells": int(behind.sum()),
-            "off_map_cells": int(off_map.sum()),
-            "cut_off_cells": int(cut_off.sum()), "other_uncovered_cells": int(other.sum()), "stranded": stranded}
-
-
-def _scouting_figures(board: ScoutBoard) -> dict[str, Any]:
-    """Served scouting requests: counts, lead times (s) of ahead requests and the waiting (s) that
-    waiting requests ended."""
-    lead = [s.lead_s for s in board.served if s.lead_s is not None]
-    waited = [s.waited_s for s in board.served if s.waited_s is not None]
-    return {"served_ahead": len(lead), "served_waiting": len(waited), "dropped_waiting": board.dropped,
-            "lead_s_median": float(np.median(lead)) if lead else None, "lead_s_min": float(min(lead)) if lead else None,
-            "waiting_ended_s_total": float(sum(waited))}
-
-
-def _covered_any(robots: list[MissionRobot]) -> np.ndarray:
-    out = np.zeros_like(robots[0].covered)
-    for mr in robots:
-        out |= mr.covered
-    return out
-
-
-def _reachable_truth(truth_map: np.ndarray, team, lut, dyn_ok=None, positions=()) -> np.ndarray:
-    """(R, C) truly admitted cells of `truth_map` some robot can reach from its start, or from
-    its cell in `positions` ((row, col) per robot: where it ended), through cells the truth (and
-    motion grounding, `dyn_ok`) admits it."""
-    reach = np.zeros(truth_map.shape, dtype=bool)
-    for i, robot in enumerate(team):
-        allowed = lut[i][truth_map + 1] & (True if dyn_ok is None else dyn_ok[i])
-        for origin in {tuple(robot.start), *([tuple(positions[i])] if len(positions) else [])}:
-            ok = np.ascontiguousarray(allowed.copy())
-            ok[origin] = True
-            reach |= (bfs_distance(ok, *origin) >= 0) & allowed
-    return reach & (truth_map >= 0)
-
-
-def _figures(grid, team, plan, truth, robots, server, bus, conflicts, corrections, updates, delta_model_bytes, t,
-             converged, config, dynamics_on, n_cells, meter) -> dict[str, Any]:
-    lut = robots[0].lut
-    known = grid.known
-    assigned = plan.allocation.any(axis=0) & known
-    n_assigned = int(assigned.sum())
-    final_truth = truth.final()
-    known_true = final_truth >= 0
-    covered = _covered_any(robots)
-    reach = _reachable_truth(final_truth, team, lut, robots[0].dyn_ok, [mr.pos for mr in robots])
-    promised = 100.0 * n_assigned / max(1, int(known.sum()))
-    lost = assigned & ~reach  # assigned cells the truth made unreachable for every robot
-    # measured over the cells the perceived map knows (the plan's denominator)
-    achieved = 100.0 * int((covered & known_true & known).sum()) / max(1, int(known.sum()))
-    reach_cov = 100.0 * int((covered & reach & known).sum()) / max(1, int((reach & known).sum()))
-    # and over every truly reachable cell, those the perceived map left unknown included (a
-    # labelled truth knows cells the segmentation did not)
-    reach_cov_all = 100.0 * int((covered & reach).sum()) / max(1, int(reach.sum()))
-    floor = promised - 100.0 * int(lost.sum()) / max(1, int(known.sum()))
-    replans = [rp for mr in robots for rp in mr.replans]
-    rp_ms = np.array([1e3 * rp.seconds for rp in replans]) if replans else np.zeros(0)
-    wire_bytes = bytes_by_kind(bus.log)
-    uplink_delta = sum(r.nbytes for r in bus.log if r.dst == SERVER and r.kind in wire.DELTA_TYPES)
-    conflict_cells = np.array(sorted(conflicts), dtype=np.int64)
-    corrected = all(
-        server.map.reshape(-1)[c] == final_truth.reshape(-1)[c] or truth.classes.reshape(-1)[c] == server.map.reshape(-1)[c]
-        for c in conflict_cells
-    )
-    return {
-        "duration_s": t,
-        "converged": converged,
-        "maps_equal_server": all(np.array_equal(mr.endpoint.local, server.map) for mr in robots),
-        "cells_assigned_first_pass_pct": 100.0 * n_assigned / max(1, int(known.sum())),
-        "conflicts": int(conflict_cells.size),
-        "conflicts_pct_of_assigned": 100.0 * conflict_cells.size / max(1, n_assigned),
-        "conflicts_corrected": bool(corrected),
-        "corrections": len(corrections),
-        "cells_corrected": int(sum(c for _, _, c in corrections)),
-        "server_accepted": server.stats.accepted,
-        "server_duplicates": server.stats.duplicates,
-        "server_snapshots": server.stats.snapshots,
-        "accepted_log_len": len(server.log),
-        "replans": len(replans),
-        "replans_splice": sum(rp.kind == "splice" for rp in replans),
-        "replans_regional": sum(rp.kind == "regional" for rp in replans),
-        "replans_dynamics": sum(rp.kind == "dynamics" for rp in replans),
-        "replan_ms_median": float(np.median(rp_ms)) if rp_ms.size else 0.0,
-        "replan_ms_max": float(rp_ms.max()) if rp_ms.size else 0.0,
-        "replan_ms_total": float(rp_ms.sum()),
-        "violations": int(sum(mr.violations for mr in robots)),
-        "dynamics_checked": dynamics_on,
-        "dynamics_rejections": int(sum(mr.dynamics_rejections for mr in robots)),
-        "coverage_promised_pct": promised,
-        "truth_unreachable_assigned_cells": int(lost.sum()),
-        "coverage_floor_pct": floor,
-        "coverage_achieved_pct": achieved,
-        "coverage_of_reachable_truth_pct": reach_cov,
-        "coverage_of_all_reachable_truth_pct": reach_cov_all,
-        "coverage_target_met": bool(achieved + 1e-9 >= floor),
-        "observations": meter.observations,
-        "observations_with_update": meter.updates,
-        "bytes_per_policy": {
-            "raw_image_streaming": int(meter.totals["raw_image_streaming"]),
-            "periodic_full_map": meter.observations * n_cells,
-            "event_triggered_full_map": int(meter.paper_full_map),
-            "event_triggered_delta_model": int(delta_model_bytes),
-            "periodic_full_map_encoded": int(meter.totals["periodic_full_map"]),
-            "event_triggered_full_map_encoded": int(meter.totals["event_triggered_full_map"]),
-            "event_triggered_delta_encoded": int(meter.totals["event_triggered_delta"]),
-            "delta_uplink_on_wire": int(uplink_delta),
-            "all_protocol_messages_on_wire": int(sum(r.nbytes for r in bus.log)),
-        },
-        "bytes_on_wire_by_type": wire_bytes,
-        "messages_on_wire": len(bus.log),
-        "messages_lost": int(sum(r.copies == 0 for r in bus.log)),
-        "robots": [
-            {
-                "name": mr.robot.name,
-                "corrections": mr.endpoint.stats.corrections,
-                "observations_with_update": int(updates[mr.index]),
-                "retransmissions": mr.endpoint.stats.retransmissions,
-                "resyncs": mr.endpoint.stats.resyncs,
-                "replans": len(mr.replans),
-                "cells_covered": int(mr.covered.sum()),
-                "unreachable_targets": len(mr.unreachable),
-            }
-            for mr in robots
-        ],
-    }

@@ -14,14 +14,22 @@ into the check every replanned path passes.
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Any, Protocol
 
 import numpy as np
 
 from semcov.planning.proposed.coverage import coverage_path
 from semcov.core.gridsearch import astar_path
 
-PathCheck = Callable[[int, object, np.ndarray, np.ndarray], np.ndarray]
+
+class PathCheck(Protocol):
+    """The check every replanned path passes: `check(index, robot, cells, classes)` returns the
+    (K, 2) cells of the path `cells` ((L, 2) [row, col], the robot's cell first) refused for robot
+    `index` (a `semcov.core.team.Robot`) on its map `classes` (R, C)."""
+
+    def __call__(self, index: int, robot: Any, cells: np.ndarray, classes: np.ndarray) -> np.ndarray:
+        """The refused (K, 2) cells."""
+        ...
 
 
 def splice_route(allowed: np.ndarray, pos: tuple[int, int], route: np.ndarray) -> np.ndarray | None:
@@ -83,20 +91,31 @@ def dynamics_path_check(session) -> tuple[PathCheck, str]:
     grid (cells its class set does not admit are left to the capability check), shared by the
     team so ownership and routing avoid the others from the start.
     """
-    memos: dict[int, list[dict]] = {}
+    return GroundingCheck(session), "the run's grounding session (cell and step verdicts, on scenes patched for corrections)"
 
-    def usable(v) -> bool:
-        return v.ok or (v.undecided and session.optimistic)
 
-    def cell_ok() -> np.ndarray:
-        return session.admitted() | ~session.base
+class GroundingCheck:
+    """The `PathCheck` of a motion-grounding session (`dynamics_path_check`), with `cell_ok`."""
 
-    def check(index: int, robot, cells: np.ndarray, classes: np.ndarray) -> np.ndarray:
-        grounders = session.grounders_on(np.asarray(classes))
+    def __init__(self, session) -> None:
+        self.session = session
+        self._memos: dict[int, list[dict]] = {}
+
+    def _usable(self, v) -> bool:
+        return v.ok or (v.undecided and self.session.optimistic)
+
+    def cell_ok(self) -> np.ndarray:
+        """(N, R, C) bool: cells grounding admits each robot on the perceived grid (True where its
+        class set does not admit the cell: that is the capability check's)."""
+        return self.session.admitted() | ~self.session.base
+
+    def __call__(self, index: int, robot: Any, cells: np.ndarray, classes: np.ndarray) -> np.ndarray:
+        """The (K, 2) cells of the path `cells` refused for robot `index` on its map `classes`."""
+        grounders = self.session.grounders_on(np.asarray(classes))
         g = grounders[index]
         if g is None:
             return np.zeros((0, 2), dtype=np.int64)
-        seen = memos.setdefault(id(grounders), [dict() for _ in grounders])[index]
+        seen = self._memos.setdefault(id(grounders), [dict() for _ in grounders])[index]
         bad = []
         steps = [tuple(map(int, c)) for c in cells]
         refused = False
@@ -104,16 +123,13 @@ def dynamics_path_check(session) -> tuple[PathCheck, str]:
             # a step out of a refused cell is moot (the route will avoid that cell), unless the robot stands there
             after_refused = refused and k > 1
             if b not in seen:
-                seen[b] = not usable(g.cell(b))
+                seen[b] = not self._usable(g.cell(b))
             refused = seen[b]
             if k and not refused and not after_refused:
                 key = (steps[k - 1], b)
                 if key not in seen:
-                    seen[key] = not usable(g.edge(*key))
+                    seen[key] = not self._usable(g.edge(*key))
                 refused = seen[key]
             if refused:
                 bad.append(b)
         return np.array(bad, dtype=np.int64).reshape(-1, 2)
-
-    check.cell_ok = cell_ok
-    return check, "the run's grounding session (cell and step verdicts, on scenes patched for corrections)"

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.ndimage import label
 
 from semcov.core.gridsearch import astar_path, bfs_distance
-from semcov.mission.replan import regional_route, splice_route
+from semcov.mission.replan import PathCheck, regional_route, splice_route
 from semcov.mission.safety import TeamBelief
 from semcov.mission.scouting import ScoutBoard
 from semcov.mission.sensing import CellReader, SensorModel
@@ -124,7 +124,7 @@ class MissionRobot:
     replans: list[Replan] = field(default_factory=list)
     unreachable: set = field(default_factory=set)
     violations: int = 0
-    path_check: object = None
+    path_check: PathCheck | None = None
     dynamics_rejections: int = 0
     dyn_ok: np.ndarray | None = None  # (N, R, C) cells motion grounding did not refuse, shared by the team
     sensor: SensorModel = SensorModel()
@@ -450,12 +450,12 @@ class MissionRobot:
             self.replans.append(rp)
             return rp
         kind = "splice"
-        route = None if gained else splice_route(allowed, self.pos, self.route)
-        if route is None:
+        spliced = None if gained else splice_route(allowed, self.pos, self.route)
+        if spliced is None:
             kind = "regional"
-            route, missed = regional_route(allowed, self.targets(), self.pos)
+            spliced, missed = regional_route(allowed, self.targets(), self.pos)
             self._note_missed(missed)
-        route = self.grounded(route, allowed)
+        route = self.grounded(spliced, allowed)
         self.route = route
         rp = Replan(t, self.index, kind, time.perf_counter() - t0, len(route), trigger, route=[[int(v) for v in self.pos]] + route.tolist())
         self.replans.append(rp)

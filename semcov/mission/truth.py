@@ -136,10 +136,12 @@ def build_truth(
     for e in spec.events:
         if e.cells is not None:
             cells = np.array([r * n_cols + c for r, c in e.cells], dtype=np.int64)
-        else:
+        elif e.region is not None:
             r0, c0, r1, c1 = e.region
             rr, cc = np.mgrid[r0 : r1 + 1, c0 : c1 + 1]
             cells = (rr * n_cols + cc).ravel().astype(np.int64)
+        else:
+            raise SemcovError("truth.events: an event needs `cells` or `region`")
         events.append(TruthEvent(float(e.t), cells, int(e.cls), e.label))
     return Truth(true, tuple(events), sources)
 
