@@ -165,13 +165,13 @@ def test_sparse_class_table_is_enforced():
         (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), num_classes=300), "num_classes 300 out of range"),
         (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), num_classes=0), "num_classes 0 out of range"),
         (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), classes=[300]), "class id 300 outside 0..9"),
-        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), classes=5), "classes must be an iterable"),
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), classes=5), "classes must be an iterable"),  # type: ignore[arg-type]
         (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (0, 5)), "shape 0x5 invalid"),
-        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (2.5, 5)), "shape rows must be an integer"),
-        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", "ab"), "shape rows must be an integer"),
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (2.5, 5)), "shape rows must be an integer"),  # type: ignore[arg-type]
+        (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", "ab"), "shape rows must be an integer"),  # type: ignore[arg-type]
         (lambda: wire.decode(b"\x11\x00\x00\x01\x00\x01\x01", (20, 20), version=3), "version 3 unsupported"),
-        (lambda: wire.decode("11000001"), "expected bytes, got str"),
-        (lambda: wire.encode_delta(0, 1, [1.5], [1], 400), "cells must be integers"),
+        (lambda: wire.decode("11000001"), "expected bytes, got str"),  # type: ignore[arg-type]
+        (lambda: wire.encode_delta(0, 1, [1.5], [1], 400), "cells must be integers"),  # type: ignore[list-item]
         (lambda: wire.encode_delta(0, 1, [1], [1], 0), "n_cells must be >= 1"),
         (lambda: wire.encode_delta(300, 1, [1], [1], 400), "sender id 300 out of range"),
         (lambda: wire.encode_delta(0, 1, [1], [1], 400, version=2, epoch=0), "epoch 0 out of range"),

@@ -41,6 +41,7 @@ class Node:
         self._t.start()
 
     def _read(self) -> None:
+        assert self.p.stdout is not None
         for line in self.p.stdout:
             self.lines.append(line)
 

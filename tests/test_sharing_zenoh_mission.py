@@ -87,7 +87,7 @@ def _forger(m, stop, counts, login: bool):
                           "heartbeats": wire.encode_ack(seq, [(0, 0, epoch, wire.ACK_DONE), (1, 0, epoch, wire.ACK_DONE)],
                                                         version=2, epoch=epoch)}
                 for what, msg in forged.items():
-                    sess.put(auth.bcast_key(m.key), auth.seal(ring.server, auth.bcast_key(m.key), msg))
+                    sess.put(auth.bcast_key(m.key), auth.seal(ring.server_key(), auth.bcast_key(m.key), msg))
                     counts[what] = counts.get(what, 0) + 1
         time.sleep(0.05)
     counts["mission_id"] = mission_id
