@@ -56,6 +56,24 @@ def test_follower_keeps_a_cell_gap_one_step_late():
     assert r.delays([Track("lead", lead), Track("follow", follow)]) == [0, 1]
 
 
+def test_a_finished_robot_backs_off_a_cell_another_passes_later():
+    a = [(0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (0, 6)]
+    b = [(1, 3), (0, 3)]  # b ends on (0, 3) at step 1; a passes it at steps 2-3: b backs off to (1, 3)
+    tracks = [Track("a", a), Track("b", b)]
+    r = deconflict(tracks, orders=1)
+    assert r.priority == (0, 1) and r.resolved and scan(r.cells, [False, False]) == 0
+    assert r.retreats == [0, 1] and r.trimmed == [0, 0] and r.cells[1][-1] == (1, 3) and r.cells[0] == a
+
+
+def test_two_robots_ending_on_one_cell_leave_it_to_one_and_cover_the_same_cells():
+    a = [(0, 0), (0, 1), (0, 2), (0, 3)]
+    b = [(0, 5), (0, 4), (0, 3)]  # both end on (0, 3) in a one-lane street
+    tracks = [Track("a", a), Track("b", b)]
+    r = deconflict(tracks, orders=2)
+    assert r.resolved and scan(r.cells, [False, False]) == 0 and sum(r.trimmed) == 1
+    assert set(r.cells[0]) | set(r.cells[1]) == set(a) | set(b)  # every cell still stood on by someone
+
+
 def test_head_on_in_a_one_lane_street_is_reported_unresolved():
     street = [(0, c) for c in range(5)]
     tracks = [Track("a", street), Track("b", street[::-1])]
@@ -80,8 +98,11 @@ def test_uav_and_ground_robot_in_one_cell_do_not_conflict():
 
 
 def brute_earliest(track, others):
-    """Earliest end of `track` waiting only, against fixed ground timelines `others`, by BFS over (index, step)."""
-    horizon = 60
+    """Earliest end of `track` against fixed ground timelines `others`, waiting and, once done,
+    perhaps backing off along its own way, by BFS over (index, step)."""
+    horizon = 80
+    done = len(track) - 1
+    track = list(track) + runs(list(track))[::-1][1:]
     n = len(track)
 
     def free(cells_at, k):
@@ -89,8 +110,8 @@ def brute_earliest(track, others):
 
     reach = {0}
     for t in range(horizon):
-        for k in reach:  # done: standing on the last cell for good
-            if k == n - 1 and all(free({track[-1]}, s) for s in range(t, horizon)):
+        for k in sorted(reach):  # done: standing on a cell for good
+            if k >= done and all(free({track[k]}, s) for s in range(t, horizon)):
                 return t
         nxt = set()
         for k in reach:
@@ -103,7 +124,7 @@ def brute_earliest(track, others):
 
 
 @pytest.mark.parametrize("seed", range(12))
-def test_single_robot_search_is_the_earliest_waiting_schedule(seed):
+def test_single_robot_search_is_the_earliest_schedule(seed):
     rng = np.random.default_rng(seed)
     shape = (5, 5)
 
@@ -170,7 +191,9 @@ def test_section_schedules_rebuild_the_timelines():
                 cells.append(cells[-1])
             cells.append((row, col))
         timelines.append(cells)
-        assert runs(cells) == runs(list(t.cells))  # the same cells in the same order
+        got, want = runs(cells), runs(list(t.cells))
+        assert got[:len(want)] == want  # the same cells in the same order, then perhaps a way back
+        assert got[len(want) - 1:] == want[::-1][:len(got) - len(want) + 1]
         assert r["end_s"] == pytest.approx(step_s * (len(cells) - 1))
     air = [t.air for t in tracks]
     assert scan(timelines, air) == 0

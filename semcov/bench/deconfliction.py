@@ -9,8 +9,10 @@ run in the closed loop against a truth that misreads `--misread` of the known ce
 configuration), so the executed timeline holds the replans; then its `deconfliction` section is
 built (`semcov.run.deconfliction`) and the timeline re-checked by a separate scan of the schedule
 (`scan_conflicts`, which reads only the section's schedules). Reports conflicts before and after,
-configurations resolved, mission end before and after and the delay (s, mean and max), the mean
-delay per robot, and the seconds the deconfliction took.
+configurations resolved, those where a finished robot backed off or left its last cells to another
+robot, mission end before and after and the delay (s, mean and max), the mean delay per robot, and
+the seconds the deconfliction took. Exit 1 unless every configuration is resolved and the scan finds
+no ground conflict.
 
     python -m semcov.bench deconfliction [--configs 200] [--seed 0] [--planner proposed]
                                          [--closed-loop | --no-closed-loop] [--misread 0.02] [--out DIR]
@@ -82,9 +84,11 @@ def run_config(doc: dict[str, Any], uav_separation: int = 1) -> dict[str, Any]:
     air = {r["name"]: r["platform"] == "uav" for r in pdoc["robots"]}
     return {"name": doc["name"], "timeline": sec["timeline"], "resolved": sec["resolved"],
             "conflicts_before": sec["conflicts_before"], "conflicts_after": sec["conflicts_after"],
+            "ground_conflicts_before": sec["conflicts_before_by_layer"]["ground"], "air_conflicts_before": sec["conflicts_before_by_layer"]["air"],
             "scan_after": scan_conflicts(sec, air, uav_separation),
             "end_before_s": sec["end_before_s"], "end_after_s": sec["end_after_s"], "delay_s": sec["delay_s"],
             "mean_robot_delay_s": sec["mean_robot_delay_s"], "seconds": seconds,
+            "retreat_cells": sum(r["retreat_cells"] for r in sec["robots"]), "trimmed_cells": sum(r["trimmed_cells"] for r in sec["robots"]),
             "mission_status": (extra.get("mission") or {}).get("end", {}).get("status")}
 
 
@@ -140,8 +144,12 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
     return {"configs": len(rows), "resolved": sum(r["resolved"] for r in rows),
             "conflicts_before": sum(r["conflicts_before"] for r in rows), "conflicts_after": sum(r["conflicts_after"] for r in rows),
+            "ground_conflicts_before": sum(r["ground_conflicts_before"] for r in rows),
+            "air_conflicts_before": sum(r["air_conflicts_before"] for r in rows),
             "scan_ground_after": sum(r["scan_after"]["ground"] for r in rows), "scan_air_after": sum(r["scan_after"]["air"] for r in rows),
             "configs_with_conflicts_before": sum(r["conflicts_before"] > 0 for r in rows),
+            "configs_with_retreats": sum(r["retreat_cells"] > 0 for r in rows), "configs_with_trims": sum(r["trimmed_cells"] > 0 for r in rows),
+            "trimmed_cells": sum(r["trimmed_cells"] for r in rows),
             "end_before_s_mean": mean("end_before_s"), "end_after_s_mean": mean("end_after_s"),
             "delay_s_mean": mean("delay_s"), "delay_s_max": max((r["delay_s"] for r in rows), default=float("nan")),
             "delay_pct_mean": float(np.mean([100.0 * r["delay_s"] / max(r["end_before_s"], 1e-9) for r in rows])) if rows else float("nan"),

@@ -17,14 +17,19 @@ step is a conflict too: a robot keeps one cell between itself and the one ahead.
 
 Method: prioritised planning with a reservation table of cells over steps. Robots are placed one at
 a time in a priority order; a placed robot reserves every cell its layer's separation puts around
-what it occupies, at every step, and (a ground robot) its last cell from its end on. The next robot keeps its own
-cell sequence (so it covers the same cells in the same order) and only waits: its earliest
+what it occupies, at every step, and (a ground robot) the cell it ends on from then on. The next
+robot keeps its own cell sequence (so it covers the same cells in the same order) and only waits,
+except that a ground robot that has finished may back off along the way it came (its own cells,
+latest first) to the first cell no robot placed before it needs later, instead of standing for
+good on a cell another robot still has to enter (`retreats` counts those cells); and that when no timeline of a ground robot
+ends on its track's last cells, it may stop before those of them another ground robot stands on
+too (they are covered by that one; `trimmed` counts them). Its earliest
 timeline is found by a safe-interval search (SIPP) over (index along the track, safe interval of
 that cell), where a safe interval is a maximal run of steps in which the cell is not reserved.
-The search is exact for one robot against the reservations (earliest end among every timeline
-that waits only). Orders tried: the longest track first, then the reverse, then seeded shuffles,
-`orders` in all; the resolved order with the earliest end of the last robot (then the least total
-delay) is kept. A robot no order can place (it would have to pass through a cell where another
+The search is exact for one robot against the reservations (the earliest end among every
+timeline that only waits and backs off). Orders tried: the longest track first, then the reverse, then seeded shuffles,
+`orders` in all; kept is the order that places most robots, then trims fewest cells, then ends
+the last robot earliest, then has the least total delay. A robot no order can place (it would have to pass through a cell where another
 robot stands for good, or two robots start too close) keeps its own timing and the result says
 `resolved` False and counts the conflicts left.
 
@@ -86,6 +91,8 @@ class Deconfliction:
         unplaced: robots no order could place (they keep their own timing).
         conflicts_before, conflicts_after: (robot pair, step) conflicts before and after.
         orders_tried: priority orders searched.
+        retreats: per robot, cells it backed off along its own way after it finished.
+        trimmed: per robot, cells left off the end of its track (another robot stands on them).
     """
 
     cells: list[list[Cell]]
@@ -96,6 +103,8 @@ class Deconfliction:
     conflicts_before: int
     conflicts_after: int
     orders_tried: int
+    retreats: list[int] = field(default_factory=list)
+    trimmed: list[int] = field(default_factory=list)
 
     def delays(self, tracks: Sequence[Track]) -> list[int]:
         """Per robot: steps its timeline ends later than its track did."""
@@ -144,12 +153,14 @@ class _Table:
         return out
 
 
-def _earliest(cells: Sequence[Cell], table: _Table, at_start: set[Cell],
-              holds_end: bool = True) -> tuple[list[Cell], list[tuple[int, int]]] | None:
+def _earliest(cells: Sequence[Cell], table: _Table, at_start: set[Cell], holds_end: bool = True,
+              done_at: int | None = None) -> tuple[list[Cell], list[tuple[int, int]]] | None:
     """The earliest-ending timeline that keeps `cells` in order and only waits, against `table`
-    and the cells `at_start` taken at step 0 (SIPP over (index, safe interval)); with `holds_end`
-    it must be able to stay on its last cell for good. None when there is none."""
+    and the cells `at_start` taken at step 0 (SIPP over (index, safe interval)), and ends at an
+    index from `done_at` on (default: the last); with `holds_end` it must be able to stay on the
+    cell it ends on for good. None when there is none."""
     n = len(cells)
+    done_at = n - 1 if done_at is None else done_at
     memo: dict[Cell, list[tuple[int, int]]] = {}
     ivs = [memo[c] if c in memo else memo.setdefault(c, table.intervals(c, at_start)) for c in cells]
     first = next((j for j, (s, e) in enumerate(ivs[0]) if s <= 0 <= e), None)
@@ -157,7 +168,7 @@ def _earliest(cells: Sequence[Cell], table: _Table, at_start: set[Cell],
         return None
     best: dict[tuple[int, int], int] = {(0, first): 0}
     parent: dict[tuple[int, int], tuple[tuple[int, int], int] | None] = {(0, first): None}
-    heap = [(n - 1, 0, 0, first)]
+    heap = [(done_at, 0, 0, first)]
     done = set()
     goal = None
     while heap:
@@ -165,10 +176,10 @@ def _earliest(cells: Sequence[Cell], table: _Table, at_start: set[Cell],
         if (k, j) in done:
             continue
         done.add((k, j))
+        if k >= done_at and (ivs[k][j][1] == INF or not holds_end):
+            goal = (k, j)
+            break
         if k == n - 1:
-            if ivs[k][j][1] == INF or not holds_end:
-                goal = (k, j)
-                break
             continue
         _, end = ivs[k][j]
         for jj, (s2, e2) in enumerate(ivs[k + 1]):
@@ -180,7 +191,7 @@ def _earliest(cells: Sequence[Cell], table: _Table, at_start: set[Cell],
             if t + 1 < best.get((k + 1, jj), INF):
                 best[(k + 1, jj)] = t + 1
                 parent[(k + 1, jj)] = ((k, j), t)
-                heapq.heappush(heap, (t + 1 + n - 2 - k, t + 1, k + 1, jj))
+                heapq.heappush(heap, (t + 1 + max(0, done_at - k - 1), t + 1, k + 1, jj))
     if goal is None:
         return None
     moves: list[int] = []  # step in which it leaves index k, for k = 0 .. n-2
@@ -262,28 +273,64 @@ def deconflict(tracks: Sequence[Track], separation: Separation = Separation(), o
     for order in candidates[:orders] if before else candidates[:1]:
         tried += 1
         placed = _place(cells, air, order, separation, shape)
-        key = (len(placed[2]), max(len(c) for c in placed[0]), sum(len(c) for c in placed[0]))
+        key = (len(placed[2]), sum(placed[3]), max(len(c) for c in placed[0]), sum(len(c) for c in placed[0]))
         if best is None or key < best[0]:
             best = (key, order, placed)
     assert best is not None
-    _, order, (out, waits, unplaced) = best
-    return Deconfliction(out, waits, order, not unplaced, tuple(unplaced), before, count_conflicts(out, air, separation), tried)
+    _, order, (out, waits, unplaced, trimmed) = best
+    retreats = [len(_runs(o)) - len(_runs(c[:len(c) - m])) for o, c, m in zip(out, cells, trimmed)]
+    return Deconfliction(out, waits, order, not unplaced, tuple(unplaced), before, count_conflicts(out, air, separation), tried,
+                         retreats, trimmed)
 
 
 def _place(cells: list[list[Cell]], air: list[bool], order: Sequence[int], separation: Separation,
-           shape: tuple[int, int]) -> tuple[list[list[Cell]], list[list[tuple[int, int]]], list[int]]:
-    """Place robots in `order` against the reservations of those placed before (one table per layer)."""
+           shape: tuple[int, int]) -> tuple[list[list[Cell]], list[list[tuple[int, int]]], list[int], list[int]]:
+    """Place robots in `order` against the reservations of those placed before (one table per
+    layer): (timelines, waits, unplaced robots, cells trimmed off each track's end)."""
     tables = {False: _Table(separation.ground_cells, shape), True: _Table(separation.air_cells, shape)}
     out: list[list[Cell]] = [list(c) for c in cells]
     waits: list[list[tuple[int, int]]] = [[] for _ in cells]
+    trimmed = [0] * len(cells)
     unplaced = []
     for j, i in enumerate(order):
         table = tables[air[i]]
+        # robots not placed yet stand on their starts at step 0
         waiting = {c for later in order[j + 1:] if air[later] == air[i] for c in table.around(cells[later][0])}
-        found = _earliest(cells[i], table, waiting, holds_end=not air[i])  # robots not placed yet stand on their starts at step 0
+        found = _earliest(cells[i] if air[i] else cells[i] + _retreat(cells[i]), table, waiting, not air[i], len(cells[i]) - 1)
+        if found is None and not air[i]:
+            kept = _trim(cells, air, i)
+            if len(kept) < len(cells[i]):
+                found = _earliest(kept + _retreat(kept), table, waiting, True, len(kept) - 1)
+                trimmed[i] = len(cells[i]) - len(kept) if found is not None else 0
         if found is None:
             unplaced.append(i)
             continue
         out[i], waits[i] = found
         tables[air[i]].reserve(out[i], holds_end=not air[i])
-    return out, waits, sorted(unplaced)
+    return out, waits, sorted(unplaced), trimmed
+
+
+def _trim(cells: list[list[Cell]], air: list[bool], i: int) -> list[Cell]:
+    """Robot `i`'s track without the cells at its end that another robot of its layer also stands
+    on (they are covered by that one): the last resort when no timeline ends on them."""
+    others = {c for k, t in enumerate(cells) if k != i and air[k] == air[i] for c in t}
+    m = len(cells[i])
+    while m > 1 and cells[i][m - 1] in others:
+        m -= 1
+    return list(cells[i][:m])
+
+
+def _retreat(cells: Sequence[Cell]) -> list[Cell]:
+    """The way back along a ground robot's own track from its last cell (the cells it came by,
+    latest first, without repeats): where a robot that has finished may back off to, so that it
+    does not stand for good on a cell another robot still has to enter."""
+    back: list[Cell] = []
+    for c in reversed(cells[:-1]):
+        if c != (back[-1] if back else cells[-1]):
+            back.append(c)
+    return back
+
+
+def _runs(cells: Sequence[Cell]) -> list[Cell]:
+    """`cells` without repeats of the cell before."""
+    return [c for k, c in enumerate(cells) if k == 0 or c != cells[k - 1]]

@@ -9,7 +9,9 @@ deconfliction is one move period, P / f_hz seconds. A replan that found the robo
 the replay put it (`Timeline.mismatches`) places it on the replan's cell in that step.
 
 The section: the separations (cells, Chebyshev: ground robots, UAVs), whether every robot could be
-placed (`resolved`), conflicts before and after, each robot's end and delay (s), its waits
+placed (`resolved`), conflicts before (also by layer) and after, each robot's end and delay (s), the
+cells it backs off along its own way once done (`retreat_cells`) and the cells at its track's end it
+leaves to another robot standing on them (`trimmed_cells`), its waits
 ([t_s, row, col, wait_s]: where and when it waits) and its deconflicted timeline (`schedule`:
 [t_s, row, col] each time it enters a cell, its start at t = 0 first), the mission's end before and
 after (the last robot's end) and the mean delay per robot.
@@ -21,7 +23,7 @@ from typing import Any
 
 from semcov.core.errors import SemcovError
 from semcov.export.timeline import executed_moves, mission_clock
-from semcov.mission.deconflict import Deconfliction, Separation, Track, deconflict
+from semcov.mission.deconflict import Deconfliction, Separation, Track, count_conflicts, deconflict
 
 
 def executed_tracks(doc: dict[str, Any]) -> tuple[list[Track], float, str]:
@@ -67,11 +69,11 @@ def section(tracks: list[Track], result: Deconfliction, step_s: float, clock: st
     delays = result.delays(tracks)
     ends_before = [step_s * (len(t.cells) - 1) for t in tracks]
     robots: list[dict[str, Any]] = []
-    for t, cells, waits, delay in zip(tracks, result.cells, result.waits, delays):
+    for k, (t, cells, waits, delay) in enumerate(zip(tracks, result.cells, result.waits, delays)):
         schedule = [[0.0, *cells[0]]] + [[round(step_s * k, 6), *cells[k]] for k in range(1, len(cells)) if cells[k] != cells[k - 1]]
         starts = _wait_starts(waits)
         robots.append({"name": t.name, "layer": "air" if t.air else "ground", "end_s": round(step_s * (len(cells) - 1), 6),
-                       "delay_s": round(step_s * delay, 6),
+                       "delay_s": round(step_s * delay, 6), "retreat_cells": result.retreats[k], "trimmed_cells": result.trimmed[k],
                        "waits": [[round(step_s * k0, 6), *t.cells[k], round(step_s * w, 6)] for (k, w), k0 in zip(waits, starts)],
                        "schedule": schedule})
     end_before = max(ends_before)
@@ -83,6 +85,8 @@ def section(tracks: list[Track], result: Deconfliction, step_s: float, clock: st
         "resolved": result.resolved, "unplaced": [tracks[i].name for i in result.unplaced],
         "priority": [tracks[i].name for i in result.priority], "orders_tried": result.orders_tried,
         "conflicts_before": result.conflicts_before, "conflicts_after": result.conflicts_after,
+        "conflicts_before_by_layer": {layer: count_conflicts([list(t.cells) for t in tracks if t.air == fly], [fly] * sum(t.air == fly for t in tracks), separation)
+                                      for layer, fly in (("ground", False), ("air", True))},
         "end_before_s": end_before, "end_after_s": end_after, "delay_s": round(end_after - end_before, 6),
         "mean_robot_delay_s": round(step_s * sum(delays) / len(delays), 6),
         "robots": robots,
