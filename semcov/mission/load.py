@@ -120,6 +120,8 @@ def main(args: argparse.Namespace) -> int:
         "acked": int(lat.size), "server_duplicates": s["duplicates"], "server_rejections": s["rejections"],
         "bytes_per_delta": workers[0]["bytes_per_delta"], "wire_version": 2, "authenticated": True,
         "zenoh_login": args.zenoh_auth == "on", "mission_bound_tags": True,
+        "wire_edition": 3, "relays_signed": True,
+        "bytes_per_relay": s["bytes_sent_by_type"].get("DELTA", 0) / max(1, s["seq"]),  # each relay a server seq
         "server_durability": args.durability, "server_exit_code": server.returncode,
         "machine": f"{platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end",
     }

@@ -206,7 +206,8 @@ class RobotEndpoint:
         """Integrate one message from the server; returns the flat cells whose local class changed.
 
         `broadcast` (v2): whether it came on the broadcast key (True), this robot's own key (False)
-        or either (None); the tag is checked under that key before anything is decoded."""
+        or either (None); the tag (on the broadcast key: the server's signature) is checked before
+        anything is decoded."""
         if len(data) > self.codec.max_bytes:
             return self._reject("too_long")
         security = self.security
