@@ -10,6 +10,7 @@ sent, accepted by the server, lost (sent but never accepted), latency percentile
 accept + commit -> ack back; one-way is about half), and bytes per delta. Writes load.json into --out.
 
     python -m semcov.bench load [--robots 100] [--rate 10] [--duration 60] [--procs 4] [--durability full|normal]
+    python -m semcov.mission.load --broadcast-cost   # per-relay cost of the server's signature and a robot's check
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import yaml
@@ -243,9 +245,53 @@ def worker(argv: list[str]) -> int:
     return 0
 
 
+def broadcast_cost(messages: int = 2000, rounds: int = 7, seed: int = 0) -> dict[str, object]:
+    """Seconds per one-cell relay of what a broadcast costs at each end, edition 3 (the server's
+    Ed25519 signature, a robot's verification) against edition 2 (an HMAC tag under the broadcast
+    key, made and checked), measured in this process: `rounds` interleaved rounds of `messages`
+    operations each; the median round, in microseconds per message, with the load average."""
+    from semcov.sharing import wire
+    from semcov.sharing.auth import Keyring, Security, bcast_key, seal, verify
+    from semcov.sharing.auth import mission_key as auth_mission_key
+    from semcov.sharing.simnet import seeded_keyring
+
+    names = ["r0", "r1"]
+    full = seeded_keyring(names, seed)
+    mission = np.random.default_rng(seed).bytes(16)
+    server = Security(full, "load", names, mission)
+    robot = Security(Keyring(None, {"r0": full.robot("r0")}, full.public_key()), "load", names, mission)
+    hmac_key = auth_mission_key(full.server_key(), mission)  # edition 2's broadcast key of this mission
+    relays = [wire.encode_delta(255, k & 0xFFFF, [k % 65536], [k % 10], 65536, version=2, epoch=1) for k in range(messages)]
+    signed = [server.seal_down(None, m) for m in relays]
+    tagged = [seal(hmac_key, bcast_key("load"), m) for m in relays]
+    def check_all() -> None:
+        for d in tagged:
+            verify(hmac_key, bcast_key("load"), d)
+
+    ops: dict[str, Callable[[], object]] = {
+        "sign_ed25519": lambda: [server.seal_down(None, m) for m in relays],
+        "verify_ed25519": lambda: [robot.verify_down(0, d, broadcast=True) for d in signed],
+        "tag_hmac": lambda: [seal(hmac_key, bcast_key("load"), m) for m in relays],
+        "check_hmac": check_all,
+    }
+    times: dict[str, list[float]] = {k: [] for k in ops}
+    for _ in range(rounds):
+        for name, op in ops.items():
+            t = time.perf_counter()
+            op()
+            times[name].append((time.perf_counter() - t) / messages)
+    doc: dict[str, object] = {f"{k}_us": float(np.median(v) * 1e6) for k, v in times.items()}
+    doc.update(messages=messages, rounds=rounds, relay_bytes_signed=len(signed[0]), relay_bytes_tagged=len(tagged[0]),
+               machine=f"{platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the end")
+    return doc
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "--worker":
         sys.exit(worker(sys.argv[2:]))
+    if len(sys.argv) > 1 and sys.argv[1] == "--broadcast-cost":
+        print(json.dumps(broadcast_cost(), indent=1))
+        sys.exit(0)
     parser = argparse.ArgumentParser(prog="python -m semcov.mission.load")
     add_arguments(parser)
     sys.exit(main(parser.parse_args()))
