@@ -7,7 +7,7 @@ the plans against them afterwards (`semcov.planning.metrics.evaluate`).
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from scipy import ndimage
@@ -64,6 +64,25 @@ def walk_plan(name: str, paths: list[np.ndarray], shape: tuple[int, int], info: 
     if allocation is None:
         allocation = allocation_from_paths(paths, shape)
     return Plan(name, allocation, paths, 0.0, info)
+
+
+def post_order(root: int, children_of: Callable[[int], Sequence[int]]) -> list[int]:
+    """The vertices of the tree below `root` in post-order (children in the order `children_of`
+    lists them, each before its parent), without recursion.
+
+    Example: with children = {0: [1, 2], 1: [3]}, post_order(0, lambda v: children.get(v, []))
+    is [3, 1, 2, 0]."""
+    post: list[int] = []
+    stack = [(root, False)]
+    while stack:
+        v, done = stack.pop()
+        if done:
+            post.append(v)
+            continue
+        stack.append((v, True))
+        for ch in reversed(children_of(v)):
+            stack.append((ch, False))
+    return post
 
 
 def match_roots(near: list[list[int]], n_roots: int) -> list[int] | None:

@@ -127,6 +127,88 @@ def _normalised(d, plus_one):
 
 
 @njit(cache=True)
+def _assign(E, free, starts, A, counts):
+    """Step 1: every free cell to argmin_i E_i (first robot on ties), each start cell to its own
+    robot, into `A` (-1 off `free`); counts[i] = robot i's cells other than its start."""
+    n = starts.shape[0]
+    n_rows, n_cols = free.shape
+    counts[:] = 0
+    for r in range(n_rows):
+        for c in range(n_cols):
+            if not free[r, c]:
+                A[r, c] = -1
+                continue
+            best = 0
+            for i in range(1, n):
+                if E[i, r, c] < E[best, r, c]:
+                    best = i
+            A[r, c] = best
+    for i in range(n):
+        A[starts[i, 0], starts[i, 1]] = i
+    for r in range(n_rows):
+        for c in range(n_cols):
+            if A[r, c] >= 0:
+                counts[A[r, c]] += 1
+    for i in range(n):
+        counts[i] -= 1  # the start cell is not part of the share
+
+
+@njit(cache=True)
+def _connectivity(A, starts, counts, cc_variation, connected, mult):
+    """Step 2: connected[i] whether robot i's region is 4-connected; mult[i] its connectivity
+    matrix C_i (1 where connected, else d(R_i) - d(Q_i) rescaled to [1 - cc_variation,
+    1 + cc_variation])."""
+    for i in range(starts.shape[0]):
+        region = A == i
+        own, size = _component_of(region, starts[i, 0], starts[i, 1])
+        connected[i] = size == counts[i] + 1
+        if connected[i]:
+            mult[i, :, :] = 1.0
+        else:
+            other = region & ~own
+            d_own = _normalised(edt(own), True)
+            d_other = _normalised(edt(other), False)
+            diff = d_own - d_other
+            dmin = diff.min()
+            dmax = diff.max()
+            span = dmax - dmin if dmax > dmin else 1.0
+            mult[i, :, :] = (diff - dmin) * (2.0 * cc_variation / span) + (1.0 - cc_variation)
+
+
+@njit(cache=True)
+def _update(E, counts, fair, band, mult, random_level):
+    """Step 4: E_i <- E_i * m_i * C_i * (1 +- random_level noise) with the correction m_i of the
+    module docstring for the tolerance band (lo, hi) = `band`; noise drawn robot by robot, row-major."""
+    n, n_rows, n_cols = E.shape
+    lo, hi = band
+    plain = np.empty(n)
+    err = np.zeros(n)
+    for i in range(n):
+        plain[i] = counts[i] / (fair[i] * n) if fair[i] > 0 else 0.0
+        if plain[i] < lo:
+            err[i] = lo - plain[i]
+        elif plain[i] > hi:
+            err[i] = hi - plain[i]
+    neg_perc = 0.0
+    neg_plain = 0.0
+    for i in range(n):
+        if err[i] < 0:
+            neg_perc += abs(err[i])
+            neg_plain += plain[i]
+    for i in range(n):
+        m = 1.0
+        if neg_plain != 0.0:
+            if err[i] < 0:
+                m = 1.0 + (plain[i] / neg_plain) * (neg_perc / 2.0)
+            else:
+                m = 1.0 - (plain[i] / neg_plain) * (neg_perc / 2.0)
+        for r in range(n_rows):
+            for c in range(n_cols):
+                noise = 1.0 + (np.random.random() - 0.5) * 2.0 * random_level
+                E[i, r, c] = E[i, r, c] * m * noise * mult[i, r, c]
+
+
+@njit(cache=True)
 def darp_divide(free, starts, portions, max_iter, cc_variation, random_level, dcells, seed):
     """The DARP iteration (see the module docstring).
 
@@ -178,42 +260,8 @@ def darp_divide(free, starts, portions, max_iter, cc_variation, random_level, dc
         it = 0
         while it <= cap:
             total += 1
-            # 1. assignment
-            counts[:] = 0
-            for r in range(n_rows):
-                for c in range(n_cols):
-                    if not free[r, c]:
-                        A[r, c] = -1
-                        continue
-                    best = 0
-                    for i in range(1, n):
-                        if E[i, r, c] < E[best, r, c]:
-                            best = i
-                    A[r, c] = best
-            for i in range(n):
-                A[starts[i, 0], starts[i, 1]] = i
-            for r in range(n_rows):
-                for c in range(n_cols):
-                    if A[r, c] >= 0:
-                        counts[A[r, c]] += 1
-            for i in range(n):
-                counts[i] -= 1  # the start cell is not part of the share
-            # 2. connectivity
-            for i in range(n):
-                region = A == i
-                own, size = _component_of(region, starts[i, 0], starts[i, 1])
-                connected[i] = size == counts[i] + 1
-                if connected[i]:
-                    mult[i, :, :] = 1.0
-                else:
-                    other = region & ~own
-                    d_own = _normalised(edt(own), True)
-                    d_other = _normalised(edt(other), False)
-                    diff = d_own - d_other
-                    dmin = diff.min()
-                    dmax = diff.max()
-                    span = dmax - dmin if dmax > dmin else 1.0
-                    mult[i, :, :] = (diff - dmin) * (2.0 * cc_variation / span) + (1.0 - cc_variation)
+            _assign(E, free, starts, A, counts)
+            _connectivity(A, starts, counts, cc_variation, connected, mult)
             # 3. goal test
             goal = True
             for i in range(n):
@@ -221,32 +269,7 @@ def darp_divide(free, starts, portions, max_iter, cc_variation, random_level, dc
                     goal = False
             if goal:
                 return A, True, total, thr
-            # 4. update
-            plain = np.empty(n)
-            err = np.zeros(n)
-            for i in range(n):
-                plain[i] = counts[i] / (fair[i] * n) if fair[i] > 0 else 0.0
-                if plain[i] < lo:
-                    err[i] = lo - plain[i]
-                elif plain[i] > hi:
-                    err[i] = hi - plain[i]
-            neg_perc = 0.0
-            neg_plain = 0.0
-            for i in range(n):
-                if err[i] < 0:
-                    neg_perc += abs(err[i])
-                    neg_plain += plain[i]
-            for i in range(n):
-                m = 1.0
-                if neg_plain != 0.0:
-                    if err[i] < 0:
-                        m = 1.0 + (plain[i] / neg_plain) * (neg_perc / 2.0)
-                    else:
-                        m = 1.0 - (plain[i] / neg_plain) * (neg_perc / 2.0)
-                for r in range(n_rows):
-                    for c in range(n_cols):
-                        noise = 1.0 + (np.random.random() - 0.5) * 2.0 * random_level
-                        E[i, r, c] = E[i, r, c] * m * noise * mult[i, r, c]
+            _update(E, counts, fair, (lo, hi), mult, random_level)
             it += 1
         cap = cap // 2
         thr += 1

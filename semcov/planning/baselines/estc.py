@@ -80,6 +80,48 @@ def _parallel_v(sub, r, c):
 
 
 @njit(cache=True)
+def _parallel_joins(sub, parent, mult):
+    """Join, in row-major order (east side, then south side of each cell), the ring nodes of
+    cells whose shared side holds four sub-vertices (`_parallel_h`, `_parallel_v`), as long as
+    they are not joined yet (union-find `parent` over ring nodes 2 * cell + k). Where `mult` (the
+    link multiplicities of `estc_tour`) is not empty, each join cuts one ring link on either side
+    and adds the two crossings. Returns the number of joins."""
+    n_rows = sub.shape[0] // 2
+    n_cols = sub.shape[1] // 2
+    links = mult.shape[0] > 0
+    joins = 0
+    for r in range(n_rows):
+        for c in range(n_cols):
+            if c + 1 < n_cols and _parallel_h(sub, r, c):
+                a = _find(parent, 2 * (r * n_cols + c))
+                b = _find(parent, 2 * (r * n_cols + c + 1))
+                if a != b:
+                    parent[a] = b
+                    joins += 1
+                    if links:
+                        y = 2 * r
+                        x = 2 * c + 1
+                        _add(mult, y, x, 1, -1)
+                        _add(mult, y, x + 1, 1, -1)
+                        _add(mult, y, x, 3, 1)
+                        _add(mult, y + 1, x, 3, 1)
+            if r + 1 < n_rows and _parallel_v(sub, r, c):
+                a = _find(parent, 2 * (r * n_cols + c))
+                b = _find(parent, 2 * ((r + 1) * n_cols + c))
+                if a != b:
+                    parent[a] = b
+                    joins += 1
+                    if links:
+                        y = 2 * r + 1
+                        x = 2 * c
+                        _add(mult, y, x, 3, -1)
+                        _add(mult, y + 1, x, 3, -1)
+                        _add(mult, y, x, 1, 1)
+                        _add(mult, y, x + 1, 1, 1)
+    return joins
+
+
+@njit(cache=True)
 def estc_cost(sub):
     """ESTC tour length, in half-cell moves, of the (2R, 2C) bool sub-vertex set `sub` (assumed
     4-connected; see the module docstring)."""
@@ -97,21 +139,7 @@ def estc_cost(sub):
             nodes += 2 if (b == 9 or b == 6) else 1
     if nodes == 0:
         return 0
-    joins = 0
-    for r in range(n_rows):
-        for c in range(n_cols):
-            if c + 1 < n_cols and _parallel_h(sub, r, c):
-                a = _find(parent, 2 * (r * n_cols + c))
-                b = _find(parent, 2 * (r * n_cols + c + 1))
-                if a != b:
-                    parent[a] = b
-                    joins += 1
-            if r + 1 < n_rows and _parallel_v(sub, r, c):
-                a = _find(parent, 2 * (r * n_cols + c))
-                b = _find(parent, 2 * ((r + 1) * n_cols + c))
-                if a != b:
-                    parent[a] = b
-                    joins += 1
+    joins = _parallel_joins(sub, parent, np.zeros((0, 0, 4), dtype=np.int64))
     return ring + 2 * (nodes - joins - 1)
 
 
@@ -171,30 +199,7 @@ def estc_tour(sub, start_y, start_x):
                     _add(mult, y, x + 1, 1, 2)
     parent = np.arange(2 * n_rows * n_cols)
     # parallel joins first (no extra moves): cut one ring link on each side, add the two crossings
-    for r in range(n_rows):
-        for c in range(n_cols):
-            if c + 1 < n_cols and _parallel_h(sub, r, c):
-                a = _find(parent, 2 * (r * n_cols + c))
-                b = _find(parent, 2 * (r * n_cols + c + 1))
-                if a != b:
-                    parent[a] = b
-                    y = 2 * r
-                    x = 2 * c + 1
-                    _add(mult, y, x, 1, -1)
-                    _add(mult, y, x + 1, 1, -1)
-                    _add(mult, y, x, 3, 1)
-                    _add(mult, y + 1, x, 3, 1)
-            if r + 1 < n_rows and _parallel_v(sub, r, c):
-                a = _find(parent, 2 * (r * n_cols + c))
-                b = _find(parent, 2 * ((r + 1) * n_cols + c))
-                if a != b:
-                    parent[a] = b
-                    y = 2 * r + 1
-                    x = 2 * c
-                    _add(mult, y, x, 3, -1)
-                    _add(mult, y + 1, x, 3, -1)
-                    _add(mult, y, x, 1, 1)
-                    _add(mult, y, x + 1, 1, 1)
+    _parallel_joins(sub, parent, mult)
     # then single facing pairs, crossed there and back
     for y in range(h):
         for x in range(w):

@@ -47,7 +47,7 @@ from typing import Sequence
 
 import numpy as np
 
-from semcov.planning.baselines.common import match_roots, require_distinct_roots, rooted_part, roots, terrain_graph, walk_plan
+from semcov.planning.baselines.common import match_roots, post_order, require_distinct_roots, rooted_part, roots, terrain_graph, walk_plan
 from semcov.planning.baselines.stc import stc_path
 from semcov.core.grid import SemanticGrid
 from semcov.core.gridsearch import bfs_distance
@@ -167,15 +167,7 @@ def split_tree(children: dict[int, list[int]], root: int, bound: int) -> tuple[l
     heavy: list[list[int]] = []
     rest: dict[int, list[int]] = {}
     weight: dict[int, int] = {}
-    post, stack = [], [(root, False)]
-    while stack:
-        v, done = stack.pop()
-        if done:
-            post.append(v)
-            continue
-        stack.append((v, True))
-        for ch in reversed(children.get(v, [])):
-            stack.append((ch, False))
+    post = post_order(root, lambda v: children.get(v, []))
     for v in post:
         kids = children.get(v, [])
         total = sum(weight[ch] + 1 for ch in kids)

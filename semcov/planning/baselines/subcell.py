@@ -54,7 +54,7 @@ from typing import Sequence
 
 import numpy as np
 
-from semcov.planning.baselines.common import label_components, match_roots, rooted_part, terrain_graph
+from semcov.planning.baselines.common import label_components, match_roots, post_order, rooted_part, terrain_graph
 from semcov.planning.baselines.estc import estc_tour
 from semcov.core.grid import SemanticGrid
 from semcov.core.plans import PlannerFailure
@@ -256,15 +256,7 @@ def _split(children: dict[int, list[tuple[int, int]]], root: int, bound: int) ->
     """Even et al.'s decomposition of one weighted rooted tree: (residual nodes, residual weight
     (< B), heavy subtrees as (nodes, weight in [B, 2B)), each sharing its top node with the part it
     was cut from)."""
-    post, stack = [], [(root, False)]
-    while stack:
-        v, done = stack.pop()
-        if done:
-            post.append(v)
-            continue
-        stack.append((v, True))
-        for ch, _ in reversed(children.get(v, [])):
-            stack.append((ch, False))
+    post = post_order(root, lambda v: [ch for ch, _ in children.get(v, [])])
     weight: dict[int, int] = {}
     rest: dict[int, list[int]] = {}
     heavy: list[tuple[list[int], int]] = []
