@@ -21,4 +21,5 @@ SUBCOMMANDS: dict[str, str] = {
     "safety": "semcov.bench.safety",
     "optimality": "semcov.bench.optimality",
     "deconfliction": "semcov.bench.deconfliction",
+    "dropout": "semcov.bench.dropout",
 }

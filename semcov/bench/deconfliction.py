@@ -36,9 +36,9 @@ TEAM = (("quadruped", "ground"),) * 4 + (("uav", "uav"),) * 2
 
 
 def world_doc(index: int, seed: int = 0, planner: str = "proposed", misread: float | None = 0.02,
-              uav_separation: int = 1) -> dict[str, Any] | None:
-    """The world document of configuration `index` of sweep `seed` (module docstring); None when a
-    profile admits too few cells for its robots."""
+              uav_separation: int = 1, team: tuple[tuple[str, str], ...] = TEAM) -> dict[str, Any] | None:
+    """The world document of configuration `index` of sweep `seed` (module docstring; `team`:
+    (platform, profile) per robot); None when a profile admits too few cells for its robots."""
     from semcov.core.taxonomy import DEFAULT_PROFILES
     from semcov.maps.scenes import generate_grid
 
@@ -47,7 +47,7 @@ def world_doc(index: int, seed: int = 0, planner: str = "proposed", misread: flo
     grid, _ = generate_grid(GRID_SIZE, GRID_SIZE, seed=scene_seed, params=BENCH_SCENE)
     robots: list[dict[str, Any]] = []
     taken: list[tuple[int, int, bool]] = []
-    for k, (plat, profile) in enumerate(TEAM):
+    for k, (plat, profile) in enumerate(team):
         cells = [tuple(int(v) for v in c) for c in np.argwhere(grid.admitted(DEFAULT_PROFILES[profile]))]
         air = plat == "uav"
         cells = [c for c in cells if all(c != (r, q) and (not (air and a) or max(abs(c[0] - r), abs(c[1] - q)) > uav_separation)

@@ -27,6 +27,7 @@ from semcov.core.plans import Plan
 from semcov.core.team import Robot
 from semcov.mission.outcome import MissionOutcome, MissionTally, covered_any, mission_ending, mission_figures, scouting_figures
 from semcov.mission.replan import PathCheck, dynamics_path_check, regional_route, splice_route
+from semcov.mission.dropout import DropoutPlan, Dropouts, dropout_plan
 from semcov.mission.robot import Hold, MissionRobot, Replan, capability_lut, ownership
 from semcov.mission.safety import EntryRule, TeamBelief
 from semcov.mission.scouting import ScoutBoard
@@ -69,6 +70,7 @@ class MissionConfig:
     safety: EntryRule | None = None  # the entry rule (semcov.mission.safety; its confirmations are the sensor's); None: off
     scout: bool = False  # UAVs read ahead of the ground robots (semcov.mission.scouting); needs `safety`
     scout_horizon: int = 8  # route steps of a ground robot that scouting looks ahead
+    dropout: DropoutPlan | None = None  # scripted losses and liveliness (semcov.mission.dropout); None: nobody is lost
 
     @classmethod
     def from_world(cls, world, **overrides) -> "MissionConfig":
@@ -88,6 +90,7 @@ class MissionConfig:
             safety=EntryRule(world.safety.entry_threshold, world.safety.map_prior) if world.safety.enabled else None,
             scout=world.safety.enabled and world.safety.scout,
             scout_horizon=world.safety.scout_horizon,
+            dropout=dropout_plan(world),
         )
         return replace(base, **overrides)
 
@@ -254,6 +257,7 @@ class _Mission:
         scouts = self.belief is not None and config.scout and any(r.platform == "uav" for r in team)
         self.board = ScoutBoard(config.scout_horizon, self.move_every * self.dt) if scouts else None
         self.robots = self._make_robots()
+        self.dropouts = Dropouts(config.dropout, len(team), self.dt) if config.dropout is not None else None
         self.names = [r.name for r in team]
         self.last_event = max([e.t_s for e in truth.events], default=0.0)
         self.until = (faults.until_s or 0.0) if faults else 0.0
@@ -308,6 +312,8 @@ class _Mission:
         while True:
             t = tick * self.dt
             self._fire_events(t)
+            if self.dropouts is not None:
+                self.dropouts.tick(t, self.robots, self.owner0)
             origins = np.array([mr.pos for mr in self.robots], dtype=np.int64)
             dirty = self._deliver(t, origins)
             self._heartbeat(t)
@@ -323,6 +329,10 @@ class _Mission:
                 break
             tick += 1
         return self._result(t, converged)
+
+    def _down(self, i: int, t: float) -> bool:
+        """Whether robot `i` is silent at `t` (a scripted loss, `semcov.mission.dropout`)."""
+        return self.dropouts is not None and self.dropouts.down(i, t)
 
     def _fire_events(self, t: float) -> None:
         """Apply the truth events due by `t`; a robot the change leaves on a cell it may not occupy
@@ -346,6 +356,8 @@ class _Mission:
                         self.bus.send(SERVER, self.names[j], out, t)
             else:
                 j = self.names.index(dst)
+                if self._down(j, t):
+                    continue  # a silent robot hears nothing
                 changed = self.robots[j].endpoint.receive(data, t)
                 self.robots[j].integrate(changed, self.owner0, origins, t, "relay")
         return bool(delivered)
@@ -366,6 +378,8 @@ class _Mission:
         board, belief, truth, tally = self.board, self.belief, self.truth, self.tally
         no_change = np.zeros(0, dtype=np.int64)
         for mr in self.robots:
+            if self._down(mr.index, t):
+                continue
             name = self.names[mr.index]
             for out in mr.endpoint.due(t):
                 self.bus.send(name, SERVER, out, t)
@@ -397,6 +411,8 @@ class _Mission:
             self.board.post_ahead([mr for mr in robots if not mr.is_scout], t)
         gave_up = sum(len(mr.unconfirmed) for mr in robots)
         for mr in robots:
+            if self._down(mr.index, t):
+                continue
             if not mr.step(self.truth.classes, t) and mr.has_work():
                 mr.waited_moves += 1
         if sum(len(mr.unconfirmed) for mr in robots) != gave_up:  # cells behind them go to who can reach them
@@ -419,7 +435,8 @@ class _Mission:
     def _settled(self, t: float) -> bool:
         """Every route done, no scouting errand open, every event fired, the faults over, nothing
         in flight and every robot's map the server's."""
-        robots, server = self.robots, self.server
+        server = self.server
+        robots = [mr for mr in self.robots if self.dropouts is None or not self.dropouts.out(mr.index, t)]
         return (
             not any(mr.has_work() for mr in robots)
             and (self.board is None or not self.board.errands)
@@ -450,6 +467,9 @@ class _Mission:
         figures = mission_figures(outcome, t, converged)
         figures["dynamics_note"] = self.dyn_note
         figures["end"] = mission_ending(self.truth.final(), server.map, self.team, robots, converged, t, self.max_time)
+        if self.dropouts is not None:
+            figures["end"] = self.dropouts.amend_ending(figures["end"], robots, self.names)
+            figures["dropout"] = self.dropouts.figures(robots, self.names, server.map)
         converged = figures["converged"] = figures["end"]["status"] == "complete"
         holds = [h for mr in robots for h in mr.holds]
         figures["safety"] = self._safety_figures(holds)
