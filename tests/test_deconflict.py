@@ -195,7 +195,30 @@ def test_section_schedules_rebuild_the_timelines():
         assert got[:len(want)] == want  # the same cells in the same order, then perhaps a way back
         assert got[len(want) - 1:] == want[::-1][:len(got) - len(want) + 1]
         assert r["end_s"] == pytest.approx(step_s * (len(cells) - 1))
+        for t_s, row, col, wait_s in r["waits"]:  # it stands on that cell throughout the wait
+            k0 = round(t_s / step_s)
+            assert all(cells[k] == (row, col) for k in range(k0, k0 + round(wait_s / step_s) + 1))
     air = [t.air for t in tracks]
     assert scan(timelines, air) == 0
     assert sec["conflicts_before"] == scan([list(t.cells) for t in tracks], air)
     assert sec["delay_s"] >= 0 and sec["end_after_s"] == pytest.approx(max(r["end_s"] for r in sec["robots"]))
+
+
+def test_section_reports_waits_and_retreats_in_seconds():
+    from semcov.run.deconfliction import section
+
+    a = [(0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (0, 5), (0, 6)]
+    b = [(1, 3), (0, 3)]  # ends on (0, 3) before a passes it: backs off to (1, 3)
+    d = [(1, 1), (0, 1)]  # would enter (0, 1) while a is in it: waits two steps
+    tracks = [Track("a", a), Track("b", b), Track("d", d)]
+    r = deconflict(tracks, orders=1)
+    sec = section(tracks, r, 0.5, "plan", Separation())
+    assert sec["resolved"] and sec["conflicts_after"] == 0
+    assert [x["retreat_cells"] for x in sec["robots"]] == [0, 1, 0]
+    assert sec["robots"][2]["waits"] == [[0.0, 1, 1, 1.0]] and sec["robots"][2]["delay_s"] == 1.0
+    for t, cells, rob in zip(tracks, r.cells, sec["robots"]):
+        assert rob["end_s"] == pytest.approx(0.5 * (len(cells) - 1))
+        for t_s, row, col, wait_s in rob["waits"]:
+            k0 = round(t_s / 0.5)
+            assert all(cells[k] == (row, col) for k in range(k0, k0 + round(wait_s / 0.5) + 1))
+    assert sec["delay_s"] == pytest.approx(sec["end_after_s"] - sec["end_before_s"])

@@ -74,7 +74,7 @@ def section(tracks: list[Track], result: Deconfliction, step_s: float, clock: st
         starts = _wait_starts(waits)
         robots.append({"name": t.name, "layer": "air" if t.air else "ground", "end_s": round(step_s * (len(cells) - 1), 6),
                        "delay_s": round(step_s * delay, 6), "retreat_cells": result.retreats[k], "trimmed_cells": result.trimmed[k],
-                       "waits": [[round(step_s * k0, 6), *t.cells[k], round(step_s * w, 6)] for (k, w), k0 in zip(waits, starts)],
+                       "waits": [[round(step_s * k0, 6), *cells[k0], round(step_s * w, 6)] for (_, w), k0 in zip(waits, starts)],
                        "schedule": schedule})
     end_before = max(ends_before)
     end_after = step_s * (max(len(c) for c in result.cells) - 1)
