@@ -281,7 +281,7 @@ def test_distance_rows_and_cached_walks_match_fresh_bfs(seed):
     ok_c = np.ascontiguousarray(ok)
     # the same cache serves several calls (rows from the first call reused by the later ones)
     for k in (len(nodes), max(1, len(nodes) // 2)):
-        assert (_tour_walk_cached(ok_c, nodes[:k], 50, dist, done) == _tour_walk(ok_c, nodes[:k], 50)).all()
+        assert (_tour_walk_cached(ok_c, nodes[:k], 50, dist, done, False) == _tour_walk(ok_c, nodes[:k], 50, False)).all()
     seg_dist, seg_done = np.full((n, n), -1, dtype=np.int32), np.zeros(n, dtype=bool)
     for _ in range(2):
         fresh = _segment_walk(ok_c, region, start[0], start[1], 50)

@@ -20,6 +20,7 @@ SUBCOMMANDS: dict[str, str] = {
     "perception-worlds": "semcov.bench.perception_worlds",
     "safety": "semcov.bench.safety",
     "optimality": "semcov.bench.optimality",
+    "staging": "semcov.bench.staging",
     "deconfliction": "semcov.bench.deconfliction",
     "dropout": "semcov.bench.dropout",
 }

@@ -14,8 +14,9 @@ from numba import njit
 from semcov.planning.proposed.coverage import coverage_path, flat_to_cells
 from semcov.core.gridsearch import greedy_coverage
 from semcov.planning.balanced.cost import StepCost, walk_time_s
+from semcov.core.gridsearch import bfs_fill
 from semcov.planning.balanced.walks import (
-    _lane_walk, _segment_walk, _segment_walk_cached, _tour_walk, _tour_walk_cached,
+    _lane_walk, _segment_walk, _segment_walk_cached, _tour_walk, _tour_walk_cached, close_flat,
 )
 
 
@@ -133,12 +134,13 @@ class _DistRows:
 
 
 @njit(cache=True)
-def _orderings_kernel(allowed, region, start_r, start_c, table, cost):
+def _orderings_kernel(allowed, region, start_r, start_c, table, cost, closed):
     """(index of the fastest ordering that covers `region`, its seconds): ordering o, a row
     table[o] = (kind, sym, skip) of `_ordering_table`, runs kernel kind (0: `greedy_coverage`, 1:
     `_lane_walk` with `skip`) on the frame sym = 4 transpose + 2 flip rows + flip cols of the grid
     (`_frame`, built once per frame), scored by `_flat_score` with cost = (move_s, turn90_s,
-    turn180_s) seconds; the first strictly faster one (by more than 1e-9 s) wins, as in
+    turn180_s) seconds, with `closed` plus move_s per move of a shortest way back to the start
+    (its turns left out); the first strictly faster one (by more than 1e-9 s) wins, as in
     `_best_ordering`. (-1, inf) when none covers the region."""
     kinds = table[:, 0]
     syms = table[:, 1]
@@ -149,6 +151,8 @@ def _orderings_kernel(allowed, region, start_r, start_c, table, cost):
     fa = np.zeros((8, n), dtype=np.bool_)
     fg = np.zeros((8, n), dtype=np.bool_)
     have = np.zeros(8, dtype=np.bool_)
+    home = np.full((8, n), -1, dtype=np.int32)  # per frame, with `closed`: grid steps back to the start
+    queue = np.empty(n, dtype=np.int64)
     best = -1
     best_t = np.inf
     for o in range(kinds.shape[0]):
@@ -183,6 +187,10 @@ def _orderings_kernel(allowed, region, start_r, start_c, table, cost):
         else:
             flat = _lane_walk(a, g, r, c, skips[o])
         t, covers = _flat_score(flat, fg[key], cols, move_s, turn90_s, turn180_s)
+        if closed:
+            if home[key, r * cols + c] < 0:
+                bfs_fill(fa[key], rows, cols, r * cols + c, home[key], queue)
+            t += move_s * home[key, flat[-1]]
         if covers and t < best_t - 1e-9:
             best = o
             best_t = t
@@ -200,24 +208,33 @@ _ORDERING_TABLES: dict[tuple, np.ndarray] = {}
 
 
 def _best_ordering(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
-                   orderings: Sequence[tuple]) -> tuple[tuple, float]:
+                   orderings: Sequence[tuple], closed: bool = False) -> tuple[tuple, float]:
     """(the fastest of `orderings` that covers `region` (already & `allowed`), its seconds under
-    `cost`), scored in each ordering's own frame (moves and turns do not change under mirroring or
-    transposing) by one `_orderings_kernel` call; `ordered_walk` gives its walk."""
+    `cost`; with `closed` plus a shortest way back to the start at cost.move_s a move, its turns
+    left out), scored in each ordering's own frame (moves and turns do not change under mirroring
+    or transposing) by one `_orderings_kernel` call; `ordered_walk` gives its walk."""
     key = tuple(orderings)
     table = _ORDERING_TABLES.get(key)
     if table is None:
         table = _ORDERING_TABLES[key] = _ordering_table(key)
     seconds = np.array([cost.move_s, cost.turn90_s, cost.turn180_s], dtype=np.float64)
     best, best_t = _orderings_kernel(np.ascontiguousarray(allowed, dtype=bool), np.ascontiguousarray(region, dtype=bool),
-                                     int(start[0]), int(start[1]), table, seconds)
+                                     int(start[0]), int(start[1]), table, seconds, bool(closed))
     assert best >= 0, "balanced: no ordering covers the region"
     return key[best], float(best_t)
 
 
+def close_path(allowed: np.ndarray, path: np.ndarray, start: tuple[int, int]) -> np.ndarray:
+    """(L, 2) `path` with a shortest way back to `start` through `allowed` cells appended
+    (`semcov.planning.balanced.walks.close_flat`)."""
+    cols = allowed.shape[1]
+    flat = np.ascontiguousarray(path[:, 0] * cols + path[:, 1], dtype=np.int64)
+    return flat_to_cells(close_flat(np.ascontiguousarray(allowed, dtype=bool), flat, int(start[0]) * cols + int(start[1])), cols)
+
+
 def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], cost: StepCost,
               orderings: Sequence[tuple] = ORDERINGS, tour: bool = False,
-              dist: _DistRows | None = None) -> tuple[np.ndarray, float]:
+              dist: _DistRows | None = None, closed: bool = False) -> tuple[np.ndarray, float]:
     """The fastest walk (and its seconds under `cost`) over `orderings` that covers all of `region`;
     with `tour`, the run-by-run walks (`_segment_walk`, row runs and column runs) compete too, and
     the best one's first visits are then reordered by `_tour_walk` (twice, each time
@@ -226,10 +243,14 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
     ordering's own frame (moves and turns do not change under mirroring or transposing); only the
     best walk is mapped back (`ordered_walk` gives any one of them). `dist`, the robot's
     `_DistRows` for this `allowed` grid, lets the tour and run-by-run walks reuse its distance rows
-    (the same walks, computed with fewer BFS)."""
+    (the same walks, computed with fewer BFS). With `closed` every walk returns to `start` (each
+    closed by `close_path`, the 2-opt tour closed in its own search) and is timed with its way back."""
     region = region & allowed
-    best_order, best_t = _best_ordering(allowed, region, start, cost, orderings)
+    best_order, best_t = _best_ordering(allowed, region, start, cost, orderings, closed)
     best_path = ordered_walk(allowed, region, start, best_order)
+    if closed:
+        best_path = close_path(allowed, best_path, start)
+        best_t = walk_time_s(best_path, cost)
     if tour and (int(region.sum()) + 1) * 2 * region.size <= TOUR_MAX_ENTRIES:
         for transpose in (False, True):
             a, g, r, c = _frame(allowed, region, start, transpose, False, False)
@@ -239,6 +260,8 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
                 flat = _segment_walk_cached(a, g, r, c, TOUR_PASSES, *dist.get(transpose))
             if len(flat) == 0:
                 continue
+            if closed:
+                flat = close_flat(a, flat, r * a.shape[1] + c)
             t, covers = _flat_score(flat, g.ravel(), a.shape[1], cost.move_s, cost.turn90_s, cost.turn180_s)
             if covers and t < best_t - 1e-9:
                 path = flat_to_cells(flat, a.shape[1])
@@ -248,9 +271,9 @@ def best_walk(allowed: np.ndarray, region: np.ndarray, start: tuple[int, int], c
         for _ in range(2):
             nodes = first_visits(best_path, region, allowed.shape[1])
             if dist is None:
-                flat = _tour_walk(a, nodes, TOUR_PASSES)
+                flat = _tour_walk(a, nodes, TOUR_PASSES, closed)
             else:
-                flat = _tour_walk_cached(a, nodes, TOUR_PASSES, *dist.get(False))
+                flat = _tour_walk_cached(a, nodes, TOUR_PASSES, *dist.get(False), closed)
             path = flat_to_cells(flat, allowed.shape[1])
             t = walk_time_s(path, cost)
             if not (t < best_t - 1e-9 and _covers(path, region)):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -20,29 +20,32 @@ from semcov.core.plans import Plan
 from semcov.core.team import Robot, admitted_masks
 from semcov.planning.balanced.cost import OBJECTIVES, StepCost, reach_masks, team_step_costs, walk_time_s
 from semcov.planning.balanced.bound import lower_bound
+from semcov.planning.balanced.seeds import centroidal_seeds
 from semcov.planning.balanced.orderings import (
     DIST_ROWS_MAX_ENTRIES, PROPOSED_ORDERING, SCORED, SCORED_ORDERINGS, WALK_ORDERINGS, _DistRows, _best_ordering,
-    best_walk, ordered_walk,
+    best_walk, close_path, ordered_walk,
 )
 
 
 class _Scorer:
     """Best walk times over SCORED_ORDERINGS for candidate regions, cached per (robot, region)."""
 
-    def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost], budget: list[int]):
+    def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost], budget: list[int],
+                 closed: bool = False):
         self.admitted = [np.ascontiguousarray(a, dtype=bool) for a in admitted]
         self.team = team
         self.costs = costs
         self.cache: dict[tuple[int, bytes], float] = {}
         self.walks = 0
         self.budget = budget  # [grid cells still to walk over]; shared with `_Walks`
+        self.closed = closed  # walks return to their start (tours)
 
     def time(self, i: int, region: np.ndarray) -> float:
         key = (i, np.packbits(region).tobytes())
         hit = self.cache.get(key)
         if hit is None:
             _, hit = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start, self.costs[i],
-                                    SCORED_ORDERINGS)
+                                    SCORED_ORDERINGS, self.closed)
             self.cache[key] = hit
             self.walks += SCORED
             self.budget[0] -= SCORED * region.size
@@ -211,10 +214,12 @@ class _Walks:
     remembers the walk, `commit` adopts the remembered walks of a new partition."""
 
     def __init__(self, admitted: np.ndarray, team: Sequence[Robot], costs: Sequence[StepCost], owner: np.ndarray,
-                 budget: list[int], dist: Sequence[_DistRows | None] | None = None):
+                 budget: list[int], dist: Sequence[_DistRows | None] | None = None, closed: bool = False):
         self.admitted, self.team, self.costs, self.budget = admitted, team, costs, budget
         self.dist: Sequence[_DistRows | None] = dist if dist is not None else [None] * len(team)  # per robot, or None
-        found = [best_walk(admitted[i], owner == i, r.start, costs[i], WALK_ORDERINGS, tour=True, dist=self.dist[i])
+        self.closed = closed  # walks return to their start (tours)
+        found = [best_walk(admitted[i], owner == i, r.start, costs[i], WALK_ORDERINGS, tour=True, dist=self.dist[i],
+                           closed=closed)
                  for i, r in enumerate(team)]
         self.paths = [p for p, _ in found]
         self.times = np.array([t for _, t in found])
@@ -225,16 +230,21 @@ class _Walks:
         key = (i, np.packbits(region).tobytes())
         if key not in self.tried:  # the best ordering only; `commit` walks it for the regions it adopts
             self.tried[key] = _best_ordering(self.admitted[i], region & self.admitted[i], self.team[i].start,
-                                             self.costs[i], SCORED_ORDERINGS)
+                                             self.costs[i], SCORED_ORDERINGS, self.closed)
             self.budget[0] -= SCORED * region.size
         return self.tried[key][1]
 
     def commit(self, owner: np.ndarray, times: np.ndarray) -> None:
         for i in range(len(self.team)):
             region = owner == i
-            if (region != (self.owner == i)).any():
+            # a region the edits changed, or gave back as it was with a time of theirs (scored by
+            # `trial`, which may differ from this walk's: with tours in seconds it leaves out the
+            # turns on the way back)
+            if (region != (self.owner == i)).any() or not math.isclose(times[i], self.times[i], rel_tol=1e-9, abs_tol=1e-9):
                 ordering, t = self.tried[(i, np.packbits(region).tobytes())]
                 self.paths[i] = ordered_walk(self.admitted[i], region, self.team[i].start, ordering)
+                if self.closed:
+                    self.paths[i] = close_path(self.admitted[i], self.paths[i], self.team[i].start)
                 self.times[i] = t
         assert np.allclose(self.times, times)
         self.owner = owner.copy()
@@ -255,7 +265,7 @@ class _Walks:
             if not give.any():
                 continue
             path, t = best_walk(self.admitted[m], (owner == m) & ~give, self.team[m].start, self.costs[m],
-                                WALK_ORDERINGS, tour=True, dist=self.dist[m])
+                                WALK_ORDERINGS, tour=True, dist=self.dist[m], closed=self.closed)
             if t < self.times[m] - 1e-9:
                 owner[give] = passed[give]
                 self.paths[m], self.times[m] = path, t
@@ -299,7 +309,7 @@ def _proposed_times(walks: _Walks, proposed_owner: np.ndarray) -> np.ndarray:
     """Each robot's time walking the proposed partition in the proposed ordering."""
     return np.array([
         _best_ordering(walks.admitted[i], (proposed_owner == i) & walks.admitted[i], r.start, walks.costs[i],
-                       (PROPOSED_ORDERING,))[1]
+                       (PROPOSED_ORDERING,), walks.closed)[1]
         for i, r in enumerate(walks.team)])
 
 
@@ -307,6 +317,8 @@ def _objective_info(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndar
                     proposed_times: np.ndarray) -> dict:
     """The objective's part of `Plan.info` (see `plan_balanced`'s Returns)."""
     paths, final = walks.paths, walks.times
+    if walks.closed:  # the tours' own times (the search scores a way back without its turns)
+        final = np.array([walk_time_s(p, c) for p, c in zip(paths, walks.costs)])
     if objective == "steps":
         seconds = team_step_costs(grid, team)
         times_s = [walk_time_s(p, c) for p, c in zip(paths, seconds)]
@@ -328,6 +340,7 @@ def plan_balanced(
     admitted: np.ndarray | None = None,
     step_costs: Sequence[StepCost] | None = None,
     objective: str = "time",
+    tours: bool = False,
     **limits: int,
 ) -> Plan:
     """Capability-aware coverage plan minimising mission time (see the module docstring).
@@ -343,6 +356,10 @@ def plan_balanced(
         objective: "time" (default) minimises the mission time in seconds under the cost model;
             "steps" minimises the makespan in moves (every move costs 1, turns 0, for every robot,
             whatever its speed), i.e. the same search with `StepCost(1.0)` for each robot.
+        tours: every walk returns to its robot's start (closed tours: a UAV back at its launch
+            point, a team back at its staging area); the search scores each region's walk with
+            its way back (in seconds: its moves, the turns on the way back left out of the
+            search; the times reported are the tours' own).
         **limits: the search effort, fields of `SearchLimits` (max_rounds, breakpoints_per_round,
             max_edits, walk_budget_cells; their defaults where left out).
     Returns:
@@ -364,11 +381,11 @@ def plan_balanced(
     if objective == "steps" and step_costs is not None:
         raise SemcovError("balanced planner: step_costs cannot apply with objective='steps' (every move costs 1 and "
                           "turns nothing there); drop step_costs, or use objective='time'")
-    return _plan(grid, team, admitted, step_costs, objective, search)
+    return _plan(grid, team, admitted, step_costs, objective, search, bool(tours))
 
 
 def _plan(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None, step_costs: Sequence[StepCost] | None,
-          objective: str, search: SearchLimits) -> Plan:
+          objective: str, search: SearchLimits, tours: bool = False) -> Plan:
     """`plan_balanced` on checked arguments: steps 1-6 of the module docstring, then the plan."""
     t0 = time.perf_counter()
     n = len(team)
@@ -379,13 +396,21 @@ def _plan(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None
         costs = list(team_step_costs(grid, team) if step_costs is None else step_costs)
     problem = _problem(team, admitted, costs)
     budget = [int(search.walk_budget_cells)]
-    scorer = _Scorer(admitted, team, costs, budget)
+    scorer = _Scorer(admitted, team, costs, budget, tours)
     offsets, owner, times = _offset_search(problem, scorer, search)
     proposed_owner = _offset_owner(problem.dist, problem.reach, np.zeros(n), problem.fixed_owner)
     owner, times, edits = _boundary_edit(owner, times, problem, scorer.time, search.max_edits, budget)
+    seeded = False
+    if n > 1 and problem.shared.any() and budget[0] > 0:  # the same steps 2-4 from seeds spread over the reach
+        _, seed_dist = centroidal_seeds(admitted, problem.reach, problem.fixed_owner, [r.start for r in team])
+        grown = replace(problem, dist=seed_dist)
+        s_offsets, s_owner, s_times = _offset_search(grown, scorer, search)
+        s_owner, s_times, s_edits = _boundary_edit(s_owner, s_times, grown, scorer.time, search.max_edits, budget)
+        if _objective(s_times) < _objective(times):
+            seeded, problem, offsets, owner, times, edits = True, grown, s_offsets, s_owner, s_times, edits + s_edits
     # step 5: ordering, the fastest of WALK_ORDERINGS (and the run-by-run and 2-opt walks) per robot
     dist_rows = _dist_rows(grid.shape, n)
-    walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
+    walks = _Walks(admitted, team, costs, owner, budget, dist_rows, tours)
     owner, shares, more = _share_and_edit(walks, owner, problem, search)
     edits += more
     # the proposed plan (its partition, its ordering): never end above it; the partition search
@@ -395,7 +420,7 @@ def _plan(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None
     fell_back = bool(n and walks.times.max() > proposed_times.max() + 1e-9)
     if fell_back:
         owner = proposed_owner
-        walks = _Walks(admitted, team, costs, owner, budget, dist_rows)
+        walks = _Walks(admitted, team, costs, owner, budget, dist_rows, tours)
     allocation = owner[None, :, :] == np.arange(n)[:, None, None]
     info = {
         **_objective_info(grid, team, admitted, objective, walks, proposed_times),
@@ -403,6 +428,8 @@ def _plan(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None
         "boundary_edits": edits,
         "walk_shares": shares,
         "walks_scored": scorer.walks,
+        "seeded_partition": seeded,
+        "tours": tours,
         "fell_back_to_proposed_partition": fell_back,
         "step_costs": [asdict(c) for c in costs],
     }
@@ -417,6 +444,7 @@ def plan_balanced_steps(
     admitted: np.ndarray | None = None,
     objective: str | None = None,
     step_costs: Sequence[StepCost] | None = None,
+    tours: bool = False,
     **limits: int,
 ) -> Plan:
     """The `balanced_steps` planner: `plan_balanced` with objective="steps", i.e. the same guarantees
@@ -434,6 +462,6 @@ def plan_balanced_steps(
         raise SemcovError(f"balanced_steps planner: {' and '.join(given)} cannot apply (it minimises the makespan in "
                           "moves, every move costing 1 and turns nothing); use the 'balanced' planner for those")
     del seed
-    plan = _plan(grid, team, admitted, None, "steps", _search_limits("balanced_steps", limits))
+    plan = _plan(grid, team, admitted, None, "steps", _search_limits("balanced_steps", limits), bool(tours))
     plan.planner = "balanced_steps"
     return plan

@@ -182,11 +182,12 @@ def _route_to_pending(ok, pending, cur, step_of, call, scratch, seg):
 
 
 @njit(cache=True)
-def _tour_walk(allowed, nodes, max_passes):
+def _tour_walk(allowed, nodes, max_passes, closed):
     """Walk visiting the flat cells `nodes` (nodes[0]: the start, kept first), reordered by 2-opt on
-    BFS grid-step distances through `allowed` cells (an open path: segment reversals while one
-    lowers the summed distance, at most `max_passes` sweeps), joined by shortest paths that keep
-    their heading where a tie allows. Returns the flat-index walk; nodes must be mutually reachable."""
+    BFS grid-step distances through `allowed` cells (an open path, or with `closed` a tour back to
+    nodes[0]: segment reversals while one lowers the summed distance, at most `max_passes`
+    sweeps), joined by shortest paths that keep their heading where a tie allows. Returns the
+    flat-index walk; nodes must be mutually reachable."""
     n_rows, n_cols = allowed.shape
     n = n_rows * n_cols
     k = nodes.shape[0]
@@ -195,11 +196,11 @@ def _tour_walk(allowed, nodes, max_passes):
     queue = np.empty(n, dtype=np.int64)
     for a in range(k):  # BFS from each node, into its row of dmap
         bfs_fill(ok, n_rows, n_cols, nodes[a], dmap[a], queue)
-    return _tour_from_rows(n_rows, n_cols, nodes, max_passes, dmap, np.arange(k))
+    return _tour_from_rows(n_rows, n_cols, nodes, max_passes, dmap, np.arange(k), closed)
 
 
 @njit(cache=True)
-def _tour_from_rows(n_rows, n_cols, nodes, max_passes, rows, row_of):
+def _tour_from_rows(n_rows, n_cols, nodes, max_passes, rows, row_of, closed):
     """The 2-opt tour and walk of `_tour_walk`, with the grid-step distances from node a in
     rows[row_of[a]] (its own BFS rows, or the all-cells cache of `_fill_rows`)."""
     n = n_rows * n_cols
@@ -219,6 +220,8 @@ def _tour_from_rows(n_rows, n_cols, nodes, max_passes, rows, row_of):
                 if j + 1 < k:
                     e = order[j + 1]
                     delta += d[b, e] - d[c, e]
+                elif closed:  # the leg back to the start
+                    delta += d[b, order[0]] - d[c, order[0]]
                 if delta < 0:
                     lo, hi = i, j
                     while lo < hi:
@@ -228,16 +231,17 @@ def _tour_from_rows(n_rows, n_cols, nodes, max_passes, rows, row_of):
                     improved = True
         if not improved:
             break
+    legs = k + 1 if closed and k > 1 else k  # with `closed`, leg k returns to order[0]
     total = 1
-    for i in range(1, k):
-        total += d[order[i - 1], order[i]]
+    for i in range(1, legs):
+        total += d[order[i - 1], order[i % k]]
     walk = np.empty(total, dtype=np.int64)
     walk[0] = nodes[order[0]]
     length = 1
     seg = np.empty(n, dtype=np.int64)
-    for i in range(1, k):
+    for i in range(1, legs):
         src = row_of[order[i - 1]]
-        cur = nodes[order[i]]
+        cur = nodes[order[i % k]]
         steps = rows[src, cur]
         heading = -1
         for s in range(steps):  # descend from the leg's end back to its start
@@ -408,13 +412,13 @@ def _fill_rows(ok, n_rows, n_cols, dist, done, srcs):
 
 
 @njit(cache=True)
-def _tour_walk_cached(allowed, nodes, max_passes, dist, done):
+def _tour_walk_cached(allowed, nodes, max_passes, dist, done, closed):
     """`_tour_walk` with its distance maps taken from (and added to) the all-cells cache
     `dist` / `done` of `_fill_rows` for this `allowed` grid: the same walk, without the BFS from
     every node on every call."""
     n_rows, n_cols = allowed.shape
     _fill_rows(allowed.ravel(), n_rows, n_cols, dist, done, nodes)
-    return _tour_from_rows(n_rows, n_cols, nodes, max_passes, dist, nodes)
+    return _tour_from_rows(n_rows, n_cols, nodes, max_passes, dist, nodes, closed)
 
 
 @njit(cache=True)
@@ -426,3 +430,27 @@ def _segment_walk_cached(allowed, targets, start_r, start_c, max_passes, dist, d
     ends = _run_ends(ok, targets.ravel(), n_rows, n_cols, start_r * n_cols + start_c)
     _fill_rows(ok, n_rows, n_cols, dist, done, ends.ravel())
     return _segment_from_rows(n_rows, n_cols, ends, max_passes, dist, ends)
+
+
+@njit(cache=True)
+def close_flat(allowed, flat, start):
+    """The flat-index walk `flat` (through `allowed` cells, an (R, C) bool grid) with a shortest
+    way back to the flat cell `start` appended (the package's BFS from `start`, descended from
+    the walk's last cell keeping its last heading where a tie allows); `flat` itself if it already
+    ends there. The last cell must be reachable from `start`."""
+    n_rows, n_cols = allowed.shape
+    home = np.full(n_rows * n_cols, -1, dtype=np.int32)
+    queue = np.empty(n_rows * n_cols, dtype=np.int64)
+    bfs_fill(allowed.ravel(), n_rows, n_cols, start, home, queue)
+    cur = flat[-1]
+    steps = home[cur]
+    out = np.empty(flat.shape[0] + max(steps, 0), dtype=np.int64)
+    out[:flat.shape[0]] = flat
+    heading = -1
+    if flat.shape[0] >= 2:
+        d = flat[-1] - flat[-2]
+        heading = 0 if d == -n_cols else (1 if d == n_cols else (2 if d == -1 else 3))
+    for s in range(steps):
+        cur, heading = _descend(home, cur, heading, n_rows, n_cols)
+        out[flat.shape[0] + s] = cur
+    return out
