@@ -159,3 +159,20 @@ def test_robot_share_has_the_public_key_and_no_server_key(tmp_path):
         with pytest.raises(SemcovError, match=msg):
             Keyring.from_doc(doc)
     assert Keyring.from_doc({**share, "verify": share["verify"], "server": full["server"]}).server_key() == bytes.fromhex(full["server"])
+
+
+def test_server_started_on_robot_keys_exits_2_naming_the_server_key(tmp_path, capsys):
+    """A file with every robot's key but no server key (what robots hold) cannot run the server: exit
+    2 naming keys.server, and no state file is created."""
+    from semcov.mission import server
+    from semcov.sharing.auth import team_names
+
+    world = "worlds/default_truth.yaml"
+    full = auth.generate(team_names(world))
+    shares = tmp_path / "robots.json"
+    auth.write_keys({"format": "semcov-keys/2", "verify": auth.public_key_bytes(bytes.fromhex(full["server"])).hex(),
+                     "robots": full["robots"]}, shares)
+    code = server.main([world, "--keys", str(shares), "--state", str(tmp_path / "s.sqlite"), "--max-wall-s", "1"])
+    assert code == server.EXIT_USAGE == 2
+    assert "keys.server: missing" in capsys.readouterr().err
+    assert not (tmp_path / "s.sqlite").exists()
