@@ -112,6 +112,7 @@ class BalancedStepsParams(NoParams):
     breakpoints_per_round: Int = Field(default=12, ge=1, le=1000)
     max_edits: Int = Field(default=200, ge=0, le=1_000_000)
     walk_budget_cells: Int = Field(default=20_000_000, ge=1, le=10**10)
+    tours: bool = Field(default=False, strict=True)  # every walk returns to its start (`plan_balanced`)
 
 
 class BalancedParams(BalancedStepsParams):
