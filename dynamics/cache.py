@@ -9,9 +9,9 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
-from collections import Counter
+from collections import defaultdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 from dynamics.verdicts import Verdict
 
 
@@ -26,7 +26,7 @@ class GroundingCache:
         self.models: dict[tuple, Any] = {}
         self.hits = 0
         self.misses = 0
-        self.seconds: Counter = Counter()  # time spent per stage ("ompl", "drake", "geometry")
+        self.seconds: defaultdict[str, float] = defaultdict(float)  # time spent per stage ("ompl", "drake", "geometry")
         self.segments: dict[tuple, Any] = {}  # quadruped OMPL segments by footprint C-space
 
     def lookup(self, key: tuple) -> Verdict | None:
@@ -43,7 +43,7 @@ class GroundingCache:
         self.verdicts[key] = verdict
         return verdict
 
-    def model(self, kind: str, limits, build):
+    def model(self, kind: str, limits: Any, build: Callable[[], Any]) -> Any:
         """The model of `kind` for these limits, built once by `build()`."""
         key = (kind, limits.signature())
         if key not in self.models:

@@ -49,6 +49,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -329,7 +330,15 @@ C1 = ("cell", (0, 1))
 _SLOPE_IN = round(2.0 * math.tan(math.radians(22.0)), 4)  # rise over the 2 m between cell centres 1 and 2
 _SLOPE_OUT = round(2.0 * math.tan(math.radians(28.0)), 4)
 _CEIL30 = {**UAV, "motion": {"max_altitude_m": 30.0}}
-_THRUST = lambda t: {**UAV, "motion": {"max_thrust_per_rotor_n": t, "thrust_margin": 0.0, **LOW}}  # noqa: E731
+
+
+def _THRUST(t: float) -> dict[str, Any]:  # noqa: N802 - named like the other case constants
+    """The UAV of the cases with rotors of `t` N each and no thrust margin, flying low."""
+    motion: dict[str, Any] = {"max_thrust_per_rotor_n": t, "thrust_margin": 0.0, **LOW}
+    return {**UAV, "motion": motion}
+
+
+
 _STEP30 = {**QUAD, "motion": {"max_step_height_m": 0.30}}
 
 # (limit, base case, geometric question for the other variants, (value, limit) in SI units)

@@ -18,18 +18,21 @@ from __future__ import annotations
 import math
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from semcov.core.errors import SemcovError
+from semcov.core.team import Robot
 
 
-
-def walk_transition(grounder, a, b, verdict, **walk_kw):
+def walk_transition(grounder: Any, a: tuple[int, int], b: tuple[int, int], verdict: Any, config: Any = None) -> Any:
     """Walk the accepted quadruped step a -> b (grid cells) of `grounder`'s scene along the
     verdict's OMPL trajectory, on the patch's ground height field (patch-local metres).
-    Keyword arguments go to `dynamics.walk.simulate_walk`. Returns its `WalkResult`."""
-    from dynamics.walk import simulate_walk
+    `config` is a `dynamics.walk.WalkConfig` (default: the defaults at the patch's sample
+    spacing). Returns the `dynamics.walk.WalkResult`."""
+    from dynamics.walk import WalkConfig, simulate_walk
 
     patch = grounder._patch(tuple(a), tuple(b))
     traj = verdict.trajectory
@@ -39,12 +42,12 @@ def walk_transition(grounder, a, b, verdict, **walk_kw):
     else:
         d = np.gradient(xy, axis=0)
         yaw = np.arctan2(d[:, 1], d[:, 0])
-    walk_kw.setdefault("terrain_res", float(patch.res))
+    config = config if config is not None else WalkConfig(terrain_res=float(patch.res))
     return simulate_walk(grounder.model, np.column_stack([xy, yaw]),
-                         lambda x, y: patch.height_at("ground", x, y), **walk_kw)
+                         lambda x, y: patch.height_at("ground", x, y), config)
 
 
-def fly_transition(grounder, verdict):
+def fly_transition(grounder: Any, verdict: Any) -> Any:
     """Re-fly the accepted UAV step's recorded trajectory (times, positions) closed-loop in
     Drake, with velocities and accelerations from a cubic spline through the positions.
     Returns the `dynamics.uav.TrackingResult`."""
@@ -53,7 +56,7 @@ def fly_transition(grounder, verdict):
     return refly(grounder.model, verdict.trajectory["t"], verdict.trajectory["xyz"])
 
 
-def execute_transition(grounder, a, b, verdict) -> dict:
+def execute_transition(grounder: Any, a: tuple[int, int], b: tuple[int, int], verdict: Any) -> dict:
     """Execute one accepted step a -> b in Drake: walk it (quadruped) or re-fly it (UAV).
     Returns {"platform", "ok", "reason", "detail", "max_tracking_error_m", ...}: for a walk also
     path deviation, tilt, torque ratio, distance, simulated and wall seconds and swings; for a
@@ -73,7 +76,7 @@ def execute_transition(grounder, a, b, verdict) -> dict:
             "peak_thrust_n": round(r.peak_thrust_n, 3), "wall_s": round(time.perf_counter() - t0, 2)}
 
 
-def accepted_steps(grounding, robots: list[str] | None = None) -> list[tuple[int, int]]:
+def accepted_steps(grounding: Any, robots: Sequence[str] | None = None) -> list[tuple[int, int]]:
     """(robot index, step index) of every final-path step with an accepted trajectory (undecided
     and refused steps have none to execute), optionally only for the named robots."""
     names = [rg.name for rg in grounding.robots]
@@ -90,10 +93,48 @@ def accepted_steps(grounding, robots: list[str] | None = None) -> list[tuple[int
     return out
 
 
+@dataclass(frozen=True)
+class ExecutionOptions:
+    """Which accepted steps `execute_grounding` runs, and how.
+
+    Attributes:
+        robots: only these robots' steps (all when None).
+        max_steps: at most this many steps, spread evenly along each robot's path (all when None).
+        workers: parallel worker processes (1: in this process).
+        sample_seed: breaks ties of the spread sampling.
+        progress: called with (done, total, row) after each step.
+    """
+
+    robots: tuple[str, ...] | None = None
+    max_steps: int | None = None
+    workers: int = 1
+    sample_seed: int = 0
+    progress: Callable[[int, int, dict], None] | None = None
+
+
+@dataclass
+class ExecutionReport:
+    """What executing a grounding's accepted steps found: `steps` accepted, `executed` run,
+    `failures` out of tolerance (by reason), the wall time (s) and one row per executed step
+    (robot, step, from, to and `execute_transition`'s numbers)."""
+
+    steps: int
+    executed: int
+    failures: int
+    by_reason: dict[str, int]
+    wall_s: float
+    rows: list[dict] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        """{"steps", "executed", "failures", "by_reason", "wall_s", "rows"} (execution.json)."""
+        return {"steps": self.steps, "executed": self.executed, "failures": self.failures, "by_reason": dict(self.by_reason),
+                "wall_s": self.wall_s, "rows": self.rows}
+
+
 _WORKER: dict = {}  # per worker process: the grounding and its grounders
 
 
-def _init_worker(team, seed: int, grounding) -> None:
+def _init_worker(team: Sequence[Robot], seed: int, grounding: Any) -> None:
     from dynamics.cache import GroundingCache
     from dynamics.grounders import grounders_for
 
@@ -101,30 +142,33 @@ def _init_worker(team, seed: int, grounding) -> None:
 
 
 def _execute_one(job: tuple[int, int]) -> dict:
-    return _execute(*_WORKER["state"], *job)
+    grounding, grounders = _WORKER["state"]
+    return _execute(grounding, grounders, *job)
 
 
-def _execute(grounding, grounders, i: int, k: int) -> dict:
+def _execute(grounding: Any, grounders: Sequence[Any], i: int, k: int) -> dict:
     rg = grounding.robots[i]
     a, b, v = rg.transitions[k]
     return {"robot": rg.name, "step": k, "from": list(a), "to": list(b), **execute_transition(grounders[i], a, b, v)}
 
 
-def execute_grounding(grounding, team, seed: int = 0, robots: list[str] | None = None, max_steps: int | None = None,
-                      workers: int = 1, sample_seed: int = 0, progress=None, cache=None) -> dict:
-    """Execute the accepted path steps of `grounding` (of `team`, grounded with world seed `seed`)
-    in Drake: all of them, or `max_steps` drawn evenly along each robot's path (every robot keeps
-    its share; `sample_seed` only breaks ties). `progress` is called with (done, total, row) after
-    each step. Returns {"steps", "executed", "failures", "by_reason", "wall_s", "rows"}."""
+def execute_grounding(grounding: Any, team: Sequence[Robot], seed: int = 0, options: ExecutionOptions = ExecutionOptions(),
+                      cache: Any = None) -> ExecutionReport:
+    """Execute the accepted path steps of `grounding` (a `dynamics.feasibility.Grounding` of
+    `team`, grounded with world seed `seed`) in Drake: those `options` choose (all of them, or
+    `max_steps` drawn evenly along each robot's path: every robot keeps its share), in
+    `options.workers` processes; `cache` (a GroundingCache) serves the grounders' models in this
+    process. Returns an `ExecutionReport`."""
     from dynamics.cache import GroundingCache
     from dynamics.grounders import grounders_for
 
     t0 = time.perf_counter()
-    steps = accepted_steps(grounding, robots)
-    chosen = _spread(steps, max_steps, sample_seed)
+    steps = accepted_steps(grounding, options.robots)
+    chosen = _spread(steps, options.max_steps, options.sample_seed)
+    progress = options.progress
     rows: list[dict] = []
-    if workers > 1 and len(chosen) > 1:
-        with ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(tuple(team), seed, grounding)) as pool:
+    if options.workers > 1 and len(chosen) > 1:
+        with ProcessPoolExecutor(options.workers, initializer=_init_worker, initargs=(tuple(team), seed, grounding)) as pool:
             for row in pool.map(_execute_one, chosen):
                 rows.append(row)
                 if progress:
@@ -139,8 +183,7 @@ def execute_grounding(grounding, team, seed: int = 0, robots: list[str] | None =
     by_reason: dict[str, int] = {}
     for r in failures:
         by_reason[r["reason"]] = by_reason.get(r["reason"], 0) + 1
-    return {"steps": len(steps), "executed": len(rows), "failures": len(failures),
-            "by_reason": by_reason, "wall_s": round(time.perf_counter() - t0, 2), "rows": rows}
+    return ExecutionReport(len(steps), len(rows), len(failures), by_reason, round(time.perf_counter() - t0, 2), rows)
 
 
 def _spread(steps: list[tuple[int, int]], max_steps: int | None, seed: int) -> list[tuple[int, int]]:

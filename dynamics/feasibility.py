@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections import Counter, OrderedDict
+from collections import Counter, OrderedDict, defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -105,7 +105,7 @@ class GroundingSession:
         self.geometry = geometry if geometry is not None else GeometrySpec()
         self.optimistic = undecided == "admit"
         self.cache = cache if cache is not None else GroundingCache()
-        self._counts0 = (self.cache.hits, self.cache.misses, Counter(self.cache.seconds))
+        self._counts0 = (self.cache.hits, self.cache.misses, dict(self.cache.seconds))
         self.scene = scene if scene is not None else build_scene(grid, self.geometry, seed=seed, taxonomy=taxonomy)
         if self.scene.grid_shape != grid.shape:
             raise SemcovError(f"geometry: scene is {self.scene.grid_shape} cells, the grid {grid.shape}")
@@ -115,20 +115,25 @@ class GroundingSession:
         self._cells: list[dict] = [dict() for _ in self.team]
         self._steps: list[dict] = [dict() for _ in self.team]
         self._patched: OrderedDict = OrderedDict()
-        self.seconds: Counter = Counter({"models": time.perf_counter() - t0})
-
-    @classmethod
-    def for_world(cls, world, cache: GroundingCache | None = None) -> "GroundingSession":
-        """The session of a loaded world: its grid, team, geometry, taxonomy, seed and `grounding:`."""
-        return cls(world.grid, world.team, geometry=world.geometry, taxonomy=world.taxonomy, seed=world.seed, cache=cache,
-                   undecided=world.grounding.undecided)
+        self.seconds: defaultdict[str, float] = defaultdict(float, {"models": time.perf_counter() - t0})
 
     # -- verdicts ------------------------------------------------------------------------------
+    def _grounder(self, i: int) -> Grounder:
+        """Robot i's grounder (SemcovError for a robot without a motion model)."""
+        g = self.grounders[i]
+        if g is None:
+            raise SemcovError(f"robot {self.team[i].name!r} (platform {self.team[i].platform!r}) has no motion model to ground")
+        return g
+
+    def _start(self, i: int) -> tuple[int, int]:
+        s = self.team[i].start
+        return int(s[0]), int(s[1])
+
     def cell(self, i: int, rc: tuple[int, int]) -> Verdict:
         """Robot i's verdict of standing / hovering at cell rc (memoised)."""
         got = self._cells[i].get(rc)
         if got is None:
-            got = self._cells[i][rc] = self.grounders[i].cell(rc)
+            got = self._cells[i][rc] = self._grounder(i).cell(rc)
         return got
 
     def edge(self, i: int, u: tuple[int, int], v: tuple[int, int]) -> Verdict:
@@ -137,7 +142,7 @@ class GroundingSession:
         k = (u, v) if u <= v else (v, u)
         got = self._edges[i].get(k)
         if got is None:
-            g = self.grounders[i]
+            g = self._grounder(i)
             got = g.edge(*k)
             if got.ok and not g.symmetric_edges:
                 got = g.edge(k[1], k[0])
@@ -154,7 +159,7 @@ class GroundingSession:
         for r, c in np.argwhere(ok):
             if not self.cell(i, (int(r), int(c))).ok:
                 ok[r, c] = False
-        start = tuple(self.team[i].start)
+        start = self._start(i)
         ok[start] = True  # the robot stands there
 
         def step(u, v):
@@ -183,7 +188,7 @@ class GroundingSession:
         for i, g in enumerate(self.grounders):
             steps = []
             if g is not None:
-                path = [tuple(map(int, p)) for p in np.asarray(paths[i]).reshape(-1, 2)]
+                path = [(int(p[0]), int(p[1])) for p in np.asarray(paths[i]).reshape(-1, 2)]
                 for u, v in zip(path[:-1], path[1:]):
                     verdict = self._steps[i].get((u, v))
                     if verdict is None:
@@ -253,7 +258,7 @@ class GroundingSession:
                 rg.step_limit_m, rg.model_step_limit_m = g.step_limit, g.model_step_limit
             rg.cells = {(int(r), int(c)): self.cell(i, (int(r), int(c))) for r, c in np.argwhere(self.base[i])}
             rg.transitions = transitions[i]
-            by_class = bfs_cells(self.base[i], lambda u, v: True, tuple(robot.start))
+            by_class = bfs_cells(self.base[i], lambda u, v: True, self._start(i))
             hopeful = self._reach(i, True)
             for r, c in np.argwhere(by_class & ~admitted[i]):
                 cell = (int(r), int(c))

@@ -32,7 +32,11 @@ from dynamics.cache import GroundingCache
 
 
 def _where(patch: LocalPatch, local: tuple[float, float] | None) -> tuple[float, float] | None:
-    return None if local is None else tuple(float(v) for v in patch.to_world(np.asarray(local)))
+    """World (x, y) metres of the patch-local point `local` (None stays None)."""
+    if local is None:
+        return None
+    w = patch.to_world(np.asarray(local))
+    return float(w[0]), float(w[1])
 
 
 def _at(place: tuple[float, float] | None) -> str:
@@ -46,12 +50,20 @@ class Grounder(Protocol):
     4-neighbour step, `transition` the full verdict of a path step (trajectory and Drake checks)."""
 
     platform: str
+    symmetric_edges: bool  # whether edge(a, b) == edge(b, a) (a UAV climbs and descends differently)
 
     def cell(self, rc: tuple[int, int]) -> Verdict: ...
 
     def edge(self, a: tuple[int, int], b: tuple[int, int]) -> Verdict: ...
 
     def transition(self, a: tuple[int, int], b: tuple[int, int]) -> Verdict: ...
+
+    def inherit(self, parent: Any, changed: np.ndarray) -> None: ...
+
+
+def _as_cell(rc: Sequence[int]) -> tuple[int, int]:
+    """A cell (row, col) as a tuple of two ints."""
+    return int(rc[0]), int(rc[1])
 
 
 class _Grounder:
@@ -63,6 +75,10 @@ class _Grounder:
     verdict reads (the cells, and `reach_cells` cells around them) holds no changed cell: the
     same samples give the same verdict, without extracting and hashing them again."""
 
+    platform: str
+    sig: tuple
+    seed: int
+    symmetric_edges: bool
     _judged: dict
     reach_cells: int  # cells beyond the judged cell(s) whose samples a verdict may read
     _parent: "_Grounder | None" = None
@@ -75,35 +91,48 @@ class _Grounder:
             raise SemcovError("grounder inheritance: the parent judges other limits or another seed")
         self._parent, self._changed = parent, np.asarray(changed, dtype=bool)
 
-    def _unchanged(self, a: tuple[int, int], b: tuple[int, int]) -> bool:
-        if self._parent is None:
-            return False
+    def _unchanged(self, a: tuple[int, int], b: tuple[int, int]) -> "_Grounder | None":
+        """The parent whose verdict of a -> b holds here (no changed cell within reach), or None."""
+        if self._parent is None or self._changed is None:
+            return None
         r = self.reach_cells
         rows, cols = self._changed.shape
         r0, r1 = max(min(a[0], b[0]) - r, 0), min(max(a[0], b[0]) + r + 1, rows)
         c0, c1 = max(min(a[1], b[1]) - r, 0), min(max(a[1], b[1]) + r + 1, cols)
-        return not self._changed[r0:r1, c0:c1].any()
+        return None if self._changed[r0:r1, c0:c1].any() else self._parent
 
     def cell(self, rc: tuple[int, int]) -> Verdict:
         """The verdict of standing / hovering at cell rc."""
-        rc = tuple(rc)
-        if self._unchanged(rc, rc):
-            return self._parent.cell(rc)
+        rc = _as_cell(rc)
+        parent = self._unchanged(rc, rc)
+        if parent is not None:
+            return parent.cell(rc)
         return self._memo(("cell", rc), lambda: self._cell(rc))
 
-    def edge(self, a, b) -> Verdict:
+    def edge(self, a: tuple[int, int], b: tuple[int, int]) -> Verdict:
         """The geometric / analytic verdict of the 4-neighbour step a -> b."""
-        a, b = tuple(a), tuple(b)
-        if self._unchanged(a, b):
-            return self._parent.edge(a, b)
+        a, b = _as_cell(a), _as_cell(b)
+        parent = self._unchanged(a, b)
+        if parent is not None:
+            return parent.edge(a, b)
         return self._memo(("edge", a, b), lambda: self._edge(a, b))
 
-    def transition(self, a, b) -> Verdict:
+    def transition(self, a: tuple[int, int], b: tuple[int, int]) -> Verdict:
         """The full verdict (trajectory and Drake checks) of the path step a -> b."""
-        a, b = tuple(a), tuple(b)
-        if self._unchanged(a, b):
-            return self._parent.transition(a, b)
+        a, b = _as_cell(a), _as_cell(b)
+        parent = self._unchanged(a, b)
+        if parent is not None:
+            return parent.transition(a, b)
         return self._memo(("transition", a, b), lambda: self._transition(a, b))
+
+    def _cell(self, rc: tuple[int, int]) -> Verdict:
+        raise NotImplementedError
+
+    def _edge(self, a: tuple[int, int], b: tuple[int, int]) -> Verdict:
+        raise NotImplementedError
+
+    def _transition(self, a: tuple[int, int], b: tuple[int, int]) -> Verdict:
+        raise NotImplementedError
 
     def _memo(self, key: tuple, judge: Callable[[], Verdict]) -> Verdict:
         got = self._judged.get(key)
@@ -279,6 +308,7 @@ class QuadrupedGrounder(_Grounder):
             return self.cache.store(key, Verdict.undecided_because(
                 "planner_timeout", f"{detail} (from each of {len(starts)} start poses)",
                 planner=None if seg is None else seg.planner, solve_s=0.0 if seg is None else seg.solve_s))
+        assert seg is not None  # a failed Drake check had a trajectory to check
         value, limit = (failed.torque_ratio, 1.0) if failed.reason == "torque" else (None, None)
         return self.cache.store(key, Verdict.refuse(
             failed.reason, failed.detail + f" (on the trajectories from each of {len(starts)} start poses)",
@@ -398,6 +428,7 @@ class UAVGrounder(_Grounder):
         if self._parent is None:
             zreq = np.maximum(_max_over(self.scene.top, kernel) + clearance, floor).astype(np.float32)
         else:
+            assert isinstance(self._parent, UAVGrounder) and self._changed is not None
             zreq = self._parent.zscene.top.copy()
             k, n = kernel.shape[0] // 2, self.scene.per_cell
             h, w = zreq.shape
@@ -480,7 +511,7 @@ class UAVGrounder(_Grounder):
             if zmin[k] > lim.ceiling_m + 1e-9:
                 local = [patch.a_xy[0], patch.a_xy[1]]
                 local[along] = float(stations[k])
-                place = _where(patch, tuple(local))
+                place = _where(patch, (local[0], local[1]))
                 return self.cache.store(key, Verdict.refuse(
                     "ceiling", f"the way{_at(place)} needs {zmin[k]:.2f} m to clear the geometry by {lim.clearance_m:g} m; "
                                f"the UAV's ceiling is {lim.ceiling_m:g} m", value=float(zmin[k]), limit=lim.ceiling_m, place=place))
@@ -498,6 +529,7 @@ class UAVGrounder(_Grounder):
         if t_goal > need:
             need, worst = t_goal, (d, zb)
         if need > budget + 1e-9:
+            assert worst is not None
             return self.cache.store(key, Verdict.refuse(
                 "thrust",
                 f"climbing {worst[1] - za:.1f} m within {worst[0]:.1f} m takes at least {need:.2f} s at full thrust "
@@ -547,6 +579,7 @@ class UAVGrounder(_Grounder):
             flown = seg, res, traj, info
             if res.ok:
                 break
+        assert flown is not None  # the first margin either flew or returned undecided
         seg, res, traj, info = flown
         common = {"planner": seg.planner, "solve_s": seg.solve_s, "trajectory": traj, "check": info}
         if not res.ok:

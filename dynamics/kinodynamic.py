@@ -157,46 +157,47 @@ def _make_planner(oc, si, name: str, space, ob) -> tuple[object, str, object | N
     raise RuntimeError(f"no OMPL control planner among {names} constructs here ({last})")
 
 
-def _solve(
-    dim: int,
-    bounds: list[tuple[float, float]],
-    cbounds: list[tuple[float, float]],
-    valid: Callable,
-    ode: Callable,
-    start: list[float],
-    goal_dist: Callable,
-    settings: PlannerSettings,
-    goal_sample: Callable | None = None,
-    seed: int = 1,
-) -> Segment:
-    """Build an OMPL SimpleSetup for a RealVector state space, solve, and copy the path out.
+@dataclass(frozen=True)
+class ControlProblem:
+    """One kinodynamic segment as OMPL solves it (local frame, SI units).
 
-    Reproducible: OMPL's generator is reseeded with `seed` before any OMPL object is built and
-    the goal sampler draws from its own generator seeded with `seed`; the solve stops after
-    PROPAGATIONS_PER_SECOND * time_budget_s propagation steps (wall clock only as a safety net of
-    WALL_SAFETY_FACTOR * time_budget_s seconds)."""
-    from ompl import base as ob, control as oc, util as ou
+    Attributes:
+        bounds: (lo, hi) of each state coordinate; the state dimension is len(bounds).
+        cbounds: (lo, hi) of each control coordinate.
+        valid: state (list of floats) -> whether it is a valid state.
+        ode: (state, control, h) -> the state after one explicit step of h seconds.
+        start: the start state.
+        goal_dist: state -> distance to the goal region (the goal tolerance is its threshold).
+        goal_sample: numpy Generator -> a goal state, or None when the goal cannot be sampled.
+    """
 
-    ou.setLogLevel(ou.LOG_WARN)
-    reseed_ompl(seed)
-    space = ob.RealVectorStateSpace(dim)
-    b = ob.RealVectorBounds(dim)
-    for i, (lo, hi) in enumerate(bounds):
+    bounds: list[tuple[float, float]]
+    cbounds: list[tuple[float, float]]
+    valid: Callable[[list[float]], bool]
+    ode: Callable
+    start: list[float]
+    goal_dist: Callable[[list[float]], float]
+    goal_sample: Callable | None = None
+
+    @property
+    def dim(self) -> int:
+        """State dimension."""
+        return len(self.bounds)
+
+
+def _real_bounds(ob, ranges: list[tuple[float, float]]):
+    """OMPL RealVectorBounds of the (lo, hi) ranges."""
+    b = ob.RealVectorBounds(len(ranges))
+    for i, (lo, hi) in enumerate(ranges):
         b.setLow(i, lo)
         b.setHigh(i, hi)
-    space.setBounds(b)
-    cspace = oc.RealVectorControlSpace(space, len(cbounds))
-    cb = ob.RealVectorBounds(len(cbounds))
-    for i, (lo, hi) in enumerate(cbounds):
-        cb.setLow(i, lo)
-        cb.setHigh(i, hi)
-    cspace.setBounds(cb)
-    ss = oc.SimpleSetup(cspace)
-    ss.setStateValidityChecker(lambda s: bool(valid([s[i] for i in range(dim)])))
-    dt = settings.propagation_step_s
+    return b
 
-    nu = len(cbounds)
-    count = [0]
+
+def _propagator(problem: ControlProblem, dt: float, count: list[int]) -> Callable:
+    """OMPL state propagator: `problem.ode` in steps of about `dt` seconds over the control's
+    duration; counts each call in count[0] (the deterministic budget)."""
+    dim, nu, ode = problem.dim, len(problem.cbounds), problem.ode
 
     def propagate(start_s, control, duration, result):
         count[0] += 1
@@ -209,12 +210,12 @@ def _solve(
         for i in range(dim):
             result[i] = float(x[i])
 
-    ss.setStatePropagator(propagate)
-    si = ss.getSpaceInformation()
-    si.setPropagationStepSize(dt)
-    si.setMinMaxControlDuration(1, settings.max_control_steps)
+    return propagate
 
-    rng = np.random.default_rng(seed)
+
+def _goal_region(ob, si, problem: ControlProblem, settings: PlannerSettings, rng: np.random.Generator):
+    """OMPL goal region of `problem` (threshold: the goal tolerance), sampled from `rng`."""
+    dim, goal_dist, goal_sample = problem.dim, problem.goal_dist, problem.goal_sample
 
     class _Goal(ob.GoalSampleableRegion):
         def __init__(self, si_):
@@ -234,9 +235,61 @@ def _solve(
         def couldSample(self):  # noqa: N802
             return goal_sample is not None
 
-    goal = _Goal(si)
+    return _Goal(si)
+
+
+def _dense_path(path, problem: ControlProblem, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(states, controls, times) of an OMPL control path, each control expanded into its
+    propagation steps of about `dt` seconds, so the trajectory is densely sampled."""
+    dim, nu = problem.dim, len(problem.cbounds)
+    n = path.getStateCount()
+    states = np.array([[path.getState(k)[i] for i in range(dim)] for k in range(n)])
+    controls = np.array([[path.getControl(k)[i] for i in range(nu)] for k in range(n - 1)])
+    durs = np.array([path.getControlDuration(k) for k in range(n - 1)])
+    xs, us, ts = [states[0]], [], [0.0]
+    for k in range(n - 1):
+        steps = max(1, int(round(durs[k] / dt)))
+        h = durs[k] / steps
+        x = states[k].copy()
+        for _ in range(steps):
+            x = np.asarray(problem.ode(x, controls[k], h), dtype=float)
+            xs.append(x)
+            us.append(controls[k])
+            ts.append(ts[-1] + h)
+    return np.array(xs), np.array(us), np.array(ts)
+
+
+def _solve(problem: ControlProblem, settings: PlannerSettings, seed: int = 1) -> Segment:
+    """Build an OMPL SimpleSetup for `problem` on a RealVector state space, solve, and copy the
+    path out.
+
+    Reproducible: OMPL's generator is reseeded with `seed` before any OMPL object is built and
+    the goal sampler draws from its own generator seeded with `seed`; the solve stops after
+    PROPAGATIONS_PER_SECOND * time_budget_s propagation steps (wall clock only as a safety net of
+    WALL_SAFETY_FACTOR * time_budget_s seconds)."""
+    from ompl import base as ob, control as oc, util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    reseed_ompl(seed)
+    dim = problem.dim
+    space = ob.RealVectorStateSpace(dim)
+    b = _real_bounds(ob, problem.bounds)
+    space.setBounds(b)
+    cspace = oc.RealVectorControlSpace(space, len(problem.cbounds))
+    cb = _real_bounds(ob, problem.cbounds)
+    cspace.setBounds(cb)
+    ss = oc.SimpleSetup(cspace)
+    valid = problem.valid
+    ss.setStateValidityChecker(lambda s: bool(valid([s[i] for i in range(dim)])))
+    dt = settings.propagation_step_s
+    count = [0]
+    ss.setStatePropagator(_propagator(problem, dt, count))
+    si = ss.getSpaceInformation()
+    si.setPropagationStepSize(dt)
+    si.setMinMaxControlDuration(1, settings.max_control_steps)
+    goal = _goal_region(ob, si, problem, settings, np.random.default_rng(seed))
     st = space.allocState()
-    for i, v in enumerate(start):
+    for i, v in enumerate(problem.start):
         st[i] = float(v)
     ss.setStartState(st)
     ss.setGoal(goal)
@@ -262,22 +315,7 @@ def _solve(
     seg = Segment("exact" if exact else "timeout", name, solve_s=solve_s, seed=int(seed), propagations=count[0], stop=why)
     if exact:
         path = ss.getSolutionPath()
-        n = path.getStateCount()
-        states = np.array([[path.getState(k)[i] for i in range(dim)] for k in range(n)])
-        controls = np.array([[path.getControl(k)[i] for i in range(len(cbounds))] for k in range(n - 1)])
-        durs = np.array([path.getControlDuration(k) for k in range(n - 1)])
-        # expand each control into its propagation steps, so the trajectory is densely sampled
-        xs, us, ts = [states[0]], [], [0.0]
-        for k in range(n - 1):
-            steps = max(1, int(round(durs[k] / dt)))
-            h = durs[k] / steps
-            x = states[k].copy()
-            for _ in range(steps):
-                x = np.asarray(ode(x, controls[k], h), dtype=float)
-                xs.append(x)
-                us.append(controls[k])
-                ts.append(ts[-1] + h)
-        seg.states, seg.controls, seg.times = np.array(xs), np.array(us), np.array(ts)
+        seg.states, seg.controls, seg.times = _dense_path(path, problem, dt)
         del path
     ss.clear()
     del ss, planner, goal, si, cspace, cb, space, b, st, proj
@@ -332,18 +370,16 @@ def plan_quadruped_segment(
         return math.hypot(x[0] - bx, x[1] - by) + 0.5 * max(0.0, abs(x[3]) - 0.2)
 
     vmax = limits.max_speed_mps
-    seg = _solve(
-        4,
-        [(0.0, w), (0.0, h), (-math.pi, math.pi), (-0.5 * vmax, vmax)],
-        [(-limits.max_accel_mps2, limits.max_accel_mps2), (-limits.max_yaw_rate_rps, limits.max_yaw_rate_rps)],
-        valid,
-        quadruped_ode(limits),
-        [start[0], start[1], start[2], 0.0],
-        goal_dist,
-        s,
-        lambda rng: [bx + rng.uniform(-0.1, 0.1), by + rng.uniform(-0.1, 0.1), rng.uniform(-math.pi, math.pi), 0.0],
-        seed,
+    problem = ControlProblem(
+        bounds=[(0.0, w), (0.0, h), (-math.pi, math.pi), (-0.5 * vmax, vmax)],
+        cbounds=[(-limits.max_accel_mps2, limits.max_accel_mps2), (-limits.max_yaw_rate_rps, limits.max_yaw_rate_rps)],
+        valid=valid,
+        ode=quadruped_ode(limits),
+        start=[start[0], start[1], start[2], 0.0],
+        goal_dist=goal_dist,
+        goal_sample=lambda rng: [bx + rng.uniform(-0.1, 0.1), by + rng.uniform(-0.1, 0.1), rng.uniform(-math.pi, math.pi), 0.0],
     )
+    seg = _solve(problem, s, seed)
     if seg.status != "exact" or len(seg.states) < 3:
         return seg
     # the RRT's random controls make the trajectory wiggle and spin: shortcut it by forward
@@ -482,18 +518,16 @@ def plan_uav_segment(
     direct = _direct_uav_segment(patch, z_a, z_b, limits, valid, goal_dist, budget)
     if direct is not None:
         return direct
-    return _solve(
-        7,
-        [(0.0, w), (0.0, h), (z_lo, z_hi), (-v_span, v_span), (-v_span, v_span), (-vz_span, vz_span), (0.0, budget)],
-        [(-vh, vh), (-vh, vh), (-vz, vz)],
-        valid,
-        uav_ode(limits),
-        [patch.a_xy[0], patch.a_xy[1], z_a, 0.0, 0.0, 0.0, 0.0],
-        goal_dist,
-        s,
-        goal_sample,
-        seed,
+    problem = ControlProblem(
+        bounds=[(0.0, w), (0.0, h), (z_lo, z_hi), (-v_span, v_span), (-v_span, v_span), (-vz_span, vz_span), (0.0, budget)],
+        cbounds=[(-vh, vh), (-vh, vh), (-vz, vz)],
+        valid=valid,
+        ode=uav_ode(limits),
+        start=[patch.a_xy[0], patch.a_xy[1], z_a, 0.0, 0.0, 0.0, 0.0],
+        goal_dist=goal_dist,
+        goal_sample=goal_sample,
     )
+    return _solve(problem, s, seed)
 
 
 def _direct_uav_segment(patch: LocalPatch, z_a: float, z_b: float, limits: UAVMotion, valid: Callable, goal_dist: Callable,
@@ -512,7 +546,9 @@ def _direct_uav_segment(patch: LocalPatch, z_a: float, z_b: float, limits: UAVMo
 
     def fly(phased: bool) -> Segment | None:
         x = np.array([patch.a_xy[0], patch.a_xy[1], z_a, 0.0, 0.0, 0.0, 0.0])
-        xs, us, ts = [x], [], [0.0]
+        xs: list[np.ndarray] = [x]
+        us: list[np.ndarray] = []
+        ts = [0.0]
         while x[6] <= budget:
             if goal_dist(x) <= s.goal_tolerance_m:
                 return Segment("exact", "direct", np.array(ts), np.array(xs), np.array(us), 0.0, 0, len(us), "solved")

@@ -274,8 +274,8 @@ class QuadrupedModel:
         (metres, radians) on the ground `height(x, y)`; stops at the first failure. Where the
         nominal stance fails, the trunk may rise by up to `LIFTS` to clear the legs."""
         m = self.motion
-        prev_feet = None
-        prev_frame = None
+        prev_feet: np.ndarray | None = None
+        prev_frame: tuple[np.ndarray, np.ndarray] | None = None
         worst = 0.0
         t = np.linspace(0, 1, 7)
         for k, pose in enumerate(np.asarray(poses, dtype=float)):
@@ -288,7 +288,7 @@ class QuadrupedModel:
                 fail.torque_ratio = max(worst, fail.torque_ratio)
                 return fail
             worst = max(worst, ratio)
-            if prev_feet is not None:
+            if prev_feet is not None and prev_frame is not None:
                 rot, pos = prev_frame
                 for i, leg in enumerate(LEGS):
                     a, b = prev_feet[i], feet[i]
@@ -345,7 +345,11 @@ def _urdf_effort(model: str, joint: str) -> float:
     root = ET.parse(MODELS / model).getroot()
     for j in root.iter("joint"):
         if j.get("name") == joint:
-            return float(j.find("limit").get("effort"))
+            limit = j.find("limit")
+            effort = None if limit is None else limit.get("effort")
+            if effort is None:
+                raise KeyError(f"{joint}: no <limit effort=...> in {model}")
+            return float(effort)
     raise KeyError(joint)
 
 
@@ -390,7 +394,11 @@ def simulate_stance(model: QuadrupedModel, pose: np.ndarray, height: HeightFn, d
     if fail is not None:
         return {"ok": False, "drift_m": math.inf, "tilt_rad": math.inf, "seconds": 0.0, "why": fail.reason}
     p_bs = (feet - pos) @ rot
-    qj = {leg: model.leg_ik(leg, p_bs[i]).q for i, leg in enumerate(LEGS)}
+    qj: dict[str, np.ndarray] = {}
+    for i, leg in enumerate(LEGS):
+        q = model.leg_ik(leg, p_bs[i]).q
+        assert q is not None  # the stance check above solved every leg
+        qj[leg] = q
 
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, 1e-3)

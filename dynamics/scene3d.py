@@ -198,7 +198,7 @@ def build_scene(
         elif kind.startswith("building") or kind == "vehicle":
             comp, count = ndimage.label(cells)
             heights = _draw(rng, getattr(geo, kind), count + 1)
-            hmap = np.repeat(np.repeat(heights[comp], n, axis=0), n, axis=1).astype(np.float32)
+            hmap: np.ndarray = np.repeat(np.repeat(heights[comp], n, axis=0), n, axis=1).astype(np.float32)
             m = labels == cid
             if kind in ("building_major_damage", "building_total_destruction"):
                 # irregular collapse: 0.5 m blocks keep 40-100 % of the structure's height
@@ -244,12 +244,12 @@ def build_scene(
         jm, im = _overlaps(xs, res, box.center_m[0], box.size_m[0]), _overlaps(ys, res, box.center_m[1], box.size_m[1])
         if not jm.any() or not im.any():
             raise SemcovError(f"geometry.boxes[{k}]: box at {list(box.center_m)} m lies outside the {w * res} x {h * res} m map")
-        win = np.ix_(im, jm)
+        box_win = np.ix_(im, jm)
         if box.bottom_m > 0:  # an overhang: something to pass under, and to fly over
-            overhead[win] = np.minimum(overhead[win], base[win] + box.bottom_m)
-            top[win] = np.maximum(top[win], base[win] + box.height_m)
+            overhead[box_win] = np.minimum(overhead[box_win], base[box_win] + box.bottom_m)
+            top[box_win] = np.maximum(top[box_win], base[box_win] + box.height_m)
         else:
-            ground[win] = np.maximum(ground[win], base[win] + box.height_m)
+            ground[box_win] = np.maximum(ground[box_win], base[box_win] + box.height_m)
         (cx, cy), (sx, sy) = box.center_m, box.size_m
         boxes.append((cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2, float(box.bottom_m), float(box.height_m)))
     top = np.maximum(top, ground)
@@ -295,7 +295,7 @@ def changed_cells(before: Scene3D, after: Scene3D) -> np.ndarray | None:
         diff |= get(before) != get(after)
     rows, cols = before.grid_shape
     n = before.per_cell
-    return diff.reshape(rows, n, cols, n).any(axis=(1, 3))
+    return np.asarray(diff.reshape(rows, n, cols, n).any(axis=(1, 3)))
 
 
 def patch_scene(
@@ -354,9 +354,9 @@ def patch_scene(
         dst = scene.cell_window(r, c)
         fields["ground"][dst] = fields["base"][dst] + (local.ground[src] - local.base[src])
         fields["top"][dst] = fields["base"][dst] + (local.top[src] - local.base[src])
-        fields["overhead"][dst] = fields["base"][dst] + (local.overhead[src] - local.base[src])
-        fields["class_ground"][dst] = fields["base"][dst] + (local.class_ground[src] - local.base[src])
-        fields["class_overhead"][dst] = fields["base"][dst] + (local.class_overhead[src] - local.base[src])
+        fields["overhead"][dst] = fields["base"][dst] + (_overhead(local)[src] - local.base[src])
+        fields["class_ground"][dst] = fields["base"][dst] + (_class_ground(local)[src] - local.base[src])
+        fields["class_overhead"][dst] = fields["base"][dst] + (_class_overhead(local)[src] - local.base[src])
         fields["labels"][dst] = cid
     return Scene3D(fields["base"], fields["ground"], fields["top"], fields["labels"], res, n, scene.seed,
                    fields["overhead"], scene.boxes, fields["class_ground"], fields["class_overhead"])

@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from scipy import ndimage
 
 from dynamics.scene3d import Scene3D, _class_ground, _class_overhead, _overhead
@@ -91,7 +92,7 @@ class LocalPatch:
         """Local (..., 2) metres -> world (x east, y north) metres."""
         return np.asarray(xy, dtype=float) + np.asarray(self.origin_m)
 
-    def height_at(self, field: str, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def height_at(self, field: str, x: npt.ArrayLike, y: npt.ArrayLike) -> np.ndarray:
         """Nearest-sample heights of `field` at local (x, y), metres (edges are extended)."""
         arr = getattr(self, field)
         ix = np.floor(np.asarray(x) / self.res).astype(np.int64) + self.pad

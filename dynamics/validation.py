@@ -54,7 +54,8 @@ def simulate_accepted(case: Case, verdict: Verdict, cache: GroundingCache | None
         world = world_from_dict(case.doc)
         scene = build_scene(world.grid, world.geometry, seed=world.seed, taxonomy=world.taxonomy)
         g = grounders_for(world.team, scene, cache)[0]
-        memo[key] = execute_transition(g, *(tuple(x) for x in case.what[1:]), verdict)
+        a, b = case.what[1], case.what[2]
+        memo[key] = execute_transition(g, (int(a[0]), int(a[1])), (int(b[0]), int(b[1])), verdict)
     return memo[key]
 
 
@@ -111,7 +112,7 @@ def walk_onto_step(height_m: float, model=None, offset_m: tuple[float, float] = 
     from semcov.config.motion import QuadrupedMotion
     from dynamics.quadruped import QuadrupedModel
     from dynamics.terrain import FINE_RES_M, extract_patch
-    from dynamics.walk import simulate_walk
+    from dynamics.walk import WalkConfig, simulate_walk
 
     model = model or QuadrupedModel(QuadrupedMotion())
     world = world_from_dict({"name": "step", "seed": 0, "cell_size_m": 2.0, "map": {"inline": [[6, 6, 6]]},
@@ -126,7 +127,7 @@ def walk_onto_step(height_m: float, model=None, offset_m: tuple[float, float] = 
     y0 = (math.floor(patch.a_xy[1] / patch.res) + 0.5) * patch.res + offset_m[1]
     x = np.linspace(x0, x0 + (patch.b_xy[0] - patch.a_xy[0]), 101)
     path = np.column_stack([x, np.full_like(x, y0), np.zeros_like(x)])
-    return simulate_walk(model, path, lambda px, py: patch.height_at("ground", px, py), terrain_res=float(patch.res))
+    return simulate_walk(model, path, lambda px, py: patch.height_at("ground", px, py), WalkConfig(terrain_res=float(patch.res)))
 
 
 STEP_OFFSETS_M = ((0.0, 0.0), (-0.02, -0.02), (-0.06, -0.01), (-0.10, -0.01))

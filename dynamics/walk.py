@@ -1,6 +1,6 @@
 """Drake contact simulation of the quadruped walking a planned base path with a crawl gait.
 
-Gait. Statically stable, one leg in the air at a time: RL, FL, RR, FR walking forwards, the mirror
+Gait (`dynamics.gait`). Statically stable, one leg in the air at a time: RL, FL, RR, FR walking forwards, the mirror
 order (FL, RL, FR, RR) where the path runs backwards relative to the heading. The path is followed
 by progress (arc length with turning counted as the travel of a foot 0.25 m from the centre, so
 turns on the spot are strided like straight walking). Before each swing, with four feet down, the
@@ -38,8 +38,6 @@ metres; the trunk frame is x forward, y left, z up.
 
 from __future__ import annotations
 
-import bisect
-import itertools
 import logging
 import math
 import time
@@ -47,11 +45,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dynamics.gait import GaitConfig, Phase, _Path, _Schedule, _smooth, _swing_point, load_shares, plan_crawl
 from dynamics.quadruped import FOOT_RADIUS, LEGS, MODELS, HeightFn, QuadrupedModel
 from semcov.core.errors import SemcovError
 
-ORDER = ("RL", "FL", "RR", "FR")  # crawl sequence walking forwards
-ORDER_BACKWARDS = ("FL", "RL", "FR", "RR")  # its mirror image, front and hind swapped
 JOINTS = ("hip", "thigh", "calf")
 LOG_DT = 0.01  # s, reference knots and state log period
 
@@ -109,7 +106,8 @@ class LegIK:
     def solve(self, leg: str, p_b: np.ndarray) -> np.ndarray:
         """(K, 3) joint angles (abduction, hip, knee; rad) putting the foot centre at (K, 3) trunk-
         frame points `p_b`; targets out of reach are clamped to the reachable workspace."""
-        return _leg_angles(np.atleast_2d(p_b) - self.hip[leg], *self.offset[leg], self.l1[leg], self.l2[leg])
+        ox, d = self.offset[leg]
+        return _leg_angles(np.atleast_2d(p_b) - self.hip[leg], ox, d, self.l1[leg], self.l2[leg])
 
     def solve_all(self, p_b: np.ndarray) -> np.ndarray:
         """(4, 3) joint angles of the four legs (LEGS order) for their feet at the (4, 3) trunk-frame
@@ -132,233 +130,8 @@ def _leg_angles(p, ox, d, l1, l2) -> np.ndarray:
     return np.column_stack([q1, q2, q3])
 
 
-def _smooth(u):
-    """Smoothstep 3u^2 - 2u^3 of u clamped to [0, 1] (a float, or elementwise on an array)."""
-    if isinstance(u, float):
-        u = min(max(u, 0.0), 1.0)
-    else:
-        u = np.clip(u, 0.0, 1.0)
-    return u * u * (3 - 2 * u)
-
-
-class _Path:
-    """Planar path (x, y, yaw) parametrised by its progress s = integral of sqrt(ds^2 + (R dyaw)^2):
-    arc length with turning counted as the distance a foot `R` metres from the trunk centre moves,
-    so a stride bounds the feet's displacement on straight stretches and in turns alike (turns on
-    the spot included). Without a yaw column, the heading is the direction of travel."""
-
-    def __init__(self, path: np.ndarray, turn_radius_m: float = 0.25):
-        p = np.asarray(path, dtype=float)
-        if p.ndim != 2 or p.shape[1] not in (2, 3) or len(p) < 2 or not np.isfinite(p).all():
-            raise SemcovError(f"walk trajectory: expected a finite (K, 2|3) array of (x, y[, yaw]) with K >= 2, got shape {p.shape}")
-        if p.shape[1] == 2:
-            seg = np.hypot(*np.diff(p[:, :2], axis=0).T)
-            p = p[np.concatenate([[True], seg > 1e-6])]
-            if len(p) < 2:
-                raise SemcovError("walk trajectory: all points coincide; nothing to walk")
-            d = np.gradient(p[:, :2], np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p[:, :2], axis=0).T))]), axis=0)
-            p = np.column_stack([p, np.arctan2(d[:, 1], d[:, 0])])
-        p[:, 2] = np.unwrap(p[:, 2])
-        step = np.hypot(np.hypot(*np.diff(p[:, :2], axis=0).T), turn_radius_m * np.diff(p[:, 2]))
-        p = p[np.concatenate([[True], step > 1e-6])]
-        if len(p) < 2:
-            raise SemcovError("walk trajectory: all poses coincide; nothing to walk")
-        self.s = np.concatenate([[0.0], np.cumsum(np.hypot(np.hypot(*np.diff(p[:, :2], axis=0).T),
-                                                           turn_radius_m * np.diff(p[:, 2])))])
-        self.xy, self.yaw = p[:, :2], p[:, 2]
-        self.length = float(self.s[-1])
-        self.arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(self.xy, axis=0).T))])  # m, at each s
-
-    def pose(self, s) -> np.ndarray:
-        s = np.clip(np.asarray(s, dtype=float), 0.0, self.length)
-        return np.stack([np.interp(s, self.s, self.xy[:, 0]), np.interp(s, self.s, self.xy[:, 1]),
-                         np.interp(s, self.s, self.yaw)], axis=-1)
-
-    def arc_length(self, s: float) -> float:
-        """Metres of translation walked by progress s."""
-        return float(np.interp(s, self.s, self.arc))
-
-
-@dataclass
-class Phase:
-    """One keyframe interval of the crawl. `kind` is "shift" (four feet down, the trunk moves
-    from arc length `s_from` to `s_to` and its sideways offset from `sway_from` to `sway_to`),
-    "swing" (leg `leg` moves from `feet_from[leg]` to `feet_to[leg]` over the apex height `apex`)
-    or "hold". `unload` is the leg whose load a shift hands over to the other three before it
-    swings, `load` the leg that landed just before and takes its share back (-1: none).
-    Metres, seconds, world frame."""
-
-    duration: float
-    kind: str
-    s_from: float
-    s_to: float
-    sway_from: np.ndarray
-    sway_to: np.ndarray
-    feet_from: np.ndarray
-    feet_to: np.ndarray
-    leg: int = -1
-    apex: float = 0.0
-    unload: int = -1
-    load: int = -1
-
-
-def plan_crawl(model: QuadrupedModel, path: _Path, height: HeightFn, s_end: float, stride_m: float,
-               shift_s: float, swing_s: float, sway: float, margin_m: float = 0.04,
-               max_offset_m: float = 0.08) -> tuple[list[Phase], int]:
-    """Phases of the crawl along `path` up to progress `s_end` (m, see `_Path`), ending squared up.
-    Returns (phases, number of swings)."""
-    feet = model.footholds(path.pose(0.0), height)
-    s_b, off = 0.0, np.zeros(2)
-    phases: list[Phase] = []
-    swings = 0
-    landed = -1
-    clearance = model.motion.swing_clearance_m
-
-    def step(leg: str, s_next: float, s_land: float):
-        nonlocal s_b, off, feet, swings, landed
-        i = LEGS.index(leg)
-        others = [j for j in range(4) if j != i]
-        yaw = path.pose(s_next)[2]
-        lateral = np.array([-math.sin(yaw), math.cos(yaw)])
-        centre = path.pose(s_next)[:2]
-        new_off = sway * float((feet[others, :2].mean(axis=0) - centre) @ lateral) * lateral
-        # the centre of mass goes margin_m inside the support triangle, or less deep (down to half
-        # of it) where that keeps the trunk within max_offset_m of the planned path
-        for m in (margin_m, 0.75 * margin_m, 0.5 * margin_m):
-            placed = _into_support(centre + new_off, feet[others, :2], m) - centre
-            if np.linalg.norm(placed) <= max_offset_m:
-                break
-        new_off = placed
-        land = _flat_foothold(model.footholds(path.pose(s_land), height)[i], path.pose(s_land)[2], height)
-        moves = np.linalg.norm(land - feet[i]) > 1e-3
-        phases.append(Phase(shift_s, "shift", s_b, s_next, off.copy(), new_off.copy(), feet.copy(), feet.copy(),
-                            unload=i if moves else -1, load=landed))
-        s_b, off, landed = s_next, new_off, -1
-        if moves:
-            a = feet[i]
-            t = np.linspace(0, 1, 9)
-            line = a[None, :2] + t[:, None] * (land[:2] - a[:2])[None]
-            apex = float(height(line[:, 0], line[:, 1]).max()) + clearance + FOOT_RADIUS
-            apex = max(apex, a[2] + 0.5 * clearance, land[2] + 0.5 * clearance)
-            new = feet.copy()
-            new[i] = land
-            phases.append(Phase(swing_s, "swing", s_b, s_b, off.copy(), off.copy(), feet.copy(), new, leg=i, apex=apex))
-            feet, landed = new, i
-            swings += 1
-
-    guard = 0
-    while s_b < s_end - 1e-9 and guard < 10000:
-        a, b = path.pose(s_b), path.pose(min(s_b + stride_m, s_end))
-        backwards = float((b[:2] - a[:2]) @ np.array([math.cos(a[2]), math.sin(a[2])])) < -0.25 * stride_m
-        for leg in ORDER_BACKWARDS if backwards else ORDER:
-            s_next = min(s_b + stride_m / 4, s_end)
-            step(leg, s_next, min(s_next + stride_m / 2, s_end))
-        guard += 1
-    for leg in ORDER:  # square up at the end of the horizon
-        step(leg, s_end, s_end)
-    phases.append(Phase(shift_s, "shift", s_b, s_b, off.copy(), np.zeros(2), feet.copy(), feet.copy(), load=landed))
-    phases.append(Phase(shift_s, "hold", s_b, s_b, np.zeros(2), np.zeros(2), feet.copy(), feet.copy()))
-    return phases, swings
-
-
-def load_shares(ph: Phase, u: float) -> np.ndarray:
-    """(4,) share of the trunk's weight each leg (LEGS order) is asked to carry at phase fraction
-    u: 0 for the swing leg, ramping down over the second half of the shift before a swing and
-    back up over the first half of the shift after a landing (relative weights, 1 = full)."""
-    c = np.ones(4)
-    if ph.kind == "swing":
-        c[ph.leg] = 0.0
-    if ph.unload >= 0:
-        c[ph.unload] = 1.0 - _smooth((u - 0.5) / 0.5)
-    if ph.load >= 0:
-        c[ph.load] = _smooth(u / 0.5)
-    return c
-
-
-def _support_margin(p: np.ndarray, tri: np.ndarray) -> float:
-    """Signed distance (m) of point p from the nearest edge of triangle `tri` (3, 2); > 0 inside."""
-    out = math.inf
-    for i in range(3):
-        a, b, c = tri[i], tri[(i + 1) % 3], tri[(i + 2) % 3]
-        n = np.array([a[1] - b[1], b[0] - a[0]]) / max(float(np.linalg.norm(b - a)), 1e-9)
-        n = n if (c - a) @ n >= 0 else -n
-        out = min(out, float((p - a) @ n))
-    return out
-
-
-def _into_support(p: np.ndarray, tri: np.ndarray, margin_m: float) -> np.ndarray:
-    """p moved the least distance along the line to the triangle's incentre so that it lies at
-    least `margin_m` inside the support triangle `tri` (3, 2), or the incentre if none does."""
-    side = np.array([np.linalg.norm(tri[1] - tri[2]), np.linalg.norm(tri[2] - tri[0]), np.linalg.norm(tri[0] - tri[1])])
-    inc = side @ tri / side.sum()
-    if _support_margin(p, tri) >= margin_m:
-        return p
-    lo, hi = 0.0, 1.0  # the margin is concave along the segment: bisect its first crossing
-    if _support_margin(inc, tri) < margin_m:
-        return inc
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if _support_margin(p + mid * (inc - p), tri) >= margin_m else (mid, hi)
-    return p + hi * (inc - p)
-
-
-_OFFSETS = sorted(((dx, dy) for dx in np.arange(-0.06, 0.061, 0.01) for dy in np.arange(-0.06, 0.061, 0.01)),
-                  key=lambda o: (round(math.hypot(*o), 6), abs(o[1])))  # nearest first, along the heading first
-
-
-def _flat_foothold(p: np.ndarray, yaw: float, height: HeightFn, radius: float = 0.03, room: float = 0.07) -> np.ndarray:
-    """Move a foothold (foot centre, world m) by up to 6 cm (nearest first) to a spot whose ground
-    within `radius` m is flat to 5 mm (a foot is not put on an edge) and rises no more than 3 cm
-    within `room` m (the shank has room beside an obstacle); failing that, to the nearest flat
-    spot; failing that, it stays."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    ang = np.linspace(0, 2 * math.pi, 8, endpoint=False)
-    circle = np.column_stack([np.cos(ang), np.sin(ang)])
-    foot = np.concatenate([[[0.0, 0.0]], radius * circle])
-    near = room * circle
-    flat = None
-    for dx, dy in _OFFSETS:
-        xy = p[:2] + np.array([c * dx - s * dy, s * dx + c * dy])
-        h = np.asarray(height(xy[0] + foot[:, 0], xy[1] + foot[:, 1]), dtype=float)
-        if h.max() - h.min() >= 0.005:
-            continue
-        here = np.array([xy[0], xy[1], float(h.max()) + FOOT_RADIUS])
-        if float(np.max(height(xy[0] + near[:, 0], xy[1] + near[:, 1]))) <= h.max() + 0.03:
-            return here
-        flat = here if flat is None else flat
-    return p if flat is None else flat
-
-
-class _Schedule:
-    """The crawl's phases on the time axis: each starts where the one before it ends (s, from 0)."""
-
-    def __init__(self, phases: list[Phase]):
-        self.phases = phases
-        self.ends = list(itertools.accumulate(ph.duration for ph in phases))
-
-    def at(self, t: float) -> tuple[Phase, float]:
-        """(phase, u in [0, 1)) of the crawl at time t (s); past the end, the last phase at u = 1."""
-        i = bisect.bisect_right(self.ends, t)
-        if i == len(self.phases):
-            return self.phases[-1], 1.0
-        t0 = self.ends[i - 1] if i else 0.0
-        return self.phases[i], (t - t0) / self.phases[i].duration
-
-    def progress(self, t: float) -> float:
-        """The trunk reference's progress along the path (m, see `_Path`) at time t (s)."""
-        ph, u = self.at(t)
-        return ph.s_from + (ph.s_to - ph.s_from) * float(_smooth(u))
-
-
-def _swing_point(a: np.ndarray, b: np.ndarray, apex: float, u: float) -> np.ndarray:
-    """Swing foot position at phase u: rise, cross, land (up before crossing an edge, down after)."""
-    wx = _smooth((u - 0.3) / 0.4)
-    up, down = _smooth(u / 0.3), _smooth((u - 0.7) / 0.3)
-    p = a + (b - a) * wx
-    p[2] = a[2] + (apex - a[2]) * up + (b[2] - apex) * down
-    return p
-
-def _terrain_boxes(height: HeightFn, lo: np.ndarray, hi: np.ndarray, res: float):
+def _terrain_boxes(height: HeightFn, lo: np.ndarray, hi: np.ndarray,
+                   res: float) -> tuple[float, list[tuple[tuple[float, float, float], tuple[float, float, float]]]]:
     """Ground of the corridor [lo, hi] (world x, y): lowest height and boxes (centre, size) for
     runs along x of equal-height cells above it; cells are [k res, (k+1) res) squares."""
     ix = np.arange(math.floor(lo[0] / res), math.ceil(hi[0] / res))
@@ -370,7 +143,7 @@ def _terrain_boxes(height: HeightFn, lo: np.ndarray, hi: np.ndarray, res: float)
     # runs of equal height along x in each row, then identical runs of consecutive rows merged
     # into one rectangle (few anchored geometries keep SceneGraph's broadphase small)
     open_runs: dict[tuple, list] = {}
-    boxes = []
+    boxes: list[tuple[tuple, list]] = []
     for j in range(len(iy)):
         row = h[:, j]
         runs = set()
@@ -394,97 +167,211 @@ def _terrain_boxes(height: HeightFn, lo: np.ndarray, hi: np.ndarray, res: float)
     for (k0, k1, top), (j0, j1) in boxes:
         x0, x1, y0, y1 = k0 * res, (k1 + 1) * res, j0 * res, (j1 + 1) * res
         out.append(((0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (ground + top)), (x1 - x0, y1 - y0, top - ground)))
-    boxes = out
-    return ground, boxes
+    return ground, out
 
 
-def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightFn, dt: float = 2e-3, *,
-                  horizon_m: float | None = None, stride_m: float = 0.16, shift_s: float = 0.4,
-                  swing_s: float = 0.35, sway: float = 0.8, gains: tuple[float, float] = (400.0, 8.0),
-                  terrain_res: float = 0.05, max_error_m: float = 0.10, max_deviation_m: float = 0.15, max_tilt_rad: float = 0.3,
-                  floor_m: float = 0.15, effort_scale: float = 1.0, trunk_mass_kg: float | None = None) -> WalkResult:
-    """Walk the planned base path `trajectory` ((K, 2) world x, y or (K, 3) with yaw; metres,
-    radians) over the ground `height(x, y)` in a discrete (`dt` s) Drake contact simulation with
-    the crawl gait of the module docstring, up to `horizon_m` of progress (arc length with turns
-    counted as the feet's travel, see `_Path`; whole path if None).
-    `effort_scale` multiplies every actuator's effort limit and `trunk_mass_kg` replaces the
-    trunk's mass (what-if checks). Stops early on a fall. Returns a `WalkResult`; ok when
-    tracking, path deviation, tilt, height and torque stayed within the stated tolerances."""
-    from pydrake.geometry import Box, HalfSpace
-    from pydrake.math import RigidTransform, RotationMatrix
-    from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
-    from pydrake.multibody.tree import JacobianWrtVariable, JointActuatorIndex, PdControllerGains
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
+@dataclass(frozen=True)
+class WalkTolerances:
+    """When a walk is refused (module docstring): metres and radians."""
 
-    if not (0 < dt <= 0.005):
-        raise SemcovError(f"walk dt: expected 0 < dt <= 0.005 s, got {dt}")
-    if effort_scale <= 0 or (trunk_mass_kg is not None and trunk_mass_kg <= 0):
-        raise SemcovError("walk: effort_scale and trunk_mass_kg must be positive")
-    logging.getLogger("drake").setLevel(logging.ERROR)
-    wall0 = time.perf_counter()
-    path = _Path(trajectory)
-    s_end = path.length if horizon_m is None else min(path.length, float(horizon_m))
-    phases, swings = plan_crawl(model, path, height, s_end, stride_m, shift_s, swing_s, sway)
-    t_end = float(sum(ph.duration for ph in phases))
-    schedule = _Schedule(phases)
+    max_error_m: float = 0.10  # trunk xy from the gait's reference trunk position
+    max_deviation_m: float = 0.15  # trunk xy from the planned path point at the same progress
+    max_tilt_rad: float = 0.3  # trunk tilt from the reference attitude (a fall beyond it)
+    floor_m: float = 0.15  # trunk height above the terrain (a fall below it)
 
-    builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlantSceneGraph(builder, dt)
-    (instance,) = Parser(plant).AddModels(str(MODELS / model.motion.model))
-    friction = CoulombFriction(0.9, 0.8)
-    corridor = path.pose(np.linspace(0, s_end, 50))[:, :2]
-    lo, hi = corridor.min(axis=0) - 0.45, corridor.max(axis=0) + 0.45
-    ground, boxes = _terrain_boxes(height, lo, hi, terrain_res)
-    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform([0, 0, ground]), HalfSpace(), "ground", friction)
-    for k, (c, size) in enumerate(boxes):
-        plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(list(c)), Box(*size), f"terrain{k}", friction)
-    acts = []
-    for k in range(plant.num_actuators()):
-        act = plant.get_joint_actuator(JointActuatorIndex(k))
-        act.set_controller_gains(PdControllerGains(p=gains[0], d=gains[1]))
-        if effort_scale != 1.0:
-            act.set_effort_limit(act.effort_limit() * effort_scale)
-        leg, joint = act.joint().name().split("_")[:2]
-        acts.append((leg, JOINTS.index(joint), act))
-    plant.Finalize()
-    ik = LegIK(plant)
-    act_leg = np.array([LEGS.index(leg) for leg, _, _ in acts])  # (leg, joint) of each actuator in solve_all's output
-    act_joint = np.array([j for _, j, _ in acts])
-    diagram = builder.Build()
-    sim = Simulator(diagram)
-    root = sim.get_mutable_context()
-    ctx = plant.GetMyMutableContextFromRoot(root)
-    trunk = plant.GetBodyByName("trunk")
-    feet_frames = [plant.GetFrameByName(f"{leg}_foot") for leg in LEGS]
-    if trunk_mass_kg is not None:
-        trunk.SetMass(ctx, float(trunk_mass_kg))
-    qpos = np.array([act.joint().position_start() for _, _, act in acts])
-    vpos = np.array([act.joint().velocity_start() for _, _, act in acts])
-    limits = np.array([act.effort_limit() for _, _, act in acts])
-    port = plant.get_desired_state_input_port(instance)
-    ff_port = plant.get_actuation_input_port(instance)
 
-    def support_torques(shares: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class WalkConfig:
+    """Everything `simulate_walk` takes besides the model, the path and the ground.
+
+    Attributes:
+        dt: the plant's discrete time step (s), 0 < dt <= 0.005.
+        horizon_m: progress to walk (see `_Path`); the whole path when None.
+        gait: the crawl (`GaitConfig`).
+        gains: joint PD gains (kp N m/rad, kd N m s/rad) of the plant's actuators.
+        terrain_res: spacing (m) of the terrain boxes built from the height function.
+        tolerances: when the walk is refused (`WalkTolerances`).
+        effort_scale: multiplies every actuator's effort limit (what-if checks).
+        trunk_mass_kg: replaces the trunk's mass when given (what-if checks).
+    """
+
+    dt: float = 2e-3
+    horizon_m: float | None = None
+    gait: GaitConfig = GaitConfig()
+    gains: tuple[float, float] = (400.0, 8.0)
+    terrain_res: float = 0.05
+    tolerances: WalkTolerances = WalkTolerances()
+    effort_scale: float = 1.0
+    trunk_mass_kg: float | None = None
+
+    def validated(self) -> "WalkConfig":
+        """This config, or SemcovError naming the field that is out of range."""
+        if not (0 < self.dt <= 0.005):
+            raise SemcovError(f"walk dt: expected 0 < dt <= 0.005 s, got {self.dt}")
+        if self.effort_scale <= 0 or (self.trunk_mass_kg is not None and self.trunk_mass_kg <= 0):
+            raise SemcovError("walk: effort_scale and trunk_mass_kg must be positive")
+        return self
+
+
+class WalkPlant:
+    """The plant: a discrete MultibodyPlant (Drake's SAP) of the model on the terrain of the walked
+    corridor (a half-space at its lowest ground, one box per run of equal-height cells above it),
+    its actuators' PD gains and effort limits set, inside a DiagramBuilder diagram and Simulator.
+
+    Input ports: the desired joint state (`command`: positions and velocities, actuator order)
+    and feed-forward actuation; output: the state (`trunk_pose`, `positions`, `velocities`,
+    `foot`). World frame, metres, radians, N m."""
+
+    def __init__(self, model: QuadrupedModel, height: HeightFn, corridor_xy: np.ndarray, config: WalkConfig):
+        from pydrake.geometry import Box, HalfSpace
+        from pydrake.math import RigidTransform
+        from pydrake.multibody.parsing import Parser
+        from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+        from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
+        from pydrake.systems.analysis import Simulator
+        from pydrake.systems.framework import DiagramBuilder
+
+        self.gains = config.gains
+        builder = DiagramBuilder()
+        plant, _ = AddMultibodyPlantSceneGraph(builder, config.dt)
+        (instance,) = Parser(plant).AddModels(str(MODELS / model.motion.model))
+        friction = CoulombFriction(0.9, 0.8)
+        lo, hi = corridor_xy.min(axis=0) - 0.45, corridor_xy.max(axis=0) + 0.45
+        ground, boxes = _terrain_boxes(height, lo, hi, config.terrain_res)
+        plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform([0, 0, ground]), HalfSpace(), "ground", friction)
+        for k, (c, size) in enumerate(boxes):
+            plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(list(c)), Box(*size), f"terrain{k}", friction)
+        acts = []
+        for k in range(plant.num_actuators()):
+            act = plant.get_joint_actuator(JointActuatorIndex(k))
+            act.set_controller_gains(PdControllerGains(p=config.gains[0], d=config.gains[1]))
+            if config.effort_scale != 1.0:
+                act.set_effort_limit(act.effort_limit() * config.effort_scale)
+            leg, joint = act.joint().name().split("_")[:2]
+            acts.append((leg, JOINTS.index(joint), act))
+        plant.Finalize()
+        self.plant, self.acts = plant, acts
+        self.ik = LegIK(plant)
+        self.act_leg = np.array([LEGS.index(leg) for leg, _, _ in acts])  # (leg, joint) of each actuator in solve_all's output
+        self.act_joint = np.array([j for _, j, _ in acts])
+        self.sim = Simulator(builder.Build())
+        self.ctx = plant.GetMyMutableContextFromRoot(self.sim.get_mutable_context())
+        self.trunk = plant.GetBodyByName("trunk")
+        self.feet_frames = [plant.GetFrameByName(f"{leg}_foot") for leg in LEGS]
+        if config.trunk_mass_kg is not None:
+            self.trunk.SetMass(self.ctx, float(config.trunk_mass_kg))
+        self.qpos = np.array([act.joint().position_start() for _, _, act in acts])
+        self.vpos = np.array([act.joint().velocity_start() for _, _, act in acts])
+        self.limits = np.array([act.effort_limit() for _, _, act in acts])
+        self._desired = plant.get_desired_state_input_port(instance)
+        self._actuation = plant.get_actuation_input_port(instance)
+
+    @property
+    def actuator_names(self) -> tuple[str, ...]:
+        """Joint names of the actuators, in actuator order."""
+        return tuple(act.joint().name() for _, _, act in self.acts)
+
+    def start(self, rot: np.ndarray, pos: np.ndarray, q: np.ndarray, shares: np.ndarray) -> np.ndarray:
+        """Place the trunk at (rot, pos) and the joints at q (actuator order), command q at rest
+        with the feed-forward torques carrying the load `shares` there, and initialise the
+        simulator. Returns those torques (N m, actuator order)."""
+        from pydrake.math import RigidTransform, RotationMatrix
+
+        self.plant.SetFreeBodyPose(self.ctx, self.trunk, RigidTransform(RotationMatrix(rot), pos))
+        for a, (_, _, act) in enumerate(self.acts):
+            act.joint().set_angle(self.ctx, float(q[a]))
+        self.desire(q, np.zeros(len(self.acts)))
+        u_ff = self.support_torques(shares)
+        self.feed_forward(u_ff)
+        self.sim.Initialize()
+        return u_ff
+
+    def desire(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Hold the desired joint state (q rad, qd rad/s; actuator order)."""
+        self._desired.FixValue(self.ctx, np.concatenate([q, qd]))
+
+    def feed_forward(self, u_ff: np.ndarray) -> None:
+        """Hold the feed-forward actuator torques u_ff (N m; actuator order)."""
+        self._actuation.FixValue(self.ctx, u_ff)
+
+    def advance(self, t: float) -> None:
+        """Simulate up to time t (s)."""
+        self.sim.AdvanceTo(t)
+
+    def trunk_pose(self):
+        """The trunk's RigidTransform in the world."""
+        return self.plant.EvalBodyPoseInWorld(self.ctx, self.trunk)
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q, qd) of the actuated joints (actuator order)."""
+        return self.plant.GetPositions(self.ctx)[self.qpos], self.plant.GetVelocities(self.ctx)[self.vpos]
+
+    def foot(self, leg: int) -> np.ndarray:
+        """(3,) world position of the foot centre of leg `leg` (LEGS order)."""
+        return self.plant.CalcPointsPositions(self.ctx, self.feet_frames[leg], np.zeros(3), self.plant.world_frame()).ravel()
+
+    def torque_ratio(self, u_ff: np.ndarray, q_ref: np.ndarray, qd_ref: np.ndarray) -> np.ndarray:
+        """(A,) |torque demand| / effort limit per actuator: feed-forward plus PD on the reference
+        (q_ref, qd_ref) held over the interval just simulated."""
+        q, qd = self.joint_state()
+        return np.abs(u_ff + self.gains[0] * (q_ref - q) + self.gains[1] * (qd_ref - qd)) / self.limits
+
+    def support_torques(self, shares: np.ndarray) -> np.ndarray:
         """Feed-forward actuator torques (N m, actuator order) holding the robot up quasi-statically
         at the simulated state: vertical foot forces balancing gravity on the floating base, split
         by the weighted least-norm rule f = C A^T (A C A^T)^+ b with C = diag(shares), pulling
         forces dropped; u = -(tau_g + sum_i f_i J_z,i) on the leg joints."""
+        from pydrake.multibody.tree import JacobianWrtVariable
+
+        plant, ctx = self.plant, self.ctx
         tau_g = plant.CalcGravityGeneralizedForces(ctx)
         jz = np.stack([plant.CalcJacobianTranslationalVelocity(ctx, JacobianWrtVariable.kV, f, np.zeros(3),
                                                                plant.world_frame(), plant.world_frame())[2]
-                       for f in feet_frames])  # (4, nv)
+                       for f in self.feet_frames])  # (4, nv)
         a = jz[:, :6].T
         c = np.maximum(shares, 1e-3)
         f = c * (a.T @ np.linalg.pinv((a * c) @ a.T) @ -tau_g[:6])
         f = np.where(shares > 0, np.maximum(f, 0.0), 0.0)
-        return -(tau_g + f @ jz)[vpos]
+        return -(tau_g + f @ jz)[self.vpos]
 
-    def reference(t: float, stance_feet: np.ndarray, measured=None, down: bool = False):
-        ph, u = schedule.at(t)
+
+@dataclass
+class CrawlCommand:
+    """What the controller asks of the plant at one control tick: joint targets `q` (rad) and
+    their velocities `qd` (rad/s) in actuator order, the legs' load `shares` (LEGS order), and the
+    reference trunk frame (`rot`, `pos`, world) and planned path pose (`pose`: x, y, yaw)."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    shares: np.ndarray
+    rot: np.ndarray
+    pos: np.ndarray
+    pose: np.ndarray
+
+
+class CrawlController:
+    """The controller: from the crawl's schedule and the measured trunk pose, the joint targets
+    of every control tick (module docstring: stance feet from the reference trunk pose, the swing
+    foot from the measured one, touchdown latches) and the legs' load shares.
+
+    `foot_at(leg)` gives the simulated foot position (world, m) for the latches."""
+
+    def __init__(self, model: QuadrupedModel, path: _Path, schedule: _Schedule, height: HeightFn, plant: WalkPlant):
+        self.model, self.path, self.schedule, self.height = model, path, schedule, height
+        self.ik, self.act_leg, self.act_joint = plant.ik, plant.act_leg, plant.act_joint
+        self.foot_at = plant.foot
+        self.stance = model.footholds(path.pose(0.0), height)
+        self.current: Phase | None = None
+        self.down = False
+
+    def reference(self, t: float, stance_feet: np.ndarray, measured: tuple[np.ndarray, np.ndarray] | None = None,
+                  down: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(joint targets, trunk rot, trunk pos, path pose, load shares) at time t for the stance
+        feet `stance_feet` (4, 3), with the swing foot placed from the `measured` (rot, pos) trunk
+        frame when given; `down`: the swing foot has touched down."""
+        ph, u = self.schedule.at(t)
         w = _smooth(u)
-        pose = path.pose(ph.s_from + (ph.s_to - ph.s_from) * float(w))
+        pose = self.path.pose(ph.s_from + (ph.s_to - ph.s_from) * float(w))
         pose_b = pose.copy()
         pose_b[:2] += ph.sway_from + (ph.sway_to - ph.sway_from) * w
         # trunk height, roll and pitch from the plane through the feet that carry it (the swing
@@ -495,7 +382,7 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
         if swinging:
             support[ph.leg] = stance_feet[ph.leg] + (ph.feet_to[ph.leg] - stance_feet[ph.leg]) * w
             feet[ph.leg] = _swing_point(stance_feet[ph.leg], ph.feet_to[ph.leg], ph.apex, u)
-        rot, pos, _ = model.body_frame(pose_b, support)
+        rot, pos, _ = self.model.body_frame(pose_b, support)
         p_b = (feet - pos) @ rot
         if measured is not None:
             # the swing foot follows its world-frame path from where the trunk really is (a
@@ -509,100 +396,151 @@ def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightF
             if ph.load >= 0:
                 c[ph.load] = 1.0 - _smooth((u - 0.5) / 0.5)  # once it carries its share of the load
             p_b += c[:, None] * ((feet - measured[1]) @ measured[0] - p_b)
-        return ik.solve_all(p_b)[act_leg, act_joint], rot, pos, pose, load_shares(ph, u)
+        return self.ik.solve_all(p_b)[self.act_leg, self.act_joint], rot, pos, pose, load_shares(ph, u)
 
-    stance = model.footholds(path.pose(0.0), height)
-    q0, rot0, pos0, _, _ = reference(0.0, stance)
-    plant.SetFreeBodyPose(ctx, trunk, RigidTransform(RotationMatrix(rot0), pos0))
-    for a, (_, _, act) in enumerate(acts):
-        act.joint().set_angle(ctx, float(q0[a]))
-    q_prev, qd_prev = q0, np.zeros(len(acts))
-    port.FixValue(ctx, np.concatenate([q0, np.zeros(len(acts))]))
-    u_ff = support_torques(np.ones(4))
-    ff_port.FixValue(ctx, u_ff)
-    sim.Initialize()
-    n = int(math.ceil(t_end / LOG_DT))
-    times, xyz, ref_xy, gait_xy, tilts, heights, ratios = [], [], [], [], [], [], []
-    current, down = None, False
-    reason = ""
-
-    def latch(leg: int, only_on_ground: bool = False) -> bool:
+    def _latch(self, leg: int, only_on_ground: bool = False) -> bool:
         """Latch the foot of `leg` where the simulation has it (it is a stance foot from now on);
         with `only_on_ground`, only if it touches the ground (within 3 mm). Returns whether it did."""
-        foot = plant.CalcPointsPositions(ctx, feet_frames[leg], np.zeros(3), plant.world_frame()).ravel()
+        foot = self.foot_at(leg)
         if only_on_ground:
             ring = FOOT_RADIUS * np.array([[0, 0], [1, 0], [-1, 0], [0, 1], [0, -1]])
-            ground_z = float(np.max(height(foot[0] + ring[:, 0], foot[1] + ring[:, 1])))
+            ground_z = float(np.max(self.height(foot[0] + ring[:, 0], foot[1] + ring[:, 1])))
             if foot[2] - FOOT_RADIUS - ground_z > 0.003:
                 return False
-        stance[leg] = foot
+        self.stance[leg] = foot
         return True
 
-    for k in range(1, n + 1):
-        t = min(k * LOG_DT, t_end)
-        sim.AdvanceTo(t)
-        x_wb = plant.EvalBodyPoseInWorld(ctx, trunk)
-        p = x_wb.translation()
-        qv = plant.GetPositions(ctx)
-        vv = plant.GetVelocities(ctx)
-        # torque demand (feed-forward + PD) during the interval just simulated (inputs held over it)
-        ratios.append(np.abs(u_ff + gains[0] * (q_prev - qv[qpos]) + gains[1] * (qd_prev - vv[vpos])) / limits)
-        ph, u = schedule.at(t)
+    def update(self, t: float, measured: tuple[np.ndarray, np.ndarray]) -> CrawlCommand:
+        """The command at control tick t (s) from the measured trunk frame (rot, pos): phase
+        hand-overs and touchdown latches first, then the reference and its velocity."""
+        ph, u = self.schedule.at(t)
+        current = self.current
         if current is not None and ph is not current:
-            if current.leg >= 0 and not down and not latch(current.leg, only_on_ground=True):
-                stance[current.leg] = current.feet_to[current.leg]  # not down yet: it goes on to its foothold
-            down = False
-        elif ph.leg >= 0 and u > 0.5 and not down and latch(ph.leg, only_on_ground=True):
-            down = True  # touched down early: the foot stays where it landed
-        current = ph
-        measured = (x_wb.rotation().matrix(), p)
-        q_t, rot, pos, pose, shares = reference(t, stance, measured, down)
+            if current.leg >= 0 and not self.down and not self._latch(current.leg, only_on_ground=True):
+                self.stance[current.leg] = current.feet_to[current.leg]  # not down yet: it goes on to its foothold
+            self.down = False
+        elif ph.leg >= 0 and u > 0.5 and not self.down and self._latch(ph.leg, only_on_ground=True):
+            self.down = True  # touched down early: the foot stays where it landed
+        self.current = current = ph
+        q_t, rot, pos, pose, shares = self.reference(t, self.stance, measured, self.down)
         # reference joint velocity from the reference itself (same footholds), so a touchdown
         # latch never turns into a velocity spike
-        ahead = stance
-        if current.leg >= 0 and not down and schedule.at(t + LOG_DT)[0] is not current:
-            ahead = stance.copy()  # the swing ends within the step: its foot is down on its foothold
+        ahead = self.stance
+        if current.leg >= 0 and not self.down and self.schedule.at(t + LOG_DT)[0] is not current:
+            ahead = self.stance.copy()  # the swing ends within the step: its foot is down on its foothold
             ahead[current.leg] = current.feet_to[current.leg]
-        qd_t = (reference(t + LOG_DT, ahead, measured, down)[0] - q_t) / LOG_DT
-        times.append(t)
-        xyz.append(p.copy())
-        ref_xy.append(pose[:2])
-        gait_xy.append(pos[:2])
-        tilts.append(float(np.arccos(np.clip(x_wb.rotation().matrix()[:, 2] @ rot[:, 2], -1, 1))))
-        heights.append(float(p[2] - float(np.asarray(height(np.array([p[0]]), np.array([p[1]])), dtype=float).ravel()[0])))
-        port.FixValue(ctx, np.concatenate([q_t, qd_t]))
-        u_ff = support_torques(shares)
-        ff_port.FixValue(ctx, u_ff)
-        q_prev, qd_prev = q_t, qd_t
-        if heights[-1] < floor_m or tilts[-1] > max_tilt_rad:
-            reason = "fall"
+        qd_t = (self.reference(t + LOG_DT, ahead, measured, self.down)[0] - q_t) / LOG_DT
+        return CrawlCommand(q_t, qd_t, shares, rot, pos, pose)
+
+
+class WalkLog:
+    """The logger: trunk states, references, tilts, heights and torque ratios every LOG_DT, and
+    the verdict of the walk over them (`result`)."""
+
+    def __init__(self, tolerances: WalkTolerances):
+        self.tol = tolerances
+        self.times: list[float] = []
+        self.xyz: list[np.ndarray] = []
+        self.ref_xy: list[np.ndarray] = []
+        self.gait_xy: list[np.ndarray] = []
+        self.tilts: list[float] = []
+        self.heights: list[float] = []
+        self.ratios: list[np.ndarray] = []
+
+    def record(self, t: float, trunk_rot: np.ndarray, trunk_p: np.ndarray, cmd: CrawlCommand, ground_z: float) -> bool:
+        """Log one tick (simulated trunk rotation and position, the command's references, the
+        ground height under the trunk); returns whether the robot fell (height or tilt)."""
+        self.times.append(t)
+        self.xyz.append(trunk_p.copy())
+        self.ref_xy.append(cmd.pose[:2])
+        self.gait_xy.append(cmd.pos[:2])
+        self.tilts.append(float(np.arccos(np.clip(trunk_rot[:, 2] @ cmd.rot[:, 2], -1, 1))))
+        self.heights.append(float(trunk_p[2] - ground_z))
+        return self.heights[-1] < self.tol.floor_m or self.tilts[-1] > self.tol.max_tilt_rad
+
+    def result(self, fell: bool, actuators: tuple[str, ...], distance_m: float, swings: int, wall_s: float) -> WalkResult:
+        """The WalkResult of the logged walk (module docstring: fall, torque, tracking)."""
+        tol = self.tol
+        times, xyz, ref_xy, gait_xy = np.array(self.times), np.array(self.xyz), np.array(self.ref_xy), np.array(self.gait_xy)
+        ratio = np.array(self.ratios).T  # (A, N)
+        err = np.hypot(*(xyz[:, :2] - gait_xy).T)
+        dev = np.hypot(*(xyz[:, :2] - ref_xy).T)
+        w = max(1, int(round(0.03 / LOG_DT)))
+        mean_ratio = np.array([np.convolve(r, np.ones(w) / w, mode="valid") for r in ratio]) if ratio.shape[1] >= w else ratio
+        worst_torque = float(mean_ratio.max())
+        max_err, max_tilt, min_h = float(err.max()), float(max(self.tilts)), float(min(self.heights))
+        reason, detail = ("fall", "") if fell else ("", "")
+        if fell:
+            detail = (f"fell at t = {times[-1]:.2f} s: trunk {min_h:.3f} m above the ground (floor {tol.floor_m} m), "
+                      f"tilt {max_tilt:.2f} rad (limit {tol.max_tilt_rad})")
+        elif worst_torque > 1.0:
+            a = int(np.unravel_index(mean_ratio.argmax(), mean_ratio.shape)[0])
+            reason = "torque"
+            t_bad = float(times[int(np.unravel_index(mean_ratio.argmax(), mean_ratio.shape)[1]) + w - 1])
+            detail = f"{actuators[a]} needs {worst_torque:.2f} x its effort limit at t = {t_bad:.2f} s"
+        elif max_err > tol.max_error_m:
+            reason = "tracking"
+            detail = f"trunk {max_err:.3f} m off the gait's reference (tolerance {tol.max_error_m} m)"
+        elif float(dev.max()) > tol.max_deviation_m:
+            reason = "tracking"
+            detail = f"trunk {float(dev.max()):.3f} m off the planned path (tolerance {tol.max_deviation_m} m)"
+        return WalkResult(ok=not reason, reason=reason, detail=detail, max_tracking_error_m=max_err,
+                          max_path_deviation_m=float(dev.max()), max_tilt_rad=max_tilt, max_torque_ratio=worst_torque,
+                          min_height_m=min_h, distance_m=distance_m, sim_time_s=float(times[-1]),
+                          wall_s=wall_s, swings=swings, times=times, trunk_xyz=xyz,
+                          reference_xy=ref_xy, gait_xy=gait_xy, tilt_rad=np.array(self.tilts), torque_ratio=ratio.T,
+                          actuators=actuators)
+
+
+def simulate_walk(model: QuadrupedModel, trajectory: np.ndarray, height: HeightFn,
+                  config: WalkConfig = WalkConfig()) -> WalkResult:
+    """Walk the planned base path `trajectory` ((K, 2) world x, y or (K, 3) with yaw; metres,
+    radians) over the ground `height(x, y)` in a discrete (`config.dt` s) Drake contact simulation
+    with the crawl gait of the module docstring, up to `config.horizon_m` of progress (arc length
+    with turns counted as the feet's travel, see `_Path`; whole path if None).
+
+    Composed like a pydrake diagram of small systems: a `CrawlController` (the gait's reference
+    and touchdown latches) commands the `WalkPlant` (desired joint state and feed-forward
+    torques, every LOG_DT = 10 ms), and a `WalkLog` records the plant's state and judges it.
+    Stops early on a fall. Returns a `WalkResult`; ok when tracking, path deviation, tilt, height
+    and torque stayed within `config.tolerances`.
+
+    Example:
+        >>> r = simulate_walk(model, np.column_stack([np.linspace(0, 1, 30), np.zeros(30)]),
+        ...                   lambda x, y: np.zeros_like(x), WalkConfig(effort_scale=0.5))  # doctest: +SKIP
+    """
+    config = config.validated()
+    logging.getLogger("drake").setLevel(logging.ERROR)
+    wall0 = time.perf_counter()
+    path = _Path(trajectory)
+    s_end = path.length if config.horizon_m is None else min(path.length, float(config.horizon_m))
+    phases, swings = plan_crawl(model, path, height, s_end, config.gait)
+    t_end = float(sum(ph.duration for ph in phases))
+    schedule = _Schedule(phases)
+    plant = WalkPlant(model, height, path.pose(np.linspace(0, s_end, 50))[:, :2], config)
+    controller = CrawlController(model, path, schedule, height, plant)
+    log = WalkLog(config.tolerances)
+
+    q0, rot0, pos0, _, _ = controller.reference(0.0, controller.stance)
+    q_prev, qd_prev = q0, np.zeros(len(plant.acts))
+    u_ff = plant.start(rot0, pos0, q0, np.ones(4))
+    fell = False
+    for k in range(1, int(math.ceil(t_end / LOG_DT)) + 1):
+        t = min(k * LOG_DT, t_end)
+        plant.advance(t)
+        x_wb = plant.trunk_pose()
+        p = x_wb.translation()
+        # torque demand (feed-forward + PD) during the interval just simulated (inputs held over it)
+        log.ratios.append(plant.torque_ratio(u_ff, q_prev, qd_prev))
+        rot_wb = x_wb.rotation().matrix()
+        cmd = controller.update(t, (rot_wb, p))
+        ground_z = float(np.asarray(height(np.array([p[0]]), np.array([p[1]])), dtype=float).ravel()[0])
+        fell = log.record(t, rot_wb, p, cmd, ground_z)
+        plant.desire(cmd.q, cmd.qd)
+        u_ff = plant.support_torques(cmd.shares)
+        plant.feed_forward(u_ff)
+        q_prev, qd_prev = cmd.q, cmd.qd
+        if fell:
             break
-    times, xyz, ref_xy, gait_xy = np.array(times), np.array(xyz), np.array(ref_xy), np.array(gait_xy)
-    ratio = np.array(ratios).T  # (A, N)
-    err = np.hypot(*(xyz[:, :2] - gait_xy).T)
-    dev = np.hypot(*(xyz[:, :2] - ref_xy).T)
-    w = max(1, int(round(0.03 / LOG_DT)))
-    mean_ratio = np.array([np.convolve(r, np.ones(w) / w, mode="valid") for r in ratio]) if ratio.shape[1] >= w else ratio
-    worst_torque = float(mean_ratio.max())
-    max_err, max_tilt, min_h = float(err.max()), float(max(tilts)), float(min(heights))
-    detail = ""
-    if reason == "fall":
-        detail = (f"fell at t = {times[-1]:.2f} s: trunk {min_h:.3f} m above the ground (floor {floor_m} m), "
-                  f"tilt {max_tilt:.2f} rad (limit {max_tilt_rad})")
-    elif worst_torque > 1.0:
-        a = int(np.unravel_index(mean_ratio.argmax(), mean_ratio.shape)[0])
-        reason = "torque"
-        t_bad = float(times[int(np.unravel_index(mean_ratio.argmax(), mean_ratio.shape)[1]) + w - 1])
-        detail = f"{acts[a][2].joint().name()} needs {worst_torque:.2f} x its effort limit at t = {t_bad:.2f} s"
-    elif max_err > max_error_m:
-        reason = "tracking"
-        detail = f"trunk {max_err:.3f} m off the gait's reference (tolerance {max_error_m} m)"
-    elif float(dev.max()) > max_deviation_m:
-        reason = "tracking"
-        detail = f"trunk {float(dev.max()):.3f} m off the planned path (tolerance {max_deviation_m} m)"
-    return WalkResult(ok=not reason, reason=reason, detail=detail, max_tracking_error_m=max_err,
-                      max_path_deviation_m=float(dev.max()), max_tilt_rad=max_tilt, max_torque_ratio=worst_torque,
-                      min_height_m=min_h, distance_m=path.arc_length(schedule.progress(float(times[-1]))), sim_time_s=float(times[-1]),
-                      wall_s=time.perf_counter() - wall0, swings=swings, times=times, trunk_xyz=xyz,
-                      reference_xy=ref_xy, gait_xy=gait_xy, tilt_rad=np.array(tilts), torque_ratio=ratio.T,
-                      actuators=tuple(act.joint().name() for _, _, act in acts))
+    distance = path.arc_length(schedule.progress(float(log.times[-1])))
+    return log.result(fell, plant.actuator_names, distance, swings, time.perf_counter() - wall0)

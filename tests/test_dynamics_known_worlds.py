@@ -16,6 +16,7 @@ WORLDS = Path(__file__).parent / "worlds"
 def grounded(name: str):
     world = load_world(WORLDS / f"{name}.yaml")
     g = plan_world(world, cache=GroundingCache()).grounding
+    assert g is not None
     removed = {(c["robot"], tuple(c["cell"])): (c["reason"], c["now_covered_by"]) for c in g.removed_cells()}
     return g, removed
 

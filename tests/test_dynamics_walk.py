@@ -5,7 +5,7 @@ import pytest
 
 from semcov.config.motion import QuadrupedMotion
 from dynamics.quadruped import LEGS, QuadrupedModel
-from dynamics.walk import LegIK, simulate_walk
+from dynamics.walk import LegIK, WalkConfig, simulate_walk
 from semcov.core.errors import SemcovError
 
 
@@ -48,7 +48,7 @@ def test_crawl_tracks_a_straight_metre_on_flat_ground(model):
 
 @pytest.mark.parametrize("what", [{"effort_scale": 0.08}, {"trunk_mass_kg": 80.0}], ids=["weak joints", "heavy trunk"])
 def test_walk_refused_when_the_joints_cannot_carry_the_robot(model, what):
-    r = simulate_walk(model, straight(0.4), flat, **what)
+    r = simulate_walk(model, straight(0.4), flat, WalkConfig(**what))
     assert not r.ok and r.reason in ("torque", "fall"), r
     assert r.detail
 
@@ -57,7 +57,7 @@ def test_bad_input_is_a_semcov_error(model):
     with pytest.raises(SemcovError, match="walk trajectory"):
         simulate_walk(model, np.zeros((5, 4)), flat)
     with pytest.raises(SemcovError, match="dt"):
-        simulate_walk(model, straight(), flat, dt=0.1)
+        simulate_walk(model, straight(), flat, WalkConfig(dt=0.1))
 
 
 def test_walks_backwards_with_the_mirrored_crawl(model):

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dynamics.feasibility import GroundingSession
+from semcov.pipeline.grounding import grounding_session
 from semcov.config.motion import geometry_spec, motion_limits
 from dynamics.scene3d import build_scene, patch_scene
 from semcov.core.grid import SemanticGrid
@@ -28,7 +28,7 @@ def _world(row, geometry=None):
 
 
 def _check(world):
-    check, _ = dynamics_path_check(GroundingSession.for_world(world))
+    check, _ = dynamics_path_check(grounding_session(world))
     return check
 
 
@@ -171,7 +171,7 @@ def test_grounders_of_a_corrected_map_judge_every_cell_and_step_as_fresh_ones_wo
                    {"name": "uav", "platform": "uav", "start": [4, 4], "capabilities": "uav",
                     "motion": {"flight_altitude_m": 8.0, "max_altitude_m": 12.6}}],
     })
-    session = GroundingSession.for_world(world)
+    session = grounding_session(world)
     for g in session.grounders:  # the session has judged everything once on the perceived scene
         for r, c in np.ndindex(5, 5):
             g.cell((r, c))

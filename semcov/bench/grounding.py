@@ -24,9 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from dynamics.cache import GroundingCache
+from dynamics.feasibility import Grounding
 from dynamics.validation import run_suite, suite_table
 from semcov.pipeline import plan_world
 from semcov.pipeline import load_world
+from semcov.config.world import World
+from semcov.core.errors import SemcovError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,7 +39,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("out/bench"), help="directory for grounding.json")
 
 
-def trajectory_shape(grounding) -> dict:
+def _grounded(world: World, cache: GroundingCache) -> Grounding:
+    """The grounding of `world` planned with `cache` (SemcovError when the world is not grounded)."""
+    got = plan_world(world, cache=cache).grounding
+    if got is None:
+        raise SemcovError("bench grounding: the world's plan was not grounded (its planner takes no grounding feedback)")
+    return got
+
+
+def trajectory_shape(grounding: Grounding) -> dict:
     """Per quadruped robot, medians over its path steps with a trajectory: length walked (m),
     total turn (rad, summed |yaw change|) and duration (s)."""
     out = {}
@@ -59,19 +70,19 @@ def main(args: argparse.Namespace) -> int:
     world = load_world(args.world)
     cache = GroundingCache()
     t0 = time.perf_counter()
-    cold = plan_world(world, cache=cache).grounding
+    cold = _grounded(world, cache)
     t_cold = time.perf_counter() - t0
     warm = []
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        again = plan_world(world, cache=cache).grounding
+        again = _grounded(world, cache)
         warm.append(time.perf_counter() - t0)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "verdicts.pkl"
         cache.save(path)
         disk = GroundingCache.load(path)
         t0 = time.perf_counter()
-        from_disk = plan_world(world, cache=disk).grounding
+        from_disk = _grounded(world, disk)
         t_disk = time.perf_counter() - t0
     s = cold.stats
     machine = f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}"

@@ -14,7 +14,7 @@ import hashlib
 import json
 import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Mapping
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -286,7 +286,8 @@ def motion_limits(platform: str, motion: dict[str, Any], where: str = "motion") 
     `motion` mapping on a robot whose platform is "other" (or omitted) is an error naming the
     platform field, since no model could apply those limits.
     """
-    schema = {"quadruped": QuadrupedMotion, "uav": UAVMotion}.get(platform)
+    schemas: dict[str, type[QuadrupedMotion] | type[UAVMotion]] = {"quadruped": QuadrupedMotion, "uav": UAVMotion}
+    schema = schemas.get(platform)
     if schema is None:
         if motion:
             owner = where.rsplit(".", 1)[0] if "." in where else "robot"
@@ -315,4 +316,7 @@ def motion_of(robot: Robot) -> QuadrupedMotion | UAVMotion | None:
     code may carry a raw mapping, validated here."""
     if isinstance(robot.motion, (QuadrupedMotion, UAVMotion)):
         return robot.motion
+    if robot.motion is not None and not isinstance(robot.motion, Mapping):
+        raise SemcovError(f"robot {robot.name!r}.motion: expected QuadrupedMotion, UAVMotion, a mapping of limits or None, "
+                          f"got {type(robot.motion).__name__}")
     return motion_limits(robot.platform, dict(robot.motion or {}))

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -11,6 +11,16 @@ from semcov.core.errors import SemcovError
 from semcov.core.grid import SemanticGrid
 
 PLATFORMS = ("quadruped", "uav", "other")
+
+
+@runtime_checkable
+class MotionLimits(Protocol):
+    """What `Robot.motion` holds once validated: a platform's motion limits (SI units) that can
+    name themselves for cache keys (`semcov.config.motion.QuadrupedMotion` / `UAVMotion`)."""
+
+    def signature(self) -> str:
+        """A short stable hash of every limit."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -24,14 +34,15 @@ class Robot:
         capabilities: class ids the robot may occupy, traverse and be assigned.
         motion: the platform's motion limits and model parameters (SI units): a validated
             `semcov.config.motion.QuadrupedMotion` / `UAVMotion` from the world file, or None for
-            the platform's defaults (`semcov.config.motion.motion_of`).
+            the platform's defaults (`semcov.config.motion.motion_of`); a robot built in code may
+            carry a raw mapping of limits, validated by `motion_of`.
     """
 
     name: str
     platform: str
     start: tuple[int, int]
     capabilities: frozenset[int]
-    motion: Any = None
+    motion: MotionLimits | Mapping[str, Any] | None = None
 
 
 def check_team(grid: SemanticGrid, team: Sequence[Robot]) -> None:

@@ -152,9 +152,9 @@ def world_path_check(world, session=None) -> tuple[PathCheck, str]:
     """(check, note) for replanned paths in `world` (see `semcov.mission.replan.dynamics_path_check`),
     judged by `session` (the run's `dynamics.feasibility.GroundingSession`; a new one for the world
     when None)."""
-    from dynamics.feasibility import GroundingSession
+    from semcov.pipeline.grounding import grounding_session
 
-    return dynamics_path_check(session if session is not None else GroundingSession.for_world(world))
+    return dynamics_path_check(session if session is not None else grounding_session(world))
 
 
 def run_world_mission(world, plan: Plan, faults: FaultPlan | None = None, path_check=None, session=None, **overrides) -> MissionResult:

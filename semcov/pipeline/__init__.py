@@ -22,6 +22,7 @@ import numpy as np
 from dynamics.feasibility import Grounding, GroundingSession
 from dynamics.cache import GroundingCache, default_cache_path
 from dynamics.reach import bfs_cells
+from semcov.pipeline.grounding import grounding_session
 from semcov.core.errors import SemcovError
 from semcov.core.plans import Plan
 from semcov.planning.registry import PLANNERS, get_planner, make_plan
@@ -153,7 +154,7 @@ def plan_world(world, planner: str | None = None, *, dynamics: bool = True, cach
     if cache is None:
         cache = GroundingCache.load(path) if path is not None else GroundingCache()
     misses = cache.misses
-    session = GroundingSession.for_world(world, cache)
+    session = grounding_session(world, cache)
     grounding = ground_plan(world, plan, session, max_rounds)
     if path is not None and cache.misses > misses:
         try:

@@ -15,8 +15,9 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import Callable
 
-from dynamics.execute import execute_grounding
+from dynamics.execute import ExecutionOptions, execute_grounding
 from semcov.core.errors import SemcovError
 from semcov.pipeline import plan_world
 from semcov.core.plans import PlannerFailure
@@ -24,16 +25,16 @@ from semcov.pipeline import load_world
 
 
 def execute_world(world_path: str | Path, robots: list[str] | None = None, max_steps: int | None = None,
-                  workers: int = 1, sample_seed: int = 0, progress=None) -> dict:
+                  workers: int = 1, sample_seed: int = 0, progress: Callable[[int, int, dict], None] | None = None) -> dict:
     """Ground the world at `world_path` and execute its accepted steps (`execute_grounding`);
-    returns its report with the world's path under "world"."""
+    returns its report (`ExecutionReport.to_json`) with the world's path under "world"."""
     world = load_world(str(world_path))
     planned = plan_world(world)
-    if planned.grounding is None:
+    if planned.grounding is None or planned.session is None:
         raise SemcovError(f"this world is not grounded ({planned.note}); nothing to execute")
-    report = execute_grounding(planned.grounding, world.team, world.seed, robots, max_steps, workers, sample_seed, progress,
-                               cache=planned.session.cache)
-    return {"world": str(world_path), **report}
+    options = ExecutionOptions(tuple(robots) if robots else None, max_steps, workers, sample_seed, progress)
+    report = execute_grounding(planned.grounding, world.team, world.seed, options, cache=planned.session.cache)
+    return {"world": str(world_path), **report.to_json()}
 
 
 def _print_row(done: int, total: int, row: dict) -> None:
