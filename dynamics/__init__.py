@@ -12,10 +12,15 @@ reach; `semcov.pipeline` re-decomposes with them. Motion limits, model parameter
     quadruped     Drake MultibodyPlant checks: IK footholds, leg clearance, swing, torques; stance sims
     clearance     Drake SceneGraph signed distance of the body box to the world's boxes
     uav           Drake QuadrotorPlant closed-loop tracking with rotor-thrust limits
-    walk          crawl-gait contact simulation of a quadruped trajectory
-    feasibility   Verdict, cell / edge / step grounders, the cache, GroundingSession and its report
-    execute       walk / re-fly a grounding's accepted steps (the CLI is `semcov.run.execute`)
-    cases         validation worlds with truths from physics; validation: judging and running them
+    gait          the crawl's phases planned on the terrain (GaitConfig, plan_crawl)
+    walk          crawl-gait contact simulation: WalkPlant, CrawlController and WalkLog composed (WalkConfig)
+    feasibility   GroundingSession (plain values in: grid, team, geometry, seed) and its report; verdicts,
+                  cache, grounders and reach hold the Verdict, the cache, the Grounder protocol and the BFS
+                  (the World adapter is `semcov.pipeline.grounding`)
+    execute       walk / re-fly a grounding's accepted steps (ExecutionOptions -> ExecutionReport; the CLI is
+                  `semcov.run.execute`)
+    cases         validation worlds with truths from physics (cases_route: stairs, plateaus, walls, debris);
+                  validation: judging and running them
     viz           verdict maps
 
 Frames: x east, y north, z up, metres, origin at the grid's bottom-left corner (`semcov.core.frames`). Heavy imports
