@@ -109,6 +109,10 @@ def main(args: argparse.Namespace) -> int:
             if p.poll() is None:
                 p.kill()
                 p.wait()
+    missing = [p.name for p in [tmp / "server.json", *(tmp / f"w{k}.json" for k in range(len(chunks)))] if not p.exists()]
+    if missing:  # a process that could not start (its error is on stderr above)
+        print(f"error: no result from {missing} (server exit status {server.returncode}); nothing measured", file=sys.stderr)
+        return 1
     s = json.loads((tmp / "server.json").read_text())
     workers = [json.loads((tmp / f"w{k}.json").read_text()) for k in range(len(chunks))]
     sent = {name: n for w in workers for name, n in w["sent"].items()}
