@@ -201,6 +201,7 @@ def test_section_schedules_rebuild_the_timelines():
     air = [t.air for t in tracks]
     assert scan(timelines, air) == 0
     assert sec["conflicts_before"] == scan([list(t.cells) for t in tracks], air)
+    assert sum(sec["conflicts_before_by_layer"].values()) == sec["conflicts_before"]
     assert sec["delay_s"] >= 0 and sec["end_after_s"] == pytest.approx(max(r["end_s"] for r in sec["robots"]))
 
 

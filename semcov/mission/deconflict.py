@@ -212,16 +212,19 @@ def _earliest(cells: Sequence[Cell], table: _Table, at_start: set[Cell], holds_e
     return out, waits
 
 
-def count_conflicts(timelines: Sequence[Sequence[Cell]], air: Sequence[bool], separation: Separation = Separation()) -> int:
+def count_conflicts(timelines: Sequence[Sequence[Cell]], air: Sequence[bool], separation: Separation = Separation(),
+                    layer: bool | None = None) -> int:
     """(robot pair, step) conflicts among `timelines` (per robot its cell at every step, standing on
-    its last cell after its end, unless it flies) under the occupancy rule of the module docstring."""
+    its last cell after its end, unless it flies) under the occupancy rule of the module docstring,
+    over the steps until the longest timeline ends; `layer` True / False counts only the UAVs' /
+    the ground robots' pairs."""
     n = len(timelines)
     horizon = max((len(t) for t in timelines), default=0)
     arr = [np.asarray(t, dtype=np.int64).reshape(-1, 2) for t in timelines]
     total = 0
     for a in range(n):
         for b in range(a + 1, n):
-            if air[a] != air[b]:
+            if air[a] != air[b] or (layer is not None and air[a] != layer):
                 continue
             radius = separation.air_cells if air[a] else separation.ground_cells
             total += _pair_conflicts(arr[a], arr[b], radius, horizon, not air[a])

@@ -85,8 +85,8 @@ def section(tracks: list[Track], result: Deconfliction, step_s: float, clock: st
         "resolved": result.resolved, "unplaced": [tracks[i].name for i in result.unplaced],
         "priority": [tracks[i].name for i in result.priority], "orders_tried": result.orders_tried,
         "conflicts_before": result.conflicts_before, "conflicts_after": result.conflicts_after,
-        "conflicts_before_by_layer": {layer: count_conflicts([list(t.cells) for t in tracks if t.air == fly], [fly] * sum(t.air == fly for t in tracks), separation)
-                                      for layer, fly in (("ground", False), ("air", True))},
+        "conflicts_before_by_layer": {name: count_conflicts([list(t.cells) for t in tracks], [t.air for t in tracks], separation, fly)
+                                      for name, fly in (("ground", False), ("air", True))},
         "end_before_s": end_before, "end_after_s": end_after, "delay_s": round(end_after - end_before, 6),
         "mean_robot_delay_s": round(step_s * sum(delays) / len(delays), 6),
         "robots": robots,
@@ -101,3 +101,23 @@ def _wait_starts(waits: list[tuple[int, int]]) -> list[int]:
         out.append(k + shift)
         shift += w
     return out
+
+
+def with_deconfliction(world, document: dict[str, Any]) -> dict[str, Any]:
+    """plan.json `document` of `world` with its `deconfliction` section added when the world's
+    `operations.deconfliction.enabled` (the default); the world's separations and orders, its seed."""
+    spec = world.operations.deconfliction
+    if not spec.enabled:
+        return document
+    separation = Separation(spec.ground_separation_cells, spec.uav_separation_cells)
+    return {**document, "deconfliction": deconfliction_section(document, separation, orders=spec.orders, seed=world.seed)}
+
+
+def deconfliction_line(section: dict[str, Any] | None) -> str:
+    """One line on a run's deconfliction (empty without one)."""
+    if not section:
+        return ""
+    s = section
+    return (f"deconfliction ({s['timeline']} timeline): {s['conflicts_before']} conflicts before, {s['conflicts_after']} after"
+            f"{'' if s['resolved'] else ' (unresolved: ' + ', '.join(s['unplaced']) + ')'}; mission end {s['end_before_s']:.1f} s -> "
+            f"{s['end_after_s']:.1f} s (delay {s['delay_s']:.1f} s, mean per robot {s['mean_robot_delay_s']:.2f} s)")
