@@ -7,7 +7,7 @@ pays a one-off compile.
 Neighbour order: every search of the package visits the 4-neighbours of a cell in ONE order, up
 (row - 1), down (row + 1), left (col - 1), right (col + 1): `NEIGHBOUR_DR`, `NEIGHBOUR_DC`.
 
-One breadth-first search: `bfs_fill` is the BFS of the package (grid distances, connected
+One breadth-first search: `bfs_run` (and `bfs_fill`, its one-seed form) is the BFS of the package (grid distances, connected
 components, connectivity tests); the planners' kernels (`semcov.planning.baselines`, the balanced
 planner) call it rather than keep their own queue loops.
 """
@@ -40,22 +40,37 @@ def bfs_distance(allowed, start_r, start_c):
 
 @njit(cache=True)
 def bfs_fill(ok, n_rows, n_cols, src, dist, queue):
-    """The one breadth-first search of the package (module docstring): grid steps from the flat
-    cell `src` (counted 0 whether or not it is `ok`) to every flat cell of an n_rows x n_cols grid
+    """Breadth-first search from one cell (`bfs_run` with one seed): grid steps from the flat cell
+    `src` (counted 0 whether or not it is `ok`) to every flat cell of an n_rows x n_cols grid
     through 4-neighbours whose flat `ok` is True, written into the flat int32 `dist` (which must
     hold -1 everywhere); `queue` is int64 scratch of n_rows * n_cols entries (callers that run many
     searches reuse both).
 
-    Neighbours in the order `NEIGHBOUR_DR` / `NEIGHBOUR_DC` (up, down, left, right). Returns the
-    number of cells reached, `src` included; `queue[:count]` holds them in the order visited (by
-    nondecreasing distance), so the reached set is the 4-connected component of `src` in `ok`.
+    Returns the number of cells reached, `src` included; `queue[:count]` holds them in the order
+    visited (by nondecreasing distance), so the reached set is the 4-connected component of `src`
+    in `ok`.
 
     Example: a 1 x 3 row with all cells ok from cell 0 gives dist [0, 1, 2] and returns 3.
     """
     dist[src] = 0
     queue[0] = src
+    return bfs_run(ok, n_rows, n_cols, 1, dist, queue, queue[:0])  # no parents kept
+
+
+@njit(cache=True)
+def bfs_run(ok, n_rows, n_cols, n_seeds, dist, queue, parent):
+    """The one breadth-first search of the package (module docstring), from several seeds at once.
+
+    The seeds are the flat cells queue[:n_seeds], each already with dist 0; the search visits them
+    in that order, then every flat cell reached through 4-neighbours whose flat `ok` is True, in
+    the neighbour order `NEIGHBOUR_DR` / `NEIGHBOUR_DC` (up, down, left, right), writing grid steps
+    to the nearest seed into the flat int32 `dist` (-1 elsewhere on entry) and, where `parent`
+    (flat int64) is not empty, the cell each one was reached from (seeds keep their entry).
+    Returns the number of cells in queue (seeds included), in the order visited.
+    """
     head = 0
-    tail = 1
+    tail = n_seeds
+    tree = parent.shape[0] > 0
     while head < tail:
         idx = queue[head]
         head += 1
@@ -68,6 +83,8 @@ def bfs_fill(ok, n_rows, n_cols, src, dist, queue):
                 nb = rr * n_cols + cc
                 if ok[nb] and dist[nb] < 0:
                     dist[nb] = dist[idx] + 1
+                    if tree:
+                        parent[nb] = idx
                     queue[tail] = nb
                     tail += 1
     return tail

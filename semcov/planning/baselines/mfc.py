@@ -42,15 +42,15 @@ told apart once the roots are contracted: that fails with reason "incompatible_r
 from __future__ import annotations
 
 import time
-from collections import deque
 from typing import Sequence
 
 import numpy as np
+from numba import njit
 
-from semcov.planning.baselines.common import match_roots, post_order, require_distinct_roots, rooted_part, roots, terrain_graph, walk_plan
+from semcov.planning.baselines.common import match_roots, require_distinct_roots, rooted_part, roots, terrain_graph, walk_plan
 from semcov.planning.baselines.stc import stc_path
 from semcov.core.grid import SemanticGrid
-from semcov.core.gridsearch import bfs_distance
+from semcov.core.gridsearch import bfs_distance, bfs_run
 from semcov.core.plans import Plan, PlannerFailure
 from semcov.core.team import Robot
 
@@ -59,33 +59,27 @@ _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1))
 
 
 def contracted_bfs_forest(graph: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[int]]:
-    """Breadth-first spanning forest of `graph` from all roots at once (the contracted root).
+    """Breadth-first spanning forest of `graph` from all roots at once (the contracted root):
+    `semcov.core.gridsearch.bfs_run` seeded with the starts in team order.
 
     Returns (parent (R*C,) int64 flat parent, -1 for roots and non-vertices; owner (R*C,) int64
     root index per vertex, -1 if unreached; order: flat vertices in visiting order).
     """
     n_rows, n_cols = graph.shape
-    parent = np.full(n_rows * n_cols, -1, dtype=np.int64)
-    owner = np.full(n_rows * n_cols, -1, dtype=np.int64)
-    queue: deque[int] = deque()
-    order: list[int] = []
-    for i, (r, c) in enumerate(starts):
-        f = int(r) * n_cols + int(c)
-        owner[f] = i
-        queue.append(f)
-    while queue:
-        f = queue.popleft()
-        order.append(f)
-        r, c = divmod(f, n_cols)
-        for dr, dc in _STEPS:
-            rr, cc = r + dr, c + dc
-            if 0 <= rr < n_rows and 0 <= cc < n_cols and graph[rr, cc]:
-                g = rr * n_cols + cc
-                if owner[g] < 0:
-                    owner[g] = owner[f]
-                    parent[g] = f
-                    queue.append(g)
-    return parent, owner, order
+    n = n_rows * n_cols
+    parent = np.full(n, -1, dtype=np.int64)
+    owner = np.full(n, -1, dtype=np.int64)
+    dist = np.full(n, -1, dtype=np.int32)
+    queue = np.empty(n + len(starts), dtype=np.int64)
+    seeds = np.asarray(starts, dtype=np.int64).reshape(-1, 2) @ np.array([n_cols, 1], dtype=np.int64)
+    queue[:len(seeds)] = seeds
+    dist[seeds] = 0
+    owner[seeds] = np.arange(len(seeds))
+    count = bfs_run(np.ascontiguousarray(graph, dtype=bool).ravel(), n_rows, n_cols, len(seeds), dist, queue, parent)
+    order = queue[:count]
+    for f in order[len(seeds):]:  # parents come before their children in the visiting order
+        owner[f] = owner[parent[f]]
+    return parent, owner, order.tolist()
 
 
 def contracted_kruskal_forest(graph: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -162,33 +156,127 @@ def split_tree(children: dict[int, list[int]], root: int, bound: int) -> tuple[l
     """Even et al.'s decomposition of one rooted unit-weight tree for bound B = `bound`.
 
     Returns (residual vertices at the root (weight < B), heavy subtrees as vertex lists (weights in
-    [B, 2B), each sharing its top vertex with the part it was cut from)).
+    [B, 2B), each sharing its top vertex with the part it was cut from)). Each list is in pre-order
+    (children in the order `children` lists them), the heavy subtrees in the order they are cut
+    (post-order of their tops, then child order). Vertices are non-negative ints; the work is done
+    by the compiled `split_tree_csr`.
     """
-    heavy: list[list[int]] = []
-    rest: dict[int, list[int]] = {}
-    weight: dict[int, int] = {}
-    post = post_order(root, lambda v: children.get(v, []))
-    for v in post:
-        kids = children.get(v, [])
-        total = sum(weight[ch] + 1 for ch in kids)
+    vertices = {root} | set(children) | {u for kids in children.values() for u in kids}
+    n = max(vertices) + 1
+    ptr, kids = children_csr(children, n)
+    rest, flat, heavy_ptr = split_tree_csr(ptr, kids, root, bound)
+    return rest.tolist(), [flat[heavy_ptr[h]:heavy_ptr[h + 1]].tolist() for h in range(len(heavy_ptr) - 1)]
+
+
+def children_csr(children: dict[int, list[int]], n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Children lists of vertices 0..n-1 as CSR arrays (ptr (n + 1,), kids), lists in order."""
+    counts = np.zeros(n + 1, dtype=np.int64)
+    for v, ks in children.items():
+        counts[v + 1] = len(ks)
+    ptr = np.cumsum(counts)
+    kids = np.empty(int(ptr[-1]), dtype=np.int64)
+    for v, ks in children.items():
+        kids[ptr[v]:ptr[v + 1]] = ks
+    return ptr, kids
+
+
+@njit(cache=True)
+def _preorder_retained(ptr, kids, group_of, u, out, pos, stack):
+    """Write into out[pos:] the pre-order of u and its descendants through children whose
+    group_of is -1 (edges not cut); returns the next free position. `stack`: scratch."""
+    top = 0
+    stack[0] = u
+    while top >= 0:
+        x = stack[top]
+        top -= 1
+        out[pos] = x
+        pos += 1
+        for k in range(ptr[x + 1] - 1, ptr[x] - 1, -1):
+            if group_of[kids[k]] < 0:
+                top += 1
+                stack[top] = kids[k]
+    return pos
+
+
+@njit(cache=True)
+def _post_order_csr(ptr, kids, root, post, stack, cursor):
+    """Post-order (children in order, each before its parent) of the tree under `root` into
+    `post`; returns its length. `stack`, `cursor`: scratch (cursor = ptr[:-1] on entry)."""
+    m = 0
+    top = 0
+    stack[0] = root
+    while top >= 0:
+        v = stack[top]
+        if cursor[v] < ptr[v + 1]:
+            top += 1
+            stack[top] = kids[cursor[v]]
+            cursor[v] += 1
+        else:
+            top -= 1
+            post[m] = v
+            m += 1
+    return m
+
+
+@njit(cache=True)
+def split_tree_csr(ptr, kids, root, bound):
+    """`split_tree` on CSR children (ptr (n + 1,), kids): (residual (K,) int64, heavy vertices
+    (M,) int64 concatenated, heavy_ptr (H + 1,) int64 offsets), in `split_tree`'s orders.
+
+    Post-order over the tree: a vertex whose children (each weighing its subtree weight + 1)
+    total less than B keeps them all; otherwise its children are grouped in order, each group
+    cut off as a heavy subtree (with the vertex on top) as soon as it reaches B, and the
+    trailing group (below B) stays. Lists are then read off in pre-order through the edges not cut.
+    """
+    n = ptr.shape[0] - 1
+    post = np.empty(n, dtype=np.int64)
+    stack = np.empty(n + 1, dtype=np.int64)
+    m = _post_order_csr(ptr, kids, root, post, stack, ptr[:-1].copy())
+    group_of = np.full(n, -1, dtype=np.int64)  # heavy id of the group a child is cut with, -1 kept
+    weight = np.zeros(n, dtype=np.int64)
+    tops = np.empty(m, dtype=np.int64)
+    first = np.empty(m, dtype=np.int64)
+    last = np.empty(m, dtype=np.int64)
+    n_heavy = 0
+    for q in range(m):
+        v = post[q]
+        total = 0
+        for k in range(ptr[v], ptr[v + 1]):
+            total += weight[kids[k]] + 1
         if total < bound:
             weight[v] = total
-            rest[v] = [v] + [u for ch in kids for u in rest.pop(ch)]
             continue
-        keep, group, acc = [], [], 0
-        for ch in kids:
-            group.append(ch)
+        acc = 0
+        start = ptr[v]
+        for k in range(ptr[v], ptr[v + 1]):
+            ch = kids[k]
             acc += weight[ch] + 1
+            group_of[ch] = n_heavy
             if acc >= bound:
-                heavy.append([v] + [u for g in group for u in rest.pop(g)])
-                group, acc = [], 0
-        keep = group
+                tops[n_heavy] = v
+                first[n_heavy] = start
+                last[n_heavy] = k + 1
+                n_heavy += 1
+                acc = 0
+                start = k + 1
+        for k in range(start, ptr[v + 1]):
+            group_of[kids[k]] = -1  # the trailing group stays with v
         weight[v] = acc
-        rest[v] = [v] + [u for ch in keep for u in rest.pop(ch)]
-    return rest[root], heavy
+    rest = np.empty(m, dtype=np.int64)
+    n_rest = _preorder_retained(ptr, kids, group_of, root, rest, 0, stack)
+    flat = np.empty(m + n_heavy, dtype=np.int64)
+    heavy_ptr = np.zeros(n_heavy + 1, dtype=np.int64)
+    pos = 0
+    for h in range(n_heavy):
+        flat[pos] = tops[h]
+        pos += 1
+        for k in range(first[h], last[h]):
+            pos = _preorder_retained(ptr, kids, group_of, kids[k], flat, pos, stack)
+        heavy_ptr[h + 1] = pos
+    return rest[:n_rest].copy(), flat[:pos].copy(), heavy_ptr
 
 
-def _match(heavy: list[list[int]], dist: np.ndarray, bound: int) -> list[int] | None:
+def _match(heavy: list[np.ndarray], dist: np.ndarray, bound: int) -> list[int] | None:
     """Root index per heavy subtree (each root at most once, within distance `bound`), or None."""
     n_roots = dist.shape[0]
     if len(heavy) > n_roots:
@@ -208,7 +296,7 @@ def _match(heavy: list[list[int]], dist: np.ndarray, bound: int) -> list[int] | 
     return out
 
 
-def _path_to(dist_i: np.ndarray, graph_flat: np.ndarray, n_cols: int, targets: list[int]) -> list[int]:
+def _path_to(dist_i: np.ndarray, graph_flat: np.ndarray, n_cols: int, targets: np.ndarray) -> list[int]:
     """Vertices of a shortest path from the root of `dist_i` to the nearest of `targets`."""
     d = dist_i[targets]
     d = np.where(d < 0, np.iinfo(np.int32).max, d)
@@ -247,19 +335,24 @@ def rooted_tree_cover(graph: np.ndarray, starts: np.ndarray, tree: str = "bfs") 
     for f in order:
         if parent[f] >= 0:
             children.setdefault(int(parent[f]), []).append(f)
+    ptr, kids = children_csr(children, n_rows * n_cols)
     dist = np.stack([bfs_distance(graph, int(r), int(c)).ravel() for r, c in starts])
     graph_flat = graph.ravel()
     n_vertices = len(order)
 
     def attempt(bound: int):
-        parts = [split_tree(children, root_flat[i], bound) for i in range(n)]
-        heavy = [h for _, hs in parts for h in hs]
+        parts: list[np.ndarray] = []
+        heavy: list[np.ndarray] = []
+        for i in range(n):
+            rest, flat, heavy_ptr = split_tree_csr(ptr, kids, root_flat[i], bound)
+            parts.append(rest)
+            heavy.extend(flat[heavy_ptr[h]:heavy_ptr[h + 1]] for h in range(len(heavy_ptr) - 1))
         who = _match(heavy, dist, bound)
         if who is None:
             return None
         cover = np.zeros((n, n_rows * n_cols), dtype=bool)
         for i in range(n):
-            cover[i, parts[i][0]] = True
+            cover[i, parts[i]] = True
         for sub, i in zip(heavy, who):
             cover[i, sub] = True
             cover[i, _path_to(dist[i], graph_flat, n_cols, sub)] = True
