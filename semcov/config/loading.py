@@ -300,9 +300,121 @@ def _expanded_nodes(root: Any, limit: int) -> int:
     return size[id(root)]
 
 
+class _NotPlain(Exception):
+    """The fast path met something only the full strict loader decides (see `_plain_document`)."""
+
+
+_SCALAR_TAGS = frozenset({"tag:yaml.org,2002:" + t for t in ("str", "int", "float", "bool", "null")})
+
+
+def _plain_document(loader: Any, limits: Limits) -> Any:
+    """The document of `loader`'s stream built straight from its parser events, for the common
+    case the strict loader would accept without a word: one document of plain data with no anchor,
+    alias, explicit tag or merge key, no duplicate or collection key, within the node and depth
+    limits. Anything else raises `_NotPlain` (the caller then runs the full strict loader on the
+    same text, which gives the same value or the error with its line). Scalars resolve and
+    construct through `loader` itself (the strict loader's resolvers and constructors), each
+    distinct (tag, text) once, so the value equals the strict loader's.
+
+    Iterative: one Python step per event, no node tree, no second pass to count expanded nodes
+    (without aliases every node counts once)."""
+    get, check = loader.get_event, loader.check_event
+    get()  # StreamStartEvent
+    if check(yaml.StreamEndEvent):
+        return None
+    if get().tags:  # DocumentStartEvent with %TAG directives
+        raise _NotPlain
+    memo: dict[tuple[str, str], Any] = {}
+    tags: dict[tuple[str, Any], str] = {}
+    # stack entries: [container, pending key (mappings), whether a key is pending]
+    stack: list[list[Any]] = []
+    size = 0
+    root: Any = None
+    while True:
+        event = get()
+        kind = type(event)
+        if kind is yaml.ScalarEvent:
+            if event.anchor is not None or (event.tag is not None and event.tag != "!"):
+                raise _NotPlain
+            value = event.value
+            if event.tag is None:
+                rkey = (value, event.implicit)
+                tag = tags.get(rkey)
+                if tag is None:
+                    tag = tags[rkey] = loader.resolve(yaml.ScalarNode, value, event.implicit)
+            else:
+                tag = "tag:yaml.org,2002:str"
+            if tag not in _SCALAR_TAGS:
+                raise _NotPlain  # a merge key, or a tag only the full loader refuses with its message
+            size += 1 + len(value) // 16
+            if tag == "tag:yaml.org,2002:str":
+                obj: Any = value
+            else:
+                key = (tag, value)
+                if key in memo:
+                    obj = memo[key]
+                else:
+                    try:
+                        obj = loader.construct_object(yaml.ScalarNode(tag, value, event.start_mark, event.end_mark))
+                    except _Refused:
+                        raise _NotPlain from None
+                    memo[key] = obj
+        elif kind is yaml.SequenceStartEvent or kind is yaml.MappingStartEvent:
+            if event.anchor is not None or (event.tag is not None and event.tag != "!"):
+                raise _NotPlain
+            size += 1
+            if len(stack) + 1 > limits.yaml_depth:
+                raise _NotPlain
+            stack.append([[] if kind is yaml.SequenceStartEvent else {}, None, False])
+            continue
+        elif kind is yaml.SequenceEndEvent or kind is yaml.MappingEndEvent:
+            top = stack.pop()
+            obj = top[0]
+        else:  # an alias, or anything unexpected
+            raise _NotPlain
+        if size > limits.yaml_nodes:
+            raise _NotPlain
+        if not stack:
+            root = obj
+            break
+        parent = stack[-1]
+        container = parent[0]
+        if type(container) is list:
+            container.append(obj)
+        elif not parent[2]:
+            if isinstance(obj, (list, dict)) or obj in container:
+                raise _NotPlain
+            parent[1] = obj
+            parent[2] = True
+        else:
+            container[parent[1]] = obj
+            parent[2] = False
+    get()  # DocumentEndEvent
+    if not check(yaml.StreamEndEvent):
+        raise _NotPlain  # a second document: the full loader names it
+    return root
+
+
 def safe_yaml(text: str, where: str, limits: Limits = DEFAULT_LIMITS) -> Any:
     """Parse one YAML document with the strict loader (module docstring); SemcovError naming
-    `where` and the line for a syntax error or a refused construct. An empty document is None."""
+    `where` and the line for a syntax error or a refused construct. An empty document is None.
+
+    Plain documents (no anchors, aliases, tags or merge keys: every world file the project ships)
+    take a fast path built from the parser's events (`_plain_document`); whatever it does not
+    decide goes through the full strict loader, so values and messages are the same either way."""
+    loader = _strict_loader(limits)(text)
+    try:
+        return _plain_document(loader, limits)
+    except (_NotPlain, yaml.YAMLError, RecursionError, MemoryError, OverflowError, ValueError):
+        pass  # the full loader decides, with its own message
+    finally:
+        loader.dispose()
+    return strict_yaml(text, where, limits)
+
+
+def strict_yaml(text: str, where: str, limits: Limits = DEFAULT_LIMITS) -> Any:
+    """`safe_yaml` without its fast path: the full strict loader (node tree, alias expansion
+    count, then construction). The reference the fast path is tested against."""
     loader = _strict_loader(limits)(text)
     try:
         node = loader.get_single_node()
