@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import ClassVar, Sequence
 
 import numpy as np
 from scipy.ndimage import label
@@ -112,6 +113,8 @@ class Hold:
 class MissionRobot:
     """Execution state of robot `index`."""
 
+    RETRIES: ClassVar[int] = 3  # holds one move slot may take before the robot stays put
+
     index: int
     robot: Robot
     endpoint: RobotEndpoint
@@ -161,7 +164,7 @@ class MissionRobot:
             if cleared:
                 self.deferred.difference_update(cleared)
                 self.unconfirmed.difference_update(cleared)
-                self._reroute(t, "confirmed")
+                self._reroute(t, "confirmed", cleared)
         cells, cls = self.reader.confirmed(cells, read, self.pos, self.endpoint.local)
         if cells.size == 0:
             return None
@@ -184,8 +187,14 @@ class MissionRobot:
         if self.route.size == 0 and not self._idle(t):
             return False
         nxt = (int(self.route[0, 0]), int(self.route[0, 1]))
-        if self.belief is not None and not self.visited[nxt] and not self.may_enter(self._flat(nxt)):
-            self.hold(nxt, t)
+        for _ in range(self.RETRIES):
+            if self.belief is None or self.visited[nxt] or self.may_enter(self._flat(nxt)):
+                break
+            self.hold(nxt, t)  # a detour (or a new viewpoint) starts in the same move slot
+            if self.route.size == 0:
+                return False
+            nxt = (int(self.route[0, 0]), int(self.route[0, 1]))
+        else:
             return False
         self.route = self.route[1:]
         self.entered += 1
@@ -362,13 +371,54 @@ class MissionRobot:
         link = astar_path(np.ascontiguousarray(ok), self.pos[0], self.pos[1], goal[0], goal[1])
         return np.stack([link[1:] // n_cols, link[1:] % n_cols], axis=1).astype(np.int64)
 
-    def _reroute(self, t: float, trigger: str) -> None:
-        """Re-order the robot's remaining targets around its deferred cells (a "safety" replan)."""
+    def _reroute(self, t: float, trigger: str, cleared: Sequence[int] = ()) -> None:
+        """Re-route the robot's remaining targets around its deferred cells (a "safety" replan):
+        the shorter of the greedy re-ordering of every target and a repair of the current route
+        (after a hold, the route spliced around the deferred cell; after deferred cells were
+        `cleared` (flat), the route with each inserted where it adds the fewest steps)."""
         t0 = time.perf_counter()
         allowed = self.allowed()
         route, missed = regional_route(allowed, self.targets(), self.pos)
         self._note_missed(missed)
+        repaired = None
+        if self.route.size and trigger == "hold":
+            repaired = splice_route(allowed, self.pos, self.route)
+        elif self.route.size and cleared:
+            repaired = self._insert(allowed, self.route, cleared)
+        if repaired is not None and len(repaired) <= len(route):
+            route = repaired
         self._set_route(self.grounded(route, allowed), t, trigger, time.perf_counter() - t0)
+
+    def _insert(self, allowed: np.ndarray, route: np.ndarray, cells: Sequence[int]) -> np.ndarray | None:
+        """`route` ((L, 2) cells after the robot's) with each flat cell of `cells` inserted, one
+        after the other, between the two consecutive cells (the robot's own cell first) where the
+        way there and back through `allowed` adds the fewest steps; None if one cannot be reached."""
+        n_cols = allowed.shape[1]
+        ok = np.ascontiguousarray(allowed.copy())
+        ok[self.pos] = True
+        for c in cells:
+            cell = (c // n_cols, c % n_cols)
+            if route.size and any(int(r) * n_cols + int(q) == c for r, q in route.tolist()):
+                continue  # already on the route
+            dist = bfs_distance(ok, *cell)
+            stops = np.vstack([np.asarray(self.pos, dtype=np.int64)[None], route])
+            d = dist[stops[:, 0], stops[:, 1]]
+            if (d < 0).all():
+                return None
+            # insert after stop j: go from stop j to the cell, then back to stop j + 1 (or end there)
+            there, back = np.where(d < 0, np.iinfo(np.int32).max, d), np.append(np.where(d[1:] < 0, np.iinfo(np.int32).max, d[1:]), 0)
+            j = int(np.argmin(there + back))
+            go = astar_path(ok, int(stops[j, 0]), int(stops[j, 1]), *cell)
+            if go.size == 0:
+                return None
+            way = [np.stack([go[1:] // n_cols, go[1:] % n_cols], axis=1)]
+            if j + 1 < len(stops):
+                ret = astar_path(ok, *cell, int(stops[j + 1, 0]), int(stops[j + 1, 1]))
+                if ret.size == 0:
+                    return None
+                way.append(np.stack([ret[1:-1] // n_cols, ret[1:-1] % n_cols], axis=1))
+            route = np.concatenate([route[:j], *way, route[j:]]).astype(np.int64)
+        return route
 
     def _note_missed(self, missed: np.ndarray) -> None:
         """Record targets a route could not reach, except deferred ones (they are retried)."""
