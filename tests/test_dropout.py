@@ -95,10 +95,11 @@ def test_bad_liveliness_input():
         hand_over(np.zeros((1, 2), int), LUT, np.zeros(2, int), np.zeros((1, 2), bool), 0, np.zeros((2, 2), int), np.ones(3, bool))
 
 
-def test_closed_loop_with_a_robot_lost_at_half_time_covers_what_the_survivors_reach():
+@pytest.mark.parametrize("index", [0, 3])  # in 3 the others are done when the lost one falls silent: the team waits for the timeout
+def test_closed_loop_with_a_robot_lost_at_half_time_covers_what_the_survivors_reach(index):
     from semcov.bench.dropout import _doc, run_config
 
-    row = run_config(_doc(0, 0))
+    row = run_config(_doc(index, 0))
     assert row["cells_handed_over"] > 0
     assert row["survivor_reachable_uncovered"] == 0 and row["status"] == "complete"
     assert row["ratio"] <= 1.25

@@ -273,8 +273,9 @@ class Dropouts:
     and rejoins applied to the mission's robots, and the figures (module docstring).
 
     The loop calls `tick` once per tick before anything else, skips the robots `down` at t in
-    every other step (no delivery, reading, sending or move), leaves them out of its settling
-    test, and asks `figures` and `amend_ending` for the report. A robot that falls silent keeps
+    every other step (no delivery, reading, sending or move), leaves the robots declared lost
+    (`out`) out of its settling test and does not settle while a silent robot is not yet declared
+    lost (`unheard`), and asks `figures` and `amend_ending` for the report. A robot that falls silent keeps
     standing where it is: its route is cleared (a "dropout" replan with trigger "silent", so the
     replayed timeline keeps it there). While a robot is declared lost, motion grounding's
     `dyn_ok` row of it is empty (ownership updates give it nothing); it is restored when it is
@@ -292,8 +293,13 @@ class Dropouts:
         return self.live.silent(i, t)
 
     def out(self, i: int, t: float) -> bool:
-        """Whether robot `i` is silent or declared lost at `t` (s): the mission does not wait for it."""
-        return self.live.silent(i, t) or i in self.live.lost
+        """Whether robot `i` is declared lost at `t` (s): the mission no longer waits for it."""
+        return i in self.live.lost
+
+    def unheard(self, t: float) -> bool:
+        """Whether some robot is silent at `t` but not declared lost yet: the team, which cannot
+        tell, still counts on it (the mission does not settle)."""
+        return any(self.live.silent(i, t) and i not in self.live.lost for i in range(self.live.n))
 
     def tick(self, t: float, robots: Sequence[MissionRobot], owner0: np.ndarray) -> None:
         """Robots falling silent at `t`, then liveliness declarations and their handovers."""

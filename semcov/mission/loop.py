@@ -439,6 +439,7 @@ class _Mission:
         robots = [mr for mr in self.robots if self.dropouts is None or not self.dropouts.out(mr.index, t)]
         return (
             not any(mr.has_work() for mr in robots)
+            and (self.dropouts is None or not self.dropouts.unheard(t))
             and (self.board is None or not self.board.errands)
             and t >= self.last_event
             and t >= self.until
