@@ -21,6 +21,7 @@ SUBCOMMANDS: dict[str, str] = {
     "safety": "semcov.bench.safety",
     "optimality": "semcov.bench.optimality",
     "staging": "semcov.bench.staging",
+    "lsmcpp-public": "semcov.bench.lsmcpp_public",
     "deconfliction": "semcov.bench.deconfliction",
     "dropout": "semcov.bench.dropout",
 }
