@@ -223,3 +223,37 @@ def test_section_reports_waits_and_retreats_in_seconds():
             k0 = round(t_s / 0.5)
             assert all(cells[k] == (row, col) for k in range(k0, k0 + round(wait_s / 0.5) + 1))
     assert sec["delay_s"] == pytest.approx(sec["end_after_s"] - sec["end_before_s"])
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_semcov_run_writes_the_section_unless_disabled(tmp_path, enabled):
+    import json
+    import subprocess
+    import sys
+
+    import yaml
+
+    world = {"name": "street", "seed": 3, "map": {"inline": [[6] * 8, [6] * 8, [6] * 8]},
+             "robots": [{"name": f"q{k}", "platform": "quadruped", "start": [k, 0 if k % 2 else 7], "capabilities": "ground"}
+                        for k in range(3)] + [{"name": "u", "platform": "uav", "start": [2, 3], "capabilities": "uav"}],
+             "operations": {"deconfliction": {"enabled": enabled}}}
+    path = tmp_path / "w.yaml"
+    path.write_text(yaml.safe_dump(world))
+    proc = subprocess.run([sys.executable, "-m", "semcov.run", str(path), "--no-dynamics", "--no-figures", "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    doc = json.loads((tmp_path / "o" / "plan.json").read_text())
+    if not enabled:
+        assert "deconfliction" not in doc
+        return
+    sec = doc["deconfliction"]
+    assert sec["timeline"] == "plan" and sec["resolved"]
+    timelines = []
+    for r in sec["robots"]:
+        cells = []
+        for t_s, row, col in r["schedule"]:
+            while len(cells) < round(t_s / sec["step_s"]):
+                cells.append(cells[-1])
+            cells.append((row, col))
+        timelines.append(cells)
+    assert scan(timelines, [r["platform"] == "uav" for r in doc["robots"]]) == 0

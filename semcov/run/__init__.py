@@ -27,6 +27,7 @@ from semcov.mission.report import closed_loop_section, mission_lines
 from semcov.pipeline import plan_world, resolve_world
 from semcov.planning.registry import get_planner
 from semcov.core.plans import PlannerFailure
+from semcov.run.deconfliction import with_deconfliction
 from semcov.run.report import plan_document, staged_directory, write_json
 from semcov.core.taxonomy import Taxonomy
 from semcov.config.world import World, check_height_field, read_world
@@ -163,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
                 extra["dynamics"] = grounding.to_json()
             mission = closed_loop_section(world, result, stage, figures, session=planned.session, dynamics=not args.no_dynamics)
             extra.update(mission or {})
-            write_json(stage / "plan.json", plan_document(world, result, metrics, extra=extra))
+            write_json(stage / "plan.json", with_deconfliction(world, plan_document(world, result, metrics, extra=extra)))
             if args.mcap:
                 from semcov.export.mcap_io import export_run
 

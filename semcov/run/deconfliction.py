@@ -79,7 +79,7 @@ def section(tracks: list[Track], result: Deconfliction, step_s: float, clock: st
     end_before = max(ends_before)
     end_after = step_s * (max(len(c) for c in result.cells) - 1)
     return {
-        "method": "prioritised safe-interval planning (reservation table of cells over steps), waits only",
+        "method": "prioritised safe-interval planning (reservation table of cells over steps): waits, and backing off once done",
         "timeline": clock, "step_s": step_s,
         "separation_cells": {"ground": separation.ground_cells, "uav": separation.air_cells},
         "resolved": result.resolved, "unplaced": [tracks[i].name for i in result.unplaced],
