@@ -20,6 +20,7 @@ SUBCOMMANDS: dict[str, str] = {
     "perception-worlds": "semcov.bench.perception_worlds",
     "safety": "semcov.bench.safety",
     "optimality": "semcov.bench.optimality",
+    "speed": "semcov.bench.speed",
     "staging": "semcov.bench.staging",
     "lsmcpp-public": "semcov.bench.lsmcpp_public",
     "deconfliction": "semcov.bench.deconfliction",
