@@ -26,13 +26,11 @@ from __future__ import annotations
 
 import importlib
 import sys
-import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
-EXIT_OK = 0
-EXIT_ERROR = 1
-EXIT_BAD_INPUT = 2
-EXIT_PLANNER_FAILURE = 3
+from semcov.config.cli import EXIT_BAD_INPUT, EXIT_ERROR, EXIT_OK, EXIT_PLANNER_FAILURE, exit_status
+
+__all__ = ["EXIT_BAD_INPUT", "EXIT_ERROR", "EXIT_OK", "EXIT_PLANNER_FAILURE", "SUBCOMMANDS", "exit_status", "main"]
 
 # subcommand -> (module whose main(argv) -> int it forwards to, one line of help)
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -51,40 +49,6 @@ def _usage() -> str:
               "3 the planner cannot plan this instance, 4 (run) a closed-loop mission that did not converge,",
               "1 anything else."]
     return "\n".join(lines)
-
-
-def exit_status(call: Callable[[], int | None]) -> int:
-    """Run `call` and map its outcome onto the documented exit statuses.
-
-    A tool that maps its own errors returns its status; an error that escapes it is mapped here:
-    PlannerFailure -> 3 (checked first: it is a SemcovError), SemcovError -> 2 (its message cut to 2 kB), SystemExit keeps its
-    code (argparse: 0 for --help, 2 for a usage error), any other exception -> 1 with its traceback.
-    """
-    from semcov.core.errors import SemcovError
-    from semcov.core.plans import PlannerFailure
-
-    from semcov.config.validation import bounded_message
-
-    try:
-        return int(call() or EXIT_OK)
-    except PlannerFailure as e:
-        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
-        return EXIT_PLANNER_FAILURE
-    except SemcovError as e:
-        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except SystemExit as e:
-        if e.code is None:
-            return EXIT_OK
-        if isinstance(e.code, int):
-            return e.code
-        print(e.code, file=sys.stderr)
-        return EXIT_ERROR
-    except KeyboardInterrupt:
-        raise
-    except Exception:
-        traceback.print_exc()
-        return EXIT_ERROR
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -50,7 +50,7 @@ def replan_timing(size: int = 200, n_robots: int = 8, repeats: int = 21, seed: i
     samples = []
     for k in range(repeats + 1):
         ep = RobotEndpoint(0, grid.classes, codec)
-        mr = MissionRobot(0, team[0], ep, path[1:].copy(), owner0.copy(), lut, tuple(team[0].start),
+        mr = MissionRobot(0, team[0], ep, path[1:].copy(), owner0.copy(), lut, (int(team[0].start[0]), int(team[0].start[1])),
                           np.zeros(grid.shape, bool), np.zeros(grid.shape, bool))
         cell = path[len(path) // 3 + k]
         flat = np.array([cell[0] * size + cell[1]])

@@ -37,7 +37,7 @@ PRESETS: dict[str, dict] = {
     "paper": {"layout_cells": 10, "params": SceneParams()},
     "grid": {"layout_cells": 20, "params": SceneParams()},
 }
-PAPER = {  # the reference paper's sweep (80 scenes): grid size -> value, percent or steps
+PAPER: dict[str, dict[int, float]] = {  # the reference paper's sweep (80 scenes): grid size -> value, percent or steps
     "impurity_pct": {8: 15.2, 20: 6.9, 40: 3.3},
     "hidden_pct": {8: 7.0, 20: 3.1, 40: 1.5},
     "makespan": {8: 59, 40: 1380},
@@ -145,8 +145,8 @@ def run_sweep(args: argparse.Namespace, progress: bool = True) -> dict:
 
         torch.set_num_threads(args.threads)
         model = load_weights(args.weights)
-    samples = {k: {n: [] for n in sizes} for k in kinds}
-    agreement = {n: [] for n in sizes}
+    samples: dict[str, dict[int, list[dict[str, float]]]] = {k: {n: [] for n in sizes} for k in kinds}
+    agreement: dict[int, list[float]] = {n: [] for n in sizes}
     scenes = range(args.seed, args.seed + args.scenes)
     if progress:
         from tqdm import tqdm

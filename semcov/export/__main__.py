@@ -22,27 +22,31 @@ import sys
 import time
 from pathlib import Path
 
-from semcov.core.errors import SemcovError
+from semcov.config.cli import exit_status
+
+RUN_DIR_HELP = "output directory of python -m semcov.run (holds plan.json)"
+# subcommand -> (help, help of --out); every one takes RUN_DIR and --out
+FORMATS: dict[str, tuple[str, str]] = {
+    "mcap": ("ROS 2 messages (CDR) in MCAP, for Foxglove and ros2 bag", "MCAP file to write (default RUN_DIR/mission.mcap)"),
+    "replay": ("3D replay of a grounded run: one self-contained HTML page (Drake's Meshcat)",
+               "HTML file to write (default RUN_DIR/replay.html)"),
+    "nav2": ("per-robot occupancy as Nav2 map_server files: <robot>.yaml + <robot>.pgm", "folder to write into (default RUN_DIR/nav2)"),
+    "layout": ("a Foxglove layout for the run's MCAP export (its robots, topics and map size)",
+               "layout JSON to write (default RUN_DIR/foxglove_layout.json)"),
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m semcov.export", description="Export a semcov run for robotics tools.")
     sub = parser.add_subparsers(dest="format", required=True)
-    mcap = sub.add_parser("mcap", help="ROS 2 messages (CDR) in MCAP, for Foxglove and ros2 bag")
-    mcap.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
-    mcap.add_argument("--out", type=Path, help="MCAP file to write (default RUN_DIR/mission.mcap)")
-    replay = sub.add_parser("replay", help="3D replay of a grounded run: one self-contained HTML page (Drake's Meshcat)")
-    replay.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
-    replay.add_argument("--out", type=Path, help="HTML file to write (default RUN_DIR/replay.html)")
-    replay.add_argument("--fps", type=float, default=64.0, help="keyframes per second of the animation (default 64)")
-    nav2 = sub.add_parser("nav2", help="per-robot occupancy as Nav2 map_server files: <robot>.yaml + <robot>.pgm")
-    nav2.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
-    nav2.add_argument("--out", type=Path, help="folder to write into (default RUN_DIR/nav2)")
-    layout = sub.add_parser("layout", help="a Foxglove layout for the run's MCAP export (its robots, topics and map size)")
-    layout.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
-    layout.add_argument("--out", type=Path, help="layout JSON to write (default RUN_DIR/foxglove_layout.json)")
+    for name, (help_, out_help) in FORMATS.items():
+        cmd = sub.add_parser(name, help=help_)
+        cmd.add_argument("run_dir", type=Path, help=RUN_DIR_HELP)
+        cmd.add_argument("--out", type=Path, help=out_help)
+        if name == "replay":
+            cmd.add_argument("--fps", type=float, default=64.0, help="keyframes per second of the animation (default 64)")
     live = sub.add_parser("live", help="publish the run's ROS 2 messages over Zenoh, as rmw_zenoh does (ROS 2 nodes on rmw_zenoh_cpp can subscribe)")
-    live.add_argument("run_dir", type=Path, help="output directory of python -m semcov.run (holds plan.json)")
+    live.add_argument("run_dir", type=Path, help=RUN_DIR_HELP)
     live.add_argument("--endpoint", default="tcp/127.0.0.1:7447", help="Zenoh router or peer to connect to (default tcp/127.0.0.1:7447, rmw_zenohd's port)")
     live.add_argument("--domain", type=int, default=0, help="ROS domain id, 0..232 (default 0)")
     live.add_argument("--rate", type=float, default=1.0, help="mission seconds per wall second (default 1; 0 = as fast as possible)")
@@ -51,7 +55,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main_live(args) -> int:
+def _counts_table(counts: dict[str, int]) -> list[str]:
+    width = max((len(t) for t in counts), default=0)
+    return [f"{topic:<{width}}  {counts[topic]:>7}" for topic in sorted(counts)]
+
+
+def main_live(args: argparse.Namespace) -> int:
     """The `live` subcommand."""
     from semcov.export.live import publish_run
 
@@ -59,30 +68,21 @@ def main_live(args) -> int:
     try:
         counts = publish_run(args.run_dir, endpoint=args.endpoint, domain=args.domain, rate=args.rate,
                              wait_s=args.wait, linger_s=args.linger)
-    except SemcovError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
-    width = max((len(t) for t in counts), default=0)
-    for topic in sorted(counts):
-        print(f"{topic:<{width}}  {counts[topic]:>7}")
+    print("\n".join(_counts_table(counts)))
     print(f"published {sum(counts.values())} messages on {len(counts)} topics to {args.endpoint} "
           f"(domain {args.domain}), {time.perf_counter() - t0:.2f} s wall")
     return 0
 
 
-def main_replay(args) -> int:
+def main_replay(args: argparse.Namespace) -> int:
     """The `replay` subcommand."""
     from semcov.export.replay import write_replay
 
     t0 = time.perf_counter()
-    try:
-        out, summary = write_replay(args.run_dir, args.out, fps=args.fps)
-    except SemcovError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    out, summary = write_replay(args.run_dir, args.out, fps=args.fps)
     for name, n in summary["keyframes"].items():
         print(f"{name}: {n} keyframes, {summary['duration_s'][name]:.1f} s")
     print(f"wrote {out}: scene {summary['scene']} ({summary['scene_triangles']} triangles), "
@@ -90,58 +90,45 @@ def main_replay(args) -> int:
     return 0
 
 
-def main_nav2(args) -> int:
+def main_nav2(args: argparse.Namespace) -> int:
     """The `nav2` subcommand."""
     from semcov.export.occupancy import write_nav2
 
-    try:
-        out, summary = write_nav2(args.run_dir, args.out)
-    except SemcovError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    out, summary = write_nav2(args.run_dir, args.out)
     for name, n in summary.items():
         print(f"{out / (name + '.yaml')}: {n['free']} free, {n['not_admitted']} not admitted, {n['unknown']} unknown cells")
     return 0
 
 
-def main_layout(args) -> int:
+def main_layout(args: argparse.Namespace) -> int:
     """The `layout` subcommand."""
     from semcov.export.foxglove import write_layout
 
-    try:
-        out = write_layout(args.run_dir, args.out)
-    except SemcovError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    print(f"wrote {out}")
+    print(f"wrote {write_layout(args.run_dir, args.out)}")
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.format == "nav2":
-        return main_nav2(args)
-    if args.format == "layout":
-        return main_layout(args)
-    if args.format == "replay":
-        return main_replay(args)
-    if args.format == "live":
-        return main_live(args)
+def main_mcap(args: argparse.Namespace) -> int:
+    """The `mcap` subcommand."""
     from semcov.export.mcap_io import export_run
 
     t0, c0 = time.perf_counter(), time.process_time()
-    try:
-        out, counts = export_run(args.run_dir, args.out)
-    except SemcovError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    out, counts = export_run(args.run_dir, args.out)
     seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
-    width = max(len(t) for t in counts)
-    for topic in sorted(counts):
-        print(f"{topic:<{width}}  {counts[topic]:>7}")
+    print("\n".join(_counts_table(counts)))
     print(f"wrote {out}: {sum(counts.values())} messages on {len(counts)} topics, {out.stat().st_size} bytes, "
           f"{seconds:.2f} s wall, {cpu:.2f} s CPU")
     return 0
+
+
+COMMANDS = {"mcap": main_mcap, "replay": main_replay, "nav2": main_nav2, "layout": main_layout, "live": main_live}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m semcov.export FORMAT RUN_DIR ...`: parse, call the subcommand; its exit status
+    (SemcovError -> 2 with one `error:` line, `semcov.config.cli.exit_status`)."""
+    args = build_parser().parse_args(argv)
+    return exit_status(lambda: COMMANDS[args.format](args))
 
 
 if __name__ == "__main__":

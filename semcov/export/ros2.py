@@ -64,10 +64,11 @@ Topics (R = a robot's name made a ROS name by `ros_name`):
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -212,18 +213,29 @@ def color(rgba: tuple[float, float, float, float]) -> dict[str, float]:
     return {"r": float(r), "g": float(g), "b": float(b), "a": float(a)}
 
 
-def marker(t_ns: int, ns: str, mid: int, mtype: int, at: dict[str, Any], scale: tuple[float, float, float],
-           rgba: tuple[float, float, float, float], text: str = "", points: list[dict[str, float]] | None = None) -> dict[str, Any]:
-    """visualization_msgs/Marker (action ADD, lives forever), every field given."""
+@dataclass(frozen=True)
+class Shape:
+    """A marker's look: visualization_msgs/Marker `type`, `scale` (metres, x y z) and colour (RGBA 0..1)."""
+
+    mtype: int
+    scale: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+def marker(t_ns: int, ns: str, mid: int, at: dict[str, Any], shape: Shape, text: str = "",
+           points: list[dict[str, float]] | None = None) -> dict[str, Any]:
+    """visualization_msgs/Marker (action ADD, lives forever), every field given: namespace `ns`,
+    id `mid`, pose `at` in frame `map`, `shape`, `text` and `points` (metres, frame `map`)."""
+    scale = shape.scale
     return {
         "header": header(t_ns),
         "ns": ns,
         "id": int(mid),
-        "type": int(mtype),
+        "type": int(shape.mtype),
         "action": ADD,
         "pose": at,
         "scale": {"x": float(scale[0]), "y": float(scale[1]), "z": float(scale[2])},
-        "color": color(rgba),
+        "color": color(shape.rgba),
         "lifetime": {"sec": 0, "nanosec": 0},
         "frame_locked": False,
         "points": points or [],
@@ -267,24 +279,55 @@ def server_relays(rows: list[dict[str, Any]], shape: tuple[int, int], classes: I
 
 
 # ---- the records of a run -----------------------------------------------------------------------
+@dataclass
+class _Run:
+    """What every part of `run_records` reads of a plan.json document: the semantic grid (class
+    ids, row 0 north), its cell size (m), the robots' entries and their ROS names, the class table."""
+
+    doc: dict[str, Any]
+    grid: np.ndarray
+    cell_m: float
+    robots: list[dict[str, Any]]
+    names: list[str]
+    table: Sequence[Any]
+
+    @property
+    def n_rows(self) -> int:
+        return int(self.grid.shape[0])
+
+    @functools.cached_property
+    def _ns_of(self) -> dict[str, str]:
+        return {r["name"]: n for r, n in zip(self.robots, self.names)}
+
+    def ns(self, robot: str) -> str:
+        """The ROS name of robot `robot` (its plan.json name)."""
+        return self._ns_of.get(robot, ros_name(robot))
+
+
 def run_records(doc: dict[str, Any], wire_rows: list[dict[str, Any]] | None = None) -> list[Record]:
     """Every message of a run (plan.json document and, for closed-loop runs, its wire-log rows),
     sorted by time (stable: latched messages first at t = 0)."""
-    grid = np.asarray(doc["grid"]["classes"], dtype=np.int64)
-    n_rows, n_cols = grid.shape
-    cell_m = float(doc["grid"]["cell_size_m"])
-    assignment = np.asarray(doc["assignment"], dtype=np.int64)
     robots = doc["robots"]
     names = [ros_name(r["name"]) for r in robots]
     if len(set(names)) != len(names):
         raise SemcovError(f"export: robot names {[r['name'] for r in robots]} collide as ROS names {names}")
-    ns_of = {r["name"]: n for r, n in zip(robots, names)}
-    table = class_table(doc)
-    recs: list[Record] = []
-    add = recs.append
+    run = _Run(doc, np.asarray(doc["grid"]["classes"], dtype=np.int64), float(doc["grid"]["cell_size_m"]),
+               robots, names, class_table(doc))
+    from semcov.export import occupancy
 
-    add(Record("/semcov/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(grid, cell_m, 0), latched=True))
-    add(Record("/semcov/class_table", "vision_msgs/msg/LabelInfo", 0, {
+    occ = occupancy.occupancy_values(doc)
+    recs = _map_records(run) + _region_records(run, occ) + _robot_records(run) + _refused_records(run)
+    recs += _mission_records(run, occ, wire_rows)
+    order_of = {id(r): i for i, r in enumerate(recs)}
+    recs.sort(key=lambda r: (r.t_ns, order_of[id(r)]))
+    return recs
+
+
+def _map_records(run: _Run) -> list[Record]:
+    """The semantic grid, its class table, one CUBE_LIST per class and the JSON legend (latched)."""
+    grid, cell_m, table = run.grid, run.cell_m, run.table
+    recs = [Record("/semcov/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(grid, cell_m, 0), latched=True)]
+    recs.append(Record("/semcov/class_table", "vision_msgs/msg/LabelInfo", 0, {
         "header": header(0),
         "class_map": [{"class_id": c.id, "class_name": c.name} for c in table] + [{"class_id": 255, "class_name": "unknown"}],
         "threshold": 0.0,
@@ -294,37 +337,47 @@ def run_records(doc: dict[str, Any], wire_rows: list[dict[str, Any]] | None = No
         rr, cc = np.nonzero(grid == c.id)
         if rr.size == 0:
             continue
-        pts = [{"x": x, "y": y, "z": 0.0} for x, y in (cell_center(int(r), int(k), n_rows, cell_m) for r, k in zip(rr, cc))]
-        cubes.append(marker(0, f"class/{c.name}", c.id, CUBE_LIST, pose(0, 0, 0), (cell_m, cell_m, 0.05),
-                            tuple(v / 255.0 for v in c.color) + (1.0,), points=pts))  # type: ignore[arg-type]
-    add(Record("/semcov/map_cells", "visualization_msgs/msg/MarkerArray", 0, {"markers": cubes}, latched=True))
-
-    from semcov.export import occupancy, robot_model
-    from semcov.export.timeline import robot_poses
-
+        pts = [{"x": x, "y": y, "z": 0.0} for x, y in (cell_center(int(r), int(k), run.n_rows, cell_m) for r, k in zip(rr, cc))]
+        rgba = (c.color[0] / 255.0, c.color[1] / 255.0, c.color[2] / 255.0, 1.0)
+        cubes.append(marker(0, f"class/{c.name}", c.id, pose(0, 0, 0), Shape(CUBE_LIST, (cell_m, cell_m, 0.05), rgba), points=pts))
+    recs.append(Record("/semcov/map_cells", "visualization_msgs/msg/MarkerArray", 0, {"markers": cubes}, latched=True))
     legend = {str(c.id): {"name": c.name, "rgb": list(c.color), "hex": "#%02x%02x%02x" % tuple(c.color)} for c in table}
     legend["255"] = {"name": "unknown", "rgb": [128, 128, 128], "hex": "#808080"}
-    add(Record("/semcov/semantic_legend", "std_msgs/msg/String", 0, {"data": json.dumps(
+    recs.append(Record("/semcov/semantic_legend", "std_msgs/msg/String", 0, {"data": json.dumps(
         {"topic": "/semcov/map", "encoding": "OccupancyGrid data read as uint8 is the class id; 255 (int8 -1) unknown",
          "classes": legend}, sort_keys=True)}, latched=True))
+    return recs
 
-    known = grid >= 0
-    occ = occupancy.occupancy_values(doc)
-    for i, (r, ns) in enumerate(zip(robots, names)):
+
+def _region_records(run: _Run, occ: np.ndarray) -> list[Record]:
+    """Per robot: its occupancy `occ[i]` (0/100/-1), its region and its coverage path (latched)."""
+    assignment = np.asarray(run.doc["assignment"], dtype=np.int64)
+    known = run.grid >= 0
+    recs: list[Record] = []
+    for i, (r, ns) in enumerate(zip(run.robots, run.names)):
         region = np.where(assignment == i, REGION_ON, np.where(known, REGION_OFF, UNKNOWN_VALUE))
-        add(Record(f"/semcov/{ns}/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(occ[i], cell_m, 0), latched=True))
-        add(Record(f"/semcov/{ns}/region", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(region, cell_m, 0), latched=True))
-        add(Record(f"/semcov/{ns}/coverage_path", "nav_msgs/msg/Path", 0, cells_path(r["path"], n_rows, cell_m, 0), latched=True))
+        recs.append(Record(f"/semcov/{ns}/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(occ[i], run.cell_m, 0), latched=True))
+        recs.append(Record(f"/semcov/{ns}/region", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(region, run.cell_m, 0), latched=True))
+        recs.append(Record(f"/semcov/{ns}/coverage_path", "nav_msgs/msg/Path", 0, cells_path(r["path"], run.n_rows, run.cell_m, 0), latched=True))
+    return recs
 
-    dyn = doc.get("dynamics") or {}
+
+def _robot_records(run: _Run) -> list[Record]:
+    """Per robot with poses: its URDF, poses and /tf on the one clock, its trajectory; then the
+    static frames of every robot (map -> R/odom and the URDF's joints) on /tf_static."""
+    from semcov.export import robot_model
+    from semcov.export.timeline import robot_poses
+
+    doc, n_rows, cell_m = run.doc, run.n_rows, run.cell_m
     spec_robots = {sr.get("name"): sr for sr in ((doc.get("world") or {}).get("spec") or {}).get("robots", []) if isinstance(sr, dict)}
+    recs: list[Record] = []
     statics: list[dict[str, Any]] = []
     for name, tl in robot_poses(doc).items():
-        ns = ns_of.get(name, ros_name(name))
-        info: dict[str, Any] = next((r for r in robots if r["name"] == name), {})
+        ns = run.ns(name)
+        info: dict[str, Any] = next((r for r in run.robots if r["name"] == name), {})
         platform = str(info.get("platform", "other"))
         urdf = robot_model.robot_urdf(ns, platform, (spec_robots.get(name) or {}).get("motion"))
-        add(Record(f"/semcov/{ns}/robot_description", "std_msgs/msg/String", 0, {"data": urdf}, latched=True))
+        recs.append(Record(f"/semcov/{ns}/robot_description", "std_msgs/msg/String", 0, {"data": urdf}, latched=True))
         if "start" in info:
             x0, y0 = cell_center(int(info["start"][0]), int(info["start"][1]), n_rows, cell_m)
         else:  # a grounded robot plan.json's team does not list: odom where its first pose is
@@ -337,53 +390,66 @@ def run_records(doc: dict[str, Any], wire_rows: list[dict[str, Any]] | None = No
             t_ns = to_ns(t_s)
             ps = pose_stamped(t_ns, x, y, z, yaw)
             poses.append(ps)
-            add(Record(f"/semcov/{ns}/pose", "geometry_msgs/msg/PoseStamped", t_ns, ps))
-            add(Record("/tf", "tf2_msgs/msg/TFMessage", t_ns, {"transforms": [
+            recs.append(Record(f"/semcov/{ns}/pose", "geometry_msgs/msg/PoseStamped", t_ns, ps))
+            recs.append(Record("/tf", "tf2_msgs/msg/TFMessage", t_ns, {"transforms": [
                 transform(t_ns, f"{ns}/odom", f"{ns}/base_link", (x - x0, y - y0, z), yaw_quaternion(yaw))]}))
         if poses:
-            add(Record(f"/semcov/{ns}/trajectory", "nav_msgs/msg/Path", 0, {"header": header(0), "poses": poses}, latched=True))
+            recs.append(Record(f"/semcov/{ns}/trajectory", "nav_msgs/msg/Path", 0, {"header": header(0), "poses": poses}, latched=True))
     if statics:
-        add(Record("/tf_static", "tf2_msgs/msg/TFMessage", 0, {"transforms": statics}, latched=True))
+        recs.append(Record("/tf_static", "tf2_msgs/msg/TFMessage", 0, {"transforms": statics}, latched=True))
+    return recs
 
-    if "removed_cells" in dyn:
-        reasons = dyn.get("reasons", {})
-        markers = []
-        order = {r["name"]: i for i, r in enumerate(robots)}
-        for k, cell in enumerate(dyn["removed_cells"]):
-            row, col = (int(v) for v in cell["cell"])
-            x, y = cell_center(row, col, n_rows, cell_m)
-            ns = ns_of.get(cell["robot"], ros_name(cell["robot"]))
-            status, reason = cell["status"], cell["reason"]
-            rgba = UNDECIDED_RGBA if status == "undecided" else REFUSED_RGBA
-            z = 0.1 + 0.2 * order.get(cell["robot"], 0)  # one layer per robot: several may refuse one cell
-            detail = cell.get("detail") or reasons.get(reason, "")
-            text = f"{cell['robot']} {status}: {reason}" + (f"\n{detail}" if detail else "")
-            markers.append(marker(0, f"{ns}/{status}", 2 * k, CUBE, pose(x, y, z), (0.9 * cell_m, 0.9 * cell_m, 0.1), rgba))
-            markers.append(marker(0, f"{ns}/{status}/reason", 2 * k + 1, TEXT_VIEW_FACING, pose(x, y, z + 0.5),
-                                  (0.0, 0.0, 0.3 * cell_m), (1.0, 1.0, 1.0, 1.0), text=text))
-        add(Record("/semcov/refused_cells", "visualization_msgs/msg/MarkerArray", 0, {"markers": markers}, latched=True))
 
+def _refused_records(run: _Run) -> list[Record]:
+    """A CUBE and a TEXT_VIEW_FACING marker per cell grounding refused or left undecided (latched);
+    none for a run without grounding."""
+    dyn = run.doc.get("dynamics") or {}
+    if "removed_cells" not in dyn:
+        return []
+    cell_m = run.cell_m
+    reasons = dyn.get("reasons", {})
+    markers = []
+    order = {r["name"]: i for i, r in enumerate(run.robots)}
+    for k, cell in enumerate(dyn["removed_cells"]):
+        row, col = (int(v) for v in cell["cell"])
+        x, y = cell_center(row, col, run.n_rows, cell_m)
+        ns = run.ns(cell["robot"])
+        status, reason = cell["status"], cell["reason"]
+        rgba = UNDECIDED_RGBA if status == "undecided" else REFUSED_RGBA
+        z = 0.1 + 0.2 * order.get(cell["robot"], 0)  # one layer per robot: several may refuse one cell
+        detail = cell.get("detail") or reasons.get(reason, "")
+        text = f"{cell['robot']} {status}: {reason}" + (f"\n{detail}" if detail else "")
+        markers.append(marker(0, f"{ns}/{status}", 2 * k, pose(x, y, z), Shape(CUBE, (0.9 * cell_m, 0.9 * cell_m, 0.1), rgba)))
+        markers.append(marker(0, f"{ns}/{status}/reason", 2 * k + 1, pose(x, y, z + 0.5),
+                              Shape(TEXT_VIEW_FACING, (0.0, 0.0, 0.3 * cell_m), (1.0, 1.0, 1.0, 1.0)), text=text))
+    return [Record("/semcov/refused_cells", "visualization_msgs/msg/MarkerArray", 0, {"markers": markers}, latched=True)]
+
+
+def _mission_records(run: _Run, occ: np.ndarray, wire_rows: list[dict[str, Any]] | None) -> list[Record]:
+    """A closed loop's server map (t = 0 and after each accepted correction that changed it, with
+    its update and every robot's occupancy then) and its replans; none for a run without a mission."""
+    from semcov.export import occupancy
+
+    doc, grid, cell_m, n_rows = run.doc, run.grid, run.cell_m, run.n_rows
     mission = doc.get("mission")
-    if mission is not None:
-        server = grid.copy()
-        add(Record("/semcov/server/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(server, cell_m, 0), latched=True))
-        if wire_rows is not None:
-            ids = [c.id for c in table]
-            changed = np.zeros(grid.shape, dtype=bool)
-            for t_s, _seq, cells, cls in server_relays(wire_rows, (n_rows, n_cols), ids, max(ids) + 1):
-                t_ns = to_ns(t_s)
-                server.reshape(-1)[cells] = cls
-                changed.reshape(-1)[cells] = True
-                add(Record("/semcov/server/map_updates", "map_msgs/msg/OccupancyGridUpdate", t_ns, grid_update(server, cells, t_ns)))
-                add(Record("/semcov/server/map", "nav_msgs/msg/OccupancyGrid", t_ns, occupancy_grid(server, cell_m, t_ns), latched=True))
-                now = occupancy.corrected_values(doc, occ, server, changed)
-                for i, ns in enumerate(names):
-                    add(Record(f"/semcov/{ns}/map", "nav_msgs/msg/OccupancyGrid", t_ns, occupancy_grid(now[i], cell_m, t_ns), latched=True))
-        for rp in mission.get("replan_log", []):
-            t_ns = to_ns(float(rp["t_s"]))
-            ns = ns_of.get(rp["robot"], ros_name(rp["robot"]))
-            add(Record(f"/semcov/{ns}/replan", "nav_msgs/msg/Path", t_ns, cells_path(rp.get("route", []), n_rows, cell_m, t_ns)))
-
-    order_of = {id(r): i for i, r in enumerate(recs)}
-    recs.sort(key=lambda r: (r.t_ns, order_of[id(r)]))
+    if mission is None:
+        return []
+    server = grid.copy()
+    recs = [Record("/semcov/server/map", "nav_msgs/msg/OccupancyGrid", 0, occupancy_grid(server, cell_m, 0), latched=True)]
+    if wire_rows is not None:
+        ids = [c.id for c in run.table]
+        changed = np.zeros(grid.shape, dtype=bool)
+        for t_s, _seq, cells, cls in server_relays(wire_rows, (n_rows, int(grid.shape[1])), ids, max(ids) + 1):
+            t_ns = to_ns(t_s)
+            server.reshape(-1)[cells] = cls
+            changed.reshape(-1)[cells] = True
+            recs.append(Record("/semcov/server/map_updates", "map_msgs/msg/OccupancyGridUpdate", t_ns, grid_update(server, cells, t_ns)))
+            recs.append(Record("/semcov/server/map", "nav_msgs/msg/OccupancyGrid", t_ns, occupancy_grid(server, cell_m, t_ns), latched=True))
+            now = occupancy.corrected_values(doc, occ, server, changed)
+            for i, ns in enumerate(run.names):
+                recs.append(Record(f"/semcov/{ns}/map", "nav_msgs/msg/OccupancyGrid", t_ns, occupancy_grid(now[i], cell_m, t_ns), latched=True))
+    for rp in mission.get("replan_log", []):
+        t_ns = to_ns(float(rp["t_s"]))
+        ns = run.ns(rp["robot"])
+        recs.append(Record(f"/semcov/{ns}/replan", "nav_msgs/msg/Path", t_ns, cells_path(rp.get("route", []), n_rows, cell_m, t_ns)))
     return recs

@@ -16,18 +16,21 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
+from dynamics.feasibility import Grounding
 from semcov.pipeline.api import evaluate
+from semcov.config.cli import exit_status
 from semcov.config.loading import DEFAULT_LIMITS, Limits, native_stderr
 from semcov.config.validation import bounded_message
 from semcov.core.errors import SemcovError
 from semcov.mission.report import closed_loop_section, mission_lines
-from semcov.pipeline import plan_world, resolve_world
+from semcov.pipeline import PlannedWorld, plan_world, resolve_world
+from semcov.planning.metrics import Metrics
 from semcov.planning.registry import get_planner
-from semcov.core.plans import PlannerFailure
-from semcov.run.deconfliction import with_deconfliction
+from semcov.core.plans import Plan
 from semcov.run.report import plan_document, staged_directory, write_json
 from semcov.core.taxonomy import Taxonomy
 from semcov.config.world import World, check_height_field, read_world
@@ -78,7 +81,7 @@ def load_checked(path: Path, seed: int | None, planner: str | None, limits: Limi
             entry = get_planner(name)
             entry.check_params(world.planner_params if name == world.planner else {}, code=False)
         except SemcovError as e:
-            failure = e
+            failure: SemcovError | None = e
         else:
             failure = None
     if failure is not None:
@@ -137,71 +140,143 @@ EXIT_UNCONVERGED = 4
 """Exit status of a run whose closed-loop mission ended before it converged (everything is written)."""
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    figures = not args.no_figures
-    try:
-        if "\x00" in str(args.world) or (args.out is not None and "\x00" in str(args.out)):
-            raise SemcovError("world/--out: a path contains a NUL byte")
-        limits = limits_from_args(args)
-        world = load_checked(args.world, args.seed, args.planner, limits)
-        if not args.no_dynamics:
-            check_height_field(world, limits)
-        figures = figures and world.figures
-        out = args.out or world.output_dir or Path("out") / args.world.stem
-        planned = plan_world(world, planner=args.planner, dynamics=not args.no_dynamics)
-        result, grounding = planned.plan, planned.grounding  # re-decomposed without dynamically unreachable cells
-        metrics = evaluate(world, result)
-        if world.perception and world.perception.get("truth"):  # the plan judged on the truth grid too
-            from semcov.perception.source import plan_truth_figures
+@dataclass(frozen=True)
+class RunOptions:
+    """What `run_world` does beside planning: `out` the output directory (None: the world's
+    output.dir, else out/<world file stem>), `planner`/`seed` overrides of the world's, `figures`
+    the PNG figures (and scene.glb), `dynamics` motion grounding, `mcap`/`replay` the extra exports,
+    `limits` the size budgets the world and its files are read under."""
 
-            world.perception["truth"].update(plan_truth_figures(world, result))
-        with staged_directory(out) as stage:
-            extra = {}
-            if world.perception:
-                extra["perception"] = world.perception
-            if grounding is not None:
-                extra["dynamics"] = grounding.to_json()
-            mission = closed_loop_section(world, result, stage, figures, session=planned.session, dynamics=not args.no_dynamics)
-            extra.update(mission or {})
-            write_json(stage / "plan.json", with_deconfliction(world, plan_document(world, result, metrics, extra=extra)))
-            if args.mcap:
-                from semcov.export.mcap_io import export_run
+    out: Path | None = None
+    planner: str | None = None
+    seed: int | None = None
+    figures: bool = True
+    dynamics: bool = True
+    mcap: bool = False
+    replay: bool = False
+    limits: Limits = DEFAULT_LIMITS
 
-                export_run(stage, stage / "mission.mcap")
-            if args.replay:
-                from semcov.export.replay import write_replay
 
-                write_replay(stage, stage / "replay.html", scene=grounding.scene if grounding is not None else None)
-            if figures:
-                from semcov.planning.viz import save_figures  # matplotlib: imported only when figures are drawn
+@dataclass(frozen=True)
+class RunResult:
+    """What one `run_world` wrote and measured: the world, the final plan and its metrics, the
+    grounding (None when not grounded; `note` says why), the closed loop's section of plan.json
+    (None for a world without a truth) and the output directory it wrote."""
 
-                save_figures(world.grid, world.taxonomy, result, world.team, stage)
-                if grounding is not None:
-                    grounding.save_figure(stage / "dynamics.png", world.grid)
-                    grounding.scene.export_glb(stage / "scene.glb", taxonomy=world.taxonomy)
-    except PlannerFailure as e:
-        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
-        return 3
-    except SemcovError as e:
-        print(f"error: {bounded_message(str(e))}", file=sys.stderr)
-        return 2
-    print(summary_table(world, result, metrics))
-    if grounding is not None:
-        print(grounding.summary())
-    else:
-        print(f"dynamics: not grounded ({planned.note})")
+    world: World
+    plan: Plan
+    metrics: Metrics
+    grounding: Grounding | None
+    note: str
+    mission: dict[str, Any] | None
+    out: Path
+
+    @property
+    def converged(self) -> bool:
+        """False only for a closed-loop mission that ended before it converged."""
+        return not self.mission or bool(self.mission["mission"]["converged"])
+
+    def report_lines(self) -> list[str]:
+        """The run's summary for stdout: plan table, grounding, segmentation, mission, where it wrote."""
+        world = self.world
+        lines = [summary_table(world, self.plan, self.metrics)]
+        lines.append(self.grounding.summary() if self.grounding is not None else f"dynamics: not grounded ({self.note})")
+        if world.perception:
+            lines.append(perception_line(world.perception, world.taxonomy))
+        if self.mission:
+            lines.append(mission_lines(self.mission))
+        lines.append(f"wrote {self.out}/plan.json")
+        return lines
+
+    def warnings(self) -> list[str]:
+        """Lines for stderr: the segmented image is unlike the training data."""
+        ood = (self.world.perception or {}).get("out_of_distribution") or {}
+        return [ood["warning"]] if ood.get("warning") else []
+
+    def unconverged_message(self) -> str:
+        """The stderr line of a mission that did not converge ('' when it did)."""
+        if self.converged:
+            return ""
+        assert self.mission is not None
+        m = self.mission["mission"]
+        return (f"error: the closed loop did not converge: stopped at {m['duration_s']:.0f} s simulated with "
+                f"{m['coverage_of_all_reachable_truth_pct']:.1f} % of the truly reachable cells covered: "
+                f"{'; '.join(m['end']['reasons'])} (plan.json has the mission's figures)")
+
+
+def options_from_args(args: argparse.Namespace) -> RunOptions:
+    """The `RunOptions` of parsed command-line arguments; SemcovError for a bad flag."""
+    if "\x00" in str(args.world) or (args.out is not None and "\x00" in str(args.out)):
+        raise SemcovError("world/--out: a path contains a NUL byte")
+    return RunOptions(out=args.out, planner=args.planner, seed=args.seed, figures=not args.no_figures,
+                      dynamics=not args.no_dynamics, mcap=args.mcap, replay=args.replay, limits=limits_from_args(args))
+
+
+def run_world(path: Path, options: RunOptions = RunOptions()) -> RunResult:
+    """Load the world file `path`, plan and ground it, evaluate it, run its closed loop (with a
+    `truth:` section) and write plan.json, figures and the requested exports into one directory,
+    renamed into place only when everything was written. SemcovError for bad input,
+    PlannerFailure when the planner cannot plan the instance; on failure nothing is written."""
+    world = load_checked(path, options.seed, options.planner, options.limits)
+    if options.dynamics:
+        check_height_field(world, options.limits)
+    figures = options.figures and world.figures
+    out = options.out or world.output_dir or Path("out") / path.stem
+    planned = plan_world(world, planner=options.planner, dynamics=options.dynamics)
+    result, grounding = planned.plan, planned.grounding  # re-decomposed without dynamically unreachable cells
+    metrics = evaluate(world, result)
+    if world.perception and world.perception.get("truth"):  # the plan judged on the truth grid too
+        from semcov.perception.source import plan_truth_figures
+
+        world.perception["truth"].update(plan_truth_figures(world, result))
+    with staged_directory(out) as stage:
+        mission = _write_outputs(stage, world, planned, metrics, figures, options)
+    return RunResult(world, result, metrics, grounding, planned.note, mission, out)
+
+
+def _write_outputs(stage: Path, world: World, planned: PlannedWorld, metrics: Metrics, figures: bool,
+                   options: RunOptions) -> dict[str, Any] | None:
+    """Everything a run writes, into the staging directory `stage`; returns the mission section."""
+    result, grounding = planned.plan, planned.grounding
+    extra: dict[str, Any] = {}
     if world.perception:
-        print(perception_line(world.perception, world.taxonomy))
-        if (world.perception.get("out_of_distribution") or {}).get("warning"):  # the segmented image is unlike the training data
-            print(world.perception["out_of_distribution"]["warning"], file=sys.stderr)
-    if mission:
-        print(mission_lines(mission))
-    print(f"wrote {out}/plan.json")
-    if mission and not mission["mission"]["converged"]:
-        m = mission["mission"]
-        print(f"error: the closed loop did not converge: stopped at {m['duration_s']:.0f} s simulated with "
-              f"{m['coverage_of_all_reachable_truth_pct']:.1f} % of the truly reachable cells covered: "
-              f"{'; '.join(m['end']['reasons'])} (plan.json has the mission's figures)", file=sys.stderr)
-        return EXIT_UNCONVERGED
-    return 0
+        extra["perception"] = world.perception
+    if grounding is not None:
+        extra["dynamics"] = grounding.to_json()
+    mission = closed_loop_section(world, result, stage, figures, session=planned.session, dynamics=options.dynamics)
+    extra.update(mission or {})
+    write_json(stage / "plan.json", plan_document(world, result, metrics, extra=extra))
+    if options.mcap:
+        from semcov.export.mcap_io import export_run
+
+        export_run(stage, stage / "mission.mcap")
+    if options.replay:
+        from semcov.export.replay import write_replay
+
+        write_replay(stage, stage / "replay.html", scene=grounding.scene if grounding is not None else None)
+    if figures:
+        from semcov.planning.viz import save_figures  # matplotlib: imported only when figures are drawn
+
+        save_figures(world.grid, world.taxonomy, result, world.team, stage)
+        if grounding is not None:
+            grounding.save_figure(stage / "dynamics.png", world.grid)
+            if grounding.scene is not None:
+                grounding.scene.export_glb(stage / "scene.glb", taxonomy=world.taxonomy)
+    return mission
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m semcov.run`: parse the arguments, `run_world`, print its report; the exit status."""
+    args = build_parser().parse_args(argv)
+
+    def call() -> int:
+        done = run_world(args.world, options_from_args(args))
+        print("\n".join(done.report_lines()))
+        for line in done.warnings():
+            print(line, file=sys.stderr)
+        if not done.converged:
+            print(done.unconverged_message(), file=sys.stderr)
+            return EXIT_UNCONVERGED
+        return 0
+
+    return exit_status(call)
