@@ -31,6 +31,7 @@ from semcov.pipeline import PlannedWorld, plan_world, resolve_world
 from semcov.planning.metrics import Metrics
 from semcov.planning.registry import get_planner
 from semcov.core.plans import Plan
+from semcov.run.deconfliction import with_deconfliction
 from semcov.run.report import plan_document, staged_directory, write_json
 from semcov.core.taxonomy import Taxonomy
 from semcov.config.world import World, check_height_field, read_world
@@ -245,7 +246,7 @@ def _write_outputs(stage: Path, world: World, planned: PlannedWorld, metrics: Me
         extra["dynamics"] = grounding.to_json()
     mission = closed_loop_section(world, result, stage, figures, session=planned.session, dynamics=options.dynamics)
     extra.update(mission or {})
-    write_json(stage / "plan.json", plan_document(world, result, metrics, extra=extra))
+    write_json(stage / "plan.json", with_deconfliction(world, plan_document(world, result, metrics, extra=extra)))
     if options.mcap:
         from semcov.export.mcap_io import export_run
 
