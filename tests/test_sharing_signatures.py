@@ -91,6 +91,12 @@ def test_genuine_heartbeat_with_one_bit_changed_is_rejected(tmp_path):
     net.inject(("bcast", None), bytes(hb), 2.1)
     _run(net, 2.1, 2.2)
     assert [ep.stats.rejected for ep in net.robots] == before
+    # a robot remembers broadcasts it verified, by their exact bytes: the altered one is still refused
+    sec = net.robots[0].security
+    assert sec.verify_down(0, bytes(hb), broadcast=True) and sec.verify_down(0, bytes(hb), broadcast=True)
+    hb[flag_of_r1] |= wire.ACK_DONE
+    with pytest.raises(SemcovError, match="not signed by the server"):
+        sec.verify_down(0, bytes(hb), broadcast=True)
 
 
 def test_genuine_relay_replayed_into_another_mission_or_onto_a_robots_key_is_rejected(tmp_path):

@@ -54,6 +54,7 @@ from semcov.core.errors import SemcovError
 TAG_BYTES = 16
 SIGNATURE_BYTES = 64  # Ed25519, on the server's broadcasts (edition 3)
 PUBLIC_KEY_BYTES = 32
+VERIFIED_KEPT = 16  # broadcasts whose signature a robot remembers having verified (identical bytes are not checked again)
 KEY_MIN, KEY_MAX, KEY_DEFAULT = 16, 64, 32  # bytes
 FORMAT = "semcov-keys/2"  # what is written; "semcov-keys/1" (no "verify") is read too
 FORMATS = ("semcov-keys/1", FORMAT)
@@ -299,6 +300,7 @@ class Security:
         self.keyring = None if mission_id is None else mission_keyring(keyring, mission_id)
         self._signer: Ed25519PrivateKey | None = None
         self._verifier: Ed25519PublicKey | None = None
+        self._verified: dict[bytes, None] = {}  # the last VERIFIED_KEPT broadcasts that verified, oldest first
 
     def for_mission(self, mission_id: bytes) -> "Security":
         """The same team and keys, bound to mission `mission_id` (16 bytes)."""
@@ -356,14 +358,19 @@ class Security:
                     raise
         if len(data) < SIGNATURE_BYTES + 1:
             raise SemcovError(f"auth: byte 0: message of {len(data)} bytes cannot hold a {SIGNATURE_BYTES}-byte signature")
+        raw = bytes(data)
+        if raw in self._verified:  # the same bytes verified a moment ago (an unchanged heartbeat): no new check needed
+            return True
         if self._verifier is None:
             self._verifier = Ed25519PublicKey.from_public_bytes(self.base.public_key())
-        view = memoryview(data)
-        cut = len(data) - SIGNATURE_BYTES
+        cut = len(raw) - SIGNATURE_BYTES
         try:
-            self._verifier.verify(bytes(view[cut:]), self._signed(view[:cut]))
+            self._verifier.verify(raw[cut:], self._signed(raw[:cut]))
         except InvalidSignature:
             raise SemcovError(f"auth: byte {cut}: not signed by the server for {bcast_key(self.mission)}") from None
+        self._verified[raw] = None
+        if len(self._verified) > VERIFIED_KEPT:
+            del self._verified[next(iter(self._verified))]
         return True
 
     # ---- handshake: the long-term per-robot key, its own tag domain --------------------------------
