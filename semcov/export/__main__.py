@@ -1,6 +1,8 @@
 """python -m semcov.export mcap RUN_DIR [--out FILE] | replay RUN_DIR [--out FILE] [--fps N]
                           | live RUN_DIR [--endpoint LOCATOR] [--domain N] [--rate R]
                           | nav2 RUN_DIR [--out DIR] | layout RUN_DIR [--out FILE]
+                          | bridge WORLD --operator NAME [--keys FILE] [--endpoint L] [--ros-endpoint L]
+                          | operator-key KEYS NAME
 
 `mcap` writes the run in RUN_DIR (output directory of `python -m semcov.run`) as ROS 2 messages in
 an MCAP file (default RUN_DIR/mission.mcap) and prints the message count per topic. `replay` writes
@@ -10,9 +12,11 @@ key-expression layout (`semcov.export.live`) and prints the messages per topic. 
 robot's occupancy (free where the plan admits it) as Nav2 map_server files `<robot>.yaml` +
 `<robot>.pgm` (default folder RUN_DIR/nav2, `semcov.export.occupancy`). `layout` writes a Foxglove
 layout for the run's MCAP (default RUN_DIR/foxglove_layout.json; `mcap` writes it beside the MCAP
-file too, `semcov.export.foxglove`). Exit statuses: 0 success; 2 bad input (no plan.json,
-unreadable files, a message that does not fit its type, a run without grounded trajectories, a bad
-or unreachable Zenoh endpoint).
+file too, `semcov.export.foxglove`). `bridge` joins a running mission of WORLD as an operator and
+applies the maps and corrections ROS 2 publishes on /semcov/in/* (`semcov.export.bridge`);
+`operator-key` adds a fresh key for such an operator to the mission's key file. Exit statuses:
+0 success; 2 bad input (no plan.json, unreadable files, a message that does not fit its type, a run
+without grounded trajectories, a bad or unreachable Zenoh endpoint, a bad key file).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import time
 from pathlib import Path
 
 from semcov.config.cli import exit_status
+from semcov.export.bridge import DEFAULT_FREE, DEFAULT_OCCUPIED
 
 RUN_DIR_HELP = "output directory of python -m semcov.run (holds plan.json)"
 # subcommand -> (help, help of --out); every one takes RUN_DIR and --out
@@ -52,6 +57,24 @@ def build_parser() -> argparse.ArgumentParser:
     live.add_argument("--rate", type=float, default=1.0, help="mission seconds per wall second (default 1; 0 = as fast as possible)")
     live.add_argument("--wait", type=float, default=2.0, help="seconds to wait for a subscriber before the first message (default 2)")
     live.add_argument("--linger", type=float, default=1.0, help="seconds to stay connected after the last message, serving latched topics (default 1)")
+    bridge = sub.add_parser("bridge", help="join a running mission as an operator: apply maps and corrections ROS 2 publishes (semcov.export.bridge)")
+    bridge.add_argument("world", type=Path, help="the mission's world file")
+    bridge.add_argument("--operator", required=True, help="the bridge's participant name: its key is robots.NAME of the key file")
+    bridge.add_argument("--operators", help="comma-separated: every --operator the server was started with, in its order (default: --operator)")
+    bridge.add_argument("--keys", type=Path, help="key file (default: the world's sharing.auth)")
+    bridge.add_argument("--key", default="mission", help="mission key, as the server's --key (default mission)")
+    bridge.add_argument("--endpoint", help="the mission server's Zenoh locator (default: the world's sharing.endpoint)")
+    bridge.add_argument("--ros-endpoint", default="tcp/127.0.0.1:7447", help="Zenoh router of the ROS 2 graph (default tcp/127.0.0.1:7447, rmw_zenohd's)")
+    bridge.add_argument("--domain", type=int, default=0, help="ROS domain id, 0..232 (default 0)")
+    bridge.add_argument("--via", choices=["zenoh", "rclpy"], default="zenoh", help="rmw_zenoh key expressions (default) or a ROS 2 node")
+    bridge.add_argument("--occupied-class", help=f"class (name or id) an occupied cell of /semcov/in/map becomes (default {DEFAULT_OCCUPIED})")
+    bridge.add_argument("--free-class", help=f"class (name or id) a free cell of /semcov/in/map becomes (default {DEFAULT_FREE})")
+    bridge.add_argument("--free-for", help="robot whose capabilities say what is free in /semcov/in/map (default: the team's first)")
+    bridge.add_argument("--no-zenoh-auth", action="store_true", help="no Zenoh login to the server (wire tags still checked)")
+    bridge.add_argument("--max-wall-s", type=float, default=600.0, help="seconds to run (default 600); SIGINT/SIGTERM end it sooner")
+    opkey = sub.add_parser("operator-key", help="add a fresh key for an operator (the bridge) to a mission's key file")
+    opkey.add_argument("keys", type=Path, help="key file (python -m semcov.sharing.auth), rewritten with mode 0600")
+    opkey.add_argument("operator", help="the operator's participant name")
     return parser
 
 
@@ -121,7 +144,37 @@ def main_mcap(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"mcap": main_mcap, "replay": main_replay, "nav2": main_nav2, "layout": main_layout, "live": main_live}
+def main_bridge(args: argparse.Namespace) -> int:
+    """The `bridge` subcommand: runs until --max-wall-s or a signal, then prints what it applied."""
+    import signal
+    import threading
+
+    from semcov.export.bridge import BridgeOptions, run_bridge
+    from semcov.pipeline import load_world
+
+    operators = tuple(n.strip() for n in args.operators.split(",")) if args.operators else ()
+    options = BridgeOptions(args.operator, operators, args.key, args.keys, args.endpoint, args.ros_endpoint, args.domain, args.via,
+                            not args.no_zenoh_auth, args.occupied_class, args.free_class, args.free_for, args.max_wall_s)
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    report = run_bridge(load_world(args.world), options, log=lambda line: print(line, flush=True), stop=stop)
+    print(f"bridge: {report.applied} messages applied, {report.refused} refused, {report.dropped} dropped; "
+          f"{report.corrections} corrections of {report.cells_sent} cells sent, {report.accepted} accepted, {report.wall_s:.1f} s", flush=True)
+    return 0
+
+
+def main_operator_key(args: argparse.Namespace) -> int:
+    """The `operator-key` subcommand."""
+    from semcov.export.bridge import add_operator_key
+
+    add_operator_key(args.keys, args.operator)
+    print(f"wrote {args.keys}: a key robots.{args.operator} for the operator (give the server --operator {args.operator})")
+    return 0
+
+
+COMMANDS = {"mcap": main_mcap, "replay": main_replay, "nav2": main_nav2, "layout": main_layout, "live": main_live,
+            "bridge": main_bridge, "operator-key": main_operator_key}
 
 
 def main(argv: list[str] | None = None) -> int:
