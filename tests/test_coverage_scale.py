@@ -280,18 +280,18 @@ def test_nearest_pending_matches_brute_force(case_seed):
     rng = np.random.default_rng(case_seed)
     rows, cols = (int(v) for v in rng.integers(1, 70, size=2))
     pending = rng.random(rows * cols) < float(rng.choice([0.001, 0.01, 0.1, 0.6]))
-    counts, offsets, level_rows, level_cols = _pyramid_build(pending, rows, cols)
-    stack_node = np.empty(4 * len(offsets) + 4, dtype=np.int64)
-    stack_key = np.empty(4 * len(offsets) + 4, dtype=np.int64)
+    pyr = _pyramid_build(pending, rows, cols)
+    stack_node = np.empty(4 * len(pyr.offsets) + 4, dtype=np.int64)
+    stack_key = np.empty(4 * len(pyr.offsets) + 4, dtype=np.int64)
     idx = np.arange(rows * cols)
     for _ in range(20):
         live = np.flatnonzero(pending)
         if len(live) and rng.random() < 0.5:
             for cell in rng.choice(live, size=min(len(live), int(rng.integers(1, 5))), replace=False):
                 pending[cell] = False
-                _pyramid_remove(counts, offsets, level_cols, cols, int(cell))
+                _pyramid_remove(pyr, int(cell))
         r, c = int(rng.integers(rows)), int(rng.integers(cols))
-        got = _nearest_pending(counts, offsets, level_rows, level_cols, rows, cols, r, c, stack_node, stack_key)
+        got = _nearest_pending(pyr, r, c, stack_node, stack_key)
         if not pending.any():
             assert got == -1
             continue

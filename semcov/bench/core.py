@@ -23,7 +23,7 @@ import platform
 import statistics
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -127,7 +127,8 @@ def _growth_report(growth: dict) -> list[str]:
     return lines
 
 
-def _time(fn, repeats: int) -> list[float]:
+def time_samples(fn: Callable[[], Any], repeats: int) -> list[float]:
+    """Wall times (s) of `repeats` runs of `fn` after one untimed warm-up run."""
     fn()
     samples = []
     for _ in range(repeats):
@@ -153,9 +154,9 @@ def main(args: argparse.Namespace) -> int:
         team = random_team(grid, n_robots, args.seed)
         fn = (lambda g=grid, t=team: plan_capability_aware(g, t)) if what == "plan" else (lambda g=grid, t=team: geodesic_voronoi(g, t))
         repeats = args.repeats if rows <= 200 else max(5, args.repeats // 3)
-        cases.append((f"{what} {rows}x{rows}, {n_robots} robots", _time(fn, repeats), target))
+        cases.append((f"{what} {rows}x{rows}, {n_robots} robots", time_samples(fn, repeats), target))
     mask = generate_mask(108, 192, seed=args.seed, pixels_per_cell=10)  # 1080 x 1920 pixels
-    cases.append(("aggregate 1920x1080 mask -> 200x200", _time(lambda: grid_from_mask(mask, 200, 200), args.repeats), 1.0))
+    cases.append(("aggregate 1920x1080 mask -> 200x200", time_samples(lambda: grid_from_mask(mask, 200, 200), args.repeats), 1.0))
 
     machine = f"{platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}"
     print(f"machine: {machine}")

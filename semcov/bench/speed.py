@@ -23,7 +23,6 @@ import os
 import platform
 import statistics
 import tempfile
-import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -31,6 +30,7 @@ import numpy as np
 import yaml
 
 from semcov.bench.configs import Config, make_config
+from semcov.bench.core import time_samples
 from semcov.maps.sources import load_world, world_from_dict
 from semcov.planning.baselines.common import rooted_part, roots, terrain_graph
 from semcov.planning.baselines.lsmcpp import SearchParams, half_cell_search, plan_lsmcpp
@@ -39,13 +39,7 @@ from semcov.planning.baselines.mfc import plan_mfc, rooted_tree_cover
 
 def _median_s(fn: Callable[[], Any], repeats: int) -> float:
     """Median wall time (s) of `repeats` runs of `fn` after one untimed warm-up run."""
-    fn()
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - t0)
-    return statistics.median(samples)
+    return statistics.median(time_samples(fn, repeats))
 
 
 def inline_world(rows: int, cols: int, seed: int) -> dict[str, Any]:

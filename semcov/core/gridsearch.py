@@ -7,12 +7,14 @@ pays a one-off compile.
 Neighbour order: every search of the package visits the 4-neighbours of a cell in ONE order, up
 (row - 1), down (row + 1), left (col - 1), right (col + 1): `NEIGHBOUR_DR`, `NEIGHBOUR_DC`.
 
-One breadth-first search: `bfs_run` (and `bfs_fill`, its one-seed form) is the BFS of the package (grid distances, connected
-components, connectivity tests); the planners' kernels (`semcov.planning.baselines`, the balanced
+One breadth-first search: `bfs_run` (and `bfs_fill`, its one-seed form) is the BFS of the
+package (grid distances, connected components, connectivity tests); the planners' kernels (`semcov.planning.baselines`, the balanced
 planner) call it rather than keep their own queue loops.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -90,6 +92,29 @@ def bfs_run(ok, n_rows, n_cols, n_seeds, dist, queue, parent):
     return tail
 
 
+class AStarWork(NamedTuple):
+    """Workspaces of `_astar` for an R x C grid (n = R * C): stamp, g, parent (n,) int64 and heap
+    (4n + 1,) int64; an entry of g or parent is valid where stamp equals the call's id."""
+
+    stamp: np.ndarray
+    g: np.ndarray
+    parent: np.ndarray
+    heap: np.ndarray
+
+
+class Pyramid(NamedTuple):
+    """Count pyramid of pending targets (block comment before `_pyramid_build`): counts (int32, all
+    levels), offsets, level_rows, level_cols (int64, one entry per level) and the grid's n_rows,
+    n_cols."""
+
+    counts: np.ndarray
+    offsets: np.ndarray
+    level_rows: np.ndarray
+    level_cols: np.ndarray
+    n_rows: int
+    n_cols: int
+
+
 @njit(cache=True)
 def _heap_push(heap, size, key):
     i = size
@@ -124,14 +149,15 @@ def _heap_pop(heap, size):
 
 
 @njit(cache=True)
-def _astar(allowed, src, dst, stamp, call_id, g, parent, heap, out):
+def _astar(allowed, src, dst, work, call_id, out):
     """A* from flat cell `src` to `dst`; writes dst, ..., first step (reversed) into `out`.
 
     Priority is the lexicographic (f, h, flat index) with f = g + h and h the Manhattan distance,
     packed into one int64. Returns the number of cells written (0 if unreachable or src == dst).
-    `stamp`, `g`, `parent`, `heap` are workspaces reused across calls (stamp == call_id marks the
+    `work` (an `AStarWork`) holds workspaces reused across calls (stamp == call_id marks the
     entries that belong to this call), so a call costs only what it explores.
     """
+    stamp, g, parent, heap = work
     n_rows, n_cols = allowed.shape
     n = n_rows * n_cols
     span = n_rows + n_cols + 1
@@ -191,12 +217,10 @@ def astar_path(allowed, start_r, start_c, goal_r, goal_c):
         return np.empty(0, dtype=np.int64)
     if src == dst:
         return np.array([src], dtype=np.int64)
-    stamp = np.zeros(n, dtype=np.int64)
-    g = np.zeros(n, dtype=np.int64)
-    parent = np.zeros(n, dtype=np.int64)
-    heap = np.empty(4 * n + 1, dtype=np.int64)
+    work = AStarWork(np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64),
+                     np.empty(4 * n + 1, dtype=np.int64))
     out = np.empty(n, dtype=np.int64)
-    count = _astar(allowed, src, dst, stamp, 1, g, parent, heap, out)
+    count = _astar(allowed, src, dst, work, 1, out)
     if count == 0:
         return np.empty(0, dtype=np.int64)
     path = np.empty(count + 1, dtype=np.int64)
@@ -224,8 +248,7 @@ _RING_RADIUS = 4  # Manhattan radius (cells) scanned ring by ring before the pyr
 def _pyramid_build(targets_flat, n_rows, n_cols):
     """Count pyramid of the True cells of `targets_flat` (row-major (R*C,) bool).
 
-    Returns (counts, offsets, level_rows, level_cols): see the block comment above; the number of
-    levels is len(offsets).
+    Returns a `Pyramid` (see the block comment above); the number of levels is len(offsets).
     """
     n_levels = 1
     lr = n_rows
@@ -262,12 +285,13 @@ def _pyramid_build(targets_flat, n_rows, n_cols):
             row_below = below + br * below_cols
             for bc in range(below_cols):
                 counts[row_here + (bc >> 1)] += counts[row_below + bc]
-    return counts, offsets, level_rows, level_cols
+    return Pyramid(counts, offsets, level_rows, level_cols, n_rows, n_cols)
 
 
 @njit(cache=True)
-def _pyramid_remove(counts, offsets, level_cols, n_cols, cell):
-    """Remove pending target `cell` (flat index) from every level of the pyramid."""
+def _pyramid_remove(pyr, cell):
+    """Remove pending target `cell` (flat index) from every level of the pyramid `pyr`."""
+    counts, offsets, level_cols, n_cols = pyr.counts, pyr.offsets, pyr.level_cols, pyr.n_cols
     r = cell // n_cols
     c = cell % n_cols
     for k in range(offsets.shape[0]):
@@ -295,15 +319,18 @@ def _block_key(k, br, bc, cr, cc, n_rows, n_cols, n):
 
 
 @njit(cache=True)
-def _nearest_pending(counts, offsets, level_rows, level_cols, n_rows, n_cols, cr, cc, stack_node, stack_key):
+def _nearest_pending(pyr, cr, cc, stack_node, stack_key):
     """The pending target nearest to (cr, cc) in Manhattan distance, ties to the smallest row-major
     index; -1 if none is pending.
 
     Scans the rings of Manhattan radius 0.._RING_RADIUS cells directly (each ring in row-major
     order, so the first hit is the answer), then searches the pyramid depth first, closest block
     first, pruning blocks whose key lower bound (see `_block_key`) is not below the best found.
-    `stack_node`, `stack_key` are workspaces of at least 4 * len(offsets) + 4 entries.
+    `pyr` is the `Pyramid`; `stack_node`, `stack_key` are workspaces of at least
+    4 * len(offsets) + 4 entries.
     """
+    counts, offsets, level_rows, level_cols = pyr.counts, pyr.offsets, pyr.level_rows, pyr.level_cols
+    n_rows, n_cols = pyr.n_rows, pyr.n_cols
     n = n_rows * n_cols
     top = offsets.shape[0] - 1
     if counts[offsets[top]] == 0:
@@ -486,17 +513,16 @@ def greedy_coverage(allowed, targets, start_r, start_c):
     n_rows, n_cols = allowed.shape
     n = n_rows * n_cols
     flat_targets = targets.ravel()
-    counts, offsets, level_rows, level_cols = _pyramid_build(flat_targets, n_rows, n_cols)
+    pyr = _pyramid_build(flat_targets, n_rows, n_cols)
+    counts, offsets = pyr.counts, pyr.offsets
     top = offsets.shape[0] - 1
     stack_node = np.empty(4 * offsets.shape[0] + 4, dtype=np.int64)
     stack_key = np.empty(4 * offsets.shape[0] + 4, dtype=np.int64)
     n_targets = counts[offsets[top]]
     # A* workspaces, allocated at the first route `_descend` cannot give (g, parent are only read
     # where stamp == call_id, so they need no clearing)
-    stamp = np.zeros(0, dtype=np.int64)
-    g = np.zeros(0, dtype=np.int64)
-    parent = np.zeros(0, dtype=np.int64)
-    heap = np.zeros(0, dtype=np.int64)
+    empty = np.zeros(0, dtype=np.int64)
+    work = AStarWork(empty, empty, empty, empty)
     seg = np.empty(n, dtype=np.int64)
     path = np.empty(max(16, 2 * n_targets + 1), dtype=np.int64)
     unreachable = np.empty(max(1, n_targets), dtype=np.int64)
@@ -511,11 +537,10 @@ def greedy_coverage(allowed, targets, start_r, start_c):
     call_id = 0
 
     if counts[cur] != 0:  # cover the start cell
-        _pyramid_remove(counts, offsets, level_cols, n_cols, cur)
+        _pyramid_remove(pyr, cur)
 
     while True:
-        best = _nearest_pending(counts, offsets, level_rows, level_cols, n_rows, n_cols,
-                                cur // n_cols, cur % n_cols, stack_node, stack_key)
+        best = _nearest_pending(pyr, cur // n_cols, cur % n_cols, stack_node, stack_key)
         if best < 0:
             break
         if labelled and not _reachable(allowed, cur, best, comp):
@@ -524,16 +549,14 @@ def greedy_coverage(allowed, targets, start_r, start_c):
             count = _descend(allowed, cur, best, seg)
             if count < 0:
                 if call_id == 0:
-                    stamp = np.zeros(n, dtype=np.int64)
-                    g = np.empty(n, dtype=np.int64)
-                    parent = np.empty(n, dtype=np.int64)
-                    heap = np.empty(4 * n + 1, dtype=np.int64)
+                    work = AStarWork(np.zeros(n, dtype=np.int64), np.empty(n, dtype=np.int64),
+                                     np.empty(n, dtype=np.int64), np.empty(4 * n + 1, dtype=np.int64))
                 call_id += 1
-                count = _astar(allowed, cur, best, stamp, call_id, g, parent, heap, seg)
+                count = _astar(allowed, cur, best, work, call_id, seg)
         if count == 0:
             unreachable[n_unreachable] = best
             n_unreachable += 1
-            _pyramid_remove(counts, offsets, level_cols, n_cols, best)
+            _pyramid_remove(pyr, best)
             if not labelled:
                 comp = np.zeros(n, dtype=np.int32)
                 queue = np.empty(n, dtype=np.int64)
@@ -549,6 +572,6 @@ def greedy_coverage(allowed, targets, start_r, start_c):
             path[length] = cell
             length += 1
             if counts[cell] != 0:
-                _pyramid_remove(counts, offsets, level_cols, n_cols, cell)
+                _pyramid_remove(pyr, cell)
         cur = best
     return path[:length].copy(), unreachable[:n_unreachable].copy()
