@@ -214,7 +214,7 @@ class MissionRobot:
         self.deferred.add(flat)
         if self.board is not None:
             self.board.drop(self.index)  # a scout that holds drops its errand (the request stays)
-        self._reroute(t, "hold")
+        self._reroute(t, "hold", held=flat)
         decision = "detour"
         if self.route.size == 0:
             decision = "viewpoint" if self._to_viewpoint(t) else self._wait_or_give_up(flat, t)
@@ -371,11 +371,13 @@ class MissionRobot:
         link = astar_path(np.ascontiguousarray(ok), self.pos[0], self.pos[1], goal[0], goal[1])
         return np.stack([link[1:] // n_cols, link[1:] % n_cols], axis=1).astype(np.int64)
 
-    def _reroute(self, t: float, trigger: str, cleared: Sequence[int] = ()) -> None:
+    def _reroute(self, t: float, trigger: str, cleared: Sequence[int] = (), held: int | None = None) -> None:
         """Re-route the robot's remaining targets around its deferred cells (a "safety" replan):
         the shorter of the greedy re-ordering of every target and a repair of the current route
         (after a hold, the route spliced around the deferred cell; after deferred cells were
-        `cleared` (flat), the route with each inserted where it adds the fewest steps)."""
+        `cleared` (flat), the route with each inserted where it adds the fewest steps). After a
+        hold on the flat cell `held`, the route then passes a cell from which the robot has not yet
+        read it (`_with_viewpoint`), so that its second look comes while it is near."""
         t0 = time.perf_counter()
         allowed = self.allowed()
         route, missed = regional_route(allowed, self.targets(), self.pos)
@@ -387,7 +389,31 @@ class MissionRobot:
             repaired = self._insert(allowed, self.route, cleared)
         if repaired is not None and len(repaired) <= len(route):
             route = repaired
+        if held is not None and route.size:
+            route = self._with_viewpoint(allowed, route, held)
         self._set_route(self.grounded(route, allowed), t, trigger, time.perf_counter() - t0)
+
+    def _with_viewpoint(self, allowed: np.ndarray, route: np.ndarray, cell: int) -> np.ndarray:
+        """`route` if it passes a cell from which this robot has not yet read the flat `cell` (and
+        may stand on), else the route with the one such cell inserted that adds the fewest steps
+        (`_insert`); `route` unchanged when there is none. A cell read as unknown needs none (its
+        reading is the same from everywhere)."""
+        assert self.belief is not None
+        if self.belief.read_unknown(cell):
+            return route
+        n_cols = allowed.shape[1]
+        fresh = [v for v in self.reader.window((cell // n_cols, cell % n_cols)).tolist()
+                 if v != cell and v != self._flat(self.pos) and allowed.reshape(-1)[v]
+                 and not self.belief.read_from(self.index, v, cell)]
+        on_route = set((route[:, 0] * n_cols + route[:, 1]).tolist())
+        if not fresh or on_route.intersection(fresh):
+            return route
+        best = route
+        for v in fresh:
+            cand = self._insert(allowed, route, [v])
+            if cand is not None and (best is route or len(cand) < len(best)):
+                best = cand
+        return best
 
     def _insert(self, allowed: np.ndarray, route: np.ndarray, cells: Sequence[int]) -> np.ndarray | None:
         """`route` ((L, 2) cells after the robot's) with each flat cell of `cells` inserted, one

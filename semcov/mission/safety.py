@@ -180,6 +180,11 @@ class TeamBelief:
             ok[i].reshape(-1)[list(cells)] = False
         return ok
 
+    def read_unknown(self, cell: int) -> bool:
+        """Whether the flat `cell`'s latest reading was unknown (the truth has no class there:
+        every viewpoint reads it so)."""
+        return bool(self._unknown[cell])
+
     def read_from(self, robot: int, view: int, cell: int) -> bool:
         """Whether robot `robot` has read the flat `cell` from the flat cell `view`."""
         return (cell, robot, view) in self._seen
