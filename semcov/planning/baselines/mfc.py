@@ -55,6 +55,7 @@ from semcov.core.plans import Plan, PlannerFailure
 from semcov.core.team import Robot
 
 NAME = "mfc"
+_FAR = np.iinfo(np.int32).max  # distance standing for "unreachable"
 _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1))
 
 
@@ -180,6 +181,18 @@ def children_csr(children: dict[int, list[int]], n: int) -> tuple[np.ndarray, np
     return ptr, kids
 
 
+def forest_csr(parent: np.ndarray, order: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Children of a forest over vertices 0..n-1 as CSR arrays (ptr (n + 1,), kids), each vertex's
+    children in the order they appear in `order` (`parent` -1 for roots)."""
+    par = parent[order]
+    has = par >= 0
+    child, par = order[has], par[has]
+    kids = child[np.argsort(par, kind="stable")]
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(par, minlength=n), out=ptr[1:])
+    return ptr, kids.astype(np.int64)
+
+
 @njit(cache=True)
 def _preorder_retained(ptr, kids, group_of, u, out, pos, stack):
     """Write into out[pos:] the pre-order of u and its descendants through children whose
@@ -284,7 +297,7 @@ def _match(heavy: list[np.ndarray], dist: np.ndarray, bound: int) -> list[int] |
     near = []
     for sub in heavy:
         d = dist[:, sub]
-        d = np.where(d < 0, np.iinfo(np.int32).max, d).min(axis=1)
+        d = np.where(d < 0, _FAR, d).min(axis=1)
         near.append([i for i in range(n_roots) if d[i] <= bound])
     match_root = match_roots(near, n_roots)
     if match_root is None:
@@ -299,7 +312,7 @@ def _match(heavy: list[np.ndarray], dist: np.ndarray, bound: int) -> list[int] |
 def _path_to(dist_i: np.ndarray, graph_flat: np.ndarray, n_cols: int, targets: np.ndarray) -> list[int]:
     """Vertices of a shortest path from the root of `dist_i` to the nearest of `targets`."""
     d = dist_i[targets]
-    d = np.where(d < 0, np.iinfo(np.int32).max, d)
+    d = np.where(d < 0, _FAR, d)
     cur = targets[int(np.argmin(d))]
     path = [cur]
     n_rows = len(dist_i) // n_cols
@@ -331,11 +344,7 @@ def rooted_tree_cover(graph: np.ndarray, starts: np.ndarray, tree: str = "bfs") 
     forest = contracted_kruskal_forest if tree == "kruskal" else contracted_bfs_forest
     parent, owner, order = forest(graph, starts)
     root_flat = [int(r) * n_cols + int(c) for r, c in starts]
-    children: dict[int, list[int]] = {}
-    for f in order:
-        if parent[f] >= 0:
-            children.setdefault(int(parent[f]), []).append(f)
-    ptr, kids = children_csr(children, n_rows * n_cols)
+    ptr, kids = forest_csr(parent, np.asarray(order, dtype=np.int64), n_rows * n_cols)
     dist = np.stack([bfs_distance(graph, int(r), int(c)).ravel() for r, c in starts])
     graph_flat = graph.ravel()
     n_vertices = len(order)
