@@ -18,7 +18,7 @@ Reported: T_loss / T_scratch (target at most 1.25), the cells survivors could re
 uncovered (target 0; counted from run 2's replayed timeline and a BFS written here), cells no
 survivor can take, and the mission's status.
 
-    python -m semcov.bench dropout [--configs 12] [--seed 0] [--out DIR]
+    python -m semcov.bench dropout [--configs 12] [--seed 0] [--at 0.5] [--timeout-s 3] [--out DIR]
 """
 
 from __future__ import annotations
@@ -113,8 +113,9 @@ def scratch_end(world, tracks: dict[str, list], survivors: list[int], t_l: float
     return t_l + longest / speed, reach
 
 
-def run_config(doc: dict[str, Any]) -> dict[str, Any]:
-    """Runs 1-3 of the module docstring for one configuration; its row."""
+def run_config(doc: dict[str, Any], at: float = 0.5, timeout_s: float = 3.0) -> dict[str, Any]:
+    """Runs 1-3 of the module docstring for one configuration, the robot lost at `at` times the
+    no-loss end with liveliness timeout `timeout_s` (heartbeat 1 s); its row."""
     from semcov.pipeline import plan_world, world_from_dict
 
     world = world_from_dict(doc)
@@ -122,8 +123,8 @@ def run_config(doc: dict[str, Any]) -> dict[str, Any]:
     _, base = _executed(world, plan)
     t0 = max(cells[-1][0] for cells in base.values())
     lost = int(np.argmax([len(p) for p in plan.paths]))
-    t_l = round(t0 / 2, 1)
-    doc = {**doc, "operations": {"dropout": {"lost": [{"robot": world.team[lost].name, "t": t_l}]}}}
+    t_l = round(at * t0, 1)
+    doc = {**doc, "operations": {"dropout": {"timeout_s": timeout_s, "lost": [{"robot": world.team[lost].name, "t": t_l}]}}}
     world = world_from_dict(doc)
     pdoc, tracks = _executed(world, plan)
     m = pdoc["mission"]
@@ -146,25 +147,31 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """Options of `python -m semcov.bench dropout` (module docstring)."""
     p.add_argument("--configs", type=int, default=12, help="configurations (default 12)")
     p.add_argument("--seed", type=int, default=0, help="sweep seed (default 0)")
+    p.add_argument("--at", type=float, default=0.5, help="when the robot is lost, as a share of the no-loss end (default 0.5)")
+    p.add_argument("--timeout-s", type=float, default=3.0, help="liveliness timeout, s (default 3; heartbeat 1 s)")
     p.add_argument("--out", type=Path, default=Path("out/dropout"), help="output directory")
 
 
 def main(args: argparse.Namespace) -> int:
     if args.configs < 1:
         raise SemcovError(f"--configs: expected a positive integer, got {args.configs}")
+    if not 0.0 < args.at < 1.0:
+        raise SemcovError(f"--at: expected a share 0 < at < 1 of the no-loss end, got {args.at}")
+    if not args.timeout_s > 1.0:
+        raise SemcovError(f"--timeout-s: expected more than the 1 s heartbeat, got {args.timeout_s}")
     t0 = time.perf_counter()
     rows = []
     for k in range(args.configs):
         doc = _doc(k, args.seed)
         if doc is not None:
-            rows.append(run_config(doc))
+            rows.append(run_config(doc, args.at, args.timeout_s))
     ratios = np.array([r["ratio"] for r in rows])
     summary = {"configs": len(rows), "ratio_mean": float(ratios.mean()), "ratio_max": float(ratios.max()),
                "within_1_25": int((ratios <= 1.25 + 1e-9).sum()),
                "survivor_reachable_uncovered": sum(r["survivor_reachable_uncovered"] for r in rows),
                "cells_no_survivor_can_take": sum(r["cells_no_survivor_can_take"] for r in rows),
                "complete": sum(r["status"] == "complete" for r in rows), "wall_s": time.perf_counter() - t0,
-               "seed": args.seed, "machine": platform.platform()}
+               "seed": args.seed, "at": args.at, "timeout_s": args.timeout_s, "machine": platform.platform()}
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps({"summary": summary, "rows": rows}, indent=1))
     print(json.dumps(summary, indent=1))
