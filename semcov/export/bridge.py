@@ -549,23 +549,34 @@ def _listen_zenoh(options: BridgeOptions, inbox: _Inbox, max_bytes: int) -> Call
     return close
 
 
-def _listen_rclpy(options: BridgeOptions, inbox: _Inbox) -> Callable[[], None]:
-    """Subscribe through a ROS 2 node (rclpy; raw CDR handed to the same readers); SemcovError
-    saying so when rclpy cannot be imported. Returns the function that stops the node."""
+def require_rclpy() -> None:
+    """SemcovError saying what to do when ROS 2's Python client library (rclpy, with nav_msgs and
+    map_msgs) cannot be imported here."""
     try:
-        import rclpy  # type: ignore[import-not-found]
-        from map_msgs.msg import OccupancyGridUpdate  # type: ignore[import-not-found]
-        from nav_msgs.msg import OccupancyGrid  # type: ignore[import-not-found]
+        import map_msgs.msg  # type: ignore[import-not-found]  # noqa: F401
+        import nav_msgs.msg  # type: ignore[import-not-found]  # noqa: F401
+        import rclpy  # type: ignore[import-not-found]  # noqa: F401
     except ImportError as e:
         raise SemcovError(f"--via rclpy: ROS 2's Python client library is not importable here ({e}); source a ROS 2 "
                           "installation (e.g. /opt/ros/jazzy/setup.bash) or use --via zenoh, which needs none") from None
+
+
+def _listen_rclpy(options: BridgeOptions, inbox: _Inbox) -> Callable[[], None]:
+    """Subscribe through a ROS 2 node (rclpy; raw CDR handed to the same readers); SemcovError
+    saying so when rclpy cannot be imported. Returns the function that stops the node."""
+    require_rclpy()
+    import rclpy  # type: ignore[import-not-found]
+    from map_msgs.msg import OccupancyGridUpdate  # type: ignore[import-not-found]
+    from nav_msgs.msg import OccupancyGrid  # type: ignore[import-not-found]
+    from rclpy.executors import SingleThreadedExecutor  # type: ignore[import-not-found]
+
     types = {OCCUPANCY_GRID: OccupancyGrid, GRID_UPDATE: OccupancyGridUpdate}
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node(NODE_NAME, context=context)
     for topic, (datatype, _) in TOPICS.items():
         node.create_subscription(types[datatype], topic, lambda raw, topic=topic: inbox.put(topic, None, bytes(raw)), 10, raw=True)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
+    executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
     thread = threading.Thread(target=executor.spin, daemon=True)
     thread.start()
@@ -601,6 +612,8 @@ def run_bridge(world: Any, options: BridgeOptions, log: Callable[[str], None] = 
     from semcov.sharing.zenoh_transport import SERVER, ZenohOptions, ZenohTransport
 
     bridge, keyring, names = open_bridge(world, options, log)
+    if options.via == "rclpy":
+        require_rclpy()  # before connecting anywhere
     ep = bridge.endpoint
     inbox = _Inbox()
     endpoint = options.endpoint or world.sharing.endpoint
