@@ -20,7 +20,7 @@ from semcov.core.plans import Plan
 from semcov.core.team import Robot, admitted_masks
 from semcov.planning.balanced.cost import OBJECTIVES, StepCost, reach_masks, team_step_costs, walk_time_s
 from semcov.planning.balanced.bound import lower_bound
-from semcov.planning.balanced.seeds import centroidal_seeds
+from semcov.planning.balanced.seeds import SEED_RESTARTS, centroidal_seeds
 from semcov.planning.balanced.orderings import (
     DIST_ROWS_MAX_ENTRIES, PROPOSED_ORDERING, SCORED, SCORED_ORDERINGS, WALK_ORDERINGS, _DistRows, _best_ordering,
     best_walk, close_path, ordered_walk,
@@ -125,47 +125,57 @@ def _boundary_edit(owner: np.ndarray, times: np.ndarray, problem: _Problem, time
                    max_edits: int, budget: list[int]) -> tuple[np.ndarray, np.ndarray, int]:
     """Step 4: hand shared cells of the longest robot m on the border of a shorter robot j's
     region to j, the cells most distant from m relative to j first, in chunks sized by the time
-    gap and halved until max(new t_m, new t_j) < t_m. Returns (owner, times, accepted edits)."""
-    shared, reach, dist, costs = problem.shared, problem.reach, problem.dist, problem.costs
+    gap and halved until max(new t_m, new t_j) < t_m; where the longest robot can hand nothing
+    on, the next longest ones try in turn (the longest time stays, the next ones fall, so cells
+    can pass along a chain of neighbours towards a robot the longest one does not border).
+    Returns (owner, times, accepted edits)."""
     n = len(times)
     edits = 0
     while edits < max_edits and n > 1 and budget[0] > 0:
-        m = int(np.argmax(times))
-        mine = shared & (owner == m)
-        moved = False
-        for j in np.argsort(times):
-            j = int(j)
-            if j == m or times[j] >= times[m]:
-                continue
-            oj = owner == j
-            nb = np.zeros_like(mine)
-            nb[1:] |= oj[:-1]
-            nb[:-1] |= oj[1:]
-            nb[:, 1:] |= oj[:, :-1]
-            nb[:, :-1] |= oj[:, 1:]
-            cells = np.argwhere(mine & reach[j] & nb)
-            if len(cells) == 0:
-                continue
-            dm, dj = dist[m][cells[:, 0], cells[:, 1]], dist[j][cells[:, 0], cells[:, 1]]
-            cells = cells[np.lexsort((-dm, dj - dm))]
-            gap = (times[m] - times[j]) / (costs[m].move_s + costs[j].move_s)
-            k = int(min(len(cells), max(1, math.floor(gap))))
-            while k >= 1:
-                o = owner.copy()
-                o[cells[:k, 0], cells[:k, 1]] = j
-                tm, tj = time_of(m, o == m), time_of(j, o == j)
-                if max(tm, tj) < times[m] - 1e-9:
-                    owner, times = o, times.copy()
-                    times[m], times[j] = tm, tj
-                    moved = True
-                    break
-                k //= 2
-            if moved:
+        moved = None
+        for m in np.argsort(-times, kind="stable"):  # the longest first (ties: the lowest index, as argmax)
+            moved = _hand_over(owner, times, problem, time_of, int(m))
+            if moved is not None or budget[0] <= 0:
                 break
-        if not moved:
+        if moved is None:
             break
+        owner, times = moved
         edits += 1
     return owner, times, edits
+
+
+def _hand_over(owner: np.ndarray, times: np.ndarray, problem: _Problem, time_of: Callable[[int, np.ndarray], float],
+               m: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """One transfer of `_boundary_edit` from robot m to the shortest robot that takes one, or None."""
+    shared, reach, dist, costs = problem.shared, problem.reach, problem.dist, problem.costs
+    mine = shared & (owner == m)
+    for j in np.argsort(times):
+        j = int(j)
+        if j == m or times[j] >= times[m]:
+            continue
+        oj = owner == j
+        nb = np.zeros_like(mine)
+        nb[1:] |= oj[:-1]
+        nb[:-1] |= oj[1:]
+        nb[:, 1:] |= oj[:, :-1]
+        nb[:, :-1] |= oj[:, 1:]
+        cells = np.argwhere(mine & reach[j] & nb)
+        if len(cells) == 0:
+            continue
+        dm, dj = dist[m][cells[:, 0], cells[:, 1]], dist[j][cells[:, 0], cells[:, 1]]
+        cells = cells[np.lexsort((-dm, dj - dm))]
+        gap = (times[m] - times[j]) / (costs[m].move_s + costs[j].move_s)
+        k = int(min(len(cells), max(1, math.floor(gap))))
+        while k >= 1:
+            o = owner.copy()
+            o[cells[:k, 0], cells[:k, 1]] = j
+            tm, tj = time_of(m, o == m), time_of(j, o == j)
+            if max(tm, tj) < times[m] - 1e-9:
+                times = times.copy()
+                times[m], times[j] = tm, tj
+                return o, times
+            k //= 2
+    return None
 
 
 def _offset_search(problem: _Problem, scorer: _Scorer, limits: SearchLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -401,8 +411,10 @@ def _plan(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None
     proposed_owner = _offset_owner(problem.dist, problem.reach, np.zeros(n), problem.fixed_owner)
     owner, times, edits = _boundary_edit(owner, times, problem, scorer.time, search.max_edits, budget)
     seeded = False
-    if n > 1 and problem.shared.any() and budget[0] > 0:  # the same steps 2-4 from seeds spread over the reach
-        _, seed_dist = centroidal_seeds(admitted, problem.reach, problem.fixed_owner, [r.start for r in team])
+    for first in range(min(n, SEED_RESTARTS) if n > 1 and problem.shared.any() else 0):
+        if budget[0] <= 0:  # the same steps 2-4 from seeds spread over the reach
+            break
+        _, seed_dist = centroidal_seeds(admitted, problem.reach, problem.fixed_owner, [r.start for r in team], first)
         grown = replace(problem, dist=seed_dist)
         s_offsets, s_owner, s_times = _offset_search(grown, scorer, search)
         s_owner, s_times, s_edits = _boundary_edit(s_owner, s_times, grown, scorer.time, search.max_edits, budget)

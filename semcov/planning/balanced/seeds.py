@@ -13,9 +13,9 @@ that reaches it from its start (a seed lies in the robot's reach, so a cell reac
 through its admitted cells is reached from its start), fixed cells (reached by one robot only, and
 the start cells) stay with their robot.
 
-Seeds (`centroidal_seeds`): farthest-first over the team's reach (robot 0's seed the cell of its
-reach farthest from its start, each next robot's the cell of its reach farthest from the seeds
-chosen so before, grid steps through each seed robot's admitted cells; ties to the first cell in
+Seeds (`centroidal_seeds`): farthest-first over the team's reach (the first robot's seed the cell
+of its reach farthest from its start, each next robot's the cell of its reach farthest from the
+seeds chosen before; the planner tries robots 0, 1, 2 first in turn, `SEED_RESTARTS`), grid steps through each seed robot's admitted cells; ties to the first cell in
 row-major order), then Lloyd iterations: partition by least grid-step distance from the seeds
 (ties to the robot listed first; fixed cells fixed), move each seed to the cell of its region
 nearest (Euclidean, in cells) to the region's centroid, until no seed moves or `LLOYD_ITERATIONS`.
@@ -30,6 +30,7 @@ import numpy as np
 from semcov.core.gridsearch import bfs_distance
 
 LLOYD_ITERATIONS = 10
+SEED_RESTARTS = 3  # seeded partitions tried per plan: farthest-first from robots 0, 1, 2 in turn
 
 
 def seed_distances(admitted: np.ndarray, seeds: Sequence[tuple[int, int]]) -> np.ndarray:
@@ -47,13 +48,15 @@ def _nearest_owner(dist: np.ndarray, reach: np.ndarray, fixed_owner: np.ndarray)
     return np.where(fixed_owner >= 0, fixed_owner, owner).astype(np.int16)
 
 
-def _farthest_first(admitted: np.ndarray, reach: np.ndarray, starts: Sequence[tuple[int, int]]) -> list[tuple[int, int]]:
-    """Initial seeds: robot 0's the cell of its reach farthest from its start, each next robot's
-    the cell of its reach farthest (least grid-step distance over the seeds chosen so far) from
-    them; a robot whose reach is only its start keeps it."""
-    seeds: list[tuple[int, int]] = []
+def _farthest_first(admitted: np.ndarray, reach: np.ndarray, starts: Sequence[tuple[int, int]], first: int = 0) -> list[tuple[int, int]]:
+    """Initial seeds, robots taken in the order first, first + 1, ... (cyclically): the first one's
+    the cell of its reach farthest from its start, each next robot's the cell of its reach
+    farthest (least grid-step distance over the seeds chosen so far) from them; a robot whose
+    reach is only its start keeps it. Returned in team order."""
+    chosen: dict[int, tuple[int, int]] = {}
     near = None  # (R, C) least grid steps from the chosen seeds (inf where none reaches)
-    for i, start in enumerate(starts):
+    for i in [(first + j) % len(starts) for j in range(len(starts))]:
+        start = starts[i]
         if near is None:
             d = bfs_distance(np.ascontiguousarray(admitted[i], dtype=bool), int(start[0]), int(start[1])).astype(float)
             score = np.where(reach[i], d, -np.inf)
@@ -63,15 +66,15 @@ def _farthest_first(admitted: np.ndarray, reach: np.ndarray, starts: Sequence[tu
             seed = (int(start[0]), int(start[1]))
         else:
             seed = divmod(int(np.argmax(score)), reach.shape[2])  # (cells no seed reaches are inf: farthest)
-        seeds.append((int(seed[0]), int(seed[1])))
-        d = bfs_distance(np.ascontiguousarray(admitted[i], dtype=bool), *seeds[-1]).astype(float)
+        chosen[i] = (int(seed[0]), int(seed[1]))
+        d = bfs_distance(np.ascontiguousarray(admitted[i], dtype=bool), *chosen[i]).astype(float)
         d[d < 0] = np.inf
         near = d if near is None else np.minimum(near, d)
-    return seeds
+    return [chosen[i] for i in range(len(starts))]
 
 
 def centroidal_seeds(admitted: np.ndarray, reach: np.ndarray, fixed_owner: np.ndarray,
-                     starts: Sequence[tuple[int, int]]) -> tuple[list[tuple[int, int]], np.ndarray]:
+                     starts: Sequence[tuple[int, int]], first: int = 0) -> tuple[list[tuple[int, int]], np.ndarray]:
     """(seed cell per robot, (N, R, C) int32 grid steps from the seeds) by farthest-first seeding
     and Lloyd iterations (module docstring). Every seed lies in its robot's reach.
 
@@ -80,8 +83,9 @@ def centroidal_seeds(admitted: np.ndarray, reach: np.ndarray, fixed_owner: np.nd
         reach: (N, R, C) bool cells each robot reaches from its start through them.
         fixed_owner: (R, C) int16 the robot a cell is fixed to, -1 for shared and unreached cells.
         starts: each robot's start (row, col).
+        first: the robot whose seed farthest-first seeding places first.
     """
-    seeds = _farthest_first(admitted, reach, starts)
+    seeds = _farthest_first(admitted, reach, starts, first)
     dist = seed_distances(admitted, seeds)
     rows, cols = np.indices(fixed_owner.shape)
     for _ in range(LLOYD_ITERATIONS):
