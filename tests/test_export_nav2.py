@@ -160,7 +160,7 @@ def test_without_dynamics_the_capability_set_is_the_mask(run_dir):
     folder, summary = write_nav2(run_dir, run_dir / "maps")
     got = as_semcov(load_map(folder / "spot.yaml")["data"], 3, 4)
     assert got.tolist() == np.where(np.array(GRID) == 6, 0, np.where(np.array(GRID) >= 0, 100, -1)).tolist()
-    assert summary["spot"] == {"free": 8, "not_admitted": 3, "unknown": 1}
+    assert (summary["spot"].free, summary["spot"].not_admitted, summary["spot"].unknown) == (8, 3, 1)
 
 
 def test_bad_input_names_the_field_and_writes_nothing(run_dir, tmp_path, capsys):

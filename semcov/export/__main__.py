@@ -119,7 +119,7 @@ def main_nav2(args: argparse.Namespace) -> int:
 
     out, summary = write_nav2(args.run_dir, args.out)
     for name, n in summary.items():
-        print(f"{out / (name + '.yaml')}: {n['free']} free, {n['not_admitted']} not admitted, {n['unknown']} unknown cells")
+        print(f"{out / (name + '.yaml')}: {n.free} free, {n.not_admitted} not admitted, {n.unknown} unknown cells")
     return 0
 
 

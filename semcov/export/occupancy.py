@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -133,7 +134,16 @@ def nav2_yaml(image: str, cell_m: float) -> str:
             f"negate: 0\noccupied_thresh: {OCCUPIED_THRESH}\nfree_thresh: {FREE_THRESH}\n")
 
 
-def write_nav2(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict[str, dict[str, int]]]:
+@dataclass(frozen=True)
+class OccupancyCounts:
+    """Cells of one robot's occupancy grid: free for it (0), known but not admitted (100), unknown (-1)."""
+
+    free: int
+    not_admitted: int
+    unknown: int
+
+
+def write_nav2(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict[str, OccupancyCounts]]:
     """Write `<R>.yaml` + `<R>.pgm` per robot of the run in `run_dir` into `out_dir` (default
     RUN_DIR/nav2); returns (folder, per ROS name the count of free, not admitted and unknown
     cells). All files are written beside their targets first and renamed into place only when
@@ -155,7 +165,7 @@ def write_nav2(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict[s
     except OSError as e:
         raise SemcovError(f"export: cannot create {out_dir} ({e.strerror})") from None
     staged: list[tuple[Path, Path]] = []
-    summary: dict[str, dict[str, int]] = {}
+    summary: dict[str, OccupancyCounts] = {}
     try:
         for name, v in zip(names, values):
             for target, data in ((out_dir / f"{name}.pgm", pgm_bytes(v)), (out_dir / f"{name}.yaml", nav2_yaml(f"{name}.pgm", cell_m).encode())):
@@ -163,8 +173,7 @@ def write_nav2(run_dir: Path, out_dir: Path | None = None) -> tuple[Path, dict[s
                 with os.fdopen(fd, "wb") as f:
                     f.write(data)
                 staged.append((Path(tmp_name), target))
-            summary[name] = {"free": int((v == FREE).sum()), "not_admitted": int((v == NOT_ADMITTED).sum()),
-                             "unknown": int((v == UNKNOWN).sum())}
+            summary[name] = OccupancyCounts(int((v == FREE).sum()), int((v == NOT_ADMITTED).sum()), int((v == UNKNOWN).sum()))
     except OSError as e:
         for tmp, _ in staged:
             tmp.unlink(missing_ok=True)
