@@ -259,6 +259,7 @@ def final_state(node: AgentNode, code: int, reason: str, speedup: float) -> dict
         "epoch_notes": ep.notes,
         "replans": len(mr.replans),
         "violations": mr.violations,
+        "holds": [{"t_s": h.t, "cell": list(h.cell), "admission": h.admission, "decision": h.decision} for h in mr.holds],
         "cells_covered": int(mr.covered.sum()),
         "bytes_sent_by_type": bytes_by_kind(bus.log),
         "bytes_sent": sum(r.nbytes for r in bus.log),
