@@ -40,7 +40,15 @@ Method:
    paths, so the coverage walks stay short.
 4. Boundary editing: the longest robot hands shared cells on the border of another robot's region
    (most distant from its own start relative to the other robot's first) to that robot in chunks
-   sized by the time gap, halving the chunk until a transfer lowers the pair's longer time.
+   sized by the time gap, halving the chunk until a transfer lowers the pair's longer time; where
+   the longest robot can hand nothing on, the next longest ones try in turn (cells then pass
+   along a chain of neighbours).
+4b. Seeded partitions (`seeds`): steps 2-4 again, three times, with each robot's distances taken
+   from a seed cell of its reach instead of its start (farthest-first seeds, from robots 0, 1 and 2
+   in turn, then Lloyd iterations towards the regions' centroids); the best of the four partitions
+   goes on. A seeded region may lie beyond cells other robots own: the robot travels through them
+   (through its own admitted cells) and covers only its region, so a team started close together
+   (one staging area) or behind a narrow corridor no longer leaves robots idle.
 5. Ordering: each robot's region is ordered by the fastest, under the cost model, of 17 walks
    (WALK_ORDERINGS): the project's coverage ordering (`semcov.planning.proposed.coverage.coverage_path`) and two
    row-lane orderings (`_lane_walk`, with and without running on through up to 3 non-target cells),
@@ -52,6 +60,8 @@ Method:
 6. Walk sharing and re-balancing: a shared cell of robot m that another robot's walk already passes
    goes to that robot (its walk is unchanged) when m's walk over the rest is faster; then step 4
    runs again on the walks; repeated until neither helps.
+With `tours=True` every walk returns to its start (the walks' way back is a shortest path; the
+partitions are scored with it, in seconds without its turns, and the 2-opt tour closes its loop).
 Every partition is scored with real walks under the cost model (steps 3-4 and step 6's boundary
 edits: the faster of the two row-lane orderings SCORED_ORDERINGS); the objective is the descending
 vector of robot times, compared lexicographically (the longest first), and no step accepts a change
@@ -63,7 +73,8 @@ Deterministic: `seed` is unused, and the search effort is bounded by a count of 
 (`walk_budget_cells`), not by the clock.
 
 Modules: `cost` (the cost model), `bound` (lower bounds, for the benchmark),
-`walks` (walk kernels), `orderings` (the 17 orderings and the fastest), `search` (the partition search).
+`walks` (walk kernels), `orderings` (the 17 orderings and the fastest), `seeds` (seeded
+partitions), `search` (the partition search).
 """
 
 from __future__ import annotations
