@@ -16,10 +16,10 @@ off. Per row:
   reachable cell covered and nobody stranded), stranded robots.
 
     python -m semcov.bench safety [--styles grid,organic] [--worlds 4] [--size 512] [--seed0 S]
-        [--model LABEL=WEIGHTS[:FAMILY]]... [--settings perfect,0.05/1,0.05/2,0.05/3] [--out DIR]
+        [--model LABEL=WEIGHTS[:FAMILY]]... [--no-shipped] [--settings perfect,0.05/1,0.05/2,0.05/3] [--out DIR]
 
 `--model` adds a model (e.g. a leave-one-style-out one, scored on its held-out FAMILY only); the
-shipped weights are always scored on every style of `--styles`. Writes DIR/results.json and
+shipped weights are scored on every style of `--styles` unless `--no-shipped`. Writes DIR/results.json and
 DIR/table.md.
 """
 
@@ -57,9 +57,10 @@ def _settings(text: str) -> list[tuple[float, int]]:
     return out
 
 
-def _models(specs: list[str], styles: list[str]) -> list[tuple[str, Path | None, list[str]]]:
-    """[(label, weights or None for the shipped ones, styles scored)]."""
-    out: list[tuple[str, Path | None, list[str]]] = [("shipped", None, styles)]
+def _models(specs: list[str], styles: list[str], shipped: bool = True) -> list[tuple[str, Path | None, list[str]]]:
+    """[(label, weights or None for the shipped ones, styles scored)]; the shipped weights first
+    unless `shipped` is False."""
+    out: list[tuple[str, Path | None, list[str]]] = [("shipped", None, styles)] if shipped else []
     for spec in specs:
         label, sep, rest = spec.partition("=")
         weights, _, family = rest.partition(":")
@@ -120,6 +121,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="another U-Net to score (e.g. a leave-one-style-out model on its held-out FAMILY); repeatable")
     p.add_argument("--settings", default="perfect,0.05/1,0.05/2,0.05/3",
                    help="sensing settings: 'perfect' or ERROR/CONFIRMATIONS, comma-separated (default perfect,0.05/1,0.05/2,0.05/3)")
+    p.add_argument("--no-shipped", action="store_true",
+                   help="score only the --model weights (e.g. a held-out model, the shipped rows run apart)")
     p.add_argument("--out", type=Path, default=Path("out/bench/safety"))
 
 
@@ -135,7 +138,9 @@ def main(args: argparse.Namespace) -> int:
     if args.worlds < 1:
         raise SemcovError(f"--worlds: expected at least 1, got {args.worlds}")
     settings = _settings(args.settings)
-    models = _models(args.model, styles)
+    models = _models(args.model, styles, shipped=not args.no_shipped)
+    if not models:
+        raise SemcovError("--no-shipped: give at least one --model to score")
     t0 = time.perf_counter()
     records = []
     jobs = [(label, weights, style) for label, weights, scored in models for style in scored]
