@@ -129,10 +129,15 @@ class _Table:
     def reserve(self, cells: Sequence[Cell], holds_end: bool = True) -> None:
         """Reserve a placed robot's timeline (its cell at every step; with `holds_end`, its last
         cell from then on)."""
+        steps = self.steps
         for k in range(len(cells) - 1):
-            for cell in {cells[k], cells[k + 1]}:
-                for c in self.around(cell):
-                    self.steps.setdefault(c, set()).add(k)
+            a, b = cells[k], cells[k + 1]
+            for cell in (a,) if a == b else (a, b):
+                for c in (cell,) if self.radius == 0 else self.around(cell):
+                    if c in steps:
+                        steps[c].add(k)
+                    else:
+                        steps[c] = {k}
         end = len(cells) - 1
         for c in self.around(cells[-1]) if holds_end else ():
             self.park[c] = min(self.park.get(c, INF), end)
@@ -279,6 +284,8 @@ def deconflict(tracks: Sequence[Track], separation: Separation = Separation(), o
         key = (len(placed[2]), sum(placed[3]), max(len(c) for c in placed[0]), sum(len(c) for c in placed[0]))
         if best is None or key < best[0]:
             best = (key, order, placed)
+        if key == (0, 0, max(len(c) for c in cells), sum(len(c) for c in cells)):
+            break  # placed with no wait: no order does better
     assert best is not None
     _, order, (out, waits, unplaced, trimmed) = best
     retreats = [len(_runs(o)) - len(_runs(c[:len(c) - m])) for o, c, m in zip(out, cells, trimmed)]

@@ -112,12 +112,3 @@ def with_deconfliction(world, document: dict[str, Any]) -> dict[str, Any]:
     separation = Separation(spec.ground_separation_cells, spec.uav_separation_cells)
     return {**document, "deconfliction": deconfliction_section(document, separation, orders=spec.orders, seed=world.seed)}
 
-
-def deconfliction_line(section: dict[str, Any] | None) -> str:
-    """One line on a run's deconfliction (empty without one)."""
-    if not section:
-        return ""
-    s = section
-    return (f"deconfliction ({s['timeline']} timeline): {s['conflicts_before']} conflicts before, {s['conflicts_after']} after"
-            f"{'' if s['resolved'] else ' (unresolved: ' + ', '.join(s['unplaced']) + ')'}; mission end {s['end_before_s']:.1f} s -> "
-            f"{s['end_after_s']:.1f} s (delay {s['delay_s']:.1f} s, mean per robot {s['mean_robot_delay_s']:.2f} s)")
