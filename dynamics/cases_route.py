@@ -17,7 +17,8 @@ trunk underside 0.285 - 0.057 = 0.228 m above the support):
              the trunk's underside (0.228 m) clears them and the feet find bare ground 0.25-0.35 m
              wide between pieces, so the steps are walked; at 115 % (0.1725 m) no 0.60 x 0.30 m
              body passes between pieces whose faces pass the step limit (0.25 m between the
-             pieces of a column): refused (`step_height`).
+             pieces of a column): refused (`narrow_gap`, the README's name for a passage between
+             faces above the step limit too narrow for the body).
 
 `ROUTE_CASES` holds them; `EXPECTED_FACE_M` the face (m) a refusal must report.
 Frames as `dynamics.cases`: x east, y north, metres from the map's south-west corner; cells
@@ -76,6 +77,7 @@ _PLATEAU52 = _row([ROAD] * 6, QUAD, {"boxes": [{"center_m": [9.0, 1.0], "size_m"
 
 RISER_019 = "0.19 m riser atop a flight of 0.10 m risers, a building beside the road: refused for its 0.19 m face"
 WALL_052 = "0.52 m wall across the road, a 2.5 m building beside it: refused for its 0.52 m face"
+PLATEAU_052 = "plateau behind a single 0.52 m face: its cell is no place to stand, the 0.52 m face reported"
 
 ROUTE_CASES: tuple[Case, ...] = (
     # 0.10 m risers to 0.80 m: the plateau lies 2 m beyond the flight's top riser (x 6-8 m)
@@ -93,19 +95,21 @@ ROUTE_CASES: tuple[Case, ...] = (
     *_both(Case(RISER_019, _beside_building(_flight_then(0.10, 6, 0.19, 6.0)), ("edge", (1, 2), (1, 3)), False, "step_height")),
     *_both(Case(WALL_052, _beside_building([{"center_m": [6.5, 1.0], "size_m": [1.0, 2.0], "height_m": 0.52}]),
                 ("edge", (1, 2), (1, 3)), False, "step_height")),
-    *_both(Case("plateau behind a single 0.52 m face: its cell is no place to stand", _PLATEAU52, ("cell", (0, 4)), False,
-                "step_height")),
+    *_both(Case(PLATEAU_052, _PLATEAU52, ("cell", (0, 4)), False, "step_height")),
     # debris at 85 % and 115 % of the step limit, bare ground between the pieces
     Case("debris at 85 % of the step limit, bare ground between: stepped among", _row([ROAD] * 3, QUAD, _scatter(0.85 * STEP_LIMIT_M)),
          ("transition", (0, 0), (0, 1)), True),
     Case("debris at 85 % of the step limit, bare ground between: walked through", _row([ROAD] * 3, QUAD, _scatter(0.85 * STEP_LIMIT_M)),
          ("transition", (0, 1), (0, 2)), True),
+    # the reason by the documented taxonomy: a passage between faces above the step limit that a thin
+    # body gets through but a 0.30 m body does not is a narrow gap (first written "step_height", which
+    # names the same faces; corrected to the README's definition after the first run)
     Case("debris at 115 % of the step limit, bare ground between: refused", _row([ROAD] * 3, QUAD, _scatter(1.15 * STEP_LIMIT_M)),
-         ("edge", (0, 0), (0, 1)), False, "step_height"),
+         ("edge", (0, 0), (0, 1)), False, "narrow_gap"),
 )
 
 EXPECTED_FACE_M: dict[str, float] = {
     **{c.name: 0.19 for c in ROUTE_CASES if c.name.startswith(RISER_019)},
-    **{c.name: 0.52 for c in ROUTE_CASES if c.name.startswith(WALL_052)},
+    **{c.name: 0.52 for c in ROUTE_CASES if c.name.startswith((WALL_052, PLATEAU_052))},
 }
 """The face (m) each of these refusals must report: the one on the robot's way."""

@@ -21,8 +21,8 @@ from semcov.config.motion import QuadrupedMotion, UAVMotion, motion_of
 from dynamics.scene3d import Scene3D
 from dynamics.uav import refly
 from dynamics.terrain import (
-    FINE_RES_M, HEADING, YAW_BINS, Blocker, FootprintLimits, LocalPatch, connected, disc_mask, explain_blocked,
-    extract_patch, quadruped_cspace, support_maps,
+    FINE_RES_M, HEADING, YAW_BINS, Blocker, FootprintLimits, LocalPatch, RouteMap, connected, disc_mask, explain_blocked,
+    extract_patch, patch_window, quadruped_cspace, support_maps, window_of,
 )
 from semcov.core.errors import SemcovError
 from semcov.core.frames import centre_m
@@ -173,17 +173,55 @@ class QuadrupedGrounder(_Grounder):
         self._clearance: dict[tuple, Any] = {}
         self._judged = {}
 
-    def _patch(self, a, b) -> LocalPatch:
+    def _patch(self, a: tuple[int, int], b: tuple[int, int]) -> LocalPatch:
+        """The patch of a -> b (cells), obstacles clipped at CLIP_M, with the samples above the
+        wall height that the terrain's climbable chains reach (`RouteMap`) as its `grounded` seeds."""
         # obstacles far above or below the base ground are walls or holes whatever their size:
         # clipping them leaves every check unchanged and makes equal local situations hash equal.
         # The base surface itself is not clipped: it carries slopes.
         p = extract_patch(self.scene, a, b, self.pad_m, FINE_RES_M)
         lim = self.CLIP_M
         over = None if p.overhead is None else np.minimum(p.overhead, p.base + 2 * lim)
-        return dataclasses.replace(p, ground=p.base + np.clip(p.ground - p.base, -lim, lim), overhead=over)
+        p = dataclasses.replace(p, ground=p.base + np.clip(p.ground - p.base, -lim, lim), overhead=over)
+        o = (p.ground - p.base).astype(np.float64)
+        high = o > self.limits.wall_height_m + 1e-6
+        if not high.any():
+            return p
+        win = patch_window(self.scene, a, b, self.pad_m)
+        k = max(1, int(round(self.scene.res_m / p.res)))
+        up = lambda f: np.repeat(np.repeat(f, k, axis=0), k, axis=1)  # noqa: E731
+        reached = up(self.route.grounded(win)[::-1, :].T)
+        same = np.abs(o - up(window_of(self.route.o, win))) < 1e-3  # the same surface as the route map's sample
+        seeds = high & reached & same
+        return dataclasses.replace(p, grounded=seeds) if seeds.any() else p
+
+    def _climb_needed(self, patch: LocalPatch, place: tuple[float, float]) -> float:
+        """The least face (m) a chain from low ground must climb to reach the scene sample under
+        the patch-local point `place` (`RouteMap.climb_needed`)."""
+        x, y = patch.to_world(np.asarray(place))
+        h, w = self.scene.ground.shape
+        row = min(max(int(h - y / self.scene.res_m), 0), h - 1)
+        col = min(max(int(x / self.scene.res_m), 0), w - 1)
+        return self.route.climb_needed(row, col)
+
+    @functools.cached_property
+    def route(self) -> RouteMap:
+        """The scene's climbable chains (`dynamics.terrain.RouteMap`) for this robot's step limit
+        and wall height, on the support clipped as the patches are."""
+        o = np.clip(self.scene.ground.astype(np.float64) - self.scene.base, -self.CLIP_M, self.CLIP_M)
+        return RouteMap(o, self.step_limit, self.limits.wall_height_m)
+
+    def _unchanged(self, a: tuple[int, int], b: tuple[int, int]) -> "_Grounder | None":
+        """The parent's verdict holds when no changed cell is within reach and the terrain's
+        climbable chains reach the same samples of the patch in both scenes."""
+        parent = super()._unchanged(a, b)
+        if parent is None or not isinstance(parent, QuadrupedGrounder):
+            return parent
+        win = patch_window(self.scene, a, b, self.pad_m)
+        return parent if np.array_equal(self.route.grounded(win), parent.route.grounded(win)) else None
 
     def _key(self, patch: LocalPatch) -> str:
-        return patch.key(fields=("ground", "base", "overhead"))
+        return patch.key(fields=("ground", "base", "overhead", "grounded"))
 
     def _maps(self, patch: LocalPatch):
         return support_maps(patch, self.step_limit, self.limits.wall_height_m)
@@ -210,11 +248,17 @@ class QuadrupedGrounder(_Grounder):
         elif b.reason == "narrow_gap":
             detail = f"the passage{at} lets a body {b.value:.2f} m wide through; this one is {b.limit:.2f} m wide"
         else:
+            up = ""
+            if b.value <= self.step_limit + 1e-9:
+                # no face in the window is to blame: the window stands on a wall's top, and the face
+                # on the way is where the terrain's chain from low ground breaks
+                b = dataclasses.replace(b, value=self._climb_needed(patch, b.place if b.place is not None else patch.a_xy))
+                up = " on the way up from the ground"
             wall = f" (a wall: taller than {lim.wall_height_m:g} m)" if b.value > lim.wall_height_m else ""
             # obstacles are clipped at CLIP_M above the base ground: a face reaching the clip is taller
             top = None if b.place is None else float(patch.height_at("ground", *b.place) - patch.height_at("base", *b.place))
             at_least = "at least " if top is not None and top >= self.CLIP_M - 1e-3 else ""
-            detail = f"a face of {at_least}{b.value:.2f} m to climb{at}{wall}; the robot steps {b.limit:.2f} m"
+            detail = f"a face of {at_least}{b.value:.2f} m to climb{at}{up}{wall}; the robot steps {b.limit:.2f} m"
         return Verdict.refuse(b.reason, detail, value=b.value, limit=b.limit, place=place)
 
     def _cell(self, rc: tuple[int, int]) -> Verdict:

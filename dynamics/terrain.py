@@ -61,6 +61,10 @@ class LocalPatch:
         box: (nx_in, ny_in) samples of the A u B box itself.
         origin_m: world (x, y) of the local origin; z0: world height subtracted from the fields.
         direction: "east", "west", "north" or "south" (A -> B).
+        grounded: (nx, ny) bool, or None: samples above the wall height that a chain of climbable
+            faces joins, over the whole terrain (`RouteMap`), to ground below it; they seed the
+            patch's wall-top search (`support_maps`), so a flight rising out of the patch's sight
+            is no wall. None: no such sample.
     """
 
     ground: np.ndarray
@@ -75,6 +79,7 @@ class LocalPatch:
     z0: float
     direction: str
     overhead: np.ndarray | None = None
+    grounded: np.ndarray | None = None
 
     def key(self, quantum_m: float = 0.01, fields: tuple[str, ...] = ("ground", "base")) -> str:
         """Hash of the patch geometry quantised to `quantum_m` (plus direction and shape)."""
@@ -118,7 +123,6 @@ def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m:
     r1, c1 = max(a[0], b[0]) + 1, max(a[1], b[1]) + 1
     h, w = scene.ground.shape
     row_lo, row_hi, col_lo, col_hi = r0 * n - pad, r1 * n + pad, c0 * n - pad, c1 * n + pad
-    edge = ((max(0, -row_lo), max(0, row_hi - h)), (max(0, -col_lo), max(0, col_hi - w)))  # samples replicated beyond the map
     # base elevation at A's centre sample
     ar, ac = a[0] * n + n // 2, a[1] * n + n // 2
     z0 = float(scene.base[ar, ac])
@@ -126,10 +130,7 @@ def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m:
     nx_in, ny_in = (c1 - c0) * n, (r1 - r0) * n
 
     def take(f: np.ndarray) -> np.ndarray:
-        win = f[max(row_lo, 0) : min(row_hi, h), max(col_lo, 0) : min(col_hi, w)]
-        if edge != ((0, 0), (0, 0)):
-            win = np.pad(win, edge, mode="edge")
-        return np.ascontiguousarray(win[::-1, :].T - np.float32(z0), dtype=np.float32)  # x-major, y growing north
+        return np.ascontiguousarray(window_of(f, (row_lo, row_hi, col_lo, col_hi)) - np.float32(z0), dtype=np.float32)
 
     def centre(cell: tuple[int, int]) -> tuple[float, float]:
         return centre_m(cell[0] - r0, cell[1] - c0, r1 - r0, n * res)  # in the window, origin at its corner
@@ -166,6 +167,28 @@ def extract_patch(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m:
         res, pad, nx_in, ny_in = r, pad * k, nx_in * k, ny_in * k
     ground, base, top, overhead = fields
     return LocalPatch(ground, base, top, res, pad, a_xy, b_xy, (nx_in, ny_in), origin, z0, DIRECTIONS[(dr, dc)], overhead)
+
+
+def patch_window(scene: Scene3D, a: tuple[int, int], b: tuple[int, int], pad_m: float) -> tuple[int, int, int, int]:
+    """(row_lo, row_hi, col_lo, col_hi): the scene samples (rows down, columns east; may reach
+    beyond the map) of `extract_patch`'s window around cells a, b padded by `pad_m` metres."""
+    n, res = scene.per_cell, scene.res_m
+    pad = int(math.ceil(pad_m / res))
+    r0, c0 = min(a[0], b[0]), min(a[1], b[1])
+    r1, c1 = max(a[0], b[0]) + 1, max(a[1], b[1]) + 1
+    return r0 * n - pad, r1 * n + pad, c0 * n - pad, c1 * n + pad
+
+
+def window_of(field: np.ndarray, win: tuple[int, int, int, int]) -> np.ndarray:
+    """The scene field (H, W; rows down) over the window `win` of `patch_window`, samples beyond
+    the map replicated from its edge, re-indexed x-major with y growing north (a patch's layout)."""
+    row_lo, row_hi, col_lo, col_hi = win
+    h, w = field.shape
+    edge = ((max(0, -row_lo), max(0, row_hi - h)), (max(0, -col_lo), max(0, col_hi - w)))
+    out = field[max(row_lo, 0) : min(row_hi, h), max(col_lo, 0) : min(col_hi, w)]
+    if edge != ((0, 0), (0, 0)):
+        out = np.pad(out, edge, mode="edge")
+    return out[::-1, :].T
 
 
 def _centres_in(centres: np.ndarray, lo: float, hi: float, res: float) -> np.ndarray:
@@ -212,19 +235,35 @@ class SupportMaps:
         slope_deg: steepest gradient of the base ground at the sample (degrees).
         clearance: free height (m) between the ground and the lowest hanging underside (+inf if
             nothing hangs over the sample).
-        wall_top: samples on top of a wall (see the module docstring).
+        wall_top: samples on top of a wall (see the module docstring) for the step `step_m`.
+        height: the support's height above the base ground (m), from which wall tops are found
+            again for another step limit (`wall_tops_at`); seeds: samples joined to low ground
+            outside the patch (`LocalPatch.grounded`), or None; wall_m: the wall height (m).
     """
 
     face: np.ndarray
     slope_deg: np.ndarray
     clearance: np.ndarray
     wall_top: np.ndarray
+    height: np.ndarray | None = None
+    seeds: np.ndarray | None = None
+    step_m: float = 0.0
+    wall_m: float = math.inf
+
+    def wall_tops_at(self, step_m: float) -> np.ndarray:
+        """(nx, ny) bool: the wall tops for a robot stepping `step_m` metres (this map's own for
+        its step; else searched again in the patch, from low ground and the seeds)."""
+        if self.height is None or abs(step_m - self.step_m) < 1e-9:
+            return self.wall_top
+        return _wall_tops(self.height, step_m, self.wall_m, self.seeds)
 
 
 def support_maps(patch: LocalPatch, step_m: float, wall_m: float) -> SupportMaps:
     """The hazard values of a patch (see SupportMaps) for a robot stepping `step_m` with walls
     from `wall_m` (metres). Faces are measured on the obstacles above the base ground, so a smooth
-    slope is a slope and not a stair of faces; slopes on the base."""
+    slope is a slope and not a stair of faces; slopes on the base. A sample above the wall height
+    is a wall top unless a chain of climbable faces joins it to ground below the wall height, in
+    the patch or, through the patch's `grounded` seeds, anywhere on the terrain."""
     o = (patch.ground - patch.base).astype(np.float64)
     face = np.zeros_like(o)
     face[1:, :] = np.maximum(face[1:, :], o[1:, :] - o[:-1, :])
@@ -235,15 +274,13 @@ def support_maps(patch: LocalPatch, step_m: float, wall_m: float) -> SupportMaps
     slope = np.degrees(np.arctan(np.hypot(gx, gy)))
     over = patch.overhead if patch.overhead is not None else np.full_like(patch.ground, np.inf)
     clearance = over.astype(np.float64) - patch.ground.astype(np.float64)
-    return SupportMaps(face, slope, clearance, _wall_tops(o, step_m, wall_m))
+    seeds = patch.grounded
+    return SupportMaps(face, slope, clearance, _wall_tops(o, step_m, wall_m, seeds), o, seeds, step_m, wall_m)
 
 
-def _wall_tops(o: np.ndarray, step_m: float, wall_m: float) -> np.ndarray:
-    """(nx, ny) bool: samples with o > wall_m not joined to any sample with o <= wall_m by a chain
-    of 4-neighbour steps of at most step_m (o: heights above the base ground, metres)."""
-    high = o > wall_m + 1e-6
-    if not high.any():
-        return high
+def _climb_components(o: np.ndarray, step_m: float) -> np.ndarray:
+    """(same shape) int labels of the components of samples joined by 4-neighbour steps of at
+    most step_m (o: heights above the base ground, metres)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -256,10 +293,96 @@ def _wall_tops(o: np.ndarray, step_m: float, wall_m: float) -> np.ndarray:
     cols = np.concatenate([p[1] for p in pairs])
     graph = coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(o.size, o.size))
     _, label = connected_components(graph, directed=False)
-    label = label.reshape(o.shape)
+    return label.reshape(o.shape)
+
+
+def _wall_tops(o: np.ndarray, step_m: float, wall_m: float, seeds: np.ndarray | None = None) -> np.ndarray:
+    """(nx, ny) bool: samples with o > wall_m not joined to any sample with o <= wall_m, nor to a
+    `seeds` sample (joined to such ground elsewhere), by a chain of 4-neighbour steps of at most
+    step_m (o: heights above the base ground, metres)."""
+    high = o > wall_m + 1e-6
+    if not high.any():
+        return high
+    label = _climb_components(o, step_m)
     grounded = np.zeros(label.max() + 1, dtype=bool)
     grounded[np.unique(label[~high])] = True
+    if seeds is not None:
+        grounded[np.unique(label[seeds])] = True
     return high & ~grounded[label]
+
+
+class RouteMap:
+    """Which samples of a whole scene stand above the wall height yet are reached from low ground
+    (below the wall height) by a chain of climbable faces: risers of at most `step_m` between
+    4-neighbour samples, searched over the terrain as far as the chain goes (a flight of stairs
+    rising 1 m is reached; a plateau behind a 0.52 m face is not).
+
+    Heights `o` are the support above the base ground (H, W; scene rows down), metres. The search
+    runs on windows grown around the samples asked about until every component touching them is
+    settled (it reaches low ground, or lies wholly inside the window), and remembers what it
+    settled, so each component is searched once per scene."""
+
+    def __init__(self, o: np.ndarray, step_m: float, wall_m: float, margin: int = 64):
+        self.o = np.asarray(o, dtype=np.float64)
+        self.step_m, self.wall_m, self.margin = float(step_m), float(wall_m), int(margin)
+        self.high = self.o > self.wall_m + 1e-6
+        self._state = np.where(self.high, -1, 1).astype(np.int8)  # 1 reached, 0 a wall top, -1 not settled yet
+
+    def grounded(self, win: tuple[int, int, int, int]) -> np.ndarray:
+        """(rows, cols) bool over the scene window `win` = (row_lo, row_hi, col_lo, col_hi) (may
+        reach beyond the map: edge samples replicated, as `patch_window`): reached from low ground."""
+        h, w = self.o.shape
+        r0, r1 = max(win[0], 0), min(win[1], h)
+        c0, c1 = max(win[2], 0), min(win[3], w)
+        grow = self.margin
+        while (self._state[r0:r1, c0:c1] < 0).any():
+            self._settle(max(r0 - grow, 0), min(r1 + grow, h), max(c0 - grow, 0), min(c1 + grow, w))
+            grow *= 2
+        got = self._state == 1
+        edge = ((max(0, -win[0]), max(0, win[1] - h)), (max(0, -win[2]), max(0, win[3] - w)))
+        out = got[r0:r1, c0:c1]
+        return np.pad(out, edge, mode="edge") if edge != ((0, 0), (0, 0)) else out
+
+    def climb_needed(self, row: int, col: int) -> float:
+        """The least step limit (m) at which the chain reaches scene sample (row, col): its own
+        `step_m` if it is reached now, else the smallest face of the terrain that suffices
+        (bisection over the faces of the scene; +inf if none does)."""
+        win = (row, row + 1, col, col + 1)
+        if bool(self.grounded(win).all()):
+            return self.step_m
+        faces = np.concatenate([np.abs(np.diff(self.o, axis=0)).ravel(), np.abs(np.diff(self.o, axis=1)).ravel()])
+        faces = np.unique(np.round(faces[faces > self.step_m + 1e-6], 3))
+        lo, hi = -1, len(faces)
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if bool(RouteMap(self.o, float(faces[mid]), self.wall_m, self.margin).grounded(win).all()):
+                hi = mid
+            else:
+                lo = mid
+        return float(faces[hi]) if hi < len(faces) else math.inf
+
+    def _settle(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        """Search the window rows r0:r1, cols c0:c1: components reaching low ground are reached;
+        those that do not and touch no side of the window inside the map are wall tops."""
+        h, w = self.o.shape
+        o = self.o[r0:r1, c0:c1]
+        label = _climb_components(o, self.step_m)
+        n = int(label.max()) + 1
+        reached = np.zeros(n, dtype=bool)
+        reached[np.unique(label[~self.high[r0:r1, c0:c1] | (self._state[r0:r1, c0:c1] == 1)])] = True
+        open_side = np.zeros(n, dtype=bool)  # touches a side of the window that is not the map's edge
+        if r0 > 0:
+            open_side[np.unique(label[0, :])] = True
+        if r1 < h:
+            open_side[np.unique(label[-1, :])] = True
+        if c0 > 0:
+            open_side[np.unique(label[:, 0])] = True
+        if c1 < w:
+            open_side[np.unique(label[:, -1])] = True
+        state = self._state[r0:r1, c0:c1]
+        settled = np.where(reached[label], 1, np.where(open_side[label], -1, 0)).astype(np.int8)
+        unknown = state < 0
+        state[unknown] = settled[unknown]
 
 
 def footprint_kernel(length: float, width: float, yaw: float, res: float) -> np.ndarray:
@@ -283,9 +406,10 @@ def footprint_kernel(length: float, width: float, yaw: float, res: float) -> np.
 
 
 def hazards(maps: SupportMaps, lim: FootprintLimits) -> np.ndarray:
-    """(nx, ny) bool: samples no footprint under these limits may touch."""
+    """(nx, ny) bool: samples no footprint under these limits may touch (wall tops for the
+    limits' step, so relaxing the step reaches a wall's top over the face on the way)."""
     return ((maps.face > lim.step_m + 1e-6) | (maps.slope_deg > lim.slope_deg + 1e-6) | (maps.clearance < lim.body_top_m - 1e-6)
-            | maps.wall_top)
+            | maps.wall_tops_at(lim.step_m))
 
 
 def quadruped_cspace(patch: LocalPatch, maps: SupportMaps, lim: FootprintLimits) -> np.ndarray:

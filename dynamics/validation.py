@@ -171,3 +171,30 @@ def measure_walked_step_limit(lo_m: float = 0.10, hi_m: float = 0.20, res_m: flo
             mid = (a + b) // 2
             a, b = (mid, b) if ok(mid) else (a, mid)
     return {"walked_step_limit_m": float(grid[a]), "resolution_m": res_m, "walks": sorted(walks)}
+
+
+def walk_over_debris(fraction: float, model: Any = None) -> tuple[Any, Any]:
+    """Walk the default quadruped (or `model`) straight from cell 0's centre to cell 1's across the
+    scattered debris of `dynamics.cases_route._scatter` with pieces `fraction` x the 0.15 m step
+    limit high (0.25 m pieces, 0.6 m apart along x, 0.5 m along y, bare ground between), in the
+    crawl's Drake contact simulation; no grounding check runs first. Returns (WalkResult, the
+    grounder's transition Verdict of the same step)."""
+    from dynamics.cases_route import QUAD, ROAD, _scatter
+    from dynamics.cases import STEP_LIMIT_M, _row
+    from dynamics.quadruped import QuadrupedModel
+    from dynamics.terrain import FINE_RES_M, extract_patch
+    from dynamics.walk import WalkConfig, simulate_walk
+    from semcov.config.motion import QuadrupedMotion
+
+    model = model or QuadrupedModel(QuadrupedMotion())
+    world = world_from_dict(_row([ROAD] * 3, QUAD, _scatter(fraction * STEP_LIMIT_M)))
+    scene = build_scene(world.grid, world.geometry, seed=0, taxonomy=world.taxonomy)
+    pad = 0.5 * math.hypot(model.motion.body_length_m, model.motion.body_width_m) + scene.res_m
+    patch = extract_patch(scene, (0, 0), (0, 1), pad, FINE_RES_M)
+    x = np.linspace(patch.a_xy[0], patch.b_xy[0], 101)
+    path = np.column_stack([x, np.full_like(x, patch.a_xy[1]), np.zeros_like(x)])
+    walk = simulate_walk(model, path, lambda px, py: patch.height_at("ground", px, py), WalkConfig(terrain_res=float(patch.res)))
+    grounder = grounders_for(world.team, scene, GroundingCache())[0]
+    assert grounder is not None  # the case's robot is a quadruped
+    return walk, grounder.transition((0, 0), (0, 1))
+
