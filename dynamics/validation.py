@@ -18,11 +18,16 @@ from typing import Any
 import numpy as np
 
 from dynamics.cases import ALL_CASES, Case
+from dynamics.cases_route import ROUTE_CASES
 from dynamics.cache import GroundingCache
 from dynamics.verdicts import Verdict
 from dynamics.grounders import grounders_for
 from dynamics.scene3d import build_scene
 from semcov.maps.sources import world_from_dict
+
+
+SUITE_CASES: tuple[Case, ...] = ALL_CASES + ROUTE_CASES
+"""The validation suite: `dynamics.cases` and the route and debris cases of `dynamics.cases_route`."""
 
 
 def judge(case: Case, cache: GroundingCache | None = None) -> Verdict:
@@ -59,7 +64,7 @@ def simulate_accepted(case: Case, verdict: Verdict, cache: GroundingCache | None
     return memo[key]
 
 
-def run_suite(cases: tuple[Case, ...] = ALL_CASES, cache: GroundingCache | None = None, simulate: bool = True) -> dict[str, Any]:
+def run_suite(cases: tuple[Case, ...] = SUITE_CASES, cache: GroundingCache | None = None, simulate: bool = True) -> dict[str, Any]:
     """Judge every case; counts of false accepts / false rejects / wrong reasons, how many
     accepted trajectories were executed in Drake (`executed`) and how many of those left the
     tolerance (`execution_failures`), and per case rows. An undecided verdict is neither an
