@@ -14,7 +14,9 @@ def test_speed_benchmark_writes_every_case(tmp_path, capsys):
              "load 20x20 inline world (YAML, flow rows)", "world_from_dict 20x20 (no YAML)"}
     assert set(doc["summary"]) == cases and set(doc["per_instance_s"]) == cases
     assert all(len(v) == 1 and v[0] > 0 for v in doc["per_instance_s"].values())
-    assert "load average" in capsys.readouterr().out
+    assert "load average" in capsys.readouterr().out and doc["clock"] == "wall time"
+    assert main(["speed", "--instances", "1", "--repeats", "1", "--cpu", "--out", str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "speed.json").read_text())["clock"] == "CPU time of this process"
 
 
 def test_inline_world_is_a_seeded_20x20_world():

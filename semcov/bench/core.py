@@ -127,14 +127,15 @@ def _growth_report(growth: dict) -> list[str]:
     return lines
 
 
-def time_samples(fn: Callable[[], Any], repeats: int) -> list[float]:
-    """Wall times (s) of `repeats` runs of `fn` after one untimed warm-up run."""
+def time_samples(fn: Callable[[], Any], repeats: int, clock: Callable[[], float] = time.perf_counter) -> list[float]:
+    """Times (s, by `clock`: wall by default, `time.process_time` for this process's CPU time) of
+    `repeats` runs of `fn` after one untimed warm-up run."""
     fn()
     samples = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        samples.append(time.perf_counter() - t0)
+        samples.append(clock() - t0)
     return samples
 
 
