@@ -143,3 +143,18 @@ def test_a_robot_that_comes_back_rejoins_and_the_mission_completes():
     assert m.converged and m.figures["end"]["status"] == "complete"
     back = [rp for rp in m.replans if rp.robot == 0 and rp.trigger == "back"]
     assert back and back[0].route[0] == list(m.replans[[rp.trigger for rp in m.replans].index("silent")].route[0])
+
+
+def test_with_every_robot_lost_the_mission_ends_and_lists_every_cell_left():
+    from semcov.mission.loop import run_world_mission
+    from semcov.pipeline import plan_world, world_from_dict
+
+    world = world_from_dict(_world([{"robot": "spot", "t": 1.0}, {"robot": "hawk", "t": 2.0}]))
+    m = run_world_mission(world, plan_world(world, dynamics=False).plan, use_dynamics=False)
+    d = m.figures["dropout"]
+    assert not m.converged and m.figures["end"]["status"] == "incomplete"
+    assert m.duration_s == pytest.approx(4.1)  # hawk: last heartbeat at 1 s, declared once more than 3 s passed
+    visited = {tuple(c) for rp in m.replans for c in rp.route[:1]}  # where each stood when it fell silent
+    cells = {(r, c) for r in range(3) for c in range(8)}
+    assert {tuple(c) for c in d["uncovered_cells"]} <= cells - visited
+    assert sum(d["uncovered_classes"].values()) == len(d["uncovered_cells"]) >= 16

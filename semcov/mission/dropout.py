@@ -331,9 +331,10 @@ class Dropouts:
             mr.dyn_ok = dyn
         return dyn
 
-    def _state(self, robots: Sequence[MissionRobot]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(map, team owner view, visited, positions): the map and owners of the first live robot."""
-        ref = next(mr for mr in robots if mr.index not in self.live.lost)
+    def _state(self, robots: Sequence[MissionRobot], i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(map, team owner view, visited, positions): the map and owners of the first live robot
+        (of robot `i` when none is)."""
+        ref = next((mr for mr in robots if mr.index not in self.live.lost), robots[i])
         visited = np.logical_or.reduce([mr.visited for mr in robots])
         return ref.endpoint.local, ref.owner, visited, np.array([mr.pos for mr in robots], dtype=np.int64)
 
@@ -341,12 +342,9 @@ class Dropouts:
         return np.array([i not in self.live.lost for i in range(n)], dtype=bool)
 
     def _lose(self, i: int, t: float, robots: Sequence[MissionRobot], owner0: np.ndarray) -> None:
-        if len(self.live.lost) == len(robots):  # nobody left to hand over to
-            self.events.append(_Event(t, i, "lost", 0, [], np.zeros((0, 2), dtype=np.int64)))
-            return
         dyn = self._shared(robots)
         self._saved[i] = dyn[i].copy()
-        classes, owner, visited, positions = self._state(robots)
+        classes, owner, visited, positions = self._state(robots, i)
         owner = owner.copy()
         owner[np.flatnonzero(robots[i].owner == i)] = i  # what the lost robot still held, as it saw it
         h = hand_over(classes, robots[0].lut, owner, visited, i, positions, self._alive(len(robots)), dyn)
@@ -359,7 +357,7 @@ class Dropouts:
         mr = robots[i]
         if i in self._saved:
             mr.dyn_ok[i] = self._saved.pop(i)  # type: ignore[index]
-        classes, owner, visited, positions = self._state(robots)
+        classes, owner, visited, positions = self._state(robots, i)
         alive = self._alive(len(robots))
         h = rejoin(classes, mr.lut, owner, visited, i, positions, alive, mr.dyn_ok)
         down = {k for k in range(len(robots)) if self.live.silent(k, t) or k in self.live.lost}
