@@ -20,7 +20,12 @@ Rejoin (`rejoin`). A lost robot heard again takes, from where it stands, every u
 may occupy that it reaches strictly sooner (geodesic steps) than the cell's current owner, and the
 cells nobody could take that it reaches; the robots that lost or gained cells replan.
 
-`Liveliness` keeps the state; `apply_handover` applies a handover to the mission's robots.
+A robot heard again before it was declared lost goes on from its cell with the cells it held.
+
+`Liveliness` keeps the state, `apply_handover` applies a handover to the mission's robots and
+`Dropouts` is what the in-process loop (`semcov.mission.loop`) calls; a transport that has its own
+liveliness (Zenoh tokens) needs only `hand_over` and `rejoin`, whose capability table is
+`semcov.mission.robot.capability_lut(team, num_classes)`.
 """
 
 from __future__ import annotations
