@@ -81,3 +81,15 @@ def test_route_map_just_inside_and_just_outside_the_step_limit():
     for riser, reached in ((0.149, True), (0.151, False)):
         o = _stairs(riser, 6, 4, 60)  # tops 0.894 / 0.906 m, far above the 0.40 m wall height
         assert RouteMap(o, 0.15, 0.40, margin=2).grounded((0, 8, 40, 60)).all() == reached, riser
+
+
+@pytest.mark.slow
+@pytest.mark.drake
+def test_debris_the_crawl_cannot_walk_is_not_accepted():
+    """At 85 % of the step limit the scattered-debris field is fallen on by the crawl's Drake
+    walk (measured; README), so the grounding must not accept the step: check and walk agree."""
+    from dynamics.validation import walk_over_debris
+
+    walk, verdict = walk_over_debris(0.85)
+    assert not walk.ok and walk.reason == "fall" and walk.distance_m < 1.9, (walk.reason, walk.detail)
+    assert not verdict.ok and verdict.reason == "leg_collision", (verdict.status, verdict.reason, verdict.detail)
