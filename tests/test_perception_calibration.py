@@ -77,7 +77,7 @@ def test_calibrate_command_fits_on_held_out_renders_and_never_overwrites_the_shi
 def test_training_resumes_exactly_where_it_stopped(tmp_path):
     from semcov.core.errors import SemcovError
     from semcov.perception.data import render_set
-    from semcov.perception.train import TrainConfig, train_model
+    from semcov.perception.train import TrainConfig, TrainHooks, train_model
 
     images, masks = render_set(range(7200, 7203), 64)
     small = UNetConfig(widths=(8, 8, 8, 8))
@@ -93,15 +93,15 @@ def test_training_resumes_exactly_where_it_stopped(tmp_path):
 
     torch.manual_seed(0)
     with pytest.raises(KeyboardInterrupt):
-        train_model(images, masks, cfg, small, report=interrupt, checkpoint=ckpt)
+        train_model(images, masks, cfg, small, hooks=TrainHooks(report=interrupt, checkpoint=ckpt))
     assert ckpt.is_file() and not ckpt.with_name("run.ckpt.tmp").exists()
-    model, resumed, summary = train_model(images, masks, cfg, small, checkpoint=ckpt, resume=True)
+    model, resumed, summary = train_model(images, masks, cfg, small, hooks=TrainHooks(checkpoint=ckpt, resume=True))
     assert len(resumed) == 6 and summary["steps_run"] == 6
     assert resumed == pytest.approx(straight, rel=1e-4)  # the same batches and updates as without the stop
     with pytest.raises(SemcovError, match="other settings: lr"):
-        train_model(images, masks, TrainConfig(**{**cfg.__dict__, "lr": 1e-3}), small, checkpoint=ckpt, resume=True)
+        train_model(images, masks, TrainConfig(**{**cfg.__dict__, "lr": 1e-3}), small, hooks=TrainHooks(checkpoint=ckpt, resume=True))
     with pytest.raises(SemcovError, match="other training data"):
-        train_model(images[:2], masks[:2], cfg, small, checkpoint=ckpt, resume=True)
+        train_model(images[:2], masks[:2], cfg, small, hooks=TrainHooks(checkpoint=ckpt, resume=True))
     with pytest.raises(SemcovError, match="no checkpoint"):
-        train_model(images, masks, cfg, small, checkpoint=tmp_path / "none.ckpt", resume=True)
+        train_model(images, masks, cfg, small, hooks=TrainHooks(checkpoint=tmp_path / "none.ckpt", resume=True))
     assert perception_main(["train", "--resume", "--images", "1", "--out", str(tmp_path / "a.pt")]) == 2

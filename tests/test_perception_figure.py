@@ -3,7 +3,8 @@
 import cv2
 import numpy as np
 
-from semcov.perception.__main__ import UNKNOWN_RGB, label_rgb, label_shares, main
+from semcov.perception.__main__ import main
+from semcov.perception.imagefiles import UNKNOWN_RGB, label_rgb, label_shares
 from semcov.perception.render import render_scene
 from semcov.core.taxonomy import DEFAULT_CLASSES
 

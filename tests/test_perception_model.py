@@ -9,7 +9,7 @@ import torch
 from semcov.core.errors import SemcovError
 from semcov.perception.data import TEST_SEED0, render_sample, render_set
 from semcov.perception.evaluate import segmentation_metrics
-from semcov.perception.infer import _spans, predict_mask
+from semcov.perception.infer import Execution, _spans, predict_mask
 from semcov.perception.model import DEFAULT_WEIGHTS, UNet, UNetConfig, load_weights, save_weights
 from semcov.perception.render import render_scene
 from semcov.perception.segmenters import MaskSegmenter, get_segmenter
@@ -52,8 +52,8 @@ def test_tile_spans_cover_every_pixel_once(length, tile, overlap):
 
 def test_tiled_inference_matches_one_pass_and_any_size(shipped):
     image, _ = render_sample(TEST_SEED0 + 502, (150, 230))
-    whole = predict_mask(shipped, image, tile=1024)
-    tiled = predict_mask(shipped, image, tile=160, overlap=48)  # 2 x 2 tiles; context differs only near seams
+    whole = predict_mask(shipped, image, run=Execution(tile=1024))
+    tiled = predict_mask(shipped, image, run=Execution(tile=160, overlap=48))  # 2 x 2 tiles; context differs only near seams
     assert whole.shape == (150, 230) and whole.dtype == np.int16
     assert (whole == tiled).mean() > 0.93
     odd = predict_mask(shipped, image[:37, :53])

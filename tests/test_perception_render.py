@@ -5,7 +5,7 @@ import pytest
 
 from semcov.core.errors import SemcovError
 from semcov.perception.data import render_sample, sample_settings, training_target
-from semcov.perception.render import render_aerial, render_scene
+from semcov.perception.render import AerialStyle, render_aerial, render_scene
 from semcov.maps.scenes import SceneParams, generate_mask
 
 
@@ -26,7 +26,7 @@ def test_rendering_does_not_change_labels_and_colours_follow_classes():
     mask[8:24, 40:56] = 9  # pool
     mask[40:60, 20:50] = 8  # tree
     mask[30:34, 70:90] = -1  # occlusion
-    img = render_aerial(mask, seed=1, gsd_m=0.25, shadows=False, sensor_noise=False).astype(float)
+    img = render_aerial(mask, seed=1, gsd_m=0.25, style=AerialStyle(shadows=False, sensor_noise=False)).astype(float)
     inner_pool = img[12:20, 44:52].reshape(-1, 3).mean(0)
     water = img[:, 2:14].reshape(-1, 3).mean(0)
     tree = img[44:56, 24:46].reshape(-1, 3).mean(0)
@@ -41,7 +41,7 @@ def test_damage_levels_look_different():
     for level in (1, 2, 3, 4):
         mask = np.full((64, 64), 6, dtype=np.int16)
         mask[8:56, 8:56] = level
-        img = render_aerial(mask, seed=3, gsd_m=0.2, shadows=False, sensor_noise=False).astype(float)
+        img = render_aerial(mask, seed=3, gsd_m=0.2, style=AerialStyle(shadows=False, sensor_noise=False)).astype(float)
         roof = img[12:52, 12:52]
         means.append((roof.std(axis=(0, 1)).mean(), np.abs(np.diff(roof, axis=1)).mean()))
     texture = [m[1] for m in means]

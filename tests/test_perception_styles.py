@@ -4,6 +4,7 @@ farmland), realistic materials, the seeded camera model, and leave-one-style-out
 import hashlib
 import json
 import math
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -12,7 +13,7 @@ import pytest
 from semcov.core.errors import SemcovError
 from semcov.perception.__main__ import main as perception_main
 from semcov.perception.layouts import CLEAR, TREE, WATER, organic_layout, riverside_layout, rural_layout
-from semcov.perception.render import render_aerial
+from semcov.perception.render import AerialStyle, LayoutHints, render_aerial
 from semcov.perception.styles import FAMILIES, check_families, family_of, render_family, render_family_set
 
 BUILDING = (1, 2, 3, 4)
@@ -118,10 +119,9 @@ def test_rural_buildings_are_sized_in_metres_at_any_resolution():
 
 def test_field_texture_changes_field_pixels_not_the_mask():
     lay = rural_layout(128, 128, seed=1, gsd_m=0.2)
-    common = dict(seed=5, gsd_m=0.2, road_mask=lay.road, materials="real", marking=lay.marking,
-                  building_angle=lay.angle, sensor_noise=False)
-    plain = render_aerial(lay.mask, **common)
-    crops = render_aerial(lay.mask, **common, fields=lay.fields)
+    style = AerialStyle(materials="real", sensor_noise=False)
+    plain = render_aerial(lay.mask, seed=5, gsd_m=0.2, style=style, hints=replace(lay.hints(), fields=None))
+    crops = render_aerial(lay.mask, seed=5, gsd_m=0.2, style=style, hints=lay.hints())
     field = lay.fields > 0
     assert field.mean() > 0.2
     assert np.abs(plain[field].astype(int) - crops[field]).mean() > 5
@@ -130,7 +130,7 @@ def test_field_texture_changes_field_pixels_not_the_mask():
     image, mask = render_family(3, 96, "rural")
     assert np.array_equal(mask, rural_layout(96, 96, seed=3, gsd_m=_gsd(3)).mask) and image.shape == (96, 96, 3)
     with pytest.raises(SemcovError, match="fields"):
-        render_aerial(lay.mask, seed=1, fields=lay.fields[:10])
+        render_aerial(lay.mask, seed=1, hints=LayoutHints(fields=lay.fields[:10]))
 
 
 def _gsd(seed: int) -> float:
@@ -159,17 +159,18 @@ def test_other_families_render_byte_identical_to_before_the_rural_family(family,
 
 def test_real_materials_change_the_look_not_the_labels_and_tile_stays_as_it_was():
     lay = organic_layout(128, 128, seed=2, gsd_m=0.25)
-    tile = render_aerial(lay.mask, seed=11, gsd_m=0.25, road_mask=lay.road)
-    tile_again = render_aerial(lay.mask, seed=11, gsd_m=0.25, road_mask=lay.road, materials="tile")
-    real = render_aerial(lay.mask, seed=11, gsd_m=0.25, road_mask=lay.road, materials="real", marking=lay.marking,
-                         building_angle=lay.angle)
+    road = LayoutHints(road_mask=lay.road)
+    tile = render_aerial(lay.mask, seed=11, gsd_m=0.25, hints=road)
+    tile_again = render_aerial(lay.mask, seed=11, gsd_m=0.25, hints=road, style=AerialStyle(materials="tile"))
+    real = render_aerial(lay.mask, seed=11, gsd_m=0.25, style=AerialStyle(materials="real"),
+                         hints=LayoutHints(road_mask=lay.road, marking=lay.marking, building_angle=lay.angle))
     assert np.array_equal(tile, tile_again)  # the default is the tile look, drawn as before
     assert real.shape == tile.shape and not np.array_equal(real, tile)
     if lay.marking.any():  # markings are brighter than the asphalt around them
         road_only = lay.road & ~cv2.dilate(lay.marking.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
         assert real[lay.marking].mean() > real[road_only].mean() + 20
     with pytest.raises(SemcovError, match="materials"):
-        render_aerial(lay.mask, seed=1, materials="photo")
+        render_aerial(lay.mask, seed=1, style=AerialStyle(materials="photo"))
 
 
 def test_families_mix_by_seed_and_the_camera_changes_pixels_not_labels():

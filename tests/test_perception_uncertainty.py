@@ -15,7 +15,8 @@ from semcov.perception.data import TEST_SEED0, render_sample
 from semcov.perception.infer import DEFAULT_MIN_CONFIDENCE, predict_mask
 from semcov.perception.model import UNet, UNetConfig, load_weights
 from semcov.perception.segmenters import UNetSegmenter, get_segmenter, write_label_mask
-from semcov.perception.source import confident_grid, plan_truth_figures, truth_admission_figures
+from semcov.perception.source import confident_grid, truth_admission_figures
+from semcov.pipeline.perception import plan_truth_figures
 from semcov.core.plans import Plan
 from semcov.pipeline import world_from_dict
 

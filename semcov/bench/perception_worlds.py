@@ -7,7 +7,7 @@ a quadruped "spot" with the ground set and a UAV "hawk"). Starts are chosen on t
 operator would on the map: spot on the cell with the most clear-road pixels, hawk on the farthest
 cell from it that is at least 90 % UAV-admitted. Each
 world is then loaded and planned as `python -m semcov.run WORLD --no-dynamics` would, and the plan
-is judged against the truth grid (`semcov.perception.source.plan_truth_figures`):
+is judged against the truth grid (`semcov.pipeline.perception.plan_truth_figures`):
 
 - unsafe cells: cells assigned to a robot the truth forbids there, as a share of all cells;
 - truly reachable covered: cells some robot may truly enter that were assigned to such a robot;
@@ -111,7 +111,7 @@ def score_world(path: Path) -> dict:
     """Load and plan one world and run its closed loop (no motion grounding); its figures against
     the truth, or `refused`."""
     from semcov.mission.loop import run_world_mission
-    from semcov.perception.source import plan_truth_figures
+    from semcov.pipeline.perception import plan_truth_figures
     from semcov.pipeline import load_world, plan_world
 
     try:

@@ -41,7 +41,8 @@ def sample_settings(seed: int, ranges: SampleRanges = SampleRanges()) -> tuple[f
     rng = np.random.default_rng([seed, 0x5E6])
     draw = {name: float(rng.uniform(*getattr(ranges, name))) for name in SampleRanges.__dataclass_fields__}
     gsd, cell = draw.pop("gsd_m"), draw.pop("cell_m")
-    damage = tuple(float(v) for v in rng.dirichlet((2.0, 1.5, 1.5, 1.5)))
+    d = rng.dirichlet((2.0, 1.5, 1.5, 1.5))
+    damage = (float(d[0]), float(d[1]), float(d[2]), float(d[3]))
     return gsd, cell, SceneParams(damage_weights=damage, **draw)
 
 

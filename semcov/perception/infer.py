@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -24,7 +25,7 @@ from semcov.core.errors import SemcovError
 from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE  # the one default, re-exported here
 from semcov.perception.model import UNet
 
-__all__ = ["DEFAULT_MIN_CONFIDENCE", "DEFAULT_VIEWS", "VIEW_FLIPS", "image_tensor", "inference_network", "predict_mask",
+__all__ = ["DEFAULT_MIN_CONFIDENCE", "DEFAULT_VIEWS", "VIEW_FLIPS", "Execution", "image_tensor", "inference_network", "predict_mask",
            "resolve_device"]
 
 
@@ -136,29 +137,40 @@ def image_tensor(image: np.ndarray) -> torch.Tensor:
     return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0)
 
 
+@dataclass(frozen=True)
+class Execution:
+    """Where and how `predict_mask` runs the network (none of it changes the labels beyond float
+    rounding, except `overlap` near tile seams).
+
+    tile: largest tile edge in pixels; memory grows with its square.
+    overlap: context pixels trimmed from each inner tile edge.
+    device: 'cpu', 'cuda' or 'auto'.
+    num_threads: CPU threads for torch during the call (default: leave torch's setting).
+    """
+
+    tile: int = 2048
+    overlap: int = 64
+    device: str | torch.device = "cpu"
+    num_threads: int | None = None
+
+
 @torch.inference_mode()
 def predict_mask(
     model: UNet,
     image: np.ndarray,
     *,
-    tile: int = 2048,
-    overlap: int = 64,
-    device: str | torch.device = "cpu",
-    num_threads: int | None = None,
     min_confidence: float = 0.0,
     return_confidence: bool = False,
     views: int = 1,
     kinds=None,
+    run: Execution = Execution(),
 ) -> np.ndarray | tuple[np.ndarray, ...]:
     """Segment an RGB image.
 
     Args:
-        model: a trained UNet (not modified: a folded copy, `inference_network`, runs on `device`).
+        model: a trained UNet (not modified: a folded copy, `inference_network`, runs on `run.device`).
         image: (H, W, 3) uint8 RGB, any size of at least 8 x 8 pixels.
-        tile: largest tile edge in pixels; memory grows with its square.
-        overlap: context pixels trimmed from each inner tile edge.
-        device: 'cpu', 'cuda' or 'auto'.
-        num_threads: CPU threads for torch during the call (default: leave torch's setting).
+        run: tiles, device and threads (`Execution`).
         min_confidence: pixels whose top softmax probability (over the K classes and "no terrain",
             0..1) is below this become unlabelled (-1); 0 keeps every argmax. See
             `DEFAULT_MIN_CONFIDENCE` for the measured default segmenters use.
@@ -186,13 +198,14 @@ def predict_mask(
     _, h, w = x.shape
     if h < 8 or w < 8:
         raise SemcovError(f"image: expected at least 8x8 pixels, got {h}x{w}")
+    tile, overlap = run.tile, run.overlap
     if tile < 64 or overlap < 0 or 2 * overlap >= tile:
         raise SemcovError(f"segmenter: need tile >= 64 and 0 <= 2*overlap < tile, got tile={tile} overlap={overlap}")
-    dev = resolve_device(device)
+    dev = resolve_device(run.device)
     net = inference_network(model).to(dev)
     old_threads = torch.get_num_threads()
-    if num_threads:
-        torch.set_num_threads(num_threads)
+    if run.num_threads:
+        torch.set_num_threads(run.num_threads)
     try:
         stride = net.stride
         ph, pw = max(h, stride), max(w, stride)

@@ -23,11 +23,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from semcov.core.errors import SemcovError
+
+if TYPE_CHECKING:
+    from semcov.perception.render import LayoutHints
 
 WATER, B_NONE, B_MEDIUM, B_MAJOR, B_TOTAL, VEHICLE, CLEAR, BLOCKED, TREE, POOL = range(10)
 
@@ -45,6 +49,12 @@ class Layout:
     marking: np.ndarray
     angle: np.ndarray
     fields: np.ndarray | None = None
+
+    def hints(self) -> "LayoutHints":
+        """The layers `render.render_aerial` paints this layout by (`render.LayoutHints`)."""
+        from semcov.perception.render import LayoutHints
+
+        return LayoutHints(road_mask=self.road, marking=self.marking, building_angle=self.angle, fields=self.fields)
 
 
 def _check(height: int, width: int, gsd_m: float) -> None:

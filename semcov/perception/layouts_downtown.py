@@ -25,6 +25,7 @@ at any gsd.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -147,6 +148,23 @@ def _street_bands(f: _Frame, streets: list[dict], coord: np.ndarray, along: np.n
     return street, median
 
 
+@dataclass
+class _Plan:
+    """What the block and street passes of `downtown_layout` place, as polygons and points of the
+    grid frame (metres), before anything is painted."""
+
+    bld_polys: dict[tuple[int, bool], list] = field(default_factory=dict)  # (class, turned) -> polygons
+    court_polys: list = field(default_factory=list)
+    pool_polys: list = field(default_factory=list)
+    lot_polys: list = field(default_factory=list)
+    yard_polys: list = field(default_factory=list)
+    stall_lines: list = field(default_factory=list)
+    collapsed_polys: list = field(default_factory=list)
+    cars: list = field(default_factory=list)  # (u, v, along_u, along_v)
+    tree_c: list = field(default_factory=list)
+    tree_r: list = field(default_factory=list)
+
+
 def downtown_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25) -> Layout:
     """A dense city centre (module docstring): a rotated street grid of avenues and narrow streets,
     blocks of large flat-roofed buildings, parking lots, a plaza or park, collapsed blocks with
@@ -178,15 +196,36 @@ def downtown_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25) 
     median = (mu | mv) & ~crossing
     road[street & ~median] = 1
 
-    # blocks: pavement margin, then parcels of buildings, parking lots, yards; one plaza or park
+    plan = _Plan()
+    _place_blocks(rng, car_rng, f, u_streets, v_streets, plan)
+    _street_life(car_rng, tree_rng, u_streets, v_streets, half_m, plan)
+    lot = _paint_plan(f, plan, theta, mask, road, marking, angle, street)
+    # rubble from collapsed blocks onto pavement and street
+    if plan.collapsed_polys:
+        from semcov.perception.render import smooth_noise
+
+        ruin = f.fill(plan.collapsed_polys)
+        dist = cv2.distanceTransform((1 - ruin).astype(np.uint8), cv2.DIST_L2, 3) / px
+        reach = float(rng.uniform(3, 9)) * (1 + 0.6 * smooth_noise(flood_rng, h, w, 3 * px))
+        mask[(dist < reach) & (mask == CLEAR)] = BLOCKED
+    # trees (crowns may overhang the street), then vehicles on free paved ground
+    mask[f.discs(plan.tree_c, plan.tree_r) & (mask == CLEAR)] = TREE
+    polys = [f.box(*c) for c in plan.cars]
+    vehicles = f.fill(polys).astype(bool) & (mask == CLEAR) & road.astype(bool)
+    mask[vehicles] = VEHICLE
+    # flooded streets (water on street and open ground of low areas), light haze
+    if flood_rng.random() < 0.35:
+        _flood(flood_rng, mask, h, w, px, float(flood_rng.uniform(0.03, 0.15)), np.isin(mask, (CLEAR, BLOCKED)) & (street | lot))
+    _haze(flood_rng, mask, h, w, px, float(flood_rng.uniform(0.0, 0.02)))
+    return _finish(mask, road.astype(bool), marking, angle)
+
+
+def _place_blocks(rng: np.random.Generator, car_rng: np.random.Generator, f: _Frame, u_streets: list[dict],
+                  v_streets: list[dict], plan: _Plan) -> None:
+    """Blocks between the streets: a pavement margin, then parcels of buildings, parking lots and
+    yards (`_place_parcels`); one plaza or park (`_place_special`) in about 60 % of scenes."""
     collapse_p = float(rng.uniform(0.05, 0.3)) if rng.random() < 0.7 else 0.0
     damage_p = rng.dirichlet((6.0, 1.0, 1.0, 0.5))  # intact buildings dominate
-    bld_polys: dict[tuple[int, bool], list] = {}
-    court_polys, pool_polys, lot_polys, yard_polys, stall_lines = [], [], [], [], []
-    collapsed_polys: list = []
-    cars: list = []  # (u, v, along_u, along_v)
-    tree_c: list = []
-    tree_r: list = []
     special_done = rng.random() > 0.6  # a plaza or park in about 60% of scenes
     blocks = []
     for a, b in zip(u_streets[:-1], u_streets[1:]):
@@ -200,68 +239,96 @@ def downtown_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25) 
             continue
         if not special_done and kind_draw < 0.25:
             special_done = True
-            cu, cv = (u0 + u1) / 2, (v0 + v1) / 2
-            if rng.random() < 0.5:  # plaza: paved, fountain, trees along the edges
-                lot_polys.append(f.rect(u0, v0, u1, v1))
-                if rng.random() < 0.6:
-                    pool_polys.append(f.box(cu, cv, *rng.uniform(5, 12, 2)))
-                step = float(rng.uniform(7, 11))
-                for uu in np.arange(u0 + 3, u1 - 2, step):
-                    tree_c += [(uu, v0 + 3), (uu, v1 - 3)]
-                    tree_r += [float(rng.uniform(2, 3.5)), float(rng.uniform(2, 3.5))]
-            else:  # park: open land, tree clumps, two paved paths across
-                pw = float(rng.uniform(2, 4))
-                yard_polys.append(f.rect(u0, v0, u1, v1))
-                lot_polys += [f.rect(u0, cv - pw / 2, u1, cv + pw / 2), f.rect(cu - pw / 2, v0, cu + pw / 2, v1)]
-                for _ in range(int(rng.integers(6, 16))):
-                    tc = rng.uniform([u0, v0], [u1, v1])
-                    for _ in range(int(rng.integers(1, 5))):
-                        tree_c.append(tuple(tc + rng.normal(0, 3, 2)))
-                        tree_r.append(float(rng.uniform(2, 4.5)))
-                if rng.random() < 0.4:
-                    pool_polys.append(f.box(*rng.uniform([u0 + 10, v0 + 10], [max(u0 + 10, u1 - 10), max(v0 + 10, v1 - 10)]),
-                                            *rng.uniform(6, 15, 2)))
+            _place_special(rng, f, (u0, v0, u1, v1), plan)
             continue
-        for pu0, pu1 in _split(rng, u1 - u0):
-            for pv0, pv1 in _split(rng, v1 - v0):
-                gap = float(rng.uniform(0.5, 2.0))
-                a0, a1, b0, b1 = u0 + pu0 + gap / 2, u0 + pu1 - gap / 2, v0 + pv0 + gap / 2, v0 + pv1 - gap / 2
-                use = rng.random()
-                lu, lv = a1 - a0, b1 - b0
-                if use < 0.1 and not collapsed and min(lu, lv) > 14:  # surface parking lot
-                    lot_polys.append(f.rect(a0, b0, a1, b1))
-                    fill = float(rng.uniform(0.3, 0.9))
-                    rows_along_u = lu >= lv
-                    la, lc = (lu, lv) if rows_along_u else (lv, lu)  # along the rows, across them
-                    for r0 in np.arange(1.0, lc - 5.0, 17.0):  # double rows of 5.5 m stalls, 6 m aisles
-                        for row in (r0, r0 + 5.5):  # back to back, then the aisle
-                            if row + 5.5 > lc - 1.0:
-                                continue
-                            for k in np.arange(1.5, la - 2.6, 2.6):
-                                du0, dv0, du1, dv1 = (k, row, k, row + 5.5) if rows_along_u else (row, k, row + 5.5, k)
-                                stall_lines.append((a0 + du0, b0 + dv0, a0 + du1, b0 + dv1))
-                                if car_rng.random() < fill:
-                                    cu_, cv_ = k + 1.3, row + 2.75
-                                    if rows_along_u:
-                                        cars.append((a0 + cu_, b0 + cv_, 1.9, 4.5))
-                                    else:
-                                        cars.append((a0 + cv_, b0 + cu_, 4.5, 1.9))
-                    continue
-                if use < 0.15:  # a small yard of open land
-                    yard_polys.append(f.rect(a0, b0, a1, b1))
-                    continue
-                cls = int(rng.choice((B_TOTAL, B_MAJOR), p=(0.8, 0.2))) if collapsed else int(rng.choice((B_NONE, B_MEDIUM, B_MAJOR, B_TOTAL), p=damage_p))
-                poly = f.rect(a0, b0, a1, b1)
-                bld_polys.setdefault((cls, lv > lu), []).append(poly)
-                if collapsed:
-                    collapsed_polys.append(poly)
-                elif min(lu, lv) > 30 and rng.random() < 0.35:  # a courtyard
-                    t = float(rng.uniform(0.25, 0.35))
-                    court_polys.append(f.rect(a0 + t * lu, b0 + t * lv, a1 - t * lu, b1 - t * lv))
-                elif min(lu, lv) > 20 and rng.random() < 0.04:  # a rooftop pool
-                    pool_polys.append(f.box((a0 + a1) / 2, (b0 + b1) / 2, *rng.uniform(3, 8, 2)))
+        _place_parcels(rng, car_rng, f, (u0, v0, u1, v1), collapsed, damage_p, plan)
 
-    # streets: parked cars along the kerbs, cars in the lanes, street trees on medians and pavements
+
+def _place_special(rng: np.random.Generator, f: _Frame, block: tuple[float, float, float, float], plan: _Plan) -> None:
+    """A plaza (paved, a fountain, trees along the edges) or a park (open land, tree clumps, two
+    paved paths across) filling `block` (u0, v0, u1, v1 metres)."""
+    u0, v0, u1, v1 = block
+    cu, cv = (u0 + u1) / 2, (v0 + v1) / 2
+    if rng.random() < 0.5:  # plaza: paved, fountain, trees along the edges
+        plan.lot_polys.append(f.rect(u0, v0, u1, v1))
+        if rng.random() < 0.6:
+            plan.pool_polys.append(f.box(cu, cv, *rng.uniform(5, 12, 2)))
+        step = float(rng.uniform(7, 11))
+        for uu in np.arange(u0 + 3, u1 - 2, step):
+            plan.tree_c += [(uu, v0 + 3), (uu, v1 - 3)]
+            plan.tree_r += [float(rng.uniform(2, 3.5)), float(rng.uniform(2, 3.5))]
+    else:  # park: open land, tree clumps, two paved paths across
+        pw = float(rng.uniform(2, 4))
+        plan.yard_polys.append(f.rect(u0, v0, u1, v1))
+        plan.lot_polys += [f.rect(u0, cv - pw / 2, u1, cv + pw / 2), f.rect(cu - pw / 2, v0, cu + pw / 2, v1)]
+        for _ in range(int(rng.integers(6, 16))):
+            tc = rng.uniform([u0, v0], [u1, v1])
+            for _ in range(int(rng.integers(1, 5))):
+                plan.tree_c.append(tuple(tc + rng.normal(0, 3, 2)))
+                plan.tree_r.append(float(rng.uniform(2, 4.5)))
+        if rng.random() < 0.4:
+            plan.pool_polys.append(f.box(*rng.uniform([u0 + 10, v0 + 10], [max(u0 + 10, u1 - 10), max(v0 + 10, v1 - 10)]),
+                                         *rng.uniform(6, 15, 2)))
+
+
+def _place_parcels(rng: np.random.Generator, car_rng: np.random.Generator, f: _Frame,
+                   block: tuple[float, float, float, float], collapsed: bool, damage_p: np.ndarray, plan: _Plan) -> None:
+    """Cut `block` (u0, v0, u1, v1 metres) into parcels: surface parking lots (stalls, parked cars),
+    small yards, or buildings (of a collapsed block: destroyed; else damage drawn from `damage_p`),
+    some with a courtyard or a rooftop pool."""
+    u0, v0, u1, v1 = block
+    for pu0, pu1 in _split(rng, u1 - u0):
+        for pv0, pv1 in _split(rng, v1 - v0):
+            gap = float(rng.uniform(0.5, 2.0))
+            a0, a1, b0, b1 = u0 + pu0 + gap / 2, u0 + pu1 - gap / 2, v0 + pv0 + gap / 2, v0 + pv1 - gap / 2
+            use = rng.random()
+            lu, lv = a1 - a0, b1 - b0
+            if use < 0.1 and not collapsed and min(lu, lv) > 14:  # surface parking lot
+                _parking_lot(rng, car_rng, f, (a0, b0, a1, b1), plan)
+                continue
+            if use < 0.15:  # a small yard of open land
+                plan.yard_polys.append(f.rect(a0, b0, a1, b1))
+                continue
+            cls = int(rng.choice((B_TOTAL, B_MAJOR), p=(0.8, 0.2))) if collapsed else int(rng.choice((B_NONE, B_MEDIUM, B_MAJOR, B_TOTAL), p=damage_p))
+            poly = f.rect(a0, b0, a1, b1)
+            plan.bld_polys.setdefault((cls, lv > lu), []).append(poly)
+            if collapsed:
+                plan.collapsed_polys.append(poly)
+            elif min(lu, lv) > 30 and rng.random() < 0.35:  # a courtyard
+                t = float(rng.uniform(0.25, 0.35))
+                plan.court_polys.append(f.rect(a0 + t * lu, b0 + t * lv, a1 - t * lu, b1 - t * lv))
+            elif min(lu, lv) > 20 and rng.random() < 0.04:  # a rooftop pool
+                plan.pool_polys.append(f.box((a0 + a1) / 2, (b0 + b1) / 2, *rng.uniform(3, 8, 2)))
+
+
+def _parking_lot(rng: np.random.Generator, car_rng: np.random.Generator, f: _Frame,
+                 parcel: tuple[float, float, float, float], plan: _Plan) -> None:
+    """A surface parking lot on `parcel` (a0, b0, a1, b1 metres): double rows of 5.5 m stalls with
+    6 m aisles, a share of them holding a car."""
+    a0, b0, a1, b1 = parcel
+    lu, lv = a1 - a0, b1 - b0
+    plan.lot_polys.append(f.rect(a0, b0, a1, b1))
+    fill = float(rng.uniform(0.3, 0.9))
+    rows_along_u = lu >= lv
+    la, lc = (lu, lv) if rows_along_u else (lv, lu)  # along the rows, across them
+    for r0 in np.arange(1.0, lc - 5.0, 17.0):  # double rows of 5.5 m stalls, 6 m aisles
+        for row in (r0, r0 + 5.5):  # back to back, then the aisle
+            if row + 5.5 > lc - 1.0:
+                continue
+            for k in np.arange(1.5, la - 2.6, 2.6):
+                du0, dv0, du1, dv1 = (k, row, k, row + 5.5) if rows_along_u else (row, k, row + 5.5, k)
+                plan.stall_lines.append((a0 + du0, b0 + dv0, a0 + du1, b0 + dv1))
+                if car_rng.random() < fill:
+                    cu_, cv_ = k + 1.3, row + 2.75
+                    if rows_along_u:
+                        plan.cars.append((a0 + cu_, b0 + cv_, 1.9, 4.5))
+                    else:
+                        plan.cars.append((a0 + cv_, b0 + cu_, 4.5, 1.9))
+
+
+def _street_life(car_rng: np.random.Generator, tree_rng: np.random.Generator, u_streets: list[dict], v_streets: list[dict],
+                 half_m: float, plan: _Plan) -> None:
+    """Parked cars along the kerbs, cars in the lanes, street trees on medians and pavements."""
     for streets, across_u in ((u_streets, True), (v_streets, False)):
         for s in streets:
             length = np.arange(-half_m, half_m, 6.0)
@@ -271,51 +338,38 @@ def downtown_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25) 
             for side_i, side in enumerate((-1.0, 1.0)):
                 off = s["at"] + side * (s["width"] / 2 - 1.3)
                 for t in length[occupied[side_i]]:
-                    cars.append((off, t, 1.9, 4.5) if across_u else (t, off, 4.5, 1.9))
+                    plan.cars.append((off, t, 1.9, 4.5) if across_u else (t, off, 4.5, 1.9))
             for t, sd in zip(length[lanes], lane_side[lanes]):
                 off = s["at"] + sd * (max(s["median"] / 2, 0) + (s["width"] / 2 - max(s["median"] / 2, 0)) * 0.55)
-                cars.append((off, t + 3, 1.9, 4.5) if across_u else (t + 3, off, 4.5, 1.9))
+                plan.cars.append((off, t + 3, 1.9, 4.5) if across_u else (t + 3, off, 4.5, 1.9))
             if s["median"] > 0 or tree_rng.random() < 0.2:
                 spacing = float(tree_rng.uniform(8, 12))
                 offs = [0.0] if s["median"] > 0 else [-s["width"] / 2 - 1.5, s["width"] / 2 + 1.5]
                 for o in offs:
                     for t in np.arange(-half_m, half_m, spacing).tolist():
-                        tree_c.append((s["at"] + o, t) if across_u else (t, s["at"] + o))
-                        tree_r.append(float(tree_rng.uniform(1.8, 3.2)))
+                        plan.tree_c.append((s["at"] + o, t) if across_u else (t, s["at"] + o))
+                        plan.tree_r.append(float(tree_rng.uniform(1.8, 3.2)))
 
-    # paint it: lots and plazas paved, buildings, courtyards and yards open land, pools
-    lot = f.fill(lot_polys).astype(bool)
+
+def _paint_plan(f: _Frame, plan: _Plan, theta: float, mask: np.ndarray, road: np.ndarray, marking: np.ndarray,
+                angle: np.ndarray, street: np.ndarray) -> np.ndarray:
+    """Paint the plan into the layers (in place): lots and plazas paved, buildings, courtyards and
+    yards open land, stall lines, block margins paved, pools. Returns the lots' bool mask."""
+    lot = f.fill(plan.lot_polys).astype(bool)
     road[lot] = 1
-    for (cls, turned), polys in bld_polys.items():
+    for (cls, turned), polys in plan.bld_polys.items():
         inside = f.fill(polys).astype(bool)
         mask[inside] = cls
         angle[inside] = theta + (math.pi / 2 if turned else 0.0)
-    open_land = (f.fill(court_polys) | f.fill(yard_polys)).astype(bool)
+    open_land = (f.fill(plan.court_polys) | f.fill(plan.yard_polys)).astype(bool)
     mask[open_land] = CLEAR
-    for x0, y0, x1, y1 in stall_lines:
+    for x0, y0, x1, y1 in plan.stall_lines:
         p = f.to_image(np.array([[x0, y0], [x1, y1]])) * _ONE
         cv2.line(marking, tuple(int(q) for q in np.round(p[0])), tuple(int(q) for q in np.round(p[1])), 1,
-                 thickness=max(1, int(round(0.12 * px))), shift=_SHIFT)
+                 thickness=max(1, int(round(0.12 * f.px))), shift=_SHIFT)
     # walkway off streets and lots: pavement too (blocks' margins)
     building = np.isin(mask, (B_NONE, B_MEDIUM, B_MAJOR, B_TOTAL))
     margin = ~street & ~building & ~open_land & ~lot
     road[margin] = 1
-    mask[f.fill(pool_polys).astype(bool)] = POOL
-    # rubble from collapsed blocks onto pavement and street
-    if collapsed_polys:
-        from semcov.perception.render import smooth_noise
-
-        ruin = f.fill(collapsed_polys)
-        dist = cv2.distanceTransform((1 - ruin).astype(np.uint8), cv2.DIST_L2, 3) / px
-        reach = float(rng.uniform(3, 9)) * (1 + 0.6 * smooth_noise(flood_rng, h, w, 3 * px))
-        mask[(dist < reach) & (mask == CLEAR)] = BLOCKED
-    # trees (crowns may overhang the street), then vehicles on free paved ground
-    mask[f.discs(tree_c, tree_r) & (mask == CLEAR)] = TREE
-    polys = [f.box(*c) for c in cars]
-    vehicles = f.fill(polys).astype(bool) & (mask == CLEAR) & road.astype(bool)
-    mask[vehicles] = VEHICLE
-    # flooded streets (water on street and open ground of low areas), light haze
-    if flood_rng.random() < 0.35:
-        _flood(flood_rng, mask, h, w, px, float(flood_rng.uniform(0.03, 0.15)), np.isin(mask, (CLEAR, BLOCKED)) & (street | lot))
-    _haze(flood_rng, mask, h, w, px, float(flood_rng.uniform(0.0, 0.02)))
-    return _finish(mask, road.astype(bool), marking, angle)
+    mask[f.fill(plan.pool_polys).astype(bool)] = POOL
+    return lot

@@ -114,6 +114,39 @@ def settlement_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25
     k3 = np.ones((3, 3), np.uint8)
     occupied = cv2.dilate(road, k3, iterations=verge) | cv2.dilate(lane | water, k3, iterations=edge)
     occupied |= (smooth_noise(rng, h, w, 15 * px) > rng.uniform(1.0, 1.6)).astype(np.uint8)  # open lots
+    damage = _districts(rng, mask, angle, occupied, px)
+    # rubble spilled around the ruins, debris across the lanes in the damaged parts
+    ruins = np.isin(mask, (B_MAJOR, B_TOTAL)).astype(np.uint8)
+    spill = cv2.dilate(ruins, k3, iterations=max(1, int(round(1.5 * px)))).astype(bool)
+    spill &= smooth_noise(rng, h, w, 1.5 * px) > 0.3
+    mask[spill & (mask == CLEAR) & ~road_b] = BLOCKED
+    blobs = np.zeros((h, w), np.uint8)
+    for pts in lanes:
+        hit = np.flatnonzero(damage[np.clip(pts[:, 1].astype(int), 0, h - 1), np.clip(pts[:, 0].astype(int), 0, w - 1)] > 0.3)
+        for k in rng.choice(hit, size=min(len(hit), int(rng.integers(1, 5))), replace=False) if len(hit) else ():
+            cv2.ellipse(blobs, (int(pts[k, 0]), int(pts[k, 1])), (int(rng.uniform(2, 5) * px), int(rng.uniform(1.5, 3) * px)),
+                        float(rng.uniform(0, 180)), 0, 360, 1, -1)
+    mask[blobs.astype(bool) & (mask == CLEAR) & ~road_b] = BLOCKED
+    # sparse trees on open ground off the road and lanes
+    free = (mask == CLEAR) & ~cv2.dilate(road | lane, k3, iterations=edge).astype(bool)
+    area_100m2 = h * w / (10 * px) ** 2
+    _scatter(rng, mask, free, TREE, int(rng.uniform(0.05, 0.25) * area_100m2) + 1, (1.5, 3.0), px, clump=1)
+    _scatter(rng, mask, free, TREE, int(rng.uniform(0.0, 0.08) * area_100m2), (1.5, 3.0), px, clump=int(rng.integers(2, 5)))
+    # vehicles on the main road, flooded low ground, haze
+    _vehicles_on(rng, mask, road_b & (mask == CLEAR), main, main_w, px, int(rng.integers(1, 6)))
+    flood = float(rng.uniform(0.02, 0.08)) if rng.random() < 0.3 else 0.0
+    _flood(rng, mask, h, w, px, flood, np.isin(mask, (CLEAR, BLOCKED)) & ~road_b, near=water_b if water_b.any() else None)
+    _haze(rng, mask, h, w, px, float(rng.uniform(0.0, 0.02)))
+    return _finish(mask, road_b, marking, angle)
+
+
+def _districts(rng: np.random.Generator, mask: np.ndarray, angle: np.ndarray, occupied: np.ndarray, px: float) -> np.ndarray:
+    """Huts in rows, district by district (a few local directions, each pixel in the district of
+    the nearest of a few seed points), where `occupied` leaves room; damage heavier in clusters.
+    Paints `mask`, `angle` and `occupied` in place; returns the (H, W) damage field (heavy where high)."""
+    from semcov.perception.render import smooth_noise
+
+    h, w = mask.shape
     # districts: a few local directions, nearest of a few seed points
     n_dist = int(rng.integers(2, 5))
     centres = rng.uniform(0, 1, (n_dist, 2)) * np.array([w, h])
@@ -162,26 +195,4 @@ def settlement_layout(height: int, width: int, *, seed: int, gsd_m: float = 0.25
                 angle[win][patch] = ba
                 occupied[win][patch] = 1
             v += depth_row + gap()
-    # rubble spilled around the ruins, debris across the lanes in the damaged parts
-    ruins = np.isin(mask, (B_MAJOR, B_TOTAL)).astype(np.uint8)
-    spill = cv2.dilate(ruins, k3, iterations=max(1, int(round(1.5 * px)))).astype(bool)
-    spill &= smooth_noise(rng, h, w, 1.5 * px) > 0.3
-    mask[spill & (mask == CLEAR) & ~road_b] = BLOCKED
-    blobs = np.zeros((h, w), np.uint8)
-    for pts in lanes:
-        hit = np.flatnonzero(damage[np.clip(pts[:, 1].astype(int), 0, h - 1), np.clip(pts[:, 0].astype(int), 0, w - 1)] > 0.3)
-        for k in rng.choice(hit, size=min(len(hit), int(rng.integers(1, 5))), replace=False) if len(hit) else ():
-            cv2.ellipse(blobs, (int(pts[k, 0]), int(pts[k, 1])), (int(rng.uniform(2, 5) * px), int(rng.uniform(1.5, 3) * px)),
-                        float(rng.uniform(0, 180)), 0, 360, 1, -1)
-    mask[blobs.astype(bool) & (mask == CLEAR) & ~road_b] = BLOCKED
-    # sparse trees on open ground off the road and lanes
-    free = (mask == CLEAR) & ~cv2.dilate(road | lane, k3, iterations=edge).astype(bool)
-    area_100m2 = h * w / (10 * px) ** 2
-    _scatter(rng, mask, free, TREE, int(rng.uniform(0.05, 0.25) * area_100m2) + 1, (1.5, 3.0), px, clump=1)
-    _scatter(rng, mask, free, TREE, int(rng.uniform(0.0, 0.08) * area_100m2), (1.5, 3.0), px, clump=int(rng.integers(2, 5)))
-    # vehicles on the main road, flooded low ground, haze
-    _vehicles_on(rng, mask, road_b & (mask == CLEAR), main, main_w, px, int(rng.integers(1, 6)))
-    flood = float(rng.uniform(0.02, 0.08)) if rng.random() < 0.3 else 0.0
-    _flood(rng, mask, h, w, px, flood, np.isin(mask, (CLEAR, BLOCKED)) & ~road_b, near=water_b if water_b.any() else None)
-    _haze(rng, mask, h, w, px, float(rng.uniform(0.0, 0.02)))
-    return _finish(mask, road_b, marking, angle)
+    return damage

@@ -40,7 +40,7 @@ def render_look(seed: int, size: int | tuple[int, int], look: str = "low-drone")
     """One sample of `look`: (image (H, W, 3) uint8 RGB, mask (H, W) int16 class ids, -1 unlabelled)."""
     from semcov.perception.augment import photometric
     from semcov.perception.layouts_downtown import downtown_layout
-    from semcov.perception.render import render_aerial
+    from semcov.perception.render import AerialStyle, render_aerial
 
     if look not in LOOKS:
         raise SemcovError(f"look: unknown look {look!r}; expected one of {list(LOOKS)}")
@@ -48,7 +48,7 @@ def render_look(seed: int, size: int | tuple[int, int], look: str = "low-drone")
     rng = np.random.default_rng([seed, 0x100C])
     water = "clean" if rng.random() < 0.6 else "muddy"
     lay = downtown_layout(h, w, seed=seed, gsd_m=LOW_DRONE_GSD_M)
-    image = render_aerial(lay.mask, seed=seed + 7919, gsd_m=LOW_DRONE_GSD_M, water_style=water, road_mask=lay.road,
-                          materials="real", marking=lay.marking, building_angle=lay.angle, fields=lay.fields)
+    image = render_aerial(lay.mask, seed=seed + 7919, gsd_m=LOW_DRONE_GSD_M,
+                          style=AerialStyle(water_style=water, materials="real"), hints=lay.hints())
     image = photometric(other_sensor(image), np.random.default_rng([seed, 0xCA3]))
     return image, lay.mask

@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -53,42 +54,64 @@ def score(model, seeds, size: int, family: str, min_confidence: float = 0.0, vie
     return Scores(m.micro_f1, m.iou["water"], m.iou["blocked_road"], 100 * unsafe, len(seeds)), cm
 
 
-def run(families=FAMILIES, images: int = 240, size: int = 256, steps: int = 2000, eval_images: int = 16,
-        eval_size: int = 384, seed: int = 0, threads: int = 2, report=print, weights_dir: Path | None = None,
-        views: int = 1, held_out=None) -> list[dict]:
-    """One row per held-out family: its training families, steps run, and Scores held out and in style.
+@dataclass(frozen=True)
+class LosoPlan:
+    """What `run` trains and scores.
 
-    `images` training renders per model (families mixed by seed), `steps` optimiser steps of batch
-    16; `eval_images` held-out renders per family scored, each with `views` test-time views; `held_out`
-    (default every family of `families`) are the families held out, one model each. With
-    `weights_dir`, each model is saved there as `unet_without_<family>.pt` (with provenance), e.g. to
-    run world files of the family it never saw (`python -m semcov.bench perception-worlds --style F --weights ...`).
+    families: the style families (`styles.FAMILIES` names); held_out: those held out, one model
+    each (default every family of `families`). images: training renders per model (families mixed
+    by seed), `size` pixels square; steps: optimiser steps of batch 16; eval_images: held-out
+    renders per family scored, `eval_size` pixels square, each with `views` test-time views;
+    seed, threads: of the training. weights_dir: where each model is saved as
+    `unet_without_<family>.pt` (with provenance), or None.
+    """
+
+    families: tuple[str, ...] = FAMILIES
+    images: int = 240
+    size: int = 256
+    steps: int = 2000
+    eval_images: int = 16
+    eval_size: int = 384
+    seed: int = 0
+    threads: int = 2
+    weights_dir: Path | None = None
+    views: int = 1
+    held_out: tuple[str, ...] | None = None
+
+
+def run(plan: LosoPlan = LosoPlan(), report: Callable[[str], object] = print) -> list[dict]:
+    """One row per held-out family of `plan`: its training families, steps run, and Scores held
+    out and in style; `report` is called with each row's Markdown line (`format_row`).
+
+    With `plan.weights_dir`, each model is saved there, e.g. to run world files of the family it
+    never saw (`python -m semcov.bench perception-worlds --style F --weights ...`).
     """
     import torch
 
     from semcov.perception.train import TrainConfig, train_model
 
-    families = check_families(families)
+    families = check_families(plan.families)
     rows = []
-    for held in (families if held_out is None else check_families(held_out)):
+    for held in (families if plan.held_out is None else check_families(plan.held_out)):
         train_fams = [f for f in families if f != held]
         if not train_fams:
             raise ValueError("loso: need at least two style families")
         t0 = time.perf_counter()
-        ims, masks, _ = render_family_set(range(TRAIN_SEED0, TRAIN_SEED0 + images), size, train_fams)
-        torch.manual_seed(seed)
-        cfg = TrainConfig(steps=steps, seed=seed, threads=threads, max_seconds=1e9, augment=True)
+        ims, masks, _ = render_family_set(range(TRAIN_SEED0, TRAIN_SEED0 + plan.images), plan.size, train_fams)
+        torch.manual_seed(plan.seed)
+        cfg = TrainConfig(steps=plan.steps, seed=plan.seed, threads=plan.threads, max_seconds=1e9, augment=True)
         model, losses, summary = train_model(ims, masks, cfg)
-        held_scores, _ = score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, held, views=views)
-        in_style = [score(model, range(TEST_SEED0, TEST_SEED0 + eval_images), eval_size, f, views=views)[0] for f in train_fams]
-        row = {"held_out": held, "trained_on": train_fams, "steps_run": summary["steps_run"], "views": views,
+        test = range(TEST_SEED0, TEST_SEED0 + plan.eval_images)
+        held_scores, _ = score(model, test, plan.eval_size, held, views=plan.views)
+        in_style = [score(model, test, plan.eval_size, f, views=plan.views)[0] for f in train_fams]
+        row = {"held_out": held, "trained_on": train_fams, "steps_run": summary["steps_run"], "views": plan.views,
                "minutes": (time.perf_counter() - t0) / 60, "held_out_scores": held_scores.__dict__,
                "in_style_scores": {f: s.__dict__ for f, s in zip(train_fams, in_style)},
                "in_style_micro_f1_mean": float(np.mean([s.micro_f1 for s in in_style]))}
-        if weights_dir is not None:
+        if plan.weights_dir is not None:
             from semcov.perception.model import save_weights
 
-            row["weights"] = str(Path(weights_dir) / f"unet_without_{held}.pt")
+            row["weights"] = str(Path(plan.weights_dir) / f"unet_without_{held}.pt")
             save_weights(model, Path(row["weights"]), {"leave_one_style_out": {k: v for k, v in row.items() if k != "weights"},
                                                        "train": {**cfg.__dict__, **summary}})
         report(format_row(row))

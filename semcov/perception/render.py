@@ -21,6 +21,7 @@ displacement field (roads curve, footprints become irregular; labels warp with t
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -62,8 +63,77 @@ def _components(binary: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.nda
 
 def _mix(base: np.ndarray, color: np.ndarray, where: np.ndarray, alpha: float | np.ndarray = 1.0) -> None:
     """In place: base[where] = (1 - alpha) * base + alpha * color (color: (3,) or (N, 3) for the N selected)."""
-    a = alpha if np.isscalar(alpha) else np.asarray(alpha)[..., None]
+    a = np.asarray(alpha)[..., None] if isinstance(alpha, np.ndarray) and alpha.ndim > 0 else alpha
     base[where] = (1 - a) * base[where] + a * color
+
+
+@dataclass(frozen=True)
+class AerialStyle:
+    """How `render_aerial` paints (not what): the looks its options choose.
+
+    shadows: cast building / tree / vehicle shadows away from a random sun azimuth.
+    sensor_noise: add illumination jitter, slight blur and Gaussian sensor noise.
+    water_style: "muddy" (olive flood water, the default and the training style) or "clean"
+        (blue-green, brighter, with sun glints).
+    materials: "tile" (flat pastel roofs and uniform asphalt: the grid family's look) or "real"
+        (per-roof materials: clay tiles, shingles, corrugated or painted metal, flat gravel roofs
+        with rooftop units; darker, varied asphalt with kerbs; broader lawn and soil colours),
+        drawn from a generator of their own so "tile" renders stay as they were.
+    """
+
+    shadows: bool = True
+    sensor_noise: bool = True
+    water_style: str = "muddy"
+    materials: str = "tile"
+
+
+@dataclass(frozen=True)
+class LayoutHints:
+    """Per-pixel layers of a drawn layout that `render_aerial` paints by (each optional, (H, W) in
+    the mask's pixel frame; `layouts.Layout.hints()` gives a layout's).
+
+    road_mask: bool, where class-6 pixels are paved road rather than land (default: detected as
+        full-length bands free of buildings / trees, which only works for straight grids).
+    marking: bool, lane markings painted (white or yellow) on class-6 road pixels.
+    building_angle: float radians, each building pixel's footprint direction
+        (`layouts.Layout.angle`); roof ridges and material stripes follow it (default 0).
+    fields: integer agricultural parcel ids (`layouts.Layout.fields`; 0 not a field). Class-6
+        pixels off the road that lie in a parcel get that parcel's crop look: green crop rows,
+        yellow stubble, brown ploughed furrows, pale bare soil or meadow, with rows 0.5-1.5 m apart
+        along the parcel's long axis and low-frequency variation over tens of metres; drawn from a
+        generator of their own, so renders without `fields` stay as they were.
+    """
+
+    road_mask: np.ndarray | None = None
+    marking: np.ndarray | None = None
+    building_angle: np.ndarray | None = None
+    fields: np.ndarray | None = None
+
+
+@dataclass
+class _Canvas:
+    """The state the painting stages of `render_aerial` share, in the order they draw from `rng`."""
+
+    rng: np.random.Generator
+    m: np.ndarray  # (H, W) int16 labels
+    px: float  # pixels per metre
+    img: np.ndarray  # (H, W, 3) float32, painted in place
+    fine: np.ndarray  # (H, W, 1) fine texture noise
+    grain: np.ndarray  # (H, W, 1) per-pixel grain
+    seed: int
+    road_like: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), bool))
+    road: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3), np.float32))
+    land: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3), np.float32))
+    mat: np.random.Generator | None = None  # the "real" materials' own generator
+
+    @property
+    def hw(self) -> tuple[int, int]:
+        return self.m.shape[0], self.m.shape[1]
+
+    def noise(self, sigma_m: float) -> np.ndarray:
+        """`smooth_noise` of the canvas's size at a correlation length of `sigma_m` metres."""
+        h, w = self.hw
+        return smooth_noise(self.rng, h, w, sigma_m * self.px)
 
 
 def render_aerial(
@@ -71,14 +141,8 @@ def render_aerial(
     *,
     seed: int,
     gsd_m: float = 0.25,
-    shadows: bool = True,
-    sensor_noise: bool = True,
-    water_style: str = "muddy",
-    road_mask: np.ndarray | None = None,
-    materials: str = "tile",
-    marking: np.ndarray | None = None,
-    building_angle: np.ndarray | None = None,
-    fields: np.ndarray | None = None,
+    style: AerialStyle = AerialStyle(),
+    hints: LayoutHints = LayoutHints(),
 ) -> np.ndarray:
     """Render a top-down RGB image of a label mask.
 
@@ -87,33 +151,20 @@ def render_aerial(
             and drawn as haze / smoke (an occlusion).
         seed: random seed for colours, textures, sun direction and noise.
         gsd_m: ground sampling distance in metres per pixel (> 0).
-        shadows: cast building / tree / vehicle shadows away from a random sun azimuth.
-        sensor_noise: add illumination jitter, slight blur and Gaussian sensor noise.
-        water_style: "muddy" (olive flood water, the default and the training style) or "clean"
-            (blue-green, brighter, with sun glints).
-        road_mask: optional (H, W) bool, where class-6 pixels are paved road rather than land
-            (default: detected as full-length bands free of buildings / trees, which only works for
-            straight grids).
-        materials: "tile" (flat pastel roofs and uniform asphalt: the grid family's look) or "real"
-            (per-roof materials: clay tiles, shingles, corrugated or painted metal, flat gravel roofs
-            with rooftop units; darker, varied asphalt with kerbs; broader lawn and soil colours),
-            drawn from a generator of their own so "tile" renders stay as they were.
-        marking: optional (H, W) bool, lane markings painted (white or yellow) on class-6 road pixels.
-        building_angle: optional (H, W) float radians, each building pixel's footprint direction
-            (`layouts.Layout.angle`); roof ridges and material stripes follow it (default 0).
-        fields: optional (H, W) integer agricultural parcel ids in the mask's pixel frame
-            (`layouts.Layout.fields`; 0 not a field). Class-6 pixels off the road that lie in a
-            parcel get that parcel's crop look: green crop rows, yellow stubble, brown ploughed
-            furrows, pale bare soil or meadow, with rows 0.5-1.5 m apart along the parcel's long
-            axis and low-frequency variation over tens of metres; drawn from a generator of their
-            own, so renders without `fields` stay as they were.
+        style: shadows, sensor noise, water style and materials (`AerialStyle`).
+        hints: a drawn layout's road, lane-marking, building-direction and field layers
+            (`LayoutHints`; default none: roads detected as straight bands).
     Returns:
         (H, W, 3) uint8 RGB image.
+
+    The painting runs in stages (ground, debris, water and pools, trees, buildings, vehicles,
+    haze, shadows, camera), each drawing from one seeded generator in this order, so a seed gives
+    the same image bit for bit.
     """
-    if materials not in ("tile", "real"):
-        raise SemcovError(f"render.materials: expected 'tile' or 'real', got {materials!r}")
-    if water_style not in ("muddy", "clean"):
-        raise SemcovError(f"render.water_style: expected 'muddy' or 'clean', got {water_style!r}")
+    if style.materials not in ("tile", "real"):
+        raise SemcovError(f"render.materials: expected 'tile' or 'real', got {style.materials!r}")
+    if style.water_style not in ("muddy", "clean"):
+        raise SemcovError(f"render.water_style: expected 'muddy' or 'clean', got {style.water_style!r}")
     mask = np.asarray(mask)
     if mask.ndim != 2 or mask.size == 0 or not np.issubdtype(mask.dtype, np.integer):
         raise SemcovError(f"render: expected a non-empty 2-D integer label mask, got shape {mask.shape} dtype {mask.dtype}")
@@ -122,19 +173,36 @@ def render_aerial(
     rng = np.random.default_rng(seed)
     h, w = mask.shape
     px = 1.0 / gsd_m  # pixels per metre
-    m = mask.astype(np.int16)
     img = np.zeros((h, w, 3), dtype=np.float32)
     fine = smooth_noise(rng, h, w, 0.15 * px)[..., None]
     grain = rng.standard_normal((h, w, 1)).astype(np.float32)
+    c = _Canvas(rng=rng, m=mask.astype(np.int16), px=px, img=img, fine=fine, grain=grain, seed=seed)
+    _paint_ground(c, style, hints)
+    _paint_blocked(c)
+    _paint_water(c, style.water_style)
+    _paint_trees(c)
+    _paint_buildings(c, style, hints)
+    _paint_vehicles(c)
+    _paint_haze(c)
+    if style.shadows:
+        _cast_shadows(c)
+    if style.sensor_noise:
+        c.img = _camera(c)
+    return np.clip(c.img, 0, 255).astype(np.uint8)
 
-    # --- class 6: roads (full-length bands free of buildings / trees) vs. grass, sand and soil
+
+def _paint_ground(c: _Canvas, style: AerialStyle, hints: LayoutHints) -> None:
+    """Class 6: roads (full-length bands free of buildings / trees, or `hints.road_mask`) vs.
+    grass, sand and soil; crop parcels and lane markings from the hints."""
+    rng, m, px, fine, grain = c.rng, c.m, c.px, c.fine, c.grain
+    h, w = c.hw
     solid = np.isin(m, (*BUILDINGS, TREE, POOL))
-    if road_mask is not None:
-        road_like = np.asarray(road_mask, bool)
+    if hints.road_mask is not None:
+        road_like = np.asarray(hints.road_mask, bool)
         if road_like.shape != m.shape:
             raise SemcovError(f"render.road_mask: shape {road_like.shape} differs from the mask's {m.shape}")
     else:
-        road_like = ~solid.any(axis=1)[:, None] | ~solid.any(axis=0)[None, :]
+        road_like = ~np.asarray(solid.any(axis=1))[:, None] | ~np.asarray(solid.any(axis=0))[None, :]
     road_like = road_like & np.isin(m, (CLEAR, BLOCKED, VEHICLE, WATER))
     land_field = smooth_noise(rng, h, w, 6.0 * px)
     grass = np.array((95, 135, 65), np.float32) + rng.uniform(-15, 15, 3)
@@ -146,146 +214,173 @@ def render_aerial(
     asphalt = np.float32(rng.uniform(95, 135)) * np.array((1.0, 1.0, 1.02), np.float32)
     road = asphalt + 6 * fine + 4 * grain + 6 * smooth_noise(rng, h, w, 2.0 * px)[..., None]
     clear = m == CLEAR
-    if materials == "real":
-        mat = np.random.default_rng([seed, 0x4EA1])
-        road, land = _real_ground(mat, h, w, px, road_like, fine, grain)
-    img[clear] = np.where(road_like[clear][:, None], road[clear], land[clear])
-    if fields is not None:
-        parcel = np.asarray(fields)
+    if style.materials == "real":
+        c.mat = np.random.default_rng([c.seed, 0x4EA1])
+        road, land = _real_ground(c.mat, h, w, px, road_like, fine, grain)
+    c.img[clear] = np.where(road_like[clear][:, None], road[clear], land[clear])
+    if hints.fields is not None:
+        parcel = np.asarray(hints.fields)
         if parcel.shape != m.shape or not np.issubdtype(parcel.dtype, np.integer):
             raise SemcovError(f"render.fields: expected integer parcel ids of the mask's shape {m.shape}, got "
                               f"{parcel.shape} {parcel.dtype}")
         crop = clear & ~road_like & (parcel > 0)
         if crop.any():
-            img[crop] = _crops(np.random.default_rng([seed, 0xC409]), parcel, crop, px, fine, grain)
-    if marking is not None:
-        paint = np.asarray(marking, bool) & clear & road_like
-        yellow = np.random.default_rng([seed, 0x3A4C]).random() < 0.4
+            c.img[crop] = _crops(np.random.default_rng([c.seed, 0xC409]), parcel, crop, px, fine, grain)
+    if hints.marking is not None:
+        paint = np.asarray(hints.marking, bool) & clear & road_like
+        yellow = np.random.default_rng([c.seed, 0x3A4C]).random() < 0.4
         tone = np.array((225, 190, 60) if yellow else (235, 235, 228), np.float32)
-        _mix(img, tone, paint, 0.85)
+        _mix(c.img, tone, paint, 0.85)
+    c.road_like, c.road, c.land = road_like, road, land
 
-    # --- class 7: roads blocked by debris (chunky mix of wood, concrete, mud over asphalt / soil)
-    blocked = m == BLOCKED
+
+def _paint_blocked(c: _Canvas) -> None:
+    """Class 7: roads blocked by debris (chunky mix of wood, concrete, mud over asphalt / soil)."""
+    blocked = c.m == BLOCKED
     if blocked.any():
-        idx = (smooth_noise(rng, h, w, 0.25 * px) * 1.6 + 3).astype(int) % len(DEBRIS_COLORS)
-        debris = DEBRIS_COLORS[idx] * (1 + 0.15 * smooth_noise(rng, h, w, 0.1 * px)[..., None]) + 8 * grain
-        cover = np.clip(0.75 + 0.35 * smooth_noise(rng, h, w, 0.4 * px), 0, 1)[..., None]
-        base = np.where(road_like[..., None], road, land)
-        img[blocked] = (cover * debris + (1 - cover) * base)[blocked]
+        idx = (c.noise(0.25) * 1.6 + 3).astype(int) % len(DEBRIS_COLORS)
+        debris = DEBRIS_COLORS[idx] * (1 + 0.15 * c.noise(0.1)[..., None]) + 8 * c.grain
+        cover = np.clip(0.75 + 0.35 * c.noise(0.4), 0, 1)[..., None]
+        base = np.where(c.road_like[..., None], c.road, c.land)
+        c.img[blocked] = (cover * debris + (1 - cover) * base)[blocked]
 
-    # --- class 0: flood water (muddy, smooth) and class 9: pools (bright, with a coping rim)
-    water = m == WATER
+
+def _paint_water(c: _Canvas, water_style: str) -> None:
+    """Class 0: flood water (muddy, smooth; or clean with glints) and class 9: pools (bright, with a coping rim)."""
+    rng, px, grain = c.rng, c.px, c.grain
+    water = c.m == WATER
     if water.any():
         muddy = np.array((105, 95, 70), np.float32) + rng.uniform(-18, 18, 3)
-        ripple = 4 * smooth_noise(rng, h, w, 0.5 * px) + 8 * smooth_noise(rng, h, w, 5 * px)
+        ripple = 4 * c.noise(0.5) + 8 * c.noise(5)
         if water_style == "clean":
             tone = np.array((45, 115, 135), np.float32) + rng.uniform(-20, 20, 3)
             depth = np.minimum(cv2.distanceTransform(water.astype(np.uint8), cv2.DIST_L2, 3) / (4.0 * px), 1.0)[..., None]
             body = tone * (1.15 - 0.3 * depth) + ripple[..., None]
-            glint = np.clip(smooth_noise(rng, h, w, 0.3 * px) - 2.0, 0, None)[..., None] * 60
-            img[water] = (body + glint + 2 * grain)[water]
+            glint = np.clip(c.noise(0.3) - 2.0, 0, None)[..., None] * 60
+            c.img[water] = (body + glint + 2 * grain)[water]
         else:
-            img[water] = (muddy + ripple[..., None] + 2 * grain)[water]
-    pool = m == POOL
+            c.img[water] = (muddy + ripple[..., None] + 2 * grain)[water]
+    pool = c.m == POOL
     if pool.any():
         blue = np.array((55, 170, 215), np.float32) + rng.uniform(-20, 20, 3)
         inner = cv2.distanceTransform(pool.astype(np.uint8), cv2.DIST_L2, 3) > 0.35 * px
-        img[pool] = np.array((205, 205, 198), np.float32) + 4 * grain[pool]
-        img[inner] = (blue + 6 * smooth_noise(rng, h, w, 0.4 * px)[..., None] + 2 * grain)[inner]
+        c.img[pool] = np.array((205, 205, 198), np.float32) + 4 * grain[pool]
+        c.img[inner] = (blue + 6 * c.noise(0.4)[..., None] + 2 * grain)[inner]
 
-    # --- class 8: tree crowns, darker at the rim, leafy texture
-    tree = m == TREE
+
+def _paint_trees(c: _Canvas) -> None:
+    """Class 8: tree crowns, darker at the rim, leafy texture."""
+    tree = c.m == TREE
     if tree.any():
-        leaf = np.array((55, 100, 40), np.float32) + rng.uniform(-12, 12, 3)
-        depth = np.minimum(cv2.distanceTransform(tree.astype(np.uint8), cv2.DIST_L2, 3) / (1.2 * px), 1.0)[..., None]
-        crowns = leaf * (0.7 + 0.35 * depth) * (1 + 0.18 * smooth_noise(rng, h, w, 0.3 * px)[..., None])
-        img[tree] = (crowns + 5 * grain)[tree]
+        leaf = np.array((55, 100, 40), np.float32) + c.rng.uniform(-12, 12, 3)
+        depth = np.minimum(cv2.distanceTransform(tree.astype(np.uint8), cv2.DIST_L2, 3) / (1.2 * c.px), 1.0)[..., None]
+        crowns = leaf * (0.7 + 0.35 * depth) * (1 + 0.18 * c.noise(0.3)[..., None])
+        c.img[tree] = (crowns + 5 * c.grain)[tree]
 
-    # --- classes 1..4: buildings, one roof colour and ridge per footprint, damage drawn on top
+
+def _paint_buildings(c: _Canvas, style: AerialStyle, hints: LayoutHints) -> None:
+    """Classes 1..4: buildings, one roof colour and ridge per footprint, damage drawn on top."""
+    rng, m, px, fine, grain, img = c.rng, c.m, c.px, c.fine, c.grain, c.img
+    h, w = c.hw
     building = np.isin(m, BUILDINGS)
-    if building.any():
-        key = np.where(building, m, 0).astype(np.int32)
-        # split footprints where damage level changes so each level gets its own roof
-        n2, labels2, stats2, cents2 = _components_by_value(key, building)
-        roof_rgb = ROOF_COLORS[rng.integers(0, len(ROOF_COLORS), n2)] + rng.uniform(-18, 18, (n2, 3)).astype(np.float32)
-        wide = stats2[:, cv2.CC_STAT_WIDTH] >= stats2[:, cv2.CC_STAT_HEIGHT]
-        yy, xx = np.mgrid[0:h, 0:w]
-        side = np.where(wide[labels2], yy < cents2[labels2, 1], xx < cents2[labels2, 0])
-        light = rng.uniform(1.05, 1.15)
-        shade = np.where(side, light, 2.0 - light)[..., None]
-        roof = roof_rgb[labels2] * shade * (1 + 0.05 * fine) + 3 * grain
-        edge = cv2.distanceTransform(building.astype(np.uint8), cv2.DIST_L2, 3) < 0.25 * px
-        roof = np.where(edge[..., None], roof * 0.8, roof)
-        img[building] = roof[building]
-        if materials == "real":
-            ang = np.zeros((h, w), np.float32) if building_angle is None else np.asarray(building_angle, np.float32)
-            img[building] = _real_roofs(mat, labels2, n2, cents2, ang, px, fine, grain)[building]
-        debris_idx = (smooth_noise(rng, h, w, 0.2 * px) * 1.8 + 3).astype(int) % len(DEBRIS_COLORS)
-        rubble = DEBRIS_COLORS[debris_idx] * (1 + 0.25 * smooth_noise(rng, h, w, 0.08 * px)[..., None]) + 12 * grain
-        patches = smooth_noise(rng, h, w, 0.8 * px)
-        medium = m == B_MEDIUM
-        if medium.any():  # blue tarps and missing shingles over an intact roof
-            tarp = medium & (patches > 1.0)
-            img[tarp] = (np.array((45, 95, 185), np.float32) + rng.uniform(-15, 15, 3) + 5 * grain[tarp])
-            spots = medium & (smooth_noise(rng, h, w, 0.2 * px) > 1.5)
-            _mix(img, np.array((60, 50, 45), np.float32), spots, 0.7)
-        major = m == B_MAJOR
-        if major.any():  # half the roof gone: dark holes and exposed debris
-            holes = major & (patches > -0.1)
-            img[holes] = (0.55 * rubble)[holes]
-            dark = major & (smooth_noise(rng, h, w, 0.3 * px) > 0.9)
-            _mix(img, np.array((30, 25, 22), np.float32), dark, 0.8)
-        total = m == B_TOTAL
-        if total.any():  # rubble pile
-            img[total] = (rubble * (1.0 + 0.1 * smooth_noise(rng, h, w, 1.0 * px)[..., None]))[total]
+    if not building.any():
+        return
+    key = np.where(building, m, 0).astype(np.int32)
+    # split footprints where damage level changes so each level gets its own roof
+    n2, labels2, stats2, cents2 = _components_by_value(key, building)
+    roof_rgb = ROOF_COLORS[rng.integers(0, len(ROOF_COLORS), n2)] + rng.uniform(-18, 18, (n2, 3)).astype(np.float32)
+    wide = stats2[:, cv2.CC_STAT_WIDTH] >= stats2[:, cv2.CC_STAT_HEIGHT]
+    yy, xx = np.mgrid[0:h, 0:w]
+    side = np.where(wide[labels2], yy < cents2[labels2, 1], xx < cents2[labels2, 0])
+    light = rng.uniform(1.05, 1.15)
+    shade = np.where(side, light, 2.0 - light)[..., None]
+    roof = roof_rgb[labels2] * shade * (1 + 0.05 * fine) + 3 * grain
+    edge = cv2.distanceTransform(building.astype(np.uint8), cv2.DIST_L2, 3) < 0.25 * px
+    roof = np.where(edge[..., None], roof * 0.8, roof)
+    img[building] = roof[building]
+    if style.materials == "real":
+        assert c.mat is not None  # made by _paint_ground
+        ang = np.zeros((h, w), np.float32) if hints.building_angle is None else np.asarray(hints.building_angle, np.float32)
+        img[building] = _real_roofs(c.mat, labels2, n2, cents2, ang, px, fine, grain)[building]
+    debris_idx = (c.noise(0.2) * 1.8 + 3).astype(int) % len(DEBRIS_COLORS)
+    rubble = DEBRIS_COLORS[debris_idx] * (1 + 0.25 * c.noise(0.08)[..., None]) + 12 * grain
+    patches = c.noise(0.8)
+    medium = m == B_MEDIUM
+    if medium.any():  # blue tarps and missing shingles over an intact roof
+        tarp = medium & (patches > 1.0)
+        img[tarp] = (np.array((45, 95, 185), np.float32) + rng.uniform(-15, 15, 3) + 5 * grain[tarp])
+        spots = medium & (c.noise(0.2) > 1.5)
+        _mix(img, np.array((60, 50, 45), np.float32), spots, 0.7)
+    major = m == B_MAJOR
+    if major.any():  # half the roof gone: dark holes and exposed debris
+        holes = major & (patches > -0.1)
+        img[holes] = (0.55 * rubble)[holes]
+        dark = major & (c.noise(0.3) > 0.9)
+        _mix(img, np.array((30, 25, 22), np.float32), dark, 0.8)
+    total = m == B_TOTAL
+    if total.any():  # rubble pile
+        img[total] = (rubble * (1.0 + 0.1 * c.noise(1.0)[..., None]))[total]
 
-    # --- class 5: vehicles, one colour each, dark windscreen band across the middle
-    vehicle = m == VEHICLE
-    if vehicle.any():
-        n, labels, stats, cents = _components(vehicle)
-        body = CAR_COLORS[rng.integers(0, len(CAR_COLORS), n)] + rng.uniform(-10, 10, (n, 3)).astype(np.float32)
-        img[vehicle] = body[labels[vehicle]] + 3 * grain[vehicle]
-        yy, xx = np.nonzero(vehicle)
-        lab = labels[yy, xx]
-        wide = stats[lab, cv2.CC_STAT_WIDTH] >= stats[lab, cv2.CC_STAT_HEIGHT]
-        rel = np.where(wide, np.abs(xx - cents[lab, 0]) / np.maximum(stats[lab, cv2.CC_STAT_WIDTH], 1),
-                       np.abs(yy - cents[lab, 1]) / np.maximum(stats[lab, cv2.CC_STAT_HEIGHT], 1))
-        glass = (rel > 0.12) & (rel < 0.26)
-        img[yy[glass], xx[glass]] = np.array((35, 40, 50), np.float32)
 
-    # --- unlabelled: haze / smoke occluding the ground
-    other = ~np.isin(m, np.arange(10))
+def _paint_vehicles(c: _Canvas) -> None:
+    """Class 5: vehicles, one colour each, dark windscreen band across the middle."""
+    vehicle = c.m == VEHICLE
+    if not vehicle.any():
+        return
+    n, labels, stats, cents = _components(vehicle)
+    body = CAR_COLORS[c.rng.integers(0, len(CAR_COLORS), n)] + c.rng.uniform(-10, 10, (n, 3)).astype(np.float32)
+    c.img[vehicle] = body[labels[vehicle]] + 3 * c.grain[vehicle]
+    yy, xx = np.nonzero(vehicle)
+    lab = labels[yy, xx]
+    wide = stats[lab, cv2.CC_STAT_WIDTH] >= stats[lab, cv2.CC_STAT_HEIGHT]
+    rel = np.where(wide, np.abs(xx - cents[lab, 0]) / np.maximum(stats[lab, cv2.CC_STAT_WIDTH], 1),
+                   np.abs(yy - cents[lab, 1]) / np.maximum(stats[lab, cv2.CC_STAT_HEIGHT], 1))
+    glass = (rel > 0.12) & (rel < 0.26)
+    c.img[yy[glass], xx[glass]] = np.array((35, 40, 50), np.float32)
+
+
+def _paint_haze(c: _Canvas) -> None:
+    """Unlabelled pixels: haze / smoke occluding the ground."""
+    other = ~np.isin(c.m, np.arange(10))
     if other.any():
-        haze = np.array((210, 210, 205), np.float32) + rng.uniform(-20, 10)
-        img[other] = (haze + 10 * smooth_noise(rng, h, w, 1.5 * px)[..., None] + 2 * grain)[other]
+        haze = np.array((210, 210, 205), np.float32) + c.rng.uniform(-20, 10)
+        c.img[other] = (haze + 10 * c.noise(1.5)[..., None] + 2 * c.grain)[other]
 
-    # --- cast shadows onto lower neighbouring surfaces
-    if shadows:
-        azimuth = rng.uniform(0, 2 * math.pi)
-        for cls_set, length_m, dark in (((*BUILDINGS,), rng.uniform(1.5, 3.5), 0.55), ((TREE,), rng.uniform(1.0, 2.0), 0.6),
-                                         ((VEHICLE,), 0.5, 0.6)):
-            caster = np.isin(m, cls_set).astype(np.uint8)
-            if not caster.any():
-                continue
-            dx, dy = length_m * px * math.cos(azimuth), length_m * px * math.sin(azimuth)
-            shifted = caster.copy()
-            for f in (0.33, 0.66, 1.0):
-                shift = np.float32([[1, 0, f * dx], [0, 1, f * dy]])
-                shifted |= cv2.warpAffine(caster, shift, (w, h), flags=cv2.INTER_NEAREST)
-            receivers = ~np.isin(m, (*BUILDINGS,)) if cls_set != (VEHICLE,) else np.isin(m, (CLEAR, BLOCKED, WATER))
-            if cls_set == (TREE,):
-                receivers &= ~tree
-            in_shadow = (shifted > 0) & (caster == 0) & receivers & ~other
-            img[in_shadow] *= dark
 
-    # --- illumination, colour temperature, blur and sensor noise
-    if sensor_noise:
-        gain = rng.uniform(0.85, 1.15) * rng.uniform(0.94, 1.06, 3).astype(np.float32)
-        img = img * gain + rng.uniform(-12, 12)
-        sigma = rng.uniform(0.3, 0.9)
-        img = cv2.GaussianBlur(img, (0, 0), sigmaX=sigma)
-        img += rng.normal(0, rng.uniform(1.5, 5.0), img.shape).astype(np.float32)
-    return np.clip(img, 0, 255).astype(np.uint8)
+def _cast_shadows(c: _Canvas) -> None:
+    """Cast shadows of buildings, trees and vehicles onto lower neighbouring surfaces, away from a
+    random sun azimuth."""
+    rng, m, px = c.rng, c.m, c.px
+    h, w = c.hw
+    other = ~np.isin(m, np.arange(10))
+    tree = m == TREE
+    azimuth = rng.uniform(0, 2 * math.pi)
+    for cls_set, length_m, dark in (((*BUILDINGS,), rng.uniform(1.5, 3.5), 0.55), ((TREE,), rng.uniform(1.0, 2.0), 0.6),
+                                     ((VEHICLE,), 0.5, 0.6)):
+        caster = np.isin(m, cls_set).astype(np.uint8)
+        if not caster.any():
+            continue
+        dx, dy = length_m * px * math.cos(azimuth), length_m * px * math.sin(azimuth)
+        shifted = caster.copy()
+        for f in (0.33, 0.66, 1.0):
+            shift = np.array([[1, 0, f * dx], [0, 1, f * dy]], np.float32)
+            shifted |= cv2.warpAffine(caster, shift, (w, h), flags=cv2.INTER_NEAREST)
+        receivers = ~np.isin(m, (*BUILDINGS,)) if cls_set != (VEHICLE,) else np.isin(m, (CLEAR, BLOCKED, WATER))
+        if cls_set == (TREE,):
+            receivers &= ~tree
+        in_shadow = (shifted > 0) & (caster == 0) & receivers & ~other
+        c.img[in_shadow] *= dark
+
+
+def _camera(c: _Canvas) -> np.ndarray:
+    """Illumination, colour temperature, blur and sensor noise: the new (H, W, 3) float image."""
+    rng = c.rng
+    gain = rng.uniform(0.85, 1.15) * rng.uniform(0.94, 1.06, 3).astype(np.float32)
+    img = c.img * gain + rng.uniform(-12, 12)
+    sigma = rng.uniform(0.3, 0.9)
+    img = cv2.GaussianBlur(img, (0, 0), sigmaX=sigma)
+    img += rng.normal(0, rng.uniform(1.5, 5.0), img.shape).astype(np.float32)
+    return img
 
 
 ROOF_MATERIALS = ("clay_tile", "grey_shingle", "dark_shingle", "corrugated_metal", "flat_gravel", "painted_metal")
@@ -426,7 +521,7 @@ def render_scene(
     road = None
     if warp_m > 0:
         solid = np.isin(mask, (*BUILDINGS, TREE, POOL))
-        road = (~solid.any(axis=1)[:, None] | ~solid.any(axis=0)[None, :]).astype(np.uint8)
+        road = (~np.asarray(solid.any(axis=1))[:, None] | ~np.asarray(solid.any(axis=0))[None, :]).astype(np.uint8)
         rng = np.random.default_rng([seed, 0xC0B])
         px = 1.0 / gsd_m
         dx = smooth_noise(rng, height, width, 25.0 * px) * (warp_m * px)
@@ -435,4 +530,5 @@ def render_scene(
         mx, my = (xx + dx).astype(np.float32), (yy + dy).astype(np.float32)
         mask = cv2.remap(mask.astype(np.int16), mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT_101)
         road = cv2.remap(road, mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REFLECT_101) > 0
-    return render_aerial(mask, seed=seed + 7919, gsd_m=gsd_m, water_style=water_style, road_mask=road), mask
+    return render_aerial(mask, seed=seed + 7919, gsd_m=gsd_m, style=AerialStyle(water_style=water_style),
+                         hints=LayoutHints(road_mask=road)), mask

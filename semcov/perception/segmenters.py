@@ -169,6 +169,13 @@ class UNetSegmenter:
         seg.tile, seg.threads, seg.gsd_m, seg.min_confidence, seg.views = tile, threads, gsd_m, float(min_confidence), views
         return seg
 
+    @property
+    def execution(self):
+        """The tiles, device and threads `infer.predict_mask` runs with (`infer.Execution`)."""
+        from semcov.perception.infer import Execution
+
+        return Execution(tile=self.tile, device=self.device, num_threads=self.threads)
+
     def segment(self, image: np.ndarray) -> np.ndarray:
         """(H, W, 3) uint8 RGB -> (H, W) int16 class ids, -1 unlabelled; a grey image is refused
         (`refuse_grey`)."""
@@ -178,11 +185,11 @@ class UNetSegmenter:
         h, w = image.shape[:2]
         scale = 1.0 if self.gsd_m is None else self.gsd_m / MODEL_GSD_M
         if abs(scale - 1.0) < 0.05:
-            return predict_mask(self.model, image, tile=self.tile, device=self.device, num_threads=self.threads,
+            return predict_mask(self.model, image, run=self.execution,
                                 min_confidence=self.min_confidence, views=self.views)
         size = (max(8, round(w * scale)), max(8, round(h * scale)))
         small = cv2.resize(image, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
-        labels = predict_mask(self.model, small, tile=self.tile, device=self.device, num_threads=self.threads,
+        labels = predict_mask(self.model, small, run=self.execution,
                               min_confidence=self.min_confidence, views=self.views)
         return cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
 
@@ -203,7 +210,7 @@ class UNetSegmenter:
             small = cv2.resize(image, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
             if covered is not None:
                 cov = cv2.resize(covered.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
-        labels, conf, kind = predict_mask(self.model, small, tile=self.tile, device=self.device, num_threads=self.threads,
+        labels, conf, kind = predict_mask(self.model, small, run=self.execution,
                                           return_confidence=True, kinds=TERRAIN_KINDS, views=self.views)
         stats = image_statistics(labels, conf, kind, cov)
         if self.min_confidence > 0:

@@ -1,7 +1,8 @@
 """The `map.image` source of a world file: an aerial image segmented into an R x C grid.
 
 Its fields (path, rows, cols, segmenter, weights, mask, truth, device, gsd_m, min_confidence,
-views, class_map) are the schema `semcov.config.maps.ImageSource`, documented there; `min_confidence` null
+views, class_map) are the schema `semcov.config.maps.ImageSource`, documented there, and reach this
+stage as the plain `ImageMapSpec` (`semcov.pipeline.perception.image_map_spec`); `min_confidence` null
 means WORLD_DEFAULT_MIN_CONFIDENCE below. `load_image_map` segments (through the segmentation
 cache) and aggregates; `semcov.pipeline.load_world` calls it.
 
@@ -19,7 +20,8 @@ info dict holds under "truth" the cell agreement, pixel metrics and, per robot o
 (`truth_admission_figures`, called once the team is known), the cells the truth forbids the robot
 that the predicted grid admits ("unsafe admissions"), and the truly reachable cells the predicted
 grid still admits. The figures that need the plan (infeasible allocation against the truth, unsafe
-cells actually assigned) are `plan_truth_figures(world, plan)`.
+cells actually assigned) are `truth_plan_figures(plan, truth, robots)` (for a world:
+`semcov.pipeline.perception.plan_truth_figures(world, plan)`).
 
 The model is loaded only when a world uses it (torch is not imported otherwise).
 """
@@ -29,16 +31,36 @@ from __future__ import annotations
 import hashlib
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
-from semcov.config.maps import ImageSource
 from semcov.core.errors import SemcovError
 from semcov.core.grid import SemanticGrid, check_label_values, grid_from_mask
 from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
 from semcov.core.team import resolve_start_cells
+
+
+@dataclass(frozen=True)
+class ImageMapSpec:
+    """The plain values of a world's `map.image` that this stage reads (the schema
+    `semcov.config.maps.ImageSource` validates and documents each; paths relative to the world's
+    folder)."""
+
+    path: str
+    rows: int
+    cols: int
+    segmenter: str = "unet"  # "unet" | "mask" | "yolo"
+    weights: str | None = None
+    mask: str | None = None
+    truth: str | None = None
+    device: str = "cpu"
+    gsd_m: float | None = None
+    min_confidence: float | None = None
+    views: int | None = None
+    class_map: dict[int, int] | None = None
 
 
 WORLD_DEFAULT_MIN_CONFIDENCE = DEFAULT_MIN_CONFIDENCE
@@ -63,6 +85,7 @@ def confident_grid(mask: np.ndarray, rows: int, cols: int, num_classes: int, cel
     """
     grid = grid_from_mask(mask, rows, cols, num_classes, cell_size_m)
     counts = grid.pixel_counts
+    assert counts is not None  # grid_from_mask keeps the histogram
     h, w = mask.shape
     per_row = np.bincount(np.arange(h) * rows // h, minlength=rows)
     per_col = np.bincount(np.arange(w) * cols // w, minlength=cols)
@@ -140,13 +163,13 @@ def truth_admission_figures(pred: SemanticGrid, truth: SemanticGrid, capabilitie
     return out
 
 
-def plan_truth_figures(world, plan, truth_grid: SemanticGrid | None = None) -> dict:
+def truth_plan_figures(plan, truth: SemanticGrid | None, robots: Sequence[tuple[str, frozenset[int]]]) -> dict:
     """A plan's figures against the truth grid, beside `semcov.planning.metrics` on the predicted grid.
 
     Args:
-        world: the `semcov.config.world.World` (its team; its perception info's truth grid unless given).
-        plan: the `semcov.core.plans.Plan` made on the predicted grid.
-        truth_grid: the truth grid (default `world.perception.truth_grid`).
+        plan: the `semcov.core.plans.Plan` made on the predicted grid (its (N, R, C) allocation).
+        truth: the truth grid, or None.
+        robots: (name, capability set) per robot, in the plan's robot order.
     Returns {} without a truth grid; else `infeasible_allocation_truth_pct` (allocation pairs whose
     true class is outside the robot's set, or unknown in truth, over all pairs, 0..100),
     `unsafe_assigned_cells` (cells assigned to a robot the truth forbids there), per robot
@@ -155,22 +178,21 @@ def plan_truth_figures(world, plan, truth_grid: SemanticGrid | None = None) -> d
     `coverage_truth_reachable_pct` (truly reachable cells assigned to a robot the truth admits there,
     over truly reachable cells, 0..100).
     """
-    truth = truth_grid if truth_grid is not None else getattr(world.perception, "truth_grid", None)
     if truth is None:
         return {}
     alloc = np.asarray(plan.allocation, bool)
     if alloc.shape[1:] != truth.shape:
         raise SemcovError(f"truth figures: plan grid {alloc.shape[1:]} and truth grid {truth.shape} differ")
-    admitted = np.stack([truth.admitted(r.capabilities) for r in world.team])
+    admitted = np.stack([truth.admitted(caps) for _, caps in robots])
     pairs = int(alloc.sum())
     bad = alloc & ~admitted
     reachable = admitted.any(axis=0)
     per_robot = {}
-    for i, r in enumerate(world.team):
+    for i, (name, _) in enumerate(robots):
         forbidden = truth.known & ~admitted[i]
         n = int((alloc[i] & forbidden).sum())
-        per_robot[r.name] = {"forbidden_cells": int(forbidden.sum()), "unsafe_assigned_cells": n,
-                             "unsafe_assigned_share": n / int(forbidden.sum()) if forbidden.any() else 0.0}
+        per_robot[name] = {"forbidden_cells": int(forbidden.sum()), "unsafe_assigned_cells": n,
+                           "unsafe_assigned_share": n / int(forbidden.sum()) if forbidden.any() else 0.0}
     return {
         "infeasible_allocation_truth_pct": 100.0 * int(bad.sum()) / pairs if pairs else 0.0,
         "infeasible_pairs_truth": int(bad.sum()),
@@ -265,7 +287,7 @@ def _segment_unet_cached(cache: Path | None, key: str, make_segmenter, image: np
 
 
 def load_image_map(
-    source: ImageSource, base_dir: Path, num_classes: int, cell_size_m: float, cache: Path | None | str = "default",
+    source: ImageMapSpec, base_dir: Path, num_classes: int, cell_size_m: float, cache: Path | None | str = "default",
     starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]] = (), limits=None,
 ) -> tuple[SemanticGrid, np.ndarray, dict]:
     """Segment the source image and aggregate it into its rows x cols grid.
@@ -291,8 +313,9 @@ def load_image_map(
         raise SemcovError(f"map.image: grid {source.rows}x{source.cols} must not exceed the image size {w}x{h} pixels")
     if source.gsd_m is not None:
         check_footprint(source.gsd_m, (h, w), (source.rows, source.cols), cell_size_m)
-    options = {"device": source.device}
+    options: dict[str, Any] = {"device": source.device}
     if source.segmenter == "mask":
+        assert source.mask is not None  # the schema requires mask with segmenter 'mask'
         options = {"mask": str(base_dir / source.mask)}
     if source.weights is not None:
         options["weights"] = str(base_dir / source.weights)
@@ -308,7 +331,7 @@ def load_image_map(
     ood_stats = None
     if source.segmenter == "mask":  # reading a precomputed mask: nothing to keep
         mask, cached = get_segmenter("mask", **options).segment(image), False
-        check_label_values(mask, range(num_classes), f"map.image.mask {base_dir / source.mask}")
+        check_label_values(mask, range(num_classes), f"map.image.mask {options['mask']}")
     else:
         where = segmentation_cache_dir() if cache == "default" else cache
         folder = Path(where) if where is not None else None

@@ -62,7 +62,7 @@ def render_family(seed: int, size: int | tuple[int, int], family: str, camera: b
     from semcov.perception.layouts import organic_layout, riverside_layout, rural_layout
     from semcov.perception.layouts_downtown import downtown_layout
     from semcov.perception.layouts_settlement import settlement_layout
-    from semcov.perception.render import render_aerial
+    from semcov.perception.render import AerialStyle, render_aerial
 
     h, w = (size, size) if isinstance(size, int) else size
     gsd = sample_gsd_m(seed, family)
@@ -76,8 +76,8 @@ def render_family(seed: int, size: int | tuple[int, int], family: str, camera: b
         draw = {"organic": organic_layout, "riverside": riverside_layout, "rural": rural_layout,
                 "downtown": downtown_layout, "settlement": settlement_layout}[family]
         lay = draw(h, w, seed=seed, gsd_m=gsd)
-        image = render_aerial(lay.mask, seed=seed + 7919, gsd_m=gsd, water_style=water, road_mask=lay.road,
-                              materials="real", marking=lay.marking, building_angle=lay.angle, fields=lay.fields)
+        image = render_aerial(lay.mask, seed=seed + 7919, gsd_m=gsd, style=AerialStyle(water_style=water, materials="real"),
+                              hints=lay.hints())
         mask = lay.mask
     if camera:
         image = photometric(image, np.random.default_rng([seed, 0xCA3]))

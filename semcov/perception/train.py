@@ -15,6 +15,7 @@ import hashlib
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import torch
@@ -136,17 +137,44 @@ def _batch(images, targets, rng: np.random.Generator, batch: int, crop: int, aug
     return x.clamp_(0, 1), torch.from_numpy(np.ascontiguousarray(yb))
 
 
+@dataclass(frozen=True)
+class TrainHooks:
+    """What `train_model` reports and keeps while it runs (none of it changes the result).
+
+    report: `report(step, mean loss)` is called every `TrainConfig.log_every` steps when given.
+    progress: show a tqdm progress bar.
+    checkpoint: write the model, optimiser, step, losses and random state here every
+        `TrainConfig.checkpoint_every` steps (atomically: a temporary file, then a rename).
+    resume: continue from `checkpoint` (which must exist, and have been written with the same
+        data and the settings of `RESUME_MUST_MATCH`): the run then goes on exactly where it
+        stopped, with the same batches as an uninterrupted run.
+    """
+
+    report: Callable[[int, float], object] | None = None
+    progress: bool = False
+    checkpoint: Path | None = None
+    resume: bool = False
+
+
+@dataclass
+class _TrainState:
+    """The objects a training step changes (and a checkpoint keeps)."""
+
+    model: UNet
+    opt: torch.optim.Optimizer
+    scaler: torch.amp.GradScaler
+    rng: np.random.Generator
+
+
 def train_model(
     images,
     masks,
     config: TrainConfig = TrainConfig(),
     model_config: UNetConfig = UNetConfig(),
-    report=None,
+    *,
     init: UNet | None = None,
-    progress: bool = False,
-    checkpoint: Path | None = None,
-    resume: bool = False,
     rehearsal: tuple[list, list] | None = None,
+    hooks: TrainHooks = TrainHooks(),
 ) -> tuple[UNet, list[float], dict]:
     """Train a UNet on RGB images and label masks (-1 unlabelled, see `TrainConfig.unlabelled`).
 
@@ -154,26 +182,83 @@ def train_model(
         images: (N, H, W, 3) uint8 array, or a list of (H_i, W_i, 3) uint8 arrays of any sizes.
         masks: (N, H, W) int array, or a list of (H_i, W_i) arrays matching the images.
         config: optimisation settings; model_config: architecture of a fresh model.
-        report: `report(step, mean loss)` is called every `log_every` steps when given.
         init: start from this model (fine-tuning; its architecture wins over `model_config`).
-        progress: show a tqdm progress bar.
-        checkpoint: write the model, optimiser, step, losses and random state here every
-            `config.checkpoint_every` steps (atomically: a temporary file, then a rename).
-        resume: continue from `checkpoint` (which must exist, and have been written with the same
-            data and the settings of `RESUME_MUST_MATCH`): the run then goes on exactly where it
-            stopped, with the same batches as an uninterrupted run.
         rehearsal: (images, masks) of rendered scenes (-1 taught as "no terrain") mixed into every
             batch at `config.rehearsal_ratio` rendered crops per crop of `images`
             (`rehearsal_split`), so fine-tuning on a user's folder keeps what the model knew.
             With `config.freeze_norm_stats` the batch norms keep their running statistics (they
             normalise as `init` did; their scale and shift still learn), so batches of a new look
             do not shift how every image is normalised.
+        hooks: progress reports and checkpoints (`TrainHooks`).
     Returns (model in eval mode on the CPU, per-step losses, summary dict: `steps_run` (optimiser
     steps, all runs of a resumed training), `steps_planned`, `stopped_by_time` (the
     `max_seconds` cap ended training before `steps`), `seconds`).
     """
     from semcov.perception.infer import resolve_device
 
+    images, masks, n_user, split = _training_data(images, masks, rehearsal, config)
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(config.threads)
+    dev = resolve_device(config.device)
+    model = UNet(model_config) if init is None else init
+    k = model.config.num_classes
+    model.to(dev).train()
+    if config.freeze_norm_stats:
+        for module in model.modules():
+            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
+                module.eval()
+    targets = [targets_for(m, k, config.unlabelled if i < n_user else "no_terrain") for i, m in enumerate(masks)]
+    weights = class_weights(targets, k + 1).to(dev)
+    opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    state = _TrainState(model, opt, torch.amp.GradScaler("cuda", enabled=dev.type == "cuda"), rng)
+    losses: list[float] = []
+    first, elapsed0 = 0, 0.0
+    data_key = _data_fingerprint(masks) if hooks.checkpoint is not None else ""  # only checkpoints use it
+    if hooks.resume:
+        if hooks.checkpoint is None or not Path(hooks.checkpoint).is_file():
+            raise SemcovError(f"train --resume: no checkpoint file {hooks.checkpoint}")
+        first, losses, elapsed0 = _load_checkpoint(Path(hooks.checkpoint), state, config, data_key)
+    bar = None
+    if hooks.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=config.steps, initial=first, desc="train", unit="step")
+    t0 = time.perf_counter() - elapsed0
+    stopped_by_time = False
+    try:
+        for step in range(first, config.steps):
+            progress_ = max(step / config.steps, (time.perf_counter() - t0) / max(config.max_seconds, 1e-9))
+            if progress_ >= 1.0:
+                stopped_by_time = True
+                break
+            idx = None
+            if split is not None:
+                idx = np.concatenate([rng.integers(0, n_user, split[0]), n_user + rng.integers(0, len(targets) - n_user, split[1])])
+            x, y = _batch(images, targets, rng, config.batch, config.crop, config.augment, idx=idx)
+            if not _step(state, x.to(dev), y.to(dev), weights, _learning_rate(config.lr, progress_), losses):
+                continue  # a batch of unlabelled crops teaches nothing
+            if hooks.checkpoint is not None and (step + 1) % max(config.checkpoint_every, 1) == 0:
+                _save_checkpoint(Path(hooks.checkpoint), step + 1, state, losses, config, data_key, time.perf_counter() - t0)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(loss=f"{losses[-1]:.3f}")
+            if hooks.report and (step + 1) % config.log_every == 0:
+                hooks.report(step + 1, float(np.mean(losses[-config.log_every :])))
+    finally:
+        torch.set_num_threads(old_threads)
+        if bar is not None:
+            bar.close()
+    model.to("cpu").eval()
+    return model, losses, {"steps_run": len(losses), "steps_planned": config.steps, "stopped_by_time": stopped_by_time,
+                           "seconds": time.perf_counter() - t0}
+
+
+def _training_data(images, masks, rehearsal: tuple[list, list] | None,
+                   config: TrainConfig) -> tuple[list, list, int, tuple[int, int] | None]:
+    """Checked training lists: (images, masks with the rehearsal renders appended, number of the
+    caller's images, (user, rendered) crops per batch or None without rehearsal)."""
     if isinstance(images, np.ndarray) and isinstance(masks, np.ndarray):
         if images.ndim != 4 or images.shape[:3] != masks.shape or images.shape[3] != 3:
             raise SemcovError(f"train: expected images (N,H,W,3) and masks (N,H,W), got {images.shape} and {masks.shape}")
@@ -196,74 +281,25 @@ def train_model(
             raise SemcovError(f"train: image {i} is {im.shape} but its mask is {m.shape}; expected (H, W, 3) and (H, W)")
         if min(m.shape) < config.crop:
             raise SemcovError(f"train: crop {config.crop} exceeds the image size {m.shape} of image {i}")
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
-    old_threads = torch.get_num_threads()
-    torch.set_num_threads(config.threads)
-    dev = resolve_device(config.device)
-    model = UNet(model_config) if init is None else init
-    k = model.config.num_classes
-    model.to(dev).train()
-    if config.freeze_norm_stats:
-        for module in model.modules():
-            if isinstance(module, torch.nn.modules.batchnorm._BatchNorm):
-                module.eval()
-    targets = [targets_for(m, k, config.unlabelled if i < n_user else "no_terrain") for i, m in enumerate(masks)]
-    weights = class_weights(targets, k + 1).to(dev)
-    opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    amp = dev.type == "cuda"
-    scaler = torch.amp.GradScaler("cuda", enabled=amp)
-    losses: list[float] = []
-    first, elapsed0 = 0, 0.0
-    data_key = _data_fingerprint(masks) if checkpoint is not None else ""  # only checkpoints use it
-    if resume:
-        if checkpoint is None or not Path(checkpoint).is_file():
-            raise SemcovError(f"train --resume: no checkpoint file {checkpoint}")
-        first, losses, elapsed0 = _load_checkpoint(Path(checkpoint), model, opt, scaler, rng, config, data_key)
-    bar = None
-    if progress:
-        from tqdm import tqdm
+    return images, masks, n_user, split
 
-        bar = tqdm(total=config.steps, initial=first, desc="train", unit="step")
-    t0 = time.perf_counter() - elapsed0
-    stopped_by_time = False
-    try:
-        for step in range(first, config.steps):
-            progress_ = max(step / config.steps, (time.perf_counter() - t0) / max(config.max_seconds, 1e-9))
-            if progress_ >= 1.0:
-                stopped_by_time = True
-                break
-            for group in opt.param_groups:
-                group["lr"] = _learning_rate(config.lr, progress_)
-            idx = None
-            if split is not None:
-                idx = np.concatenate([rng.integers(0, n_user, split[0]), n_user + rng.integers(0, len(targets) - n_user, split[1])])
-            x, y = _batch(images, targets, rng, config.batch, config.crop, config.augment, idx=idx)
-            x, y = x.to(dev), y.to(dev)
-            if (y == IGNORE).all():
-                continue  # a batch of unlabelled crops teaches nothing
-            with torch.autocast(dev.type, dtype=torch.float16, enabled=amp):
-                loss = F.cross_entropy(model(x), y, weight=weights, ignore_index=IGNORE)
-            opt.zero_grad(set_to_none=True)
-            scaler.scale(loss).backward()
-            scaler.step(opt)
-            scaler.update()
-            losses.append(loss.item())
-            if checkpoint is not None and (step + 1) % max(config.checkpoint_every, 1) == 0:
-                _save_checkpoint(Path(checkpoint), step + 1, model, opt, scaler, rng, losses, config, data_key,
-                                 time.perf_counter() - t0)
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(loss=f"{losses[-1]:.3f}")
-            if report and (step + 1) % config.log_every == 0:
-                report(step + 1, float(np.mean(losses[-config.log_every :])))
-    finally:
-        torch.set_num_threads(old_threads)
-        if bar is not None:
-            bar.close()
-    model.to("cpu").eval()
-    return model, losses, {"steps_run": len(losses), "steps_planned": config.steps, "stopped_by_time": stopped_by_time,
-                           "seconds": time.perf_counter() - t0}
+
+def _step(state: _TrainState, x: torch.Tensor, y: torch.Tensor, weights: torch.Tensor, lr: float, losses: list[float]) -> bool:
+    """One optimiser step at learning rate `lr` on the batch (x, y); its loss appended to `losses`.
+    False (and nothing changed) when every target pixel is IGNORE."""
+    for group in state.opt.param_groups:
+        group["lr"] = lr
+    if (y == IGNORE).all():
+        return False
+    amp = x.device.type == "cuda"
+    with torch.autocast(x.device.type, dtype=torch.float16, enabled=amp):
+        loss = F.cross_entropy(state.model(x), y, weight=weights, ignore_index=IGNORE)
+    state.opt.zero_grad(set_to_none=True)
+    state.scaler.scale(loss).backward()
+    state.scaler.step(state.opt)
+    state.scaler.update()
+    losses.append(loss.item())
+    return True
 
 
 def _data_fingerprint(masks) -> str:
@@ -276,9 +312,10 @@ def _data_fingerprint(masks) -> str:
     return h.hexdigest()[:16]
 
 
-def _save_checkpoint(path: Path, step: int, model, opt, scaler, rng: np.random.Generator, losses: list[float],
-                     config: TrainConfig, data_key: str, elapsed: float) -> None:
+def _save_checkpoint(path: Path, step: int, state: _TrainState, losses: list[float], config: TrainConfig, data_key: str,
+                     elapsed: float) -> None:
     """Write a resumable checkpoint atomically (temporary file, then rename)."""
+    model, opt, scaler, rng = state.model, state.opt, state.scaler, state.rng
     blob = {"step": step, "model_config": asdict(model.config), "model": model.state_dict(), "optimizer": opt.state_dict(),
             "scaler": scaler.state_dict(), "numpy_rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
             "losses": losses, "train_config": asdict(config), "data": data_key, "elapsed_s": elapsed}
@@ -288,9 +325,9 @@ def _save_checkpoint(path: Path, step: int, model, opt, scaler, rng: np.random.G
     tmp.replace(path)
 
 
-def _load_checkpoint(path: Path, model, opt, scaler, rng: np.random.Generator, config: TrainConfig,
-                     data_key: str) -> tuple[int, list[float], float]:
-    """Restore a checkpoint into the given objects; (next step, losses so far, elapsed seconds)."""
+def _load_checkpoint(path: Path, state: _TrainState, config: TrainConfig, data_key: str) -> tuple[int, list[float], float]:
+    """Restore a checkpoint into the training state; (next step, losses so far, elapsed seconds)."""
+    model, opt, scaler, rng = state.model, state.opt, state.scaler, state.rng
     try:
         blob = torch.load(path, map_location="cpu", weights_only=False)
         saved = blob["train_config"]

@@ -50,10 +50,11 @@ def resolve_world(wd: WorldDocument) -> World:
     if image is None:
         return build_world(wd, *load_map(wd))
     from semcov.perception.source import load_image_map
+    from semcov.pipeline.perception import image_map_spec
 
     try:
         starts = [(r.name, r.start, r.capabilities) for r in build_team(wd)]
-        grid, mask, perception = load_image_map(image, wd.base_dir, wd.taxonomy.num_classes, wd.spec.cell_size_m,
+        grid, mask, perception = load_image_map(image_map_spec(image), wd.base_dir, wd.taxonomy.num_classes, wd.spec.cell_size_m,
                                                 starts=starts, limits=wd.limits)
     except SemcovError as e:
         raise SemcovError(f"{wd.label}: {e}") from None

@@ -227,7 +227,7 @@ def run_world(path: Path, options: RunOptions = RunOptions()) -> RunResult:
     result, grounding = planned.plan, planned.grounding  # re-decomposed without dynamically unreachable cells
     metrics = evaluate(world, result)
     if world.perception and world.perception.get("truth"):  # the plan judged on the truth grid too
-        from semcov.perception.source import plan_truth_figures
+        from semcov.pipeline.perception import plan_truth_figures
 
         world.perception["truth"].update(plan_truth_figures(world, result))
     with staged_directory(out) as stage:
