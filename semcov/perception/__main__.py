@@ -74,6 +74,15 @@ COMMANDS: dict[str, tuple[type, Callable[[Any], int]]] = {
 """Subcommand -> (its request dataclass, the library function that runs it)."""
 
 
+def _confidence_and_views(p: argparse.ArgumentParser, cut: str, prefix: str) -> None:
+    """--min-confidence (what falls below it: `cut`) and --views, as evaluate and segment take them."""
+    p.add_argument("--min-confidence", type=float, default=None,
+                   help=f"{prefix}{cut}; default {DEFAULT_MIN_CONFIDENCE} (thresholds.DEFAULT_MIN_CONFIDENCE, as segment, "
+                        "evaluate and world runs); 0 = argmax")
+    p.add_argument("--views", type=int, choices=(1, 2, 4), default=None,
+                   help=f"{prefix}test-time views averaged: 1, 2 (also turned 180 degrees), 4 (also mirrored); default DEFAULT_VIEWS")
+
+
 def _train_parser(sub) -> None:
     """The `train` subcommand's options (`train` fields of its request)."""
     t = sub.add_parser("train", help="train the U-Net on rendered scenes or a labelled folder (--data)")
@@ -132,11 +141,7 @@ def _evaluate_parser(sub) -> None:
     e.add_argument("--data", type=Path, default=None, help="labelled dataset folder to score (default: held-out renders)")
     e.add_argument("--format", choices=FORMATS, default="semcov", help="what the --data masks' values mean")
     e.add_argument("--labels", type=Path, default=None, help="labels JSON for --data masks: {source id: class id 0..9 or null}")
-    e.add_argument("--min-confidence", type=float, default=None,
-                   help="pixels below this calibrated softmax probability count as unlabelled (misses); default "
-                        f"{DEFAULT_MIN_CONFIDENCE} (confidence.DEFAULT_MIN_CONFIDENCE, as segment and world runs); 0 = argmax")
-    e.add_argument("--views", type=int, choices=(1, 2, 4), default=None,
-                   help="test-time views averaged: 1, 2 (also turned 180 degrees), 4 (also mirrored); default DEFAULT_VIEWS")
+    _confidence_and_views(e, "pixels below this calibrated softmax probability count as unlabelled (misses)", "")
     e.add_argument("--images", type=int, default=48)
     e.add_argument("--size", type=int, default=512)
     e.add_argument("--seed0", type=int, default=None, help="first held-out seed (default the test range)")
@@ -207,11 +212,7 @@ def _segment_parser(sub) -> None:
     s.add_argument("--weights", type=Path, default=None)
     s.add_argument("--device", default="cpu")
     s.add_argument("--gsd", type=float, default=None, help="unet: the image's ground sampling distance in m/px (resampled to 0.25)")
-    s.add_argument("--min-confidence", type=float, default=None,
-                   help="unet: pixels with top softmax probability below this are unlabelled (255); default "
-                        f"{DEFAULT_MIN_CONFIDENCE} (confidence.DEFAULT_MIN_CONFIDENCE), 0 = argmax")
-    s.add_argument("--views", type=int, choices=(1, 2, 4), default=None,
-                   help="unet: test-time views averaged: 1, 2 (also turned 180 degrees), 4 (also mirrored); default DEFAULT_VIEWS")
+    _confidence_and_views(s, "pixels with top softmax probability below this are unlabelled (255)", "unet: ")
     s.add_argument("--figure", type=Path, default=None, help="also write a PNG of the image beside its classes")
 
 

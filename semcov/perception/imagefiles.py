@@ -20,38 +20,38 @@ from semcov.core.errors import SemcovError
 class RenderRequest:
     """The options of `python -m semcov.perception render`."""
 
-    out: Path
-    images: int = 4
-    height: int = 512
-    width: int = 512
-    seed0: int = 2_000_000
-    style: str | None = None
-    look: str | None = None
+    out: Path  # where to write
+    images: int = 4  # how many
+    height: int = 512  # image height, pixels
+    width: int = 512  # image width, pixels
+    seed0: int = 2_000_000  # first seed
+    style: str | None = None  # scenes of this style family through the camera model
+    look: str | None = None  # a look the shipped weights never saw
 
 
 @dataclass(frozen=True)
 class SegmentRequest:
     """The options of `python -m semcov.perception segment`."""
 
-    image: Path
-    out: Path
-    segmenter: str = "unet"
-    weights: Path | None = None
-    device: str = "cpu"
-    gsd: float | None = None
-    min_confidence: float | None = None
-    views: int | None = None
-    figure: Path | None = None
+    image: Path  # the image file
+    out: Path  # where to write
+    segmenter: str = "unet"  # unet | yolo
+    weights: Path | None = None  # U-Net weights (default the shipped ones)
+    device: str = "cpu"  # cpu | cuda | auto
+    gsd: float | None = None  # unet: the image's ground sampling distance in m/px
+    min_confidence: float | None = None  # unet: pixels with top softmax probability below this are unlabelled
+    views: int | None = None  # unet: test-time views averaged: 1, 2
+    figure: Path | None = None  # also write a PNG of the image beside its classes
 
 
 @dataclass(frozen=True)
 class ConvertRequest:
     """The options of `python -m semcov.perception convert`."""
 
-    dataset: str
-    src: Path
-    out: Path
-    labels: Path | None = None
+    dataset: str  # rescuenet | floodnet | satellite
+    src: Path  # a label mask image or a folder of them
+    out: Path  # output file or folder
+    labels: Path | None = None  # labels JSON: {source id: class id 0..9 or null}, e.g. {"0": 6}
 
 
 UNET_ONLY = (("gsd", "only the unet segmenter resamples by ground sampling distance"),

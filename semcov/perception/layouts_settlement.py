@@ -24,27 +24,8 @@ import math
 import cv2
 import numpy as np
 
-from semcov.perception.layouts import (
-    B_MAJOR,
-    B_MEDIUM,
-    B_NONE,
-    B_TOTAL,
-    BLOCKED,
-    CLEAR,
-    TREE,
-    WATER,
-    Layout,
-    _box,
-    _canvas,
-    _check,
-    _curve,
-    _draw_road,
-    _finish,
-    _flood,
-    _haze,
-    _scatter,
-    _vehicles_on,
-)
+from semcov.perception.layouts import B_MAJOR, B_MEDIUM, B_NONE, B_TOTAL, BLOCKED, CLEAR, TREE, WATER, Layout  # classes, the result
+from semcov.perception.layouts import _box, _canvas, _check, _curve, _draw_road, _finish, _flood, _haze, _scatter, _vehicles_on
 
 
 def _fits(occupied: np.ndarray, poly: np.ndarray, ring: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:

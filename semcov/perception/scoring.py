@@ -38,84 +38,84 @@ class RenderOptions:
 class EvaluateRequest:
     """The options of `python -m semcov.perception evaluate`."""
 
-    weights: Path | None = None
-    data: Path | None = None
-    format: str = "semcov"
-    labels: Path | None = None
+    weights: Path | None = None  # U-Net weights (default the shipped ones)
+    data: Path | None = None  # labelled dataset folder to score
+    format: str = "semcov"  # what the --data masks' values mean
+    labels: Path | None = None  # labels JSON for --data masks: {source id: class id 0..9 or null}
     min_confidence: float | None = None  # None: thresholds.DEFAULT_MIN_CONFIDENCE
-    views: int | None = None
-    images: int = 48
-    size: int = 512
-    seed0: int | None = None
-    gsd: float | None = None
-    water: str = "muddy"
-    warp: float = 0.0
-    degrade: bool = False
-    style: str | None = None
-    styles: str | None = None
-    device: str = "cpu"
-    threads: int = 2
-    json: Path | None = None
+    views: int | None = None  # test-time views averaged: 1, 2
+    images: int = 48  # how many
+    size: int = 512  # image edge, pixels
+    seed0: int | None = None  # first held-out seed
+    gsd: float | None = None  # renders: default-density scenes at this m/px
+    water: str = "muddy"  # renders: water style
+    warp: float = 0.0  # renders: bend the layout by this many metres
+    degrade: bool = False  # renders: blur 0.7 px and JPEG quality 60
+    style: str | None = None  # renders: held-out scenes of this style family through a seeded camera model
+    styles: str | None = None  # renders: comma-separated style families, one row each and the pooled micro-F1
+    device: str = "cpu"  # cpu | cuda | auto
+    threads: int = 2  # CPU threads for torch
+    json: Path | None = None  # also write the figures here
 
 
 @dataclass(frozen=True)
 class SpeedRequest:
     """The options of `python -m semcov.perception speed`."""
 
-    width: int = 1920
-    height: int = 1080
-    repeats: int = 5
-    seed: int = 5_000_000
-    weights: Path | None = None
-    device: str = "cpu"
-    threads: int = 2
-    views: int | None = None
+    width: int = 1920  # image width, pixels
+    height: int = 1080  # image height, pixels
+    repeats: int = 5  # timed runs
+    seed: int = 5_000_000  # random seed
+    weights: Path | None = None  # U-Net weights (default the shipped ones)
+    device: str = "cpu"  # cpu | cuda | auto
+    threads: int = 2  # CPU threads for torch
+    views: int | None = None  # test-time views
 
 
 @dataclass(frozen=True)
 class ConfidenceRequest:
     """The options of `python -m semcov.perception confidence`."""
 
-    weights: Path | None = None
-    images: int = 12
-    size: int = 384
-    seed0: int = 1_000_500
-    styles: str | None = None
-    threads: int = 2
-    views: int | None = None
-    json: Path | None = None
+    weights: Path | None = None  # U-Net weights (default the shipped ones)
+    images: int = 12  # how many
+    size: int = 384  # image edge, pixels
+    seed0: int = 1_000_500  # first held-out seed
+    styles: str | None = None  # comma-separated style families to measure on, through the camera model
+    threads: int = 2  # CPU threads for torch
+    views: int | None = None  # test-time views
+    json: Path | None = None  # also write the figures here
 
 
 @dataclass(frozen=True)
 class OodRequest:
     """The options of `python -m semcov.perception ood`."""
 
-    files: list[Path] = field(default_factory=list)
-    weights: Path | None = None
-    styles: str | None = None
-    images: int = 24
-    size: int = 512
-    seed0: int = 4_000_200
-    views: int | None = None
-    threads: int = 2
-    json: Path | None = None
-    argv: list[str] | None = None
+    files: list[Path] = field(default_factory=list)  # image files to score too
+    weights: Path | None = None  # U-Net weights (default the shipped ones)
+    styles: str | None = None  # comma-separated style families
+    images: int = 24  # held-out renders per family
+    size: int = 512  # image edge, pixels
+    seed0: int = 4_000_200  # first held-out seed
+    views: int | None = None  # test-time views
+    threads: int = 2  # CPU threads for torch
+    json: Path | None = None  # also write the figures here
+    argv: list[str] | None = None  # the command line recorded (default sys.argv)
 
 
 @dataclass(frozen=True)
 class LosoRequest:
     """The options of `python -m semcov.perception loso`."""
 
-    families: str = ",".join(FAMILIES)
-    held: str | None = None
-    images: int = 240
-    steps: int = 2000
-    eval_images: int = 16
-    seed: int = 0
-    threads: int = 2
-    views: int = 1
-    out: Path | None = None
-    argv: list[str] | None = None
+    families: str = ",".join(FAMILIES)  # comma-separated style families
+    held: str | None = None  # comma-separated families to hold out, one model each
+    images: int = 240  # training renders per model
+    steps: int = 2000  # optimiser steps per model
+    eval_images: int = 16  # held-out renders scored per family
+    seed: int = 0  # random seed
+    threads: int = 2  # CPU threads for torch
+    views: int = 1  # test-time views of the held-out scoring
+    out: Path | None = None  # write the rows as JSON here, and each model beside it as unet_without_<family>.pt
+    argv: list[str] | None = None  # the command line recorded (default sys.argv)
 
 
 def evaluate_model(model, seeds, size: int = 384, render: RenderOptions = RenderOptions(), *, device: str = "cpu",

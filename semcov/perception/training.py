@@ -33,39 +33,39 @@ DEFAULT_TRAIN_IMAGES = 320
 class TrainRequest:
     """The options of `python -m semcov.perception train` (its `--help` documents each)."""
 
-    data: Path | None = None
-    format: str = "semcov"
-    labels: Path | None = None
-    gsd: float | None = None
-    eval_data: Path | None = None
-    init: Path | None = None
-    device: str = "cpu"
-    augment: bool = False
-    progress: bool = False
-    styles: str | None = None
-    no_rehearsal: bool = False
-    rehearsal_ratio: float = 1.0
-    rehearsal_images: int = 120
-    freeze_norm_stats: bool | None = None
-    calibration_share: float = 0.2
-    clean_water: float = 0.0
-    warp_max: float = 0.0
+    data: Path | None = None  # labelled dataset folder
+    format: str = "semcov"  # what the --data masks' values mean
+    labels: Path | None = None  # labels JSON for --data masks: {source id: class id 0..9 or null}
+    gsd: float | None = None  # --data images' ground sampling distance in m/px
+    eval_data: Path | None = None  # with --data: a held-out labelled folder to score after training
+    init: Path | None = None  # start from these weights
+    device: str = "cpu"  # cpu | cuda | auto
+    augment: bool = False  # photometric augmentation: blur, JPEG, haze, colour, noise
+    progress: bool = False  # show a progress bar
+    styles: str | None = None  # comma-separated style families
+    no_rehearsal: bool = False  # with --data: do not mix rendered scenes into the batches
+    rehearsal_ratio: float = 1.0  # with --data: rendered crops per crop of your images in each batch
+    rehearsal_images: int = 120  # with --data: rendered scenes to rehearse on
+    freeze_norm_stats: bool | None = None  # keep the --init weights' batch-norm running statistics while training
+    calibration_share: float = 0.2  # with --data: share of its images held out of training to fit the temperature
+    clean_water: float = 0.0  # renders: share of samples with clean blue-green water
+    warp_max: float = 0.0  # renders: bend layouts by up to this many metres
     images: int | None = None  # None: DEFAULT_TRAIN_IMAGES renders, or every image of --data
-    size: int = 256
-    crop: int = 128
-    batch: int = 16
-    steps: int = 2500
-    lr: float = 3e-3
-    seed: int = 0
-    threads: int = 2
-    max_minutes: float = 10.0
-    eval_images: int = 24
-    eval_size: int = 384
-    checkpoint: Path | None = None
-    checkpoint_every: int = 200
-    resume: bool = False
-    out: Path | None = None
-    overwrite_shipped: bool = False
+    size: int = 256  # training image edge in pixels
+    crop: int = 128  # training crop edge, pixels
+    batch: int = 16  # crops per batch
+    steps: int = 2500  # optimiser steps
+    lr: float = 3e-3  # peak learning rate
+    seed: int = 0  # random seed
+    threads: int = 2  # CPU threads for torch
+    max_minutes: float = 10.0  # stop training after this long
+    eval_images: int = 24  # held-out renders scored after training
+    eval_size: int = 384  # their edge, pixels
+    checkpoint: Path | None = None  # write a resumable checkpoint
+    checkpoint_every: int = 200  # optimiser steps between checkpoints
+    resume: bool = False  # continue from --checkpoint
+    out: Path | None = None  # weights file to write
+    overwrite_shipped: bool = False  # allow --out to be the shipped weights file
     argv: list[str] | None = None  # the command line recorded in the provenance (default sys.argv)
 
 
@@ -73,18 +73,18 @@ class TrainRequest:
 class CalibrateRequest:
     """The options of `python -m semcov.perception calibrate`."""
 
-    weights: Path | None = None
-    data: Path | None = None
-    format: str = "semcov"
-    labels: Path | None = None
-    gsd: float | None = None
-    styles: str | None = None
-    images: int = 24
-    seed: int = 0
-    threads: int = 2
-    out: Path | None = None
-    overwrite_shipped: bool = False
-    argv: list[str] | None = None
+    weights: Path | None = None  # weights to calibrate
+    data: Path | None = None  # held-out labelled folder
+    format: str = "semcov"  # what the --data masks' values mean
+    labels: Path | None = None  # labels JSON for --data masks
+    gsd: float | None = None  # --data images' ground sampling distance in m/px
+    styles: str | None = None  # renders: style families
+    images: int = 24  # calibration images
+    seed: int = 0  # random seed
+    threads: int = 2  # CPU threads for torch
+    out: Path | None = None  # calibrated weights to write
+    overwrite_shipped: bool = False  # allow --out to be the shipped weights file
+    argv: list[str] | None = None  # the command line recorded (default sys.argv)
 
 
 @dataclass
