@@ -26,12 +26,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from semcov.core.gridsearch import NEIGHBOUR_DC, NEIGHBOUR_DR
 from semcov.planning.baselines.stc import _find  # union-find root with path compression
 
 # sub-vertex bits of a cell: top-left, top-right, bottom-left, bottom-right
 TL, TR, BL, BR = 1, 2, 4, 8
-_DY = (-1, 1, 0, 0)
-_DX = (0, 0, -1, 1)
+# direction codes 0 up, 1 down, 2 left, 3 right: the package's one neighbour order
+_DY = tuple(int(v) for v in NEIGHBOUR_DR)
+_DX = tuple(int(v) for v in NEIGHBOUR_DC)
 
 
 @njit(cache=True)

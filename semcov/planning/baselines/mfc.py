@@ -50,13 +50,13 @@ from numba import njit
 from semcov.planning.baselines.common import match_roots, require_distinct_roots, rooted_part, roots, terrain_graph, walk_plan
 from semcov.planning.baselines.stc import stc_path
 from semcov.core.grid import SemanticGrid
-from semcov.core.gridsearch import bfs_distance, bfs_run
+from semcov.core.gridsearch import NEIGHBOUR_DC, NEIGHBOUR_DR, bfs_distance, bfs_run
 from semcov.core.plans import Plan, PlannerFailure
 from semcov.core.team import Robot
 
 NAME = "mfc"
 _FAR = np.iinfo(np.int32).max  # distance standing for "unreachable"
-_STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1))
+_STEPS = tuple(zip(NEIGHBOUR_DR.tolist(), NEIGHBOUR_DC.tolist()))  # the package's one neighbour order
 
 
 def contracted_bfs_forest(graph: np.ndarray, starts: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -107,7 +107,7 @@ def contracted_kruskal_forest(graph: np.ndarray, starts: np.ndarray) -> tuple[np
     attach: dict[int, int] = {}
     for i, (r, c) in enumerate(starts):
         r, c = int(r), int(c)
-        for rr, cc in ((r - 1, c), (r, c - 1), (r + 1, c), (r, c + 1)):
+        for rr, cc in ((r + dr, c + dc) for dr, dc in _STEPS):  # any order: each cell is attached once
             if 0 <= rr < n_rows and 0 <= cc < n_cols and graph[rr, cc]:
                 g = rr * n_cols + cc
                 if g not in root_of and g not in attach:
