@@ -122,20 +122,20 @@ def _problem(team: Sequence[Robot], admitted: np.ndarray, costs: Sequence[StepCo
 
 
 def _boundary_edit(owner: np.ndarray, times: np.ndarray, problem: _Problem, time_of: Callable[[int, np.ndarray], float],
-                   max_edits: int, budget: list[int]) -> tuple[np.ndarray, np.ndarray, int]:
+                   max_edits: int, budget: list[int], chain: bool = False) -> tuple[np.ndarray, np.ndarray, int]:
     """Step 4: hand shared cells of the longest robot m on the border of a shorter robot j's
     region to j, the cells most distant from m relative to j first, in chunks sized by the time
-    gap and halved until max(new t_m, new t_j) < t_m; where the longest robot can hand nothing
-    on, the next longest ones try in turn (the longest time stays, the next ones fall, so cells
-    can pass along a chain of neighbours towards a robot the longest one does not border).
-    Returns (owner, times, accepted edits)."""
+    gap and halved until max(new t_m, new t_j) < t_m; with `chain`, where the longest robot can
+    hand nothing on, the next longest ones try in turn (the longest time stays, the next ones
+    fall, so cells can pass along a chain of neighbours towards a robot the longest one does not
+    border). Returns (owner, times, accepted edits)."""
     n = len(times)
     edits = 0
     while edits < max_edits and n > 1 and budget[0] > 0:
         moved = None
         for m in np.argsort(-times, kind="stable"):  # the longest first (ties: the lowest index, as argmax)
             moved = _hand_over(owner, times, problem, time_of, int(m))
-            if moved is not None or budget[0] <= 0:
+            if moved is not None or budget[0] <= 0 or not chain:
                 break
         if moved is None:
             break
@@ -299,15 +299,16 @@ def _dist_rows(shape: tuple[int, ...], n: int) -> list[_DistRows] | None:
     return [_DistRows(cells) for _ in range(n)] if 2 * n * cells * cells <= DIST_ROWS_MAX_ENTRIES else None
 
 
-def _share_and_edit(walks: _Walks, owner: np.ndarray, problem: _Problem, limits: SearchLimits) -> tuple[np.ndarray, int, int]:
-    """Step 6: walk sharing, then boundary editing on the walks, until neither helps. Returns
-    (owner, robots whose time fell by sharing, accepted boundary edits)."""
+def _share_and_edit(walks: _Walks, owner: np.ndarray, problem: _Problem, limits: SearchLimits,
+                    chain: bool = False) -> tuple[np.ndarray, int, int]:
+    """Step 6: walk sharing, then boundary editing on the walks (`_boundary_edit`'s `chain`),
+    until neither helps. Returns (owner, robots whose time fell by sharing, accepted boundary edits)."""
     shares = edits = 0
     for _ in range(limits.max_rounds if len(walks.team) > 1 and problem.shared.any() else 0):
         gained = walks.share(owner, problem.shared)
         shares += gained
         owner, new_times, more = _boundary_edit(owner, walks.times.copy(), problem, walks.trial, limits.max_edits,
-                                                walks.budget)
+                                                walks.budget, chain)
         edits += more
         walks.commit(owner, new_times)
         if (not gained and not more) or walks.budget[0] <= 0:
@@ -410,21 +411,31 @@ def _plan(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None
     offsets, owner, times = _offset_search(problem, scorer, search)
     proposed_owner = _offset_owner(problem.dist, problem.reach, np.zeros(n), problem.fixed_owner)
     owner, times, edits = _boundary_edit(owner, times, problem, scorer.time, search.max_edits, budget)
-    seeded = False
-    for first in range(min(n, SEED_RESTARTS) if n > 1 and problem.shared.any() else 0):
-        if budget[0] <= 0:  # the same steps 2-4 from seeds spread over the reach
-            break
-        _, seed_dist = centroidal_seeds(admitted, problem.reach, problem.fixed_owner, [r.start for r in team], first)
-        grown = replace(problem, dist=seed_dist)
-        s_offsets, s_owner, s_times = _offset_search(grown, scorer, search)
-        s_owner, s_times, s_edits = _boundary_edit(s_owner, s_times, grown, scorer.time, search.max_edits, budget)
-        if _objective(s_times) < _objective(times):
-            seeded, problem, offsets, owner, times, edits = True, grown, s_offsets, s_owner, s_times, edits + s_edits
     # step 5: ordering, the fastest of WALK_ORDERINGS (and the run-by-run and 2-opt walks) per robot
     dist_rows = _dist_rows(grid.shape, n)
     walks = _Walks(admitted, team, costs, owner, budget, dist_rows, tours)
     owner, shares, more = _share_and_edit(walks, owner, problem, search)
     edits += more
+    # step 4b: seeded partitions (steps 2-4 from seeds spread over the reach, chained edits); the
+    # best one that scores below the start-based partition is walked (steps 5-6) too, and the
+    # faster of the two final plans is kept, so no plan ends above the start-based one
+    seeded, best, found = False, _objective(times), None
+    for first in range(min(n, SEED_RESTARTS) if n > 1 and problem.shared.any() else 0):
+        if budget[0] <= 0:
+            break
+        _, seed_dist = centroidal_seeds(admitted, problem.reach, problem.fixed_owner, [r.start for r in team], first)
+        grown = replace(problem, dist=seed_dist)
+        s_offsets, s_owner, s_times = _offset_search(grown, scorer, search)
+        s_owner, s_times, s_edits = _boundary_edit(s_owner, s_times, grown, scorer.time, search.max_edits, budget, True)
+        if _objective(s_times) < best:
+            best, found = _objective(s_times), (grown, s_offsets, s_owner, s_edits)
+    if found is not None and budget[0] > 0:
+        grown, s_offsets, s_owner, s_edits = found
+        s_walks = _Walks(admitted, team, costs, s_owner, budget, dist_rows, tours)
+        s_owner, s_shares, s_more = _share_and_edit(s_walks, s_owner, grown, search, True)
+        if _objective(s_walks.times) < _objective(walks.times):
+            seeded, walks, owner, offsets = True, s_walks, s_owner, s_offsets
+            shares, edits = s_shares, edits + s_edits + s_more
     # the proposed plan (its partition, its ordering): never end above it; the partition search
     # scores with SCORED_ORDERINGS, which do not hold the proposed ordering, so check, and where the
     # search ended above it, keep the proposed partition with its own fastest walks instead
