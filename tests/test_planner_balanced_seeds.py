@@ -155,3 +155,19 @@ def test_check_plan_refuses_a_walk_that_misses_a_cell():
     plan.paths[0] = plan.paths[0][:1]
     with pytest.raises(SemcovError, match="not visited"):
         check_plan(inst.grid, inst.staged, plan)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(clustered())
+def test_never_above_the_start_based_plan(monkeypatch, inst):
+    import semcov.planning.balanced.search as search
+
+    grid, team = inst
+    if not team:
+        return
+    with_seeds = plan_balanced_steps(grid, team).info["makespan_moves"], plan_balanced(grid, team).info["mission_time_s"]
+    monkeypatch.setattr(search, "SEED_RESTARTS", 0)  # the start-based split only
+    without = plan_balanced_steps(grid, team).info["makespan_moves"], plan_balanced(grid, team).info["mission_time_s"]
+    monkeypatch.undo()
+    assert with_seeds[0] <= without[0]
+    assert with_seeds[1] <= without[1] + 1e-9
