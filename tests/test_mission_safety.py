@@ -204,6 +204,7 @@ robots:
   - {name: hawk, platform: uav, start: [0, 0], capabilities: uav}
 truth: {}
 sharing: {sensor_error: 0.3, sensor_confirmations: 2}
+safety: {planning_threshold: 0}  # plan every cell the map admits: the scouts are to read the unsure ones
 output: {figures: false}
 """
     (tmp_path / "scouted.yaml").write_text(text)

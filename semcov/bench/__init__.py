@@ -19,6 +19,7 @@ SUBCOMMANDS: dict[str, str] = {
     "city": "semcov.bench.city",
     "perception-worlds": "semcov.bench.perception_worlds",
     "safety": "semcov.bench.safety",
+    "planning-threshold": "semcov.bench.planning_threshold",
     "optimality": "semcov.bench.optimality",
     "speed": "semcov.bench.speed",
     "staging": "semcov.bench.staging",

@@ -32,8 +32,11 @@ class SemanticGrid:
         pixel_counts: optional (R, C, K) labelled-pixel histogram the grid was aggregated from;
             needed for the fidelity metrics (impurity, hidden non-traversable fraction).
         posterior: optional (R, C, K) float32 class probabilities per cell (each cell's row sums
-            to 1), e.g. a segmenter's calibrated posterior; the closed loop's entry rule starts its
-            belief from it (`semcov.mission.safety`). None: the classes are all the map says.
+            to 1), e.g. a segmenter's calibrated posterior (a `map.image` world's unet path: the
+            mean of the cell footprint's calibrated pixel softmax, `semcov.perception.source`); the
+            closed loop's entry rule starts its belief from it (`semcov.mission.safety`) and
+            planning admits a cell to a robot only where the mass on its capability set reaches
+            `safety.planning_threshold`. None: the classes are all the map says.
     """
 
     classes: np.ndarray

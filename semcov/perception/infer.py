@@ -102,13 +102,14 @@ def _calibrated_softmax(logits: torch.Tensor, temperature: float) -> torch.Tenso
     return e.div_(e.sum(1, keepdim=True))
 
 
-def _view_top(net: UNet, crop: torch.Tensor, flips, kinds=None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None]:
-    """(top, labels, kind), top and labels (h, w): the largest mean calibrated softmax probability
-    (logits / `net.temperature`) over the flipped views of `crop` (1, 3, h, w), each turned back
-    before averaging, and its class index; with `kinds` (groups of output indices that together
-    cover every output) `kind` is (2, h, w): the largest summed probability of a group, and the
-    entropy of the groups' probabilities divided by log(number of groups) (0 certain .. 1 uniform);
-    None otherwise."""
+def _view_top(net: UNet, crop: torch.Tensor, flips,
+              kinds=None) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor | None, torch.Tensor]:
+    """(top, labels, kind, mean), top and labels (h, w): the largest mean calibrated softmax
+    probability (logits / `net.temperature`) over the flipped views of `crop` (1, 3, h, w), each
+    turned back before averaging, and its class index; with `kinds` (groups of output indices that
+    together cover every output) `kind` is (2, h, w): the largest summed probability of a group,
+    and the entropy of the groups' probabilities divided by log(number of groups) (0 certain .. 1
+    uniform); None otherwise. `mean` is the (K + 1, h, w) mean calibrated probability itself."""
     total = None
     with torch.inference_mode():
         for dims in flips:
@@ -124,7 +125,7 @@ def _view_top(net: UNet, crop: torch.Tensor, flips, kinds=None) -> tuple[torch.T
             h = -(g * g.clamp_min(1e-12).log()).sum(0) / math.log(len(kinds))
             kind = torch.stack([g.max(0).values, h])
         top, labels = mean.max(0)
-        return top, labels, kind
+        return top, labels, kind, mean
 
 
 def image_tensor(image: np.ndarray) -> torch.Tensor:
@@ -135,6 +136,34 @@ def image_tensor(image: np.ndarray) -> torch.Tensor:
     if image.dtype != np.uint8:
         raise SemcovError(f"image: expected 8-bit RGB (uint8), got dtype {image.dtype}")
     return torch.from_numpy(np.ascontiguousarray(image)).permute(2, 0, 1).float().div_(255.0)
+
+
+class _CellSums:
+    """Per-cell sums of per-pixel probability maps, tile by tile (`predict_mask(cell_of=...)`)."""
+
+    def __init__(self, cell_of: np.ndarray, hw: tuple[int, int], outputs: int) -> None:
+        cell_of = np.asarray(cell_of)
+        if cell_of.shape != hw or not np.issubdtype(cell_of.dtype, np.integer):
+            raise SemcovError(f"segmenter.cell_of: expected an integer (H, W) = {hw} map of cell indices, got "
+                              f"{cell_of.shape} {cell_of.dtype}")
+        self.cell_of = torch.from_numpy(cell_of.astype(np.int64))
+        self.m = int(cell_of.max(initial=-1)) + 1
+        self.sums = torch.zeros((outputs, self.m + 1), dtype=torch.float64)  # the last column takes the pixels left out
+        self.counts = torch.zeros(self.m + 1, dtype=torch.float64)
+
+    def add(self, probs: torch.Tensor, window: tuple[int, int, int, int]) -> None:
+        """Add (C, h, w) probabilities of the image window (row0, row1, col0, col1)."""
+        r0, r1, c0, c1 = window
+        idx = self.cell_of[r0:r1, c0:c1].reshape(-1)
+        idx = torch.where(idx < 0, self.m, idx)
+        self.sums.index_add_(1, idx, probs.reshape(probs.shape[0], -1).to("cpu", torch.float64))
+        self.counts.index_add_(0, idx, torch.ones(idx.numel(), dtype=torch.float64))
+
+    def means(self) -> np.ndarray:
+        """(M, C) mean probability per cell (NaN where no pixel was counted)."""
+        counts = self.counts[: self.m].numpy()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return (self.sums[:, : self.m].numpy() / counts).T
 
 
 @dataclass(frozen=True)
@@ -163,6 +192,7 @@ def predict_mask(
     return_confidence: bool = False,
     views: int = 1,
     kinds=None,
+    cell_of: np.ndarray | None = None,
     run: Execution = Execution(),
 ) -> np.ndarray | tuple[np.ndarray, ...]:
     """Segment an RGB image.
@@ -185,10 +215,17 @@ def predict_mask(
             largest summed mean calibrated probability of a group and the entropy of the groups'
             probabilities over log(number of groups) (0 certain .. 1 uniform): the statistics of
             `semcov.perception.ood`.
+        cell_of: optional (H, W) integer map of each pixel's cell index 0..M-1 (-1: a pixel left
+            out): also return the (M, K + 1) float64 mean, over each cell's pixels, of the same
+            calibrated probabilities the labels come from (every output, "no terrain" included;
+            pixels below `min_confidence` included too: the cell's posterior keeps their
+            uncertainty); M is the largest index given + 1, and a cell without a counted pixel
+            has a row of NaN.
     Returns:
         (H, W) int16 class ids; -1 where the model sees no terrain (occlusion / background) or is
         less confident than `min_confidence`; with `return_confidence`, (labels, confidence); with
-        `kinds` that map is appended: (labels, kind) or (labels, confidence, kind).
+        `kinds` that map is appended: (labels, kind) or (labels, confidence, kind); with `cell_of`
+        the cells' mean probabilities come last.
     """
     if not 0.0 <= min_confidence <= 1.0:
         raise SemcovError(f"segmenter.min_confidence: expected a softmax probability in 0..1, got {min_confidence}")
@@ -224,15 +261,16 @@ def predict_mask(
                 raise SemcovError(f"segmenter: kinds must split the outputs 0..{net.config.num_classes} once each, got {kinds}")
         ent = torch.empty((2, h, w) if kinds is not None else (0, 0), dtype=torch.float32)
         no_terrain = net.config.num_classes
+        cells = _CellSums(cell_of, (h, w), no_terrain + 1) if cell_of is not None else None
         for r0, r1, k0, k1 in rows:
             for c0, c1, q0, q1 in cols:
                 crop = x[None, :, r0:r1, c0:c1].to(dev)
                 e = None
-                if views == 1 and not want_conf and kinds is None:  # the argmax of the logits is the argmax of the softmax
+                if views == 1 and not want_conf and kinds is None and cells is None:  # the argmax of the logits is the argmax of the softmax
                     with torch.inference_mode():
                         labels, p = net(crop.contiguous(memory_format=torch.channels_last))[0].argmax(0), None
                 else:
-                    top, labels, e = _view_top(net, crop, VIEW_FLIPS[views], kinds=kinds)
+                    top, labels, e, mean = _view_top(net, crop, VIEW_FLIPS[views], kinds=kinds)
                     p = top.to("cpu") if want_conf else None
                 labels = labels.to("cpu", torch.int16)
                 k1c, q1c = min(k1, h), min(q1, w)
@@ -242,10 +280,13 @@ def predict_mask(
                         conf[k0:k1c, q0:q1c] = p[k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
                     if e is not None:
                         ent[:, k0:k1c, q0:q1c] = e.to("cpu")[:, k0 - r0 : k1c - r0, q0 - c0 : q1c - c0]
+                    if cells is not None:
+                        cells.add(mean[:, k0 - r0 : k1c - r0, q0 - c0 : q1c - c0], (k0, k1c, q0, q1c))
         out[out == no_terrain] = -1
         if min_confidence > 0:
             out[conf < min_confidence] = -1
         result = (out.numpy(),) + ((conf.numpy(),) if return_confidence else ()) + ((ent.numpy(),) if kinds is not None else ())
+        result += (cells.means(),) if cells is not None else ()
         return result if len(result) > 1 else result[0]
     finally:
         torch.set_num_threads(old_threads)

@@ -122,6 +122,31 @@ MODEL_GSD_M = 0.25
 """Ground sampling distance (metres per pixel) the shipped weights work best at (trained on 0.15-0.4)."""
 
 
+def cell_map(hw: tuple[int, int], grid: tuple[int, int], covered: np.ndarray | None = None) -> np.ndarray:
+    """(H, W) int32 cell index (row-major, 0..rows * cols - 1) of each pixel of an H x W image cut
+    into a rows x cols grid by integer proportion (`semcov.core.grid`), -1 outside `covered`."""
+    (h, w), (rows, cols) = hw, grid
+    if not (0 < rows <= h and 0 < cols <= w):
+        raise SemcovError(f"segmenter: a {rows} x {cols} grid does not fit an image of {w}x{h} pixels")
+    out = ((np.arange(h) * rows // h)[:, None] * cols + (np.arange(w) * cols // w)[None, :]).astype(np.int32)
+    if covered is not None:
+        out[~np.asarray(covered, bool)] = -1
+    return out
+
+
+def class_posterior(cell_means: np.ndarray) -> np.ndarray:
+    """(R, C, K) float32 class posterior per cell from (R, C, K + 1) mean calibrated probabilities
+    (the K classes, then "no terrain"): the "no terrain" mass (an occluder or background, with no
+    word on the ground beneath) is spread evenly over the K classes, and a cell with no counted
+    pixel (NaN row: all outside the survey) is uniform. Each row sums to 1."""
+    m = np.asarray(cell_means, dtype=np.float64)
+    k = m.shape[-1] - 1
+    post = m[..., :k] + m[..., k:] / k
+    post = np.where(np.isfinite(post).all(axis=-1, keepdims=True), post, 1.0 / k)
+    post = np.clip(post, 0.0, None)
+    return (post / post.sum(axis=-1, keepdims=True)).astype(np.float32)
+
+
 class UNetSegmenter:
     """The built-in U-Net, tiled, on the CPU unless `device` says otherwise ('cuda' or 'auto').
 
@@ -198,6 +223,28 @@ class UNetSegmenter:
         shares of pixels unknown and of no sure kind of terrain, and the mean kind entropy, over the
         `covered` pixels, (H, W) bool, default all), from one pass of the network. With `gsd_m` the statistics
         are those of the image resampled to `MODEL_GSD_M`, as the network saw it."""
+        labels, stats, _ = self._one_pass(image, covered, None)
+        return labels, stats
+
+    def segment_for_grid(self, image: np.ndarray, covered: np.ndarray | None, rows: int,
+                         cols: int) -> tuple[np.ndarray, dict, np.ndarray]:
+        """`segment_with_statistics(image, covered)` and the (rows, cols, K) class posterior of the
+        grid the image is cut into (`class_posterior` of the cells' mean calibrated probabilities),
+        from the same pass of the network.
+
+        A pixel (y, x) of the image the network sees (resampled to `MODEL_GSD_M` with `gsd_m`)
+        falls in cell (y * rows // H, x * cols // W), as `semcov.core.grid.grid_from_mask` cuts the
+        mask; pixels outside `covered` are left out of their cell's mean.
+        """
+        labels, stats, means = self._one_pass(image, covered, (rows, cols))
+        assert means is not None
+        full = np.full((rows * cols, means.shape[1]), np.nan)  # cells past the last counted one have no pixel
+        full[: len(means)] = means
+        return labels, stats, class_posterior(full.reshape(rows, cols, -1))
+
+    def _one_pass(self, image: np.ndarray, covered: np.ndarray | None,
+                  grid: tuple[int, int] | None) -> tuple[np.ndarray, dict, np.ndarray | None]:
+        """(labels, statistics, (rows * cols, K + 1) cell means or None) of one network pass."""
         from semcov.perception.infer import predict_mask
         from semcov.perception.ood import TERRAIN_KINDS, image_statistics
 
@@ -210,14 +257,19 @@ class UNetSegmenter:
             small = cv2.resize(image, size, interpolation=cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR)
             if covered is not None:
                 cov = cv2.resize(covered.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
-        labels, conf, kind = predict_mask(self.model, small, run=self.execution,
-                                          return_confidence=True, kinds=TERRAIN_KINDS, views=self.views)
+        means = None
+        if grid is None:
+            labels, conf, kind = predict_mask(self.model, small, run=self.execution,
+                                              return_confidence=True, kinds=TERRAIN_KINDS, views=self.views)
+        else:
+            labels, conf, kind, means = predict_mask(self.model, small, run=self.execution, return_confidence=True,
+                                                     kinds=TERRAIN_KINDS, views=self.views, cell_of=cell_map(small.shape[:2], grid, cov))
         stats = image_statistics(labels, conf, kind, cov)
         if self.min_confidence > 0:
             labels = np.where(conf < self.min_confidence, -1, labels).astype(np.int16)
         if small is not image:
             labels = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
-        return labels, stats
+        return labels, stats, means
 
 
 class MaskSegmenter:

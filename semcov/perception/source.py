@@ -12,6 +12,16 @@ unknown and no robot is assigned it. A PNG or TIFF image with an alpha channel (
 outside is transparent) has its transparent pixels unlabelled whatever the segmenter said there, and
 the same rule makes cells mostly outside the survey unknown (`segmenters.read_aerial`).
 
+With the unet segmenter the grid also carries the segmenter's class posterior per cell
+(`SemanticGrid.posterior`, (rows, cols, K)): the mean, over the cell's footprint, of every pixel's
+calibrated softmax (the network's pass at the temperature of its weights, averaged over the
+test-time views; pixels below the confidence threshold included, so their doubt stays in the
+cell's posterior; transparent no-data pixels left out), with the "no terrain" output's mass spread
+evenly over the K classes (`segmenters.class_posterior`). The closed loop's entry rule starts its
+belief from it and planning admits a cell to a robot only when the posterior mass on the robot's
+capability set reaches `safety.planning_threshold` (`semcov.pipeline.perception.planning_admitted`).
+It is cached with the mask (`SEGMENTATION_CACHE_VERSION`).
+
 With the unet segmenter the info dict (`World.perception`, printed by `semcov.run` and written into
 plan.json) holds under "out_of_distribution" the image's share of pixels of no sure kind of terrain
 and mean kind entropy against the limits of `semcov.perception.ood` and, when either passes, the one warning line
@@ -31,7 +41,7 @@ from __future__ import annotations
 import hashlib
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -255,35 +265,45 @@ def _segment_cached(cache: Path | None, key: str, segment) -> tuple[np.ndarray, 
     return mask, False
 
 
-def _segment_unet_cached(cache: Path | None, key: str, make_segmenter, image: np.ndarray,
-                         covered: np.ndarray | None) -> tuple[np.ndarray, dict, bool]:
-    """(mask, out-of-distribution statistics, whether from the cache) of the unet segmenter that
-    `make_segmenter()` builds. The mask and its statistics (`UNetSegmenter.segment_with_statistics`,
-    one network pass) are kept side by side in `cache` (`{key}.npy`, `{key}.ood.json`, each written
-    to a temporary file and renamed); an entry missing either, or damaged, is recomputed."""
+SEGMENTATION_CACHE_VERSION = 2
+"""Layout of a unet cache entry, hashed into its key: 2 added the grid's class posterior
+(`{key}.posterior`, an .npy array under a name of its own, and the grid's rows and cols in the key), so an entry of version 1 is never
+read as one of 2."""
+
+
+def _segment_unet_cached(cache: Path | None, key: str, make_segmenter, image: np.ndarray, covered: np.ndarray | None,
+                         grid: tuple[int, int]) -> tuple[np.ndarray, dict, np.ndarray, bool]:
+    """(mask, out-of-distribution statistics, (rows, cols, K) class posterior, whether from the
+    cache) of the unet segmenter that `make_segmenter()` builds, for the `grid` (rows, cols) the
+    image is cut into. The three (`UNetSegmenter.segment_for_grid`, one network pass) are kept side
+    by side in `cache` (`{key}.npy`, `{key}.ood.json`, `{key}.posterior`, each written to a
+    temporary file and renamed); an entry missing any of them, or damaged, is recomputed."""
     import json
 
     if cache is not None:
         try:
             mask = np.load(cache / f"{key}.npy", allow_pickle=False)
             stats = json.loads((cache / f"{key}.ood.json").read_text())
-            if isinstance(stats, dict) and {"unknown_kind_share", "mean_kind_entropy", "unknown_share", "pixels"} <= set(stats):
-                return mask, stats, True
+            post = np.load(cache / f"{key}.posterior", allow_pickle=False)
+            if (isinstance(stats, dict) and {"unknown_kind_share", "mean_kind_entropy", "unknown_share", "pixels"} <= set(stats)
+                    and post.ndim == 3 and post.shape[:2] == tuple(grid)):
+                return mask, stats, post, True
         except (OSError, ValueError):
             pass  # absent or damaged: recomputed and replaced
-    mask, stats = make_segmenter().segment_with_statistics(image, covered)
+    mask, stats, post = make_segmenter().segment_for_grid(image, covered, *grid)
     if cache is not None:
         try:
             cache.mkdir(parents=True, exist_ok=True)
             for name, write in ((f"{key}.npy", lambda f: np.save(f, mask, allow_pickle=False)),
-                                (f"{key}.ood.json", lambda f: f.write(json.dumps(stats).encode()))):
+                                (f"{key}.ood.json", lambda f: f.write(json.dumps(stats).encode())),
+                                (f"{key}.posterior", lambda f: np.save(f, post, allow_pickle=False))):
                 tmp = cache / f".{name}.{os.getpid()}.tmp"
                 with open(tmp, "wb") as f:
                     write(f)
                 os.replace(tmp, cache / name)
         except OSError:
             pass
-    return mask, stats, False
+    return mask, stats, post, False
 
 
 def load_image_map(
@@ -328,17 +348,20 @@ def load_image_map(
         if source.views is not None:
             options["views"] = source.views
     t0 = time.perf_counter()
-    ood_stats = None
+    ood_stats, posterior = None, None
     if source.segmenter == "mask":  # reading a precomputed mask: nothing to keep
         mask, cached = get_segmenter("mask", **options).segment(image), False
         check_label_values(mask, range(num_classes), f"map.image.mask {options['mask']}")
     else:
         where = segmentation_cache_dir() if cache == "default" else cache
         folder = Path(where) if where is not None else None
-        key = _segmentation_key(base_dir / source.path, source.segmenter, options)
-        if source.segmenter == "unet":  # the out-of-distribution statistics come from the same pass
-            mask, ood_stats, cached = _segment_unet_cached(folder, key, lambda: get_segmenter("unet", **options), image, covered)
+        if source.segmenter == "unet":  # the out-of-distribution statistics and the posterior come from the same pass
+            key = _segmentation_key(base_dir / source.path, "unet",
+                                    {**options, "cache_version": SEGMENTATION_CACHE_VERSION, "grid": (source.rows, source.cols)})
+            mask, ood_stats, posterior, cached = _segment_unet_cached(folder, key, lambda: get_segmenter("unet", **options),
+                                                                      image, covered, (source.rows, source.cols))
         else:
+            key = _segmentation_key(base_dir / source.path, source.segmenter, options)
             mask, cached = _segment_cached(folder, key, lambda: get_segmenter(source.segmenter, **options).segment(image))
     seconds = time.perf_counter() - t0
     if covered is not None:  # transparent no-data outside the survey: unlabelled, whatever was segmented there
@@ -349,6 +372,8 @@ def load_image_map(
     else:
         grid = grid_from_mask(mask, source.rows, source.cols, num_classes, cell_size_m)
     grid, resolved = resolve_start_cells(grid, starts)
+    if posterior is not None and posterior.shape[2] == num_classes:  # a model of another taxonomy gives none
+        grid = replace(grid, posterior=posterior)
     info = PerceptionInfo(segmenter=source.segmenter, image_px=[w, h], segmentation_s=seconds, segmentation_cached=cached,
                           starts_resolved=resolved)
     if covered is not None:

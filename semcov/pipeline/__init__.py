@@ -23,6 +23,7 @@ from dynamics.feasibility import Grounding, GroundingSession
 from dynamics.cache import GroundingCache, default_cache_path
 from dynamics.reach import bfs_cells
 from semcov.pipeline.grounding import grounding_session
+from semcov.pipeline.perception import confine_admitted, with_planning_admitted
 from semcov.core.errors import SemcovError
 from semcov.core.plans import Plan
 from semcov.planning.registry import PLANNERS, get_planner, make_plan
@@ -65,7 +66,7 @@ def plan_coverage(world: World, planner: str | None = None, seed: int | None = N
     """Plan coverage for the world's team on its grid with the named planner (default: the
     world's planner, with the world's parameters updated by `params`); no motion grounding."""
     name = planner or world.planner
-    merged = {**(world.planner_params if name == world.planner else {}), **params}
+    merged = with_planning_admitted(world, name, {**(world.planner_params if name == world.planner else {}), **params})
     return make_plan(world.grid, world.team, name, seed=world.seed if seed is None else seed, **merged)
 
 
@@ -121,7 +122,7 @@ def ground_plan(world, plan: Plan, session: GroundingSession, max_rounds: int = 
     admitted, rounds, transitions = None, 0, []
     while rounds < max_rounds:
         rounds += 1
-        new = session.admitted()
+        new = confine_admitted(world, session.admitted())
         if admitted is None or (new != admitted).any():
             if admitted is not None or (new != session.base).any():
                 plan = plan_coverage(world, planner=plan.planner, admitted=new)
