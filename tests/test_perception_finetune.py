@@ -159,3 +159,31 @@ def test_render_writes_a_look_the_shipped_weights_never_saw(tmp_path):
     grey = np.full((4, 4, 3), 128, np.uint8)  # a grey pixel has no hue: only the gamma moves it
     assert int(other_sensor(grey)[0, 0, 0]) == round(255 * (128 / 255) ** 1.4)
     assert perception_main(["render", str(tmp_path), "--look", "low-drone", "--style", "grid"]) == 2
+
+
+def _fine_tune(**cfg):
+    """A small fresh model, then 4 steps of fine-tuning from it with the TrainConfig `cfg`: (start, result)."""
+    from semcov.perception.data import render_set
+
+    images, masks = render_set(range(7300, 7302), 64)
+    small = UNetConfig(widths=(8, 8, 8, 8))
+    start, _, _ = train_model(images, masks, TrainConfig(steps=2, batch=2, crop=32, threads=1, seed=1), small)
+    before = {n: q.detach().clone() for n, q in start.named_parameters()}
+    model, _, _ = train_model(images, masks, TrainConfig(steps=4, batch=2, crop=32, threads=1, lr=1e-2, **cfg), init=start)
+    return before, dict(model.named_parameters())
+
+
+def test_encoder_learning_rate_share_and_l2sp_hold_the_weights_to_where_fine_tuning_started():
+    before, frozen = _fine_tune(encoder_lr_scale=0.0)
+    enc = [n for n in before if n.startswith(("stem.", "enc."))]
+    dec = [n for n in before if not n.startswith(("stem.", "enc."))]
+    assert enc and dec
+    assert all(torch.equal(before[n], frozen[n]) for n in enc)  # share 0: the encoder does not move
+    assert any(not torch.equal(before[n], frozen[n]) for n in dec)  # the rest learns
+    drift = {}
+    for weight in (0.0, 100.0):
+        before, after = _fine_tune(l2sp=weight)
+        drift[weight] = sum(float(((after[n] - before[n]) ** 2).sum()) for n in before)
+    assert 0 < drift[100.0] < drift[0.0]  # the pull towards the starting weights
+    with pytest.raises(SemcovError, match="encoder_lr_scale"):
+        _fine_tune(encoder_lr_scale=-1.0)

@@ -107,6 +107,11 @@ def _train_parser(sub) -> None:
     t.add_argument("--freeze-norm-stats", action=argparse.BooleanOptionalAction, default=None,
                    help="keep the --init weights' batch-norm running statistics while training (default: on when "
                         "fine-tuning, --data with --init; off otherwise)")
+    t.add_argument("--encoder-lr-scale", type=float, default=1.0,
+                   help="the encoder's learning rate as a share of --lr (default 1; fine-tuning: 0.1 keeps what it learned "
+                        "to see; README: fine-tuning without forgetting)")
+    t.add_argument("--l2sp", type=float, default=0.0,
+                   help="with --init: weight of 0.5 * ||w - w_init||^2 in the loss (L2-SP, default 0: off)")
     t.add_argument("--calibration-share", type=float, default=0.2,
                    help="with --data: share of its images held out of training to fit the temperature (default 0.2, seeded)")
     t.add_argument("--clean-water", type=float, default=0.0, help="renders: share of samples with clean blue-green water (default 0)")

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -51,10 +51,12 @@ class TrainConfig:
     checkpoint_every: int = 200  # steps between checkpoints, when train_model is given a checkpoint path
     rehearsal_ratio: float = 1.0  # rendered crops per user crop in each batch, when train_model is given rehearsal data
     freeze_norm_stats: bool = False  # keep the batch norms' running statistics of `init` (fine-tuning; see train_model)
+    encoder_lr_scale: float = 1.0  # the encoder's (stem and down path) learning rate as a share of `lr` (fine-tuning)
+    l2sp: float = 0.0  # weight of 0.5 * ||w - w_init||^2 added to the loss (L2-SP: pulls towards `init`; 0 off)
 
 
 RESUME_MUST_MATCH = ("steps", "batch", "crop", "lr", "weight_decay", "seed", "unlabelled", "augment", "rehearsal_ratio",
-                     "freeze_norm_stats")
+                     "freeze_norm_stats", "encoder_lr_scale", "l2sp")
 
 
 def rehearsal_split(batch: int, ratio: float) -> tuple[int, int]:
@@ -164,6 +166,8 @@ class _TrainState:
     opt: torch.optim.Optimizer
     scaler: torch.amp.GradScaler
     rng: np.random.Generator
+    anchor: list[tuple[torch.Tensor, torch.Tensor]] = field(default_factory=list)  # (parameter, its initial value) for L2-SP
+    l2sp: float = 0.0
 
 
 def train_model(
@@ -211,8 +215,10 @@ def train_model(
                 module.eval()
     targets = [targets_for(m, k, config.unlabelled if i < n_user else "no_terrain") for i, m in enumerate(masks)]
     weights = class_weights(targets, k + 1).to(dev)
-    opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    opt = _optimizer(model, config)
     state = _TrainState(model, opt, torch.amp.GradScaler("cuda", enabled=dev.type == "cuda"), rng)
+    if config.l2sp > 0 and init is not None:  # L2-SP: the starting point of fine-tuning anchors the weights
+        state.anchor, state.l2sp = [(q, q.detach().clone()) for q in model.parameters()], config.l2sp
     losses: list[float] = []
     first, elapsed0 = 0, 0.0
     data_key = _data_fingerprint(masks) if hooks.checkpoint is not None else ""  # only checkpoints use it
@@ -284,16 +290,36 @@ def _training_data(images, masks, rehearsal: tuple[list, list] | None,
     return images, masks, n_user, split
 
 
+ENCODER_PREFIXES = ("stem.", "enc.")
+"""Parameter names of the U-Net's encoder (`model.UNet`: the stem and the down path)."""
+
+
+def _optimizer(model: UNet, config: TrainConfig) -> torch.optim.Optimizer:
+    """AdamW over the model's parameters; with `config.encoder_lr_scale` != 1 the encoder's
+    (`ENCODER_PREFIXES`) are a group of their own, its learning rate that share of the rest's."""
+    if config.encoder_lr_scale == 1.0:
+        return torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    if not config.encoder_lr_scale >= 0:
+        raise SemcovError(f"train.encoder_lr_scale: expected a share of the learning rate >= 0, got {config.encoder_lr_scale}")
+    named = list(model.named_parameters())
+    enc = [q for n, q in named if n.startswith(ENCODER_PREFIXES)]
+    rest = [q for n, q in named if not n.startswith(ENCODER_PREFIXES)]
+    return torch.optim.AdamW([{"params": enc, "lr_scale": config.encoder_lr_scale}, {"params": rest, "lr_scale": 1.0}],
+                             lr=config.lr, weight_decay=config.weight_decay)
+
+
 def _step(state: _TrainState, x: torch.Tensor, y: torch.Tensor, weights: torch.Tensor, lr: float, losses: list[float]) -> bool:
     """One optimiser step at learning rate `lr` on the batch (x, y); its loss appended to `losses`.
     False (and nothing changed) when every target pixel is IGNORE."""
     for group in state.opt.param_groups:
-        group["lr"] = lr
+        group["lr"] = lr * group.get("lr_scale", 1.0)
     if (y == IGNORE).all():
         return False
     amp = x.device.type == "cuda"
     with torch.autocast(x.device.type, dtype=torch.float16, enabled=amp):
         loss = F.cross_entropy(state.model(x), y, weight=weights, ignore_index=IGNORE)
+    if state.anchor:
+        loss = loss + 0.5 * state.l2sp * sum(((q - q0) ** 2).sum() for q, q0 in state.anchor)
     state.opt.zero_grad(set_to_none=True)
     state.scaler.scale(loss).backward()
     state.scaler.step(state.opt)

@@ -47,6 +47,8 @@ class TrainRequest:
     rehearsal_ratio: float = 1.0  # with --data: rendered crops per crop of your images in each batch
     rehearsal_images: int = 120  # with --data: rendered scenes to rehearse on
     freeze_norm_stats: bool | None = None  # keep the --init weights' batch-norm running statistics while training
+    encoder_lr_scale: float = 1.0  # the encoder's learning rate as a share of --lr
+    l2sp: float = 0.0  # L2-SP weight: pulls the weights towards --init
     calibration_share: float = 0.2  # with --data: share of its images held out of training to fit the temperature
     clean_water: float = 0.0  # renders: share of samples with clean blue-green water
     warp_max: float = 0.0  # renders: bend layouts by up to this many metres
@@ -140,7 +142,7 @@ def run_train(req: TrainRequest) -> int:
                       device=req.device, augment=req.augment, checkpoint_every=req.checkpoint_every,
                       rehearsal_ratio=req.rehearsal_ratio if ts.rehearsal is not None else 0.0,
                       freeze_norm_stats=bool(req.data is not None and req.init is not None) if req.freeze_norm_stats is None
-                      else req.freeze_norm_stats)
+                      else req.freeze_norm_stats, encoder_lr_scale=req.encoder_lr_scale, l2sp=req.l2sp)
     print(f"training {cfg.steps} steps" + (f" from {req.init}" if req.init else "")
           + (" (batch-norm running statistics kept: --no-freeze-norm-stats to let them move)" if cfg.freeze_norm_stats else ""))
     hooks = TrainHooks(report=lambda step, loss: print(f"step {step:5d}  loss {loss:.4f}", flush=True), progress=req.progress,
