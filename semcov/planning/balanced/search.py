@@ -416,15 +416,19 @@ def _plan(grid: SemanticGrid, team: Sequence[Robot], admitted: np.ndarray | None
     walks = _Walks(admitted, team, costs, owner, budget, dist_rows, tours)
     owner, shares, more = _share_and_edit(walks, owner, problem, search)
     edits += more
-    # step 4b: seeded partitions (steps 2-4 from seeds spread over the reach, chained edits); the
-    # best one that scores below the start-based partition is walked (steps 5-6) too, and the
-    # faster of the two final plans is kept, so no plan ends above the start-based one
+    # step 4b: the start-based partition with chained edits and seeded partitions (steps 2-4 from
+    # seeds spread over the reach, chained edits); the best one that scores below the start-based
+    # partition is walked (steps 5-6) too, and the faster of the two final plans is kept, so no
+    # plan ends above the start-based one
     seeded, best, found = False, _objective(times), None
-    for first in range(min(n, SEED_RESTARTS) if n > 1 and problem.shared.any() else 0):
+    for first in range(-1, min(n, SEED_RESTARTS)) if n > 1 and problem.shared.any() else ():
         if budget[0] <= 0:
             break
-        _, seed_dist = centroidal_seeds(admitted, problem.reach, problem.fixed_owner, [r.start for r in team], first)
-        grown = replace(problem, dist=seed_dist)
+        if first < 0:  # the start-based partition again, with chained edits
+            grown = problem
+        else:
+            _, seed_dist = centroidal_seeds(admitted, problem.reach, problem.fixed_owner, [r.start for r in team], first)
+            grown = replace(problem, dist=seed_dist)
         s_offsets, s_owner, s_times = _offset_search(grown, scorer, search)
         s_owner, s_times, s_edits = _boundary_edit(s_owner, s_times, grown, scorer.time, search.max_edits, budget, True)
         if _objective(s_times) < best:
