@@ -98,7 +98,7 @@ def repair_paths(session: GroundingSession, plan: Plan, admitted: np.ndarray) ->
     for i, g in enumerate(session.grounders):
         if g is None:
             continue
-        path = [tuple(map(int, p)) for p in np.asarray(plan.paths[i]).reshape(-1, 2)]
+        path: list[tuple[int, int]] = [(int(r), int(c)) for r, c in np.asarray(plan.paths[i]).reshape(-1, 2)]
         repaired = path[:1]
         for u, v in zip(path[:-1], path[1:]):
             if session.usable(i, u, v):
@@ -106,7 +106,11 @@ def repair_paths(session: GroundingSession, plan: Plan, admitted: np.ndarray) ->
                 continue
             ok = admitted[i].copy()
             ok[u] = True
-            detour = bfs_cells(ok, lambda a, b, i=i: session.usable(i, a, b), u, v)
+
+            def step_ok(a: tuple[int, int], b: tuple[int, int], i: int = i) -> bool:
+                return session.usable(i, a, b)
+
+            detour = bfs_cells(ok, step_ok, u, v)
             repaired.extend(detour[1:] if detour else [v])
         plan.paths[i] = np.array(repaired, dtype=np.int64).reshape(-1, 2)
 
@@ -119,7 +123,11 @@ def ground_plan(world, plan: Plan, session: GroundingSession, max_rounds: int = 
     edges are detoured; every step is judged in full (OMPL + Drake). A refused or undecided step
     makes its edge unusable for the next round."""
     t0 = time.perf_counter()
-    admitted, rounds, transitions = None, 0, []
+    if max_rounds < 1:
+        raise SemcovError(f"grounding: expected at least 1 planning round, got max_rounds={max_rounds}")
+    admitted: np.ndarray | None = None
+    transitions: list[list] = []
+    rounds = 0
     while rounds < max_rounds:
         rounds += 1
         new = confine_admitted(world, session.admitted())
@@ -131,6 +139,7 @@ def ground_plan(world, plan: Plan, session: GroundingSession, max_rounds: int = 
         transitions, changed = session.judge_paths(plan.paths)
         if not changed:
             break
+    assert admitted is not None  # the loop ran at least once
     return session.report(plan, transitions, rounds, admitted, {"total_s": time.perf_counter() - t0})
 
 
