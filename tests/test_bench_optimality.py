@@ -399,3 +399,13 @@ def test_the_benchmark_in_seconds(tmp_path, capsys):
     assert rec["seconds"]["status"] == "optimal"
     for p in rec["planners"].values():
         assert p["seconds"] >= rec["seconds"]["optimum"] - rec["seconds"]["tolerance_s"]
+
+
+def test_tours_suffix_plans_closed_walks_scored_against_the_closed_optimum():
+    rec = optimality.run_instance(5, 0, ("balanced_steps", "balanced_steps+tours"), 20.0, True)
+    tours = rec["planners"]["balanced_steps+tours"]
+    assert tours["valid"] and tours["closed_moves"] == tours["moves"]  # already back at every start
+    assert rec["closed"]["status"] == "optimal" and rec["closed"]["optimum"] <= tours["closed_moves"]
+    args = argparse.Namespace(planners="proposed+tours", instances=1, workers=1, time_limit=1.0, seconds_time_limit=1.0)
+    with pytest.raises(SemcovError, match="unknown"):
+        optimality.main(args)

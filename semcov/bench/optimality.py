@@ -21,6 +21,9 @@ walks balanced_steps' split of the cells optimally (`split_optimum`), which sepa
 split loses from what its walk ordering loses.
 
     python -m semcov.bench optimality [--instances 200] [--seed 0] [--workers 2] [--closed] [--seconds] [--splits] [--out DIR]
+
+`--planners balanced_steps+tours` (or `balanced+tours`) plans with the tours mode (every walk back
+to its start): with `--closed` its tours are scored against the proven closed-tour optimum.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ from semcov.core.grid import SemanticGrid
 from semcov.core.team import Robot
 
 DEFAULT_PLANNERS = ("proposed", "balanced_steps", "balanced")
+TOURS = "+tours"  # a --planners suffix for the balanced planners: plan with tours=True (closed walks)
 CLASS_DRAW = ((6, 0.55), (7, 0.07), (8, 0.13), (0, 0.08), (1, 0.03), (2, 0.03), (3, 0.03), (4, 0.03), (-1, 0.05))
 """(class id, probability) of each cell's class in `small_instance`."""
 SIDES = (5, 7)  # least and largest rows / columns, inclusive
@@ -123,7 +127,8 @@ def run_instance(index: int, seed: int, planners: tuple[str, ...], time_limit_s:
     rec: dict = {"index": index, "shape": list(grid.shape), "robots": [r.name for r in team],
                  "starts": [list(s) for s in starts], "classes": grid.classes.tolist(), "planners": {}}
     for name in planners:
-        plan = make_plan(grid, team, name, seed=seed)
+        base, tours = (name[: -len(TOURS)], True) if name.endswith(TOURS) else (name, False)
+        plan = make_plan(grid, team, base, seed=seed, **({"tours": True} if tours else {}))
         walks[name] = plan.paths
         try:
             moves = check_walks(admitted, starts, plan.paths)
@@ -236,7 +241,8 @@ def main(args: argparse.Namespace) -> int:
     from semcov.planning.registry import planner_names
 
     planners = tuple(p.strip() for p in args.planners.split(",") if p.strip())
-    unknown = sorted(set(planners) - set(planner_names()))
+    unknown = sorted({p for p in planners if p.removesuffix(TOURS) not in planner_names()
+                      or (p.endswith(TOURS) and p.removesuffix(TOURS) not in ("balanced", "balanced_steps"))})
     if unknown or not planners:
         raise SemcovError(f"--planners: unknown {unknown or 'none given'}; expected some of {planner_names()}")
     for flag, value, least in (("--instances", args.instances, 1), ("--workers", args.workers, 1)):
