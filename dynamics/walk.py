@@ -1,17 +1,8 @@
 """Drake contact simulation of the quadruped walking a planned base path with a crawl gait.
 
-Gait (`dynamics.gait`). Statically stable, one leg in the air at a time: RL, FL, RR, FR walking forwards, the mirror
-order (FL, RL, FR, RR) where the path runs backwards relative to the heading. The path is followed
-by progress (arc length with turning counted as the travel of a foot 0.25 m from the centre, so
-turns on the spot are strided like straight walking). Before each swing, with four feet down, the
-trunk advances a quarter stride and shifts sideways part of the way (`sway`) towards the centroid
-of the three feet that will carry it, and further if needed so that its centre lies 4 cm inside
-their support triangle (less deep, down to 2 cm, where that keeps it within 8 cm of the path).
-A swing foot rises to the swing apex (highest ground under its path plus the motion's swing
-clearance), crosses and lands on the next foothold: `QuadrupedModel.footholds` at the trunk pose
-half a stride ahead, moved by up to 6 cm to ground that is flat under the foot with room for the
-shank beside any obstacle. The trunk's height, roll and pitch follow the plane through the feet
-that carry it (`QuadrupedModel.body_frame`).
+Gait: the crawl of `dynamics.gait` (one leg in the air at a time, footholds chosen on the terrain).
+The trunk's height, roll and pitch follow the plane through the feet that carry it
+(`QuadrupedModel.body_frame`).
 
 Control, every 10 ms. Joint targets are the legs' analytic inverse kinematics (dimensions read
 from the plant's joint frames) of foot targets in the trunk frame: stance feet placed from the
