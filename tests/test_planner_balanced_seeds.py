@@ -3,8 +3,6 @@ cells other robots own, so a team started close together no longer leaves robots
 against optima proven by the exact solver (`semcov.bench.exact`, CP-SAT), a counting lower bound
 worked out here, and the guarantees checked with a plain BFS written here."""
 
-from collections import deque
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -18,24 +16,9 @@ from semcov.core.taxonomy import DEFAULT_PROFILES
 from semcov.core.team import Robot, admitted_masks
 from semcov.planning.balanced.search import plan_balanced, plan_balanced_steps
 from semcov.planning.balanced.seeds import centroidal_seeds
+from test_planner_balanced import bfs_reach  # a plain-queue BFS written in the tests
 
 GROUND, UAV = DEFAULT_PROFILES["ground"], DEFAULT_PROFILES["uav"]
-
-
-def bfs_reach(allowed: np.ndarray, start: tuple[int, int]) -> np.ndarray:
-    """Cells reachable from `start` through `allowed` cells (4-connected), by a plain queue."""
-    seen = np.zeros_like(allowed, dtype=bool)
-    if not allowed[start]:
-        return seen
-    seen[start] = True
-    todo = deque([start])
-    while todo:
-        r, c = todo.popleft()
-        for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
-            if 0 <= rr < allowed.shape[0] and 0 <= cc < allowed.shape[1] and allowed[rr, cc] and not seen[rr, cc]:
-                seen[rr, cc] = True
-                todo.append((rr, cc))
-    return seen
 
 
 def fork_grid() -> SemanticGrid:
