@@ -104,13 +104,18 @@ def verify(key: bytes, context: str, data: bytes) -> None:
         raise SemcovError(f"auth: byte {len(data) - TAG_BYTES}: tag does not match the key of {context}")
 
 
-def _key(value, where: str) -> bytes:
+def _hex_bytes(value: object, where: str, expected: str) -> bytes:
+    """`value` read as a hex string (the error names `where` and the `expected` size)."""
     if not isinstance(value, str):
-        raise SemcovError(f"{where}: expected a hex string of {KEY_MIN}..{KEY_MAX} bytes, got {type(value).__name__}")
+        raise SemcovError(f"{where}: expected a hex string of {expected}, got {type(value).__name__}")
     try:
-        raw = bytes.fromhex(value)
+        return bytes.fromhex(value)
     except ValueError:
         raise SemcovError(f"{where}: not a hex string") from None
+
+
+def _key(value, where: str) -> bytes:
+    raw = _hex_bytes(value, where, f"{KEY_MIN}..{KEY_MAX} bytes")
     if not KEY_MIN <= len(raw) <= KEY_MAX:
         raise SemcovError(f"{where}: key of {len(raw)} bytes; expected {KEY_MIN}..{KEY_MAX} random bytes")
     return raw
@@ -130,12 +135,7 @@ def public_key_bytes(server_key: bytes) -> bytes:
 
 
 def _public_key(value: object, where: str) -> bytes:
-    if not isinstance(value, str):
-        raise SemcovError(f"{where}: expected a hex string of {PUBLIC_KEY_BYTES} bytes, got {type(value).__name__}")
-    try:
-        raw = bytes.fromhex(value)
-    except ValueError:
-        raise SemcovError(f"{where}: not a hex string") from None
+    raw = _hex_bytes(value, where, f"{PUBLIC_KEY_BYTES} bytes")
     if len(raw) != PUBLIC_KEY_BYTES:
         raise SemcovError(f"{where}: public key of {len(raw)} bytes; expected {PUBLIC_KEY_BYTES} (Ed25519)")
     try:
