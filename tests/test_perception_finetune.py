@@ -183,7 +183,7 @@ def test_encoder_learning_rate_share_and_l2sp_hold_the_weights_to_where_fine_tun
     drift = {}
     for weight in (0.0, 100.0):
         before, after = _fine_tune(l2sp=weight)
-        drift[weight] = sum(float(((after[n] - before[n]) ** 2).sum()) for n in before)
+        drift[weight] = sum(float(((after[n].detach() - before[n]) ** 2).sum()) for n in before)
     assert 0 < drift[100.0] < drift[0.0]  # the pull towards the starting weights
     with pytest.raises(SemcovError, match="encoder_lr_scale"):
         _fine_tune(encoder_lr_scale=-1.0)
