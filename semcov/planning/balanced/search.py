@@ -492,3 +492,20 @@ def plan_balanced_steps(
     plan = _plan(grid, team, admitted, None, "steps", _search_limits("balanced_steps", limits), bool(tours))
     plan.planner = "balanced_steps"
     return plan
+
+
+def _signature_with_limits(fn: Callable[..., Plan]) -> None:
+    """Show `SearchLimits`' fields as `fn`'s keyword-only parameters (with their defaults) in
+    `inspect.signature`, in place of the **limits that takes them, so that the parameters a world
+    file may set are named in the planner's signature (as `semcov.planning.registry` declares them)."""
+    import inspect
+
+    sig = inspect.signature(fn)
+    params = [p for p in sig.parameters.values() if p.kind is not inspect.Parameter.VAR_KEYWORD]
+    params += [inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=f.default, annotation="int")
+               for f in fields(SearchLimits)]
+    fn.__signature__ = sig.replace(parameters=params)  # type: ignore[attr-defined]
+
+
+_signature_with_limits(plan_balanced)
+_signature_with_limits(plan_balanced_steps)
