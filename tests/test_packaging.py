@@ -28,6 +28,9 @@ PACKAGES = ("semcov", "dynamics")
 DISTRIBUTION = {"cv2": "opencv-python-headless", "yaml": "PyYAML", "pydrake": "drake", "zenoh": "eclipse-zenoh"}
 # imported only by optional tools, declared as extras
 EXTRA_IMPORTS = {"atheris": "fuzz", "ultralytics": "yolo", "ortools": "bench"}
+# ROS 2 client packages come with a ROS 2 installation, not from a package index: only the bridge's
+# `--via rclpy` imports them, after checking they are there (it exits 2 naming them when not).
+ROS2_IMPORTS = {"rclpy", "nav_msgs", "map_msgs"}
 
 
 def _pins() -> dict[str, str]:
@@ -56,7 +59,7 @@ def _third_party_imports() -> set[str]:
                     roots.update(a.name.split(".")[0] for a in node.names)
                 elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                     roots.add(node.module.split(".")[0])
-    return {r for r in roots if r not in sys.stdlib_module_names and r not in PACKAGES and r != "__future__"}
+    return {r for r in roots if r not in sys.stdlib_module_names and r not in PACKAGES and r != "__future__"} - ROS2_IMPORTS
 
 
 @pytest.fixture(scope="module")
