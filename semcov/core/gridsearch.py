@@ -196,6 +196,13 @@ def _astar(allowed, src, dst, work, call_id, out):
                     size = _heap_push(heap, size, ((ng + h) * span + h) * n + nb)
     if not found or src == dst:
         return 0
+    return trace_back(parent, src, dst, out)
+
+
+@njit(cache=True)
+def trace_back(parent, src, dst, out):
+    """Follow `parent` (flat index -> the flat index it was reached from) from `dst` back to `src`;
+    writes the cells passed, `dst` first and `src` left out, into `out` and returns how many."""
     count = 0
     idx = dst
     while idx != src:

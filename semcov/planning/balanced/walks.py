@@ -11,7 +11,16 @@ from numba import njit
 
 from semcov.core.gridsearch import NEIGHBOUR_DC as _DC
 from semcov.core.gridsearch import NEIGHBOUR_DR as _DR
-from semcov.core.gridsearch import bfs_fill
+from semcov.core.gridsearch import bfs_fill, trace_back
+
+
+@njit(cache=True)
+def _reverse(values, lo, hi):
+    """Reverse values[lo..hi] (both ends included) in place (a 2-opt move)."""
+    while lo < hi:
+        values[lo], values[hi] = values[hi], values[lo]
+        lo += 1
+        hi -= 1
 
 
 @njit(cache=True)
@@ -169,15 +178,8 @@ def _route_to_pending(ok, pending, cur, step_of, call, scratch, seg):
                 tail += 1
     if found < 0:
         return -1
-    count = 0
-    node = found
-    while node != cur:
-        seg[count] = node
-        count += 1
-        node = parent[node]
-    # seg holds the route reversed; flip it in place
-    for i in range(count // 2):
-        seg[i], seg[count - 1 - i] = seg[count - 1 - i], seg[i]
+    count = trace_back(parent, cur, found, seg)
+    _reverse(seg, 0, count - 1)  # trace_back writes the route from its end
     return count
 
 
@@ -223,11 +225,7 @@ def _tour_from_rows(n_rows, n_cols, nodes, max_passes, rows, row_of, closed):
                 elif closed:  # the leg back to the start
                     delta += d[b, order[0]] - d[c, order[0]]
                 if delta < 0:
-                    lo, hi = i, j
-                    while lo < hi:
-                        order[lo], order[hi] = order[hi], order[lo]
-                        lo += 1
-                        hi -= 1
+                    _reverse(order, i, j)
                     improved = True
         if not improved:
             break
@@ -359,11 +357,7 @@ def _segment_from_rows(n_rows, n_cols, ends, max_passes, rows, row_of):
                 if delta < 0:
                     for p in range(i, j + 1):
                         orient[order[p]] = 1 - orient[order[p]]
-                    lo, hi = i, j
-                    while lo < hi:
-                        order[lo], order[hi] = order[hi], order[lo]
-                        lo += 1
-                        hi -= 1
+                    _reverse(order, i, j)
                     improved = True
         if not improved:
             break
