@@ -159,7 +159,7 @@ def markers_for(path: Path, function: str) -> set[str]:
 # one waiting on a long file handed out last. Seconds of each file from `pytest --durations=0` on
 # the quiet 2-core machine (2026-12-18); unlisted files follow in collection order.
 FILE_SECONDS: dict[str, float] = {
-    "test_dynamics_validation.py": 450, "test_notebooks.py": 260, "test_sharing_zenoh.py": 225, "test_cli.py": 175,
+    "test_dynamics_validation.py": 130, "test_notebooks.py": 260, "test_sharing_zenoh.py": 225, "test_cli.py": 175,
     "test_dynamics_walk.py": 100, "test_bench_table2_ray.py": 80, "test_packaging.py": 80, "test_mission_bench.py": 75,
     "test_export_replan.py": 50, "test_mission_closedloop.py": 33, "test_bench_table2.py": 30, "test_export_replay.py": 30,
     "test_dynamics_determinism.py": 26, "test_bench_table2_warm.py": 21, "test_perception_model.py": 20,

@@ -48,7 +48,11 @@ def test_accepted_step_was_checked_in_drake_and_executes_within_tolerance(case):
 
 
 def test_suite_counts_the_accepted_steps_and_their_executions():
-    report = run_suite(ACCEPTED_STEPS, cache=CACHE)
-    assert report["cases"] == len(ACCEPTED_STEPS)
+    # the counting of run_suite on one step of each kind (a quadruped walk, a UAV flight, a flat
+    # quadruped step that is not walked); every step's own execution is the test above
+    kinds = {(c.doc["robots"][0]["platform"], c.walk): c for c in reversed(ACCEPTED_STEPS)}
+    steps = tuple(kinds[k] for k in (("quadruped", True), ("uav", True), ("quadruped", False)))
+    report = run_suite(steps, cache=CACHE)
+    assert report["cases"] == 3
     assert (report["false_accepts"], report["false_rejects"], report["wrong_reasons"], report["undecided"]) == (0, 0, 0, 0)
-    assert report["executed"] == sum(c.walk for c in ACCEPTED_STEPS) and report["execution_failures"] == 0
+    assert report["executed"] == 2 and report["execution_failures"] == 0
