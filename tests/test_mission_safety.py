@@ -13,7 +13,8 @@ import pytest
 from semcov.pipeline.api import plan
 from semcov.core.errors import SemcovError
 from semcov.mission.loop import run_world_mission
-from semcov.mission.robot import capability_lut, ownership
+from semcov.core.team import capability_lut
+from semcov.mission.robot import ownership
 from semcov.mission.safety import EntryRule, TeamBelief
 from semcov.run import main as run_main
 from semcov.maps.sources import load_world

@@ -163,7 +163,7 @@ def test_planning_never_assigns_a_cell_below_the_threshold(tmp_path, image, monk
 
 def test_the_entry_rule_starts_from_the_segmenters_posterior(tmp_path, image, monkeypatch):
     from semcov.mission.loop import MissionConfig, team_belief
-    from semcov.mission.robot import capability_lut
+    from semcov.core.team import capability_lut
 
     monkeypatch.setenv("SEMCOV_SEGMENTATION_CACHE", str(tmp_path / "cache"))
     world = load_world(_world(tmp_path, image))

@@ -36,7 +36,8 @@ def replan_timing(size: int = 200, n_robots: int = 8, repeats: int = 21, seed: i
     """Seconds of `MissionRobot.integrate` after a one-cell correction on robot 0's route, per repeat."""
     import time
 
-    from semcov.mission.robot import MissionRobot, capability_lut
+    from semcov.core.team import capability_lut
+    from semcov.mission.robot import MissionRobot
     from semcov.sharing.sync import Codec, RobotEndpoint
 
     grid, _ = generate_grid(size, size, seed=seed, pixels_per_cell=2)

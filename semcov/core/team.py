@@ -78,6 +78,18 @@ def admitted_masks(grid: SemanticGrid, team: Sequence[Robot]) -> np.ndarray:
     return np.stack([grid.admitted(robot.capabilities) for robot in team])
 
 
+def capability_lut(team: Sequence[Robot], num_classes: int) -> np.ndarray:
+    """(N, K + 1) bool: lut[i, cls + 1] is True where robot i admits class cls (index 0 = unknown,
+    never admitted), for classes 0..K-1: `lut[:, classes + 1]` gives `admitted_masks` on a map
+    whose classes change (the closed loop's view of a team)."""
+    lut = np.zeros((len(team), num_classes + 1), dtype=bool)
+    for i, robot in enumerate(team):
+        for c in robot.capabilities:
+            if 0 <= c < num_classes:
+                lut[i, c + 1] = True
+    return lut
+
+
 def resolve_start_cells(grid: SemanticGrid, starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]]) -> tuple[SemanticGrid, list[dict]]:
     """A robot stands on its start cell, so the cell holds a class the robot may occupy: the robot's
     position observes its own cell. Where a grid aggregated from labelled pixels (`pixel_counts`,

@@ -30,7 +30,8 @@ import numpy as np
 from semcov.config.world import World
 from semcov.core.errors import SemcovError
 from semcov.mission.loop import MissionConfig, fault_plan_from_spec, team_belief, world_path_check
-from semcov.mission.robot import MissionRobot, capability_lut
+from semcov.core.team import capability_lut
+from semcov.mission.robot import MissionRobot
 from semcov.mission.server import EXIT_OK, EXIT_STATE, EXIT_UNCONVERGED, EXIT_USAGE, NO_KEYS
 from semcov.mission.truth import Truth, world_truth
 from semcov.pipeline import PlannedWorld, load_world, plan_world

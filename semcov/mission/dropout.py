@@ -25,7 +25,7 @@ A robot heard again before it was declared lost goes on from its cell with the c
 `Liveliness` keeps the state, `apply_handover` applies a handover to the mission's robots and
 `Dropouts` is what the in-process loop (`semcov.mission.loop`) calls; a transport that has its own
 liveliness (Zenoh tokens) needs only `hand_over` and `rejoin`, whose capability table is
-`semcov.mission.robot.capability_lut(team, num_classes)`.
+`semcov.core.team.capability_lut(team, num_classes)`.
 """
 
 from __future__ import annotations

@@ -28,7 +28,8 @@ from semcov.core.team import Robot
 from semcov.mission.outcome import MissionOutcome, MissionTally, covered_any, mission_ending, mission_figures, scouting_figures
 from semcov.mission.replan import PathCheck, dynamics_path_check, regional_route, splice_route
 from semcov.mission.dropout import DropoutPlan, Dropouts, dropout_plan
-from semcov.mission.robot import Hold, MissionRobot, Replan, capability_lut, ownership
+from semcov.core.team import capability_lut
+from semcov.mission.robot import Hold, MissionRobot, Replan, ownership
 from semcov.mission.safety import EntryRule, TeamBelief
 from semcov.mission.scouting import ScoutBoard
 from semcov.mission.sensing import SensorModel

@@ -37,16 +37,6 @@ from semcov.sharing.sync import RobotEndpoint
 from semcov.core.team import Robot
 
 
-def capability_lut(team, num_classes: int) -> np.ndarray:
-    """(N, K + 1) bool: lut[i, cls + 1] is True where robot i admits class cls (index 0 = unknown)."""
-    lut = np.zeros((len(team), num_classes + 1), dtype=bool)
-    for i, robot in enumerate(team):
-        for c in robot.capabilities:
-            if 0 <= c < num_classes:
-                lut[i, c + 1] = True
-    return lut
-
-
 def ownership(local: np.ndarray, owner0: np.ndarray, lut: np.ndarray, origins: np.ndarray, dyn_ok: np.ndarray | None = None) -> np.ndarray:
     """(R*C,) owner per cell on the map `local` (R, C) under the ownership rule (module docstring).
 
