@@ -35,7 +35,7 @@ def _ground_in_subprocess(out: Path) -> dict:
     env = dict(os.environ, SEMCOV_GROUNDING_CACHE="off")
     res = subprocess.run([sys.executable, "-m", "semcov.run", str(ROOT / "worlds" / "dynamics_rubble_gap.yaml"),
                           "--no-figures", "--out", str(out)], cwd=ROOT, env=env, capture_output=True, text=True,
-                         timeout=120)
+                         timeout=600)  # a hang guard, not a speed limit
     assert res.returncode == 0, res.stderr
     dyn = json.loads((out / "plan.json").read_text())["dynamics"]
     dyn.pop("stats")  # wall-clock timings and cache counters

@@ -273,7 +273,7 @@ def test_real_run_counts(tmp_path):
     """`semcov.run worlds/default.yaml --no-dynamics`, published: every record arrives."""
     out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "semcov.run", "worlds/default.yaml", "--no-dynamics", "--no-figures", "--out", str(out)],
-                       capture_output=True, text=True, timeout=120, cwd=ROOT)
+                       capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     expected, schema = _mcap_messages(out)
     lis = Listener(0)

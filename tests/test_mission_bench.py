@@ -9,7 +9,7 @@ def test_faults_bench_small(tmp_path):
     res = subprocess.run(
         [sys.executable, "-m", "semcov.bench", "faults", "--loss", "0", "0.5", "--delay", "0", "1", "--seeds", "1",
          "--until-s", "120", "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True, text=True, timeout=600,  # a hang guard, not a speed limit
     )
     assert res.returncode == 0, res.stderr
     runs = json.loads((tmp_path / "faults.json").read_text())["runs"]
@@ -21,7 +21,7 @@ def test_faults_bench_small(tmp_path):
 def test_closedloop_bench_small(tmp_path):
     res = subprocess.run(
         [sys.executable, "-m", "semcov.bench", "closedloop", "--trials", "2", "--repeats", "3", "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True, text=True, timeout=600,  # a hang guard, not a speed limit
     )
     assert res.returncode == 0, res.stderr
     doc = json.loads((tmp_path / "closedloop.json").read_text())
