@@ -200,6 +200,17 @@ def _astar(allowed, src, dst, work, call_id, out):
 
 
 @njit(cache=True)
+def room_for(path, length, count):
+    """`path` (int64 cells, `length` of them in use) with room for `count` more: itself when they
+    fit, else a copy of its first `length` cells in a buffer twice the size needed."""
+    if length + count <= path.shape[0]:
+        return path
+    grown = np.empty(2 * (length + count), dtype=np.int64)
+    grown[:length] = path[:length]
+    return grown
+
+
+@njit(cache=True)
 def trace_back(parent, src, dst, out):
     """Follow `parent` (flat index -> the flat index it was reached from) from `dst` back to `src`;
     writes the cells passed, `dst` first and `src` left out, into `out` and returns how many."""
@@ -570,10 +581,7 @@ def greedy_coverage(allowed, targets, start_r, start_c):
                 labelled = True
             next_label = _label_around(allowed, cur, comp, queue, next_label)
             continue
-        if length + count > path.shape[0]:
-            grown = np.empty(2 * (length + count), dtype=np.int64)
-            grown[:length] = path[:length]
-            path = grown
+        path = room_for(path, length, count)
         for i in range(count):
             cell = seg[count - 1 - i]
             path[length] = cell

@@ -11,7 +11,7 @@ from numba import njit
 
 from semcov.core.gridsearch import NEIGHBOUR_DC as _DC
 from semcov.core.gridsearch import NEIGHBOUR_DR as _DR
-from semcov.core.gridsearch import bfs_fill, trace_back
+from semcov.core.gridsearch import bfs_fill, room_for, trace_back
 
 
 @njit(cache=True)
@@ -62,10 +62,7 @@ def _lane_walk(allowed, targets, start_r, start_c, skip):
             count = _route_to_pending(ok, pending, cur, step_of, call, scratch, seg)
             if count < 0:  # the rest is unreachable from here
                 break
-        if length + count > path.shape[0]:
-            grown = np.empty(2 * (length + count), dtype=np.int64)
-            grown[:length] = path[:length]
-            path = grown
+        path = room_for(path, length, count)
         for i in range(count):
             cell = seg[i]
             d = cell - cur
