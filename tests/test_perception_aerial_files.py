@@ -70,9 +70,9 @@ def test_no_data_pixels_are_unlabelled_and_cells_outside_unknown(survey, segment
     assert (classes[:, 6:] == -1).all()  # wholly outside the survey
     assert (classes[:, :5] >= 0).sum() >= 36  # inside: segmented (a few cells may be all "no terrain")
     edge = world.mask[:, 80:96]  # column 5: 8 px inside, 8 outside; known only where one class has >= 8 px of 16 x 16
-    assert world.perception["no_data_pixel_share"] == pytest.approx(40 / 128)
+    assert world.perception.no_data_pixel_share == pytest.approx(40 / 128)
     opaque = world_from_dict(_doc("opaque.png", **segmenter), base_dir=survey)
-    assert "no_data_pixel_share" not in opaque.perception
+    assert opaque.perception.no_data_pixel_share is None and "no_data_pixel_share" not in opaque.perception.to_json()
     assert (opaque.mask[:, 88:] >= 0).any()  # the same pixels, opaque, are segmented
     for r in range(8):
         cell = edge[16 * r : 16 * r + 16]

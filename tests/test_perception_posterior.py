@@ -103,16 +103,16 @@ def test_the_posterior_survives_the_segmentation_cache(tmp_path, image, monkeypa
     monkeypatch.setenv("SEMCOV_SEGMENTATION_CACHE", str(tmp_path / "cache"))
     first = load_world(_world(tmp_path, image))
     again = load_world(_world(tmp_path, image))
-    assert first.perception["segmentation_cached"] is False and again.perception["segmentation_cached"] is True
+    assert first.perception.segmentation_cached is False and again.perception.segmentation_cached is True
     assert first.grid.posterior is not None and np.array_equal(first.grid.posterior, again.grid.posterior)
     # an entry written before the posterior was kept (mask and statistics only) is not read as a whole one
     for f in (tmp_path / "cache").glob("*.posterior"):
         f.unlink()
     third = load_world(_world(tmp_path, image))
-    assert third.perception["segmentation_cached"] is False and np.array_equal(third.grid.posterior, first.grid.posterior)
+    assert third.perception.segmentation_cached is False and np.array_equal(third.grid.posterior, first.grid.posterior)
     # another grid over the same image is another entry, with its own posterior
     other = load_world(_world(tmp_path, image, rows=4))
-    assert other.perception["segmentation_cached"] is False and other.grid.posterior.shape == (4, 4, 10)
+    assert other.perception.segmentation_cached is False and other.grid.posterior.shape == (4, 4, 10)
 
 
 def _grid(mass: float) -> SemanticGrid:

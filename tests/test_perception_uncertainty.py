@@ -91,11 +91,11 @@ def _world_files(tmp_path):
 def test_truth_figures_count_unsafe_admissions_and_assignments(tmp_path):
     world = world_from_dict(_world_files(tmp_path), base_dir=tmp_path)
     info = world.perception
-    ground = info["truth"]["admission_by_profile"]["ground"]
+    ground = info.truth.admission_by_profile["ground"]
     assert ground["forbidden_cells"] == 8 and ground["unsafe_admitted_cells"] == 2  # cells (0,2), (1,2)
     assert ground["unsafe_admitted_share"] == pytest.approx(0.25) and ground["reachable_admitted_share"] == 1.0
-    assert info["truth"]["admission_by_profile"]["uav"]["unsafe_admitted_cells"] == 0
-    json.dumps(info)  # plain JSON (the truth grid rides as an attribute)
+    assert info.truth.admission_by_profile["uav"]["unsafe_admitted_cells"] == 0
+    json.dumps(info.to_json())  # plain JSON (the truth grid is not written)
     alloc = np.zeros((2, 4, 4), bool)
     alloc[0, :, :3] = True  # spot gets the predicted-road columns 0..2, two of them truly buildings
     alloc[1, :, 3] = True
@@ -120,7 +120,7 @@ def test_world_threshold_option_and_its_errors(tmp_path):
         world_from_dict(doc, base_dir=tmp_path)
     doc["map"]["image"]["min_confidence"] = 0.6
     world = world_from_dict(doc, base_dir=tmp_path)  # seeded render: its start cell is confident
-    assert world.perception["min_confidence"] == 0.6 and 0 <= world.perception["unknown_pixel_share"] < 0.5
+    assert world.perception.min_confidence == 0.6 and 0 <= world.perception.unknown_pixel_share < 0.5
     doc["map"]["image"].update({"segmenter": "mask", "mask": "img.png"})
     with pytest.raises(SemcovError, match="min_confidence is only used"):
         world_from_dict(doc, base_dir=tmp_path)

@@ -30,7 +30,7 @@ def test_a_second_load_reads_the_same_mask_from_the_cache(tmp_path, image, monke
     monkeypatch.setenv("SEMCOV_SEGMENTATION_CACHE", str(tmp_path / "cache"))
     first = load_world(_world(tmp_path, image))
     again = load_world(_world(tmp_path, image))
-    assert first.perception["segmentation_cached"] is False and again.perception["segmentation_cached"] is True
+    assert first.perception.segmentation_cached is False and again.perception.segmentation_cached is True
     assert np.array_equal(first.mask, again.mask) and np.array_equal(first.grid.classes, again.grid.classes)
     assert len(list((tmp_path / "cache").glob("*.npy"))) == 1
 
@@ -40,20 +40,20 @@ def test_a_changed_image_or_option_is_segmented_again(tmp_path, image, monkeypat
     load_world(_world(tmp_path, image))
     changed = image.copy()
     changed[0, 0] ^= 1  # one pixel's blue channel, one bit
-    assert load_world(_world(tmp_path, changed)).perception["segmentation_cached"] is False
+    assert load_world(_world(tmp_path, changed)).perception.segmentation_cached is False
     w = _world(tmp_path, changed)
     w.write_text(w.read_text().replace("min_confidence: 0.0", "min_confidence: 0.0, gsd_m: 0.25"))
-    assert load_world(w).perception["segmentation_cached"] is False
+    assert load_world(w).perception.segmentation_cached is False
     assert len(list((tmp_path / "cache").glob("*.npy"))) == 3
 
 
 def test_off_never_reads_or_writes_and_a_damaged_entry_is_recomputed(tmp_path, image, monkeypatch):
     monkeypatch.setenv("SEMCOV_SEGMENTATION_CACHE", "off")
-    off = [load_world(_world(tmp_path, image)).perception["segmentation_cached"] for _ in range(2)]
+    off = [load_world(_world(tmp_path, image)).perception.segmentation_cached for _ in range(2)]
     assert off == [False, False]
     monkeypatch.setenv("SEMCOV_SEGMENTATION_CACHE", str(tmp_path / "cache"))
     good = load_world(_world(tmp_path, image))
     (entry,) = (tmp_path / "cache").glob("*.npy")
     entry.write_bytes(b"not a mask")
     again = load_world(_world(tmp_path, image))
-    assert again.perception["segmentation_cached"] is False and np.array_equal(good.mask, again.mask)
+    assert again.perception.segmentation_cached is False and np.array_equal(good.mask, again.mask)

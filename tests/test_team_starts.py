@@ -109,8 +109,8 @@ def test_an_image_world_whose_start_is_segmented_as_water_loads_and_says_so(tmp_
            "robots": [{"name": "spot", "platform": "quadruped", "start": [0, 0], "capabilities": "ground"}]}
     world = world_from_dict(doc, base_dir=tmp_path)
     assert world.grid.classes.tolist() == [[6, 6], [6, 6]]
-    assert world.perception["starts_resolved"] == [{"cell": [0, 0], "segmented_class": 0, "class": 6, "robots": ["spot"],
-                                                    "pixels": 6, "labelled_pixels": 64}]
+    assert world.perception.starts_resolved == ({"cell": [0, 0], "segmented_class": 0, "class": 6, "robots": ["spot"],
+                                                 "pixels": 6, "labelled_pixels": 64},)
     assert "start cell [0, 0] of spot was class 0, which spot may not occupy: taken as class 6" in perception_line(world.perception)
     assert ("start cell [0, 0] of spot was class 0 (water), which spot may not occupy: taken as class 6 (clear_road)"
             in perception_line(world.perception, world.taxonomy))

@@ -122,10 +122,10 @@ def score_world(path: Path) -> dict:
     truth = plan_truth_figures(world, plan)
     mission = run_world_mission(world, plan, use_dynamics=False).summary()
     cells = GRID_CELLS * GRID_CELLS
-    info = world.perception or {}
+    info = world.perception
     return {"world": path.name, "refused": None, "unknown_cells": int((world.grid.classes < 0).sum()),
-            "starts_resolved": len(info.get("starts_resolved", ())),
-            "cell_agreement": info.get("truth", {}).get("agreement_known"),
+            "starts_resolved": len(info.starts_resolved) if info is not None else 0,
+            "cell_agreement": info.truth.agreement_known if info is not None and info.truth is not None else None,
             "unsafe_cells": truth["unsafe_assigned_cells"], "unsafe_cells_pct": 100.0 * truth["unsafe_assigned_cells"] / cells,
             "spot_unsafe_cells": truth["robots"]["spot"]["unsafe_assigned_cells"],
             "truly_reachable_covered_pct": truth["coverage_truth_reachable_pct"],

@@ -41,6 +41,7 @@ from semcov.config.safety import SafetySpec
 from semcov.config.validation import Bool, Channel, Float, Int, Seed, bounded_message, field_errors
 from semcov.core.errors import SemcovError
 from semcov.core.grid import DEFAULT_CELL_SIZE_M, SemanticGrid
+from semcov.core.perception_report import PerceptionInfo
 from semcov.core.taxonomy import DEFAULT_CLASSES, DEFAULT_PROFILES, TerrainClass, Taxonomy
 from semcov.core.team import PLATFORMS, Robot, check_team
 
@@ -113,7 +114,8 @@ class World:
             means the perceived map is the true world and no closed loop runs.
         safety: the closed loop's entry rule (`semcov.config.safety`).
         perception: for a map.image source, the segmenter, image size, segmentation seconds and,
-            with a truth mask, cell-level agreement (`semcov.perception.source`); else None.
+            with a truth mask, cell-level agreement (`semcov.core.perception_report.PerceptionInfo`,
+            built by `semcov.perception.source`); else None.
         geometry, grounding: the world's `geometry:` and `grounding:` sections (`semcov.config.motion`).
         operations: deconfliction and dropout (`semcov.config.operations`).
         Each robot's `motion:` is validated into `Robot.motion` (QuadrupedMotion, UAVMotion or None).
@@ -135,7 +137,7 @@ class World:
     sharing: SharingSpec = field(default_factory=SharingSpec)
     faults: FaultsSpec | None = None
     safety: SafetySpec = field(default_factory=SafetySpec)
-    perception: dict[str, Any] | None = None  # map.image: segmenter, timing, truth agreement
+    perception: PerceptionInfo | None = None  # map.image: segmenter, timing, truth agreement
     geometry: GeometrySpec = field(default_factory=GeometrySpec)
     grounding: GroundingSpec = field(default_factory=GroundingSpec)
     operations: OperationsSpec = field(default_factory=OperationsSpec)
@@ -272,7 +274,7 @@ def build_team(wd: WorldDocument) -> tuple[Robot, ...]:
 
 
 def build_world(wd: WorldDocument, grid: SemanticGrid, mask: np.ndarray | None = None,
-                perception: dict[str, Any] | None = None) -> World:
+                perception: PerceptionInfo | None = None) -> World:
     """The World of a validated document and its map: builds the team (`build_team`) and checks
     the team, the mission sections and the geometry against the grid (the geometry's shape is
     checked when its scene is built). SemcovError names the world file and the field."""
@@ -281,7 +283,7 @@ def build_world(wd: WorldDocument, grid: SemanticGrid, mask: np.ndarray | None =
         team = build_team(wd)
         check_team(grid, team)
         check_mission(spec.truth, spec.faults, grid.shape, wd.taxonomy.ids, [r.name for r in team],
-                      labelled_truth=getattr(perception, "truth_grid", None) is not None)
+                      labelled_truth=perception is not None and perception.truth_grid is not None)
         check_budgets(spec, grid.shape, wd.limits)
         check_operations(spec.operations, [r.name for r in team])
     except SemcovError as e:

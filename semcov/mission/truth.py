@@ -150,6 +150,6 @@ def world_truth(world) -> Truth:
     """The true world of a loaded world's mission (`semcov.config.world.World`): its `truth` section over
     the cell grid of its map.image truth mask where it has one (`World.perception.truth_grid`),
     else over the perceived grid; seeded with the world's seed."""
-    truth_grid = getattr(world.perception, "truth_grid", None)
+    truth_grid = world.perception.truth_grid if world.perception is not None else None
     return build_truth(world.truth, world.grid, [r.capabilities for r in world.team], world.seed,
                        world.taxonomy.profiles, labelled=None if truth_grid is None else truth_grid.classes)

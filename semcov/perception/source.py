@@ -22,11 +22,11 @@ belief from it and planning admits a cell to a robot only when the posterior mas
 capability set reaches `safety.planning_threshold` (`semcov.pipeline.perception.planning_admitted`).
 It is cached with the mask (`SEGMENTATION_CACHE_VERSION`).
 
-With the unet segmenter the info dict (`World.perception`, printed by `semcov.run` and written into
-plan.json) holds under "out_of_distribution" the image's share of pixels of no sure kind of terrain
+With the unet segmenter the report (`semcov.core.perception_report.PerceptionInfo`, `World.perception`,
+printed by `semcov.run` and written into plan.json) holds under "out_of_distribution" the image's share of pixels of no sure kind of terrain
 and mean kind entropy against the limits of `semcov.perception.ood` and, when either passes, the one warning line
 `semcov.run` prints ("warning", else null); both are cached with the mask. With a truth mask, the
-info dict holds under "truth" the cell agreement, pixel metrics and, per robot of the world
+report holds under `truth` the cell agreement, pixel metrics and, per robot of the world
 (`truth_admission_figures`, called once the team is known), the cells the truth forbids the robot
 that the predicted grid admits ("unsafe admissions"), and the truly reachable cells the predicted
 grid still admits. The figures that need the plan (infeasible allocation against the truth, unsafe
@@ -49,6 +49,7 @@ import numpy as np
 
 from semcov.core.errors import SemcovError
 from semcov.core.grid import SemanticGrid, check_label_values, grid_from_mask
+from semcov.core.perception_report import PerceptionInfo, TruthFigures
 from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
 from semcov.core.team import resolve_start_cells
 
@@ -139,13 +140,6 @@ def cell_agreement(pred: SemanticGrid, truth: SemanticGrid) -> dict:
         "agreement_known": float(same[known].mean()) if known.any() else float("nan"),
         "agreement_all": float(same.mean()),
     }
-
-
-class PerceptionInfo(dict):
-    """The info dict of a map.image source (plain JSON items); `truth_grid` carries the truth grid,
-    when there is one, for `plan_truth_figures` (attributes are not written into plan.json)."""
-
-    truth_grid: SemanticGrid | None = None
 
 
 def truth_admission_figures(pred: SemanticGrid, truth: SemanticGrid, capabilities: dict[str, frozenset[int]]) -> dict:
@@ -309,15 +303,15 @@ def _segment_unet_cached(cache: Path | None, key: str, make_segmenter, image: np
 def load_image_map(
     source: ImageMapSpec, base_dir: Path, num_classes: int, cell_size_m: float, cache: Path | None | str = "default",
     starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]] = (), limits=None,
-) -> tuple[SemanticGrid, np.ndarray, dict]:
+) -> tuple[SemanticGrid, np.ndarray, PerceptionInfo]:
     """Segment the source image and aggregate it into its rows x cols grid.
 
     `starts` ((robot name, start cell, capability set) per robot): a start cell the segmentation
     leaves unknown, or gives a class the robot may not occupy, takes the robot's most-seen
     admissible class (`semcov.core.team.resolve_start_cells`), since the robot stands there;
-    info["starts_resolved"] lists those cells.
+    info.starts_resolved lists those cells.
 
-    Returns (grid, predicted pixel mask, info) where info holds the segmenter, image size,
+    Returns (grid, predicted pixel mask, info) where info (a `PerceptionInfo`) holds the segmenter, image size,
     segmentation time in seconds (of this call: near 0 when the mask came from the cache),
     `segmentation_cached` and, with a truth mask, cell agreement and pixel metrics. The unet and
     yolo masks are kept in `cache` (default `segmentation_cache_dir()`; None: no cache), so the
@@ -374,20 +368,18 @@ def load_image_map(
     grid, resolved = resolve_start_cells(grid, starts)
     if posterior is not None and posterior.shape[2] == num_classes:  # a model of another taxonomy gives none
         grid = replace(grid, posterior=posterior)
-    info = PerceptionInfo(segmenter=source.segmenter, image_px=[w, h], segmentation_s=seconds, segmentation_cached=cached,
-                          starts_resolved=resolved)
-    if covered is not None:
-        info["no_data_pixel_share"] = float((~covered).mean())
+    no_data = float((~covered).mean()) if covered is not None else None
+    unet: dict[str, Any] = {}
     if source.segmenter == "unet":
         from semcov.perception.ood import verdict, warning_line
 
-        info["min_confidence"] = threshold
-        info["unknown_pixel_share"] = float((mask < 0).mean())
-        info["unknown_cells"] = int((~grid.known).sum())
+        unet = {"min_confidence": threshold, "unknown_pixel_share": float((mask < 0).mean()),
+                "unknown_cells": int((~grid.known).sum())}
         if ood_stats is not None:
             ood = verdict(ood_stats)
             ood["warning"] = warning_line(ood, str(base_dir / source.path), options.get("weights")) if ood["out_of_distribution"] else None
-            info["out_of_distribution"] = ood
+            unet["out_of_distribution"] = ood
+    truth_figures, truth_grid = None, None
     if source.truth is not None:
         from semcov.perception.evaluate import segmentation_metrics
 
@@ -400,12 +392,10 @@ def load_image_map(
         from semcov.core.taxonomy import DEFAULT_PROFILES
 
         profiles = {k: v for k, v in DEFAULT_PROFILES.items() if max(v) < num_classes}
-        info.truth_grid = truth_grid
-        info["truth"] = {
-            **cell_agreement(grid, truth_grid),
-            "pixel_precision": m.precision,
-            "pixel_recall": m.recall,
-            "pixel_micro_f1": m.micro_f1,
-            "admission_by_profile": truth_admission_figures(grid, truth_grid, profiles),
-        }
+        truth_figures = TruthFigures(**cell_agreement(grid, truth_grid), pixel_precision=m.precision, pixel_recall=m.recall,
+                                     pixel_micro_f1=m.micro_f1,
+                                     admission_by_profile=truth_admission_figures(grid, truth_grid, profiles))
+    info = PerceptionInfo(segmenter=source.segmenter, image_px=(w, h), segmentation_s=seconds, segmentation_cached=cached,
+                          starts_resolved=tuple(resolved), no_data_pixel_share=no_data, **unet,
+                          truth=truth_figures, truth_grid=truth_grid)
     return grid, mask, info

@@ -25,11 +25,13 @@ def image_map_spec(source: ImageSource) -> ImageMapSpec:
                         class_map=dict(source.class_map) if source.class_map is not None else None)
 
 
-def plan_truth_figures(world: World, plan: Plan, truth_grid=None) -> dict:
+def plan_truth_figures(world: World, plan: Plan, truth_grid: SemanticGrid | None = None) -> dict:
     """`semcov.perception.source.truth_plan_figures` of a world's plan: against `truth_grid`
     (default the world's map.image truth grid, `world.perception.truth_grid`), for the world's team.
     {} when the world has no truth grid."""
-    truth = truth_grid if truth_grid is not None else getattr(world.perception, "truth_grid", None)
+    if truth_grid is None and world.perception is not None:
+        truth_grid = world.perception.truth_grid
+    truth = truth_grid
     return truth_plan_figures(plan, truth, [(r.name, r.capabilities) for r in world.team])
 
 

@@ -26,6 +26,7 @@ from semcov.config.cli import exit_status
 from semcov.config.loading import DEFAULT_LIMITS, Limits, native_stderr
 from semcov.config.validation import bounded_message
 from semcov.core.errors import SemcovError
+from semcov.core.perception_report import PerceptionInfo
 from semcov.mission.report import closed_loop_section, mission_lines
 from semcov.pipeline import PlannedWorld, plan_world, resolve_world
 from semcov.planning.metrics import Metrics
@@ -111,7 +112,7 @@ def summary_table(world, result, metrics) -> str:
     return "\n".join(lines)
 
 
-def perception_line(info: dict, taxonomy: Taxonomy | None = None) -> str:
+def perception_line(info: PerceptionInfo, taxonomy: Taxonomy | None = None) -> str:
     """One line on the map.image segmentation: segmenter, time, start cells it resolved (classes
     named from `taxonomy` when given) and, with a truth mask, cell agreement."""
     names = {c.id: c.name for c in taxonomy.classes} if taxonomy is not None else {}
@@ -119,13 +120,13 @@ def perception_line(info: dict, taxonomy: Taxonomy | None = None) -> str:
     def cls(i: int) -> str:
         return f"class {i} ({names[i]})" if i in names else f"class {i}"
 
-    w, h = info["image_px"]
-    line = f"segmentation: {info['segmenter']} on a {w}x{h} image in {info['segmentation_s']:.2f} s"
-    for r in info.get("starts_resolved", ()):
+    w, h = info.image_px
+    line = f"segmentation: {info.segmenter} on a {w}x{h} image in {info.segmentation_s:.2f} s"
+    for r in info.starts_resolved:
         was = "unknown" if r["segmented_class"] < 0 else f"{cls(r['segmented_class'])}, which {', '.join(r['robots'])} may not occupy"
         line += (f"; start cell {r['cell']} of {', '.join(r['robots'])} was {was}: taken as {cls(r['class'])} "
                  f"({r['pixels']} of its {r['labelled_pixels']} labelled pixels)")
-    truth = info.get("truth")
+    truth = info.truth.to_json() if info.truth is not None else None
     if truth:
         line += (
             f"; vs truth: cell agreement {100 * truth['agreement_known']:.1f} % of {truth['known_truth_cells']} known cells, "
@@ -191,7 +192,8 @@ class RunResult:
 
     def warnings(self) -> list[str]:
         """Lines for stderr: the segmented image is unlike the training data."""
-        ood = (self.world.perception or {}).get("out_of_distribution") or {}
+        perception = self.world.perception
+        ood = (perception.out_of_distribution if perception is not None else None) or {}
         return [ood["warning"]] if ood.get("warning") else []
 
     def unconverged_message(self) -> str:
@@ -226,10 +228,10 @@ def run_world(path: Path, options: RunOptions = RunOptions()) -> RunResult:
     planned = plan_world(world, planner=options.planner, dynamics=options.dynamics)
     result, grounding = planned.plan, planned.grounding  # re-decomposed without dynamically unreachable cells
     metrics = evaluate(world, result)
-    if world.perception and world.perception.get("truth"):  # the plan judged on the truth grid too
+    if world.perception is not None and world.perception.truth is not None:  # the plan judged on the truth grid too
         from semcov.pipeline.perception import plan_truth_figures
 
-        world.perception["truth"].update(plan_truth_figures(world, result))
+        world = replace(world, perception=world.perception.with_plan(plan_truth_figures(world, result)))
     with staged_directory(out) as stage:
         mission = _write_outputs(stage, world, planned, metrics, figures, options)
     return RunResult(world, result, metrics, grounding, planned.note, mission, out)
@@ -241,7 +243,7 @@ def _write_outputs(stage: Path, world: World, planned: PlannedWorld, metrics: Me
     result, grounding = planned.plan, planned.grounding
     extra: dict[str, Any] = {}
     if world.perception:
-        extra["perception"] = world.perception
+        extra["perception"] = world.perception.to_json()
     if grounding is not None:
         extra["dynamics"] = grounding.to_json()
     mission = closed_loop_section(world, result, stage, figures, session=planned.session, dynamics=options.dynamics)
