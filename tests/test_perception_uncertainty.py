@@ -92,21 +92,21 @@ def test_truth_figures_count_unsafe_admissions_and_assignments(tmp_path):
     world = world_from_dict(_world_files(tmp_path), base_dir=tmp_path)
     info = world.perception
     ground = info.truth.admission_by_profile["ground"]
-    assert ground["forbidden_cells"] == 8 and ground["unsafe_admitted_cells"] == 2  # cells (0,2), (1,2)
-    assert ground["unsafe_admitted_share"] == pytest.approx(0.25) and ground["reachable_admitted_share"] == 1.0
-    assert info.truth.admission_by_profile["uav"]["unsafe_admitted_cells"] == 0
+    assert ground.forbidden_cells == 8 and ground.unsafe_admitted_cells == 2  # cells (0,2), (1,2)
+    assert ground.unsafe_admitted_share == pytest.approx(0.25) and ground.reachable_admitted_share == 1.0
+    assert info.truth.admission_by_profile["uav"].unsafe_admitted_cells == 0
     json.dumps(info.to_json())  # plain JSON (the truth grid is not written)
     alloc = np.zeros((2, 4, 4), bool)
     alloc[0, :, :3] = True  # spot gets the predicted-road columns 0..2, two of them truly buildings
     alloc[1, :, 3] = True
     plan = Plan(planner="test", allocation=alloc, paths=[np.array([[0, 0]]), np.array([[0, 3]])])
     fig = plan_truth_figures(world, plan)
-    assert fig["infeasible_pairs_truth"] == 4  # column 2 is truly building in all four rows
-    assert fig["infeasible_allocation_truth_pct"] == pytest.approx(100 * 4 / 16)
-    assert fig["robots"]["spot"] == {"forbidden_cells": 8, "unsafe_assigned_cells": 4, "unsafe_assigned_share": 0.5}
-    assert fig["robots"]["hawk"]["unsafe_assigned_cells"] == 0
-    assert fig["coverage_truth_reachable_pct"] == pytest.approx(100 * 12 / 16)  # column 2 is reachable (by hawk) but was given to spot
-    assert truth_admission_figures(world.grid, info.truth_grid, {"ground": frozenset({6})})["ground"]["unsafe_admitted_cells"] == 2
+    assert fig is not None and fig.infeasible_pairs_truth == 4  # column 2 is truly building in all four rows
+    assert fig.infeasible_allocation_truth_pct == pytest.approx(100 * 4 / 16)
+    assert fig.to_json()["robots"]["spot"] == {"forbidden_cells": 8, "unsafe_assigned_cells": 4, "unsafe_assigned_share": 0.5}
+    assert fig.robots["hawk"].unsafe_assigned_cells == 0
+    assert fig.coverage_truth_reachable_pct == pytest.approx(100 * 12 / 16)  # column 2 is reachable (by hawk) but was given to spot
+    assert truth_admission_figures(world.grid, info.truth_grid, {"ground": frozenset({6})})["ground"].unsafe_admitted_cells == 2
 
 
 def test_world_threshold_option_and_its_errors(tmp_path):

@@ -45,7 +45,7 @@ def test_precomputed_mask_segmenter_gives_the_mask_grid(scene_files):
     assert np.array_equal(world.grid.classes, expected.classes)
     assert world.grid.cell_size_m == 2.0 and world.mask.shape == (96, 96)
     assert world.perception.segmenter == "mask"
-    assert world.perception.truth.agreement_known == 1.0
+    assert world.perception.truth.agreement.agreement_known == 1.0
     assert world.perception.truth.pixel_micro_f1 == 1.0
 
 
@@ -83,7 +83,7 @@ def test_shipped_aerial_world_runs_end_to_end(tmp_path, capsys):
     src = WORLDS / "aerial_block.yaml"
     world = load_world(src)
     assert world.grid.shape == (20, 20)
-    assert world.perception.truth.agreement_known > 0.85
+    assert world.perception.truth.agreement.agreement_known > 0.85
     out = tmp_path / "run"
     assert run_main([str(src), "--out", str(out), "--no-figures", "--no-dynamics"]) == 0
     captured = capsys.readouterr()

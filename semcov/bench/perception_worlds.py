@@ -120,16 +120,17 @@ def score_world(path: Path) -> dict:
         return {"world": path.name, "refused": str(e)}
     plan = plan_world(world, dynamics=False).plan
     truth = plan_truth_figures(world, plan)
+    assert truth is not None  # write_world gives every world a truth mask
     mission = run_world_mission(world, plan, use_dynamics=False).summary()
     cells = GRID_CELLS * GRID_CELLS
     info = world.perception
     return {"world": path.name, "refused": None, "unknown_cells": int((world.grid.classes < 0).sum()),
             "starts_resolved": len(info.starts_resolved) if info is not None else 0,
-            "cell_agreement": info.truth.agreement_known if info is not None and info.truth is not None else None,
-            "unsafe_cells": truth["unsafe_assigned_cells"], "unsafe_cells_pct": 100.0 * truth["unsafe_assigned_cells"] / cells,
-            "spot_unsafe_cells": truth["robots"]["spot"]["unsafe_assigned_cells"],
-            "truly_reachable_covered_pct": truth["coverage_truth_reachable_pct"],
-            "infeasible_allocation_truth_pct": truth["infeasible_allocation_truth_pct"],
+            "cell_agreement": info.truth.agreement.agreement_known if info is not None and info.truth is not None else None,
+            "unsafe_cells": truth.unsafe_assigned_cells, "unsafe_cells_pct": 100.0 * truth.unsafe_assigned_cells / cells,
+            "spot_unsafe_cells": truth.robots["spot"].unsafe_assigned_cells,
+            "truly_reachable_covered_pct": truth.coverage_truth_reachable_pct,
+            "infeasible_allocation_truth_pct": truth.infeasible_allocation_truth_pct,
             "mission_violations": mission["violations"], "mission_converged": mission["converged"],
             "mission_covered_pct": mission["coverage_of_all_reachable_truth_pct"],
             "mission_cells_corrected": mission["cells_corrected"],

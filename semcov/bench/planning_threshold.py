@@ -57,7 +57,7 @@ def run_world(path: Path, thresholds: list[float], error: float, confirmations: 
         truth = plan_truth_figures(w, plan)
         m = run_world_mission(w, plan, use_dynamics=False, sensor_error=error, sensor_confirmations=confirmations).summary()
         out.append({"world": path.name, "threshold": t, "planned_pairs": int(np.asarray(plan.allocation, bool).sum()),
-                    "unsafe_planned_cells": truth.get("unsafe_assigned_cells"),
+                    "unsafe_planned_cells": truth.unsafe_assigned_cells if truth is not None else None,
                     "violations": m["violations"], "entered": m["safety"]["cells_entered"],
                     "covered_pct": m["coverage_of_all_reachable_truth_pct"], "duration_s": m["duration_s"],
                     "waiting_s": m["safety"]["waiting_s"], "converged": m["converged"], "status": m["end"]["status"]})

@@ -8,10 +8,95 @@ and the run, mission and bench layers read it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from semcov.core.grid import SemanticGrid
+
+
+@dataclass(frozen=True)
+class CellAgreement:
+    """How well a predicted grid's dominant classes match a truth grid's.
+
+    Attributes:
+        cells: cells of the grid.
+        known_truth_cells: cells whose truth class is known.
+        agreement_known: share (0..1) of the known truth cells whose class the prediction matches
+            (nan when no truth cell is known).
+        agreement_all: share (0..1) of all cells that match.
+    """
+
+    cells: int
+    known_truth_cells: int
+    agreement_known: float
+    agreement_all: float
+
+
+@dataclass(frozen=True)
+class AdmissionFigures:
+    """One capability set's admissions on the predicted grid, judged against the truth grid
+    (`semcov.perception.source.truth_admission_figures`).
+
+    Attributes:
+        forbidden_cells: known truth cells outside the set.
+        unsafe_admitted_cells: of those, cells the predicted grid admits.
+        unsafe_admitted_share: unsafe / forbidden (0..1; 0 without forbidden cells).
+        unsafe_admitted_share_of_cells: unsafe / all cells (0..1).
+        reachable_cells: truth cells inside the set.
+        reachable_admitted_share: of those, the share the prediction still admits (0..1; nan without any).
+    """
+
+    forbidden_cells: int
+    unsafe_admitted_cells: int
+    unsafe_admitted_share: float
+    unsafe_admitted_share_of_cells: float
+    reachable_cells: int
+    reachable_admitted_share: float
+
+    def to_json(self) -> dict[str, Any]:
+        """The plain-JSON item, the fields in order."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class RobotTruthFigures:
+    """One robot's assigned cells against the truth grid.
+
+    Attributes:
+        forbidden_cells: known truth cells the robot may not enter.
+        unsafe_assigned_cells: of those, cells the plan assigned to it.
+        unsafe_assigned_share: unsafe / forbidden (0..1; 0 without forbidden cells).
+    """
+
+    forbidden_cells: int
+    unsafe_assigned_cells: int
+    unsafe_assigned_share: float
+
+
+@dataclass(frozen=True)
+class PlanTruthFigures:
+    """A plan made on the predicted grid, judged against the truth grid
+    (`semcov.perception.source.truth_plan_figures`).
+
+    Attributes:
+        infeasible_allocation_truth_pct: allocation pairs whose true class is outside the robot's
+            set, or unknown in truth, over all pairs (0..100).
+        infeasible_pairs_truth: those pairs.
+        unsafe_assigned_cells: cells assigned to a robot the truth forbids there (known truth cells).
+        robots: per robot name, its figures, in the plan's robot order.
+        coverage_truth_reachable_pct: truly reachable cells assigned to a robot the truth admits
+            there, over truly reachable cells (0..100).
+    """
+
+    infeasible_allocation_truth_pct: float
+    infeasible_pairs_truth: int
+    unsafe_assigned_cells: int
+    robots: dict[str, RobotTruthFigures]
+    coverage_truth_reachable_pct: float
+
+    def to_json(self) -> dict[str, Any]:
+        """The plain-JSON section, the fields in order."""
+        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -19,39 +104,30 @@ class TruthFigures:
     """The segmentation judged against a world's truth mask (`map.image.truth`).
 
     Attributes:
-        cells: cells of the grid.
-        known_truth_cells: cells whose truth class is known.
-        agreement_known: share (0..1) of the known truth cells whose dominant class the prediction
-            matches (nan when no truth cell is known).
-        agreement_all: share (0..1) of all cells that match.
+        agreement: the cell agreement of the predicted and truth grids.
         pixel_precision, pixel_recall, pixel_micro_f1: pixel metrics (0..1,
             `semcov.perception.evaluate.segmentation_metrics`).
-        admission_by_profile: per capability profile, the predicted grid's admissions against the
-            truth (`semcov.perception.source.truth_admission_figures`).
-        plan: the plan's figures against the truth (`semcov.perception.source.truth_plan_figures`),
-            added once the world is planned (`with_plan`); None before.
+        admission_by_profile: per capability profile, the predicted grid's admissions against the truth.
+        plan: the plan's figures against the truth, added once the world is planned
+            (`PerceptionInfo.with_plan`); None before.
     """
 
-    cells: int
-    known_truth_cells: int
-    agreement_known: float
-    agreement_all: float
+    agreement: CellAgreement
     pixel_precision: float
     pixel_recall: float
     pixel_micro_f1: float
-    admission_by_profile: dict[str, dict[str, Any]]
-    plan: dict[str, Any] | None = None
+    admission_by_profile: dict[str, AdmissionFigures]
+    plan: PlanTruthFigures | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """The plain-JSON section (plan.json's perception.truth): the fields in order, the plan's
-        figures merged in at the end when there are any."""
+        """The plain-JSON section (plan.json's perception.truth): the agreement's fields, the pixel
+        metrics, the admissions, then the plan's figures merged in when there are any."""
         doc: dict[str, Any] = {
-            "cells": self.cells, "known_truth_cells": self.known_truth_cells,
-            "agreement_known": self.agreement_known, "agreement_all": self.agreement_all,
-            "pixel_precision": self.pixel_precision, "pixel_recall": self.pixel_recall,
-            "pixel_micro_f1": self.pixel_micro_f1, "admission_by_profile": self.admission_by_profile,
+            **asdict(self.agreement), "pixel_precision": self.pixel_precision, "pixel_recall": self.pixel_recall,
+            "pixel_micro_f1": self.pixel_micro_f1,
+            "admission_by_profile": {k: v.to_json() for k, v in self.admission_by_profile.items()},
         }
-        doc.update(self.plan or {})
+        doc.update(self.plan.to_json() if self.plan is not None else {})
         return doc
 
 
@@ -90,7 +166,7 @@ class PerceptionInfo:
     truth: TruthFigures | None = None
     truth_grid: SemanticGrid | None = field(default=None, repr=False, compare=False)
 
-    def with_plan(self, figures: dict[str, Any]) -> PerceptionInfo:
+    def with_plan(self, figures: PlanTruthFigures | None) -> PerceptionInfo:
         """This report with the plan's truth figures (`TruthFigures.plan`) set; itself without a truth."""
         if self.truth is None:
             return self

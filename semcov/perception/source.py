@@ -49,7 +49,9 @@ import numpy as np
 
 from semcov.core.errors import SemcovError
 from semcov.core.grid import SemanticGrid, check_label_values, grid_from_mask
-from semcov.core.perception_report import PerceptionInfo, TruthFigures
+from semcov.core.perception_report import (AdmissionFigures, CellAgreement, PerceptionInfo, PlanTruthFigures,
+                                           RobotTruthFigures, TruthFigures)
+from semcov.core.plans import Plan
 from semcov.perception.thresholds import DEFAULT_MIN_CONFIDENCE
 from semcov.core.team import resolve_start_cells
 
@@ -128,53 +130,52 @@ def check_footprint(gsd_m: float, image_hw: tuple[int, int], grid_rc: tuple[int,
         f"{max(1, round(gsd_m * w / cell_size_m))}, or set cell_size_m to match")
 
 
-def cell_agreement(pred: SemanticGrid, truth: SemanticGrid) -> dict:
+def cell_agreement(pred: SemanticGrid, truth: SemanticGrid) -> CellAgreement:
     """Share of cells (known in the truth grid) whose dominant class matches, and of all cells."""
     if pred.shape != truth.shape:
         raise SemcovError(f"agreement: grids differ in shape {pred.shape} vs {truth.shape}")
     known = truth.known
     same = pred.classes == truth.classes
-    return {
-        "cells": int(same.size),
-        "known_truth_cells": int(known.sum()),
-        "agreement_known": float(same[known].mean()) if known.any() else float("nan"),
-        "agreement_all": float(same.mean()),
-    }
+    return CellAgreement(cells=int(same.size), known_truth_cells=int(known.sum()),
+                         agreement_known=float(same[known].mean()) if known.any() else float("nan"),
+                         agreement_all=float(same.mean()))
 
 
-def truth_admission_figures(pred: SemanticGrid, truth: SemanticGrid, capabilities: dict[str, frozenset[int]]) -> dict:
+def truth_admission_figures(pred: SemanticGrid, truth: SemanticGrid,
+                            capabilities: dict[str, frozenset[int]]) -> dict[str, AdmissionFigures]:
     """Per capability set, the predicted grid's admissions judged against the truth grid.
 
-    For each name -> class-id set: `forbidden_cells` (known truth cells outside the set),
+    For each name -> class-id set, an `AdmissionFigures`: `forbidden_cells` (known truth cells outside the set),
     `unsafe_admitted_cells` (of those, cells the predicted grid admits: a robot with this set could be
     assigned terrain it may not enter), `unsafe_admitted_share` (unsafe / forbidden, 0..1),
     `unsafe_admitted_share_of_cells` (unsafe / all cells), `reachable_cells` (truth cells inside
     the set), `reachable_admitted_share` (of those, still admitted by the prediction, 0..1).
     """
-    out = {}
+    out: dict[str, AdmissionFigures] = {}
     for name, ids in capabilities.items():
         ta, pa = truth.admitted(ids), pred.admitted(ids)
         forbidden = truth.known & ~ta
         unsafe = int((pa & forbidden).sum())
-        out[name] = {
-            "forbidden_cells": int(forbidden.sum()),
-            "unsafe_admitted_cells": unsafe,
-            "unsafe_admitted_share": unsafe / int(forbidden.sum()) if forbidden.any() else 0.0,
-            "unsafe_admitted_share_of_cells": unsafe / ta.size,
-            "reachable_cells": int(ta.sum()),
-            "reachable_admitted_share": float((ta & pa).sum() / ta.sum()) if ta.any() else float("nan"),
-        }
+        out[name] = AdmissionFigures(
+            forbidden_cells=int(forbidden.sum()),
+            unsafe_admitted_cells=unsafe,
+            unsafe_admitted_share=unsafe / int(forbidden.sum()) if forbidden.any() else 0.0,
+            unsafe_admitted_share_of_cells=unsafe / ta.size,
+            reachable_cells=int(ta.sum()),
+            reachable_admitted_share=float((ta & pa).sum() / ta.sum()) if ta.any() else float("nan"),
+        )
     return out
 
 
-def truth_plan_figures(plan, truth: SemanticGrid | None, robots: Sequence[tuple[str, frozenset[int]]]) -> dict:
+def truth_plan_figures(plan: Plan, truth: SemanticGrid | None,
+                       robots: Sequence[tuple[str, frozenset[int]]]) -> PlanTruthFigures | None:
     """A plan's figures against the truth grid, beside `semcov.planning.metrics` on the predicted grid.
 
     Args:
         plan: the `semcov.core.plans.Plan` made on the predicted grid (its (N, R, C) allocation).
         truth: the truth grid, or None.
         robots: (name, capability set) per robot, in the plan's robot order.
-    Returns {} without a truth grid; else `infeasible_allocation_truth_pct` (allocation pairs whose
+    Returns None without a truth grid; else a `PlanTruthFigures`: `infeasible_allocation_truth_pct` (allocation pairs whose
     true class is outside the robot's set, or unknown in truth, over all pairs, 0..100),
     `unsafe_assigned_cells` (cells assigned to a robot the truth forbids there), per robot
     `{name: {forbidden_cells, unsafe_assigned_cells, unsafe_assigned_share}}` (share of the cells the
@@ -183,7 +184,7 @@ def truth_plan_figures(plan, truth: SemanticGrid | None, robots: Sequence[tuple[
     over truly reachable cells, 0..100).
     """
     if truth is None:
-        return {}
+        return None
     alloc = np.asarray(plan.allocation, bool)
     if alloc.shape[1:] != truth.shape:
         raise SemcovError(f"truth figures: plan grid {alloc.shape[1:]} and truth grid {truth.shape} differ")
@@ -191,19 +192,19 @@ def truth_plan_figures(plan, truth: SemanticGrid | None, robots: Sequence[tuple[
     pairs = int(alloc.sum())
     bad = alloc & ~admitted
     reachable = admitted.any(axis=0)
-    per_robot = {}
+    per_robot: dict[str, RobotTruthFigures] = {}
     for i, (name, _) in enumerate(robots):
         forbidden = truth.known & ~admitted[i]
         n = int((alloc[i] & forbidden).sum())
-        per_robot[name] = {"forbidden_cells": int(forbidden.sum()), "unsafe_assigned_cells": n,
-                           "unsafe_assigned_share": n / int(forbidden.sum()) if forbidden.any() else 0.0}
-    return {
-        "infeasible_allocation_truth_pct": 100.0 * int(bad.sum()) / pairs if pairs else 0.0,
-        "infeasible_pairs_truth": int(bad.sum()),
-        "unsafe_assigned_cells": int((bad & truth.known[None]).any(axis=0).sum()),
-        "robots": per_robot,
-        "coverage_truth_reachable_pct": 100.0 * int((alloc & admitted).any(axis=0).sum()) / int(reachable.sum()) if reachable.any() else 0.0,
-    }
+        per_robot[name] = RobotTruthFigures(forbidden_cells=int(forbidden.sum()), unsafe_assigned_cells=n,
+                                            unsafe_assigned_share=n / int(forbidden.sum()) if forbidden.any() else 0.0)
+    return PlanTruthFigures(
+        infeasible_allocation_truth_pct=100.0 * int(bad.sum()) / pairs if pairs else 0.0,
+        infeasible_pairs_truth=int(bad.sum()),
+        unsafe_assigned_cells=int((bad & truth.known[None]).any(axis=0).sum()),
+        robots=per_robot,
+        coverage_truth_reachable_pct=100.0 * int((alloc & admitted).any(axis=0).sum()) / int(reachable.sum()) if reachable.any() else 0.0,
+    )
 
 
 def segmentation_cache_dir() -> Path | None:
@@ -392,7 +393,7 @@ def load_image_map(
         from semcov.core.taxonomy import DEFAULT_PROFILES
 
         profiles = {k: v for k, v in DEFAULT_PROFILES.items() if max(v) < num_classes}
-        truth_figures = TruthFigures(**cell_agreement(grid, truth_grid), pixel_precision=m.precision, pixel_recall=m.recall,
+        truth_figures = TruthFigures(cell_agreement(grid, truth_grid), pixel_precision=m.precision, pixel_recall=m.recall,
                                      pixel_micro_f1=m.micro_f1,
                                      admission_by_profile=truth_admission_figures(grid, truth_grid, profiles))
     info = PerceptionInfo(segmenter=source.segmenter, image_px=(w, h), segmentation_s=seconds, segmentation_cached=cached,

@@ -14,6 +14,7 @@ from semcov.config.world import World
 from semcov.core.grid import SemanticGrid
 from semcov.core.plans import Plan
 from semcov.core.team import Robot, admitted_masks
+from semcov.core.perception_report import PlanTruthFigures
 from semcov.perception.source import ImageMapSpec, truth_plan_figures
 
 
@@ -25,10 +26,10 @@ def image_map_spec(source: ImageSource) -> ImageMapSpec:
                         class_map=dict(source.class_map) if source.class_map is not None else None)
 
 
-def plan_truth_figures(world: World, plan: Plan, truth_grid: SemanticGrid | None = None) -> dict:
+def plan_truth_figures(world: World, plan: Plan, truth_grid: SemanticGrid | None = None) -> PlanTruthFigures | None:
     """`semcov.perception.source.truth_plan_figures` of a world's plan: against `truth_grid`
     (default the world's map.image truth grid, `world.perception.truth_grid`), for the world's team.
-    {} when the world has no truth grid."""
+    None when the world has no truth grid."""
     if truth_grid is None and world.perception is not None:
         truth_grid = world.perception.truth_grid
     truth = truth_grid

@@ -126,15 +126,15 @@ def perception_line(info: PerceptionInfo, taxonomy: Taxonomy | None = None) -> s
         was = "unknown" if r["segmented_class"] < 0 else f"{cls(r['segmented_class'])}, which {', '.join(r['robots'])} may not occupy"
         line += (f"; start cell {r['cell']} of {', '.join(r['robots'])} was {was}: taken as {cls(r['class'])} "
                  f"({r['pixels']} of its {r['labelled_pixels']} labelled pixels)")
-    truth = info.truth.to_json() if info.truth is not None else None
-    if truth:
+    truth = info.truth
+    if truth is not None:
         line += (
-            f"; vs truth: cell agreement {100 * truth['agreement_known']:.1f} % of {truth['known_truth_cells']} known cells, "
-            f"pixel micro-F1 {truth['pixel_micro_f1']:.3f}"
+            f"; vs truth: cell agreement {100 * truth.agreement.agreement_known:.1f} % of {truth.agreement.known_truth_cells} "
+            f"known cells, pixel micro-F1 {truth.pixel_micro_f1:.3f}"
         )
-        if "infeasible_allocation_truth_pct" in truth:
-            line += (f"; against the truth: infeasible allocation {truth['infeasible_allocation_truth_pct']:.1f} %, "
-                     f"{truth['unsafe_assigned_cells']} cells assigned to a robot that may not enter them")
+        if truth.plan is not None:
+            line += (f"; against the truth: infeasible allocation {truth.plan.infeasible_allocation_truth_pct:.1f} %, "
+                     f"{truth.plan.unsafe_assigned_cells} cells assigned to a robot that may not enter them")
     return line
 
 
