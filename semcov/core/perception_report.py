@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from semcov.core.grid import SemanticGrid
+from semcov.core.team import ResolvedStart
 
 
 @dataclass(frozen=True)
@@ -141,7 +142,7 @@ class PerceptionInfo:
         segmentation_s: seconds this load spent segmenting (near 0 from the segmentation cache).
         segmentation_cached: whether the mask came from the segmentation cache.
         starts_resolved: the robots' start cells the segmentation left unknown or inadmissible and
-            their resolved class (`semcov.core.team.resolve_start_cells`), plain JSON items.
+            their resolved class (`semcov.core.team.resolve_start_cells`).
         no_data_pixel_share: share (0..1) of transparent no-data pixels; None for an image without
             an alpha channel.
         min_confidence, unknown_pixel_share, unknown_cells: the unet segmenter's confidence
@@ -157,7 +158,7 @@ class PerceptionInfo:
     image_px: tuple[int, int]
     segmentation_s: float
     segmentation_cached: bool
-    starts_resolved: tuple[dict[str, Any], ...] = ()
+    starts_resolved: tuple[ResolvedStart, ...] = ()
     no_data_pixel_share: float | None = None
     min_confidence: float | None = None
     unknown_pixel_share: float | None = None
@@ -177,7 +178,7 @@ class PerceptionInfo:
         that are None left out, `truth_grid` never written."""
         doc: dict[str, Any] = {"segmenter": self.segmenter, "image_px": list(self.image_px),
                                "segmentation_s": self.segmentation_s, "segmentation_cached": self.segmentation_cached,
-                               "starts_resolved": list(self.starts_resolved)}
+                               "starts_resolved": [r.to_json() for r in self.starts_resolved]}
         optional = {"no_data_pixel_share": self.no_data_pixel_share, "min_confidence": self.min_confidence,
                     "unknown_pixel_share": self.unknown_pixel_share, "unknown_cells": self.unknown_cells,
                     "out_of_distribution": self.out_of_distribution,

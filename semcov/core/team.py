@@ -90,7 +90,29 @@ def capability_lut(team: Sequence[Robot], num_classes: int) -> np.ndarray:
     return lut
 
 
-def resolve_start_cells(grid: SemanticGrid, starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]]) -> tuple[SemanticGrid, list[dict]]:
+@dataclass(frozen=True)
+class ResolvedStart:
+    """One start cell `resolve_start_cells` set: `cell` (row, col), `segmented_class` the grid's
+    class there before (-1 unknown), `class_id` the class it took, `robots` the names of the robots
+    starting on it, `pixels` the labelled pixels of that class in the cell and `labelled_pixels`
+    the labelled pixels of any class there."""
+
+    cell: tuple[int, int]
+    segmented_class: int
+    class_id: int
+    robots: tuple[str, ...]
+    pixels: int
+    labelled_pixels: int
+
+    def to_json(self) -> dict[str, Any]:
+        """The plain-JSON record {"cell": [r, c], "segmented_class", "class", "robots": [names],
+        "pixels", "labelled_pixels"}."""
+        return {"cell": list(self.cell), "segmented_class": self.segmented_class, "class": self.class_id,
+                "robots": list(self.robots), "pixels": self.pixels, "labelled_pixels": self.labelled_pixels}
+
+
+def resolve_start_cells(grid: SemanticGrid, starts: Sequence[tuple[str, tuple[int, int], frozenset[int]]]
+                        ) -> tuple[SemanticGrid, tuple[ResolvedStart, ...]]:
     """A robot stands on its start cell, so the cell holds a class the robot may occupy: the robot's
     position observes its own cell. Where a grid aggregated from labelled pixels (`pixel_counts`,
     e.g. a segmented image) left a start cell unknown, or gave it a class some robot starting there
@@ -105,20 +127,18 @@ def resolve_start_cells(grid: SemanticGrid, starts: Sequence[tuple[str, tuple[in
             the grid are left to `check_team`.
 
     Returns:
-        (grid, resolved): the grid with those cells set, and per resolved cell a record
-        {"cell": [r, c], "segmented_class": the grid's class there (-1 unknown), "class": k,
-        "robots": [names], "pixels": labelled pixels of k, "labelled_pixels": labelled pixels of
-        any class in the cell}.
+        (grid, resolved): the grid with those cells set, and per resolved cell (in row-major
+        order) a `ResolvedStart`.
     """
     counts = grid.pixel_counts
     if counts is None:
-        return grid, []
+        return grid, ()
     rows, cols = grid.shape
     on: dict[tuple[int, int], list[tuple[str, frozenset[int]]]] = {}
     for name, (r, c), caps in starts:
         if 0 <= r < rows and 0 <= c < cols:
             on.setdefault((r, c), []).append((name, caps))
-    classes, resolved = grid.classes.copy(), []
+    classes, resolved = grid.classes.copy(), list[ResolvedStart]()
     for (r, c), robots in sorted(on.items()):
         may = frozenset.intersection(*(caps for _, caps in robots))
         if classes[r, c] >= 0 and int(classes[r, c]) in may:
@@ -129,11 +149,11 @@ def resolve_start_cells(grid: SemanticGrid, starts: Sequence[tuple[str, tuple[in
         k = max(allowed, key=lambda k: (int(counts[r, c, k]), -k))
         if counts[r, c, k] == 0:
             continue
-        resolved.append({"cell": [r, c], "segmented_class": int(classes[r, c]), "class": int(k),
-                         "robots": [name for name, _ in robots], "pixels": int(counts[r, c, k]),
-                         "labelled_pixels": int(counts[r, c].sum())})
+        resolved.append(ResolvedStart(cell=(r, c), segmented_class=int(classes[r, c]), class_id=int(k),
+                                      robots=tuple(name for name, _ in robots), pixels=int(counts[r, c, k]),
+                                      labelled_pixels=int(counts[r, c].sum())))
         classes[r, c] = k
     if not resolved:
-        return grid, []
-    return SemanticGrid(classes, cell_size_m=grid.cell_size_m, pixel_counts=counts), resolved
+        return grid, ()
+    return SemanticGrid(classes, cell_size_m=grid.cell_size_m, pixel_counts=counts), tuple(resolved)
 

@@ -397,6 +397,6 @@ def load_image_map(
                                      pixel_micro_f1=m.micro_f1,
                                      admission_by_profile=truth_admission_figures(grid, truth_grid, profiles))
     info = PerceptionInfo(segmenter=source.segmenter, image_px=(w, h), segmentation_s=seconds, segmentation_cached=cached,
-                          starts_resolved=tuple(resolved), no_data_pixel_share=no_data, **unet,
+                          starts_resolved=resolved, no_data_pixel_share=no_data, **unet,
                           truth=truth_figures, truth_grid=truth_grid)
     return grid, mask, info

@@ -123,9 +123,9 @@ def perception_line(info: PerceptionInfo, taxonomy: Taxonomy | None = None) -> s
     w, h = info.image_px
     line = f"segmentation: {info.segmenter} on a {w}x{h} image in {info.segmentation_s:.2f} s"
     for r in info.starts_resolved:
-        was = "unknown" if r["segmented_class"] < 0 else f"{cls(r['segmented_class'])}, which {', '.join(r['robots'])} may not occupy"
-        line += (f"; start cell {r['cell']} of {', '.join(r['robots'])} was {was}: taken as {cls(r['class'])} "
-                 f"({r['pixels']} of its {r['labelled_pixels']} labelled pixels)")
+        was = "unknown" if r.segmented_class < 0 else f"{cls(r.segmented_class)}, which {', '.join(r.robots)} may not occupy"
+        line += (f"; start cell {list(r.cell)} of {', '.join(r.robots)} was {was}: taken as {cls(r.class_id)} "
+                 f"({r.pixels} of its {r.labelled_pixels} labelled pixels)")
     truth = info.truth
     if truth is not None:
         line += (
