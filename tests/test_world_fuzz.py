@@ -133,7 +133,7 @@ def text_mutation(rng: random.Random, text: str, doc: dict) -> tuple[str, bytes]
     if kind == "utf16":
         return kind, text.encode("utf-16")
     if kind == "gzip":
-        return kind, gzip.compress(data)
+        return kind, gzip.compress(data, mtime=0)
     if kind == "deep":
         depth = rng.choice([100, 1000, 5000])
         return kind, data + b"\nextra: " + b"[" * depth + b"]" * depth + b"\n"

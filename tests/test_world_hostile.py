@@ -120,7 +120,7 @@ def test_integer_literals_bounded():
 @pytest.mark.parametrize("data, match", [
     (b"name: caf\xe9\n", r"not UTF-8 text: byte 0xe9 at offset 9 \(line 1\)"),
     (GOOD.encode("utf-16"), "UTF-16"),
-    (gzip.compress(GOOD.encode()), "gzip-compressed"),
+    (gzip.compress(GOOD.encode(), mtime=0), "gzip-compressed"),
 ])
 def test_text_must_be_utf8(tmp_path, data, match):
     with pytest.raises(SemcovError, match=match):
