@@ -54,7 +54,7 @@ from typing import Sequence
 
 import numpy as np
 
-from semcov.planning.baselines.common import label_components, match_roots, post_order, rooted_part, terrain_graph
+from semcov.planning.baselines.common import match_roots, post_order, rooted_part, terrain_graph
 from semcov.planning.baselines.estc import estc_tour
 from semcov.core.grid import SemanticGrid
 from semcov.core.plans import PlannerFailure
@@ -391,13 +391,3 @@ def subcell_tours(planner: str, terrain: SubcellTerrain, subs: np.ndarray) -> tu
         paths.append(np.stack([tour // w, tour % w], axis=1).astype(np.int64))
         moves.append(int(len(tour) - 1))
     return paths, moves
-
-
-def connected_sets(subs: np.ndarray, terrain: SubcellTerrain) -> bool:
-    """True when every robot's sub-vertex set is 4-connected and holds its start."""
-    for i in range(len(subs)):
-        labels, count = label_components(subs[i])
-        sy, sx = terrain.starts[i]
-        if count != 1 or not subs[i][sy, sx]:
-            return False
-    return True
